@@ -1,0 +1,51 @@
+"""toppra-contact: time-optimal contour following with contact forces on top of toppra.
+
+The method is that of "Time-Optimal Control for a Robotic Contour Following
+Problem": a three-segment path (free approach, contact along a curve on a
+surface with a prescribed normal force, free retract), impact-free entry
+(Theorem 3.1), and joint-torque limits turned into bounds on the path
+acceleration, solved by TOPP-RA.
+"""
+
+from .constraint import ContactTorqueConstraint
+from .dynamics import constant_force
+from .exceptions import (
+    DynamicsError,
+    GeometryError,
+    KinematicsError,
+    RobotError,
+    SolverError,
+    TaskError,
+    ToppraContactError,
+)
+from .kinematics import JointPath
+from .path import ContourPath, contour_path
+from .planner import plan_contour, plan_path
+from .robot import Robot
+from .surfaces import Cylinder, Surface
+from .task import Task, load_task, parse_task
+from .trajectory import ContourPlan
+
+__all__ = [
+    "ContactTorqueConstraint",
+    "ContourPath",
+    "ContourPlan",
+    "Cylinder",
+    "DynamicsError",
+    "GeometryError",
+    "JointPath",
+    "KinematicsError",
+    "Robot",
+    "RobotError",
+    "SolverError",
+    "Surface",
+    "Task",
+    "TaskError",
+    "ToppraContactError",
+    "constant_force",
+    "contour_path",
+    "load_task",
+    "parse_task",
+    "plan_contour",
+    "plan_path",
+]

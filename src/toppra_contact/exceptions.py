@@ -1,0 +1,34 @@
+"""Exceptions of toppra-contact.
+
+Every error the package raises on purpose derives from :class:`ToppraContactError`,
+so that a caller (and the command line) can tell a mistake in the input, which
+deserves a one-line message, from a bug, which deserves a traceback.
+"""
+
+
+class ToppraContactError(Exception):
+    """Base class of every error raised by toppra-contact."""
+
+
+class TaskError(ToppraContactError):
+    """The task description is malformed: bad TOML, a missing or unknown key, a bad value."""
+
+
+class RobotError(ToppraContactError):
+    """The robot cannot be loaded, or a named frame does not exist."""
+
+
+class GeometryError(ToppraContactError):
+    """The geometric path cannot be built as asked (points, surface, direction)."""
+
+
+class KinematicsError(ToppraContactError):
+    """The joint path Q(s) = H^-1(P(s)) cannot be computed (unreachable, singular)."""
+
+
+class DynamicsError(ToppraContactError):
+    """The limits cannot be met anywhere along part of the path (e.g. the force is too large)."""
+
+
+class SolverError(ToppraContactError):
+    """TOPP-RA could not parameterize the path, or a solver setting is out of range."""

@@ -1,0 +1,163 @@
+"""The three-segment contour path P(s) as a toppra geometric path (Section 4.1).
+
+Free approach on [0, s1), contact along a curve on the surface on [s1, s2],
+free retract on (s2, s_f] (4.1)-(4.3). P is continuous and piecewise smooth;
+its derivatives may jump at the breakpoints s1 and s2, so every evaluation can
+be asked for either one-sided limit there.
+"""
+
+from __future__ import annotations
+
+from typing import Literal, Sequence
+
+import numpy as np
+from toppra.interpolator import AbstractGeometricPath
+
+from .exceptions import GeometryError
+from .segments import PolynomialSegment, Segment
+from .surfaces import Surface
+
+Side = Literal["left", "right"]
+
+#: Entry and exit points at most this far from the surface (m) are projected onto it.
+PROJECTION_TOLERANCE = 1e-3
+#: Samples per free segment on which phi > 0 (4.1, 4.3) is checked.
+FREE_CHECK_SAMPLES = 2000
+
+
+class ContourPath(AbstractGeometricPath):
+    """Piecewise Cartesian path P(s), s in [0, s_f], some pieces in contact with a surface.
+
+    Attributes:
+        segments: The curve pieces, in order, each on [s_start, s_end].
+        surfaces: For each piece, the surface it lies on, or None for a free piece.
+    """
+
+    def __init__(self, segments: Sequence[Segment], surfaces: Sequence[Surface | None]) -> None:
+        self.segments = list(segments)
+        self.surfaces = list(surfaces)
+        self._breaks = np.array([seg.s_start for seg in self.segments] + [self.segments[-1].s_end])
+
+    # toppra.interpolator.AbstractGeometricPath interface
+    @property
+    def dof(self) -> int:
+        return 3
+
+    @property
+    def path_interval(self) -> np.ndarray:
+        return np.array([self._breaks[0], self._breaks[-1]])
+
+    def __call__(self, path_positions, order: int = 0) -> np.ndarray:
+        """P^(order)(s); at a breakpoint the right-hand limit (the left one at s_f)."""
+        scalar = np.ndim(path_positions) == 0
+        out = self.evaluate(np.atleast_1d(path_positions), order, "right")
+        return out[0] if scalar else out
+
+    # contour-specific interface
+    @property
+    def breakpoints(self) -> np.ndarray:
+        """Parameters where one piece ends and the next begins, with 0 and s_f."""
+        return self._breaks.copy()
+
+    def segment_index(self, s: np.ndarray, side: Side = "right") -> np.ndarray:
+        """Index of the piece that holds s: [b_k, b_k+1) for ``right``, (b_k, b_k+1] for ``left``."""
+        k = np.searchsorted(self._breaks, s, side="right" if side == "right" else "left") - 1
+        return np.clip(k, 0, len(self.segments) - 1)
+
+    def evaluate(self, s: np.ndarray, order: int = 0, side: Side = "right") -> np.ndarray:
+        """P, P' or P'' at s (shape (N,)) with one-sided limits at breakpoints; shape (N, 3)."""
+        s = np.asarray(s, dtype=float).reshape(-1)
+        out = np.empty((s.size, 3))
+        index = self.segment_index(s, side)
+        for k in np.unique(index):
+            mask = index == k
+            out[mask] = self.segments[k](s[mask], order)
+        return out
+
+    def in_contact(self, s: np.ndarray, side: Side = "right") -> np.ndarray:
+        """Indicator u(s) of (4.8), one-sided at breakpoints."""
+        contact = np.array([surface is not None for surface in self.surfaces])
+        return contact[self.segment_index(s, side)]
+
+    def surface_at(self, s: float, side: Side = "right") -> Surface | None:
+        """The surface in contact at s, or None."""
+        return self.surfaces[int(self.segment_index(np.array([s]), side)[0])]
+
+    @property
+    def contact_intervals(self) -> list[tuple[float, float]]:
+        """[(s1, s2), ...] of the contact pieces."""
+        return [
+            (seg.s_start, seg.s_end) for seg, surf in zip(self.segments, self.surfaces) if surf is not None
+        ]
+
+
+def _on_surface(surface: Surface, point: np.ndarray, name: str) -> np.ndarray:
+    distance = surface.distance(point)
+    if distance > PROJECTION_TOLERANCE:
+        raise GeometryError(
+            f"{name} point {np.round(point, 6).tolist()} is {distance:.3g} m from the surface "
+            f"(at most {PROJECTION_TOLERANCE:g} m is projected onto it): put it on the surface"
+        )
+    return surface.project(point)
+
+
+def _check_free(path_piece: Segment, surface: Surface, name: str) -> None:
+    """(4.1), (4.3): phi(P(s)) > 0 strictly inside a free piece."""
+    s = np.linspace(path_piece.s_start, path_piece.s_end, FREE_CHECK_SAMPLES + 2)[1:-1]
+    phi = surface.phi(path_piece(s))
+    worst = int(np.argmin(phi))
+    if phi[worst] <= 0.0:
+        p = path_piece(s[worst])[0]
+        raise GeometryError(
+            f"the {name} segment cuts through the surface at s = {s[worst]:.6g}, "
+            f"p = {np.round(p, 6).tolist()} (phi = {phi[worst]:.3g}): move the start/end point "
+            "or the entry/exit point, or use another approach"
+        )
+
+
+def contour_path(
+    surface: Surface,
+    start: Sequence[float],
+    entry: Sequence[float],
+    exit: Sequence[float],
+    end: Sequence[float] | None = None,
+    approach: str = "line",
+    direction: str = "ccw",
+) -> ContourPath:
+    """Build the three-segment path of Section 4.1 with the paper's breakpoints.
+
+    ``approach = "line"``: unit-speed lines to the entry and from the exit (5.5)-(5.8).
+    ``approach = "quadratic"``: quadratic blends tangent to the contact curve
+    (5.9)-(5.12). Either way s1 = |p1 - p0|, s2 = s1 + contact length and
+    s_f = s2 + |p_f - p2|.
+    """
+    p0 = np.asarray(start, dtype=float)
+    pf = p0 if end is None else np.asarray(end, dtype=float)
+    for name, point in (("start", p0), ("end", pf)):
+        if not surface.phi(point) > 0.0:
+            raise GeometryError(
+                f"{name} point {np.round(point, 6).tolist()} is not in free space "
+                f"(phi = {float(surface.phi(point)):.3g} <= 0): it must be off the surface, on its free side"
+            )
+    p1 = _on_surface(surface, np.asarray(entry, dtype=float), "entry")
+    p2 = _on_surface(surface, np.asarray(exit, dtype=float), "exit")
+    if np.linalg.norm(p2 - p1) == 0.0:
+        raise GeometryError("entry and exit are the same point: the contact curve would be empty")
+
+    s1 = float(np.linalg.norm(p1 - p0))
+    contact = surface.contact_curve(p1, p2, direction, s1)
+    s2 = contact.s_end
+    sf = s2 + float(np.linalg.norm(pf - p2))
+    if approach == "line":
+        first = PolynomialSegment.line(p0, p1, 0.0)
+        last = PolynomialSegment.line(p2, pf, s2)
+    elif approach == "quadratic":
+        if s1 == 0.0 or sf == s2:
+            raise GeometryError("zero-length approach or retract segment")
+        first = PolynomialSegment.quadratic(p0, 0.0, p1, s1, contact(s1, 1)[0], s1)
+        last = PolynomialSegment.quadratic(p2, s2, pf, sf, contact(s2, 1)[0], s2)
+    else:
+        raise GeometryError(f"approach must be 'line' or 'quadratic', got '{approach}'")
+    _check_free(first, surface, "approach")
+    _check_free(last, surface, "retract")
+    return ContourPath([first, contact, last], [None, surface, None])

@@ -1,0 +1,161 @@
+"""Time-optimal contour following: task -> path -> constraints -> TOPP-RA -> plan (Section 4.2).
+
+Wherever the joint path Q' jumps (a non-tangent entry or exit), the tool must
+be at rest (Theorem 3.1, 4.21/4.22) and, by Theorem 4.1, the problem splits
+there into independent rest-to-rest sub-problems, each one TOPP-RA instance
+(Case 1). Where the path is tangent and C^1 (Case 2), the whole path is one
+instance and the speed at entry and exit is free. Splitting, rather than
+forcing sd = 0 at an interior gridpoint, also means no instance ever has an
+interior zero-velocity point, where toppra's seidel solver can end with an
+empty controllable set such as [3e-18, 0].
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+import toppra
+from scipy.optimize import linprog
+from toppra.constraint import DiscretizationType
+
+from .constraint import ContactTorqueConstraint
+from .dynamics import ForceProfile, constant_force
+from .exceptions import DynamicsError, SolverError
+from .impact import Transition, entry_impulse, is_tangent
+from .kinematics import JointPath
+from .path import ContourPath, contour_path
+from .task import Task, check_gridpoints
+from .trajectory import ContourPlan, SubProblem
+
+#: A jump |B(s+) - B(s-)| above this (relative to |B|) makes a breakpoint a rest point.
+KINK_TOLERANCE = 1e-8
+
+
+def make_gridpoints(breakpoints: np.ndarray, count: int) -> np.ndarray:
+    """``count`` gridpoints, every breakpoint among them, spread evenly by arc length.
+
+    Each piece gets a number of intervals proportional to its length (at least
+    one), by the largest-remainder rule so that the total is exact.
+    """
+    pieces = len(breakpoints) - 1
+    if count < pieces + 1:
+        raise SolverError(f"gridpoints = {count} is too few for {pieces} path pieces")
+    lengths = np.diff(breakpoints)
+    share = (count - 1 - pieces) * lengths / lengths.sum()
+    intervals = 1 + np.floor(share).astype(int)
+    remainder = count - 1 - intervals.sum()
+    intervals[np.argsort(-(share - np.floor(share)))[:remainder]] += 1
+    grid = [np.linspace(a, b, m + 1)[:-1] for a, b, m in zip(breakpoints[:-1], breakpoints[1:], intervals)]
+    return np.concatenate(grid + [breakpoints[-1:]])
+
+
+def _transitions(joint: JointPath, cartesian: ContourPath) -> list[Transition]:
+    """Entry and exit of each contact piece: tangent (4.23/4.24) or rest (4.21/4.22)."""
+    out = []
+    for s1, s2 in cartesian.contact_intervals:
+        for s, free_side in ((s1, "left"), (s2, "right")):
+            surface = cartesian.surface_at(s, "left" if free_side == "right" else "right")
+            p = cartesian.evaluate([s], 0, free_side)[0]
+            dp = cartesian.evaluate([s], 1, free_side)[0]
+            B_left = joint.evaluate([s], "left").B[0]
+            B_right = joint.evaluate([s], "right").B[0]
+            jump = np.linalg.norm(B_right - B_left) > KINK_TOLERANCE * max(1.0, np.linalg.norm(B_left))
+            out.append(Transition(s=float(s), tangent=is_tangent(surface, p, dp), rest=bool(jump)))
+    return out
+
+
+def _largest_force(constraint: ContactTorqueConstraint, path: JointPath, s: float) -> float:
+    """Largest normal force the torque limits can hold at rest at s (an LP in (sdd, f))."""
+    samples = path.evaluate([s], "right")
+    probe = ContactTorqueConstraint(constraint.torque_limit, constant_force(1.0))
+    a, _, c1 = (x[0] for x in probe.coefficients(path, samples, "right"))
+    zero = ContactTorqueConstraint(constraint.torque_limit, constant_force(0.0))
+    _, _, c0 = (x[0] for x in zero.coefficients(path, samples, "right"))
+    w = c0 - c1  # generalized contact force per newton
+    lo, hi = constraint.torque_limit[:, 0], constraint.torque_limit[:, 1]
+    # T = a u + c0 - w f within [lo, hi]; maximise f >= 0
+    A = np.vstack([np.column_stack([a, -w]), np.column_stack([-a, w])])
+    b = np.concatenate([hi - c0, c0 - lo])
+    res = linprog([0.0, -1.0], A_ub=A, b_ub=b, bounds=[(None, None), (0.0, None)], method="highs")
+    return float(res.x[1]) if res.status == 0 else 0.0
+
+
+def _diagnose(sub: SubProblem, path: JointPath, constraint: ContactTorqueConstraint) -> SolverError | DynamicsError:
+    """Turn a failed TOPP-RA instance into a clear error."""
+    X = sub.feasible_sets()
+    bad = np.flatnonzero(np.isnan(X[:, 1]) | (X[:, 1] < 0))
+    if bad.size:
+        s = float(sub.gridpoints[bad[0]])
+        p = path.cartesian.evaluate([s], 0, "right")[0]
+        asked = float(constraint.force(np.array([s]))[0]) if path.cartesian.in_contact([s])[0] else 0.0
+        held = _largest_force(constraint, path, s)
+        return DynamicsError(
+            f"the torque limits cannot hold the path at s = {s:.6g}, p = {np.round(p, 6).tolist()}, "
+            f"even at rest: {asked:g} N is asked, at most {held:.4g} N can be held there; "
+            "lower the normal force or raise the torque limits"
+        )
+    return SolverError(
+        f"TOPP-RA could not parameterize the path on [{sub.gridpoints[0]:.6g}, {sub.gridpoints[-1]:.6g}] "
+        f"with {sub.gridpoints.size} gridpoints ({sub.instance.problem_data.return_code}); try another gridpoint count"
+    )
+
+
+def plan_path(
+    joint: JointPath,
+    torque_limit: np.ndarray,
+    force: ForceProfile,
+    gridpoints: int = 1000,
+    discretization: DiscretizationType = DiscretizationType.Interpolation,
+) -> ContourPlan:
+    """Time-optimal parameterization of a joint path with contact (Problems 2 and 3)."""
+    check_gridpoints(gridpoints)
+    cartesian = joint.cartesian
+    transitions = _transitions(joint, cartesian)
+    for tr in transitions:
+        if not tr.tangent and not tr.rest:
+            raise SolverError(f"at s = {tr.s:.6g} the path is neither tangent nor kinked: impact cannot be avoided")
+    grid = make_gridpoints(cartesian.breakpoints, gridpoints)
+    cuts = [grid[0]] + [tr.s for tr in transitions if tr.rest] + [grid[-1]]
+    constraint = ContactTorqueConstraint(torque_limit, force, discretization)
+    subproblems: list[SubProblem] = []
+    start = time.perf_counter()
+    for a, b in zip(cuts[:-1], cuts[1:]):
+        sub_grid = grid[(grid >= a) & (grid <= b)]
+        sub_path = joint.restrict(a, b)
+        instance = toppra.algorithm.TOPPRA([constraint], sub_path, gridpoints=sub_grid, solver_wrapper="seidel")
+        _, sd, _, K = instance.compute_parameterization(0.0, 0.0, return_data=True)
+        sub = SubProblem(sub_grid, sd, K, instance)
+        if sd is None or not np.all(np.isfinite(sd)):
+            raise _diagnose(sub, sub_path, constraint)
+        subproblems.append(sub)
+    solve_seconds = time.perf_counter() - start
+    sd_all = np.concatenate([subproblems[0].sd] + [sub.sd[1:] for sub in subproblems[1:]])
+    plan = ContourPlan(joint, force, constraint.torque_limit, grid, sd_all, transitions, subproblems, solve_seconds)
+    # impulse (3.2) for the planned speed at each entry
+    entries = []
+    for i, tr in enumerate(plan.transitions):
+        if i % 2 == 0:
+            q = joint.evaluate([tr.s], "left").q[0]
+            p_dot = cartesian.evaluate([tr.s], 1, "left")[0] * plan.sd[int(np.argmin(np.abs(grid - tr.s)))]
+            surface = cartesian.surface_at(tr.s, "right")
+            tr = Transition(tr.s, tr.tangent, tr.rest, entry_impulse(joint.robot, surface, q, p_dot))
+        entries.append(tr)
+    plan.transitions = entries
+    return plan
+
+
+def plan_contour(task: Task, gridpoints: int | None = None) -> ContourPlan:
+    """Plan a task end to end: the paper's Problems 1-3 for any robot and surface."""
+    robot = task.load_robot()
+    if task.torque_limit.shape != (robot.nq,):
+        raise DynamicsError(
+            f"[limits] torque has {task.torque_limit.size} values for a robot with {robot.nq} joints"
+        )
+    cartesian = contour_path(
+        task.surface, task.start, task.entry, task.exit, task.end, task.approach, task.direction
+    )
+    joint = JointPath(robot, cartesian, task.q0)
+    return plan_path(
+        joint, task.torque_limit, constant_force(task.normal_force), gridpoints or task.gridpoints
+    )

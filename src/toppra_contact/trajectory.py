@@ -1,0 +1,165 @@
+r"""The planned motion: path history s(t) and everything that follows from it.
+
+TOPP-RA returns :math:`x_i = \dot s_i^2` at the gridpoints; between two
+gridpoints the path acceleration is constant, :math:`\ddot s = (x_{i+1} -
+x_i) / (2 \Delta_i)`, and the interval takes :math:`2\Delta_i / (\dot s_i +
+\dot s_{i+1})`. From s(t), the joint motion is :math:`q = Q(s)`,
+:math:`\dot q = B \dot s`, :math:`\ddot q = B \ddot s + \bar B \dot s^2` and the
+torque is (2.1) evaluated by Pinocchio's RNEA minus the contact term.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from .dynamics import ForceProfile, contact_normals, joint_torques, normal_force
+from .impact import Transition
+from .kinematics import JointPath
+
+
+@dataclass
+class SubProblem:
+    """One TOPP-RA instance between two rest points (Theorem 4.1).
+
+    Attributes:
+        gridpoints: Its gridpoints.
+        sd: Path velocities at the gridpoints.
+        controllable: toppra's controllable sets K (N+1, 2) of squared velocities.
+        instance: The toppra algorithm instance (for feasible sets and inspection).
+    """
+
+    gridpoints: np.ndarray
+    sd: np.ndarray
+    controllable: np.ndarray
+    instance: Any = field(repr=False)
+
+    def feasible_sets(self) -> np.ndarray:
+        """Feasible squared velocities X (N+1, 2): the maximum-velocity curve is X[:, 1]."""
+        return self.instance.compute_feasible_sets()
+
+
+@dataclass
+class ContourPlan:
+    """A time-optimal contour-following motion.
+
+    Attributes:
+        joint_path: Q(s) on the whole path.
+        force: Requested normal force on contact pieces.
+        torque_limit: Shape (nq, 2), lower and upper torque per joint.
+        gridpoints: Path parameters of the grid, breakpoints included.
+        sd: Path velocity at each gridpoint.
+        transitions: Entry and exit of each contact piece, in order.
+        subproblems: The TOPP-RA instances, split at rest points.
+        solve_seconds: Wall time of constraint evaluation and TOPP-RA solves.
+    """
+
+    joint_path: JointPath
+    force: ForceProfile
+    torque_limit: np.ndarray
+    gridpoints: np.ndarray
+    sd: np.ndarray
+    transitions: list[Transition]
+    subproblems: list[SubProblem]
+    solve_seconds: float = 0.0
+
+    @property
+    def sdd(self) -> np.ndarray:
+        """Constant path acceleration on each grid interval, shape (N,)."""
+        return np.diff(self.sd**2) / (2.0 * np.diff(self.gridpoints))
+
+    @property
+    def t_grid(self) -> np.ndarray:
+        """Time at each gridpoint."""
+        dt = 2.0 * np.diff(self.gridpoints) / (self.sd[:-1] + self.sd[1:])
+        return np.concatenate([[0.0], np.cumsum(dt)])
+
+    @property
+    def tf(self) -> float:
+        """Final time t_f (4.17)."""
+        return float(self.t_grid[-1])
+
+    def time_at(self, s: float) -> float:
+        """Time at which the path reaches the gridpoint s."""
+        i = int(np.argmin(np.abs(self.gridpoints - s)))
+        return float(self.t_grid[i])
+
+    @property
+    def t_entry(self) -> float:
+        return self.time_at(self.transitions[0].s)
+
+    @property
+    def t_exit(self) -> float:
+        return self.time_at(self.transitions[-1].s)
+
+    @property
+    def durations(self) -> dict[str, float]:
+        """Durations of approach, contact and retract (the paper's tau_1, tau_2, tau_3)."""
+        return {
+            "approach": self.t_entry,
+            "contact": self.t_exit - self.t_entry,
+            "retract": self.tf - self.t_exit,
+        }
+
+    def sample(self, inner: int = 3) -> dict[str, np.ndarray]:
+        """Dense samples: every gridpoint and ``inner`` points evenly in time inside each interval.
+
+        Everything is evaluated from the path and s(t), not interpolated: q = Q(s),
+        qd = B sd, qdd = B sdd + Bbar sd^2, tau from (2.1) by RNEA, and the normal
+        force as requested. Samples in an interval use that interval's piece of the
+        path (a gridpoint on a breakpoint is sampled as the start of the next piece).
+        """
+        ss, sd, u, t0 = self.gridpoints, self.sd, self.sdd, self.t_grid
+        dt = np.diff(t0)
+        frac = np.arange(inner + 1) / (inner + 1)
+        tau = dt[:, None] * frac[None, :]
+        s = (ss[:-1, None] + sd[:-1, None] * tau + 0.5 * u[:, None] * tau**2).ravel()
+        v = (sd[:-1, None] + u[:, None] * tau).ravel()
+        a = np.repeat(u, inner + 1)
+        t = (t0[:-1, None] + tau).ravel()
+        s, v, a, t = (np.append(x, y) for x, y in ((s, ss[-1]), (v, sd[-1]), (a, u[-1]), (t, t0[-1])))
+        # a sample belongs to the interval it lies in: gridpoints are evaluated as the
+        # start of their interval (right-hand limit), inner points and the end as left-hand
+        # limits, which pick the interval's own piece even if rounding puts them on its end
+        starts = np.zeros(s.size, dtype=bool)
+        starts[:-1:inner + 1] = True
+        q, B, Bbar = (np.empty((s.size, self.joint_path.dof)) for _ in range(3))
+        newtons = np.empty(s.size)
+        normals = np.empty((s.size, 3))
+        cartesian = self.joint_path.cartesian
+        for side, mask in (("right", starts), ("left", ~starts)):
+            js = self.joint_path.evaluate(s[mask], side)
+            q[mask], B[mask], Bbar[mask] = js.q, js.B, js.Bbar
+            newtons[mask] = normal_force(cartesian, self.force, s[mask], side)
+            normals[mask] = contact_normals(cartesian, s[mask], side)
+        qd = B * v[:, None]
+        qdd = B * a[:, None] + Bbar * (v**2)[:, None]
+        tau_joint = joint_torques(self.joint_path.robot, q, qd, qdd, normals, newtons)
+        return {
+            "t": t,
+            "s": s,
+            "sd": v,
+            "sdd": a,
+            "q": q,
+            "qd": qd,
+            "qdd": qdd,
+            "tau": tau_joint,
+            "normal_force": newtons,
+        }
+
+    def summary(self) -> dict[str, Any]:
+        """The plan's figures as plain JSON-able values."""
+        entry, exit = self.transitions[0], self.transitions[-1]
+        return {
+            "tf": self.tf,
+            "t_entry": self.t_entry,
+            "t_exit": self.t_exit,
+            "durations": self.durations,
+            "breakpoints": {"s1": entry.s, "s2": exit.s, "sf": float(self.gridpoints[-1])},
+            "entry": {"tangent": entry.tangent, "rest": entry.rest, "impulse": entry.impulse},
+            "exit": {"tangent": exit.tangent, "rest": exit.rest},
+            "gridpoints": int(self.gridpoints.size),
+            "solve_seconds": self.solve_seconds,
+        }

@@ -1,0 +1,32 @@
+"""Shared fixtures: the paper's SIGMA tasks and their plans (computed once per session)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+from toppra_contact import load_task, plan_contour
+
+ROOT = Path(__file__).resolve().parents[1]
+SIGMA = ROOT / "robots" / "sigma"
+
+
+@pytest.fixture(scope="session")
+def case1_task():
+    return load_task(SIGMA / "case1.toml")
+
+
+@pytest.fixture(scope="session")
+def case2_task():
+    return load_task(SIGMA / "case2.toml")
+
+
+@pytest.fixture(scope="session")
+def case1_plan(case1_task):
+    return plan_contour(case1_task)
+
+
+@pytest.fixture(scope="session")
+def case2_plan(case2_task):
+    return plan_contour(case2_task)

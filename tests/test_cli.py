@@ -1,0 +1,102 @@
+"""The ``toppra-contact plan`` command line: JSON, the --out arrays, and bad input."""
+
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from .conftest import SIGMA
+
+CLI = [sys.executable, "-m", "toppra_contact.cli"]
+
+
+def run(*args):
+    return subprocess.run(CLI + [str(a) for a in args], capture_output=True, text=True)
+
+
+def test_json_summary_has_the_promised_keys():
+    res = run("plan", SIGMA / "case2.toml", "--json", "--gridpoints", 400)
+    assert res.returncode == 0, res.stderr
+    out = json.loads(res.stdout)
+    for key in ("tf", "t_entry", "t_exit", "gridpoints", "solve_seconds"):
+        assert key in out
+    assert set(out["durations"]) == {"approach", "contact", "retract"}
+    assert set(out["entry"]) >= {"tangent", "rest", "impulse"} and set(out["exit"]) >= {"tangent", "rest"}
+    assert out["gridpoints"] == 400 and out["entry"]["tangent"] is True
+    assert sum(out["durations"].values()) == pytest.approx(out["tf"], rel=1e-12)
+
+
+def test_human_summary():
+    res = run("plan", SIGMA / "case1.toml", "--gridpoints", 300)
+    assert res.returncode == 0 and "tf =" in res.stdout and "at rest" in res.stdout
+
+
+@pytest.mark.parametrize("case", ["case1", "case2"])
+def test_out_arrays_obey_pinocchio_dynamics(tmp_path, case):
+    out = tmp_path / "plan.npz"
+    assert run("plan", SIGMA / f"{case}.toml", "--out", out, "--gridpoints", 600).returncode == 0
+    d = np.load(out)
+    n = d["t"].size
+    assert n == 4 * 599 + 1
+    for key in ("s", "sd", "sdd", "normal_force"):
+        assert d[key].shape == (n,)
+    for key in ("q", "qd", "qdd", "tau"):
+        assert d[key].shape == (n, 2)
+    model = pin.buildModelFromUrdf(str(SIGMA / "sigma.urdf"))
+    data = model.createData()
+    fid = model.getFrameId("tool")
+    for i in range(0, n, 7):
+        q = d["q"][i]
+        pin.framesForwardKinematics(model, data, q)
+        p = data.oMf[fid].translation
+        J = pin.computeFrameJacobian(model, data, q, fid, pin.LOCAL_WORLD_ALIGNED)[:3]
+        normal = np.array([p[0], p[1] - 1.5, 0.0]) / 0.5
+        expected = pin.rnea(model, data, q, d["qd"][i], d["qdd"][i]) - J.T @ normal * d["normal_force"][i]
+        np.testing.assert_allclose(d["tau"][i], expected, atol=1e-12)
+    # consistency of the time law: integrate sd over t to get s back
+    s_int = d["s"][0] + np.concatenate([[0], np.cumsum(0.5 * (d["sd"][1:] + d["sd"][:-1]) * np.diff(d["t"]))])
+    np.testing.assert_allclose(s_int, d["s"], atol=1e-4)
+    assert np.abs(d["tau"]).max() <= 1 + 1e-6
+
+
+def _task(tmp_path, replace=None, drop=None):
+    text = (SIGMA / "case1.toml").read_text().replace('urdf = "sigma.urdf"', f'urdf = "{SIGMA / "sigma.urdf"}"')
+    for old, new in (replace or {}).items():
+        assert old in text
+        text = text.replace(old, new)
+    if drop:
+        text = "\n".join(line for line in text.splitlines() if not line.startswith(drop))
+    path = tmp_path / "task.toml"
+    path.write_text(text)
+    return path
+
+
+@pytest.mark.parametrize(
+    "change, message",
+    [
+        (dict(replace={"entry = [0.1303, 1.0173, 0.0]": "entry = [0.1303, 1.05, 0.0]"}), "entry point"),
+        (dict(replace={"normal_force = 1.0": "normal_force = 2.0"}), "at most 1.2"),
+        (dict(drop="radius"), "missing key 'radius'"),
+        (dict(drop="start"), "missing key 'start'"),
+        (dict(replace={"gridpoints = 1000": "gridpoints = 3"}), "gridpoints"),
+        (dict(replace={'kind = "cylinder"': 'kind = "torus"'}), "torus"),
+        (dict(replace={"radius = 0.5": "radius = 0.5\ncolour = 3"}), "colour"),
+    ],
+)
+def test_bad_input_exits_2_with_one_line(tmp_path, change, message):
+    res = run("plan", _task(tmp_path, **change))
+    assert res.returncode == 2
+    lines = res.stderr.strip().splitlines()
+    assert len(lines) == 1 and message in lines[0] and "Traceback" not in res.stderr
+
+
+def test_missing_file_and_bad_toml(tmp_path):
+    res = run("plan", tmp_path / "nope.toml")
+    assert res.returncode == 2 and "cannot read" in res.stderr
+    bad = tmp_path / "bad.toml"
+    bad.write_text("[robot\nurdf = 1")
+    res = run("plan", bad)
+    assert res.returncode == 2 and "not valid TOML" in res.stderr and len(res.stderr.strip().splitlines()) == 1

@@ -1,0 +1,60 @@
+"""The contact torque constraint against the paper's closed forms (5.14)-(5.16), (5.19)-(5.21)."""
+
+import numpy as np
+import pytest
+from toppra.constraint import DiscretizationType
+
+from toppra_contact import ContactTorqueConstraint, JointPath, Robot, constant_force, contour_path
+
+from .conftest import SIGMA
+from .test_path import CIRCLE, P0, P1, P2
+
+
+@pytest.fixture(scope="module")
+def robot():
+    return Robot.from_urdf(SIGMA / "sigma.urdf", "tool")
+
+
+def paper_torque(path, s, side, sdd, x):
+    """T from (5.14)-(5.16) and (5.19)-(5.21): T = P' sdd + P'' sd^2 - D^T lambda u (M = I, F = 0)."""
+    k = int(path.segment_index(np.array([s]), side)[0])
+    dp, ddp = path.segments[k](s, 1)[0][:2], path.segments[k](s, 2)[0][:2]
+    T = dp * sdd + ddp * x
+    if path.surfaces[k] is not None:
+        p = path.segments[k](s)[0]
+        T -= np.array([2 * p[0], 2 * (p[1] - 1.5)])  # lambda = 1, |D| = 1 on the circle
+    return T
+
+
+@pytest.mark.parametrize("approach", ["line", "quadratic"])
+def test_coefficients_match_closed_form_on_both_sides_of_breakpoints(robot, approach):
+    cart = contour_path(CIRCLE, P0, P1, P2, None, approach, "ccw")
+    joint = JointPath(robot, cart)
+    con = ContactTorqueConstraint([1.0, 1.0], constant_force(1.0), DiscretizationType.Collocation)
+    _, s1, s2, sf = cart.breakpoints
+    for s in (0.1, s1, 0.5, s2, 0.8):
+        for side in ("left", "right"):
+            a, b, c = (x[0] for x in con.coefficients(joint, joint.evaluate([s], side), side))
+            for sdd, x in ((0.3, 0.0), (-0.2, 0.5)):
+                np.testing.assert_allclose(a * sdd + b * x + c, paper_torque(cart, s, side, sdd, x), atol=1e-12)
+
+
+def test_interpolation_rows_use_left_limits_at_breakpoints(robot):
+    cart = contour_path(CIRCLE, P0, P1, P2, None, "quadratic", "ccw")
+    joint = JointPath(robot, cart)
+    con = ContactTorqueConstraint([1.0, 1.0], constant_force(1.0))
+    _, s1, s2, sf = cart.breakpoints
+    grid = np.array([0.0, 0.2, s1, 0.5, s2, sf])
+    a, b, c, F, g, _, _ = con.compute_constraint_params(joint, grid)
+    assert a.shape == (6, 4) and F.shape == (8, 4)
+    # row 1 ends at s1: its second half is the free side (no contact force: c = 0)
+    np.testing.assert_allclose(c[1, 2:], 0.0, atol=1e-15)
+    # row 2 starts at s1 on the contact side: c = -D^T lambda
+    p1 = cart.evaluate([s1])[0]
+    np.testing.assert_allclose(c[2, :2], -np.array([2 * p1[0], 2 * (p1[1] - 1.5)]), atol=1e-12)
+    # row 3 ends at s2 on the contact side, row 4 starts there on the free side
+    assert np.linalg.norm(c[3, 2:]) == pytest.approx(1.0)
+    np.testing.assert_allclose(c[4, :2], 0.0, atol=1e-15)
+    # second-half a includes 2 delta b (x_i+1 = x_i + 2 delta u_i)
+    a_end, b_end, _ = (x[0] for x in con.coefficients(joint, joint.evaluate([s1], "left"), "left"))
+    np.testing.assert_allclose(a[1, 2:], a_end + 2 * (s1 - 0.2) * b_end, atol=1e-12)

@@ -1,0 +1,94 @@
+"""Path planning of Section 5.1: the coefficients (5.8) and (5.12), and (4.1)-(4.3).
+
+The paper prints its coefficients rounded to 3-5 significant digits, and they
+are not mutually consistent beyond about 1e-3: its arc x = 0.5 cos(2s - 2)
+puts the entry at angle -1.3072 while its rounded entry point (0.1303, 1.0173)
+lies at -1.3069, and its e6 = -1.2104 disagrees with the other e_i by 6e-4
+(x(1) = e1 + e2 + e3 = 0.3999, y(1) = 0.8001). We check every coefficient to
+1e-3 absolute, which is a few units of each last printed digit.
+"""
+
+import numpy as np
+import pytest
+
+from toppra_contact import Cylinder, GeometryError, contour_path
+
+CIRCLE = Cylinder([0.0, 1.5, 0.0], [0.0, 0.0, 1.0], 0.5)
+P0, P1, P2 = [0.4, 0.8, 0.0], [0.1303, 1.0173, 0.0], [0.3716, 1.1654, 0.0]
+PAPER_TOL = 1e-3
+
+
+def build(approach):
+    return contour_path(CIRCLE, P0, P1, P2, None, approach, "ccw")
+
+
+def test_line_path_coefficients_5_8():
+    path = build("line")
+    s0, s1, s2, sf = path.breakpoints
+    first, arc, last = path.segments
+    assert s1 == pytest.approx(0.3464, abs=PAPER_TOL)
+    assert s2 == pytest.approx(0.6335, abs=PAPER_TOL)
+    (a2, a4, _), (a1, a3, _) = first.coeffs
+    (c2, c4, _), (c1, c3, _) = last.coeffs
+    np.testing.assert_allclose([a1, a2, a3, a4], [-0.7788, 0.4, 0.6273, 0.8], atol=PAPER_TOL)
+    np.testing.assert_allclose([c1, c2, c3, c4], [0.0776, 0.3224, -0.997, 1.797], atol=PAPER_TOL)
+    # unit speed everywhere (the normality condition of Section 5.1)
+    s = np.linspace(0, sf, 1001)
+    np.testing.assert_allclose(np.linalg.norm(path(s, 1), axis=1), 1.0, atol=1e-12)
+    # the arc is (5.6): x = 0.5 cos(theta), y = 1.5 + 0.5 sin(theta), theta = 2 s + const
+    ss = np.linspace(s1, s2, 101)
+    theta = np.arctan2(path(ss)[:, 1] - 1.5, path(ss)[:, 0])
+    np.testing.assert_allclose(np.diff(theta) / np.diff(ss), 2.0, rtol=1e-9)
+    assert theta[0] == pytest.approx(2 * 0.3464 - 2, abs=1e-3)
+
+
+def test_quadratic_path_coefficients_5_12():
+    path = build("quadratic")
+    first, _, last = path.segments
+    d3, d2, d1 = first.coeffs[:, 0]
+    d6, d5, d4 = first.coeffs[:, 1]
+    e3, e2, e1 = last.coeffs[:, 0]
+    e6, e5, e4 = last.coeffs[:, 1]
+    np.testing.assert_allclose([d1, d2, d3, d4, d5, d6], [5.036, -2.5231, 0.4, -1.0589, 0.994, 0.8], atol=PAPER_TOL)
+    np.testing.assert_allclose([e1, e2, e3, e4, e5, e6], [-1.614, 2.7139, -0.7, -4.7475, 6.758, -1.2104], atol=PAPER_TOL)
+
+
+@pytest.mark.parametrize("approach", ["line", "quadratic"])
+def test_free_and_contact_conditions_4_1_to_4_3(approach):
+    path = build(approach)
+    s0, s1, s2, sf = path.breakpoints
+    free1 = np.linspace(0, s1, 2001)[:-1]
+    free2 = np.linspace(s2, sf, 2001)[1:]
+    contact = np.linspace(s1, s2, 2001)
+    assert CIRCLE.phi(path(free1)).min() > 0.0
+    assert CIRCLE.phi(path(free2)).min() > 0.0
+    np.testing.assert_allclose(CIRCLE.phi(path(contact)), 0.0, atol=1e-14)
+    np.testing.assert_allclose(path.evaluate([0.0])[0], P0)
+    np.testing.assert_allclose(path.evaluate([sf], 0, "left")[0], P0, atol=1e-15)
+
+
+def test_tangent_entry_and_exit_for_quadratic_only():
+    for approach, tangent in (("line", False), ("quadratic", True)):
+        path = build(approach)
+        _, s1, s2, _ = path.breakpoints
+        d1 = CIRCLE.gradient(path.evaluate([s1])[0]) @ path.evaluate([s1], 1, "left")[0]
+        d2 = CIRCLE.gradient(path.evaluate([s2])[0]) @ path.evaluate([s2], 1, "right")[0]
+        assert (abs(d1) < 1e-12) == tangent and (abs(d2) < 1e-12) == tangent
+
+
+def test_paper_points_are_projected_and_far_points_rejected():
+    # the paper's rounded entry lies 2e-5 inside the circle; it is projected onto it
+    assert CIRCLE.phi(np.array(P1)) < 0
+    path = build("line")
+    assert CIRCLE.phi(path.evaluate([path.breakpoints[1]])[0]) == pytest.approx(0.0, abs=1e-15)
+    with pytest.raises(GeometryError, match="entry point .* from the surface"):
+        contour_path(CIRCLE, P0, [0.1303, 1.0, 0.0], P2)
+    with pytest.raises(GeometryError, match="exit point"):
+        contour_path(CIRCLE, P0, P1, [0.3716, 1.17, 0.0])
+
+
+def test_direction_changes_the_arc():
+    ccw, cw = build("line"), contour_path(CIRCLE, P0, P1, P2, None, "line", "cw")
+    arc_ccw = ccw.breakpoints[2] - ccw.breakpoints[1]
+    arc_cw = cw.breakpoints[2] - cw.breakpoints[1]
+    assert arc_ccw + arc_cw == pytest.approx(2 * np.pi * 0.5, rel=1e-12)
