@@ -7,6 +7,7 @@ surface with a prescribed normal force, free retract), impact-free entry
 acceleration, solved by TOPP-RA.
 """
 
+from .checks import check_plan
 from .constraint import ContactTorqueConstraint
 from .dynamics import constant_force
 from .exceptions import (
@@ -18,10 +19,13 @@ from .exceptions import (
     TaskError,
     ToppraContactError,
 )
+from .figures import plot_plan
+from .impact import ImpactWarning
 from .kinematics import JointPath
 from .path import ContourPath, contour_path
 from .planner import plan_contour, plan_path
 from .robot import Robot
+from .simulate import Simulation, simulate_plan
 from .surfaces import Cylinder, Surface
 from .task import Task, load_task, parse_task
 from .trajectory import ContourPlan
@@ -33,19 +37,24 @@ __all__ = [
     "Cylinder",
     "DynamicsError",
     "GeometryError",
+    "ImpactWarning",
     "JointPath",
     "KinematicsError",
     "Robot",
     "RobotError",
+    "Simulation",
     "SolverError",
     "Surface",
     "Task",
     "TaskError",
     "ToppraContactError",
+    "check_plan",
     "constant_force",
     "contour_path",
     "load_task",
     "parse_task",
     "plan_contour",
     "plan_path",
+    "plot_plan",
+    "simulate_plan",
 ]

@@ -1,6 +1,8 @@
 """The ``toppra-contact`` command line.
 
-``toppra-contact plan TASK.toml [--gridpoints N] [--json] [--out FILE.npz]``
+``toppra-contact plan TASK.toml [--gridpoints N] [--json] [--out FILE.npz] [--plot DIR] [--no-rest]``
+
+``toppra-contact verify TASK.toml [--gridpoints N] [--json] [--plot DIR] [--no-rest] [--substeps M] [--baumgarte W]``
 
 Bad input prints one line on stderr and exits with status 2; only a bug gives
 a traceback.
@@ -12,13 +14,17 @@ import argparse
 import json
 import logging
 import sys
+import warnings
 from pathlib import Path
 from typing import Sequence
 
 import numpy as np
 
+from .checks import check_plan
 from .exceptions import ToppraContactError
+from .figures import plot_plan
 from .planner import plan_contour
+from .simulate import DEFAULT_BAUMGARTE, DEFAULT_SUBSTEPS, Simulation, simulate_plan
 from .task import load_task
 from .trajectory import ContourPlan
 
@@ -38,7 +44,39 @@ def _parser() -> argparse.ArgumentParser:
     plan.add_argument("--gridpoints", type=int, help="override [solver] gridpoints")
     plan.add_argument("--json", action="store_true", help="print one JSON object on stdout")
     plan.add_argument("--out", type=Path, help="write densely sampled arrays to this .npz file")
+    verify = commands.add_parser("verify", help="plan, then simulate the plan's torques on the constrained robot")
+    verify.add_argument("task", type=Path, help="task file (TOML)")
+    verify.add_argument("--gridpoints", type=int, help="override [solver] gridpoints")
+    verify.add_argument("--json", action="store_true", help="print one JSON object on stdout")
+    verify.add_argument(
+        "--substeps", type=_positive_int, default=DEFAULT_SUBSTEPS,
+        help=f"RK4 steps per interval of the plan's time grid (default {DEFAULT_SUBSTEPS})",
+    )
+    verify.add_argument(
+        "--baumgarte", type=_non_negative, default=DEFAULT_BAUMGARTE,
+        help=f"Baumgarte omega (1/s) on the contact constraint, 0 = off (default {DEFAULT_BAUMGARTE:g})",
+    )
+    for sub in (plan, verify):
+        sub.add_argument("--plot", type=Path, metavar="DIR", help="write the plan's figures (PNG) into DIR")
+        sub.add_argument(
+            "--no-rest", action="store_true",
+            help="do not stop where the path has a kink (impact analysis: the plan violates Theorem 3.1)",
+        )
     return parser
+
+
+def _positive_int(text: str) -> int:
+    value = int(text)
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"must be a positive integer, got {text}")
+    return value
+
+
+def _non_negative(text: str) -> float:
+    value = float(text)
+    if not value >= 0.0:
+        raise argparse.ArgumentTypeError(f"must be a number >= 0, got {text}")
+    return value
 
 
 def format_summary(plan: ContourPlan, name: str) -> str:
@@ -60,17 +98,88 @@ def format_summary(plan: ContourPlan, name: str) -> str:
     )
 
 
-def _plan(args: argparse.Namespace) -> int:
+def format_checks(checks: dict) -> str:
+    """One line on the dense checks of a plan."""
+    return (
+        f"  dense checks on {checks['dense_samples']} samples: max |T|/limit {checks['max_torque_ratio']:.6f}, "
+        f"max |phi| in contact {checks['max_contact_error']:.2g}, "
+        f"normal force error {checks['contact_force_error']:.2g} (relative)"
+    )
+
+
+def format_simulation(report: dict, name: str) -> str:
+    """A short human-readable account of a simulation against its plan."""
+    integ = report["integrator"]
+    omega = integ["baumgarte_omega"]
+    entries = "; ".join(
+        f"t = {e['t']:.4f} s: xi = {e['impulse']:.4g} ((3.2) gives {e['impulse_formula']:.4g})"
+        for e in report["entries"]
+    ) or "none"
+    lost = f"yes, from t = {report['contact_lost_at']:.4f} s" if report["contact_lost"] else "no"
+    return "\n".join(
+        [
+            f"{name}: simulated with RK4, {integ['steps_per_interval']} steps per plan interval "
+            f"(largest step {integ['max_step']:.3g} s), feed-forward torques only",
+            "  constraint drift: " + (f"Baumgarte, omega = {omega:g} 1/s" if omega > 0 else "not stabilised")
+            + " (the force below is the exact multiplier, without that term)",
+            f"  max deviation from the planned path  {report['max_path_deviation']:.3g} m "
+            f"(joints {report['max_joint_deviation']:.3g})",
+            f"  max |phi| in contact                 {report['max_contact_error']:.3g}",
+            f"  normal force in contact              {report['min_normal_force']:.6g} .. {report['max_normal_force']:.6g} N, "
+            f"largest relative error {report['contact_force_error']:.3g}",
+            f"  contact lost (lambda < 0)            {lost}",
+            f"  impacts at entry                     {entries}",
+        ]
+    )
+
+
+def _plan_task(args: argparse.Namespace) -> ContourPlan:
+    """Load and plan, printing the planner's warnings (e.g. --no-rest) on stderr."""
     task = load_task(args.task)
-    plan = plan_contour(task, args.gridpoints)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        plan = plan_contour(task, args.gridpoints, rest_at_kinks=not args.no_rest)
+    for warning in caught:
+        print(f"toppra-contact: warning: {warning.message}", file=sys.stderr)
+    return plan
+
+
+def _figures(plan: ContourPlan, directory: Path | None, simulation: Simulation | None = None) -> list[str]:
+    if directory is None:
+        return []
+    return [str(fig.path) for fig in plot_plan(plan, directory, simulation).values()]
+
+
+def _plan(args: argparse.Namespace) -> int:
+    plan = _plan_task(args)
+    samples = plan.sample()
     if args.out is not None:
-        np.savez(args.out, **plan.sample())
+        np.savez(args.out, **samples)
+    checks = check_plan(plan, samples)
+    figures = _figures(plan, args.plot)
     if args.json:
-        print(json.dumps(plan.summary()))
+        print(json.dumps({**plan.summary(), **checks, **({"figures": figures} if figures else {})}))
     else:
         print(format_summary(plan, str(args.task)))
+        print(format_checks(checks))
         if args.out is not None:
             print(f"  samples written to {args.out}")
+        for path in figures:
+            print(f"  figure {path}")
+    return 0
+
+
+def _verify(args: argparse.Namespace) -> int:
+    plan = _plan_task(args)
+    simulation = simulate_plan(plan, args.substeps, args.baumgarte)
+    report = simulation.report()
+    figures = _figures(plan, args.plot, simulation)
+    if args.json:
+        print(json.dumps({**report, "plan": plan.summary(), **({"figures": figures} if figures else {})}))
+    else:
+        print(format_simulation(report, str(args.task)))
+        for path in figures:
+            print(f"  figure {path}")
     return 0
 
 
@@ -78,7 +187,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = _parser().parse_args(argv)
     logging.getLogger("toppra").setLevel(logging.ERROR)  # its retries are not the user's business
     try:
-        return _plan(args)
+        return _verify(args) if args.command == "verify" else _plan(args)
     except ToppraContactError as exc:
         print(f"toppra-contact: error: {exc}", file=sys.stderr)
         return EXIT_INPUT

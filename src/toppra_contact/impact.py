@@ -43,7 +43,11 @@ def entry_impulse(robot: Robot, surface: Surface, q: np.ndarray, p_dot: np.ndarr
             "move its contact point along the surface normal there (singular configuration)"
         )
     D = surface.gradient(robot.frame_position(q))
-    return float(-(D @ p_dot) / gain)
+    return float(-(D @ p_dot) / gain) + 0.0  # + 0.0: no "-0" for an entry at rest
+
+
+class ImpactWarning(UserWarning):
+    """A plan that goes through a non-tangent entry or a kink without stopping (Theorem 3.1)."""
 
 
 @dataclass(frozen=True)

@@ -13,6 +13,7 @@ empty controllable set such as [3e-18, 0].
 from __future__ import annotations
 
 import time
+import warnings
 
 import numpy as np
 import toppra
@@ -22,7 +23,7 @@ from toppra.constraint import DiscretizationType
 from .constraint import ContactTorqueConstraint
 from .dynamics import ForceProfile, constant_force
 from .exceptions import DynamicsError, SolverError
-from .impact import Transition, entry_impulse, is_tangent
+from .impact import ImpactWarning, Transition, entry_impulse, is_tangent
 from .kinematics import JointPath
 from .path import ContourPath, contour_path
 from .task import Task, check_gridpoints
@@ -107,14 +108,24 @@ def plan_path(
     force: ForceProfile,
     gridpoints: int = 1000,
     discretization: DiscretizationType = DiscretizationType.Interpolation,
+    rest_at_kinks: bool = True,
 ) -> ContourPlan:
-    """Time-optimal parameterization of a joint path with contact (Problems 2 and 3)."""
+    """Time-optimal parameterization of a joint path with contact (Problems 2 and 3).
+
+    With ``rest_at_kinks=False`` the plan does not stop where Q' jumps: the
+    speed is free there as at a tangent entry. Such a plan violates Theorem 3.1
+    (an impact xi of (3.2) at a non-tangent entry, a velocity jump no finite
+    torque makes); it is for impact analysis, and an :class:`ImpactWarning` says so.
+    """
     check_gridpoints(gridpoints)
     cartesian = joint.cartesian
     transitions = _transitions(joint, cartesian)
     for tr in transitions:
         if not tr.tangent and not tr.rest:
             raise SolverError(f"at s = {tr.s:.6g} the path is neither tangent nor kinked: impact cannot be avoided")
+    kinks = [tr.s for tr in transitions if tr.rest]
+    if not rest_at_kinks:
+        transitions = [Transition(tr.s, tr.tangent, False) for tr in transitions]
     grid = make_gridpoints(cartesian.breakpoints, gridpoints)
     cuts = [grid[0]] + [tr.s for tr in transitions if tr.rest] + [grid[-1]]
     constraint = ContactTorqueConstraint(torque_limit, force, discretization)
@@ -142,11 +153,29 @@ def plan_path(
             tr = Transition(tr.s, tr.tangent, tr.rest, entry_impulse(joint.robot, surface, q, p_dot))
         entries.append(tr)
     plan.transitions = entries
+    for i, tr in enumerate(entries):
+        if tr.s in kinks and not rest_at_kinks:
+            impact = f", an impact with impulse xi = {tr.impulse:.4g} (3.2)" if i % 2 == 0 else ""
+            warnings.warn(
+                f"planned without rest at the kink s = {tr.s:.6g}: sd = {_speed(plan, tr.s):.4g} there, so "
+                f"the joint velocity B sd jumps, which no finite torque does{impact} (Theorem 3.1); "
+                "use this plan for impact analysis only",
+                ImpactWarning,
+                stacklevel=2,
+            )
     return plan
 
 
-def plan_contour(task: Task, gridpoints: int | None = None) -> ContourPlan:
-    """Plan a task end to end: the paper's Problems 1-3 for any robot and surface."""
+def _speed(plan: ContourPlan, s: float) -> float:
+    """Planned path speed sd at the gridpoint s."""
+    return float(plan.sd[int(np.argmin(np.abs(plan.gridpoints - s)))])
+
+
+def plan_contour(task: Task, gridpoints: int | None = None, rest_at_kinks: bool = True) -> ContourPlan:
+    """Plan a task end to end: the paper's Problems 1-3 for any robot and surface.
+
+    ``rest_at_kinks=False``: see :func:`plan_path` (impact analysis only).
+    """
     robot = task.load_robot()
     if task.torque_limit.shape != (robot.nq,):
         raise DynamicsError(
@@ -157,5 +186,9 @@ def plan_contour(task: Task, gridpoints: int | None = None) -> ContourPlan:
     )
     joint = JointPath(robot, cartesian, task.q0)
     return plan_path(
-        joint, task.torque_limit, constant_force(task.normal_force), gridpoints or task.gridpoints
+        joint,
+        task.torque_limit,
+        constant_force(task.normal_force),
+        gridpoints or task.gridpoints,
+        rest_at_kinks=rest_at_kinks,
     )

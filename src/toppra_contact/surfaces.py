@@ -18,6 +18,10 @@ from .exceptions import GeometryError
 from .segments import HelixSegment, Segment
 
 
+#: Relative step of the central differences in :meth:`Surface.hessian`.
+HESSIAN_STEP = 1e-5
+
+
 class Surface(abc.ABC):
     """A constraint surface :math:`\\phi(p) = 0` bounding free space :math:`\\phi(p) > 0`."""
 
@@ -38,6 +42,19 @@ class Surface(abc.ABC):
         self, entry: np.ndarray, exit: np.ndarray, direction: str, s_start: float
     ) -> Segment:
         """Unit-speed curve on the surface from ``entry`` (at ``s_start``) to ``exit``."""
+
+    def hessian(self, p: np.ndarray) -> np.ndarray:
+        """Second derivative :math:`\\partial^2\\phi/\\partial p^2` at a point (3,), shape (3, 3).
+
+        It enters the constraint drift :math:`\\dot p^T \\nabla^2\\phi\\, \\dot p` of the
+        constrained dynamics. This default differentiates :meth:`gradient` by central
+        differences, exact up to rounding when :math:`\\phi` is quadratic; surfaces
+        override it with the closed form.
+        """
+        p = np.asarray(p, dtype=float)
+        h = HESSIAN_STEP * max(1.0, float(np.linalg.norm(p)))
+        steps = h * np.eye(3)
+        return (self.gradient(p + steps) - self.gradient(p - steps)).T / (2.0 * h)
 
     def distance(self, p: np.ndarray) -> float:
         """Euclidean distance from ``p`` to the surface."""
@@ -84,6 +101,9 @@ class Cylinder(Surface):
 
     def gradient(self, p: np.ndarray) -> np.ndarray:
         return 2.0 * self._radial(p)
+
+    def hessian(self, p: np.ndarray) -> np.ndarray:
+        return 2.0 * (np.eye(3) - np.outer(self.axis, self.axis))
 
     def project(self, p: np.ndarray) -> np.ndarray:
         rho = self._radial(p)

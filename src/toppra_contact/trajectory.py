@@ -103,42 +103,45 @@ class ContourPlan:
             "retract": self.tf - self.t_exit,
         }
 
-    def sample(self, inner: int = 3) -> dict[str, np.ndarray]:
-        """Dense samples: every gridpoint and ``inner`` points evenly in time inside each interval.
+    def states(self, interval: np.ndarray, fraction: np.ndarray) -> dict[str, np.ndarray]:
+        """The planned motion at times t_i + f (t_i+1 - t_i), for interval i and fraction f in [0, 1].
 
-        Everything is evaluated from the path and s(t), not interpolated: q = Q(s),
-        qd = B sd, qdd = B sdd + Bbar sd^2, tau from (2.1) by RNEA, and the normal
-        force as requested. Samples in an interval use that interval's piece of the
-        path (a gridpoint on a breakpoint is sampled as the start of the next piece).
+        Everything is evaluated from the path and s(t), not interpolated: with
+        tau = f dt_i, s = s_i + sd_i tau + u_i tau^2 / 2 and sd = sd_i + u_i tau,
+        q = Q(s), qd = B sd, qdd = B u_i + Bbar sd^2, tau from (2.1) by RNEA, and
+        the normal force as requested. Each sample uses its own interval's piece
+        of the path and its own u_i: f = 0 is the interval's start (a right-hand
+        limit), f > 0 a left-hand limit, so f = 1 is the interval's end, before
+        any jump of the torque at a switching point or breakpoint.
         """
-        ss, sd, u, t0 = self.gridpoints, self.sd, self.sdd, self.t_grid
-        dt = np.diff(t0)
-        frac = np.arange(inner + 1) / (inner + 1)
-        tau = dt[:, None] * frac[None, :]
-        s = (ss[:-1, None] + sd[:-1, None] * tau + 0.5 * u[:, None] * tau**2).ravel()
-        v = (sd[:-1, None] + u[:, None] * tau).ravel()
-        a = np.repeat(u, inner + 1)
-        t = (t0[:-1, None] + tau).ravel()
-        s, v, a, t = (np.append(x, y) for x, y in ((s, ss[-1]), (v, sd[-1]), (a, u[-1]), (t, t0[-1])))
-        # a sample belongs to the interval it lies in: gridpoints are evaluated as the
-        # start of their interval (right-hand limit), inner points and the end as left-hand
-        # limits, which pick the interval's own piece even if rounding puts them on its end
-        starts = np.zeros(s.size, dtype=bool)
-        starts[:-1:inner + 1] = True
+        i = np.asarray(interval, dtype=int).reshape(-1)
+        f = np.broadcast_to(np.asarray(fraction, dtype=float), i.shape)
+        ss, u = self.gridpoints, self.sdd
+        sd0 = self.sd[i]
+        tau = f * np.diff(self.t_grid)[i]
+        # clip: rounding must not carry a sample past its interval's end (a breakpoint, maybe)
+        s = np.clip(ss[i] + sd0 * tau + 0.5 * u[i] * tau**2, ss[i], ss[i + 1])
+        v = sd0 + u[i] * tau
+        a = u[i]
+        starts = f == 0.0
         q, B, Bbar = (np.empty((s.size, self.joint_path.dof)) for _ in range(3))
         newtons = np.empty(s.size)
         normals = np.empty((s.size, 3))
+        contact = np.empty(s.size, dtype=bool)
         cartesian = self.joint_path.cartesian
         for side, mask in (("right", starts), ("left", ~starts)):
+            if not mask.any():
+                continue
             js = self.joint_path.evaluate(s[mask], side)
             q[mask], B[mask], Bbar[mask] = js.q, js.B, js.Bbar
             newtons[mask] = normal_force(cartesian, self.force, s[mask], side)
             normals[mask] = contact_normals(cartesian, s[mask], side)
+            contact[mask] = cartesian.in_contact(s[mask], side)
         qd = B * v[:, None]
         qdd = B * a[:, None] + Bbar * (v**2)[:, None]
         tau_joint = joint_torques(self.joint_path.robot, q, qd, qdd, normals, newtons)
         return {
-            "t": t,
+            "t": self.t_grid[i] + tau,
             "s": s,
             "sd": v,
             "sdd": a,
@@ -147,7 +150,21 @@ class ContourPlan:
             "qdd": qdd,
             "tau": tau_joint,
             "normal_force": newtons,
+            "in_contact": contact,
         }
+
+    def sample(self, inner: int = 3) -> dict[str, np.ndarray]:
+        """Dense samples: every gridpoint and ``inner`` points evenly in time inside each interval.
+
+        See :meth:`states`; a gridpoint is sampled as the start of its interval (a
+        gridpoint on a breakpoint as the start of the next piece), the last one as
+        the end of the last interval.
+        """
+        n = self.gridpoints.size - 1
+        frac = np.arange(inner + 1) / (inner + 1)
+        interval = np.append(np.repeat(np.arange(n), inner + 1), n - 1)
+        fraction = np.append(np.tile(frac, n), 1.0)
+        return self.states(interval, fraction)
 
     def summary(self) -> dict[str, Any]:
         """The plan's figures as plain JSON-able values."""

@@ -1,0 +1,89 @@
+"""Dense checks in every plan, and the ``verify`` / ``--no-rest`` command line."""
+
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from toppra_contact import check_plan
+
+from .conftest import SIGMA
+
+CLI = [sys.executable, "-m", "toppra_contact.cli"]
+
+
+def run(*args):
+    return subprocess.run(CLI + [str(a) for a in args], capture_output=True, text=True)
+
+
+@pytest.mark.parametrize("case", ["case1", "case2"])
+def test_plan_json_has_the_dense_checks(case):
+    """A time-optimal plan saturates a limit: max |T|/limit is 1 within toppra's margin (1e-6);
+    the tool is on the circle (|phi| <= 1e-12) and the torques hold the force (1e-9)."""
+    res = run("plan", SIGMA / f"{case}.toml", "--json", "--gridpoints", 400)
+    assert res.returncode == 0, res.stderr
+    out = json.loads(res.stdout)
+    assert 1.0 - 1e-6 <= out["max_torque_ratio"] <= 1.0 + 1e-6
+    assert out["max_contact_error"] <= 1e-12 and out["contact_error_measure"] == "phi"
+    assert out["max_contact_distance"] <= 1e-12
+    assert out["contact_force_error"] <= 1e-9
+    assert out["dense_samples"] == 4 * 399 + 1
+
+
+def test_dense_checks_catch_violations(case2_plan):
+    """The checks can fail: halved limits double the ratio, a tool moved 1 mm off the circle gives
+    the |phi| of (5.2) there, a requested force 10 % above what the torques hold gives 0.1 / 1.1."""
+    samples = case2_plan.sample()
+    base = check_plan(case2_plan, samples)
+    limit = case2_plan.torque_limit
+    try:
+        case2_plan.torque_limit = limit / 2
+        assert check_plan(case2_plan, samples)["max_torque_ratio"] == pytest.approx(2 * base["max_torque_ratio"])
+    finally:
+        case2_plan.torque_limit = limit
+    moved = dict(samples, q=samples["q"] + np.array([0.0, -1e-3]) * samples["in_contact"][:, None])
+    q = moved["q"][samples["in_contact"]]
+    phi = q[:, 0] ** 2 + (q[:, 1] - 1.5) ** 2 - 0.25  # (5.2)
+    assert 5e-4 < np.abs(phi).max() < 1e-3
+    assert check_plan(case2_plan, moved)["max_contact_error"] == pytest.approx(np.abs(phi).max(), rel=1e-9)
+    asked = dict(samples, normal_force=samples["normal_force"] * 1.1)
+    assert check_plan(case2_plan, asked)["contact_force_error"] == pytest.approx(0.1 / 1.1, rel=1e-6)
+
+
+@pytest.mark.parametrize("case", ["case1", "case2"])
+def test_verify_json(case):
+    res = run("verify", SIGMA / f"{case}.toml", "--json", "--gridpoints", 300)
+    assert res.returncode == 0, res.stderr
+    out = json.loads(res.stdout)
+    for key in ("max_path_deviation", "max_contact_error", "contact_force_error", "contact_lost", "entry_impulse"):
+        assert key in out
+    assert out["max_contact_error"] <= 1e-4 and out["contact_force_error"] <= 0.01
+    assert out["contact_lost"] is False and abs(out["entry_impulse"]) <= 1e-9
+    assert out["integrator"]["method"] == "RK4" and out["plan"]["gridpoints"] == 300
+
+
+def test_verify_no_rest_warns_and_shows_the_impact():
+    res = run("verify", SIGMA / "case1.toml", "--no-rest", "--json", "--gridpoints", 300, "--substeps", 2)
+    assert res.returncode == 0, res.stderr
+    warnings = [line for line in res.stderr.splitlines() if line]
+    assert len(warnings) == 2 and all(line.startswith("toppra-contact: warning:") for line in warnings)
+    out = json.loads(res.stdout)
+    assert out["entry_impulse"] > 0.1
+    assert out["entry_impulse"] == pytest.approx(out["plan"]["entry"]["impulse"], rel=1e-5)
+    assert out["plan"]["entry"]["rest"] is False and out["contact_lost"] is True
+    assert out["integrator"]["steps_per_interval"] == 2
+
+
+def test_verify_human_output_says_how_it_is_integrated():
+    res = run("verify", SIGMA / "case2.toml", "--gridpoints", 200, "--baumgarte", 0)
+    assert res.returncode == 0, res.stderr
+    assert "RK4" in res.stdout and "not stabilised" in res.stdout and "contact lost (lambda < 0)            no" in res.stdout
+
+
+@pytest.mark.parametrize("args", [("--substeps", 0), ("--baumgarte", -1), ("--substeps", "x")])
+def test_bad_verify_options_exit_2_with_one_line(args):
+    res = run("verify", SIGMA / "case2.toml", *args)
+    assert res.returncode == 2
+    assert len(res.stderr.strip().splitlines()) == 1 and "Traceback" not in res.stderr

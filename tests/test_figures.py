@@ -1,0 +1,206 @@
+"""The figures (paper Figs. 3-10): each file is written, and the arrays it drew are checked.
+
+The maximum-velocity curve is checked against an independent LP per point in
+(sdd, x) with scipy's HiGHS on the paper's closed form T = P' sdd + P'' x -
+D^T lambda u (5.14)-(5.16), (5.19)-(5.21) (M = I, F = 0), one-sided at the
+breakpoints.
+"""
+
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+from scipy.optimize import linprog
+
+from toppra_contact import Cylinder, contour_path
+from toppra_contact.figures import FIGURES, plot_path, plot_plan
+
+from .conftest import ROOT
+from .test_constraint import paper_torque
+
+PNG = b"\x89PNG\r\n\x1a\n"
+
+
+def assert_png(path):
+    data = path.read_bytes()
+    assert data[:8] == PNG and len(data) > 5000
+
+
+def paper_max_speed(path, s, side):
+    """Largest sd with some sdd keeping |T_i| <= 1, T from the closed form; inf if unbounded."""
+    a = paper_torque(path, s, side, 1.0, 0.0) - paper_torque(path, s, side, 0.0, 0.0)
+    b = paper_torque(path, s, side, 0.0, 1.0) - paper_torque(path, s, side, 0.0, 0.0)
+    c = paper_torque(path, s, side, 0.0, 0.0)
+    A = np.vstack([np.column_stack([a, b]), -np.column_stack([a, b])])
+    res = linprog([0.0, -1.0], A_ub=A, b_ub=np.concatenate([1 - c, 1 + c]), bounds=[(None, None), (0, None)],
+                  method="highs")
+    if res.status == 3:
+        return np.inf
+    assert res.status == 0
+    return float(np.sqrt(res.x[1]))
+
+
+@pytest.fixture(scope="module")
+def figures(case1_plan, case2_plan, tmp_path_factory):
+    out = tmp_path_factory.mktemp("figures")
+    return {case: plot_plan(plan, out / case) for case, plan in (("case1", case1_plan), ("case2", case2_plan))}
+
+
+def test_every_figure_is_written(figures):
+    for case in figures:
+        assert set(figures[case]) == set(FIGURES)
+        for fig in figures[case].values():
+            assert_png(fig.path)
+
+
+@pytest.mark.parametrize("case", ["case1", "case2"])
+def test_path_figure_data(figures, case, request):
+    """The drawn path: contact piece on the circle (1e-12), key points where the task puts them."""
+    plan = request.getfixturevalue(f"{case}_plan")
+    task = request.getfixturevalue(f"{case}_task")
+    data = figures[case]["path"].data
+    assert data["planar"]
+    cart = plan.joint_path.cartesian
+    _, s1, s2, _ = cart.breakpoints
+    pts, s = data["points"], data["s"]
+    on = (s > s1) & (s < s2)
+    np.testing.assert_allclose(pts[on, 0] ** 2 + (pts[on, 1] - 1.5) ** 2, 0.25, atol=1e-12)
+    np.testing.assert_allclose(data["start"], task.start, atol=1e-15)
+    np.testing.assert_allclose(data["end"], task.end, atol=1e-15)
+    # entry and exit are the task's points projected onto the circle (they lie 2e-5 inside it)
+    for key, given in (("entry", task.entry), ("exit", task.exit)):
+        assert np.linalg.norm(data[key][0] - given) < 1e-4
+        assert data[key][0][0] ** 2 + (data[key][0][1] - 1.5) ** 2 == pytest.approx(0.25, abs=1e-14)
+    # drawn in the world's x-y plane: the plane coordinates are x and y
+    np.testing.assert_allclose(data["plane_points"], pts[:, :2], atol=1e-15)
+    # the shaded section is the inside of the circle
+    u, v = data["surface_grid"]
+    U, V = np.meshgrid(u, v)
+    np.testing.assert_allclose(data["surface_0_phi"], U**2 + (V - 1.5) ** 2 - 0.25, atol=1e-12)
+
+
+@pytest.mark.parametrize("case", ["case1", "case2"])
+def test_phase_plane_curve_is_one_sided_at_breakpoints(figures, case, request):
+    """Max-velocity curve per piece against the independent LP, both ends one-sided (1e-6 relative).
+
+    Case 1's straight free pieces have no inadmissible region (Fig. 5: inf);
+    Case 2's curve jumps at s1 and s2 (Fig. 8): its two one-sided values there
+    differ by more than 0.1 m/s and each matches its own side.
+    """
+    plan = request.getfixturevalue(f"{case}_plan")
+    cart = plan.joint_path.cartesian
+    data = figures[case]["phase_plane"].data
+    pieces = data["mvc"]
+    assert len(pieces) == 3
+    for k, (s, sd_max) in enumerate(pieces):
+        assert s[0] == cart.breakpoints[k] and s[-1] == cart.breakpoints[k + 1]
+        picks = [0, len(s) // 3, len(s) // 2, len(s) - 1]
+        for j in picks:
+            side = "right" if j == 0 else "left"
+            expected = paper_max_speed(cart, s[j], side)
+            if np.isinf(expected):
+                assert np.isinf(sd_max[j])
+            else:
+                assert sd_max[j] == pytest.approx(expected, rel=1e-6)
+    if case == "case1":
+        assert np.all(np.isinf(pieces[0][1])) and np.all(np.isinf(pieces[2][1]))
+        assert np.all(np.isfinite(pieces[1][1]))
+    else:
+        for left, right in ((pieces[0], pieces[1]), (pieces[1], pieces[2])):
+            assert abs(left[1][-1] - right[1][0]) > 0.1
+    # the optimal trajectory stays in the admissible region (below the curve, 1e-6 relative)
+    for s, sd_max in pieces:
+        inside = (data["s"] > s[0]) & (data["s"] < s[-1])
+        bound = np.interp(data["s"][inside], s, sd_max)
+        assert np.all(data["sd"][inside] <= bound * (1 + 1e-6) + 1e-9)
+
+
+def test_case1_switching_points_are_the_bang_bang_ones(figures, case1_plan):
+    """One switching point per segment (the paper's Fig. 5); on the lines, rest-to-rest bang-bang
+    with |sdd| = const switches half-way, s = L / 2 (within one grid step)."""
+    data = figures["case1"]["phase_plane"].data
+    _, s1, s2, sf = case1_plan.joint_path.cartesian.breakpoints
+    sw = data["switching_s"]
+    assert len(sw) == 3
+    assert 0 < sw[0] < s1 < sw[1] < s2 < sw[2] < sf
+    step = np.diff(case1_plan.gridpoints).max()
+    assert sw[0] == pytest.approx(s1 / 2, abs=step)
+    assert sw[2] == pytest.approx((s2 + sf) / 2, abs=step)
+    np.testing.assert_array_equal(data["rest_s"], [s1, s2])
+
+
+@pytest.mark.parametrize("case", ["case1", "case2"])
+def test_time_figures_data(figures, case, request):
+    """Positions start at the start point; torques within limits (1e-6) with vertical jumps;
+    the force as asked and as the torques hold it in the constrained dynamics (1e-9)."""
+    plan = request.getfixturevalue(f"{case}_plan")
+    task = request.getfixturevalue(f"{case}_task")
+    pos = figures[case]["joint_positions"].data
+    np.testing.assert_allclose(pos["q"][0], task.start[:2], atol=1e-12)
+    np.testing.assert_allclose(pos["q"][-1], task.end[:2], atol=1e-12)
+    assert pos["names"] == ["x", "y"]
+    np.testing.assert_allclose(pos["transition_t"], [plan.t_entry, plan.t_exit])
+    tor = figures[case]["joint_torques"].data
+    assert np.abs(tor["tau"]).max() <= 1.0 + 1e-6
+    np.testing.assert_array_equal(tor["limits"], [[-1.0, 1.0], [-1.0, 1.0]])
+    # a jump is two samples at the same time: the end of one interval and the start of the next
+    same = np.flatnonzero(np.diff(tor["t"]) == 0.0)
+    jumps = np.abs(tor["tau"][same + 1] - tor["tau"][same]).max(axis=1)
+    assert jumps.max() > 1.0  # e.g. a bang-bang switch from +1 to -1
+    force = figures[case]["normal_force"].data
+    contact = force["requested"] > 0
+    np.testing.assert_allclose(force["requested"][contact], 1.0)
+    np.testing.assert_allclose(force["held"], force["requested"], atol=1e-9)
+    t_in = force["t"][contact]
+    assert t_in.min() == pytest.approx(plan.t_entry) and t_in.max() == pytest.approx(plan.t_exit)
+
+
+def test_case1_torque_jumps_at_switching_points(figures, case1_plan):
+    """Fig. 7: at each bang-bang switch the saturated joint force flips from one limit to the other.
+
+    To 1e-3: toppra's solver keeps a margin of a few 1e-6 from the limit, and the
+    interval right after the switch carries the discrete switch (its sdd is 7e-4
+    below the bound in Case 1).
+    """
+    tor = figures["case1"]["joint_torques"].data
+    sw = figures["case1"]["phase_plane"].data["switching_s"]
+    for s in sw[[0, 2]]:
+        t = case1_plan.time_at(s)
+        k = np.flatnonzero((np.diff(tor["t"]) == 0.0) & (np.abs(tor["t"][:-1] - t) < 1e-12))
+        assert k.size == 1
+        before, after = tor["tau"][k[0]], tor["tau"][k[0] + 1]
+        j = int(np.argmax(np.abs(before)))
+        assert abs(before[j]) == pytest.approx(1.0, abs=1e-3) and after[j] == pytest.approx(-before[j], abs=1e-3)
+
+
+def test_three_d_path_is_drawn_in_3d_with_the_surface(tmp_path):
+    """A helix on a cylinder (entry and exit at different heights): a 3-D view, its surface patch on phi = 0."""
+    cyl = Cylinder([0.0, 0.0, 0.0], [0.0, 0.0, 1.0], 0.3)
+    entry = [0.3 * np.cos(-0.5), 0.3 * np.sin(-0.5), 0.2]
+    exit = [0.3 * np.cos(0.9), 0.3 * np.sin(0.9), 0.45]
+    path = contour_path(cyl, [0.6, 0.1, 0.1], entry, exit, None, "line", "ccw")
+    fig = plot_path(path, tmp_path / "helix.png")
+    assert_png(fig.path)
+    assert not fig.data["planar"]
+    patch = fig.data["surface_1_patch"].reshape(-1, 3)
+    np.testing.assert_allclose(cyl.phi(patch), 0.0, atol=1e-12)
+    np.testing.assert_allclose(fig.data["entry"][0], entry, atol=1e-15)
+    assert np.ptp(fig.data["points"][:, 2]) > 0.3
+
+
+def test_plot_option_and_paper_script(tmp_path):
+    """``plan --plot DIR`` writes the five figures; the script writes Figs. 3-10 of the paper."""
+    cli = [sys.executable, "-m", "toppra_contact.cli"]
+    res = subprocess.run(cli + ["plan", str(ROOT / "robots/sigma/case2.toml"), "--gridpoints", "200",
+                                "--plot", str(tmp_path / "plan")], capture_output=True, text=True)
+    assert res.returncode == 0, res.stderr
+    for name in FIGURES:
+        assert_png(tmp_path / "plan" / f"{name}.png")
+        assert f"{name}.png" in res.stdout
+    res = subprocess.run([sys.executable, str(ROOT / "scripts/paper_figures.py"), str(tmp_path / "paper"),
+                          "--gridpoints", "200"], capture_output=True, text=True)
+    assert res.returncode == 0, res.stderr
+    for n in range(3, 11):
+        (found,) = list((tmp_path / "paper").glob(f"fig{n}_*.png"))
+        assert_png(found)
