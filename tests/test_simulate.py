@@ -2,7 +2,7 @@
 
 Integrator settings of every simulation here: RK4, 4 steps per interval of the
 plan's time grid (1000 gridpoints: largest step 0.031 s in Case 1, 0.019 s in
-Case 2), Baumgarte omega = 20 1/s on the contact constraint or none.
+Case 2), Baumgarte omega = 5 1/s (the default) on the contact constraint or none.
 """
 
 import numpy as np
@@ -10,6 +10,7 @@ import pytest
 
 from toppra_contact import ImpactWarning, Robot, plan_contour, simulate_plan
 from toppra_contact.constrained import constrained_acceleration, contact_row, impact
+from toppra_contact.simulate import DEFAULT_BAUMGARTE
 from toppra_contact.surfaces import Surface
 
 from .conftest import SIGMA
@@ -84,11 +85,11 @@ def test_default_hessian_by_differences_matches_the_closed_form():
 @pytest.fixture(scope="module")
 def simulations(case1_plan, case2_plan):
     plans = {"case1": case1_plan, "case2": case2_plan}
-    return {(c, w): simulate_plan(plans[c], substeps=4, baumgarte=w) for c in plans for w in (20.0, 0.0)}
+    return {(c, w): simulate_plan(plans[c], substeps=4, baumgarte=w) for c in plans for w in (DEFAULT_BAUMGARTE, 0.0)}
 
 
 @pytest.mark.parametrize("case", ["case1", "case2"])
-@pytest.mark.parametrize("omega", [20.0, 0.0])
+@pytest.mark.parametrize("omega", [DEFAULT_BAUMGARTE, 0.0])
 def test_paper_cases_stay_on_the_circle_with_the_requested_force(simulations, case, omega, request):
     """Simulated feed-forward plans of Cases 1 and 2 on the constrained robot.
 

@@ -125,7 +125,7 @@ def format_simulation(report: dict, name: str) -> str:
             f"  max deviation from the planned path  {report['max_path_deviation']:.3g} m "
             f"(joints {report['max_joint_deviation']:.3g})",
             f"  max |phi| in contact                 {report['max_contact_error']:.3g}",
-            f"  normal force in contact              {report['min_normal_force']:.6g} .. {report['max_normal_force']:.6g} N, "
+            f"  normal force in contact              {report['min_normal_force']:.6f} .. {report['max_normal_force']:.6f} N, "
             f"largest relative error {report['contact_force_error']:.3g}",
             f"  contact lost (lambda < 0)            {lost}",
             f"  impacts at entry                     {entries}",

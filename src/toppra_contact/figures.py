@@ -294,7 +294,9 @@ def plot_joint_torques(plan: ContourPlan, path: Path | str, title: str | None = 
             ax.axhline(bound, color="0.3", lw=0.9, ls="--", label="limits" if k == 0 else None)
     times = _transition_times(ax, plan)
     ax.set_xlabel("time t [s]")
-    ax.set_ylabel("joint force / torque [" + ", ".join(sorted(set(units))) + "]")
+    kinds = sorted(set(units))
+    what = {("N",): "joint force", ("N m",): "joint torque"}.get(tuple(kinds), "joint force / torque")
+    ax.set_ylabel(f"{what} [{', '.join(kinds)}]")
     _legend(ax)
     ax.set_title(title or "Joint forces and torques")
     return Figure(

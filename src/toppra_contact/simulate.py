@@ -43,8 +43,9 @@ from .trajectory import ContourPlan
 
 #: RK4 steps per interval of the plan's time grid.
 DEFAULT_SUBSTEPS = 4
-#: Baumgarte's omega (1/s) on the contact constraint.
-DEFAULT_BAUMGARTE = 20.0
+#: Baumgarte's omega (1/s) on the contact constraint: gentle (a gap closes in ~1/omega = 0.2 s), since
+#: at the plan's large steps near rest points a stiff stabilisation adds more RK4 error than it removes.
+DEFAULT_BAUMGARTE = 5.0
 #: A simulated normal force below this (N) in contact means the surface would have to pull.
 CONTACT_LOSS_TOLERANCE = 1e-6
 
