@@ -38,7 +38,6 @@ import numpy as np
 from .constrained import constrained_acceleration, free_acceleration, impact
 from .exceptions import SolverError
 from .impact import entry_impulse
-from .surfaces import Surface
 from .trajectory import ContourPlan
 
 #: RK4 steps per interval of the plan's time grid.
@@ -81,8 +80,8 @@ class Simulation:
         phi: phi(H(q)) on contact samples (0 elsewhere).
         normal_force, requested_force: |D| lambda of the exact dynamics and the
             plan's force at the same time, on contact samples (0 elsewhere).
-        free_phi: phi on free samples against the nearest contact piece's
-            surface (inf elsewhere): negative means the tool went through it.
+        free_phi: smallest phi of the task's surfaces on free samples (inf
+            elsewhere): negative means the tool went through a surface.
         entries: One per entry into contact.
         substeps, baumgarte, max_step: Integrator settings.
     """
@@ -160,7 +159,7 @@ def simulate_plan(
     ref = {k: x.reshape((n, stages) + x.shape[1:]) for k, x in ref.items()}
     contact = ref["in_contact"][:, 0]
     surfaces = [cartesian.surface_at(float(s), "right") for s in plan.gridpoints[:-1]]
-    nearest = _nearest_surfaces(surfaces)
+    obstacles = list({id(surf): surf for surf in cartesian.surfaces if surf is not None}.values())
     k_gain, d_gain = baumgarte**2, 2.0 * baumgarte
 
     def acceleration(i: int, q: np.ndarray, v: np.ndarray, tau: np.ndarray) -> np.ndarray:
@@ -180,9 +179,8 @@ def simulate_plan(
             _, lam, c = constrained_acceleration(robot, surfaces[i], q, v, ref["tau"][i, j])
             phi, force, free_phi = c.phi, lam * c.gradient_norm, np.inf
         else:
-            surface = nearest[i]
             phi, force = 0.0, 0.0
-            free_phi = float(surface.phi(p)) if surface is not None else np.inf
+            free_phi = min((float(surf.phi(p)) for surf in obstacles), default=np.inf)
         rows.append(
             (ref["t"][i, j], q.copy(), v.copy(), p, p_planned, ref["q"][i, j], bool(contact[i]), phi, force,
              ref["normal_force"][i, j] if contact[i] else 0.0, free_phi)
@@ -218,11 +216,3 @@ def simulate_plan(
     return Simulation(t, qs, vs, ps, pps, qps, flags.astype(bool), phis, forces, requested, free_phis,
                       entries, substeps, baumgarte, max_step)
 
-
-def _nearest_surfaces(surfaces: list[Surface | None]) -> list[Surface | None]:
-    """For each interval, its own surface or, on a free piece, that of the nearest contact piece."""
-    index = [i for i, s in enumerate(surfaces) if s is not None]
-    if not index:
-        return list(surfaces)
-    idx = np.array(index)
-    return [surfaces[int(idx[np.argmin(np.abs(idx - i))])] for i in range(len(surfaces))]
