@@ -197,7 +197,7 @@ def simulate_plan(
                                  float(surfaces[i].phi(p))))
         h = (ref["t"][i, -1] - ref["t"][i, 0]) / substeps
         max_step = max(max_step, float(h))
-        for k in range(substeps):
+        for k in range(substeps):  # RK4; q + h v is pin.integrate since Robot has nq == nv
             tau0, tau_half, tau1 = ref["tau"][i, 2 * k], ref["tau"][i, 2 * k + 1], ref["tau"][i, 2 * k + 2]
             a1 = acceleration(i, q, v, tau0)
             q2, v2 = q + 0.5 * h * v, v + 0.5 * h * a1
