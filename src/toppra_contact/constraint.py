@@ -17,35 +17,118 @@ and jumps of the paper's Fig. 8). The constraint row of gridpoint i governs
 the interval [s_i, s_i+1]: its start is evaluated as a right-hand limit and,
 with the interpolation scheme, its end as a left-hand limit, so each side of a
 breakpoint sees its own piece of the path.
+
+Beyond the paper, the contact enters as :math:`-w(s) f` with :math:`w = J^T(n - \mu t)`
+(Coulomb friction, :mod:`.forces`), and the normal force f may be a decision
+variable in a band :math:`[f^{min}, f^{max}]`. Since f enters linearly, it is
+eliminated exactly by Fourier-Motzkin (:func:`eliminate_force`): the result is
+again a canonical linear constraint in (u, x), which toppra's seidel solver
+handles, and the torque limits stay exact.
 """
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from typing import Sequence
 
 import numpy as np
 import pinocchio as pin
 from toppra.constraint import DiscretizationType, LinearConstraint
 
-from .dynamics import ForceProfile, contact_normals, contact_torque, normal_force
+from .dynamics import ForceProfile, contact_directions, generalized_directions
 from .exceptions import DynamicsError
+from .forces import ContactLaw, contact_laws, force_band, friction_at
 from .kinematics import JointPath, JointSamples
 from .path import Side
 
 
+@dataclass
+class ContactTerms:
+    r"""T = a u + b x + g - w f with f in [f_lo, f_hi], at N samples.
+
+    Attributes:
+        a, b, g, w: Shape (N, nq): M B, M Bbar + C B, gravity, and J^T (n - mu t).
+        f_lo, f_hi: Shape (N,): the normal force band (equal for a requested force, 0 when free).
+    """
+
+    a: np.ndarray
+    b: np.ndarray
+    g: np.ndarray
+    w: np.ndarray
+    f_lo: np.ndarray
+    f_hi: np.ndarray
+
+    def stack(self, other: "ContactTerms") -> "ContactTerms":
+        return ContactTerms(*(np.concatenate([x, y]) for x, y in zip(self.fields(), other.fields())))
+
+    def fields(self) -> tuple[np.ndarray, ...]:
+        return self.a, self.b, self.g, self.w, self.f_lo, self.f_hi
+
+    def replace(self, index: np.ndarray, other: "ContactTerms") -> None:
+        """Overwrite samples ``index`` with those of ``other``."""
+        for mine, theirs in zip(self.fields(), other.fields()):
+            mine[index] = theirs
+
+
+def eliminate_force(terms: ContactTerms, torque_limit: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    r"""Rows :math:`\alpha u + \beta x + \gamma \le 0` equivalent to: some f in the band keeps T in its box.
+
+    Each inequality is :math:`\alpha u + \beta x + \gamma + \kappa f \le 0`: the
+    torque rows :math:`T_i \le T^{max}_i` (:math:`\kappa = -w_i`) and
+    :math:`T_i \ge T^{min}_i` (:math:`\kappa = w_i`), and the band
+    :math:`f \le f^{hi}` (:math:`\kappa = 1`), :math:`f \ge f^{lo}` (:math:`\kappa = -1`).
+    Of each joint's pair one row bounds f from above (:math:`\kappa \ge 0`) and
+    the other from below. Fourier-Motzkin: f exists iff every upper bound is
+    above every lower bound, i.e. for each pair (p above, q below) the row
+    :math:`\kappa_p \,\mathrm{row}_q + |\kappa_q| \,\mathrm{row}_p \le 0`
+    (divided by :math:`\max(\kappa_p, |\kappa_q|)` to keep torque scale). A row
+    with :math:`\kappa = 0` (w_i = 0) pairs with the band's opposite bound into
+    itself. The pairs band-band and a joint with itself give constants
+    (:math:`f^{lo} \le f^{hi}`, :math:`T^{min} \le T^{max}`) and are left out:
+    n^2 + n rows for n joints. Returns alpha, beta, gamma of shape (N, n^2 + n).
+    """
+    lo, hi = torque_limit[:, 0], torque_limit[:, 1]
+    n = terms.a.shape[1]
+    one = np.ones_like(terms.f_lo)[:, None]
+    zero = np.zeros_like(one)
+    # (alpha, beta, gamma, kappa) of T <= hi and of T >= lo, shape (N, n) each
+    upper_torque = np.stack([terms.a, terms.b, terms.g - hi, -terms.w], axis=-1)
+    lower_torque = np.stack([-terms.a, -terms.b, lo - terms.g, terms.w], axis=-1)
+    bounds_above = (terms.w <= 0.0)[..., None]  # T <= hi bounds f from above where w <= 0
+    above = np.where(bounds_above, upper_torque, lower_torque)
+    below = np.where(bounds_above, lower_torque, upper_torque)
+    band_above = np.stack([zero, zero, -terms.f_hi[:, None], one], axis=-1)  # f - f_hi <= 0
+    band_below = np.stack([zero, zero, terms.f_lo[:, None], -one], axis=-1)  # f_lo - f <= 0
+    above = np.concatenate([band_above, above], axis=1)  # (N, n + 1, 4), band first
+    below = np.concatenate([band_below, below], axis=1)
+    pairs = [(p, q) for p in range(n + 1) for q in range(n + 1) if p != q]
+    rows = []
+    for p, q in pairs:
+        kp, kq = above[:, p, 3:], -below[:, q, 3:]
+        scale = np.maximum(kp, kq)
+        combined = (kp * below[:, q, :3] + kq * above[:, p, :3]) / np.where(scale > 0.0, scale, 1.0)
+        # two joints with w = 0: no f to eliminate; their rows come from the band pairs, so
+        # repeat one of them here rather than writing 0 <= 0
+        rows.append(np.where(scale > 0.0, combined, above[:, p, :3]))
+    alpha, beta, gamma = np.moveaxis(np.stack(rows, axis=1), -1, 0)
+    return alpha, beta, gamma
+
+
 class ContactTorqueConstraint(LinearConstraint):
-    """Torque limits (4.12) on a unilaterally constrained robot pressing with a given force.
+    """Torque limits (4.12) on a unilaterally constrained robot pressing on a surface.
 
     Args:
         torque_limit: Shape (nq,) for |T_i| <= limit_i, or (nq, 2) for [lower, upper].
-        force: Requested normal force f_n(s) in newtons on the contact pieces.
+        force: The requested normal force f_n(s) in newtons on every contact piece, or
+            one :class:`~toppra_contact.forces.ContactLaw` for all of them, or one per
+            contact piece (a band, friction).
         discretization_scheme: toppra's Collocation or Interpolation (default).
     """
 
     def __init__(
         self,
         torque_limit: Sequence[float] | np.ndarray,
-        force: ForceProfile,
+        force: ForceProfile | ContactLaw | Sequence[ContactLaw],
         discretization_scheme: DiscretizationType = DiscretizationType.Interpolation,
     ) -> None:
         super().__init__()
@@ -61,50 +144,76 @@ class ContactTorqueConstraint(LinearConstraint):
         self.set_discretization_type(discretization_scheme)
         self._format_string = f"    Torque limit: {limit.tolist()}\n"
 
-    def coefficients(self, path: JointPath, samples: JointSamples, side: Side) -> tuple[np.ndarray, ...]:
-        """a(s), b(s), c(s) of (4.10) at the samples, shape (N, nq) each."""
+    def laws(self, path: JointPath) -> list[ContactLaw]:
+        """The contact law of each contact piece of the path."""
+        return contact_laws(self.force, path.cartesian)
+
+    def terms(self, path: JointPath, samples: JointSamples, side: Side) -> ContactTerms:
+        """a, b, g, w and the force band at the samples (4.10 with friction)."""
         robot = path.robot
         model, data = robot.model, robot.data
         zero = np.zeros(model.nv)
-        newtons = normal_force(path.cartesian, self.force, samples.s, side)
-        normals = contact_normals(path.cartesian, samples.s, side)
+        laws = self.laws(path)
+        f_lo, f_hi = force_band(path.cartesian, laws, samples.s, side)
+        directions = contact_directions(path.cartesian, samples.s, side, friction_at(path.cartesian, laws, samples.s, side))
         n = samples.s.size
-        a, b, c = (np.empty((n, model.nv)) for _ in range(3))
+        a, b, g = (np.empty((n, model.nv)) for _ in range(3))
         for i in range(n):
             q = samples.q[i]
-            g = pin.computeGeneralizedGravity(model, data, q)
-            a[i] = pin.rnea(model, data, q, zero, samples.B[i]) - g
-            b[i] = pin.rnea(model, data, q, samples.B[i], samples.Bbar[i]) - g
-            c[i] = g - contact_torque(robot, q, normals[i], float(newtons[i]))
-        return a, b, c
+            g[i] = pin.computeGeneralizedGravity(model, data, q)
+            a[i] = pin.rnea(model, data, q, zero, samples.B[i]) - g[i]
+            b[i] = pin.rnea(model, data, q, samples.B[i], samples.Bbar[i]) - g[i]
+        w = generalized_directions(robot, samples.q, directions)
+        return ContactTerms(a, b, g, w, f_lo, f_hi)
+
+    def coefficients(self, path: JointPath, samples: JointSamples, side: Side) -> tuple[np.ndarray, ...]:
+        """a(s), b(s), c(s) = g - w f of (4.10) at the samples, shape (N, nq) each.
+
+        For a band, c is that of its lower end.
+        """
+        terms = self.terms(path, samples, side)
+        return terms.a, terms.b, terms.g - terms.w * terms.f_lo[:, None]
+
+    def _rows(self, terms: ContactTerms, chosen: bool):
+        """(a, b, c, F, h) of toppra's canonical form for one evaluation per sample."""
+        if chosen:
+            alpha, beta, gamma = eliminate_force(terms, self.torque_limit)
+            m = alpha.shape[1]
+            return alpha, beta, gamma, np.eye(m), np.zeros(m)
+        F = np.vstack([np.eye(self.dof), -np.eye(self.dof)])
+        h = np.concatenate([self.torque_limit[:, 1], -self.torque_limit[:, 0]])
+        return terms.a, terms.b, terms.g - terms.w * terms.f_lo[:, None], F, h
 
     def compute_constraint_params(self, path: JointPath, gridpoints: np.ndarray, *args, **kwargs):
         if path.dof != self.dof:
             raise DynamicsError(f"{self.dof} torque limits given for a robot with {path.dof} joints")
         gridpoints = np.asarray(gridpoints, dtype=float)
+        chosen = any(law.chosen for law in self.laws(path))
         # start of each interval (and the last gridpoint) from inside the path's interval
-        right = path.evaluate(gridpoints[:-1], "right")
-        left_end = path.evaluate(gridpoints[-1:], "left")
-        a, b, c = (
-            np.vstack([r, l])
-            for r, l in zip(self.coefficients(path, right, "right"), self.coefficients(path, left_end, "left"))
+        start = self.terms(path, path.evaluate(gridpoints[:-1], "right"), "right").stack(
+            self.terms(path, path.evaluate(gridpoints[-1:], "left"), "left")
         )
-        F = np.vstack([np.eye(self.dof), -np.eye(self.dof)])
-        h = np.concatenate([self.torque_limit[:, 1], -self.torque_limit[:, 0]])
         if self.discretization_type == DiscretizationType.Collocation:
-            return a, b, c, F, h, None, None
-        # interval ends as left-hand limits: they differ from a, b, c only at breakpoints
-        a_end, b_end, c_end = a[1:].copy(), b[1:].copy(), c[1:].copy()
+            return (*self._rows(start, chosen), None, None)
+        # interval ends as left-hand limits: they differ from the starts only at breakpoints
+        end = ContactTerms(*(x[1:].copy() for x in start.fields()))
         breaks = path.cartesian.breakpoints
         inner = np.flatnonzero(np.isin(gridpoints[1:-1], breaks))
         if inner.size:
-            left = path.evaluate(gridpoints[1:-1][inner], "left")
-            a_end[inner], b_end[inner], c_end[inner] = self.coefficients(path, left, "left")
-        deltas = np.diff(gridpoints)[:, None]
+            end.replace(inner, self.terms(path, path.evaluate(gridpoints[1:-1][inner], "left"), "left"))
         # toppra's interpolation rows: constraint at s_i+1 with x_i+1 = x_i + 2 delta u_i
-        a_int = np.hstack([a, np.vstack([a_end + 2.0 * deltas * b_end, a[-1:]])])
-        b_int = np.hstack([b, np.vstack([b_end, b[-1:]])])
-        c_int = np.hstack([c, np.vstack([c_end, c[-1:]])])
+        end.a = end.a + 2.0 * np.diff(gridpoints)[:, None] * end.b
+        end = end.stack(ContactTerms(*(x[-1:] for x in start.fields())))
+        a, b, c, F, h = self._rows(start, chosen)
+        a_end, b_end, c_end, _, _ = self._rows(end, chosen)
         zeros = np.zeros_like(F)
         F_int = np.block([[F, zeros], [zeros, F]])
-        return a_int, b_int, c_int, F_int, np.concatenate([h, h]), None, None
+        return (
+            np.hstack([a, a_end]),
+            np.hstack([b, b_end]),
+            np.hstack([c, c_end]),
+            F_int,
+            np.concatenate([h, h]),
+            None,
+            None,
+        )

@@ -4,7 +4,10 @@ The contact force on the tool is :math:`f = D^T(p)\lambda` (2.2) with
 :math:`\lambda = \Lambda(s) u(s)` (4.7, 4.8). The task asks for the normal force
 in newtons, :math:`|D^T\lambda| = f_n`, so :math:`\Lambda = f_n / |D|` and the
 generalized contact force is :math:`J^T D^T \Lambda u = J^T n f_n u` with
-:math:`n` the unit normal into free space.
+:math:`n` the unit normal into free space. With Coulomb friction (beyond the
+paper, see :mod:`.forces`) the surface pushes along :math:`d = n - \mu t`
+instead, :math:`t` the unit tangent of the path, and every function below that
+takes a direction per newton takes :math:`d`.
 """
 
 from __future__ import annotations
@@ -46,11 +49,38 @@ def contact_normals(cartesian: ContourPath, s: np.ndarray, side: Side) -> np.nda
     return out
 
 
+def contact_directions(cartesian: ContourPath, s: np.ndarray, side: Side, friction: np.ndarray) -> np.ndarray:
+    """Force of the surface on the tool per newton of normal force, d = n - mu t; shape (N, 3).
+
+    t = P'/|P'| is the direction of sliding (the path is followed with sd >= 0),
+    so Coulomb friction mu f_n acts along -t; d = 0 on free pieces.
+    """
+    s = np.asarray(s, dtype=float).reshape(-1)
+    normals = contact_normals(cartesian, s, side)
+    mu = np.broadcast_to(np.asarray(friction, dtype=float), s.shape)
+    if not np.any(mu):
+        return normals
+    tangent = cartesian.evaluate(s, 1, side)
+    tangent /= np.linalg.norm(tangent, axis=1, keepdims=True)
+    return normals - mu[:, None] * tangent
+
+
 def contact_torque(robot: Robot, q: np.ndarray, normal: np.ndarray, newtons: float) -> np.ndarray:
-    """Generalized contact force J^T(q) D^T Lambda = J^T n f_n of (4.9)."""
+    """Generalized contact force J^T(q) D^T Lambda = J^T n f_n of (4.9) (J^T d f_n with friction)."""
     if newtons == 0.0:
         return np.zeros(robot.model.nv)
     return robot.frame_jacobian(q).T @ (normal * newtons)
+
+
+def generalized_directions(robot: Robot, q: np.ndarray, direction: np.ndarray) -> np.ndarray:
+    """w = J^T(q) d for samples of shape (N, nq) and (N, 3): joint torque per newton of normal force."""
+    return np.array([contact_torque(robot, qi, di, 1.0) for qi, di in zip(q, direction)]).reshape(q.shape)
+
+
+def free_torques(robot: Robot, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray) -> np.ndarray:
+    """M qdd + F(q, qd) by RNEA, the torque without contact, for samples of shape (N, nq)."""
+    model, data = robot.model, robot.data
+    return np.array([pin.rnea(model, data, q[i], qd[i], qdd[i]) for i in range(q.shape[0])]).reshape(q.shape)
 
 
 def joint_torques(
@@ -61,11 +91,8 @@ def joint_torques(
     normal: np.ndarray,
     newtons: np.ndarray,
 ) -> np.ndarray:
-    """T = M qdd + F(q, qd) - J^T D^T lambda (2.1) for samples of shape (N, nq)."""
-    model, data = robot.model, robot.data
-    tau = np.empty_like(q)
-    for i in range(q.shape[0]):
-        tau[i] = pin.rnea(model, data, q[i], qd[i], qdd[i]) - contact_torque(
-            robot, q[i], normal[i], float(newtons[i])
-        )
-    return tau
+    """T = M qdd + F(q, qd) - J^T D^T lambda (2.1) for samples of shape (N, nq).
+
+    ``normal`` is the direction per newton, n, or d = n - mu t with friction.
+    """
+    return free_torques(robot, q, qd, qdd) - generalized_directions(robot, q, normal) * np.asarray(newtons)[:, None]

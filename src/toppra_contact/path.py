@@ -4,11 +4,15 @@ Free approach on [0, s1), contact along a curve on the surface on [s1, s2],
 free retract on (s2, s_f] (4.1)-(4.3). P is continuous and piecewise smooth;
 its derivatives may jump at the breakpoints s1 and s2, so every evaluation can
 be asked for either one-sided limit there.
+
+Beyond the paper, several contact curves may follow one another with free
+transfers between them (approach, contact 1, transfer, contact 2, ..., retract):
+:func:`multi_contour_path`; :func:`contour_path` is its one-contact case.
 """
 
 from __future__ import annotations
 
-from typing import Literal, Sequence
+from typing import Literal, NamedTuple, Sequence
 
 import numpy as np
 from toppra.interpolator import AbstractGeometricPath
@@ -101,18 +105,109 @@ def _on_surface(surface: Surface, point: np.ndarray, name: str) -> np.ndarray:
     return surface.project(point)
 
 
-def _check_free(path_piece: Segment, surface: Surface, name: str) -> None:
-    """(4.1), (4.3): phi(P(s)) > 0 strictly inside a free piece."""
+def _check_free(path_piece: Segment, surface: Surface, name: str, what: str = "the surface") -> None:
+    """(4.1), (4.3): phi(P(s)) > 0 strictly inside a piece that must not touch ``surface``."""
     s = np.linspace(path_piece.s_start, path_piece.s_end, FREE_CHECK_SAMPLES + 2)[1:-1]
     phi = surface.phi(path_piece(s))
     worst = int(np.argmin(phi))
     if phi[worst] <= 0.0:
         p = path_piece(s[worst])[0]
         raise GeometryError(
-            f"the {name} segment cuts through the surface at s = {s[worst]:.6g}, "
+            f"the {name} segment cuts through {what} at s = {s[worst]:.6g}, "
             f"p = {np.round(p, 6).tolist()} (phi = {phi[worst]:.3g}): move the start/end point "
             "or the entry/exit point, or use another approach"
         )
+
+
+class ContactCurve(NamedTuple):
+    """One contact piece to visit: the surface, where to touch it, where to leave it, which way."""
+
+    surface: Surface
+    entry: Sequence[float]
+    exit: Sequence[float]
+    direction: str = "ccw"
+
+
+def _free_piece(
+    name: str, p_a: np.ndarray, s_a: float, p_b: np.ndarray, tangent_a: np.ndarray | None, tangent_b: np.ndarray | None
+) -> Segment:
+    """A free piece from p_a at s_a to p_b, of parameter length |p_b - p_a| (as the paper's s1, s_f).
+
+    A line if no end is to be tangent; a quadratic blend tangent at one end
+    (5.9, 5.11); a cubic Hermite blend tangent at both (a transfer between two
+    contact curves).
+    """
+    s_b = s_a + float(np.linalg.norm(p_b - p_a))
+    if s_b == s_a:
+        raise GeometryError(f"zero-length {name} segment at {np.round(p_a, 6).tolist()}: move its end points apart")
+    if tangent_a is None and tangent_b is None:
+        return PolynomialSegment.line(p_a, p_b, s_a)
+    if tangent_b is None:
+        return PolynomialSegment.quadratic(p_a, s_a, p_b, s_b, tangent_a, s_a)
+    if tangent_a is None:
+        return PolynomialSegment.quadratic(p_a, s_a, p_b, s_b, tangent_b, s_b)
+    return PolynomialSegment.hermite(p_a, s_a, tangent_a, p_b, s_b, tangent_b)
+
+
+def multi_contour_path(
+    start: Sequence[float],
+    contacts: Sequence[ContactCurve],
+    end: Sequence[float] | None = None,
+    approach: str = "line",
+) -> ContourPath:
+    """Approach, contact 1, transfer, contact 2, ..., retract (Section 4.1 for several curves).
+
+    ``approach = "line"``: unit-speed lines between the curves, so the tool
+    stops at every entry and exit (4.21, 4.22). ``approach = "quadratic"``: the
+    approach and retract are the paper's quadratic blends (5.9)-(5.12) and each
+    transfer a cubic blend, tangent to both curves, so that no stop is needed
+    (4.23, 4.24). Each free piece has parameter length |p_b - p_a| and each
+    contact piece its arc length. Every free piece is checked to stay in free
+    space of every surface (4.1, 4.3), and every contact piece off the others.
+    """
+    if approach not in ("line", "quadratic"):
+        raise GeometryError(f"approach must be 'line' or 'quadratic', got '{approach}'")
+    if not contacts:
+        raise GeometryError("a contour path needs at least one contact curve")
+    surfaces = [c.surface for c in contacts]
+    p0 = np.asarray(start, dtype=float)
+    pf = p0 if end is None else np.asarray(end, dtype=float)
+    for name, point in (("start", p0), ("end", pf)):
+        for surface in surfaces:
+            if not surface.phi(point) > 0.0:
+                raise GeometryError(
+                    f"{name} point {np.round(point, 6).tolist()} is not in free space "
+                    f"(phi = {float(surface.phi(point)):.3g} <= 0): it must be off the surface, on its free side"
+                )
+    many = len(contacts) > 1
+    tangent = approach == "quadratic"
+    segments: list[Segment] = []
+    owners: list[Surface | None] = []
+    names: list[str] = []
+    point, s, leaving = p0, 0.0, None  # where the next free piece starts, and its tangent there
+    for k, contact in enumerate(contacts):
+        label = f" of contact segment {k + 1}" if many else ""
+        p1 = _on_surface(contact.surface, np.asarray(contact.entry, dtype=float), "entry" + label)
+        p2 = _on_surface(contact.surface, np.asarray(contact.exit, dtype=float), "exit" + label)
+        if np.linalg.norm(p2 - p1) == 0.0:
+            raise GeometryError(f"entry and exit{label} are the same point: the contact curve would be empty")
+        s1 = s + float(np.linalg.norm(p1 - point))
+        curve = contact.surface.contact_curve(p1, p2, contact.direction, s1)
+        arriving = curve(s1, 1)[0] if tangent else None
+        name = "approach" if k == 0 else f"transfer {k}"
+        segments += [_free_piece(name, point, s, p1, leaving, arriving), curve]
+        owners += [None, contact.surface]
+        names += [name, f"contact {k + 1}"]
+        point, s, leaving = p2, curve.s_end, curve(curve.s_end, 1)[0] if tangent else None
+    segments.append(_free_piece("retract", point, s, pf, leaving, None))
+    owners.append(None)
+    names.append("retract")
+    for j, surface in enumerate(surfaces):
+        what = f"the surface of contact segment {j + 1}" if many else "the surface"
+        for piece, owner, name in zip(segments, owners, names):
+            if owner is not surface:
+                _check_free(piece, surface, name, what)
+    return ContourPath(segments, owners)
 
 
 def contour_path(
@@ -131,33 +226,4 @@ def contour_path(
     (5.9)-(5.12). Either way s1 = |p1 - p0|, s2 = s1 + contact length and
     s_f = s2 + |p_f - p2|.
     """
-    p0 = np.asarray(start, dtype=float)
-    pf = p0 if end is None else np.asarray(end, dtype=float)
-    for name, point in (("start", p0), ("end", pf)):
-        if not surface.phi(point) > 0.0:
-            raise GeometryError(
-                f"{name} point {np.round(point, 6).tolist()} is not in free space "
-                f"(phi = {float(surface.phi(point)):.3g} <= 0): it must be off the surface, on its free side"
-            )
-    p1 = _on_surface(surface, np.asarray(entry, dtype=float), "entry")
-    p2 = _on_surface(surface, np.asarray(exit, dtype=float), "exit")
-    if np.linalg.norm(p2 - p1) == 0.0:
-        raise GeometryError("entry and exit are the same point: the contact curve would be empty")
-
-    s1 = float(np.linalg.norm(p1 - p0))
-    contact = surface.contact_curve(p1, p2, direction, s1)
-    s2 = contact.s_end
-    sf = s2 + float(np.linalg.norm(pf - p2))
-    if approach == "line":
-        first = PolynomialSegment.line(p0, p1, 0.0)
-        last = PolynomialSegment.line(p2, pf, s2)
-    elif approach == "quadratic":
-        if s1 == 0.0 or sf == s2:
-            raise GeometryError("zero-length approach or retract segment")
-        first = PolynomialSegment.quadratic(p0, 0.0, p1, s1, contact(s1, 1)[0], s1)
-        last = PolynomialSegment.quadratic(p2, s2, pf, sf, contact(s2, 1)[0], s2)
-    else:
-        raise GeometryError(f"approach must be 'line' or 'quadratic', got '{approach}'")
-    _check_free(first, surface, "approach")
-    _check_free(last, surface, "retract")
-    return ContourPath([first, contact, last], [None, surface, None])
+    return multi_contour_path(start, [ContactCurve(surface, entry, exit, direction)], end, approach)

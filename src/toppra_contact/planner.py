@@ -13,6 +13,7 @@ empty controllable set such as [3e-18, 0].
 from __future__ import annotations
 
 import time
+from typing import Sequence
 
 import numpy as np
 import toppra
@@ -20,11 +21,12 @@ from scipy.optimize import linprog
 from toppra.constraint import DiscretizationType
 
 from .constraint import ContactTorqueConstraint
-from .dynamics import ForceProfile, constant_force
+from .dynamics import ForceProfile
 from .exceptions import DynamicsError, SolverError
+from .forces import ContactLaw, contact_laws
 from .impact import Transition, entry_impulse, is_tangent
 from .kinematics import JointPath
-from .path import ContourPath, contour_path
+from .path import ContactCurve, ContourPath, multi_contour_path
 from .task import Task, check_gridpoints
 from .trajectory import ContourPlan, SubProblem
 
@@ -67,16 +69,12 @@ def _transitions(joint: JointPath, cartesian: ContourPath) -> list[Transition]:
 
 def _largest_force(constraint: ContactTorqueConstraint, path: JointPath, s: float) -> float:
     """Largest normal force the torque limits can hold at rest at s (an LP in (sdd, f))."""
-    samples = path.evaluate([s], "right")
-    probe = ContactTorqueConstraint(constraint.torque_limit, constant_force(1.0))
-    a, _, c1 = (x[0] for x in probe.coefficients(path, samples, "right"))
-    zero = ContactTorqueConstraint(constraint.torque_limit, constant_force(0.0))
-    _, _, c0 = (x[0] for x in zero.coefficients(path, samples, "right"))
-    w = c0 - c1  # generalized contact force per newton
+    terms = constraint.terms(path, path.evaluate([s], "right"), "right")
+    a, g, w = terms.a[0], terms.g[0], terms.w[0]  # w: generalized contact force per newton
     lo, hi = constraint.torque_limit[:, 0], constraint.torque_limit[:, 1]
-    # T = a u + c0 - w f within [lo, hi]; maximise f >= 0
+    # T = a u + g - w f within [lo, hi]; maximise f >= 0
     A = np.vstack([np.column_stack([a, -w]), np.column_stack([-a, w])])
-    b = np.concatenate([hi - c0, c0 - lo])
+    b = np.concatenate([hi - g, g - lo])
     res = linprog([0.0, -1.0], A_ub=A, b_ub=b, bounds=[(None, None), (0.0, None)], method="highs")
     return float(res.x[1]) if res.status == 0 else 0.0
 
@@ -88,11 +86,13 @@ def _diagnose(sub: SubProblem, path: JointPath, constraint: ContactTorqueConstra
     if bad.size:
         s = float(sub.gridpoints[bad[0]])
         p = path.cartesian.evaluate([s], 0, "right")[0]
-        asked = float(constraint.force(np.array([s]))[0]) if path.cartesian.in_contact([s])[0] else 0.0
+        terms = constraint.terms(path, path.evaluate([s], "right"), "right")
+        least, most = float(terms.f_lo[0]), float(terms.f_hi[0])
+        asked = f"{least:g} N is asked" if least == most else f"at least {least:g} N (the band's min) is asked"
         held = _largest_force(constraint, path, s)
         return DynamicsError(
             f"the torque limits cannot hold the path at s = {s:.6g}, p = {np.round(p, 6).tolist()}, "
-            f"even at rest: {asked:g} N is asked, at most {held:.4g} N can be held there; "
+            f"even at rest: {asked}, at most {held:.4g} N can be held there; "
             "lower the normal force or raise the torque limits"
         )
     return SolverError(
@@ -104,20 +104,26 @@ def _diagnose(sub: SubProblem, path: JointPath, constraint: ContactTorqueConstra
 def plan_path(
     joint: JointPath,
     torque_limit: np.ndarray,
-    force: ForceProfile,
+    force: ForceProfile | ContactLaw | Sequence[ContactLaw],
     gridpoints: int = 1000,
     discretization: DiscretizationType = DiscretizationType.Interpolation,
 ) -> ContourPlan:
-    """Time-optimal parameterization of a joint path with contact (Problems 2 and 3)."""
+    """Time-optimal parameterization of a joint path with contact (Problems 2 and 3).
+
+    ``force`` is the requested normal force on every contact piece, or a
+    :class:`~toppra_contact.forces.ContactLaw` for all of them, or one per
+    contact piece (a requested force or a band, and friction).
+    """
     check_gridpoints(gridpoints)
     cartesian = joint.cartesian
+    laws = contact_laws(force, cartesian)
     transitions = _transitions(joint, cartesian)
     for tr in transitions:
         if not tr.tangent and not tr.rest:
             raise SolverError(f"at s = {tr.s:.6g} the path is neither tangent nor kinked: impact cannot be avoided")
     grid = make_gridpoints(cartesian.breakpoints, gridpoints)
     cuts = [grid[0]] + [tr.s for tr in transitions if tr.rest] + [grid[-1]]
-    constraint = ContactTorqueConstraint(torque_limit, force, discretization)
+    constraint = ContactTorqueConstraint(torque_limit, laws, discretization)
     subproblems: list[SubProblem] = []
     start = time.perf_counter()
     for a, b in zip(cuts[:-1], cuts[1:]):
@@ -131,7 +137,7 @@ def plan_path(
         subproblems.append(sub)
     solve_seconds = time.perf_counter() - start
     sd_all = np.concatenate([subproblems[0].sd] + [sub.sd[1:] for sub in subproblems[1:]])
-    plan = ContourPlan(joint, force, constraint.torque_limit, grid, sd_all, transitions, subproblems, solve_seconds)
+    plan = ContourPlan(joint, laws, constraint.torque_limit, grid, sd_all, transitions, subproblems, solve_seconds)
     # impulse (3.2) for the planned speed at each entry
     entries = []
     for i, tr in enumerate(plan.transitions):
@@ -152,10 +158,11 @@ def plan_contour(task: Task, gridpoints: int | None = None) -> ContourPlan:
         raise DynamicsError(
             f"[limits] torque has {task.torque_limit.size} values for a robot with {robot.nq} joints"
         )
-    cartesian = contour_path(
-        task.surface, task.start, task.entry, task.exit, task.end, task.approach, task.direction
-    )
+    curves = [ContactCurve(c.surface, c.entry, c.exit, c.direction) for c in task.contacts]
+    cartesian = multi_contour_path(task.start, curves, task.end, task.approach)
+    laws = [
+        ContactLaw.along(c.normal_force, s_in, s_out, c.friction)
+        for c, (s_in, s_out) in zip(task.contacts, cartesian.contact_intervals)
+    ]
     joint = JointPath(robot, cartesian, task.q0)
-    return plan_path(
-        joint, task.torque_limit, constant_force(task.normal_force), gridpoints or task.gridpoints
-    )
+    return plan_path(joint, task.torque_limit, laws, gridpoints or task.gridpoints)

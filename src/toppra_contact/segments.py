@@ -1,4 +1,4 @@
-"""Curve pieces P(s) of a three-segment contour path (paper Section 4.1, 5.1).
+"""Curve pieces P(s) of a contour path (paper Section 4.1, 5.1).
 
 Each piece is defined on a closed parameter interval ``[s_start, s_end]`` and
 evaluated in absolute path parameter s, so that its coefficients compare
@@ -78,6 +78,34 @@ class PolynomialSegment(Segment):
             [[1.0, s_a, s_a**2], [1.0, s_b, s_b**2], [0.0, 1.0, 2.0 * s_tangent]]
         )
         rhs = np.array([p_a, p_b, tangent], dtype=float)
+        return cls(np.linalg.solve(rows, rhs), s_a, s_b)
+
+    @classmethod
+    def hermite(
+        cls,
+        p_a: np.ndarray,
+        s_a: float,
+        tangent_a: np.ndarray,
+        p_b: np.ndarray,
+        s_b: float,
+        tangent_b: np.ndarray,
+    ) -> "PolynomialSegment":
+        """Cubic with P(s_a) = p_a, P'(s_a) = tangent_a, P(s_b) = p_b, P'(s_b) = tangent_b.
+
+        A transfer between two contact curves that is C^1 at both ends, so
+        that neither the exit nor the next entry needs a stop (4.23, 4.24).
+        """
+        if not s_b > s_a:
+            raise GeometryError(f"zero-length cubic segment at {np.asarray(p_a).tolist()}")
+        rows = np.array(
+            [
+                [1.0, s_a, s_a**2, s_a**3],
+                [1.0, s_b, s_b**2, s_b**3],
+                [0.0, 1.0, 2.0 * s_a, 3.0 * s_a**2],
+                [0.0, 1.0, 2.0 * s_b, 3.0 * s_b**2],
+            ]
+        )
+        rhs = np.array([p_a, p_b, tangent_a, tangent_b], dtype=float)
         return cls(np.linalg.solve(rows, rhs), s_a, s_b)
 
 

@@ -16,14 +16,15 @@ from typing import Any
 
 import numpy as np
 
-from .exceptions import TaskError
+from .exceptions import GeometryError, TaskError
+from .forces import ForceBand, ForceTable, NormalForce
 from .surfaces import Cylinder, Surface
 
 #: Gridpoint counts accepted by the planner.
 MIN_GRIDPOINTS = 10
 MAX_GRIDPOINTS = 100_000
 
-# section -> key -> (required, kind); kinds: "vec3", "vec", "number", "int", "str"
+# section -> key -> (required, kind); kinds: "vec3", "vec", "number", "int", "str", "force", "table"
 SCHEMA: dict[str, dict[str, tuple[bool, str]]] = {
     "robot": {
         "urdf": (False, "str"),
@@ -47,32 +48,83 @@ SCHEMA: dict[str, dict[str, tuple[bool, str]]] = {
         "approach": (False, "str"),
         "direction": (False, "str"),
     },
-    "contact": {"normal_force": (True, "number")},
+    "contact": {"normal_force": (True, "force"), "friction": (False, "number")},
     "solver": {"gridpoints": (False, "int")},
 }
 SURFACE_KEYS = {"cylinder": ("center", "axis", "radius")}
+#: Keys of each ``[[contact_segment]]`` of a task with several contacts, visited in order.
+CONTACT_SEGMENT: dict[str, tuple[bool, str]] = {
+    "surface": (True, "table"),
+    "entry": (True, "vec3"),
+    "exit": (True, "vec3"),
+    "direction": (False, "str"),
+    "normal_force": (True, "force"),
+    "friction": (False, "number"),
+}
+#: What [[contact_segment]] entries replace: these sections, and these keys of [path].
+SINGLE_CONTACT_SECTIONS = ("surface", "contact")
+SINGLE_CONTACT_PATH_KEYS = ("entry", "exit", "direction")
+
+
+@dataclass
+class ContactSegment:
+    """One contact piece of a task: the surface, where it is touched and left, which way, what force.
+
+    Attributes:
+        normal_force: A :class:`~toppra_contact.forces.ForceTable` (requested) or a
+            :class:`~toppra_contact.forces.ForceBand` (chosen by the planner).
+        friction: Coulomb coefficient mu >= 0 (0: the paper's frictionless surface, A2).
+    """
+
+    surface: Surface
+    entry: np.ndarray
+    exit: np.ndarray
+    normal_force: NormalForce
+    direction: str = "ccw"
+    friction: float = 0.0
 
 
 @dataclass
 class Task:
-    """A contour-following task (see ``robots/sigma/case1.toml`` for the file form)."""
+    """A contour-following task (see ``robots/sigma/case1.toml`` for the file form).
+
+    ``contacts`` are visited in order; a file with [surface], [path] entry/exit
+    and [contact] has one. ``surface``, ``entry``, ``direction`` and
+    ``normal_force`` are the first contact's, ``exit`` the last one's.
+    """
 
     frame: str
     torque_limit: np.ndarray
-    surface: Surface
     start: np.ndarray
-    entry: np.ndarray
-    exit: np.ndarray
-    normal_force: float
+    contacts: list[ContactSegment]
     urdf: Path | None = None
     example_robot_data: str | None = None
     tool_offset: np.ndarray | None = None
     q0: np.ndarray | None = None
     end: np.ndarray | None = None
     approach: str = "line"
-    direction: str = "ccw"
     gridpoints: int = 1000
     source: Path | None = field(default=None, compare=False)
+
+    @property
+    def surface(self) -> Surface:
+        return self.contacts[0].surface
+
+    @property
+    def entry(self) -> np.ndarray:
+        return self.contacts[0].entry
+
+    @property
+    def exit(self) -> np.ndarray:
+        return self.contacts[-1].exit
+
+    @property
+    def direction(self) -> str:
+        return self.contacts[0].direction
+
+    @property
+    def normal_force(self) -> NormalForce:
+        return self.contacts[0].normal_force
 
     def load_robot(self):
         """The task's :class:`~toppra_contact.robot.Robot`."""
@@ -101,6 +153,12 @@ def _value(where: str, value: Any, kind: str) -> Any:
         return value
     if kind == "number":
         return finite(value)
+    if kind == "force":
+        return _force(where, value)
+    if kind == "table":
+        if not isinstance(value, dict):
+            raise TaskError(f"{where}: expected a table, got {value!r}")
+        return value
     if not isinstance(value, list):
         raise TaskError(f"{where}: expected a list of numbers, got {value!r}")
     vec = np.array([finite(x) for x in value])
@@ -109,74 +167,150 @@ def _value(where: str, value: Any, kind: str) -> Any:
     return vec
 
 
+def _force(where: str, value: Any, band: bool = True) -> NormalForce:
+    """A normal force: newtons, a table [[fraction, newtons], ...], or {min = ..., max = ...}."""
+    if isinstance(value, dict) and band:
+        if set(value) != {"min", "max"}:
+            raise TaskError(f"{where}: a force band is {{min = ..., max = ...}}, got keys {sorted(value)}")
+        lower = _force(f"{where}.min", value["min"], band=False)
+        upper = _force(f"{where}.max", value["max"], band=False)
+        return _checked(where, lambda: ForceBand(lower, upper))
+    if isinstance(value, list):
+        pairs = []
+        for item in value:
+            if not (isinstance(item, list) and len(item) == 2):
+                raise TaskError(f"{where}: a force table is a list of [fraction, newtons] pairs, got {item!r}")
+            pairs.append([_value(where, x, "number") for x in item])
+        fractions, newtons = np.array(pairs, dtype=float).reshape(-1, 2).T
+        return _checked(where, lambda: ForceTable(fractions, newtons))
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        shapes = "newtons, a table [[fraction, newtons], ...]" + (" or {min = ..., max = ...}" if band else "")
+        raise TaskError(f"{where}: expected {shapes}, got {value!r}")
+    newtons = _value(where, value, "number")
+    if newtons < 0.0:
+        raise TaskError(f"{where} = {newtons} is negative; the surface can only push (lambda >= 0, eq. 2.5)")
+    return ForceTable.constant(newtons)
+
+
+def _checked(where: str, build):
+    """Call ``build``, naming ``where`` in its TaskError."""
+    try:
+        return build()
+    except TaskError as exc:
+        raise TaskError(f"{where}: {exc}") from None
+
+
+def _read_table(where: str, table: Any, keys: dict[str, tuple[bool, str]]) -> dict[str, Any]:
+    """Check a table's keys against ``keys`` and convert its values."""
+    if not isinstance(table, dict):
+        raise TaskError(f"{where} must be a table")
+    extra = set(table) - set(keys)
+    if extra:
+        raise TaskError(f"{where}: unknown key(s) {sorted(extra)}; known: {sorted(keys)}")
+    values: dict[str, Any] = {}
+    for key, (required, kind) in keys.items():
+        if key not in table:
+            if required:
+                raise TaskError(f"{where}: missing key '{key}'")
+            continue
+        values[key] = _value(f"{where} {key}", table[key], kind)
+    return values
+
+
+def _surface(where: str, surf: dict[str, Any]) -> Surface:
+    """The surface described by a validated [surface] table."""
+    kind = surf["kind"]
+    if kind not in SURFACE_KEYS:
+        raise TaskError(f"{where} kind '{kind}' is unknown; known: {sorted(SURFACE_KEYS)}")
+    for key in SURFACE_KEYS[kind]:
+        if key not in surf:
+            raise TaskError(f"{where}: missing key '{key}' (needed by kind = '{kind}')")
+    try:
+        return Cylinder(surf["center"], surf["axis"], surf["radius"])
+    except GeometryError as exc:
+        raise TaskError(f"{where}: {exc}") from None
+
+
+def _direction(where: str, table: dict[str, Any]) -> str:
+    direction = table.get("direction", "ccw")
+    if direction not in ("ccw", "cw"):
+        raise TaskError(f"{where} direction = '{direction}' is unknown; known: ['ccw', 'cw']")
+    return direction
+
+
+def _contact(
+    where: str, values: dict[str, Any], surface: Surface, entry: np.ndarray, exit: np.ndarray, direction: str
+) -> ContactSegment:
+    """A contact segment from its validated values (normal_force, friction)."""
+    friction = values.get("friction", 0.0)
+    if friction < 0.0:
+        raise TaskError(f"{where} friction = {friction} is negative: a Coulomb coefficient is >= 0")
+    return ContactSegment(surface, entry, exit, values["normal_force"], direction, friction)
+
+
 def parse_task(data: dict[str, Any], source: Path | None = None) -> Task:
     """Build a :class:`Task` from a parsed TOML document."""
     name = str(source) if source is not None else "task"
     base = source.parent if source is not None else Path.cwd()
-    unknown = set(data) - set(SCHEMA)
+    unknown = set(data) - set(SCHEMA) - {"contact_segment"}
     if unknown:
-        raise TaskError(f"{name}: unknown section(s) {sorted(unknown)}; known: {sorted(SCHEMA)}")
+        raise TaskError(f"{name}: unknown section(s) {sorted(unknown)}; known: {sorted(SCHEMA) + ['contact_segment']}")
+    schema = SCHEMA
+    segments = data.get("contact_segment")
+    if segments is not None:
+        # several contacts: each [[contact_segment]] holds what [surface], [contact] and
+        # [path] entry/exit/direction hold for one
+        if not isinstance(segments, list) or not segments or not all(isinstance(x, dict) for x in segments):
+            raise TaskError(f"{name}: contact_segment must be an array of tables, [[contact_segment]]")
+        given = [f"[{s}]" for s in SINGLE_CONTACT_SECTIONS if s in data]
+        given += [f"[path] {k}" for k in SINGLE_CONTACT_PATH_KEYS if k in data.get("path", {})]
+        if given:
+            raise TaskError(
+                f"{name}: {', '.join(given)} cannot be combined with [[contact_segment]]: "
+                "give each contact's surface, entry, exit, direction and force in its [[contact_segment]]"
+            )
+        schema = {s: keys for s, keys in SCHEMA.items() if s not in SINGLE_CONTACT_SECTIONS}
+        schema["path"] = {k: v for k, v in SCHEMA["path"].items() if k not in SINGLE_CONTACT_PATH_KEYS}
     values: dict[str, dict[str, Any]] = {}
-    for section, keys in SCHEMA.items():
+    for section, keys in schema.items():
+        if section not in data and any(req for req, _ in keys.values()):
+            raise TaskError(f"{name}: missing section [{section}]")
         table = data.get(section, {})
         if not isinstance(table, dict):
             raise TaskError(f"{name}: [{section}] must be a table")
-        if section not in data and any(req for req, _ in keys.values()):
-            raise TaskError(f"{name}: missing section [{section}]")
-        extra = set(table) - set(keys)
-        if extra:
-            raise TaskError(f"{name}: unknown key(s) {sorted(extra)} in [{section}]; known: {sorted(keys)}")
-        values[section] = {}
-        for key, (required, kind) in keys.items():
-            if key not in table:
-                if required:
-                    raise TaskError(f"{name}: missing key '{key}' in [{section}]")
-                continue
-            values[section][key] = _value(f"{name}: [{section}] {key}", table[key], kind)
+        values[section] = _read_table(f"{name}: [{section}]", table, keys)
 
     robot = values["robot"]
     if ("urdf" in robot) == ("example_robot_data" in robot):
         raise TaskError(f"{name}: [robot] needs exactly one of 'urdf' or 'example_robot_data'")
-    kind = values["surface"]["kind"]
-    if kind not in SURFACE_KEYS:
-        raise TaskError(f"{name}: [surface] kind '{kind}' is unknown; known: {sorted(SURFACE_KEYS)}")
-    for key in SURFACE_KEYS[kind]:
-        if key not in values["surface"]:
-            raise TaskError(f"{name}: missing key '{key}' in [surface] (needed by kind = '{kind}')")
-    surf = values["surface"]
-    from .exceptions import GeometryError
-
-    try:
-        surface = Cylinder(surf["center"], surf["axis"], surf["radius"])
-    except GeometryError as exc:
-        raise TaskError(f"{name}: [surface] {exc}") from None
+    path = values["path"]
+    if segments is None:
+        surface = _surface(f"{name}: [surface]", values["surface"])
+        direction = _direction(f"{name}: [path]", path)
+        contacts = [_contact(f"{name}: [contact]", values["contact"], surface, path["entry"], path["exit"], direction)]
+    else:
+        contacts = []
+        for k, table in enumerate(segments):
+            where = f"{name}: [[contact_segment]] {k + 1}"
+            seg = _read_table(where, table, CONTACT_SEGMENT)
+            surface = _surface(f"{where} surface", _read_table(f"{where} surface", seg["surface"], SCHEMA["surface"]))
+            contacts.append(_contact(where, seg, surface, seg["entry"], seg["exit"], _direction(where, seg)))
 
     torque = values["limits"]["torque"]
     if not np.all(torque > 0.0):
         raise TaskError(f"{name}: [limits] torque must be positive for every joint, got {torque.tolist()}")
-    force = values["contact"]["normal_force"]
-    if force < 0.0:
-        raise TaskError(
-            f"{name}: [contact] normal_force = {force} is negative; the surface can only push (lambda >= 0, eq. 2.5)"
-        )
     gridpoints = values["solver"].get("gridpoints", 1000)
     check_gridpoints(gridpoints, f"{name}: [solver] gridpoints")
-    path = values["path"]
-    for key, allowed in (("approach", ("line", "quadratic")), ("direction", ("ccw", "cw"))):
-        if key in path and path[key] not in allowed:
-            raise TaskError(f"{name}: [path] {key} = '{path[key]}' is unknown; known: {list(allowed)}")
+    if "approach" in path and path["approach"] not in ("line", "quadratic"):
+        raise TaskError(f"{name}: [path] approach = '{path['approach']}' is unknown; known: ['line', 'quadratic']")
     urdf = robot.get("urdf")
     return Task(
         frame=robot["frame"],
         torque_limit=torque,
-        surface=surface,
         start=path["start"],
-        entry=path["entry"],
-        exit=path["exit"],
+        contacts=contacts,
         end=path.get("end"),
         approach=path.get("approach", "line"),
-        direction=path.get("direction", "ccw"),
-        normal_force=force,
         urdf=(base / urdf) if urdf is not None else None,
         example_robot_data=robot.get("example_robot_data"),
         tool_offset=robot.get("tool_offset"),

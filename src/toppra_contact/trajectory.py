@@ -5,7 +5,10 @@ gridpoints the path acceleration is constant, :math:`\ddot s = (x_{i+1} -
 x_i) / (2 \Delta_i)`, and the interval takes :math:`2\Delta_i / (\dot s_i +
 \dot s_{i+1})`. From s(t), the joint motion is :math:`q = Q(s)`,
 :math:`\dot q = B \dot s`, :math:`\ddot q = B \ddot s + \bar B \dot s^2` and the
-torque is (2.1) evaluated by Pinocchio's RNEA minus the contact term.
+torque is (2.1) evaluated by Pinocchio's RNEA minus the contact term
+:math:`J^T (n - \mu t) f_n`. Where the planner chooses the normal force (a
+band), :math:`f_n` at each sample is the one closest to the band's middle that
+keeps every torque in its box (:func:`~toppra_contact.forces.choose_force`).
 """
 
 from __future__ import annotations
@@ -15,7 +18,8 @@ from typing import Any
 
 import numpy as np
 
-from .dynamics import ForceProfile, contact_normals, joint_torques, normal_force
+from .dynamics import contact_directions, free_torques, generalized_directions
+from .forces import ContactLaw, choose_force, force_band, friction_at
 from .impact import Transition
 from .kinematics import JointPath
 
@@ -47,7 +51,7 @@ class ContourPlan:
 
     Attributes:
         joint_path: Q(s) on the whole path.
-        force: Requested normal force on contact pieces.
+        laws: The contact law of each contact piece (force or band, friction).
         torque_limit: Shape (nq, 2), lower and upper torque per joint.
         gridpoints: Path parameters of the grid, breakpoints included.
         sd: Path velocity at each gridpoint.
@@ -57,7 +61,7 @@ class ContourPlan:
     """
 
     joint_path: JointPath
-    force: ForceProfile
+    laws: list[ContactLaw]
     torque_limit: np.ndarray
     gridpoints: np.ndarray
     sd: np.ndarray
@@ -107,9 +111,12 @@ class ContourPlan:
         """Dense samples: every gridpoint and ``inner`` points evenly in time inside each interval.
 
         Everything is evaluated from the path and s(t), not interpolated: q = Q(s),
-        qd = B sd, qdd = B sdd + Bbar sd^2, tau from (2.1) by RNEA, and the normal
-        force as requested. Samples in an interval use that interval's piece of the
-        path (a gridpoint on a breakpoint is sampled as the start of the next piece).
+        qd = B sd, qdd = B sdd + Bbar sd^2, the normal force as requested (or, for a
+        band, chosen by :func:`~toppra_contact.forces.choose_force` from the
+        sample's (s, sd, sdd)), and tau from (2.1) by RNEA minus J^T (n - mu t) f_n.
+        Samples in an interval use that interval's piece of the path (a gridpoint on
+        a breakpoint is sampled as the start of the next piece). ``inner = 0`` gives
+        the gridpoints alone.
         """
         ss, sd, u, t0 = self.gridpoints, self.sd, self.sdd, self.t_grid
         dt = np.diff(t0)
@@ -126,17 +133,22 @@ class ContourPlan:
         starts = np.zeros(s.size, dtype=bool)
         starts[:-1:inner + 1] = True
         q, B, Bbar = (np.empty((s.size, self.joint_path.dof)) for _ in range(3))
-        newtons = np.empty(s.size)
-        normals = np.empty((s.size, 3))
+        f_lo, f_hi = np.empty(s.size), np.empty(s.size)
+        directions = np.empty((s.size, 3))
         cartesian = self.joint_path.cartesian
         for side, mask in (("right", starts), ("left", ~starts)):
             js = self.joint_path.evaluate(s[mask], side)
             q[mask], B[mask], Bbar[mask] = js.q, js.B, js.Bbar
-            newtons[mask] = normal_force(cartesian, self.force, s[mask], side)
-            normals[mask] = contact_normals(cartesian, s[mask], side)
+            f_lo[mask], f_hi[mask] = force_band(cartesian, self.laws, s[mask], side)
+            mu = friction_at(cartesian, self.laws, s[mask], side)
+            directions[mask] = contact_directions(cartesian, s[mask], side, mu)
         qd = B * v[:, None]
         qdd = B * a[:, None] + Bbar * (v**2)[:, None]
-        tau_joint = joint_torques(self.joint_path.robot, q, qd, qdd, normals, newtons)
+        robot = self.joint_path.robot
+        free = free_torques(robot, q, qd, qdd)
+        w = generalized_directions(robot, q, directions)
+        newtons = choose_force(free, w, f_lo, f_hi, self.torque_limit)
+        tau_joint = free - w * newtons[:, None]
         return {
             "t": t,
             "s": s,
@@ -150,8 +162,32 @@ class ContourPlan:
         }
 
     def summary(self) -> dict[str, Any]:
-        """The plan's figures as plain JSON-able values."""
+        """The plan's figures as plain JSON-able values.
+
+        ``entry`` and ``exit`` are the first entry and the last exit; ``contacts``
+        lists every contact piece in order with its times and the normal force
+        planned at its gridpoints.
+        """
         entry, exit = self.transitions[0], self.transitions[-1]
+        grid = self.sample(0)
+        contacts = []
+        for k, (s_in, s_out) in enumerate(self.joint_path.cartesian.contact_intervals):
+            enter, leave = self.transitions[2 * k], self.transitions[2 * k + 1]
+            inside = (grid["s"] >= s_in) & (grid["s"] < s_out)
+            force = grid["normal_force"][inside]
+            contacts.append(
+                {
+                    "s_entry": s_in,
+                    "s_exit": s_out,
+                    "t_entry": self.time_at(s_in),
+                    "t_exit": self.time_at(s_out),
+                    "entry": {"tangent": enter.tangent, "rest": enter.rest, "impulse": enter.impulse},
+                    "exit": {"tangent": leave.tangent, "rest": leave.rest},
+                    "friction": self.laws[k].friction,
+                    "force_chosen": self.laws[k].chosen,
+                    "normal_force": {"min": float(force.min()), "max": float(force.max())},
+                }
+            )
         return {
             "tf": self.tf,
             "t_entry": self.t_entry,
@@ -160,6 +196,7 @@ class ContourPlan:
             "breakpoints": {"s1": entry.s, "s2": exit.s, "sf": float(self.gridpoints[-1])},
             "entry": {"tangent": entry.tangent, "rest": entry.rest, "impulse": entry.impulse},
             "exit": {"tangent": exit.tangent, "rest": exit.rest},
+            "contacts": contacts,
             "gridpoints": int(self.gridpoints.size),
             "solve_seconds": self.solve_seconds,
         }

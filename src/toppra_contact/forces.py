@@ -1,0 +1,196 @@
+r"""Contact laws: the normal force and the friction on each contact piece (beyond the paper).
+
+The paper prescribes :math:`\lambda(t) = \Lambda(s) u(s)` (4.7) on a frictionless
+surface (A2). Here, on each contact piece:
+
+- the normal force :math:`f_n(s)` in newtons is either *requested*, a
+  :class:`ForceTable` of (arc-length fraction, newtons) pairs interpolated
+  linearly along the contact curve, or *chosen by the planner* within a
+  :class:`ForceBand` :math:`f^{min}(s) \le f_n \le f^{max}(s)`;
+- Coulomb friction with coefficient :math:`\mu` pushes back on the sliding
+  tool with :math:`\mu f_n` against its velocity :math:`P' \dot s`, so the
+  force of the surface on the tool is :math:`f_n (n - \mu t)` with
+  :math:`t = P'/|P'|` (the path is followed forwards, :math:`\dot s \ge 0`).
+
+Either way the contact enters (2.1) as :math:`J^T (n - \mu t) f_n`, linear in
+:math:`f_n`, which keeps TOPP-RA's linear structure (see :mod:`.constraint`).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Sequence, Union
+
+import numpy as np
+
+from .dynamics import ForceProfile
+from .exceptions import TaskError
+from .path import ContourPath, Side
+
+
+@dataclass(frozen=True)
+class ForceTable:
+    r"""Normal force along one contact curve, piecewise linear in the arc-length fraction.
+
+    :math:`\sigma = (s - s_{in}) / (s_{out} - s_{in}) \in [0, 1]` on the contact piece
+    :math:`[s_{in}, s_{out}]`; the table gives :math:`f_n(\sigma)` at its knots.
+
+    Attributes:
+        fractions: Strictly increasing knots, from 0 to 1.
+        newtons: Force at each knot, >= 0 (the surface can only push, 2.5).
+    """
+
+    fractions: np.ndarray
+    newtons: np.ndarray
+
+    def __post_init__(self) -> None:
+        fractions = np.asarray(self.fractions, dtype=float).reshape(-1)
+        newtons = np.asarray(self.newtons, dtype=float).reshape(-1)
+        if fractions.size < 2 or fractions.size != newtons.size:
+            raise TaskError("a force table needs at least two (fraction, newtons) pairs")
+        if not (np.all(np.isfinite(fractions)) and np.all(np.isfinite(newtons))):
+            raise TaskError("a force table holds finite numbers only")
+        if fractions[0] != 0.0 or fractions[-1] != 1.0 or not np.all(np.diff(fractions) > 0.0):
+            raise TaskError(
+                f"force table fractions {fractions.tolist()} must increase strictly from 0 (entry) to 1 (exit)"
+            )
+        if np.any(newtons < 0.0):
+            raise TaskError(
+                f"force table {newtons.tolist()} has a negative force; the surface can only push (lambda >= 0, eq. 2.5)"
+            )
+        object.__setattr__(self, "fractions", fractions)
+        object.__setattr__(self, "newtons", newtons)
+
+    @classmethod
+    def constant(cls, newtons: float) -> "ForceTable":
+        """The same force all along the curve, as in the paper's example (5.13)."""
+        return cls(np.array([0.0, 1.0]), np.array([newtons, newtons], dtype=float))
+
+    def __call__(self, fraction: np.ndarray) -> np.ndarray:
+        """f_n at arc-length fractions in [0, 1]."""
+        return np.interp(fraction, self.fractions, self.newtons)
+
+    def along(self, s_in: float, s_out: float) -> ForceProfile:
+        """The table as a profile of the absolute path parameter on [s_in, s_out]."""
+        length = s_out - s_in
+        return lambda s: self((np.asarray(s, dtype=float) - s_in) / length)
+
+
+@dataclass(frozen=True)
+class ForceBand:
+    """A normal force the planner chooses, :math:`f^{min}(\\sigma) \\le f_n \\le f^{max}(\\sigma)`."""
+
+    lower: ForceTable
+    upper: ForceTable
+
+    def __post_init__(self) -> None:
+        knots = np.union1d(self.lower.fractions, self.upper.fractions)  # both piecewise linear
+        if np.any(self.lower(knots) > self.upper(knots)):
+            raise TaskError(
+                f"force band min {self.lower.newtons.tolist()} exceeds max {self.upper.newtons.tolist()} somewhere"
+            )
+
+
+#: What a task asks of the normal force on one contact piece.
+NormalForce = Union[ForceTable, ForceBand]
+
+
+@dataclass(frozen=True)
+class ContactLaw:
+    """The contact law on one contact piece, in the absolute path parameter s.
+
+    Attributes:
+        force: Requested normal force f_n(s) in newtons, or the lower end of the band.
+        upper: Upper end of the band if the planner chooses the force, else None.
+        friction: Coulomb coefficient mu >= 0 of kinetic friction.
+    """
+
+    force: ForceProfile
+    upper: ForceProfile | None = None
+    friction: float = 0.0
+
+    def __post_init__(self) -> None:
+        if not (np.isfinite(self.friction) and self.friction >= 0.0):
+            raise TaskError(f"friction coefficient must be a finite number >= 0, got {self.friction}")
+
+    @property
+    def chosen(self) -> bool:
+        """Whether the planner chooses the force (a band) rather than being told it."""
+        return self.upper is not None
+
+    @classmethod
+    def along(cls, normal_force: NormalForce, s_in: float, s_out: float, friction: float = 0.0) -> "ContactLaw":
+        """The law of a task's contact piece [s_in, s_out]."""
+        if isinstance(normal_force, ForceBand):
+            return cls(normal_force.lower.along(s_in, s_out), normal_force.upper.along(s_in, s_out), friction)
+        return cls(normal_force.along(s_in, s_out), None, friction)
+
+
+def contact_laws(
+    force: ForceProfile | ContactLaw | Sequence[ContactLaw], cartesian: ContourPath
+) -> list[ContactLaw]:
+    """One law per contact piece of ``cartesian``: a single profile or law applies to all."""
+    pieces = len(cartesian.contact_intervals)
+    if isinstance(force, ContactLaw):
+        return [force] * pieces
+    if callable(force):
+        return [ContactLaw(force)] * pieces
+    laws = list(force)
+    if len(laws) != pieces or not all(isinstance(law, ContactLaw) for law in laws):
+        raise TaskError(f"{len(laws)} contact laws given for a path with {pieces} contact pieces")
+    return laws
+
+
+def _per_contact(cartesian: ContourPath, s: np.ndarray, side: Side) -> np.ndarray:
+    """Index of the contact piece holding each s, -1 on free pieces (one-sided at breakpoints)."""
+    ordinal = np.cumsum([surface is not None for surface in cartesian.surfaces]) - 1
+    contact = np.array([surface is not None for surface in cartesian.surfaces])
+    segment = cartesian.segment_index(s, side)
+    return np.where(contact[segment], ordinal[segment], -1)
+
+
+def force_band(
+    cartesian: ContourPath, laws: Sequence[ContactLaw], s: np.ndarray, side: Side
+) -> tuple[np.ndarray, np.ndarray]:
+    """Lowest and highest admissible normal force at s (equal for a requested force, 0 when free)."""
+    s = np.asarray(s, dtype=float).reshape(-1)
+    piece = _per_contact(cartesian, s, side)
+    lo, hi = np.zeros(s.size), np.zeros(s.size)
+    for k in np.unique(piece[piece >= 0]):
+        mask = piece == k
+        lo[mask] = laws[k].force(s[mask])
+        hi[mask] = laws[k].upper(s[mask]) if laws[k].chosen else lo[mask]
+    return lo, hi
+
+
+def friction_at(cartesian: ContourPath, laws: Sequence[ContactLaw], s: np.ndarray, side: Side) -> np.ndarray:
+    """Friction coefficient mu at s (0 on free pieces)."""
+    piece = _per_contact(cartesian, np.asarray(s, dtype=float).reshape(-1), side)
+    mu = np.array([law.friction for law in laws] + [0.0])
+    return mu[piece]  # index -1 picks the trailing 0
+
+
+def choose_force(
+    free_torque: np.ndarray, direction: np.ndarray, lo: np.ndarray, hi: np.ndarray, torque_limit: np.ndarray
+) -> np.ndarray:
+    r"""The normal force closest to the middle of its band that keeps every torque in its box.
+
+    With :math:`e = M\ddot q + F` (RNEA, no contact) and :math:`w = J^T(n - \mu t)`,
+    joint i asks :math:`T^{min}_i \le e_i - w_i f \le T^{max}_i`, an interval of f;
+    the force is the band's middle clipped to the intersection of these intervals,
+    then to the band (the band is a requirement; a requested force has lo = hi and
+    is returned as it is). Arrays: ``free_torque``, ``direction`` (N, n); ``lo``,
+    ``hi`` (N,); ``torque_limit`` (n, 2).
+    """
+    with np.errstate(divide="ignore", invalid="ignore"):
+        first = (free_torque - torque_limit[:, 1]) / direction
+        second = (free_torque - torque_limit[:, 0]) / direction
+    bounded = direction != 0.0
+    low = np.where(bounded, np.minimum(first, second), -np.inf).max(axis=1)
+    high = np.where(bounded, np.maximum(first, second), np.inf).min(axis=1)
+    middle = 0.5 * (lo + hi)
+    # an empty interval can only come from rounding (the rows held at the gridpoints):
+    # take its midpoint, which splits the violation between the two joints
+    with np.errstate(invalid="ignore"):
+        force = np.where(low <= high, np.clip(middle, low, high), 0.5 * (low + high))
+    return np.clip(force, lo, hi)
