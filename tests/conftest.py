@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 from pathlib import Path
 
 import pytest
@@ -30,3 +31,20 @@ def case1_plan(case1_task):
 @pytest.fixture(scope="session")
 def case2_plan(case2_task):
     return plan_contour(case2_task)
+
+
+def replace_contact(task, index=0, **changes):
+    """The task with contact segment ``index`` changed (normal_force, friction, ...)."""
+    contacts = list(task.contacts)
+    contacts[index] = dataclasses.replace(contacts[index], **changes)
+    return dataclasses.replace(task, contacts=contacts)
+
+
+@pytest.fixture(scope="session")
+def two_circles_task():
+    return load_task(SIGMA / "two_circles.toml")
+
+
+@pytest.fixture(scope="session")
+def two_circles_plan(two_circles_task):
+    return plan_contour(two_circles_task)

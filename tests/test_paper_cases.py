@@ -6,10 +6,10 @@ tf = 3.992 s, t1 = 1.4285 s, t2 = 2.492 s. We match them within 1 %.
 
 import numpy as np
 import pytest
-from scipy.integrate import solve_ivp
-from scipy.optimize import brentq
 
 from toppra_contact import plan_contour
+
+from .sigma_arc import rest_to_rest_arc_time
 
 PAPER_RTOL = 0.01
 
@@ -43,37 +43,12 @@ def test_case1_free_segments_are_bang_bang_closed_form(case1_plan):
         assert tau == pytest.approx(2.0 * np.sqrt(length / sdd_max), abs=1e-3)
 
 
-def _bang_bang_arc(s1, s2, theta1):
-    """Independent phase-plane solution of the contact segment (5.15), rest to rest.
-
-    Integrate the maximum acceleration forward from (s1, 0) and the maximum
-    deceleration backward from (s2, 0) with scipy, meet at the switching point.
-    """
-
-    def bounds(s, v):
-        th = theta1 + 2.0 * (s - s1)
-        c, sn = np.cos(th), np.sin(th)
-        lo, hi = -np.inf, np.inf
-        for a, rest in ((-sn, -2 * c * v * v - c), (c, -2 * sn * v * v - sn)):
-            l, h = sorted(((-1 - rest) / a, (1 - rest) / a))
-            lo, hi = max(lo, l), min(hi, h)
-        return lo, hi
-
-    opts = dict(max_step=1e-3, rtol=1e-10, atol=1e-12, dense_output=True)
-    fwd = solve_ivp(lambda t, y: [y[1], bounds(y[0], y[1])[1]], [0, 3], [s1, 0.0], **opts)
-    bwd = solve_ivp(lambda t, y: [-y[1], -bounds(y[0], y[1])[0]], [0, 3], [s2, 0.0], **opts)
-    t_f = lambda s: brentq(lambda t: fwd.sol(t)[0] - s, 0, fwd.t[-1])  # noqa: E731
-    t_b = lambda s: brentq(lambda t: bwd.sol(t)[0] - s, 0, bwd.t[-1])  # noqa: E731
-    s_switch = brentq(lambda s: fwd.sol(t_f(s))[1] - bwd.sol(t_b(s))[1], s1 + 1e-6, s2 - 1e-6)
-    return t_f(s_switch) + t_b(s_switch)
-
-
 def test_case1_contact_segment_matches_independent_solution(case1_task):
     fine = plan_contour(case1_task, 10000)
     path = fine.joint_path.cartesian
     _, s1, s2, _ = path.breakpoints
     p1 = path.evaluate([s1])[0]
-    tau2 = _bang_bang_arc(s1, s2, np.arctan2(p1[1] - 1.5, p1[0]))
+    tau2 = rest_to_rest_arc_time(s1, s2, np.arctan2(p1[1] - 1.5, p1[0]))
     # TOPP-RA converges from above (discretization and toppra's 1e-4 safety margin)
     assert fine.durations["contact"] == pytest.approx(tau2, rel=5e-4)
     assert fine.durations["contact"] >= tau2 * (1 - 1e-6)

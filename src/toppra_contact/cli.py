@@ -49,15 +49,23 @@ def format_summary(plan: ContourPlan, name: str) -> str:
     def how(tr) -> str:
         return ("tangent" if tr.tangent else "not tangent") + (", at rest" if tr.rest else ", moving")
 
-    return "\n".join(
-        [
-            f"{name}: tf = {plan.tf:.4f} s",
-            f"  approach {d['approach']:.4f} s | contact {d['contact']:.4f} s | retract {d['retract']:.4f} s",
-            f"  entry  s = {entry.s:.4f}, t = {plan.t_entry:.4f} s: {how(entry)}, impulse {entry.impulse:.3g}",
-            f"  exit   s = {exit.s:.4f}, t = {plan.t_exit:.4f} s: {how(exit)}",
-            f"  {plan.gridpoints.size} gridpoints, TOPP-RA in {plan.solve_seconds:.3f} s",
-        ]
-    )
+    lines = [
+        f"{name}: tf = {plan.tf:.4f} s",
+        f"  approach {d['approach']:.4f} s | contact {d['contact']:.4f} s | retract {d['retract']:.4f} s",
+        f"  entry  s = {entry.s:.4f}, t = {plan.t_entry:.4f} s: {how(entry)}, impulse {entry.impulse:.3g}",
+        f"  exit   s = {exit.s:.4f}, t = {plan.t_exit:.4f} s: {how(exit)}",
+    ]
+    contacts = plan.summary()["contacts"]
+    if len(contacts) > 1 or contacts[0]["force_chosen"] or contacts[0]["friction"]:
+        for k, c in enumerate(contacts, 1):
+            force = c["normal_force"]
+            lines.append(
+                f"  contact {k}: t = {c['t_entry']:.4f} to {c['t_exit']:.4f} s, normal force "
+                f"{force['min']:.4g} to {force['max']:.4g} N{' (chosen)' if c['force_chosen'] else ''}"
+                f", friction {c['friction']:g}"
+            )
+    lines.append(f"  {plan.gridpoints.size} gridpoints, TOPP-RA in {plan.solve_seconds:.3f} s")
+    return "\n".join(lines)
 
 
 def _plan(args: argparse.Namespace) -> int:

@@ -155,7 +155,8 @@ class ContactTorqueConstraint(LinearConstraint):
         zero = np.zeros(model.nv)
         laws = self.laws(path)
         f_lo, f_hi = force_band(path.cartesian, laws, samples.s, side)
-        directions = contact_directions(path.cartesian, samples.s, side, friction_at(path.cartesian, laws, samples.s, side))
+        mu = friction_at(path.cartesian, laws, samples.s, side)
+        directions = contact_directions(path.cartesian, samples.s, side, mu)
         n = samples.s.size
         a, b, g = (np.empty((n, model.nv)) for _ in range(3))
         for i in range(n):

@@ -28,7 +28,7 @@ from .exceptions import TaskError
 from .path import ContourPath, Side
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)  # arrays: compare fractions and newtons yourself
 class ForceTable:
     r"""Normal force along one contact curve, piecewise linear in the arc-length fraction.
 
@@ -76,7 +76,7 @@ class ForceTable:
         return lambda s: self((np.asarray(s, dtype=float) - s_in) / length)
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class ForceBand:
     """A normal force the planner chooses, :math:`f^{min}(\\sigma) \\le f_n \\le f^{max}(\\sigma)`."""
 

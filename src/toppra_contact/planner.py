@@ -79,6 +79,23 @@ def _largest_force(constraint: ContactTorqueConstraint, path: JointPath, s: floa
     return float(res.x[1]) if res.status == 0 else 0.0
 
 
+def _rest_acceleration(constraint: ContactTorqueConstraint, path: JointPath, s: float, side: str, sense: float):
+    """Largest (sense = 1) or smallest (-1) path acceleration at rest at s, over f in its band; None if none."""
+    terms = constraint.terms(path, path.evaluate([s], side), side)
+    a, g, w = terms.a[0], terms.g[0], terms.w[0]
+    lo, hi = constraint.torque_limit[:, 0], constraint.torque_limit[:, 1]
+    A = np.vstack([np.column_stack([a, -w]), np.column_stack([-a, w])])
+    b = np.concatenate([hi - g, g - lo])
+    bounds = [(None, None), (float(terms.f_lo[0]), float(terms.f_hi[0]))]
+    res = linprog([-sense, 0.0], A_ub=A, b_ub=b, bounds=bounds, method="highs")
+    return float(res.x[0]) if res.status == 0 else None
+
+
+def _asked(terms) -> str:
+    least, most = float(terms.f_lo[0]), float(terms.f_hi[0])
+    return f"{least:g} N is asked" if least == most else f"at least {least:g} N (the band's min) is asked"
+
+
 def _diagnose(sub: SubProblem, path: JointPath, constraint: ContactTorqueConstraint) -> SolverError | DynamicsError:
     """Turn a failed TOPP-RA instance into a clear error."""
     X = sub.feasible_sets()
@@ -86,18 +103,45 @@ def _diagnose(sub: SubProblem, path: JointPath, constraint: ContactTorqueConstra
     if bad.size:
         s = float(sub.gridpoints[bad[0]])
         p = path.cartesian.evaluate([s], 0, "right")[0]
-        terms = constraint.terms(path, path.evaluate([s], "right"), "right")
-        least, most = float(terms.f_lo[0]), float(terms.f_hi[0])
-        asked = f"{least:g} N is asked" if least == most else f"at least {least:g} N (the band's min) is asked"
+        asked = _asked(constraint.terms(path, path.evaluate([s], "right"), "right"))
         held = _largest_force(constraint, path, s)
         return DynamicsError(
             f"the torque limits cannot hold the path at s = {s:.6g}, p = {np.round(p, 6).tolist()}, "
             f"even at rest: {asked}, at most {held:.4g} N can be held there; "
             "lower the normal force or raise the torque limits"
         )
+    # every sub-problem starts and ends at rest: the tool must be able to set off
+    # forwards (sdd > 0) at its start and to brake (sdd < 0) at its end
+    for s, side, sense, what in (
+        (float(sub.gridpoints[0]), "right", 1.0, "set off forwards from rest"),
+        (float(sub.gridpoints[-1]), "left", -1.0, "come to rest"),
+    ):
+        extreme = _rest_acceleration(constraint, path, s, side, sense)
+        if extreme is not None and sense * extreme < 1e-9:
+            p = path.cartesian.evaluate([s], 0, side)[0]
+            asked = _asked(constraint.terms(path, path.evaluate([s], side), side))
+            return DynamicsError(
+                f"the tool cannot {what} at s = {s:.6g}, p = {np.round(p, 6).tolist()}: {asked} and "
+                f"the torque limits leave no path acceleration of that sign (at best sdd = {extreme:.3g}); "
+                "lower the normal force or the friction, or raise the torque limits"
+            )
+    where = ""
+    K = np.asarray(sub.controllable) if sub.controllable is not None else np.empty((0, 2))
+    empty = np.flatnonzero(np.isnan(K).any(axis=1)) if K.ndim == 2 else np.empty(0, int)
+    if empty.size:
+        # the backward pass empties the controllable set here: no speed at s lets the
+        # rest of the sub-problem be followed within the limits
+        s = float(sub.gridpoints[empty[-1]])
+        p = path.cartesian.evaluate([s], 0, "right")[0]
+        asked = _asked(constraint.terms(path, path.evaluate([s], "right"), "right"))
+        where = (
+            f": at s = {s:.6g}, p = {np.round(p, 6).tolist()}, no speed lets the rest be followed within the "
+            f"torque limits ({asked} there; lower the normal force or the friction, or raise the torque limits)"
+        )
     return SolverError(
         f"TOPP-RA could not parameterize the path on [{sub.gridpoints[0]:.6g}, {sub.gridpoints[-1]:.6g}] "
-        f"with {sub.gridpoints.size} gridpoints ({sub.instance.problem_data.return_code}); try another gridpoint count"
+        f"with {sub.gridpoints.size} gridpoints ({sub.instance.problem_data.return_code}){where}; "
+        "if another gridpoint count fails the same way, the limits are too tight"
     )
 
 
