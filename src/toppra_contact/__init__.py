@@ -4,7 +4,8 @@ The method is that of "Time-Optimal Control for a Robotic Contour Following
 Problem": a three-segment path (free approach, contact along a curve on a
 surface with a prescribed normal force, free retract), impact-free entry
 (Theorem 3.1), and joint-torque limits turned into bounds on the path
-acceleration, solved by TOPP-RA.
+acceleration, solved by TOPP-RA. Beyond the paper: force profiles, a contact
+force chosen by the planner, Coulomb friction, several contacts in sequence.
 """
 
 from .constraint import ContactTorqueConstraint
@@ -18,20 +19,26 @@ from .exceptions import (
     TaskError,
     ToppraContactError,
 )
+from .forces import ContactLaw, ForceBand, ForceTable
 from .kinematics import JointPath
-from .path import ContourPath, contour_path
+from .path import ContactCurve, ContourPath, contour_path, multi_contour_path
 from .planner import plan_contour, plan_path
 from .robot import Robot
 from .surfaces import Cylinder, Surface
-from .task import Task, load_task, parse_task
+from .task import ContactSegment, Task, load_task, parse_task
 from .trajectory import ContourPlan
 
 __all__ = [
+    "ContactCurve",
+    "ContactLaw",
+    "ContactSegment",
     "ContactTorqueConstraint",
     "ContourPath",
     "ContourPlan",
     "Cylinder",
     "DynamicsError",
+    "ForceBand",
+    "ForceTable",
     "GeometryError",
     "JointPath",
     "KinematicsError",
@@ -45,6 +52,7 @@ __all__ = [
     "constant_force",
     "contour_path",
     "load_task",
+    "multi_contour_path",
     "parse_task",
     "plan_contour",
     "plan_path",
