@@ -110,3 +110,16 @@ def test_profile_matches_independent_solution(profile_plan):
     tau = rest_to_rest_arc_time(s1, s2, np.arctan2(p1[1] - 1.5, p1[0]), 0.5, TABLE.along(s1, s2))
     assert profile_plan.durations["contact"] == pytest.approx(tau, rel=1e-3)
     assert profile_plan.durations["contact"] >= tau * (1 - 1e-6)
+
+
+def test_negative_force_given_as_a_function_is_refused(case1_task):
+    """Through the Python API a profile of s is checked where it is used: lambda >= 0 (2.5)."""
+    from toppra_contact import ContourPath, JointPath, plan_path
+    from toppra_contact.path import contour_path
+
+    task = case1_task
+    path = contour_path(task.surface, task.start, task.entry, task.exit, task.end, "line", "ccw")
+    assert isinstance(path, ContourPath)
+    joint = JointPath(task.load_robot(), path)
+    with pytest.raises(TaskError, match="must be >= 0"):
+        plan_path(joint, task.torque_limit, lambda s: 1.0 - 4.0 * (s - path.contact_intervals[0][0]), 200)

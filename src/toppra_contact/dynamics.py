@@ -29,12 +29,6 @@ def constant_force(newtons: float) -> ForceProfile:
     return lambda s: np.full(np.shape(s), float(newtons))
 
 
-def normal_force(cartesian: ContourPath, force: ForceProfile, s: np.ndarray, side: Side) -> np.ndarray:
-    """Normal force f_n(s) u(s) in newtons: the requested force in contact, zero elsewhere."""
-    s = np.asarray(s, dtype=float).reshape(-1)
-    return np.where(cartesian.in_contact(s, side), force(s), 0.0)
-
-
 def contact_normals(cartesian: ContourPath, s: np.ndarray, side: Side) -> np.ndarray:
     """Unit normal n = D^T/|D| at P(s) on contact pieces, zero on free pieces; shape (N, 3)."""
     s = np.asarray(s, dtype=float).reshape(-1)
@@ -95,4 +89,5 @@ def joint_torques(
 
     ``normal`` is the direction per newton, n, or d = n - mu t with friction.
     """
-    return free_torques(robot, q, qd, qdd) - generalized_directions(robot, q, normal) * np.asarray(newtons)[:, None]
+    per_newton = generalized_directions(robot, q, normal)
+    return free_torques(robot, q, qd, qdd) - per_newton * np.asarray(newtons, dtype=float)[:, None]

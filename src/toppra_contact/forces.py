@@ -127,10 +127,16 @@ class ContactLaw:
 
 
 def contact_laws(
-    force: ForceProfile | ContactLaw | Sequence[ContactLaw], cartesian: ContourPath
+    force: ForceProfile | NormalForce | ContactLaw | Sequence[ContactLaw], cartesian: ContourPath
 ) -> list[ContactLaw]:
-    """One law per contact piece of ``cartesian``: a single profile or law applies to all."""
+    """One law per contact piece of ``cartesian``.
+
+    A single profile of s, law, table or band applies to every piece (a table or
+    band along each piece's own arc-length fraction).
+    """
     pieces = len(cartesian.contact_intervals)
+    if isinstance(force, (ForceTable, ForceBand)):
+        return [ContactLaw.along(force, s_in, s_out) for s_in, s_out in cartesian.contact_intervals]
     if isinstance(force, ContactLaw):
         return [force] * pieces
     if callable(force):
@@ -143,8 +149,8 @@ def contact_laws(
 
 def _per_contact(cartesian: ContourPath, s: np.ndarray, side: Side) -> np.ndarray:
     """Index of the contact piece holding each s, -1 on free pieces (one-sided at breakpoints)."""
-    ordinal = np.cumsum([surface is not None for surface in cartesian.surfaces]) - 1
     contact = np.array([surface is not None for surface in cartesian.surfaces])
+    ordinal = np.cumsum(contact) - 1
     segment = cartesian.segment_index(s, side)
     return np.where(contact[segment], ordinal[segment], -1)
 
@@ -152,7 +158,10 @@ def _per_contact(cartesian: ContourPath, s: np.ndarray, side: Side) -> np.ndarra
 def force_band(
     cartesian: ContourPath, laws: Sequence[ContactLaw], s: np.ndarray, side: Side
 ) -> tuple[np.ndarray, np.ndarray]:
-    """Lowest and highest admissible normal force at s (equal for a requested force, 0 when free)."""
+    """Lowest and highest admissible normal force at s (equal for a requested force, 0 when free).
+
+    Profiles given as functions are checked here: 0 <= lo <= hi (the surface can only push, 2.5).
+    """
     s = np.asarray(s, dtype=float).reshape(-1)
     piece = _per_contact(cartesian, s, side)
     lo, hi = np.zeros(s.size), np.zeros(s.size)
@@ -160,6 +169,13 @@ def force_band(
         mask = piece == k
         lo[mask] = laws[k].force(s[mask])
         hi[mask] = laws[k].upper(s[mask]) if laws[k].chosen else lo[mask]
+    bad = np.flatnonzero(~((lo >= 0.0) & (lo <= hi)))
+    if bad.size:
+        i = bad[0]
+        raise TaskError(
+            f"contact piece {piece[i] + 1} asks for a normal force in [{lo[i]:g}, {hi[i]:g}] N at s = {s[i]:.6g}: "
+            "it must be >= 0 (the surface can only push, eq. 2.5), and a band's min at most its max"
+        )
     return lo, hi
 
 

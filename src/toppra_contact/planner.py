@@ -67,27 +67,29 @@ def _transitions(joint: JointPath, cartesian: ContourPath) -> list[Transition]:
     return out
 
 
-def _largest_force(constraint: ContactTorqueConstraint, path: JointPath, s: float) -> float:
-    """Largest normal force the torque limits can hold at rest at s (an LP in (sdd, f))."""
-    terms = constraint.terms(path, path.evaluate([s], "right"), "right")
+def _at_rest(constraint: ContactTorqueConstraint, path: JointPath, s: float, side: str, cost, force_bounds=None):
+    """The LP over (sdd, f) at rest at s: minimise cost . (sdd, f) with T = a sdd + g - w f in its box.
+
+    ``force_bounds`` defaults to the force band at s.
+    """
+    terms = constraint.terms(path, path.evaluate([s], side), side)
     a, g, w = terms.a[0], terms.g[0], terms.w[0]  # w: generalized contact force per newton
     lo, hi = constraint.torque_limit[:, 0], constraint.torque_limit[:, 1]
-    # T = a u + g - w f within [lo, hi]; maximise f >= 0
     A = np.vstack([np.column_stack([a, -w]), np.column_stack([-a, w])])
     b = np.concatenate([hi - g, g - lo])
-    res = linprog([0.0, -1.0], A_ub=A, b_ub=b, bounds=[(None, None), (0.0, None)], method="highs")
+    band = (float(terms.f_lo[0]), float(terms.f_hi[0])) if force_bounds is None else force_bounds
+    return linprog(cost, A_ub=A, b_ub=b, bounds=[(None, None), band], method="highs")
+
+
+def _largest_force(constraint: ContactTorqueConstraint, path: JointPath, s: float) -> float:
+    """Largest normal force the torque limits can hold at rest at s."""
+    res = _at_rest(constraint, path, s, "right", [0.0, -1.0], (0.0, None))
     return float(res.x[1]) if res.status == 0 else 0.0
 
 
 def _rest_acceleration(constraint: ContactTorqueConstraint, path: JointPath, s: float, side: str, sense: float):
-    """Largest (sense = 1) or smallest (-1) path acceleration at rest at s, over f in its band; None if none."""
-    terms = constraint.terms(path, path.evaluate([s], side), side)
-    a, g, w = terms.a[0], terms.g[0], terms.w[0]
-    lo, hi = constraint.torque_limit[:, 0], constraint.torque_limit[:, 1]
-    A = np.vstack([np.column_stack([a, -w]), np.column_stack([-a, w])])
-    b = np.concatenate([hi - g, g - lo])
-    bounds = [(None, None), (float(terms.f_lo[0]), float(terms.f_hi[0]))]
-    res = linprog([-sense, 0.0], A_ub=A, b_ub=b, bounds=bounds, method="highs")
+    """Largest (sense = 1) or smallest (-1) path acceleration at rest at s, f in its band; None if none."""
+    res = _at_rest(constraint, path, s, side, [-sense, 0.0])
     return float(res.x[0]) if res.status == 0 else None
 
 
