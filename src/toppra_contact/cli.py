@@ -55,9 +55,8 @@ def format_summary(plan: ContourPlan, name: str) -> str:
         f"  entry  s = {entry.s:.4f}, t = {plan.t_entry:.4f} s: {how(entry)}, impulse {entry.impulse:.3g}",
         f"  exit   s = {exit.s:.4f}, t = {plan.t_exit:.4f} s: {how(exit)}",
     ]
-    contacts = plan.summary()["contacts"]
-    if len(contacts) > 1 or contacts[0]["force_chosen"] or contacts[0]["friction"]:
-        for k, c in enumerate(contacts, 1):
+    if len(plan.laws) > 1 or plan.laws[0].chosen or plan.laws[0].friction:
+        for k, c in enumerate(plan.summary()["contacts"], 1):
             force = c["normal_force"]
             lines.append(
                 f"  contact {k}: t = {c['t_entry']:.4f} to {c['t_exit']:.4f} s, normal force "

@@ -68,7 +68,10 @@ def contact_torque(robot: Robot, q: np.ndarray, normal: np.ndarray, newtons: flo
 
 def generalized_directions(robot: Robot, q: np.ndarray, direction: np.ndarray) -> np.ndarray:
     """w = J^T(q) d for samples of shape (N, nq) and (N, 3): joint torque per newton of normal force."""
-    return np.array([contact_torque(robot, qi, di, 1.0) for qi, di in zip(q, direction)]).reshape(q.shape)
+    w = np.zeros(np.shape(q))
+    for i in np.flatnonzero(np.any(direction != 0.0, axis=1)):  # d = 0 on free pieces
+        w[i] = robot.frame_jacobian(q[i]).T @ direction[i]
+    return w
 
 
 def free_torques(robot: Robot, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray) -> np.ndarray:
