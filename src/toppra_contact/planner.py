@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import time
 import warnings
+from typing import Sequence
 
 import numpy as np
 import toppra
@@ -21,11 +22,12 @@ from scipy.optimize import linprog
 from toppra.constraint import DiscretizationType
 
 from .constraint import ContactTorqueConstraint
-from .dynamics import ForceProfile, constant_force
+from .dynamics import ForceProfile
 from .exceptions import DynamicsError, SolverError
+from .forces import ContactLaw, contact_laws
 from .impact import ImpactWarning, Transition, entry_impulse, is_tangent
 from .kinematics import JointPath
-from .path import ContourPath, contour_path
+from .path import ContactCurve, ContourPath, multi_contour_path
 from .task import Task, check_gridpoints
 from .trajectory import ContourPlan, SubProblem
 
@@ -66,20 +68,35 @@ def _transitions(joint: JointPath, cartesian: ContourPath) -> list[Transition]:
     return out
 
 
-def _largest_force(constraint: ContactTorqueConstraint, path: JointPath, s: float) -> float:
-    """Largest normal force the torque limits can hold at rest at s (an LP in (sdd, f))."""
-    samples = path.evaluate([s], "right")
-    probe = ContactTorqueConstraint(constraint.torque_limit, constant_force(1.0))
-    a, _, c1 = (x[0] for x in probe.coefficients(path, samples, "right"))
-    zero = ContactTorqueConstraint(constraint.torque_limit, constant_force(0.0))
-    _, _, c0 = (x[0] for x in zero.coefficients(path, samples, "right"))
-    w = c0 - c1  # generalized contact force per newton
+def _at_rest(constraint: ContactTorqueConstraint, path: JointPath, s: float, side: str, cost, force_bounds=None):
+    """The LP over (sdd, f) at rest at s: minimise cost . (sdd, f) with T = a sdd + g - w f in its box.
+
+    ``force_bounds`` defaults to the force band at s.
+    """
+    terms = constraint.terms(path, path.evaluate([s], side), side)
+    a, g, w = terms.a[0], terms.g[0], terms.w[0]  # w: generalized contact force per newton
     lo, hi = constraint.torque_limit[:, 0], constraint.torque_limit[:, 1]
-    # T = a u + c0 - w f within [lo, hi]; maximise f >= 0
     A = np.vstack([np.column_stack([a, -w]), np.column_stack([-a, w])])
-    b = np.concatenate([hi - c0, c0 - lo])
-    res = linprog([0.0, -1.0], A_ub=A, b_ub=b, bounds=[(None, None), (0.0, None)], method="highs")
+    b = np.concatenate([hi - g, g - lo])
+    band = (float(terms.f_lo[0]), float(terms.f_hi[0])) if force_bounds is None else force_bounds
+    return linprog(cost, A_ub=A, b_ub=b, bounds=[(None, None), band], method="highs")
+
+
+def _largest_force(constraint: ContactTorqueConstraint, path: JointPath, s: float) -> float:
+    """Largest normal force the torque limits can hold at rest at s."""
+    res = _at_rest(constraint, path, s, "right", [0.0, -1.0], (0.0, None))
     return float(res.x[1]) if res.status == 0 else 0.0
+
+
+def _rest_acceleration(constraint: ContactTorqueConstraint, path: JointPath, s: float, side: str, sense: float):
+    """Largest (sense = 1) or smallest (-1) path acceleration at rest at s, f in its band; None if none."""
+    res = _at_rest(constraint, path, s, side, [-sense, 0.0])
+    return float(res.x[0]) if res.status == 0 else None
+
+
+def _asked(terms) -> str:
+    least, most = float(terms.f_lo[0]), float(terms.f_hi[0])
+    return f"{least:g} N is asked" if least == most else f"at least {least:g} N (the band's min) is asked"
 
 
 def _diagnose(sub: SubProblem, path: JointPath, constraint: ContactTorqueConstraint) -> SolverError | DynamicsError:
@@ -89,28 +106,61 @@ def _diagnose(sub: SubProblem, path: JointPath, constraint: ContactTorqueConstra
     if bad.size:
         s = float(sub.gridpoints[bad[0]])
         p = path.cartesian.evaluate([s], 0, "right")[0]
-        asked = float(constraint.force(np.array([s]))[0]) if path.cartesian.in_contact([s])[0] else 0.0
+        asked = _asked(constraint.terms(path, path.evaluate([s], "right"), "right"))
         held = _largest_force(constraint, path, s)
         return DynamicsError(
             f"the torque limits cannot hold the path at s = {s:.6g}, p = {np.round(p, 6).tolist()}, "
-            f"even at rest: {asked:g} N is asked, at most {held:.4g} N can be held there; "
+            f"even at rest: {asked}, at most {held:.4g} N can be held there; "
             "lower the normal force or raise the torque limits"
+        )
+    # every sub-problem starts and ends at rest: the tool must be able to set off
+    # forwards (sdd > 0) at its start and to brake (sdd < 0) at its end
+    for s, side, sense, what in (
+        (float(sub.gridpoints[0]), "right", 1.0, "set off forwards from rest"),
+        (float(sub.gridpoints[-1]), "left", -1.0, "come to rest"),
+    ):
+        extreme = _rest_acceleration(constraint, path, s, side, sense)
+        if extreme is not None and sense * extreme < 1e-9:
+            p = path.cartesian.evaluate([s], 0, side)[0]
+            asked = _asked(constraint.terms(path, path.evaluate([s], side), side))
+            return DynamicsError(
+                f"the tool cannot {what} at s = {s:.6g}, p = {np.round(p, 6).tolist()}: {asked} and "
+                f"the torque limits leave no path acceleration of that sign (at best sdd = {extreme:.3g}); "
+                "lower the normal force or the friction, or raise the torque limits"
+            )
+    where = ""
+    K = np.asarray(sub.controllable) if sub.controllable is not None else np.empty((0, 2))
+    empty = np.flatnonzero(np.isnan(K).any(axis=1)) if K.ndim == 2 else np.empty(0, int)
+    if empty.size:
+        # the backward pass empties the controllable set here: no speed at s lets the
+        # rest of the sub-problem be followed within the limits
+        s = float(sub.gridpoints[empty[-1]])
+        p = path.cartesian.evaluate([s], 0, "right")[0]
+        asked = _asked(constraint.terms(path, path.evaluate([s], "right"), "right"))
+        where = (
+            f": at s = {s:.6g}, p = {np.round(p, 6).tolist()}, no speed lets the rest be followed within the "
+            f"torque limits ({asked} there; lower the normal force or the friction, or raise the torque limits)"
         )
     return SolverError(
         f"TOPP-RA could not parameterize the path on [{sub.gridpoints[0]:.6g}, {sub.gridpoints[-1]:.6g}] "
-        f"with {sub.gridpoints.size} gridpoints ({sub.instance.problem_data.return_code}); try another gridpoint count"
+        f"with {sub.gridpoints.size} gridpoints ({sub.instance.problem_data.return_code}){where}; "
+        "if another gridpoint count fails the same way, the limits are too tight"
     )
 
 
 def plan_path(
     joint: JointPath,
     torque_limit: np.ndarray,
-    force: ForceProfile,
+    force: ForceProfile | ContactLaw | Sequence[ContactLaw],
     gridpoints: int = 1000,
     discretization: DiscretizationType = DiscretizationType.Interpolation,
     rest_at_kinks: bool = True,
 ) -> ContourPlan:
     """Time-optimal parameterization of a joint path with contact (Problems 2 and 3).
+
+    ``force`` is the requested normal force on every contact piece, or a
+    :class:`~toppra_contact.forces.ContactLaw` for all of them, or one per
+    contact piece (a requested force or a band, and friction).
 
     With ``rest_at_kinks=False`` the plan does not stop where Q' jumps: the
     speed is free there as at a tangent entry. Such a plan violates Theorem 3.1
@@ -119,6 +169,7 @@ def plan_path(
     """
     check_gridpoints(gridpoints)
     cartesian = joint.cartesian
+    laws = contact_laws(force, cartesian)
     transitions = _transitions(joint, cartesian)
     for tr in transitions:
         if not tr.tangent and not tr.rest:
@@ -128,7 +179,7 @@ def plan_path(
         transitions = [Transition(tr.s, tr.tangent, False) for tr in transitions]
     grid = make_gridpoints(cartesian.breakpoints, gridpoints)
     cuts = [grid[0]] + [tr.s for tr in transitions if tr.rest] + [grid[-1]]
-    constraint = ContactTorqueConstraint(torque_limit, force, discretization)
+    constraint = ContactTorqueConstraint(torque_limit, laws, discretization)
     subproblems: list[SubProblem] = []
     start = time.perf_counter()
     for a, b in zip(cuts[:-1], cuts[1:]):
@@ -142,7 +193,7 @@ def plan_path(
         subproblems.append(sub)
     solve_seconds = time.perf_counter() - start
     sd_all = np.concatenate([subproblems[0].sd] + [sub.sd[1:] for sub in subproblems[1:]])
-    plan = ContourPlan(joint, force, constraint.torque_limit, grid, sd_all, transitions, subproblems, solve_seconds)
+    plan = ContourPlan(joint, laws, constraint.torque_limit, grid, sd_all, transitions, subproblems, solve_seconds)
     # impulse (3.2) for the planned speed at each entry
     entries = []
     for i, tr in enumerate(plan.transitions):
@@ -181,14 +232,17 @@ def plan_contour(task: Task, gridpoints: int | None = None, rest_at_kinks: bool 
         raise DynamicsError(
             f"[limits] torque has {task.torque_limit.size} values for a robot with {robot.nq} joints"
         )
-    cartesian = contour_path(
-        task.surface, task.start, task.entry, task.exit, task.end, task.approach, task.direction
-    )
+    curves = [ContactCurve(c.surface, c.entry, c.exit, c.direction) for c in task.contacts]
+    cartesian = multi_contour_path(task.start, curves, task.end, task.approach)
+    laws = [
+        ContactLaw.along(c.normal_force, s_in, s_out, c.friction)
+        for c, (s_in, s_out) in zip(task.contacts, cartesian.contact_intervals)
+    ]
     joint = JointPath(robot, cartesian, task.q0)
     return plan_path(
         joint,
         task.torque_limit,
-        constant_force(task.normal_force),
+        laws,
         gridpoints or task.gridpoints,
         rest_at_kinks=rest_at_kinks,
     )
