@@ -125,7 +125,7 @@ class ContactCurve(NamedTuple):
     surface: Surface
     entry: Sequence[float]
     exit: Sequence[float]
-    direction: str = "ccw"
+    direction: str | None = None
 
 
 def _free_piece(
@@ -217,13 +217,14 @@ def contour_path(
     exit: Sequence[float],
     end: Sequence[float] | None = None,
     approach: str = "line",
-    direction: str = "ccw",
+    direction: str | None = None,
 ) -> ContourPath:
     """Build the three-segment path of Section 4.1 with the paper's breakpoints.
 
     ``approach = "line"``: unit-speed lines to the entry and from the exit (5.5)-(5.8).
     ``approach = "quadratic"``: quadratic blends tangent to the contact curve
     (5.9)-(5.12). Either way s1 = |p1 - p0|, s2 = s1 + contact length and
-    s_f = s2 + |p_f - p2|.
+    s_f = s2 + |p_f - p2|. ``direction`` picks the contact curve where the
+    surface offers several (see :attr:`Surface.directions`; None for its default).
     """
     return multi_contour_path(start, [ContactCurve(surface, entry, exit, direction)], end, approach)

@@ -23,10 +23,12 @@ from toppra.constraint import DiscretizationType
 
 from .constraint import ContactTorqueConstraint
 from .dynamics import ForceProfile
-from .exceptions import DynamicsError, SolverError
+from .exceptions import DynamicsError, SolverError, TaskError
 from .forces import ContactLaw, contact_laws
 from .impact import ImpactWarning, Transition, entry_impulse, is_tangent
 from .kinematics import JointPath
+from .limits import joint_limits, limit_constraints
+from .orientation import orientation_path
 from .path import ContactCurve, ContourPath, multi_contour_path
 from .task import Task, check_gridpoints
 from .trajectory import ContourPlan, SubProblem
@@ -155,12 +157,16 @@ def plan_path(
     gridpoints: int = 1000,
     discretization: DiscretizationType = DiscretizationType.Interpolation,
     rest_at_kinks: bool = True,
+    velocity_limit: np.ndarray | None = None,
+    acceleration_limit: np.ndarray | None = None,
 ) -> ContourPlan:
     """Time-optimal parameterization of a joint path with contact (Problems 2 and 3).
 
     ``force`` is the requested normal force on every contact piece, or a
     :class:`~toppra_contact.forces.ContactLaw` for all of them, or one per
-    contact piece (a requested force or a band, and friction).
+    contact piece (a requested force or a band, and friction). Optional
+    symmetric joint velocity and acceleration limits (shape (nq,)) become toppra
+    constraints beside the contact torque constraint (4.10)-(4.13).
 
     With ``rest_at_kinks=False`` the plan does not stop where Q' jumps: the
     speed is free there as at a tangent entry. Such a plan violates Theorem 3.1
@@ -180,12 +186,13 @@ def plan_path(
     grid = make_gridpoints(cartesian.breakpoints, gridpoints)
     cuts = [grid[0]] + [tr.s for tr in transitions if tr.rest] + [grid[-1]]
     constraint = ContactTorqueConstraint(torque_limit, laws, discretization)
+    others = limit_constraints(velocity_limit, acceleration_limit, discretization)
     subproblems: list[SubProblem] = []
     start = time.perf_counter()
     for a, b in zip(cuts[:-1], cuts[1:]):
         sub_grid = grid[(grid >= a) & (grid <= b)]
         sub_path = joint.restrict(a, b)
-        instance = toppra.algorithm.TOPPRA([constraint], sub_path, gridpoints=sub_grid, solver_wrapper="seidel")
+        instance = toppra.algorithm.TOPPRA([constraint, *others], sub_path, gridpoints=sub_grid, solver_wrapper="seidel")
         _, sd, _, K = instance.compute_parameterization(0.0, 0.0, return_data=True)
         sub = SubProblem(sub_grid, sd, K, instance)
         if sd is None or not np.all(np.isfinite(sd)):
@@ -228,21 +235,27 @@ def plan_contour(task: Task, gridpoints: int | None = None, rest_at_kinks: bool 
     ``rest_at_kinks=False``: see :func:`plan_path` (impact analysis only).
     """
     robot = task.load_robot()
-    if task.torque_limit.shape != (robot.nq,):
-        raise DynamicsError(
-            f"[limits] torque has {task.torque_limit.size} values for a robot with {robot.nq} joints"
-        )
+    limits = joint_limits(robot, task.torque_limit, task.velocity_limit, task.acceleration_limit)
+    q_guess = robot.q_reference if task.q0 is None else task.q0
+    if q_guess.shape != (robot.nq,):
+        locked = f" ({', '.join(robot.locked_joints)} locked)" if robot.locked_joints else ""
+        raise TaskError(f"[robot] q0 has {q_guess.size} values for a robot with {robot.nq} joints{locked}")
     curves = [ContactCurve(c.surface, c.entry, c.exit, c.direction) for c in task.contacts]
     cartesian = multi_contour_path(task.start, curves, task.end, task.approach)
+    orientation = None
+    if task.orientation is not None:
+        orientation = orientation_path(cartesian, task.orientation, robot.frame_rotation(q_guess))
     laws = [
         ContactLaw.along(c.normal_force, s_in, s_out, c.friction)
         for c, (s_in, s_out) in zip(task.contacts, cartesian.contact_intervals)
     ]
-    joint = JointPath(robot, cartesian, task.q0)
+    joint = JointPath(robot, cartesian, q_guess, orientation=orientation)
     return plan_path(
         joint,
-        task.torque_limit,
+        limits.torque,
         laws,
         gridpoints or task.gridpoints,
         rest_at_kinks=rest_at_kinks,
+        velocity_limit=limits.velocity,
+        acceleration_limit=limits.acceleration,
     )

@@ -5,6 +5,12 @@ The contact point is the origin of a named frame, optionally moved by a
 the model as an operational frame, so that every kinematic quantity of the
 paper, :math:`p = H(q)` (2.3) and :math:`J(q) = \\partial H/\\partial q`, comes
 from Pinocchio's frame algorithms.
+
+Joints that cannot move the contact point (those off the kinematic chain from
+the root to the contact frame, e.g. the Panda's two finger joints) are locked
+at the robot's reference configuration with ``pin.buildReducedModel``: the
+Panda of example-robot-data (nq = 9) becomes its 7-joint arm, the hand's mass
+carried rigidly by the last link.
 """
 
 from __future__ import annotations
@@ -24,10 +30,15 @@ class Robot:
     """A Pinocchio model with a contact point.
 
     Attributes:
-        model: Pinocchio model (Euclidean joints only: nq == nv).
+        model: Pinocchio model (Euclidean joints only: nq == nv), joints off the
+            contact point's chain locked.
         data: Pinocchio data for ``model``.
         frame_id: Index of the contact-point frame in ``model.frames``.
         name: Human-readable name (file or example-robot-data name).
+        q_reference: Reference configuration of ``model`` (example-robot-data's
+            ``q0``, else the neutral one); the default start of inverse kinematics.
+        locked_joints: Names of the joints locked because they cannot move the contact point.
+        visual_model, collision_model: Geometry models when loaded (meshes), else None.
     """
 
     def __init__(
@@ -36,16 +47,40 @@ class Robot:
         frame: str,
         tool_offset: Sequence[float] | None = None,
         name: str = "robot",
+        reference: np.ndarray | None = None,
+        visual_model: pin.GeometryModel | None = None,
+        collision_model: pin.GeometryModel | None = None,
     ) -> None:
+        if not model.existFrame(frame):
+            known = ", ".join(f.name for f in model.frames if f.name != "universe")
+            raise RobotError(f"{name}: no frame named '{frame}'; frames are: {known}")
+        reference = pin.neutral(model) if reference is None else np.asarray(reference, dtype=float)
+        if reference.shape != (model.nq,):
+            raise RobotError(f"{name}: reference configuration has {reference.size} values, the model nq = {model.nq}")
+        # lock what cannot move the contact point: it only adds null-space joints
+        chain = set(model.supports[model.frames[model.getFrameId(frame)].parentJoint])
+        locked = [j for j in range(1, model.njoints) if j not in chain]
+        self.locked_joints = [model.names[j] for j in locked]
+        if locked:
+            kept = [j for j in range(1, model.njoints) if j in chain]
+            reduced_reference = np.concatenate(
+                [reference[model.idx_qs[j] : model.idx_qs[j] + model.nqs[j]] for j in kept]
+            )
+            geometry = [g for g in (visual_model, collision_model) if g is not None]
+            if geometry:
+                model, reduced = pin.buildReducedModel(model, geometry, locked, reference)
+                reduced = list(reduced)
+                visual_model = reduced.pop(0) if visual_model is not None else None
+                collision_model = reduced.pop(0) if collision_model is not None else None
+            else:
+                model = pin.buildReducedModel(model, locked, reference)
+            reference = reduced_reference
         if model.nq != model.nv:
             raise RobotError(
                 f"{name}: nq = {model.nq} differs from nv = {model.nv}; joints with a "
                 "non-Euclidean configuration (continuous, free-flyer) are not supported: "
                 "lock them or use revolute/prismatic joints"
             )
-        if not model.existFrame(frame):
-            known = ", ".join(f.name for f in model.frames if f.name != "universe")
-            raise RobotError(f"{name}: no frame named '{frame}'; frames are: {known}")
         offset = np.zeros(3) if tool_offset is None else np.asarray(tool_offset, dtype=float)
         if offset.shape != (3,):
             raise RobotError(f"{name}: tool_offset must have 3 components, got {offset.shape}")
@@ -61,33 +96,56 @@ class Robot:
         self.name = name
         self.frame = frame
         self.tool_offset = offset
+        self.q_reference = reference
+        self.visual_model = visual_model
+        self.collision_model = collision_model
 
     @classmethod
     def from_urdf(
-        cls, urdf: str | Path, frame: str, tool_offset: Sequence[float] | None = None
+        cls,
+        urdf: str | Path,
+        frame: str,
+        tool_offset: Sequence[float] | None = None,
+        package_dirs: Sequence[str | Path] | None = None,
     ) -> "Robot":
-        """Load a robot from a URDF file (only its kinematics and dynamics are read)."""
+        """Load a robot from a URDF file.
+
+        Without ``package_dirs`` only the kinematics and dynamics are read (meshes
+        are not needed to plan); with them the visual and collision meshes are
+        loaded too (``package://`` URIs resolved in those directories).
+        """
         urdf = Path(urdf)
         if not urdf.is_file():
             raise RobotError(f"URDF file not found: {urdf}")
+        visual = collision = None
         try:
-            model = pin.buildModelFromUrdf(str(urdf))
+            if package_dirs is None:
+                model = pin.buildModelFromUrdf(str(urdf))
+            else:
+                for d in package_dirs:
+                    if not Path(d).is_dir():
+                        raise RobotError(f"package directory not found: {d}")
+                model, collision, visual = pin.buildModelsFromUrdf(
+                    str(urdf), package_dirs=[str(d) for d in package_dirs]
+                )
         except (RuntimeError, ValueError) as exc:
-            raise RobotError(f"cannot parse URDF {urdf}: {exc}") from None
-        return cls(model, frame, tool_offset, name=urdf.name)
+            raise RobotError(f"cannot load URDF {urdf}: {exc}".splitlines()[0]) from None
+        return cls(model, frame, tool_offset, urdf.name, None, visual, collision)
 
     @classmethod
     def from_example_robot_data(
         cls, robot_name: str, frame: str, tool_offset: Sequence[float] | None = None
     ) -> "Robot":
-        """Load a robot shipped by example-robot-data, e.g. ``"ur5"``."""
+        """Load a robot shipped by example-robot-data, e.g. ``"ur5"`` or ``"panda"``."""
         import example_robot_data
 
         try:
             wrapper = example_robot_data.load(robot_name)
         except (ValueError, KeyError, ImportError, RuntimeError) as exc:
             raise RobotError(f"example-robot-data has no robot '{robot_name}': {exc}") from None
-        return cls(wrapper.model, frame, tool_offset, name=robot_name)
+        return cls(
+            wrapper.model, frame, tool_offset, robot_name, wrapper.q0, wrapper.visual_model, wrapper.collision_model
+        )
 
     @property
     def nq(self) -> int:
@@ -104,6 +162,24 @@ class Robot:
             self.model, self.data, q, self.frame_id, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
         )
         return jac[:3].copy()
+
+    def frame_rotation(self, q: np.ndarray) -> np.ndarray:
+        """Orientation of the contact frame in world coordinates, shape (3, 3)."""
+        pin.framesForwardKinematics(self.model, self.data, q)
+        return self.data.oMf[self.frame_id].rotation.copy()
+
+    def frame_jacobian_6d(self, q: np.ndarray) -> np.ndarray:
+        """Jacobian of the contact point's velocity and the frame's angular velocity, world axes, (6, nv)."""
+        return pin.computeFrameJacobian(
+            self.model, self.data, q, self.frame_id, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+        ).copy()
+
+    def frame_drift_6d(self, q: np.ndarray, v: np.ndarray) -> np.ndarray:
+        """Drift dJ/dt v of the 6-D Jacobian: contact-point and angular acceleration at zero qdd."""
+        pin.forwardKinematics(self.model, self.data, q, v, np.zeros(self.model.nv))
+        return pin.getFrameClassicalAcceleration(
+            self.model, self.data, self.frame_id, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+        ).vector.copy()
 
     def frame_drift(self, q: np.ndarray, v: np.ndarray) -> np.ndarray:
         """Drift dJ/dt v of the contact point: its acceleration at zero joint acceleration."""

@@ -5,6 +5,13 @@ space, zero on the surface) and its gradient :math:`D(p) = \partial\phi/\partial
 (eq. 2.2), both in 3-D world coordinates. The contact force on the tool is
 :math:`f = D^T(p) \lambda` with :math:`\lambda \ge 0` (eq. 2.2, 2.5), so it
 always points into free space.
+
+Each surface builds its own contact curve between an entry and an exit point
+(:meth:`Surface.contact_curve`): the straight segment on a :class:`Plane`, the
+great-circle arc on a :class:`Sphere`, the circular arc or helix on a
+:class:`Cylinder`. On each of these curves the unit normal turns uniformly, at
+the constant angular velocity :meth:`Surface.normal_turn_rate`, which is what the
+tool orientation of ``orientation = "normal"`` follows.
 """
 
 from __future__ import annotations
@@ -15,7 +22,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .exceptions import GeometryError
-from .segments import HelixSegment, Segment
+from .segments import HelixSegment, PolynomialSegment, Segment
 
 
 #: Relative step of the central differences in :meth:`Surface.hessian`.
@@ -23,7 +30,14 @@ HESSIAN_STEP = 1e-5
 
 
 class Surface(abc.ABC):
-    """A constraint surface :math:`\\phi(p) = 0` bounding free space :math:`\\phi(p) > 0`."""
+    """A constraint surface :math:`\\phi(p) = 0` bounding free space :math:`\\phi(p) > 0`.
+
+    Attributes:
+        directions: The values ``contact_curve`` accepts for ``direction``, the
+            default first; empty if the contact curve is unique (no direction).
+    """
+
+    directions: tuple[str, ...] = ()
 
     @abc.abstractmethod
     def phi(self, p: np.ndarray) -> np.ndarray:
@@ -39,9 +53,37 @@ class Surface(abc.ABC):
 
     @abc.abstractmethod
     def contact_curve(
-        self, entry: np.ndarray, exit: np.ndarray, direction: str, s_start: float
+        self, entry: np.ndarray, exit: np.ndarray, direction: str | None, s_start: float
     ) -> Segment:
-        """Unit-speed curve on the surface from ``entry`` (at ``s_start``) to ``exit``."""
+        """Unit-speed curve on the surface from ``entry`` (at ``s_start``) to ``exit``.
+
+        ``direction`` is one of :attr:`directions` (None for the default).
+        """
+
+    @abc.abstractmethod
+    def normal_turn_rate(self, curve: Segment) -> np.ndarray:
+        """Angular velocity w (world axes, per unit s) of the unit normal along ``curve``.
+
+        ``curve`` is one this surface's :meth:`contact_curve` built; along it
+        n(P(s)) = exp((s - s_start) [w]x) n(P(s_start)).
+        """
+
+    def _direction(self, direction: str | None) -> str | None:
+        """The direction to use, or a GeometryError naming the allowed ones."""
+        name = type(self).__name__.lower()
+        if not self.directions:
+            if direction is not None:
+                raise GeometryError(
+                    f"{name}: the contact curve is unique, 'direction' does not apply (got '{direction}'): remove it"
+                )
+            return None
+        if direction is None:
+            return self.directions[0]
+        if direction not in self.directions:
+            raise GeometryError(
+                f"{name}: direction must be one of {list(self.directions)}, got '{direction}'"
+            )
+        return direction
 
     def hessian(self, p: np.ndarray) -> np.ndarray:
         """Second derivative :math:`\\partial^2\\phi/\\partial p^2` at a point (3,), shape (3, 3).
@@ -79,6 +121,7 @@ class Cylinder(Surface):
     center: np.ndarray
     axis: np.ndarray
     radius: float
+    directions = ("ccw", "cw")
 
     def __post_init__(self) -> None:
         axis = np.asarray(self.axis, dtype=float)
@@ -126,17 +169,14 @@ class Cylinder(Surface):
         return float(np.arctan2(rel @ e2, rel @ e1)), float(rel @ self.axis)
 
     def contact_curve(
-        self, entry: np.ndarray, exit: np.ndarray, direction: str, s_start: float
+        self, entry: np.ndarray, exit: np.ndarray, direction: str | None, s_start: float
     ) -> Segment:
         """Circular arc (same height) or helix (different heights) about the axis.
 
         ``direction`` is the sense of travel about the axis by the right-hand
-        rule: ``"ccw"`` (increasing angle) or ``"cw"``.
+        rule: ``"ccw"`` (increasing angle, the default) or ``"cw"``.
         """
-        if direction not in ("ccw", "cw"):
-            raise GeometryError(
-                f"cylinder: direction must be 'ccw' or 'cw' (sense about the axis), got '{direction}'"
-            )
+        direction = self._direction(direction)
         theta1, h1 = self.cylindrical(entry)
         theta2, h2 = self.cylindrical(exit)
         turn = (theta2 - theta1) % (2.0 * np.pi)
@@ -148,3 +188,126 @@ class Cylinder(Surface):
         return HelixSegment(
             self.center, e1, e2, self.axis, self.radius, (theta1, theta1 + turn), (h1, h2), s_start
         )
+
+    def normal_turn_rate(self, curve: Segment) -> np.ndarray:
+        """The radial normal turns about the axis at d(theta)/ds."""
+        if not isinstance(curve, HelixSegment):
+            raise GeometryError("cylinder: the contact curve must be the arc or helix of contact_curve()")
+        return curve.omega * self.axis
+
+
+@dataclass(frozen=True)
+class Plane(Surface):
+    r"""Plane through ``point`` with unit ``normal`` pointing into free space.
+
+    :math:`\phi(p) = n \cdot (p - p_0)`, the signed distance, so :math:`D = n^T`
+    and :math:`|D| = 1`. The contact curve is the straight segment from entry to
+    exit, which is unique: a plane takes no ``direction``.
+    """
+
+    point: np.ndarray
+    normal_vector: np.ndarray
+
+    def __post_init__(self) -> None:
+        normal = np.asarray(self.normal_vector, dtype=float)
+        norm = np.linalg.norm(normal)
+        if not norm > 0.0:
+            raise GeometryError("plane normal must be a non-zero vector")
+        object.__setattr__(self, "normal_vector", normal / norm)
+        object.__setattr__(self, "point", np.asarray(self.point, dtype=float))
+
+    def phi(self, p: np.ndarray) -> np.ndarray:
+        return (np.asarray(p, dtype=float) - self.point) @ self.normal_vector
+
+    def gradient(self, p: np.ndarray) -> np.ndarray:
+        return np.broadcast_to(self.normal_vector, np.shape(p)).copy()
+
+    def project(self, p: np.ndarray) -> np.ndarray:
+        p = np.asarray(p, dtype=float)
+        return p - self.phi(p) * self.normal_vector
+
+    def contact_curve(
+        self, entry: np.ndarray, exit: np.ndarray, direction: str | None, s_start: float
+    ) -> Segment:
+        """Unit-speed straight segment from entry to exit (5.5 on the plane)."""
+        self._direction(direction)
+        if np.linalg.norm(np.asarray(exit, float) - np.asarray(entry, float)) == 0.0:
+            raise GeometryError("plane: entry and exit are the same point")
+        return PolynomialSegment.line(entry, exit, s_start)
+
+    def normal_turn_rate(self, curve: Segment) -> np.ndarray:
+        """The normal of a plane does not turn."""
+        return np.zeros(3)
+
+
+@dataclass(frozen=True)
+class Sphere(Surface):
+    r"""Sphere of ``radius`` about ``center``; free space outside, or inside for a bowl.
+
+    :math:`\phi(p) = \pm(|p - c|^2 - r^2)` (``+`` outside, ``-`` with ``inside``), the
+    same scale as the cylinder's, so :math:`D = \pm 2 (p - c)^T`. The contact
+    curve is an arc of the great circle through entry and exit: ``direction =
+    "short"`` (default) takes the minor arc, ``"long"`` the major one. Antipodal
+    entry and exit lie on infinitely many great circles and are an error.
+    """
+
+    center: np.ndarray
+    radius: float
+    inside: bool = False
+    directions = ("short", "long")
+
+    def __post_init__(self) -> None:
+        if not self.radius > 0.0:
+            raise GeometryError(f"sphere radius must be positive, got {self.radius}")
+        object.__setattr__(self, "center", np.asarray(self.center, dtype=float))
+        object.__setattr__(self, "radius", float(self.radius))
+        object.__setattr__(self, "inside", bool(self.inside))
+
+    @property
+    def _sign(self) -> float:
+        return -1.0 if self.inside else 1.0
+
+    def phi(self, p: np.ndarray) -> np.ndarray:
+        rel = np.asarray(p, dtype=float) - self.center
+        return self._sign * (np.sum(rel * rel, axis=-1) - self.radius**2)
+
+    def gradient(self, p: np.ndarray) -> np.ndarray:
+        return self._sign * 2.0 * (np.asarray(p, dtype=float) - self.center)
+
+    def project(self, p: np.ndarray) -> np.ndarray:
+        rel = np.asarray(p, dtype=float) - self.center
+        norm = np.linalg.norm(rel)
+        if norm == 0.0:
+            raise GeometryError(f"point {np.asarray(p).tolist()} is the sphere's center")
+        return self.center + self.radius * rel / norm
+
+    def contact_curve(
+        self, entry: np.ndarray, exit: np.ndarray, direction: str | None, s_start: float
+    ) -> Segment:
+        """Unit-speed arc of the great circle from entry to exit."""
+        direction = self._direction(direction)
+        e1 = (np.asarray(entry, dtype=float) - self.center) / self.radius
+        rel2 = (np.asarray(exit, dtype=float) - self.center) / self.radius
+        angle = float(np.arctan2(np.linalg.norm(np.cross(e1, rel2)), e1 @ rel2))
+        if angle == 0.0:
+            raise GeometryError("sphere: entry and exit are the same point")
+        ortho = rel2 - (rel2 @ e1) * e1
+        if np.linalg.norm(ortho) < 1e-9:
+            raise GeometryError(
+                "sphere: entry and exit are antipodal, so no single great circle joins them: move one"
+            )
+        e2 = ortho / np.linalg.norm(ortho)
+        if direction == "long":
+            angle -= 2.0 * np.pi
+        axis = np.cross(e1, e2)
+        return HelixSegment(self.center, e1, e2, axis, self.radius, (0.0, angle), (0.0, 0.0), s_start)
+
+    def normal_turn_rate(self, curve: Segment) -> np.ndarray:
+        """The radial normal turns about the great circle's axis at d(theta)/ds = +-1/r."""
+        if not isinstance(curve, HelixSegment):
+            raise GeometryError("sphere: the contact curve must be the great-circle arc of contact_curve()")
+        return curve.omega * curve.axis
+
+
+#: Surface kinds of the task file: kind -> class.
+SURFACES: dict[str, type[Surface]] = {"cylinder": Cylinder, "plane": Plane, "sphere": Sphere}

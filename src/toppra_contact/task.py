@@ -18,13 +18,15 @@ import numpy as np
 
 from .exceptions import GeometryError, TaskError
 from .forces import ForceBand, ForceTable, NormalForce
-from .surfaces import Cylinder, Surface
+from .orientation import ORIENTATIONS
+from .surfaces import SURFACES, Surface
 
 #: Gridpoint counts accepted by the planner.
 MIN_GRIDPOINTS = 10
 MAX_GRIDPOINTS = 100_000
 
-# section -> key -> (required, kind); kinds: "vec3", "vec", "number", "int", "str", "force", "table"
+# section -> key -> (required, kind); kinds: "vec3", "vec", "number", "int", "str", "force", "table",
+# "bool", "strlist", "limit" (a list of numbers or the string "urdf")
 SCHEMA: dict[str, dict[str, tuple[bool, str]]] = {
     "robot": {
         "urdf": (False, "str"),
@@ -32,13 +34,21 @@ SCHEMA: dict[str, dict[str, tuple[bool, str]]] = {
         "frame": (True, "str"),
         "tool_offset": (False, "vec3"),
         "q0": (False, "vec"),
+        "package_dirs": (False, "strlist"),
     },
-    "limits": {"torque": (True, "vec")},
+    "limits": {
+        "torque": (True, "limit"),
+        "velocity": (False, "limit"),
+        "acceleration": (False, "vec"),
+    },
     "surface": {
         "kind": (True, "str"),
         "center": (False, "vec3"),
         "axis": (False, "vec3"),
         "radius": (False, "number"),
+        "point": (False, "vec3"),
+        "normal": (False, "vec3"),
+        "inside": (False, "bool"),
     },
     "path": {
         "start": (True, "vec3"),
@@ -47,11 +57,14 @@ SCHEMA: dict[str, dict[str, tuple[bool, str]]] = {
         "end": (False, "vec3"),
         "approach": (False, "str"),
         "direction": (False, "str"),
+        "orientation": (False, "str"),
     },
     "contact": {"normal_force": (True, "force"), "friction": (False, "number")},
     "solver": {"gridpoints": (False, "int")},
 }
-SURFACE_KEYS = {"cylinder": ("center", "axis", "radius")}
+# kind -> keys passed to its class in order (required), then optional keyword keys
+SURFACE_KEYS = {"cylinder": ("center", "axis", "radius"), "plane": ("point", "normal"), "sphere": ("center", "radius")}
+SURFACE_OPTIONAL = {"cylinder": (), "plane": (), "sphere": ("inside",)}
 #: Keys of each ``[[contact_segment]]`` of a task with several contacts, visited in order.
 CONTACT_SEGMENT: dict[str, tuple[bool, str]] = {
     "surface": (True, "table"),
@@ -80,7 +93,7 @@ class ContactSegment:
     entry: np.ndarray
     exit: np.ndarray
     normal_force: NormalForce
-    direction: str = "ccw"
+    direction: str | None = None  # None: the surface's default (Surface.directions)
     friction: float = 0.0
 
 
@@ -94,7 +107,7 @@ class Task:
     """
 
     frame: str
-    torque_limit: np.ndarray
+    torque_limit: np.ndarray | str
     start: np.ndarray
     contacts: list[ContactSegment]
     urdf: Path | None = None
@@ -105,6 +118,10 @@ class Task:
     approach: str = "line"
     gridpoints: int = 1000
     source: Path | None = field(default=None, compare=False)
+    velocity_limit: np.ndarray | str | None = None
+    acceleration_limit: np.ndarray | None = None
+    orientation: str | None = None
+    package_dirs: list[Path] | None = None
 
     @property
     def surface(self) -> Surface:
@@ -119,7 +136,7 @@ class Task:
         return self.contacts[-1].exit
 
     @property
-    def direction(self) -> str:
+    def direction(self) -> str | None:
         return self.contacts[0].direction
 
     @property
@@ -131,7 +148,7 @@ class Task:
         from .robot import Robot
 
         if self.urdf is not None:
-            return Robot.from_urdf(self.urdf, self.frame, self.tool_offset)
+            return Robot.from_urdf(self.urdf, self.frame, self.tool_offset, self.package_dirs)
         return Robot.from_example_robot_data(self.example_robot_data, self.frame, self.tool_offset)
 
 
@@ -146,6 +163,18 @@ def _value(where: str, value: Any, kind: str) -> Any:
     if kind == "str":
         if not isinstance(value, str):
             raise TaskError(f"{where}: expected a string, got {value!r}")
+        return value
+    if kind == "bool":
+        if not isinstance(value, bool):
+            raise TaskError(f"{where}: expected true or false, got {value!r}")
+        return value
+    if kind == "strlist":
+        if not isinstance(value, list) or not all(isinstance(x, str) for x in value):
+            raise TaskError(f"{where}: expected a list of strings, got {value!r}")
+        return value
+    if kind == "limit" and isinstance(value, str):
+        if value != "urdf":
+            raise TaskError(f"{where}: expected a list of numbers or \"urdf\", got {value!r}")
         return value
     if kind == "int":
         if isinstance(value, bool) or not isinstance(value, int):
@@ -225,21 +254,30 @@ def _surface(where: str, surf: dict[str, Any]) -> Surface:
     for key in SURFACE_KEYS[kind]:
         if key not in surf:
             raise TaskError(f"{where}: missing key '{key}' (needed by kind = '{kind}')")
+    unused = set(surf) - {"kind", *SURFACE_KEYS[kind], *SURFACE_OPTIONAL[kind]}
+    if unused:
+        raise TaskError(f"{where}: key(s) {sorted(unused)} do not apply to kind = '{kind}'")
+    optional = {key: surf[key] for key in SURFACE_OPTIONAL[kind] if key in surf}
     try:
-        return Cylinder(surf["center"], surf["axis"], surf["radius"])
+        return SURFACES[kind](*(surf[key] for key in SURFACE_KEYS[kind]), **optional)
     except GeometryError as exc:
         raise TaskError(f"{where}: {exc}") from None
 
 
-def _direction(where: str, table: dict[str, Any]) -> str:
-    direction = table.get("direction", "ccw")
-    if direction not in ("ccw", "cw"):
-        raise TaskError(f"{where} direction = '{direction}' is unknown; known: ['ccw', 'cw']")
+def _direction(where: str, table: dict[str, Any], surface: Surface) -> str | None:
+    """The given direction (None: the surface's default), one the surface knows."""
+    direction = table.get("direction")
+    if direction is not None and direction not in surface.directions:
+        kind = type(surface).__name__.lower()
+        known = f"known for {kind}: {list(surface.directions)}" if surface.directions else (
+            f"a {kind} has a unique contact curve and takes no direction: remove it"
+        )
+        raise TaskError(f"{where} direction = '{direction}' is unknown; {known}")
     return direction
 
 
 def _contact(
-    where: str, values: dict[str, Any], surface: Surface, entry: np.ndarray, exit: np.ndarray, direction: str
+    where: str, values: dict[str, Any], surface: Surface, entry: np.ndarray, exit: np.ndarray, direction: str | None
 ) -> ContactSegment:
     """A contact segment from its validated values (normal_force, friction)."""
     friction = values.get("friction", 0.0)
@@ -286,7 +324,7 @@ def parse_task(data: dict[str, Any], source: Path | None = None) -> Task:
     path = values["path"]
     if segments is None:
         surface = _surface(f"{name}: [surface]", values["surface"])
-        direction = _direction(f"{name}: [path]", path)
+        direction = _direction(f"{name}: [path]", path, surface)
         contacts = [_contact(f"{name}: [contact]", values["contact"], surface, path["entry"], path["exit"], direction)]
     else:
         contacts = []
@@ -294,19 +332,22 @@ def parse_task(data: dict[str, Any], source: Path | None = None) -> Task:
             where = f"{name}: [[contact_segment]] {k + 1}"
             seg = _read_table(where, table, CONTACT_SEGMENT)
             surface = _surface(f"{where} surface", _read_table(f"{where} surface", seg["surface"], SCHEMA["surface"]))
-            contacts.append(_contact(where, seg, surface, seg["entry"], seg["exit"], _direction(where, seg)))
+            contacts.append(_contact(where, seg, surface, seg["entry"], seg["exit"], _direction(where, seg, surface)))
 
-    torque = values["limits"]["torque"]
-    if not np.all(torque > 0.0):
-        raise TaskError(f"{name}: [limits] torque must be positive for every joint, got {torque.tolist()}")
+    limits = values["limits"]
+    for key in ("torque", "velocity", "acceleration"):
+        limit = limits.get(key)
+        if isinstance(limit, np.ndarray) and not np.all(limit > 0.0):
+            raise TaskError(f"{name}: [limits] {key} must be positive for every joint, got {limit.tolist()}")
     gridpoints = values["solver"].get("gridpoints", 1000)
     check_gridpoints(gridpoints, f"{name}: [solver] gridpoints")
-    if "approach" in path and path["approach"] not in ("line", "quadratic"):
-        raise TaskError(f"{name}: [path] approach = '{path['approach']}' is unknown; known: ['line', 'quadratic']")
+    for key, allowed in (("approach", ("line", "quadratic")), ("orientation", ORIENTATIONS)):
+        if key in path and path[key] not in allowed:
+            raise TaskError(f"{name}: [path] {key} = '{path[key]}' is unknown; known: {list(allowed)}")
     urdf = robot.get("urdf")
     return Task(
         frame=robot["frame"],
-        torque_limit=torque,
+        torque_limit=limits["torque"],
         start=path["start"],
         contacts=contacts,
         end=path.get("end"),
@@ -315,6 +356,10 @@ def parse_task(data: dict[str, Any], source: Path | None = None) -> Task:
         example_robot_data=robot.get("example_robot_data"),
         tool_offset=robot.get("tool_offset"),
         q0=robot.get("q0"),
+        package_dirs=[base / d for d in robot["package_dirs"]] if "package_dirs" in robot else None,
+        velocity_limit=limits.get("velocity"),
+        acceleration_limit=limits.get("acceleration"),
+        orientation=path.get("orientation"),
         gridpoints=gridpoints,
         source=source,
     )

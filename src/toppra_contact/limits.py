@@ -1,0 +1,122 @@
+r"""Joint limits of a task and the toppra constraints they become.
+
+Torque limits (4.12) enter the contact torque constraint; velocity and
+acceleration limits are the boxes :math:`|B_i \dot s| \le \dot q_i^{max}` and
+:math:`|B_i \ddot s + \bar B_i \dot s^2| \le \ddot q_i^{max}`. ``"urdf"`` reads
+the model's effort or velocity limits (``<limit effort=... velocity=...>``);
+an explicit vector overrides them.
+
+toppra's :class:`~toppra.constraint.JointVelocityConstraint` bounds
+:math:`\dot s^2` at each gridpoint from B there, which is right on both sides
+of any breakpoint inside one TOPP-RA instance (B is continuous there, else the
+planner stops and splits). Its acceleration constraint, though, evaluates
+:math:`\bar B` at the end of each interval as a right-hand limit, and
+:math:`\bar B` jumps at a tangent entry: :class:`JointAccelerationConstraint`
+takes the one-sided rows of :class:`ContactTorqueConstraint` instead.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Sequence
+
+import numpy as np
+from toppra.constraint import DiscretizationType, JointVelocityConstraint
+
+from .constraint import ContactTerms, ContactTorqueConstraint
+from .dynamics import constant_force
+from .exceptions import TaskError
+from .kinematics import JointPath, JointSamples
+from .path import Side
+from .robot import Robot
+
+#: The task-file value that reads a limit from the robot model.
+URDF = "urdf"
+
+
+@dataclass(frozen=True)
+class JointLimits:
+    """Symmetric per-joint limits, shape (nq,) each; velocity and acceleration optional."""
+
+    torque: np.ndarray
+    velocity: np.ndarray | None = None
+    acceleration: np.ndarray | None = None
+
+
+def _model_limit(robot: Robot, what: str) -> np.ndarray:
+    values = robot.effort_limit() if what == "torque" else robot.velocity_limit()
+    names = list(robot.model.names)[1:]
+    bad = [names[i] for i in np.flatnonzero(~(np.isfinite(values) & (values > 0.0)))]
+    if bad:
+        tag = "effort" if what == "torque" else "velocity"
+        raise TaskError(
+            f"[limits] {what} = \"urdf\": the model of {robot.name} has no positive {tag} limit for "
+            f"joint(s) {bad}: give [limits] {what} as a list"
+        )
+    return values
+
+
+def resolve_limit(value: np.ndarray | str | None, robot: Robot, what: str) -> np.ndarray | None:
+    """A limit vector from a task value: a vector, ``"urdf"`` (torque, velocity) or None."""
+    if value is None:
+        return None
+    if isinstance(value, str):
+        if value != URDF or what == "acceleration":
+            raise TaskError(f"[limits] {what} = '{value}' is unknown: give a list" + (
+                "" if what == "acceleration" else " or \"urdf\""))
+        return _model_limit(robot, what)
+    limit = np.asarray(value, dtype=float)
+    if limit.shape != (robot.nq,):
+        locked = f" ({', '.join(robot.locked_joints)} locked)" if robot.locked_joints else ""
+        raise TaskError(f"[limits] {what} has {limit.size} values for a robot with {robot.nq} joints{locked}")
+    return limit
+
+
+def joint_limits(robot: Robot, torque, velocity=None, acceleration=None) -> JointLimits:
+    """Resolve the task's limits against the robot."""
+    return JointLimits(
+        resolve_limit(torque, robot, "torque"),
+        resolve_limit(velocity, robot, "velocity"),
+        resolve_limit(acceleration, robot, "acceleration"),
+    )
+
+
+class JointAccelerationConstraint(ContactTorqueConstraint):
+    r"""Joint acceleration box :math:`|B \ddot s + \bar B \dot s^2| \le \ddot q^{max}`, one-sided at breakpoints.
+
+    It is (4.10) for a robot with M = I, F = 0 and no contact force, so it
+    shares the contact torque constraint's rows (right-hand limits at interval
+    starts, left-hand ones at interval ends).
+    """
+
+    def __init__(
+        self,
+        acceleration_limit: Sequence[float] | np.ndarray,
+        discretization_scheme: DiscretizationType = DiscretizationType.Interpolation,
+    ) -> None:
+        super().__init__(acceleration_limit, constant_force(0.0), discretization_scheme)
+        self._format_string = f"    Joint acceleration limit: {self.torque_limit.tolist()}\n"
+
+    def laws(self, path: JointPath) -> list:
+        return []  # no contact force: nothing to choose
+
+    def terms(self, path: JointPath, samples: JointSamples, side: Side) -> ContactTerms:
+        """a = B, b = Bbar, no gravity and no contact force at the samples."""
+        zero = np.zeros_like(samples.B)
+        none = np.zeros(samples.s.size)
+        return ContactTerms(samples.B, samples.Bbar, zero, zero, none, none)
+
+
+def limit_constraints(
+    velocity: np.ndarray | None,
+    acceleration: np.ndarray | None,
+    discretization: DiscretizationType = DiscretizationType.Interpolation,
+) -> list:
+    """toppra constraints for symmetric velocity and acceleration limits (either may be None)."""
+    out = []
+    if velocity is not None:
+        velocity = np.asarray(velocity, dtype=float)
+        out.append(JointVelocityConstraint(np.stack([-velocity, velocity], axis=1)))
+    if acceleration is not None:
+        out.append(JointAccelerationConstraint(acceleration, discretization))
+    return out
