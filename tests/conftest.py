@@ -48,3 +48,20 @@ def two_circles_task():
 @pytest.fixture(scope="session")
 def two_circles_plan(two_circles_task):
     return plan_contour(two_circles_task)
+
+
+ROBOTS = ROOT / "robots"
+UR5_TASK = ROBOTS / "ur5" / "wipe_table.toml"
+PANDA_TASK = ROBOTS / "panda" / "polish_sphere.toml"
+#: Gridpoints for the arm plans of the tests: moderate, to keep the suite fast.
+ARM_GRIDPOINTS = 400
+
+
+@pytest.fixture(scope="session")
+def ur5_plan():
+    return plan_contour(load_task(UR5_TASK), ARM_GRIDPOINTS)
+
+
+@pytest.fixture(scope="session")
+def panda_plan():
+    return plan_contour(load_task(PANDA_TASK), ARM_GRIDPOINTS)

@@ -24,11 +24,13 @@ from .figures import plot_plan
 from .impact import ImpactWarning
 from .forces import ContactLaw, ForceBand, ForceTable
 from .kinematics import JointPath
+from .limits import JointAccelerationConstraint, JointLimits, joint_limits
+from .orientation import OrientationPath, orientation_path
 from .path import ContactCurve, ContourPath, contour_path, multi_contour_path
 from .planner import plan_contour, plan_path
 from .robot import Robot
 from .simulate import Simulation, simulate_plan
-from .surfaces import Cylinder, Surface
+from .surfaces import Cylinder, Plane, Sphere, Surface
 from .task import ContactSegment, Task, load_task, parse_task
 from .trajectory import ContourPlan
 
@@ -45,12 +47,17 @@ __all__ = [
     "ForceTable",
     "GeometryError",
     "ImpactWarning",
+    "JointAccelerationConstraint",
+    "JointLimits",
     "JointPath",
     "KinematicsError",
+    "OrientationPath",
+    "Plane",
     "Robot",
     "RobotError",
     "Simulation",
     "SolverError",
+    "Sphere",
     "Surface",
     "Task",
     "TaskError",
@@ -58,8 +65,10 @@ __all__ = [
     "check_plan",
     "constant_force",
     "contour_path",
+    "joint_limits",
     "load_task",
     "multi_contour_path",
+    "orientation_path",
     "parse_task",
     "plan_contour",
     "plan_path",

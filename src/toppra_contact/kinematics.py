@@ -53,8 +53,11 @@ IK_ACCEPT = 1e-9
 IK_MAX_ITERATIONS = 50
 #: Largest joint step (rad or m) of one Newton iteration: keeps far starts on their branch.
 MAX_STEP = 0.2
-#: Continuation nodes are at most this far apart in s (m).
+#: Continuation nodes are at most this far apart in s (m), and at least this close when refined.
 NODE_SPACING = 0.01
+MIN_NODE_SPACING = 1e-6
+#: A continuation step whose Newton correction exceeds this (rad or m) is refined.
+MAX_CORRECTION = 0.05
 #: |K| |K^-1| (Frobenius) above this is a singular configuration.
 SINGULAR_CONDITION = 1e6
 #: A joint may exceed its limit by this much (rad or m) before it is an error.
@@ -147,7 +150,8 @@ class _Solver:
             raise KinematicsError(
                 f"at s = {s:.6g} (the start) the contact point cannot reach p = {np.round(p, 6).tolist()}"
                 + ("" if R is None else " with the start orientation")
-                + f" (closest {np.linalg.norm(error):.3g} away): move the start point or set [robot] q0 near it"
+                + f" (the best configuration found misses it by {np.linalg.norm(error):.3g}): "
+                "move the start point or set [robot] q0 near it"
             )
         self._check_limits(s, q)
         rank, generic = self._rank(J), self._generic_rank()
@@ -239,11 +243,14 @@ class _Solver:
             raise KinematicsError(
                 f"at s = {s:.6g} the contact point cannot reach p = {np.round(p, 6).tolist()}"
                 + ("" if R is None else " with the asked orientation")
-                + f" (closest {residual:.3g} away): the path leaves the robot's workspace"
+                + f" (the best configuration found misses it by {residual:.3g}): the path leaves the robot's workspace"
             )
         self._check_limits(s, q)
         B, Bbar = self._derivatives(s, q, K, d1, d2)
         return q, B, Bbar
+
+    def _point_at(self, s: float, side: Side, guess: np.ndarray):
+        return self._point(s, guess, *(x[0] if x is not None else None for x in self._targets(np.array([s]), side)))
 
     def _key(self, s: float, side: Side) -> tuple[float, str]:
         # one-sided values differ only at interior breakpoints
@@ -251,34 +258,56 @@ class _Solver:
 
     # --- continuation ----------------------------------------------------
     def _build_nodes(self) -> None:
-        """Solve Q on nodes along the whole path by continuation from the start."""
-        nodes = []
+        """Solve Q on nodes along the whole path by continuation from the start.
+
+        Nodes are at most NODE_SPACING apart, closer where needed: a step whose
+        Newton correction exceeds MAX_CORRECTION (the second-order prediction
+        failed, as next to a singularity or a branch switch) or that fails is
+        halved, down to MIN_NODE_SPACING, where the failure is reported at its s.
+        """
+        planned = []
         for a, b in zip(self.cartesian.breakpoints[:-1], self.cartesian.breakpoints[1:]):
             count = max(1, int(np.ceil((b - a) / NODE_SPACING)))
-            nodes.append(np.linspace(a, b, count + 1)[:-1])
-        s_nodes = np.concatenate(nodes + [self.cartesian.breakpoints[-1:]])
-        left = self._targets(s_nodes, "left")
-        right = self._targets(s_nodes, "right")
-        q = np.empty((s_nodes.size, self.model.nq))
-        B_left, B_right, Bbar_left, Bbar_right = (np.empty_like(q) for _ in range(4))
-        q_prev, B_prev, s_prev = self.q_start, None, float(s_nodes[0])
-        for i, s in enumerate(s_nodes):
-            s = float(s)
-            guess = q_prev if B_prev is None else pin.integrate(self.model, q_prev, B_prev * (s - s_prev))
-            sides = [("left", left, B_left, Bbar_left)]
-            if s in self.breaks or i == 0:
-                sides.append(("right", right, B_right, Bbar_right))
-            for side, targets, B_out, Bbar_out in sides:
-                key = self._key(s, side)
-                if key not in self.cache:
-                    self.cache[key] = self._point(s, guess, *(x[i] if x is not None else None for x in targets))
-                q[i], B_out[i], Bbar_out[i] = self.cache[key]
-                guess = q[i]
-            if len(sides) == 1:
-                B_right[i], Bbar_right[i] = B_left[i], Bbar_left[i]
-            q_prev, B_prev, s_prev = q[i], B_right[i], s
-        self.s_nodes, self.q_nodes = s_nodes, q
-        self.B_left, self.B_right, self.Bbar_left, self.Bbar_right = B_left, B_right, Bbar_left, Bbar_right
+            planned.append(np.linspace(a, b, count + 1)[:-1])
+        planned = np.concatenate(planned + [self.cartesian.breakpoints[-1:]])
+        s0 = float(planned[0])
+        first = self._point_at(s0, "right", self.q_start)
+        self.cache[self._key(s0, "right")] = first
+        nodes = [(s0, first[0], first[1], first[2], first[1], first[2])]  # s, q, B/Bbar left, right
+        pending = [float(x) for x in planned[:0:-1]]  # a stack: the next node last
+        while pending:
+            s = pending[-1]
+            s_prev, q_prev, _, _, B_prev, Bbar_prev = nodes[-1]
+            ds = s - s_prev
+            guess = pin.integrate(self.model, q_prev, B_prev * ds + 0.5 * Bbar_prev * ds * ds)
+            try:
+                left = self._point_at(s, "left", guess)
+                failure = None
+                correction = float(np.abs(pin.difference(self.model, guess, left[0])).max())
+                if correction > MAX_CORRECTION:
+                    failure = KinematicsError(
+                        f"at s = {s:.6g} the joint path turns too fast to follow (a joint moves "
+                        f"{correction:.3g} rad off its prediction within {ds:.3g} m): the robot "
+                        "is at (or next to) a singular configuration; move the path away from it"
+                    )
+            except KinematicsError as exc:
+                failure = exc
+            if failure is not None:
+                if ds <= MIN_NODE_SPACING:
+                    raise failure
+                pending.append(s_prev + 0.5 * ds)
+                continue
+            pending.pop()
+            self.cache[self._key(s, "left")] = left
+            right = left
+            if s in self.breaks:
+                right = self.cache[self._key(s, "right")] = self._point_at(s, "right", left[0])
+            nodes.append((s, left[0], left[1], left[2], right[1], right[2]))
+        columns = list(zip(*nodes))
+        self.s_nodes = np.array(columns[0])
+        self.q_nodes, self.B_left, self.Bbar_left, self.B_right, self.Bbar_right = (
+            np.array(c) for c in columns[1:]
+        )
 
     def _guess(self, s: float) -> np.ndarray:
         """Second-order prediction from the nearest node on the same piece."""

@@ -1,0 +1,210 @@
+"""Joint paths of the UR5 and Panda tasks: accuracy, true derivatives, redundancy, errors.
+
+The contact point and tool frame are recomputed here from Pinocchio's frame of
+the task (``oMf[frame] * tool_offset``), not through ``Robot``.
+"""
+
+import numpy as np
+import pinocchio as pin
+import pytest
+from scipy.optimize import minimize
+
+from toppra_contact import JointPath, KinematicsError, Robot, RobotError, contour_path
+from toppra_contact.orientation import orientation_path
+from toppra_contact.surfaces import Plane
+
+from .conftest import ARM_GRIDPOINTS
+
+
+@pytest.fixture(params=["ur5_plan", "panda_plan"])
+def plan(request):
+    return request.getfixturevalue(request.param)
+
+
+def tool_pose(robot: Robot, q: np.ndarray):
+    model = robot.model
+    data = model.createData()
+    pin.framesForwardKinematics(model, data, q)
+    placement = data.oMf[model.getFrameId(robot.frame)]
+    return placement.translation + placement.rotation @ robot.tool_offset, placement.rotation
+
+
+def test_contact_point_and_tool_on_the_path_at_every_gridpoint(plan):
+    """|H(Q(s)) - P(s)| <= 1e-9 m (the issue asks 1e-6) and the orientation within 1e-9 rad.
+
+    Both one-sided values are checked at breakpoints. The IK stops at 1e-12
+    and rejects anything above 1e-9.
+    """
+    jp = plan.joint_path
+    for side in ("left", "right"):
+        samples = jp.evaluate(plan.gridpoints, side)
+        P = jp.cartesian.evaluate(plan.gridpoints, 0, side)
+        R, _, _ = jp.orientation.evaluate(plan.gridpoints, side)
+        for q, p, Rd in zip(samples.q, P, R):
+            position, rotation = tool_pose(jp.robot, q)
+            assert np.linalg.norm(position - p) <= 1e-9
+            assert np.linalg.norm(pin.log3(Rd.T @ rotation)) <= 1e-9
+
+
+def test_contact_point_on_the_surface_everywhere_in_contact(plan):
+    """Distance to the surface <= 1e-9 m on 1001 points of the contact piece (the issue asks 1e-4)."""
+    jp = plan.joint_path
+    s1, s2 = jp.cartesian.contact_intervals[0]
+    surface = jp.cartesian.surfaces[1]
+    for q in jp.evaluate(np.linspace(s1, s2, 1001)).q:
+        position, rotation = tool_pose(jp.robot, q)
+        assert surface.distance(position) <= 1e-9
+        np.testing.assert_allclose(rotation[:, 2], -surface.normal(position), atol=1e-9)
+
+
+def test_B_and_Bbar_are_the_derivatives_of_Q(plan):
+    """B, Bbar against Richardson-extrapolated central differences of Q (h = 2e-3).
+
+    The extrapolation error is O(h^4) (measured <= 4e-8 relative for B);
+    for Bbar the IK's 1e-12 convergence over h^2 adds ~3e-7 absolute. We ask
+    1e-7 (B) and 1e-6 (Bbar) relative to max |B|, max |Bbar|. A B of the
+    wrong solution branch (say, the least-squares one of a redundant arm) or a
+    Bbar without the drift term is off by O(1).
+    """
+    jp = plan.joint_path
+    _, s1, s2, sf = jp.cartesian.breakpoints
+    q = lambda x: jp.evaluate([x]).q[0]  # noqa: E731
+    h = 2e-3
+    for s in np.concatenate([np.linspace(a + 0.01, b - 0.01, 4) for a, b in ((0, s1), (s1, s2), (s2, sf))]):
+        d1 = lambda k: (q(s + k) - q(s - k)) / (2 * k)  # noqa: E731
+        d2 = lambda k: (q(s + k) - 2 * q(s) + q(s - k)) / k**2  # noqa: E731
+        exact = jp.evaluate([s])
+        B_fd = (4 * d1(h / 2) - d1(h)) / 3
+        Bbar_fd = (4 * d2(h / 2) - d2(h)) / 3
+        assert np.abs(B_fd - exact.B[0]).max() <= 1e-7 * np.abs(exact.B).max()
+        assert np.abs(Bbar_fd - exact.Bbar[0]).max() <= 1e-6 * np.abs(exact.Bbar).max()
+
+
+def test_one_sided_values_at_breakpoints_belong_to_their_pieces(plan):
+    """Q, B, Bbar at s_k from each side equal their limits from inside that piece (step 1e-7)."""
+    jp = plan.joint_path
+    for s in jp.cartesian.breakpoints[1:-1]:
+        for side, inside in (("left", s - 1e-7), ("right", s + 1e-7)):
+            at, near = jp.evaluate([s], side), jp.evaluate([inside], side)
+            np.testing.assert_allclose(at.q, near.q, atol=1e-6)
+            np.testing.assert_allclose(at.B, near.B, atol=1e-4)
+            np.testing.assert_allclose(at.Bbar, near.Bbar, atol=1e-3 * np.abs(at.Bbar).max())
+
+
+def test_panda_redundancy_is_resolved_by_the_posture_objective(panda_plan):
+    """At s = 0, Q solves min |q - q0|^2 s.t. the tool pose (checked with scipy's SLSQP, 1e-6);
+    along the path the null-space coordinates of the start stay fixed (1e-12)."""
+    jp = panda_plan.joint_path
+    robot = jp.robot
+    q0 = np.array([0.0, -0.3, 0.0, -2.2, 0.0, 1.9, 0.785398])
+    p0 = jp.cartesian.evaluate([0.0])[0]
+    R0 = jp.orientation.evaluate(np.array([0.0]))[0][0]
+
+    def pose_error(q):
+        p, R = tool_pose(robot, q)
+        return np.concatenate([p - p0, pin.log3(R0.T @ R)])
+
+    res = minimize(
+        lambda q: 0.5 * np.sum((q - q0) ** 2), jp.q_start + 0.01, jac=lambda q: q - q0,
+        constraints=[{"type": "eq", "fun": pose_error}], method="SLSQP", options={"ftol": 1e-14, "maxiter": 500},
+    )
+    assert res.success
+    np.testing.assert_allclose(jp.q_start, res.x, atol=1e-6)
+    # the frozen optimality rows N^T (q - q_s) = 0 along the whole path
+    J = robot.frame_jacobian_6d(jp.q_start)
+    N = np.linalg.svd(J)[2][6:]
+    q = jp.evaluate(panda_plan.gridpoints).q
+    np.testing.assert_allclose((q - jp.q_start) @ N.T, 0.0, atol=1e-12)
+
+
+def test_panda_fingers_are_locked_without_changing_the_arm_dynamics():
+    import example_robot_data
+
+    full = example_robot_data.load("panda")
+    arm = Robot.from_example_robot_data("panda", "panda_hand_tcp")
+    assert full.model.nq == 9 and arm.nq == 7
+    assert arm.locked_joints == ["panda_finger_joint1", "panda_finger_joint2"]
+    rng = np.random.default_rng(1)
+    data = full.model.createData()
+    for _ in range(5):
+        q, v, a = rng.uniform(-1, 1, (3, 7))
+        q_full = np.concatenate([q, full.q0[7:]])
+        tau_full = pin.rnea(full.model, data, q_full, np.r_[v, 0, 0], np.r_[a, 0, 0])
+        np.testing.assert_allclose(pin.rnea(arm.model, arm.data, q, v, a), tau_full[:7], atol=1e-10)
+
+
+def test_urdf_with_package_dirs_is_the_same_robot():
+    import example_robot_data
+
+    _, _, urdf, _ = example_robot_data.load_full("ur5")
+    from pathlib import Path
+
+    share = Path(urdf).resolve().parents[4]  # holds example-robot-data/robots/...
+    from_file = Robot.from_urdf(urdf, "tool0", [0, 0, 0.05], [share])
+    by_name = Robot.from_example_robot_data("ur5", "tool0", [0, 0, 0.05])
+    assert from_file.visual_model is not None and from_file.visual_model.ngeoms > 0
+    q, v, a = np.random.default_rng(2).uniform(-1, 1, (3, 6))
+    np.testing.assert_allclose(
+        pin.rnea(from_file.model, from_file.data, q, v, a), pin.rnea(by_name.model, by_name.data, q, v, a), atol=1e-12
+    )
+    np.testing.assert_allclose(from_file.frame_jacobian_6d(q), by_name.frame_jacobian_6d(q), atol=1e-14)
+    with pytest.raises(RobotError, match="package directory not found"):
+        Robot.from_urdf(urdf, "tool0", None, [share / "nowhere"])
+
+
+UR5_Q0 = np.array([0.0, -1.57, 1.57, -1.57, -1.57, 0.0])
+TABLE = Plane([0.0, 0.0, 0.1], [0.0, 0.0, 1.0])
+
+
+def ur5_joint_path(robot, start=(0.40, -0.05, 0.30), entry=(0.45, 0.0, 0.1), exit=(0.45, 0.35, 0.1), q0=UR5_Q0):
+    path = contour_path(TABLE, start, entry, exit, None, "quadratic")
+    return JointPath(robot, path, q0, orientation=orientation_path(path, "normal", robot.frame_rotation(q0)))
+
+
+def test_unreachable_point_names_s():
+    robot = Robot.from_example_robot_data("ur5", "tool0", [0, 0, 0.05])
+    with pytest.raises(KinematicsError, match=r"at s = 0\.\d+ the contact point cannot reach p = .* leaves the robot's workspace"):
+        ur5_joint_path(robot, exit=(1.4, 0.35, 0.1))
+
+
+def test_joint_limit_names_s_and_joint():
+    robot = Robot.from_example_robot_data("ur5", "tool0", [0, 0, 0.05])
+    robot.model.upperPositionLimit[0] = 0.3  # shoulder pan: the stroke to y = 0.35 turns it past 0.3
+    with pytest.raises(KinematicsError, match=r"at s = 0\.\d+ joint 'shoulder_pan_joint' .* outside its limits"):
+        ur5_joint_path(robot)
+
+
+def test_singular_configuration_is_an_error():
+    """The UR5 at q = 0 (arm stretched out, elbow straight) is singular: an error at s = 0."""
+    robot = Robot.from_example_robot_data("ur5", "tool0")
+    q = np.zeros(6)
+    start = robot.frame_position(q)
+    floor = Plane([0.0, 0.0, -0.5], [0.0, 0.0, 1.0])
+    path = contour_path(floor, start, (0.45, 0.0, -0.5), (0.45, 0.35, -0.5), None, "line")
+    with pytest.raises(KinematicsError, match="at s = 0 .* singular"):
+        JointPath(robot, path, q, orientation=orientation_path(path, "fixed", robot.frame_rotation(q)))
+
+
+def test_arm_plans_use_the_test_gridpoints(plan):
+    assert plan.gridpoints.size == ARM_GRIDPOINTS
+
+
+def test_position_only_ur5_is_redundant_and_still_exact():
+    """Without orientation the UR5 has 3 redundant joints: Q keeps the start's null-space
+    coordinates (1e-12), reaches P (1e-9 m), and B is dQ/ds (Richardson, 1e-7 as above)."""
+    robot = Robot.from_example_robot_data("ur5", "tool0", [0, 0, 0.05])
+    path = contour_path(TABLE, (0.40, -0.05, 0.30), (0.45, 0.0, 0.1), (0.45, 0.35, 0.1), None, "quadratic")
+    jp = JointPath(robot, path, UR5_Q0)
+    assert jp.orientation is None
+    s = np.linspace(0, path.breakpoints[-1], 201)
+    samples = jp.evaluate(s)
+    for q, p in zip(samples.q, path(s)):
+        assert np.linalg.norm(tool_pose(robot, q)[0] - p) <= 1e-9
+    N = np.linalg.svd(robot.frame_jacobian(jp.q_start))[2][3:]
+    np.testing.assert_allclose((samples.q - jp.q_start) @ N.T, 0.0, atol=1e-12)
+    q = lambda x: jp.evaluate([x]).q[0]  # noqa: E731
+    h = 2e-3
+    for x in (0.1, 0.4, 0.8):
+        d1 = lambda k: (q(x + k) - q(x - k)) / (2 * k)  # noqa: E731
+        B = jp.evaluate([x]).B[0]
+        assert np.abs((4 * d1(h / 2) - d1(h)) / 3 - B).max() <= 1e-7 * np.abs(B).max()

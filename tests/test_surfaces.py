@@ -1,0 +1,114 @@
+"""Plane and sphere (and the cylinder's helix): phi, D, projection and contact curves in 3-D.
+
+Closed forms: a plane's phi is the signed distance and D its unit normal; a
+sphere's phi = +-(|p - c|^2 - r^2) with D = +-2 (p - c). The contact curves are
+unit-speed, lie on the surface to rounding (1e-12), join entry to exit, and
+their normal turns uniformly at ``normal_turn_rate`` (checked against the
+surface's own normal on 201 samples to 1e-12).
+"""
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from toppra_contact import GeometryError, contour_path
+from toppra_contact.surfaces import Cylinder, Plane, Sphere
+
+PLANE = Plane([0.0, 0.0, 0.1], [0.0, 0.0, 2.0])
+BALL = Sphere([0.5, 0.0, 0.1], 0.15)
+BOWL = Sphere([0.5, 0.0, 0.1], 0.15, inside=True)
+rng = np.random.default_rng(3)
+
+
+def test_plane_is_the_signed_distance():
+    p = rng.uniform(-1, 1, (20, 3))
+    np.testing.assert_allclose(PLANE.phi(p), p[:, 2] - 0.1, atol=1e-15)
+    np.testing.assert_allclose(PLANE.gradient(p), np.tile([0, 0, 1.0], (20, 1)))
+    for x in p:
+        np.testing.assert_allclose(PLANE.project(x), [x[0], x[1], 0.1], atol=1e-15)
+        assert PLANE.distance(x) == pytest.approx(abs(x[2] - 0.1), abs=1e-15)
+
+
+@pytest.mark.parametrize("sphere, sign", [(BALL, 1.0), (BOWL, -1.0)])
+def test_sphere_phi_gradient_and_normal(sphere, sign):
+    p = rng.uniform(-1, 1, (20, 3))
+    rel = p - sphere.center
+    np.testing.assert_allclose(sphere.phi(p), sign * (np.sum(rel**2, axis=1) - 0.15**2), atol=1e-15)
+    np.testing.assert_allclose(sphere.gradient(p), sign * 2 * rel, atol=1e-15)
+    # the normal points into free space: away from the center outside, towards it in a bowl
+    on = sphere.project(p[0])
+    assert np.linalg.norm(on - sphere.center) == pytest.approx(0.15, abs=1e-15)
+    assert sphere.phi(on + 1e-3 * sphere.normal(on)) > 0.0
+    # D is the gradient of phi (central differences, step 1e-6: error ~1e-12)
+    h = 1e-6
+    fd = [(sphere.phi(p[1] + h * e) - sphere.phi(p[1] - h * e)) / (2 * h) for e in np.eye(3)]
+    np.testing.assert_allclose(fd, sphere.gradient(p[1]), atol=1e-9)
+
+
+def _check_curve(surface, curve, entry, exit, length=None):
+    s = np.linspace(curve.s_start, curve.s_end, 201)
+    P = curve(s)
+    np.testing.assert_allclose(surface.phi(P), 0.0, atol=1e-12)
+    np.testing.assert_allclose(np.linalg.norm(curve(s, 1), axis=1), 1.0, atol=1e-12)
+    np.testing.assert_allclose(P[0], entry, atol=1e-12)
+    np.testing.assert_allclose(P[-1], exit, atol=1e-12)
+    # the tangent stays in the tangent plane, and the normal turns uniformly
+    np.testing.assert_allclose(np.sum(surface.normal(P) * curve(s, 1), axis=1), 0.0, atol=1e-12)
+    w = surface.normal_turn_rate(curve)
+    n0 = surface.normal(P[0])
+    turned = np.array([pin.exp3(w * (si - curve.s_start)) @ n0 for si in s])
+    np.testing.assert_allclose(turned, surface.normal(P), atol=1e-12)
+    if length is not None:
+        assert curve.length == pytest.approx(length, rel=1e-12)
+
+
+def test_plane_contact_curve_is_the_straight_segment():
+    a, b = np.array([0.4, -0.1, 0.1]), np.array([0.5, 0.3, 0.1])
+    curve = PLANE.contact_curve(a, b, None, 0.2)
+    _check_curve(PLANE, curve, a, b, np.linalg.norm(b - a))
+    np.testing.assert_allclose(curve(np.array([0.3]), 2), 0.0)
+    with pytest.raises(GeometryError, match="unique"):
+        PLANE.contact_curve(a, b, "ccw", 0.0)
+
+
+@pytest.mark.parametrize("sphere", [BALL, BOWL])
+def test_sphere_contact_curve_is_a_great_circle_arc(sphere):
+    c, r = sphere.center, sphere.radius
+    a = c + r * np.array([np.sin(-0.6), 0.3, np.cos(-0.6)]) / np.linalg.norm([np.sin(-0.6), 0.3, np.cos(-0.6)])
+    b = c + r * np.array([0.2, np.sin(0.7), np.cos(0.7)]) / np.linalg.norm([0.2, np.sin(0.7), np.cos(0.7)])
+    angle = np.arccos((a - c) @ (b - c) / r**2)
+    short = sphere.contact_curve(a, b, None, 0.0)
+    long = sphere.contact_curve(a, b, "long", 0.0)
+    _check_curve(sphere, short, a, b, r * angle)
+    _check_curve(sphere, long, a, b, r * (2 * np.pi - angle))
+    # a great circle: every point in the plane through the center, entry and exit
+    axis = np.cross(a - c, b - c)
+    for curve in (short, long):
+        P = curve(np.linspace(curve.s_start, curve.s_end, 51))
+        np.testing.assert_allclose((P - c) @ axis, 0.0, atol=1e-14)
+        # curvature 1/r towards the center (a geodesic of the sphere)
+        np.testing.assert_allclose(curve(np.array([0.05]), 2)[0], -(curve(np.array([0.05]))[0] - c) / r**2, atol=1e-12)
+    with pytest.raises(GeometryError, match="antipodal"):
+        sphere.contact_curve(a, 2 * c - a, None, 0.0)
+    with pytest.raises(GeometryError, match="short"):
+        sphere.contact_curve(a, b, "ccw", 0.0)
+
+
+def test_cylinder_helix_normal_turns_about_the_axis():
+    cyl = Cylinder([0.0, 1.5, 0.0], [0.0, 0.0, 1.0], 0.5)
+    a = np.array([0.5, 1.5, 0.0])
+    b = np.array([0.0, 2.0, 0.3])
+    _check_curve(cyl, cyl.contact_curve(a, b, None, 0.0), a, b)
+    _check_curve(cyl, cyl.contact_curve(a, b, "cw", 0.0), a, b)
+
+
+def test_quadratic_touch_down_on_a_plane_is_tangent_and_free():
+    """On a plane the quadratic blend gives phi(P(s)) = phi(p0) ((s - s1)/s1)^2 > 0 before s1."""
+    path = contour_path(PLANE, [0.4, -0.05, 0.3], [0.45, 0.0, 0.1], [0.45, 0.35, 0.1], None, "quadratic")
+    _, s1, s2, sf = path.breakpoints
+    s = np.linspace(0, s1, 101)
+    np.testing.assert_allclose(PLANE.phi(path(s)), 0.2 * ((s - s1) / s1) ** 2, atol=1e-14)
+    np.testing.assert_allclose(path.evaluate([s1], 1, "left"), path.evaluate([s1], 1, "right"), atol=1e-14)
+    assert PLANE.normal(path(s1)) @ path.evaluate([s1], 1, "left")[0] == pytest.approx(0.0, abs=1e-15)
+    with pytest.raises(GeometryError, match="unique"):
+        contour_path(PLANE, [0.4, -0.05, 0.3], [0.45, 0.0, 0.1], [0.45, 0.35, 0.1], None, "line", "cw")

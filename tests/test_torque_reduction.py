@@ -1,0 +1,74 @@
+"""The generalisation reduces to the anchor: with no contact force, the contact torque
+constraint on a UR5 joint path is toppra's own JointTorqueConstraint fed with pinocchio.rnea.
+
+toppra evaluates a path with right-hand limits only (``path(s)``), so both see the
+same rows on each piece between breakpoints: there the parameterizations must
+agree to rounding (tf to 1e-9 relative). At a breakpoint inside an instance,
+toppra's interpolation rows take the next piece's Bbar for the interval that
+ends there; ours take the left-hand limit, which is what the robot sees.
+"""
+
+import numpy as np
+import pinocchio as pin
+import pytest
+import toppra
+from toppra.constraint import DiscretizationType, JointAccelerationConstraint, JointTorqueConstraint
+
+from toppra_contact import ContactTorqueConstraint, constant_force
+from toppra_contact.limits import JointAccelerationConstraint as OneSidedAcceleration
+
+SCHEMES = [DiscretizationType.Interpolation, DiscretizationType.Collocation]
+
+
+def tf_of(constraint, path, grid):
+    instance = toppra.algorithm.TOPPRA([constraint], path, gridpoints=grid, solver_wrapper="seidel")
+    sd = instance.compute_parameterization(0.0, 0.0)[1]
+    assert sd is not None and np.all(np.isfinite(sd))
+    return float(np.sum(2.0 * np.diff(grid) / (sd[:-1] + sd[1:])))
+
+
+def pieces(plan):
+    jp = plan.joint_path
+    for a, b in zip(jp.cartesian.breakpoints[:-1], jp.cartesian.breakpoints[1:]):
+        grid = plan.gridpoints[(plan.gridpoints >= a) & (plan.gridpoints <= b)]
+        yield jp.restrict(a, b), grid
+
+
+@pytest.mark.parametrize("scheme", SCHEMES)
+def test_zero_force_contact_constraint_is_toppra_joint_torque_constraint(ur5_plan, scheme):
+    robot = ur5_plan.joint_path.robot
+    model, data = robot.model, robot.model.createData()
+    limit = ur5_plan.torque_limit
+    ours = ContactTorqueConstraint(limit, constant_force(0.0), scheme)
+    anchor = JointTorqueConstraint(lambda q, v, a: pin.rnea(model, data, q, v, a), limit, np.zeros(6), scheme)
+    for path, grid in pieces(ur5_plan):
+        mine, theirs = ours.compute_constraint_params(path, grid), anchor.compute_constraint_params(path, grid)
+        for x, y in zip(mine[:3], theirs[:3]):
+            np.testing.assert_allclose(x, y, rtol=0, atol=1e-10 * max(1.0, np.abs(y).max()))
+        assert tf_of(ours, path, grid) == pytest.approx(tf_of(anchor, path, grid), rel=1e-9)
+
+
+def test_rows_differ_only_where_an_interval_ends_at_a_breakpoint(ur5_plan):
+    """On the whole path (two C^1 breakpoints inside), only the rows ending at s1 and s2 differ."""
+    robot = ur5_plan.joint_path.robot
+    model, data = robot.model, robot.model.createData()
+    limit = ur5_plan.torque_limit
+    scheme = DiscretizationType.Interpolation
+    path, grid = ur5_plan.joint_path, ur5_plan.gridpoints
+    a1 = ContactTorqueConstraint(limit, constant_force(0.0), scheme).compute_constraint_params(path, grid)[0]
+    a2 = JointTorqueConstraint(lambda q, v, a: pin.rnea(model, data, q, v, a), limit, np.zeros(6), scheme)
+    a2 = a2.compute_constraint_params(path, grid)[0]
+    differ = np.flatnonzero(np.abs(a1 - a2).max(axis=1) > 1e-9)
+    ends_at_break = np.flatnonzero(np.isin(grid[1:], path.cartesian.breakpoints[1:-1]))
+    np.testing.assert_array_equal(differ, ends_at_break)
+
+
+@pytest.mark.parametrize("scheme", SCHEMES)
+def test_one_sided_acceleration_constraint_is_toppras_between_breakpoints(ur5_plan, scheme):
+    limit = np.full(6, 25.0)
+    ours, anchor = OneSidedAcceleration(limit, scheme), JointAccelerationConstraint(limit, scheme)
+    for path, grid in pieces(ur5_plan):
+        mine, theirs = ours.compute_constraint_params(path, grid), anchor.compute_constraint_params(path, grid)
+        for x, y in zip(mine[:3], theirs[:3]):
+            np.testing.assert_allclose(x, y, rtol=0, atol=1e-12 * max(1.0, np.abs(y).max()))
+        assert tf_of(ours, path, grid) == pytest.approx(tf_of(anchor, path, grid), rel=1e-9)
