@@ -1,11 +1,13 @@
 #!/usr/bin/env python3
 """Plan any task file (URDF or example-robot-data arm) and print its summary and peak loads.
 
-    python scripts/plan_task.py robots/ur5/wipe_table.toml [--gridpoints N] [--out FILE.npz]
+    python scripts/plan_task.py robots/ur5/wipe_table.toml [--gridpoints N] [--out FILE.npz] [--plot DIR]
 
 The same plan as ``toppra-contact plan TASK.toml``; this script adds the robot
 (joints, locked joints), and the peak |tau_i| / limit and |qd_i| / limit per
-joint on the dense samples. Bad input: one line on stderr, status 2.
+joint on the dense samples; ``--plot DIR`` writes the figures of
+``toppra_contact.figures`` and prints their paths. Bad input: one line on
+stderr, status 2.
 """
 
 from __future__ import annotations
@@ -19,6 +21,7 @@ import numpy as np
 
 from toppra_contact import ToppraContactError, load_task, plan_contour
 from toppra_contact.cli import format_summary
+from toppra_contact.figures import plot_plan
 from toppra_contact.limits import joint_limits
 
 
@@ -27,6 +30,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("task", type=Path)
     parser.add_argument("--gridpoints", type=int)
     parser.add_argument("--out", type=Path, help="write the dense samples to this .npz file")
+    parser.add_argument("--plot", type=Path, metavar="DIR", help="write the plan's figures (PNG) into DIR")
     args = parser.parse_args(argv)
     logging.getLogger("toppra").setLevel(logging.ERROR)
     try:
@@ -50,6 +54,9 @@ def main(argv: list[str] | None = None) -> int:
     if args.out is not None:
         np.savez(args.out, **samples)
         print(f"  samples written to {args.out}")
+    if args.plot is not None:
+        for figure in plot_plan(plan, args.plot).values():
+            print(f"  figure {figure.path}")
     return 0
 
 

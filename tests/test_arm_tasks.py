@@ -16,6 +16,7 @@ m^2 for both tasks (it falls 4x per halving of delta); we allow 1000 delta^2.
 import json
 import subprocess
 import sys
+from pathlib import Path
 
 import example_robot_data
 import numpy as np
@@ -120,10 +121,13 @@ def test_tangent_touch_down_without_stopping(planned):
     np.testing.assert_allclose(s_int, d["s"], atol=1e-4)
 
 
-def test_script_plans_any_task_file():
+def test_script_plans_any_task_file(tmp_path):
     res = subprocess.run(
-        [sys.executable, str(ROOT / "scripts" / "plan_task.py"), str(UR5_TASK), "--gridpoints", "200"],
+        [sys.executable, str(ROOT / "scripts" / "plan_task.py"), str(UR5_TASK), "--gridpoints", "200",
+         "--plot", str(tmp_path)],
         capture_output=True, text=True,
     )
     assert res.returncode == 0, res.stderr
     assert "tf =" in res.stdout and "peak |tau_i| / limit" in res.stdout and "ur5" in res.stdout
+    figures = [line.split("figure ", 1)[1] for line in res.stdout.splitlines() if "figure " in line]
+    assert figures and all(Path(f).is_file() for f in figures)

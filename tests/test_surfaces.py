@@ -112,3 +112,14 @@ def test_quadratic_touch_down_on_a_plane_is_tangent_and_free():
     assert PLANE.normal(path(s1)) @ path.evaluate([s1], 1, "left")[0] == pytest.approx(0.0, abs=1e-15)
     with pytest.raises(GeometryError, match="unique"):
         contour_path(PLANE, [0.4, -0.05, 0.3], [0.45, 0.0, 0.1], [0.45, 0.35, 0.1], None, "line", "cw")
+
+
+@pytest.mark.parametrize("surface", [PLANE, BALL, BOWL])
+def test_hessians_are_the_closed_forms(surface):
+    """Plane: 0; sphere: +-2 I; against Surface.hessian's central differences (exact for quadratic phi, 1e-8)."""
+    from toppra_contact.surfaces import Surface
+
+    p = np.array([0.3, -0.2, 0.4])
+    expected = np.zeros((3, 3)) if surface is PLANE else (-2.0 if surface.inside else 2.0) * np.eye(3)
+    np.testing.assert_array_equal(surface.hessian(p), expected)
+    np.testing.assert_allclose(Surface.hessian(surface, p), expected, atol=1e-8)

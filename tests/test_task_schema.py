@@ -1,13 +1,12 @@
 """Task-file keys for arms and 3-D surfaces: parsed as documented, bad values named."""
 
-import subprocess
-import sys
 import tomllib
 
 import numpy as np
 import pytest
 
 from toppra_contact import TaskError, load_task
+from toppra_contact.cli import main
 from toppra_contact.surfaces import Plane, Sphere
 from toppra_contact.task import parse_task
 
@@ -81,12 +80,10 @@ def write(tmp_path, path, section, **changes):
         ("contact", dict(normal_force=900.0), "at most"),
     ],
 )
-def test_arm_bad_input_exits_2_with_one_line(tmp_path, section, changes, message):
-    res = subprocess.run(
-        [sys.executable, "-m", "toppra_contact.cli", "plan", str(write(tmp_path, UR5_TASK, section, **changes)),
-         "--gridpoints", "100"],
-        capture_output=True, text=True,
-    )
-    assert res.returncode == 2, res.stdout + res.stderr
-    lines = res.stderr.strip().splitlines()
-    assert len(lines) == 1 and message in lines[0], res.stderr
+def test_arm_bad_input_exits_2_with_one_line(tmp_path, capsys, section, changes, message):
+    """Through the command line's main() in-process (test_cli runs it as a subprocess)."""
+    status = main(["plan", str(write(tmp_path, UR5_TASK, section, **changes)), "--gridpoints", "100"])
+    err = capsys.readouterr().err
+    assert status == 2, err
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and message in lines[0], err

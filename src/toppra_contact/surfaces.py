@@ -222,6 +222,9 @@ class Plane(Surface):
     def gradient(self, p: np.ndarray) -> np.ndarray:
         return np.broadcast_to(self.normal_vector, np.shape(p)).copy()
 
+    def hessian(self, p: np.ndarray) -> np.ndarray:
+        return np.zeros((3, 3))
+
     def project(self, p: np.ndarray) -> np.ndarray:
         p = np.asarray(p, dtype=float)
         return p - self.phi(p) * self.normal_vector
@@ -273,6 +276,9 @@ class Sphere(Surface):
 
     def gradient(self, p: np.ndarray) -> np.ndarray:
         return self._sign * 2.0 * (np.asarray(p, dtype=float) - self.center)
+
+    def hessian(self, p: np.ndarray) -> np.ndarray:
+        return self._sign * 2.0 * np.eye(3)
 
     def project(self, p: np.ndarray) -> np.ndarray:
         rel = np.asarray(p, dtype=float) - self.center
