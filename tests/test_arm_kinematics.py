@@ -208,3 +208,28 @@ def test_position_only_ur5_is_redundant_and_still_exact():
         d1 = lambda k: (q(x + k) - q(x - k)) / (2 * k)  # noqa: E731
         B = jp.evaluate([x]).B[0]
         assert np.abs((4 * d1(h / 2) - d1(h)) / 3 - B).max() <= 1e-7 * np.abs(B).max()
+
+
+def test_rest_where_the_orientation_kinks_at_a_tangent_entry(panda_plan):
+    """Position C^1 (tangent blend) but the tool's turn rate jumps at entry and exit: B jumps there,
+    so the planner stops (rest) although the path is tangent; with the C^1 blends it does not."""
+    from toppra_contact import plan_path
+    from toppra_contact.dynamics import constant_force
+    from toppra_contact.orientation import OrientationPath, RotationPiece
+
+    smooth = panda_plan.joint_path
+    cartesian, orientation = smooth.cartesian, smooth.orientation
+    _, s1, s2, sf = cartesian.breakpoints
+    R1 = orientation.evaluate(np.array([s1]), "right")[0][0]
+    R2 = orientation.evaluate(np.array([s2]), "left")[0][0]
+    # hold the entry and exit orientations still on the free pieces: continuous R, rate 0 -> w
+    kinked = OrientationPath(
+        cartesian, [RotationPiece(R1, 0.0), orientation.pieces[1], RotationPiece(R2, s2)], "normal"
+    )
+    robot = smooth.robot
+    joint = JointPath(robot, cartesian, smooth.q_start, orientation=kinked)
+    plan = plan_path(joint, robot.effort_limit(), constant_force(10.0), 200, velocity_limit=robot.velocity_limit())
+    assert all(tr.tangent and tr.rest for tr in plan.transitions)
+    for tr in plan.transitions:
+        assert plan.sd[int(np.flatnonzero(plan.gridpoints == tr.s)[0])] == 0.0
+    assert all(tr.tangent and not tr.rest for tr in panda_plan.transitions)
