@@ -19,7 +19,8 @@ def test_shipped_arm_tasks_parse():
     np.testing.assert_allclose(ur5.surface.normal_vector, [0, 0, 1])
     assert ur5.direction is None and ur5.example_robot_data == "ur5"
     assert isinstance(panda.surface, Sphere) and not panda.surface.inside and panda.direction == "short"
-    assert panda.velocity_limit == "urdf" and panda.normal_force == 10.0
+    assert panda.velocity_limit == "urdf"
+    np.testing.assert_array_equal(panda.normal_force.newtons, 10.0)
 
 
 def edited(path, section, **changes):
@@ -35,10 +36,10 @@ def edited(path, section, **changes):
 @pytest.mark.parametrize(
     "path, section, changes, message",
     [
-        (PANDA_TASK, "path", dict(direction="ccw"), r"known for kind = 'sphere': \['short', 'long'\]"),
+        (PANDA_TASK, "path", dict(direction="ccw"), r"known for sphere: \['short', 'long'\]"),
         (UR5_TASK, "path", dict(direction="cw"), "unique contact curve and takes no direction"),
         (UR5_TASK, "path", dict(orientation="tilted"), r"orientation = 'tilted' is unknown"),
-        (UR5_TASK, "surface", dict(normal=None), "missing key 'normal' in \\[surface\\]"),
+        (UR5_TASK, "surface", dict(normal=None), r"\[surface\]: missing key 'normal' \(needed by kind = 'plane'\)"),
         (UR5_TASK, "surface", dict(radius=0.2), r"\['radius'\] do not apply to kind = 'plane'"),
         (PANDA_TASK, "surface", dict(inside="yes"), "expected true or false"),
         (PANDA_TASK, "surface", dict(radius=-0.1), "radius must be positive"),
