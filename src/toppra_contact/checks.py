@@ -11,7 +11,10 @@ On the plan's dense samples (:meth:`ContourPlan.sample`):
 - ``contact_force_error``: the largest relative error between the requested normal
   force and the one the planned torques produce at the planned state, from
   Pinocchio's constrained forward dynamics (:mod:`.constrained`), independent of
-  the contact term the planner put into the torques.
+  the contact term the planner put into the torques. With Coulomb friction the
+  contact piece's own coefficient (``plan.laws``) acts against the sliding
+  velocity of the planned state, :math:`J \dot q`; at rest (:math:`\dot s = 0`)
+  against the direction the path sets off in, :math:`P'`, as the plan assumes.
 """
 
 from __future__ import annotations
@@ -21,6 +24,9 @@ from typing import Any
 import numpy as np
 
 from .constrained import constrained_acceleration
+from .forces import friction_at
+from .path import ContourPath, Side
+from .surfaces import Surface
 from .trajectory import ContourPlan
 
 
@@ -28,21 +34,28 @@ def held_normal_force(plan: ContourPlan, samples: dict[str, np.ndarray]) -> np.n
     """Normal force (N) the planned torques produce at each planned state, 0 on free samples.
 
     From Pinocchio's constrained forward dynamics with the state (q, qd) and
-    torque tau of each sample (:func:`.constrained.constrained_acceleration`).
+    torque tau of each sample, with the contact piece's friction
+    (:func:`.constrained.constrained_acceleration`).
     """
     robot = plan.joint_path.robot
     cartesian = plan.joint_path.cartesian
     out = np.zeros(samples["t"].size)
     for k in np.flatnonzero(samples["in_contact"]):
-        surface = _surface(cartesian, float(samples["s"][k]))
-        _, lam, row = constrained_acceleration(robot, surface, samples["q"][k], samples["qd"][k], samples["tau"][k])
+        s = float(samples["s"][k])
+        surface, side = _contact_piece(cartesian, s)
+        mu = float(friction_at(cartesian, plan.laws, [s], side)[0])
+        heading = cartesian.evaluate([s], 1, side)[0] if mu > 0.0 else None
+        _, lam, row = constrained_acceleration(
+            robot, surface, samples["q"][k], samples["qd"][k], samples["tau"][k], friction=mu, at_rest=heading
+        )
         out[k] = lam * row.gradient_norm
     return out
 
 
-def _surface(cartesian, s: float):
-    """The surface of the contact piece holding s (its entry is a right-, its exit a left-hand limit)."""
-    return cartesian.surface_at(s, "right") or cartesian.surface_at(s, "left")
+def _contact_piece(cartesian: ContourPath, s: float) -> tuple[Surface, Side]:
+    """The surface of the contact piece holding s and the side it holds s on (entry: right, exit: left)."""
+    surface = cartesian.surface_at(s, "right")
+    return (surface, "right") if surface is not None else (cartesian.surface_at(s, "left"), "left")
 
 
 def check_plan(plan: ContourPlan, samples: dict[str, np.ndarray] | None = None) -> dict[str, Any]:
@@ -57,7 +70,7 @@ def check_plan(plan: ContourPlan, samples: dict[str, np.ndarray] | None = None) 
     contact = np.flatnonzero(out["in_contact"])
     phi, distance = np.zeros(contact.size), np.zeros(contact.size)
     for j, k in enumerate(contact):
-        surface = _surface(cartesian, float(out["s"][k]))
+        surface, _ = _contact_piece(cartesian, float(out["s"][k]))
         p = robot.frame_position(out["q"][k])
         phi[j], distance[j] = abs(float(surface.phi(p))), surface.distance(p)
     held = held_normal_force(plan, out)[contact]

@@ -12,6 +12,26 @@ In contact the scalar constraint :math:`\phi(H(q)) = 0` has the row
 :math:`\lambda < 0` (2.5) means the surface would have to pull: contact is
 lost. ``pinocchio.impulseDynamics`` applies the inelastic impact law (2.7) with
 :math:`G \dot q^+ = 0` and gives the impulse :math:`\xi` of (3.1), (3.2).
+
+Coulomb friction (beyond the paper, :mod:`.forces`): the surface's force on the
+tool is :math:`f_n (n - \mu t)`, :math:`f_n = |D| \lambda`, with :math:`t` the
+unit direction of the contact point's sliding velocity (the tangential part of
+:math:`\dot p = J \dot q`). The normal multiplier stays the constraint's;
+friction is the applied generalized force :math:`-\lambda w`,
+:math:`w = \mu |D| J^T t`, linear in :math:`\lambda`. Since forward dynamics
+is affine in the torque, :math:`\lambda(T - \lambda w) = \lambda_0 + \lambda
+(\lambda_1 - \lambda_0)` with :math:`\lambda_0 = \lambda(T)`,
+:math:`\lambda_1 = \lambda(T - w)`: two calls give the coupled solution
+exactly, :math:`\lambda = \lambda_0 / (1 - \lambda_1 + \lambda_0)`, and
+:math:`\ddot q = \ddot q_0 + \lambda (\ddot q_1 - \ddot q_0)`. A denominator
+:math:`\le 0` is Painlevé's paradox (no unique contact force), an error. The
+impact law stays frictionless: see :mod:`.simulate`.
+
+At rest (sliding speed at most :data:`REST_SPEED`) the direction of sliding is
+undefined and static friction is not modelled: the caller gives the direction the
+tool is about to slide in (the plan's :math:`P'`), the assumption of
+:mod:`.forces` (breakaway friction setting off from rest, the limit of sliding
+friction braking into it).
 """
 
 from __future__ import annotations
@@ -21,8 +41,15 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
+from .exceptions import DynamicsError
 from .robot import Robot
 from .surfaces import Surface
+
+#: Sliding speed (m/s, 0.1 mm/s) of the contact point at or below which the tool is taken to be at rest.
+#: Where a plan brakes into a rest point, RK4's stages reach it with a velocity that is integration
+#: error (up to 5e-6 m/s with 4 steps per interval on the SIGMA tasks, either way along the path):
+#: its direction must not flip friction. Sliding stages run at 1.6e-3 m/s and more there.
+REST_SPEED = 1e-4
 
 
 @dataclass(frozen=True)
@@ -35,6 +62,9 @@ class ContactRow:
         row: G = D J, shape (1, nv).
         drift: D Jdot v + pdot^T Hess(phi) pdot, the part of phi_ddot at zero qdd.
         gradient_norm: |D(p)|, newtons per unit of lambda.
+        normal: Unit normal n = D^T / |D| into free space.
+        jacobian: J, shape (3, nv).
+        sliding: Tangential part of the contact point's velocity, pdot - n (n . pdot).
     """
 
     phi: float
@@ -42,6 +72,26 @@ class ContactRow:
     row: np.ndarray
     drift: float
     gradient_norm: float
+    normal: np.ndarray
+    jacobian: np.ndarray
+    sliding: np.ndarray
+
+    def tangential(self, direction: np.ndarray) -> np.ndarray:
+        """``direction`` projected onto the tangent plane at H(q)."""
+        return direction - self.normal * (self.normal @ direction)
+
+    def sliding_direction(self, at_rest: np.ndarray | None) -> np.ndarray:
+        """Unit t of the sliding velocity, or of ``at_rest`` (made tangential) when the tool is at rest."""
+        speed = float(np.linalg.norm(self.sliding))
+        if speed > REST_SPEED:
+            return self.sliding / speed
+        if at_rest is None:
+            raise DynamicsError(
+                f"the tool is at rest on the surface (sliding speed {speed:.2g} m/s): the direction of friction "
+                "is undefined without the direction it is about to slide in (static friction is not modelled)"
+            )
+        t = self.tangential(np.asarray(at_rest, dtype=float))
+        return t / np.linalg.norm(t)
 
 
 def contact_row(robot: Robot, surface: Surface, q: np.ndarray, v: np.ndarray) -> ContactRow:
@@ -52,7 +102,9 @@ def contact_row(robot: Robot, surface: Surface, q: np.ndarray, v: np.ndarray) ->
     p_dot = J @ v
     drift = float(D @ robot.frame_drift(q, v) + p_dot @ surface.hessian(p) @ p_dot)
     row = (D @ J)[None, :]
-    return ContactRow(float(surface.phi(p)), float(row[0] @ v), row, drift, float(np.linalg.norm(D)))
+    norm = float(np.linalg.norm(D))
+    n = D / norm
+    return ContactRow(float(surface.phi(p)), float(row[0] @ v), row, drift, norm, n, J, p_dot - n * (n @ p_dot))
 
 
 def free_acceleration(robot: Robot, q: np.ndarray, v: np.ndarray, tau: np.ndarray) -> np.ndarray:
@@ -68,17 +120,37 @@ def constrained_acceleration(
     tau: np.ndarray,
     stiffness: float = 0.0,
     damping: float = 0.0,
+    friction: float = 0.0,
+    at_rest: np.ndarray | None = None,
 ) -> tuple[np.ndarray, float, ContactRow]:
     r"""qdd and lambda of (2.1), (2.2) in contact, by ``pinocchio.forwardDynamics``.
 
     With ``stiffness`` :math:`k` and ``damping`` :math:`d` (Baumgarte) the
     constraint is :math:`\ddot\phi + d \dot\phi + k \phi = 0` instead of
-    :math:`\ddot\phi = 0`; zero gains give the exact dynamics.
+    :math:`\ddot\phi = 0`; zero gains give the exact dynamics. With
+    ``friction`` :math:`\mu > 0` the surface also pushes with
+    :math:`-\mu f_n t` (module docstring); ``at_rest`` is the direction the tool
+    is about to slide in, used only at rest. At :math:`\mu = 0` it is one call,
+    as without friction.
     """
     c = contact_row(robot, surface, q, v)
     gamma = np.array([c.drift + damping * c.phi_dot + stiffness * c.phi])
-    qdd = pin.forwardDynamics(robot.model, robot.data, q, v, tau, c.row, gamma).copy()
-    return qdd, float(robot.data.lambda_c[0]), c
+    model, data = robot.model, robot.data
+    qdd = pin.forwardDynamics(model, data, q, v, tau, c.row, gamma).copy()
+    lam = float(data.lambda_c[0])
+    if friction == 0.0:
+        return qdd, lam, c
+    w = friction * c.gradient_norm * (c.jacobian.T @ c.sliding_direction(at_rest))  # per unit lambda
+    qdd_w = pin.forwardDynamics(model, data, q, v, tau - w, c.row, gamma).copy()
+    feedback = float(data.lambda_c[0]) - lam  # lambda caused by the friction of a unit lambda, exactly
+    if not feedback < 1.0:
+        raise DynamicsError(
+            f"friction mu = {friction:g} makes the normal force indeterminate (Painleve's paradox: the friction "
+            f"of a unit normal multiplier would add {feedback:.3g} >= 1 to it); lower the friction coefficient"
+        )
+    gain = 1.0 - feedback  # lambda = lam + feedback lambda
+    lam_coupled = lam / gain
+    return qdd + lam_coupled * (qdd_w - qdd), lam_coupled, c
 
 
 def impact(robot: Robot, surface: Surface, q: np.ndarray, v_before: np.ndarray) -> tuple[np.ndarray, float]:

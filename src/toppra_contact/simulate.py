@@ -26,6 +26,18 @@ in the comparison numbers.
 The contact schedule is the plan's: the simulation does not switch to free
 flight where :math:`\lambda < 0`; it reports it (``contact_lost``), since a
 real tool would leave the surface there.
+
+Friction: each contact piece has its law's Coulomb coefficient
+(``plan.laws``); the surface pushes with :math:`f_n (n - \mu t)`, :math:`t` the
+direction of the *simulated* contact point's tangential velocity, solved
+together with the constraint exactly (:func:`.constrained.constrained_acceleration`).
+At rest (sliding speed at most :data:`.constrained.REST_SPEED`: the RK stages
+at a rest point the plan sets off from or brakes into) static friction is not
+modelled: :math:`t` is the planned path's direction :math:`P'(s)/|P'|` at the
+planned s, as the plan assumes (:mod:`.forces`). The impact law (2.7) stays
+frictionless: a plan that obeys Theorem 3.1 has no impulse at entry, hence no
+friction impulse either; for a ``--no-rest`` plan with friction the tangential
+impulse :math:`\mu |D| |\xi|` is left out.
 """
 
 from __future__ import annotations
@@ -35,8 +47,9 @@ from typing import Any
 
 import numpy as np
 
-from .constrained import constrained_acceleration, free_acceleration, impact
+from .constrained import REST_SPEED, constrained_acceleration, free_acceleration, impact
 from .exceptions import SolverError
+from .forces import friction_at
 from .impact import entry_impulse
 from .trajectory import ContourPlan
 
@@ -84,6 +97,7 @@ class Simulation:
             elsewhere): negative means the tool went through a surface.
         entries: One per entry into contact.
         substeps, baumgarte, max_step: Integrator settings.
+        friction: Coulomb coefficient of each contact piece, in order.
     """
 
     t: np.ndarray
@@ -101,6 +115,7 @@ class Simulation:
     substeps: int = DEFAULT_SUBSTEPS
     baumgarte: float = DEFAULT_BAUMGARTE
     max_step: float = 0.0
+    friction: list[float] = field(default_factory=list)
 
     @property
     def contact_force_error(self) -> float:
@@ -139,6 +154,7 @@ class Simulation:
                 "max_step": self.max_step,
                 "baumgarte_omega": self.baumgarte,
             },
+            "friction": {"coefficients": list(self.friction), "rest_speed": REST_SPEED},
         }
 
 
@@ -159,12 +175,14 @@ def simulate_plan(
     ref = {k: x.reshape((n, stages) + x.shape[1:]) for k, x in ref.items()}
     contact = ref["in_contact"][:, 0]
     surfaces = [cartesian.surface_at(float(s), "right") for s in plan.gridpoints[:-1]]
+    mu = friction_at(cartesian, plan.laws, plan.gridpoints[:-1], "right")
+    heading = _planned_headings(plan, ref["s"], mu > 0.0)
     obstacles = list({id(surf): surf for surf in cartesian.surfaces if surf is not None}.values())
     k_gain, d_gain = baumgarte**2, 2.0 * baumgarte
 
-    def acceleration(i: int, q: np.ndarray, v: np.ndarray, tau: np.ndarray) -> np.ndarray:
+    def acceleration(i: int, j: int, q: np.ndarray, v: np.ndarray, tau: np.ndarray) -> np.ndarray:
         if contact[i]:
-            return constrained_acceleration(robot, surfaces[i], q, v, tau, k_gain, d_gain)[0]
+            return constrained_acceleration(robot, surfaces[i], q, v, tau, k_gain, d_gain, mu[i], heading[i, j])[0]
         return free_acceleration(robot, q, v, tau)
 
     q = ref["q"][0, 0].copy()
@@ -176,7 +194,8 @@ def simulate_plan(
         p = robot.frame_position(q)
         p_planned = cartesian.evaluate([ref["s"][i, j]], 0, "right" if j == 0 else "left")[0]
         if contact[i]:
-            _, lam, c = constrained_acceleration(robot, surfaces[i], q, v, ref["tau"][i, j])
+            _, lam, c = constrained_acceleration(robot, surfaces[i], q, v, ref["tau"][i, j],
+                                                 friction=mu[i], at_rest=heading[i, j])
             phi, force, free_phi = c.phi, lam * c.gradient_norm, np.inf
         else:
             phi, force = 0.0, 0.0
@@ -199,13 +218,13 @@ def simulate_plan(
         max_step = max(max_step, float(h))
         for k in range(substeps):  # RK4; q + h v is pin.integrate since Robot has nq == nv
             tau0, tau_half, tau1 = ref["tau"][i, 2 * k], ref["tau"][i, 2 * k + 1], ref["tau"][i, 2 * k + 2]
-            a1 = acceleration(i, q, v, tau0)
+            a1 = acceleration(i, 2 * k, q, v, tau0)
             q2, v2 = q + 0.5 * h * v, v + 0.5 * h * a1
-            a2 = acceleration(i, q2, v2, tau_half)
+            a2 = acceleration(i, 2 * k + 1, q2, v2, tau_half)
             q3, v3 = q + 0.5 * h * v2, v + 0.5 * h * a2
-            a3 = acceleration(i, q3, v3, tau_half)
+            a3 = acceleration(i, 2 * k + 1, q3, v3, tau_half)
             q4, v4 = q + h * v3, v + h * a3
-            a4 = acceleration(i, q4, v4, tau1)
+            a4 = acceleration(i, 2 * k + 2, q4, v4, tau1)
             q = q + h / 6.0 * (v + 2.0 * v2 + 2.0 * v3 + v4)
             v = v + h / 6.0 * (a1 + 2.0 * a2 + 2.0 * a3 + a4)
             record(i, 2 * k + 2, q, v)
@@ -214,5 +233,19 @@ def simulate_plan(
     t, qs, vs, ps, pps, qps = (np.array(c) for c in cols[:6])
     flags, phis, forces, requested, free_phis = (np.array(c) for c in cols[6:])
     return Simulation(t, qs, vs, ps, pps, qps, flags.astype(bool), phis, forces, requested, free_phis,
-                      entries, substeps, baumgarte, max_step)
+                      entries, substeps, baumgarte, max_step, [law.friction for law in plan.laws])
 
+
+def _planned_headings(plan: ContourPlan, s: np.ndarray, rough: np.ndarray) -> np.ndarray:
+    """Unit P'(s) at the RK stages' planned s, shape (n, stages, 3), on the intervals with friction (else 0).
+
+    The direction the plan slides in, used only where the simulated tool is at rest.
+    Stage 0 is its interval's start (a right-hand limit), the others left-hand limits.
+    """
+    out = np.zeros(s.shape + (3,))
+    if rough.any():
+        cartesian = plan.joint_path.cartesian
+        out[rough, 0] = cartesian.evaluate(s[rough, 0], 1, "right")
+        out[rough, 1:] = cartesian.evaluate(s[rough, 1:].ravel(), 1, "left").reshape(-1, s.shape[1] - 1, 3)
+        out[rough] /= np.linalg.norm(out[rough], axis=-1, keepdims=True)
+    return out
