@@ -35,6 +35,7 @@ joint limits and singular configurations are errors naming s.
 
 from __future__ import annotations
 
+import time
 from dataclasses import dataclass
 
 import numpy as np
@@ -85,6 +86,8 @@ class _Solver:
         self.rows = 3 if orientation is None else 6
         self.breaks = set(float(b) for b in cartesian.breakpoints[1:-1])
         self.cache: dict[tuple[float, str], tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
+        self.seconds = 0.0  # wall time spent solving (start, nodes, new samples), for benchmarks
+        started = time.perf_counter()
         s0 = float(cartesian.path_interval[0])
         p = cartesian.evaluate([s0])[0]
         R = None if orientation is None else orientation.evaluate(np.array([s0]))[0][0]
@@ -92,6 +95,7 @@ class _Solver:
         self.q_start = self._posture(s0, p, R, q_guess)
         self.extra_rhs = self.extra @ self.q_start
         self._build_nodes()
+        self.seconds += time.perf_counter() - started
 
     # --- task ------------------------------------------------------------
     def _task(self, q: np.ndarray, p: np.ndarray, R: np.ndarray | None):
@@ -326,6 +330,7 @@ class _Solver:
         keys = [self._key(float(si), side) for si in s]
         missing = [i for i, key in enumerate(keys) if key not in self.cache]
         if missing:
+            started = time.perf_counter()
             targets = self._targets(s[missing], side)
             for k, i in enumerate(missing):
                 if keys[i] not in self.cache:  # s may be repeated
@@ -333,6 +338,7 @@ class _Solver:
                     self.cache[keys[i]] = self._point(
                         si, self._guess(si), *(x[k] if x is not None else None for x in targets)
                     )
+            self.seconds += time.perf_counter() - started
         for i, key in enumerate(keys):
             q[i], B[i], Bbar[i] = self.cache[key]
         return JointSamples(s, q, B, Bbar)
@@ -385,6 +391,11 @@ class JointPath(AbstractGeometricPath):
     def q_start(self) -> np.ndarray:
         """Q at the start of the whole path (the posture-optimal configuration there)."""
         return self._solver.q_start.copy()
+
+    @property
+    def ik_seconds(self) -> float:
+        """Wall time spent so far on inverse kinematics, by this path and all its restrictions."""
+        return self._solver.seconds
 
     @property
     def dof(self) -> int:

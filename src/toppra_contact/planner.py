@@ -174,6 +174,7 @@ def plan_path(
     torque makes); it is for impact analysis, and an :class:`ImpactWarning` says so.
     """
     check_gridpoints(gridpoints)
+    ik_before = joint.ik_seconds
     cartesian = joint.cartesian
     laws = contact_laws(force, cartesian)
     transitions = _transitions(joint, cartesian)
@@ -188,17 +189,22 @@ def plan_path(
     constraint = ContactTorqueConstraint(torque_limit, laws, discretization)
     others = limit_constraints(velocity_limit, acceleration_limit, discretization)
     subproblems: list[SubProblem] = []
-    start = time.perf_counter()
+    timings = dict.fromkeys(("inverse_kinematics", "constraints", "solve"), 0.0)
     for a, b in zip(cuts[:-1], cuts[1:]):
         sub_grid = grid[(grid >= a) & (grid <= b)]
         sub_path = joint.restrict(a, b)
+        ik, start = joint.ik_seconds, time.perf_counter()
+        # toppra evaluates every constraint's coefficients on the grid here
         instance = toppra.algorithm.TOPPRA([constraint, *others], sub_path, gridpoints=sub_grid, solver_wrapper="seidel")
+        built = time.perf_counter()
+        timings["constraints"] += built - start - (joint.ik_seconds - ik)  # new samples count as IK
         _, sd, _, K = instance.compute_parameterization(0.0, 0.0, return_data=True)
+        timings["solve"] += time.perf_counter() - built
         sub = SubProblem(sub_grid, sd, K, instance)
         if sd is None or not np.all(np.isfinite(sd)):
             raise _diagnose(sub, sub_path, constraint)
         subproblems.append(sub)
-    solve_seconds = time.perf_counter() - start
+    solve_seconds = timings["constraints"] + timings["solve"]
     sd_all = np.concatenate([subproblems[0].sd] + [sub.sd[1:] for sub in subproblems[1:]])
     plan = ContourPlan(joint, laws, constraint.torque_limit, grid, sd_all, transitions, subproblems, solve_seconds)
     # impulse (3.2) for the planned speed at each entry
@@ -221,6 +227,8 @@ def plan_path(
                 ImpactWarning,
                 stacklevel=2,
             )
+    timings["inverse_kinematics"] = joint.ik_seconds - ik_before
+    plan.timings = timings
     return plan
 
 
@@ -234,6 +242,7 @@ def plan_contour(task: Task, gridpoints: int | None = None, rest_at_kinks: bool 
 
     ``rest_at_kinks=False``: see :func:`plan_path` (impact analysis only).
     """
+    started = time.perf_counter()
     robot = task.load_robot()
     limits = joint_limits(robot, task.torque_limit, task.velocity_limit, task.acceleration_limit)
     q_guess = robot.q_reference if task.q0 is None else task.q0
@@ -250,7 +259,8 @@ def plan_contour(task: Task, gridpoints: int | None = None, rest_at_kinks: bool 
         for c, (s_in, s_out) in zip(task.contacts, cartesian.contact_intervals)
     ]
     joint = JointPath(robot, cartesian, q_guess, orientation=orientation)
-    return plan_path(
+    path_seconds = time.perf_counter() - started
+    plan = plan_path(
         joint,
         limits.torque,
         laws,
@@ -259,3 +269,11 @@ def plan_contour(task: Task, gridpoints: int | None = None, rest_at_kinks: bool 
         velocity_limit=limits.velocity,
         acceleration_limit=limits.acceleration,
     )
+    ik_path = joint.ik_seconds - plan.timings["inverse_kinematics"]  # the continuation nodes
+    plan.timings = {
+        "path": path_seconds - ik_path,
+        "inverse_kinematics": joint.ik_seconds,
+        **{k: v for k, v in plan.timings.items() if k != "inverse_kinematics"},
+        "plan": time.perf_counter() - started,
+    }
+    return plan

@@ -58,6 +58,10 @@ class ContourPlan:
         transitions: Entry and exit of each contact piece, in order.
         subproblems: The TOPP-RA instances, split at rest points.
         solve_seconds: Wall time of constraint evaluation and TOPP-RA solves.
+        timings: Wall time of each stage in seconds: ``inverse_kinematics`` (every
+            new sample of Q), ``constraints`` (coefficients on the grid, without
+            their IK), ``solve`` (TOPP-RA's passes); from :func:`~toppra_contact.plan_contour`
+            also ``path`` (robot, Cartesian path, orientation) and ``plan`` (all of it).
     """
 
     joint_path: JointPath
@@ -68,6 +72,7 @@ class ContourPlan:
     transitions: list[Transition]
     subproblems: list[SubProblem]
     solve_seconds: float = 0.0
+    timings: dict[str, float] = field(default_factory=dict)
 
     @property
     def sdd(self) -> np.ndarray:

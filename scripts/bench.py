@@ -1,0 +1,294 @@
+#!/usr/bin/env python3
+"""Benchmark: stage timings of toppra-contact beside stock toppra, on the same joint path and grid.
+
+    python scripts/bench.py [--cases sigma_case2 ur5_wipe] [--gridpoints 100 1000 10000]
+                            [--repeat 5] [--fine 40000] [--json] [--no-memory]
+
+For each case and gridpoint count, ``--repeat`` fresh plans from the task file
+(after one warm-up run), each timed by stage (medians printed):
+
+- ``path``: reading the task, loading the robot, the Cartesian path and the tool
+  orientation;
+- ``inverse_kinematics``: every new sample of Q(s) (the continuation nodes, the
+  gridpoints on both sides of breakpoints, anything else the planner asks);
+- ``constraints``: the constraint coefficients on the grid, without their IK
+  (toppra's instance set-up);
+- ``solve``: TOPP-RA's passes (controllable sets, forward pass);
+- ``plan``: all of it, task file to plan; ``sampling``: the dense output
+  (``plan.sample()``, 3 exact samples inside each interval); ``total``: both.
+
+Stock toppra, in the same run, on the same joint path samples at the same
+gridpoints (one instance per sub-problem of the plan): toppra's
+``JointTorqueConstraint`` with ``pinocchio.rnea`` and, when the task has
+velocity limits, ``JointVelocityConstraint``, the same interpolation scheme and
+seidel solver; the path is an object that returns the precomputed samples at the
+gridpoints, so stock toppra pays nothing for path evaluation. ``constraints`` is
+its instance set-up, ``solve`` its passes, ``total`` both.
+
+``ratio_solve`` = (ours constraints + solve) / (stock total); ``ratio_total`` =
+(ours plan) / (stock total); medians over the runs of each run's ratio.
+``exponent`` is the least-squares slope of log(plan time) against
+log(gridpoints), ``exponent_solve`` that of constraints + solve.
+``tf_error_default`` is |tf - tf_fine| / tf_fine for the task as shipped
+(its own [solver] gridpoints, or the default) against a plan with ``--fine``
+gridpoints. Peak memory: tracemalloc's peak of Python and NumPy allocations in
+one extra (untimed) run of each, and the process's peak resident set.
+"""
+
+from __future__ import annotations
+
+import argparse
+import gc
+import json
+import logging
+import os
+import platform
+import resource
+import statistics
+import sys
+import time
+import tracemalloc
+from importlib import metadata
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+import toppra
+from toppra.constraint import DiscretizationType, JointTorqueConstraint, JointVelocityConstraint
+from toppra.interpolator import AbstractGeometricPath
+
+from toppra_contact import load_task, plan_contour
+from toppra_contact.limits import joint_limits
+from toppra_contact.trajectory import ContourPlan
+
+ROOT = Path(__file__).resolve().parent.parent
+CASES = {
+    "sigma_case2": ROOT / "robots" / "sigma" / "case2.toml",
+    "ur5_wipe": ROOT / "robots" / "ur5" / "wipe_table.toml",
+}
+STAGES = ("path", "inverse_kinematics", "constraints", "solve", "plan", "sampling", "total")
+STOCK_STAGES = ("constraints", "solve", "total")
+
+
+class SampledPath(AbstractGeometricPath):
+    """Q, B = Q', Bbar = Q'' precomputed at the gridpoints; asking elsewhere is a bug."""
+
+    def __init__(self, gridpoints: np.ndarray, q: np.ndarray, B: np.ndarray, Bbar: np.ndarray) -> None:
+        self.gridpoints = gridpoints
+        self.samples = (q, B, Bbar)
+
+    @property
+    def dof(self) -> int:
+        return self.samples[0].shape[1]
+
+    @property
+    def path_interval(self) -> np.ndarray:
+        return np.array([self.gridpoints[0], self.gridpoints[-1]])
+
+    def __call__(self, path_positions, order: int = 0) -> np.ndarray:
+        if not np.array_equal(path_positions, self.gridpoints):
+            raise ValueError("the sampled path is only known at its gridpoints")
+        return self.samples[order]
+
+
+def stock_inputs(plan: ContourPlan, task) -> list[tuple[SampledPath, list]]:
+    """Stock toppra's paths and constraints, one per sub-problem (not timed: the samples are cached)."""
+    robot = plan.joint_path.robot
+    model, data = robot.model, robot.data
+    limits = joint_limits(robot, task.torque_limit, task.velocity_limit, task.acceleration_limit)
+    out = []
+    for sub in plan.subproblems:
+        grid = sub.gridpoints
+        # toppra's JointPath convention: right-hand limits, the left one at the last gridpoint
+        right, last = plan.joint_path.evaluate(grid[:-1], "right"), plan.joint_path.evaluate(grid[-1:], "left")
+        path = SampledPath(grid, *(np.vstack([x, y]) for x, y in zip((right.q, right.B, right.Bbar), (last.q, last.B, last.Bbar))))
+        constraints = [
+            JointTorqueConstraint(
+                lambda q, v, a: pin.rnea(model, data, q, v, a),
+                plan.torque_limit,
+                np.zeros(robot.nq),
+                discretization_scheme=DiscretizationType.Interpolation,
+            )
+        ]
+        if limits.velocity is not None:
+            constraints.append(JointVelocityConstraint(np.stack([-limits.velocity, limits.velocity], axis=1)))
+        out.append((path, constraints))
+    return out
+
+
+def run_stock(inputs: list[tuple[SampledPath, list]]) -> dict[str, float]:
+    """Stock toppra on each sub-problem: instance set-up (constraint evaluation), then its passes."""
+    times = dict.fromkeys(("constraints", "solve"), 0.0)
+    for path, constraints in inputs:
+        start = time.perf_counter()
+        instance = toppra.algorithm.TOPPRA(constraints, path, gridpoints=path.gridpoints, solver_wrapper="seidel")
+        built = time.perf_counter()
+        sd = instance.compute_parameterization(0.0, 0.0)[1]
+        times["solve"] += time.perf_counter() - built
+        times["constraints"] += built - start
+        if sd is None:
+            raise RuntimeError("stock toppra failed on a sub-problem")
+    times["total"] = times["constraints"] + times["solve"]
+    return times
+
+
+def run_ours(task_file: Path, gridpoints: int) -> tuple[dict[str, float], ContourPlan, object]:
+    """One plan from the task file, timed by stage."""
+    start = time.perf_counter()
+    task = load_task(task_file)
+    read = time.perf_counter() - start
+    plan = plan_contour(task, gridpoints)
+    planned = time.perf_counter()
+    plan.sample()
+    done = time.perf_counter()
+    t = plan.timings
+    times = {
+        "path": read + t["path"],
+        "inverse_kinematics": t["inverse_kinematics"],
+        "constraints": t["constraints"],
+        "solve": t["solve"],
+        "plan": planned - start,
+        "sampling": done - planned,
+        "total": done - start,
+    }
+    return times, plan, task
+
+
+def peak_mb(call) -> float:
+    """tracemalloc's peak (MB) of what ``call`` allocates."""
+    gc.collect()
+    tracemalloc.start()
+    try:
+        call()
+        return tracemalloc.get_traced_memory()[1] / 1e6
+    finally:
+        tracemalloc.stop()
+
+
+def median_of(runs: list[dict[str, float]], keys) -> dict[str, float]:
+    return {k: statistics.median(r[k] for r in runs) for k in keys}
+
+
+def bench_case(name: str, task_file: Path, counts: list[int], repeat: int, fine: int, memory: bool, log) -> dict:
+    result: dict = {}
+    run_ours(task_file, counts[0])  # warm-up: imports, file caches, first calls
+    for n in counts:
+        ours_runs, stock_runs, ratios = [], [], []
+        for _ in range(repeat):
+            ours, plan, task = run_ours(task_file, n)
+            stock = run_stock(stock_inputs(plan, task))
+            ours_runs.append(ours)
+            stock_runs.append(stock)
+            ratios.append(
+                ((ours["constraints"] + ours["solve"]) / stock["total"], ours["plan"] / stock["total"])
+            )
+        entry = {
+            "ours": median_of(ours_runs, STAGES),
+            "stock": median_of(stock_runs, STOCK_STAGES),
+            "ratio_solve": statistics.median(r[0] for r in ratios),
+            "ratio_total": statistics.median(r[1] for r in ratios),
+            "tf": plan.tf,
+            "runs": repeat,
+        }
+        if memory:
+            inputs = stock_inputs(plan, task)
+            entry["peak_mb"] = {
+                "ours": peak_mb(lambda: run_ours(task_file, n)),
+                "stock": peak_mb(lambda: run_stock(inputs)),
+            }
+        result[str(n)] = entry
+        log(f"  {name} {n}: done")
+    logn = np.log(counts)
+    if len(counts) > 1:
+        result["exponent"] = float(np.polyfit(logn, np.log([result[str(n)]["ours"]["plan"] for n in counts]), 1)[0])
+        solve = [result[str(n)]["ours"]["constraints"] + result[str(n)]["ours"]["solve"] for n in counts]
+        result["exponent_solve"] = float(np.polyfit(logn, np.log(solve), 1)[0])
+    default = plan_contour(load_task(task_file))
+    converged = plan_contour(load_task(task_file), fine)
+    result["tf_default"] = default.tf
+    result["gridpoints_default"] = int(default.gridpoints.size)
+    result["tf_converged"] = converged.tf
+    result["gridpoints_converged"] = fine
+    result["tf_error_default"] = abs(default.tf - converged.tf) / converged.tf
+    log(f"  {name}: reference done")
+    return result
+
+
+def machine() -> dict[str, str]:
+    cpu = platform.processor() or "unknown"
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                cpu = line.split(":", 1)[1].strip()
+                break
+    except OSError:
+        pass
+    versions = {}
+    for package in ("toppra", "pin", "numpy", "example-robot-data"):
+        try:
+            versions[package] = metadata.version(package)
+        except metadata.PackageNotFoundError:
+            versions[package] = "not installed"
+    return {"nproc": str(os.cpu_count()), "cpu": cpu, "python": platform.python_version(), **versions}
+
+
+def table(results: dict, counts: list[int]) -> str:
+    ms = lambda x: f"{1e3 * x:9.1f}"  # noqa: E731
+    lines = []
+    for name, res in results.items():
+        lines.append(f"\n{name}  (milliseconds, medians of {res[str(counts[0])]['runs']} runs)")
+        lines.append(
+            f"{'gridpoints':>10} {'path':>9} {'IK':>9} {'constr':>9} {'solve':>9} {'plan':>9} {'sampling':>9}"
+            f" | {'stock c.':>9} {'stock s.':>9} | {'r_solve':>7} {'r_total':>7} {'MB ours':>8} {'MB stock':>8}"
+        )
+        for n in counts:
+            e = res[str(n)]
+            o, s = e["ours"], e["stock"]
+            mem = e.get("peak_mb", {})
+            lines.append(
+                f"{n:>10} {ms(o['path'])} {ms(o['inverse_kinematics'])} {ms(o['constraints'])} {ms(o['solve'])}"
+                f" {ms(o['plan'])} {ms(o['sampling'])} | {ms(s['constraints'])} {ms(s['solve'])} |"
+                f" {e['ratio_solve']:7.2f} {e['ratio_total']:7.2f}"
+                f" {mem.get('ours', float('nan')):8.1f} {mem.get('stock', float('nan')):8.1f}"
+            )
+        if "exponent" in res:
+            lines.append(f"  cost exponent: plan {res['exponent']:.2f}, constraints + solve {res['exponent_solve']:.2f}")
+        lines.append(
+            f"  default plan: {res['gridpoints_default']} gridpoints, tf = {res['tf_default']:.6f} s; "
+            f"{res['gridpoints_converged']} gridpoints: {res['tf_converged']:.6f} s; "
+            f"error {100 * res['tf_error_default']:.4f} %"
+        )
+    return "\n".join(lines)
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("--cases", nargs="+", choices=sorted(CASES), default=list(CASES))
+    parser.add_argument("--gridpoints", nargs="+", type=int, default=[100, 1000, 10000])
+    parser.add_argument("--repeat", type=int, default=5, help="timed runs per case and gridpoint count")
+    parser.add_argument("--fine", type=int, default=40000, help="gridpoints of the converged reference")
+    parser.add_argument("--json", action="store_true", help="print one JSON object (case -> gridpoints -> ...)")
+    parser.add_argument("--no-memory", action="store_true", help="skip the peak-memory runs")
+    args = parser.parse_args(argv)
+    logging.getLogger("toppra").setLevel(logging.ERROR)
+    counts = sorted(args.gridpoints)
+    log = lambda text: print(text, file=sys.stderr, flush=True)  # noqa: E731
+    results = {
+        name: bench_case(name, CASES[name], counts, args.repeat, args.fine, not args.no_memory, log)
+        for name in args.cases
+    }
+    if args.json:
+        print(json.dumps(results, indent=2))
+    else:
+        info = machine()
+        print(
+            f"machine: {info['nproc']} x {info['cpu']}, Python {info['python']}, toppra {info['toppra']}, "
+            f"pin {info['pin']}, numpy {info['numpy']}, example-robot-data {info['example-robot-data']}; "
+            f"peak RSS {resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024:.0f} MB"
+        )
+        print(table(results, counts))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
