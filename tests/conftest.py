@@ -11,16 +11,24 @@ from toppra_contact import load_task, plan_contour
 
 ROOT = Path(__file__).resolve().parents[1]
 SIGMA = ROOT / "robots" / "sigma"
+#: The SIGMA fixtures plan on this many even gridpoints, the resolution their tolerances were
+#: measured at; the shipped files use the default placement (tested in test_placement.py).
+SIGMA_GRIDPOINTS = 1000
+
+
+def load_sigma(name: str):
+    """A SIGMA task file with SIGMA_GRIDPOINTS even gridpoints."""
+    return dataclasses.replace(load_task(SIGMA / name), gridpoints=SIGMA_GRIDPOINTS)
 
 
 @pytest.fixture(scope="session")
 def case1_task():
-    return load_task(SIGMA / "case1.toml")
+    return load_sigma("case1.toml")
 
 
 @pytest.fixture(scope="session")
 def case2_task():
-    return load_task(SIGMA / "case2.toml")
+    return load_sigma("case2.toml")
 
 
 @pytest.fixture(scope="session")
@@ -42,7 +50,7 @@ def replace_contact(task, index=0, **changes):
 
 @pytest.fixture(scope="session")
 def two_circles_task():
-    return load_task(SIGMA / "two_circles.toml")
+    return load_sigma("two_circles.toml")
 
 
 @pytest.fixture(scope="session")

@@ -81,7 +81,7 @@ def _task(tmp_path, replace=None, drop=None):
         (dict(replace={"normal_force = 1.0": "normal_force = 2.0"}), "at most 1.2"),
         (dict(drop="radius"), "missing key 'radius'"),
         (dict(drop="start"), "missing key 'start'"),
-        (dict(replace={"gridpoints = 1000": "gridpoints = 3"}), "gridpoints"),
+        (dict(replace={"normal_force = 1.0": "normal_force = 1.0\n[solver]\ngridpoints = 3"}), "gridpoints"),
         (dict(replace={'kind = "cylinder"': 'kind = "torus"'}), "torus"),
         (dict(replace={"radius = 0.5": "radius = 0.5\ncolour = 3"}), "colour"),
     ],

@@ -32,10 +32,9 @@ from dataclasses import dataclass
 from typing import Sequence
 
 import numpy as np
-import pinocchio as pin
 from toppra.constraint import DiscretizationType, LinearConstraint
 
-from .dynamics import ForceProfile, contact_directions, generalized_directions
+from .dynamics import ForceProfile, contact_directions, free_torques, generalized_directions
 from .exceptions import DynamicsError
 from .forces import ContactLaw, contact_laws, force_band, friction_at
 from .kinematics import JointPath, JointSamples
@@ -151,20 +150,17 @@ class ContactTorqueConstraint(LinearConstraint):
     def terms(self, path: JointPath, samples: JointSamples, side: Side) -> ContactTerms:
         """a, b, g, w and the force band at the samples (4.10 with friction)."""
         robot = path.robot
-        model, data = robot.model, robot.data
-        zero = np.zeros(model.nv)
         laws = self.laws(path)
         f_lo, f_hi = force_band(path.cartesian, laws, samples.s, side)
         mu = friction_at(path.cartesian, laws, samples.s, side)
         directions = contact_directions(path.cartesian, samples.s, side, mu)
-        n = samples.s.size
-        a, b, g = (np.empty((n, model.nv)) for _ in range(3))
-        for i in range(n):
-            q = samples.q[i]
-            g[i] = pin.computeGeneralizedGravity(model, data, q)
-            a[i] = pin.rnea(model, data, q, zero, samples.B[i]) - g[i]
-            b[i] = pin.rnea(model, data, q, samples.B[i], samples.Bbar[i]) - g[i]
-        w = generalized_directions(robot, samples.q, directions)
+        # one batched RNEA per quantity: g = RNEA(q, 0, 0), M B = RNEA(q, 0, B) - g and
+        # M Bbar + C(q, B) B = RNEA(q, B, Bbar) - g (C quadratic in the velocity)
+        zero = np.zeros_like(samples.q)
+        g = free_torques(robot, samples.q, zero, zero)
+        a = free_torques(robot, samples.q, zero, samples.B) - g
+        b = free_torques(robot, samples.q, samples.B, samples.Bbar) - g
+        w = generalized_directions(robot, samples.q, directions, samples.J)
         return ContactTerms(a, b, g, w, f_lo, f_hi)
 
     def coefficients(self, path: JointPath, samples: JointSamples, side: Side) -> tuple[np.ndarray, ...]:

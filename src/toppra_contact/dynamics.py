@@ -66,8 +66,16 @@ def contact_torque(robot: Robot, q: np.ndarray, normal: np.ndarray, newtons: flo
     return robot.frame_jacobian(q).T @ (normal * newtons)
 
 
-def generalized_directions(robot: Robot, q: np.ndarray, direction: np.ndarray) -> np.ndarray:
-    """w = J^T(q) d for samples of shape (N, nq) and (N, 3): joint torque per newton of normal force."""
+def generalized_directions(
+    robot: Robot, q: np.ndarray, direction: np.ndarray, jacobian: np.ndarray | None = None
+) -> np.ndarray:
+    """w = J^T(q) d for samples of shape (N, nq) and (N, 3): joint torque per newton of normal force.
+
+    ``jacobian``: the contact point's linear Jacobians at q, shape (N, 3, nv), if
+    known (:class:`~toppra_contact.kinematics.JointSamples` carries them).
+    """
+    if jacobian is not None:
+        return np.einsum("nji,nj->ni", jacobian, direction)
     w = np.zeros(np.shape(q))
     for i in np.flatnonzero(np.any(direction != 0.0, axis=1)):  # d = 0 on free pieces
         w[i] = robot.frame_jacobian(q[i]).T @ direction[i]
@@ -75,7 +83,18 @@ def generalized_directions(robot: Robot, q: np.ndarray, direction: np.ndarray) -
 
 
 def free_torques(robot: Robot, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray) -> np.ndarray:
-    """M qdd + F(q, qd) by RNEA, the torque without contact, for samples of shape (N, nq)."""
+    """M qdd + F(q, qd) by RNEA, the torque without contact, for samples of shape (N, nq).
+
+    All samples in one call of Pinocchio's batched RNEA (one thread: what saves
+    time is one call instead of N from Python), or one call each where Pinocchio
+    is built without it.
+    """
+    q, qd, qdd = (np.asarray(x, dtype=float).reshape(-1, robot.model.nq) for x in (q, qd, qdd))
+    if hasattr(pin, "rneaInParallel") and q.shape[0]:
+        # (nq, N) column-major views in and out: no copies
+        tau = np.empty((robot.model.nv, q.shape[0]), order="F")
+        pin.rneaInParallel(1, robot.pool, q.T, qd.T, qdd.T, tau)
+        return tau.T
     model, data = robot.model, robot.data
     return np.array([pin.rnea(model, data, q[i], qd[i], qdd[i]) for i in range(q.shape[0])]).reshape(q.shape)
 

@@ -40,6 +40,7 @@ from dataclasses import dataclass
 
 import numpy as np
 import pinocchio as pin
+from scipy.interpolate import BPoly
 from toppra.interpolator import AbstractGeometricPath
 
 from .exceptions import KinematicsError
@@ -55,7 +56,7 @@ IK_MAX_ITERATIONS = 50
 #: Largest joint step (rad or m) of one Newton iteration: keeps far starts on their branch.
 MAX_STEP = 0.2
 #: Continuation nodes are at most this far apart in s (m), and at least this close when refined.
-NODE_SPACING = 0.01
+NODE_SPACING = 0.02
 MIN_NODE_SPACING = 1e-6
 #: A continuation step whose Newton correction exceeds this (rad or m) is refined.
 MAX_CORRECTION = 0.05
@@ -67,12 +68,18 @@ LIMIT_TOLERANCE = 1e-9
 
 @dataclass
 class JointSamples:
-    """Q, B = Q' and Bbar = Q'' at a set of path parameters, each of shape (N, nq)."""
+    """Q, B = Q' and Bbar = Q'' at a set of path parameters, each of shape (N, nq).
+
+    ``J`` is the contact point's linear Jacobian at each q (world axes, shape
+    (N, 3, nv)), as the inverse kinematics left it: the contact force's joint
+    torques J^T d need no further Pinocchio call.
+    """
 
     s: np.ndarray
     q: np.ndarray
     B: np.ndarray
     Bbar: np.ndarray
+    J: np.ndarray | None = None
 
 
 class _Solver:
@@ -85,7 +92,8 @@ class _Solver:
         self.model, self.data, self.fid = robot.model, robot.data, robot.frame_id
         self.rows = 3 if orientation is None else 6
         self.breaks = set(float(b) for b in cartesian.breakpoints[1:-1])
-        self.cache: dict[tuple[float, str], tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
+        # solved samples by side: they differ only at interior breakpoints
+        self.tables = {side: _SampleTable(robot.model.nv) for side in ("left", "right")}
         self.seconds = 0.0  # wall time spent solving (start, nodes, new samples), for benchmarks
         started = time.perf_counter()
         s0 = float(cartesian.path_interval[0])
@@ -99,49 +107,76 @@ class _Solver:
 
     # --- task ------------------------------------------------------------
     def _task(self, q: np.ndarray, p: np.ndarray, R: np.ndarray | None):
-        """Task error X(s) - H(q) (rows as K) and the task Jacobian at q."""
-        J = pin.computeFrameJacobian(self.model, self.data, q, self.fid, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED)
-        placement = self.data.oMf[self.fid]  # updated by computeFrameJacobian
-        error = p - placement.translation
+        """Task errors X(s) - H(q) (rows as K) and task Jacobians at n configurations.
+
+        ``q`` (n, nq), ``p`` (n, 3), ``R`` (n, 3, 3) or None; returns (n, rows) and
+        (n, rows, nv).
+        """
+        n = q.shape[0]
+        J = np.empty((n, 6, self.model.nv))
+        placement = np.empty((n, 4, 4))
+        for i in range(n):
+            J[i] = pin.computeFrameJacobian(
+                self.model, self.data, q[i], self.fid, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+            )
+            placement[i] = self.data.oMf[self.fid].homogeneous  # updated by computeFrameJacobian
+        error = p - placement[:, :3, 3]
         if R is not None:
             # world-axes rotation error: R = exp([e]x) R(q), matched by the angular rows of J
-            error = np.concatenate([error, pin.log3(R @ placement.rotation.T)])
-        return error, J[: self.rows]
+            turn = R @ placement[:, :3, :3].transpose(0, 2, 1)
+            error = np.hstack([error, [pin.log3(D) for D in turn]])
+        return error, J[:, : self.rows]
 
-    def _matrix(self, J: np.ndarray) -> np.ndarray:
-        return np.vstack([J, self.extra]) if self.extra.size else J
+    def _task_at(self, q: np.ndarray, p: np.ndarray, R: np.ndarray | None):
+        """:meth:`_task` at one configuration: error (rows,) and Jacobian (rows, nv)."""
+        error, J = self._task(q[None], p[None], None if R is None else R[None])
+        return error[0], J[0]
 
-    def _newton(self, s: float, p: np.ndarray, R: np.ndarray | None, q: np.ndarray):
-        """Newton's method on the square system; returns (q, residual, K at q)."""
-        for _ in range(IK_MAX_ITERATIONS):
-            error, J = self._task(q, p, R)
-            K = self._matrix(J)
-            rhs = np.concatenate([error, self.extra_rhs - self.extra @ q])
-            if np.linalg.norm(rhs) < IK_TOLERANCE:
+    def _newton(self, p: np.ndarray, R: np.ndarray | None, q: np.ndarray):
+        """Newton's method on the square system for n points at once, each stopping when converged.
+
+        ``p`` (n, 3), ``R`` (n, 3, 3) or None, ``q`` (n, nq) the start guesses.
+        Returns q, the residual norms (n,) and K (n, rows + extra, nv) at q.
+        """
+        q = np.array(q, dtype=float)
+        n, m = q.shape[0], self.rows + self.extra.shape[0]
+        K, rhs, residual = np.empty((n, m, self.model.nv)), np.empty((n, m)), np.empty(n)
+        if self.extra.size:
+            K[:, self.rows :] = self.extra
+        active = np.arange(n)
+        for iteration in range(IK_MAX_ITERATIONS + 1):
+            rhs[active, : self.rows], K[active, : self.rows] = self._task(
+                q[active], p[active], None if R is None else R[active]
+            )
+            if self.extra.size:
+                rhs[active, self.rows :] = self.extra_rhs - q[active] @ self.extra.T
+            residual[active] = np.linalg.norm(rhs[active], axis=1)
+            active = active[~(residual[active] < IK_TOLERANCE)]
+            if not active.size or iteration == IK_MAX_ITERATIONS:
                 break
-            step = self._solve(K, rhs)
-            norm = np.abs(step).max()
-            q = pin.integrate(self.model, q, step if norm <= MAX_STEP else step * (MAX_STEP / norm))
-        else:
-            error, J = self._task(q, p, R)
-            K = self._matrix(J)
-            rhs = np.concatenate([error, self.extra_rhs - self.extra @ q])
-        return q, float(np.linalg.norm(rhs)), K
+            step = self._solve(K[active], rhs[active])
+            # scale 1 (exactly) for steps within MAX_STEP
+            step *= MAX_STEP / np.maximum(np.abs(step).max(axis=1, keepdims=True), MAX_STEP)
+            # nq == nv (Robot): every joint's configuration space is a vector space, where
+            # pin.integrate(q, v) is q + v
+            q[active] += step
+        return q, residual, K
 
     @staticmethod
     def _solve(K: np.ndarray, rhs: np.ndarray) -> np.ndarray:
-        if K.shape[0] == K.shape[1]:
+        """Solutions of K x = rhs for stacks (n, m, nv), (n, m); least squares if not square or singular."""
+        if K.shape[1] == K.shape[2]:
             try:
-                return np.linalg.solve(K, rhs)
+                return np.linalg.solve(K, rhs[..., None])[..., 0]
             except np.linalg.LinAlgError:
                 pass
-        return np.linalg.lstsq(K, rhs, rcond=None)[0]
+        return np.einsum("nij,nj->ni", np.linalg.pinv(K), rhs)
 
     def _posture(self, s: float, p: np.ndarray, R: np.ndarray | None, q_guess: np.ndarray) -> np.ndarray:
         """Start configuration: min |q - q_guess|^2 subject to H(q) = X(s); fixes the extra rows."""
         q = q_guess.copy()
         for _ in range(4 * IK_MAX_ITERATIONS):
-            error, J = self._task(q, p, R)
+            error, J = self._task_at(q, p, R)
             pinv = np.linalg.pinv(J, rcond=1e-10)
             posture = (np.eye(self.model.nv) - pinv @ J) @ (q_guess - q)
             step = pinv @ error + posture
@@ -149,7 +184,7 @@ class _Solver:
                 break
             norm = np.abs(step).max()
             q = pin.integrate(self.model, q, step if norm <= MAX_STEP else step * (MAX_STEP / norm))
-        error, J = self._task(q, p, R)
+        error, J = self._task_at(q, p, R)
         if np.linalg.norm(error) > IK_ACCEPT:
             raise KinematicsError(
                 f"at s = {s:.6g} (the start) the contact point cannot reach p = {np.round(p, 6).tolist()}"
@@ -196,41 +231,47 @@ class _Solver:
             )
 
     # --- derivatives -----------------------------------------------------
-    def _derivatives(self, s: float, q: np.ndarray, K: np.ndarray, d1: np.ndarray, d2: np.ndarray):
-        """B and Bbar from K B = (X', 0), K Bbar = (X'' - drift, 0)."""
-        if K.shape[0] == K.shape[1]:
+    def _derivatives(self, q: np.ndarray, K: np.ndarray, d1: np.ndarray, d2: np.ndarray):
+        """B and Bbar from K B = (X', 0), K Bbar = (X'' - drift, 0) for n points.
+
+        Also returns each K's condition number (|K| |K^-1|, Frobenius; inf or nan
+        if singular) and, for an over-determined K, the residual of the two systems
+        relative to their right-hand sides (0 for a square K).
+        """
+        n, square = q.shape[0], K.shape[1] == K.shape[2]
+        if square:
             try:
                 inverse = np.linalg.inv(K)
-            except np.linalg.LinAlgError:
-                inverse = None
-            condition = np.inf if inverse is None else np.linalg.norm(K) * np.linalg.norm(inverse)
+            except np.linalg.LinAlgError:  # some K singular: those get nan (an infinite condition)
+                inverse = np.full(K.shape, np.nan)
+                for i in range(n):
+                    try:
+                        inverse[i] = np.linalg.inv(K[i])
+                    except np.linalg.LinAlgError:
+                        pass
         else:
             inverse = np.linalg.pinv(K)
-            condition = np.linalg.norm(K) * np.linalg.norm(inverse)
-        if not condition < SINGULAR_CONDITION:
-            raise KinematicsError(
-                f"at s = {s:.6g} the robot is at (or next to) a singular configuration "
-                f"(condition number {condition:.3g}): it cannot move its contact point"
-                + ("" if self.rows == 3 else " and tool")
-                + " along the path there; move the path away from it"
+        condition = np.linalg.norm(K, axis=(1, 2)) * np.linalg.norm(inverse, axis=(1, 2))
+        zeros = np.zeros((n, self.extra.shape[0]))
+        rhs1 = np.hstack([d1, zeros])
+        B = np.einsum("nij,nj->ni", inverse, rhs1)
+        drift = np.empty((n, self.rows))
+        acceleration = np.zeros(self.model.nv)
+        for i in range(n):
+            pin.forwardKinematics(self.model, self.data, q[i], B[i], acceleration)
+            drift[i] = pin.getFrameClassicalAcceleration(
+                self.model, self.data, self.fid, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+            ).vector[: self.rows]
+        rhs2 = np.hstack([d2 - drift, zeros])
+        Bbar = np.einsum("nij,nj->ni", inverse, rhs2)
+        miss = np.zeros(n)
+        if not square:  # over-determined (fewer joints than rows): must be consistent
+            miss = np.maximum(
+                np.linalg.norm(np.einsum("nij,nj->ni", K, B) - rhs1, axis=1),
+                np.linalg.norm(np.einsum("nij,nj->ni", K, Bbar) - rhs2, axis=1),
             )
-        zeros = np.zeros(self.extra.shape[0])
-        rhs1 = np.concatenate([d1, zeros])
-        B = inverse @ rhs1
-        pin.forwardKinematics(self.model, self.data, q, B, np.zeros(self.model.nv))
-        drift = pin.getFrameClassicalAcceleration(
-            self.model, self.data, self.fid, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
-        ).vector[: self.rows]
-        rhs2 = np.concatenate([d2 - drift, zeros])
-        Bbar = inverse @ rhs2
-        if K.shape[0] != K.shape[1]:  # over-determined (fewer joints than rows): must be consistent
-            miss = max(np.linalg.norm(K @ B - rhs1), np.linalg.norm(K @ Bbar - rhs2))
-            if miss > 1e-9 * max(1.0, float(np.linalg.norm(rhs1)), float(np.linalg.norm(rhs2))):
-                raise KinematicsError(
-                    f"at s = {s:.6g} the robot cannot move its contact point along the path "
-                    f"(residual {miss:.3g}): the path leaves the directions the joints can move"
-                )
-        return B, Bbar
+            miss /= np.maximum(1.0, np.maximum(np.linalg.norm(rhs1, axis=1), np.linalg.norm(rhs2, axis=1)))
+        return B, Bbar, condition, miss
 
     def _targets(self, s: np.ndarray, side: Side):
         """X(s) as (p, R or None) and X'(s), X''(s) as stacked rows, for arrays of s."""
@@ -240,25 +281,41 @@ class _Solver:
         R, w, dw = self.orientation.evaluate(s, side)
         return p, R, np.hstack([dp, w]), np.hstack([ddp, dw])
 
-    def _point(self, s: float, guess: np.ndarray, p, R, d1, d2):
-        """Solve one point from its targets; returns (q, B, Bbar) or raises naming s."""
-        q, residual, K = self._newton(s, p, R, guess)
-        if residual > IK_ACCEPT:
+    def _points(self, s: np.ndarray, guess: np.ndarray, p, R, d1, d2):
+        """Solve n points from their targets: (q, B, Bbar, J) stacked, or raise naming the first bad s."""
+        q, residual, K = self._newton(p, R, guess)
+        lo, hi = self.model.lowerPositionLimit, self.model.upperPositionLimit
+        outside = np.any((q < lo - LIMIT_TOLERANCE) | (q > hi + LIMIT_TOLERANCE), axis=1)
+        B, Bbar, condition, miss = self._derivatives(q, K, d1, d2)
+        bad = ~(residual <= IK_ACCEPT) | outside | ~(condition < SINGULAR_CONDITION) | (miss > 1e-9)
+        for i in np.flatnonzero(bad)[:1]:  # the first failure, checked in this order
+            si = float(s[i])
+            if not residual[i] <= IK_ACCEPT:
+                raise KinematicsError(
+                    f"at s = {si:.6g} the contact point cannot reach p = {np.round(p[i], 6).tolist()}"
+                    + ("" if R is None else " with the asked orientation")
+                    + f" (the best configuration found misses it by {residual[i]:.3g}): "
+                    "the path leaves the robot's workspace"
+                )
+            self._check_limits(si, q[i])
+            if not condition[i] < SINGULAR_CONDITION:
+                raise KinematicsError(
+                    f"at s = {si:.6g} the robot is at (or next to) a singular configuration "
+                    f"(condition number {condition[i]:.3g}): it cannot move its contact point"
+                    + ("" if self.rows == 3 else " and tool")
+                    + " along the path there; move the path away from it"
+                )
             raise KinematicsError(
-                f"at s = {s:.6g} the contact point cannot reach p = {np.round(p, 6).tolist()}"
-                + ("" if R is None else " with the asked orientation")
-                + f" (the best configuration found misses it by {residual:.3g}): the path leaves the robot's workspace"
+                f"at s = {si:.6g} the robot cannot move its contact point along the path "
+                f"(relative residual {miss[i]:.3g}): the path leaves the directions the joints can move"
             )
-        self._check_limits(s, q)
-        B, Bbar = self._derivatives(s, q, K, d1, d2)
-        return q, B, Bbar
+        return q, B, Bbar, K[:, :3].copy()
 
-    def _point_at(self, s: float, side: Side, guess: np.ndarray):
-        return self._point(s, guess, *(x[0] if x is not None else None for x in self._targets(np.array([s]), side)))
-
-    def _key(self, s: float, side: Side) -> tuple[float, str]:
-        # one-sided values differ only at interior breakpoints
-        return (s, side if s in self.breaks else "")
+    def _point_at(self, s: float, side: Side, guess: np.ndarray, targets: tuple | None = None):
+        """(q, B, Bbar, J) at one s from the guess (and its targets, if known)."""
+        targets = self._targets(np.array([s]), side) if targets is None else targets
+        solved = self._points(np.array([s]), guess[None], *targets)
+        return tuple(x[0] for x in solved)
 
     # --- continuation ----------------------------------------------------
     def _build_nodes(self) -> None:
@@ -268,24 +325,28 @@ class _Solver:
         Newton correction exceeds MAX_CORRECTION (the second-order prediction
         failed, as next to a singularity or a branch switch) or that fails is
         halved, down to MIN_NODE_SPACING, where the failure is reported at its s.
+        The targets of the planned nodes are evaluated in one pass; only the
+        Newton steps are sequential.
         """
         planned = []
         for a, b in zip(self.cartesian.breakpoints[:-1], self.cartesian.breakpoints[1:]):
             count = max(1, int(np.ceil((b - a) / NODE_SPACING)))
             planned.append(np.linspace(a, b, count + 1)[:-1])
         planned = np.concatenate(planned + [self.cartesian.breakpoints[-1:]])
+        targets = self._targets(planned, "left")
         s0 = float(planned[0])
         first = self._point_at(s0, "right", self.q_start)
-        self.cache[self._key(s0, "right")] = first
-        nodes = [(s0, first[0], first[1], first[2], first[1], first[2])]  # s, q, B/Bbar left, right
-        pending = [float(x) for x in planned[:0:-1]]  # a stack: the next node last
+        nodes = [(s0, first, first)]  # s, (q, B, Bbar, J) as left and as right limits
+        # a stack, the next node last: (s, its targets, or None for a refinement)
+        pending = [(float(planned[k]), tuple(None if x is None else x[k : k + 1] for x in targets))
+                   for k in range(planned.size - 1, 0, -1)]
         while pending:
-            s = pending[-1]
-            s_prev, q_prev, _, _, B_prev, Bbar_prev = nodes[-1]
+            s, known = pending[-1]
+            s_prev, _, (q_prev, B_prev, Bbar_prev, _) = nodes[-1]
             ds = s - s_prev
             guess = pin.integrate(self.model, q_prev, B_prev * ds + 0.5 * Bbar_prev * ds * ds)
             try:
-                left = self._point_at(s, "left", guess)
+                left = self._point_at(s, "left", guess, known)
                 failure = None
                 correction = float(np.abs(pin.difference(self.model, guess, left[0])).max())
                 if correction > MAX_CORRECTION:
@@ -299,49 +360,73 @@ class _Solver:
             if failure is not None:
                 if ds <= MIN_NODE_SPACING:
                     raise failure
-                pending.append(s_prev + 0.5 * ds)
+                pending.append((s_prev + 0.5 * ds, None))
                 continue
             pending.pop()
-            self.cache[self._key(s, "left")] = left
-            right = left
-            if s in self.breaks:
-                right = self.cache[self._key(s, "right")] = self._point_at(s, "right", left[0])
-            nodes.append((s, left[0], left[1], left[2], right[1], right[2]))
-        columns = list(zip(*nodes))
-        self.s_nodes = np.array(columns[0])
-        self.q_nodes, self.B_left, self.Bbar_left, self.B_right, self.Bbar_right = (
-            np.array(c) for c in columns[1:]
-        )
+            right = self._point_at(s, "right", left[0]) if s in self.breaks else left
+            nodes.append((s, left, right))
+        self.s_nodes = np.array([node[0] for node in nodes])
+        for k, side in ((1, "left"), (2, "right")):
+            self.tables[side].add(self.s_nodes, tuple(np.array(x) for x in zip(*(node[k] for node in nodes))))
+        self.q_nodes, self.B_left, self.Bbar_left, _ = self.tables["left"].values
+        _, self.B_right, self.Bbar_right, _ = self.tables["right"].values
+        # between consecutive nodes, the quintic with their Q, B, Bbar at its ends (one-sided at
+        # breakpoints), in Bernstein form: c1 - c0 = h B_0 / 5, c2 - 2 c1 + c0 = h^2 Bbar_0 / 20,
+        # and likewise at the other end. nq == nv (Robot), so Q lives in a vector space.
+        h = np.diff(self.s_nodes)[:, None]
+        q0, q1 = self.q_nodes[:-1], self.q_nodes[1:]
+        d0, d1 = h * self.B_right[:-1] / 5.0, h * self.B_left[1:] / 5.0
+        dd0, dd1 = h**2 * self.Bbar_right[:-1] / 20.0, h**2 * self.Bbar_left[1:] / 20.0
+        bernstein = np.array([q0, q0 + d0, q0 + 2.0 * d0 + dd0, q1 - 2.0 * d1 + dd1, q1 - d1, q1])
+        self.predictor = BPoly(bernstein, self.s_nodes)
 
-    def _guess(self, s: float) -> np.ndarray:
-        """Second-order prediction from the nearest node on the same piece."""
-        i = int(np.searchsorted(self.s_nodes, s))
-        i = min(max(i, 1), self.s_nodes.size - 1)
-        # s lies in [s_nodes[i-1], s_nodes[i]]: both nodes bound the same piece
-        if s - self.s_nodes[i - 1] <= self.s_nodes[i] - s:
-            j, B, Bbar = i - 1, self.B_right[i - 1], self.Bbar_right[i - 1]
-        else:
-            j, B, Bbar = i, self.B_left[i], self.Bbar_left[i]
-        ds = s - self.s_nodes[j]
-        return pin.integrate(self.model, self.q_nodes[j], B * ds + 0.5 * Bbar * ds * ds)
+    def _guess(self, s: np.ndarray) -> np.ndarray:
+        """Predictions of Q at s (off the nodes) by the nodes' quintic interpolant, shape (N, nq).
+
+        Its error is O(h^6) in the node spacing h: Newton starts within about
+        1e-7 rad of the solution and needs one or two steps.
+        """
+        return self.predictor(s)
 
     def evaluate(self, s: np.ndarray, side: Side) -> JointSamples:
-        q, B, Bbar = (np.empty((s.size, self.model.nq)) for _ in range(3))
-        keys = [self._key(float(si), side) for si in s]
-        missing = [i for i, key in enumerate(keys) if key not in self.cache]
-        if missing:
+        table = self.tables[side]
+        index, found = table.find(s)
+        if not found.all():
             started = time.perf_counter()
-            targets = self._targets(s[missing], side)
-            for k, i in enumerate(missing):
-                if keys[i] not in self.cache:  # s may be repeated
-                    si = float(s[i])
-                    self.cache[keys[i]] = self._point(
-                        si, self._guess(si), *(x[k] if x is not None else None for x in targets)
-                    )
+            new = np.unique(s[~found])  # each once, s may be repeated
+            solved = self._points(new, self._guess(new), *self._targets(new, side))
+            # one-sided values differ only at interior breakpoints
+            inner = ~np.isin(new, self.cartesian.breakpoints[1:-1])
+            table.add(new, solved)
+            other = self.tables["left" if side == "right" else "right"]
+            other.add(new[inner], tuple(x[inner] for x in solved))
             self.seconds += time.perf_counter() - started
-        for i, key in enumerate(keys):
-            q[i], B[i], Bbar[i] = self.cache[key]
-        return JointSamples(s, q, B, Bbar)
+            index, _ = table.find(s)
+        return JointSamples(s, *table.take(index))
+
+
+class _SampleTable:
+    """Solved samples (q, B, Bbar, J) of one side, sorted by s, looked up in one pass."""
+
+    def __init__(self, nv: int) -> None:
+        self.s = np.empty(0)
+        self.values = (np.empty((0, nv)), np.empty((0, nv)), np.empty((0, nv)), np.empty((0, 3, nv)))
+
+    def find(self, s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Index of each s in the table, and whether it is there."""
+        if not self.s.size:
+            return np.zeros(s.shape, dtype=int), np.zeros(s.shape, dtype=bool)
+        index = np.minimum(np.searchsorted(self.s, s), self.s.size - 1)
+        return index, self.s[index] == s
+
+    def add(self, s: np.ndarray, values: tuple[np.ndarray, ...]) -> None:
+        """Insert samples at parameters s not in the table yet."""
+        order = np.argsort(np.concatenate([self.s, s]), kind="stable")
+        self.s = np.concatenate([self.s, s])[order]
+        self.values = tuple(np.concatenate([old, new])[order] for old, new in zip(self.values, values))
+
+    def take(self, index: np.ndarray) -> tuple[np.ndarray, ...]:
+        return tuple(x[index] for x in self.values)
 
 
 class JointPath(AbstractGeometricPath):

@@ -37,6 +37,7 @@ from typing import Sequence
 import numpy as np
 import pinocchio as pin
 from numpy.polynomial import Polynomial
+from scipy.spatial.transform import Rotation
 
 from .exceptions import GeometryError
 from .path import ContourPath, Side
@@ -67,15 +68,14 @@ class RotationPiece:
         w = np.zeros((s.size, 3))  # body axes while composing
         dw = np.zeros((s.size, 3))
         for v, alpha in self.factors:
-            a0, a1, a2 = alpha(x), alpha.deriv(1)(x), alpha.deriv(2)(x)
-            for i in range(s.size):
-                E = pin.exp3(a0[i] * v)
-                # R <- R E: the body rate becomes E^T w + v a', and
-                # d/ds (E^T w) = E^T w' - a' [v]x E^T w
-                w_prev = E.T @ w[i]
-                dw[i] = E.T @ dw[i] - a1[i] * (pin.skew(v) @ w_prev) + v * a2[i]
-                w[i] = w_prev + v * a1[i]
-                R[i] = R[i] @ E
+            a0, a1, a2 = alpha(x)[:, None], alpha.deriv(1)(x)[:, None], alpha.deriv(2)(x)[:, None]
+            E_T = Rotation.from_rotvec(a0 * v).as_matrix().transpose(0, 2, 1)  # exp(a0 [v]x)^T, all samples
+            # R <- R E: the body rate becomes E^T w + v a', and
+            # d/ds (E^T w) = E^T w' - a' [v]x E^T w
+            w_prev = np.einsum("nij,nj->ni", E_T, w)
+            dw = np.einsum("nij,nj->ni", E_T, dw) - a1 * np.cross(v, w_prev) + v * a2
+            w = w_prev + v * a1
+            R = R @ E_T.transpose(0, 2, 1)
         # world axes: w_world = R w_body, and d/ds (R w_body) = R w_body' since [w]x w = 0
         return R, np.einsum("nij,nj->ni", R, w), np.einsum("nij,nj->ni", R, dw)
 

@@ -23,35 +23,58 @@ from toppra.constraint import DiscretizationType
 
 from .constraint import ContactTorqueConstraint
 from .dynamics import ForceProfile
-from .exceptions import DynamicsError, SolverError, TaskError
+from .exceptions import DynamicsError, SolverError, TaskError, ToppraContactError
 from .forces import ContactLaw, contact_laws
 from .impact import ImpactWarning, Transition, entry_impulse, is_tangent
 from .kinematics import JointPath
 from .limits import joint_limits, limit_constraints
 from .orientation import orientation_path
 from .path import ContactCurve, ContourPath, multi_contour_path
+from .placement import gridpoint_density
 from .task import Task, check_gridpoints
 from .trajectory import ContourPlan, SubProblem
 
 #: A jump |B(s+) - B(s-)| above this (relative to |B|) makes a breakpoint a rest point.
 KINK_TOLERANCE = 1e-8
+#: Gridpoints of a plan when none are asked for, placed by the density of a first plan on
+#: COARSE_GRIDPOINTS even ones (:mod:`.placement`): tf within 3e-4 of converged on the shipped tasks.
+DEFAULT_GRIDPOINTS = 2000
+COARSE_GRIDPOINTS = 200
 
 
-def make_gridpoints(breakpoints: np.ndarray, count: int) -> np.ndarray:
-    """``count`` gridpoints, every breakpoint among them, spread evenly by arc length.
+def make_gridpoints(
+    breakpoints: np.ndarray, count: int, density: tuple[np.ndarray, np.ndarray] | None = None
+) -> np.ndarray:
+    """``count`` gridpoints, every breakpoint among them, spread evenly by arc length or by a density.
 
-    Each piece gets a number of intervals proportional to its length (at least
-    one), by the largest-remainder rule so that the total is exact.
+    ``density`` is (s, rho): rho[k] > 0 on [s[k], s[k+1]], over the whole path
+    (:func:`~toppra_contact.placement.gridpoint_density`); the gridpoints are then
+    evenly spaced in its integral F(s). Each piece gets a number of intervals
+    proportional to its length (or its share of F), at least one, by the
+    largest-remainder rule so that the total is exact.
     """
     pieces = len(breakpoints) - 1
     if count < pieces + 1:
         raise SolverError(f"gridpoints = {count} is too few for {pieces} path pieces")
-    lengths = np.diff(breakpoints)
-    share = (count - 1 - pieces) * lengths / lengths.sum()
+    if density is None:
+        weights = np.diff(breakpoints)
+    else:
+        s_density, rho = density
+        F = np.concatenate([[0.0], np.cumsum(rho * np.diff(s_density))])
+        F_breaks = np.interp(breakpoints, s_density, F)
+        weights = np.diff(F_breaks)
+    share = (count - 1 - pieces) * weights / weights.sum()
     intervals = 1 + np.floor(share).astype(int)
     remainder = count - 1 - intervals.sum()
     intervals[np.argsort(-(share - np.floor(share)))[:remainder]] += 1
-    grid = [np.linspace(a, b, m + 1)[:-1] for a, b, m in zip(breakpoints[:-1], breakpoints[1:], intervals)]
+    grid = []
+    for k, (a, b, m) in enumerate(zip(breakpoints[:-1], breakpoints[1:], intervals)):
+        if density is None:
+            grid.append(np.linspace(a, b, m + 1)[:-1])
+        else:
+            piece = np.interp(np.linspace(F_breaks[k], F_breaks[k + 1], m + 1)[:-1], F, s_density)
+            piece[0] = a  # exactly the breakpoint
+            grid.append(piece)
     return np.concatenate(grid + [breakpoints[-1:]])
 
 
@@ -154,7 +177,7 @@ def plan_path(
     joint: JointPath,
     torque_limit: np.ndarray,
     force: ForceProfile | ContactLaw | Sequence[ContactLaw],
-    gridpoints: int = 1000,
+    gridpoints: int | None = None,
     discretization: DiscretizationType = DiscretizationType.Interpolation,
     rest_at_kinks: bool = True,
     velocity_limit: np.ndarray | None = None,
@@ -168,12 +191,18 @@ def plan_path(
     symmetric joint velocity and acceleration limits (shape (nq,)) become toppra
     constraints beside the contact torque constraint (4.10)-(4.13).
 
+    ``gridpoints``: that many, evenly spaced by arc length (breakpoints among
+    them); None (the default): :data:`DEFAULT_GRIDPOINTS` placed where they pay,
+    by the density (:mod:`.placement`) of a first plan on
+    :data:`COARSE_GRIDPOINTS` even ones.
+
     With ``rest_at_kinks=False`` the plan does not stop where Q' jumps: the
     speed is free there as at a tangent entry. Such a plan violates Theorem 3.1
     (an impact xi of (3.2) at a non-tangent entry, a velocity jump no finite
     torque makes); it is for impact analysis, and an :class:`ImpactWarning` says so.
     """
-    check_gridpoints(gridpoints)
+    if gridpoints is not None:
+        check_gridpoints(gridpoints)
     ik_before = joint.ik_seconds
     cartesian = joint.cartesian
     laws = contact_laws(force, cartesian)
@@ -184,29 +213,44 @@ def plan_path(
     kinks = [tr.s for tr in transitions if tr.rest]
     if not rest_at_kinks:
         transitions = [Transition(tr.s, tr.tangent, False) for tr in transitions]
-    grid = make_gridpoints(cartesian.breakpoints, gridpoints)
-    cuts = [grid[0]] + [tr.s for tr in transitions if tr.rest] + [grid[-1]]
     constraint = ContactTorqueConstraint(torque_limit, laws, discretization)
     others = limit_constraints(velocity_limit, acceleration_limit, discretization)
-    subproblems: list[SubProblem] = []
     timings = dict.fromkeys(("inverse_kinematics", "constraints", "solve"), 0.0)
-    for a, b in zip(cuts[:-1], cuts[1:]):
-        sub_grid = grid[(grid >= a) & (grid <= b)]
-        sub_path = joint.restrict(a, b)
-        ik, start = joint.ik_seconds, time.perf_counter()
-        # toppra evaluates every constraint's coefficients on the grid here
-        instance = toppra.algorithm.TOPPRA([constraint, *others], sub_path, gridpoints=sub_grid, solver_wrapper="seidel")
-        built = time.perf_counter()
-        timings["constraints"] += built - start - (joint.ik_seconds - ik)  # new samples count as IK
-        _, sd, _, K = instance.compute_parameterization(0.0, 0.0, return_data=True)
-        timings["solve"] += time.perf_counter() - built
-        sub = SubProblem(sub_grid, sd, K, instance)
-        if sd is None or not np.all(np.isfinite(sd)):
-            raise _diagnose(sub, sub_path, constraint)
-        subproblems.append(sub)
-    solve_seconds = timings["constraints"] + timings["solve"]
-    sd_all = np.concatenate([subproblems[0].sd] + [sub.sd[1:] for sub in subproblems[1:]])
-    plan = ContourPlan(joint, laws, constraint.torque_limit, grid, sd_all, transitions, subproblems, solve_seconds)
+
+    def solve(grid: np.ndarray) -> ContourPlan:
+        """One TOPP-RA instance per piece between rest points (Theorem 4.1), on ``grid``."""
+        cuts = [grid[0]] + [tr.s for tr in transitions if tr.rest] + [grid[-1]]
+        subproblems: list[SubProblem] = []
+        for a, b in zip(cuts[:-1], cuts[1:]):
+            sub_grid = grid[(grid >= a) & (grid <= b)]
+            sub_path = joint.restrict(a, b)
+            ik, start = joint.ik_seconds, time.perf_counter()
+            # toppra evaluates every constraint's coefficients on the grid here
+            instance = toppra.algorithm.TOPPRA(
+                [constraint, *others], sub_path, gridpoints=sub_grid, solver_wrapper="seidel"
+            )
+            built = time.perf_counter()
+            timings["constraints"] += built - start - (joint.ik_seconds - ik)  # new samples count as IK
+            _, sd, _, K = instance.compute_parameterization(0.0, 0.0, return_data=True)
+            timings["solve"] += time.perf_counter() - built
+            sub = SubProblem(sub_grid, sd, K, instance)
+            if sd is None or not np.all(np.isfinite(sd)):
+                raise _diagnose(sub, sub_path, constraint)
+            subproblems.append(sub)
+        sd_all = np.concatenate([subproblems[0].sd] + [sub.sd[1:] for sub in subproblems[1:]])
+        return ContourPlan(joint, laws, constraint.torque_limit, grid, sd_all, transitions, subproblems)
+
+    breakpoints = cartesian.breakpoints
+    if gridpoints is None:
+        try:
+            density = gridpoint_density(solve(make_gridpoints(breakpoints, COARSE_GRIDPOINTS)))
+        except ToppraContactError:  # too coarse to plan: even spacing, and its error if any
+            density = None
+        plan = solve(make_gridpoints(breakpoints, DEFAULT_GRIDPOINTS, density))
+    else:
+        plan = solve(make_gridpoints(breakpoints, gridpoints))
+    grid = plan.gridpoints
+    plan.solve_seconds = timings["constraints"] + timings["solve"]
     # impulse (3.2) for the planned speed at each entry
     entries = []
     for i, tr in enumerate(plan.transitions):
@@ -240,6 +284,8 @@ def _speed(plan: ContourPlan, s: float) -> float:
 def plan_contour(task: Task, gridpoints: int | None = None, rest_at_kinks: bool = True) -> ContourPlan:
     """Plan a task end to end: the paper's Problems 1-3 for any robot and surface.
 
+    ``gridpoints``: as in :func:`plan_path`; None takes the task's ``[solver]
+    gridpoints``, and a task without one gets the default placement.
     ``rest_at_kinks=False``: see :func:`plan_path` (impact analysis only).
     """
     started = time.perf_counter()
@@ -264,7 +310,7 @@ def plan_contour(task: Task, gridpoints: int | None = None, rest_at_kinks: bool 
         joint,
         limits.torque,
         laws,
-        gridpoints or task.gridpoints,
+        gridpoints if gridpoints is not None else task.gridpoints,
         rest_at_kinks=rest_at_kinks,
         velocity_limit=limits.velocity,
         acceleration_limit=limits.acceleration,

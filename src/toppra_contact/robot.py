@@ -93,6 +93,7 @@ class Robot:
         )
         self.model = model
         self.data = model.createData()
+        self._pool = None
         self.name = name
         self.frame = frame
         self.tool_offset = offset
@@ -134,22 +135,60 @@ class Robot:
 
     @classmethod
     def from_example_robot_data(
-        cls, robot_name: str, frame: str, tool_offset: Sequence[float] | None = None
+        cls, robot_name: str, frame: str, tool_offset: Sequence[float] | None = None, geometry: bool = False
     ) -> "Robot":
-        """Load a robot shipped by example-robot-data, e.g. ``"ur5"`` or ``"panda"``."""
-        import example_robot_data
+        """Load a robot shipped by example-robot-data, e.g. ``"ur5"`` or ``"panda"``.
 
-        try:
-            wrapper = example_robot_data.load(robot_name)
-        except (ValueError, KeyError, ImportError, RuntimeError) as exc:
-            raise RobotError(f"example-robot-data has no robot '{robot_name}': {exc}") from None
-        return cls(
-            wrapper.model, frame, tool_offset, robot_name, wrapper.q0, wrapper.visual_model, wrapper.collision_model
+        Planning needs no meshes, and parsing them takes most of a second: by
+        default only the URDF's kinematics and dynamics are read, from the file
+        example-robot-data's path helpers find, with the reference posture (and
+        rotor parameters) of its SRDF. Robots whose loader does more than that,
+        and ``geometry=True``, go through example-robot-data's own loader,
+        meshes included.
+        """
+        from os.path import join
+
+        from example_robot_data import robots_loader
+        from example_robot_data.utils import RobotLoader, getModelPath, readParamsFromSrdf
+
+        loader = robots_loader.ROBOTS.get(robot_name)
+        if loader is None:
+            known = ", ".join(sorted(robots_loader.ROBOTS))
+            raise RobotError(f"example-robot-data has no robot '{robot_name}'; known: {known}")
+        plain = (
+            loader.__init__ is RobotLoader.__init__ and loader.urdf_filename and not loader.sdf_filename
+            and not loader.free_flyer
         )
+        if geometry or not plain:
+            try:
+                wrapper = robots_loader.load(robot_name)
+            except (ValueError, KeyError, ImportError, RuntimeError, OSError) as exc:
+                raise RobotError(f"example-robot-data cannot load '{robot_name}': {exc}") from None
+            return cls(
+                wrapper.model, frame, tool_offset, robot_name, wrapper.q0, wrapper.visual_model, wrapper.collision_model
+            )
+        urdf = join(loader.path, loader.urdf_subpath, loader.urdf_filename)
+        try:
+            root = loader.model_path or getModelPath(urdf)
+            model = pin.buildModelFromUrdf(join(root, urdf))
+            reference = pin.neutral(model)
+            if loader.srdf_filename:
+                srdf = join(root, loader.path, loader.srdf_subpath, loader.srdf_filename)
+                reference = readParamsFromSrdf(model, srdf, False, loader.has_rotor_parameters, loader.ref_posture)
+        except (ValueError, KeyError, RuntimeError, OSError) as exc:
+            raise RobotError(f"example-robot-data cannot load '{robot_name}': {exc}".splitlines()[0]) from None
+        return cls(model, frame, tool_offset, robot_name, reference)
 
     @property
     def nq(self) -> int:
         return self.model.nq
+
+    @property
+    def pool(self) -> "pin.ModelPool":
+        """A pool of one model and data for Pinocchio's batched algorithms (``rneaInParallel``)."""
+        if self._pool is None:
+            self._pool = pin.ModelPool(self.model, 1)
+        return self._pool
 
     def frame_position(self, q: np.ndarray) -> np.ndarray:
         """Contact point p = H(q) in world coordinates (2.3)."""

@@ -42,9 +42,10 @@ class PolynomialSegment(Segment):
         self.coeffs = np.asarray(coeffs, dtype=float)
         self.s_start = float(s_start)
         self.s_end = float(s_end)
+        self._derivatives = [self.coeffs, npoly.polyder(self.coeffs, 1), npoly.polyder(self.coeffs, 2)]
 
     def __call__(self, s: np.ndarray, order: int = 0) -> np.ndarray:
-        c = npoly.polyder(self.coeffs, order) if order else self.coeffs
+        c = self._derivatives[order] if order < 3 else npoly.polyder(self.coeffs, order)
         return npoly.polyval(np.asarray(s, dtype=float), c).T.reshape(-1, 3)
 
     @classmethod

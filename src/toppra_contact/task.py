@@ -116,7 +116,7 @@ class Task:
     q0: np.ndarray | None = None
     end: np.ndarray | None = None
     approach: str = "line"
-    gridpoints: int = 1000
+    gridpoints: int | None = None  # None: the planner's default count and placement
     source: Path | None = field(default=None, compare=False)
     velocity_limit: np.ndarray | str | None = None
     acceleration_limit: np.ndarray | None = None
@@ -339,8 +339,9 @@ def parse_task(data: dict[str, Any], source: Path | None = None) -> Task:
         limit = limits.get(key)
         if isinstance(limit, np.ndarray) and not np.all(limit > 0.0):
             raise TaskError(f"{name}: [limits] {key} must be positive for every joint, got {limit.tolist()}")
-    gridpoints = values["solver"].get("gridpoints", 1000)
-    check_gridpoints(gridpoints, f"{name}: [solver] gridpoints")
+    gridpoints = values["solver"].get("gridpoints")
+    if gridpoints is not None:
+        check_gridpoints(gridpoints, f"{name}: [solver] gridpoints")
     for key, allowed in (("approach", ("line", "quadratic")), ("orientation", ORIENTATIONS)):
         if key in path and path[key] not in allowed:
             raise TaskError(f"{name}: [path] {key} = '{path[key]}' is unknown; known: {list(allowed)}")

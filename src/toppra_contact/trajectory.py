@@ -136,6 +136,7 @@ class ContourPlan:
         a = u[i]
         starts = f == 0.0
         q, B, Bbar = (np.empty((s.size, self.joint_path.dof)) for _ in range(3))
+        J = np.empty((s.size, 3, self.joint_path.dof))
         f_lo, f_hi = np.empty(s.size), np.empty(s.size)
         directions = np.empty((s.size, 3))
         contact = np.empty(s.size, dtype=bool)
@@ -144,7 +145,7 @@ class ContourPlan:
             if not mask.any():
                 continue
             js = self.joint_path.evaluate(s[mask], side)
-            q[mask], B[mask], Bbar[mask] = js.q, js.B, js.Bbar
+            q[mask], B[mask], Bbar[mask], J[mask] = js.q, js.B, js.Bbar, js.J
             f_lo[mask], f_hi[mask] = force_band(cartesian, self.laws, s[mask], side)
             mu = friction_at(cartesian, self.laws, s[mask], side)
             directions[mask] = contact_directions(cartesian, s[mask], side, mu)
@@ -153,7 +154,7 @@ class ContourPlan:
         qdd = B * a[:, None] + Bbar * (v**2)[:, None]
         robot = self.joint_path.robot
         free = free_torques(robot, q, qd, qdd)
-        w = generalized_directions(robot, q, directions)
+        w = generalized_directions(robot, q, directions, J)
         newtons = choose_force(free, w, f_lo, f_hi, self.torque_limit)
         tau_joint = free - w * newtons[:, None]
         return {
