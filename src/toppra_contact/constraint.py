@@ -154,12 +154,12 @@ class ContactTorqueConstraint(LinearConstraint):
         f_lo, f_hi = force_band(path.cartesian, laws, samples.s, side)
         mu = friction_at(path.cartesian, laws, samples.s, side)
         directions = contact_directions(path.cartesian, samples.s, side, mu)
-        # one batched RNEA per quantity: g = RNEA(q, 0, 0), M B = RNEA(q, 0, B) - g and
-        # M Bbar + C(q, B) B = RNEA(q, B, Bbar) - g (C quadratic in the velocity)
-        zero = np.zeros_like(samples.q)
-        g = free_torques(robot, samples.q, zero, zero)
-        a = free_torques(robot, samples.q, zero, samples.B) - g
-        b = free_torques(robot, samples.q, samples.B, samples.Bbar) - g
+        # one RNEA per quantity and sample, all in one batched call: g = RNEA(q, 0, 0),
+        # M B = RNEA(q, 0, B) - g and M Bbar + C(q, B) B = RNEA(q, B, Bbar) - g (C quadratic in the velocity)
+        q, B, zero = samples.q, samples.B, np.zeros_like(samples.q)
+        g, a, b = np.split(free_torques(robot, np.vstack([q, q, q]), np.vstack([zero, zero, B]),
+                                        np.vstack([zero, B, samples.Bbar])), 3)
+        a, b = a - g, b - g
         w = generalized_directions(robot, samples.q, directions, samples.J)
         return ContactTerms(a, b, g, w, f_lo, f_hi)
 
@@ -186,18 +186,18 @@ class ContactTorqueConstraint(LinearConstraint):
             raise DynamicsError(f"{self.dof} torque limits given for a robot with {path.dof} joints")
         gridpoints = np.asarray(gridpoints, dtype=float)
         chosen = any(law.chosen for law in self.laws(path))
-        # start of each interval (and the last gridpoint) from inside the path's interval
-        start = self.terms(path, path.evaluate(gridpoints[:-1], "right"), "right").stack(
-            self.terms(path, path.evaluate(gridpoints[-1:], "left"), "left")
-        )
+        # start of each interval (and the last gridpoint) from inside the path's interval; interval
+        # ends as left-hand limits, which differ from the starts only at breakpoints. One pass per side.
+        inner = np.flatnonzero(np.isin(gridpoints[1:-1], path.cartesian.breakpoints))
+        left_s = np.concatenate([gridpoints[1:-1][inner], gridpoints[-1:]])
+        left = self.terms(path, path.evaluate(left_s, "left"), "left")
+        last = ContactTerms(*(x[-1:] for x in left.fields()))
+        start = self.terms(path, path.evaluate(gridpoints[:-1], "right"), "right").stack(last)
         if self.discretization_type == DiscretizationType.Collocation:
             return (*self._rows(start, chosen), None, None)
-        # interval ends as left-hand limits: they differ from the starts only at breakpoints
         end = ContactTerms(*(x[1:].copy() for x in start.fields()))
-        breaks = path.cartesian.breakpoints
-        inner = np.flatnonzero(np.isin(gridpoints[1:-1], breaks))
         if inner.size:
-            end.replace(inner, self.terms(path, path.evaluate(gridpoints[1:-1][inner], "left"), "left"))
+            end.replace(inner, ContactTerms(*(x[:-1] for x in left.fields())))
         # toppra's interpolation rows: constraint at s_i+1 with x_i+1 = x_i + 2 delta u_i
         end.a = end.a + 2.0 * np.diff(gridpoints)[:, None] * end.b
         end = end.stack(ContactTerms(*(x[-1:] for x in start.fields())))

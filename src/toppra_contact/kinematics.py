@@ -56,8 +56,10 @@ IK_MAX_ITERATIONS = 50
 #: Largest joint step (rad or m) of one Newton iteration: keeps far starts on their branch.
 MAX_STEP = 0.2
 #: Continuation nodes are at most this far apart in s (m), and at least this close when refined.
-NODE_SPACING = 0.02
+NODE_SPACING = 0.05
 MIN_NODE_SPACING = 1e-6
+#: New samples are solved in levels, every 16th first, then every 4th, then the rest.
+LEVEL_STRIDES = (16, 4, 1)
 #: A continuation step whose Newton correction exceeds this (rad or m) is refined.
 MAX_CORRECTION = 0.05
 #: |K| |K^-1| (Frobenius) above this is a singular configuration.
@@ -251,9 +253,10 @@ class _Solver:
                         pass
         else:
             inverse = np.linalg.pinv(K)
-        condition = np.linalg.norm(K, axis=(1, 2)) * np.linalg.norm(inverse, axis=(1, 2))
+        frobenius = lambda X: np.sqrt(np.einsum("nij,nij->n", X, X))  # noqa: E731
+        condition = frobenius(K) * frobenius(inverse)
         zeros = np.zeros((n, self.extra.shape[0]))
-        rhs1 = np.hstack([d1, zeros])
+        rhs1 = np.hstack([d1, zeros]) if zeros.size else d1
         B = np.einsum("nij,nj->ni", inverse, rhs1)
         drift = np.empty((n, self.rows))
         acceleration = np.zeros(self.model.nv)
@@ -262,7 +265,7 @@ class _Solver:
             drift[i] = pin.getFrameClassicalAcceleration(
                 self.model, self.data, self.fid, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
             ).vector[: self.rows]
-        rhs2 = np.hstack([d2 - drift, zeros])
+        rhs2 = np.hstack([d2 - drift, zeros]) if zeros.size else d2 - drift
         Bbar = np.einsum("nij,nj->ni", inverse, rhs2)
         miss = np.zeros(n)
         if not square:  # over-determined (fewer joints than rows): must be consistent
@@ -368,24 +371,28 @@ class _Solver:
         self.s_nodes = np.array([node[0] for node in nodes])
         for k, side in ((1, "left"), (2, "right")):
             self.tables[side].add(self.s_nodes, tuple(np.array(x) for x in zip(*(node[k] for node in nodes))))
-        self.q_nodes, self.B_left, self.Bbar_left, _ = self.tables["left"].values
-        _, self.B_right, self.Bbar_right, _ = self.tables["right"].values
-        # between consecutive nodes, the quintic with their Q, B, Bbar at its ends (one-sided at
-        # breakpoints), in Bernstein form: c1 - c0 = h B_0 / 5, c2 - 2 c1 + c0 = h^2 Bbar_0 / 20,
-        # and likewise at the other end. nq == nv (Robot), so Q lives in a vector space.
-        h = np.diff(self.s_nodes)[:, None]
-        q0, q1 = self.q_nodes[:-1], self.q_nodes[1:]
-        d0, d1 = h * self.B_right[:-1] / 5.0, h * self.B_left[1:] / 5.0
-        dd0, dd1 = h**2 * self.Bbar_right[:-1] / 20.0, h**2 * self.Bbar_left[1:] / 20.0
-        bernstein = np.array([q0, q0 + d0, q0 + 2.0 * d0 + dd0, q1 - 2.0 * d1 + dd1, q1 - d1, q1])
-        self.predictor = BPoly(bernstein, self.s_nodes)
+        self.predictor: BPoly | None = None  # built when first needed, from every solved sample
 
     def _guess(self, s: np.ndarray) -> np.ndarray:
-        """Predictions of Q at s (off the nodes) by the nodes' quintic interpolant, shape (N, nq).
+        """Predictions of Q at s (off the solved samples), shape (N, nq).
 
-        Its error is O(h^6) in the node spacing h: Newton starts within about
-        1e-7 rad of the solution and needs one or two steps.
+        Between consecutive solved samples (nodes, and every sample solved since),
+        the quintic with their Q, B, Bbar at its ends (one-sided at breakpoints). Its
+        error is O(h^6) in their spacing h: about 1e-6 rad between nodes 5 cm apart,
+        below the IK tolerance between gridpoints 1 mm apart, where Newton has
+        nothing left to do.
         """
+        if self.predictor is None:
+            right, left = self.tables["right"], self.tables["left"]  # the same s: every sample is in both
+            q, B_0, Bbar_0, _ = (x[:-1] for x in right.values)  # interval starts: right-hand limits
+            _, B_1, Bbar_1, _ = (x[1:] for x in left.values)  # interval ends: left-hand limits
+            q_1 = right.values[0][1:]
+            h = np.diff(right.s)[:, None]
+            # Bernstein form: c1 - c0 = h B_0 / 5, c2 - 2 c1 + c0 = h^2 Bbar_0 / 20, likewise at the
+            # other end. nq == nv (Robot), so Q lives in a vector space.
+            d0, d1, dd0, dd1 = h * B_0 / 5.0, h * B_1 / 5.0, h**2 * Bbar_0 / 20.0, h**2 * Bbar_1 / 20.0
+            bernstein = np.array([q, q + d0, q + 2.0 * d0 + dd0, q_1 - 2.0 * d1 + dd1, q_1 - d1, q_1])
+            self.predictor = BPoly(bernstein, right.s)
         return self.predictor(s)
 
     def evaluate(self, s: np.ndarray, side: Side) -> JointSamples:
@@ -394,15 +401,25 @@ class _Solver:
         if not found.all():
             started = time.perf_counter()
             new = np.unique(s[~found])  # each once, s may be repeated
-            solved = self._points(new, self._guess(new), *self._targets(new, side))
-            # one-sided values differ only at interior breakpoints
-            inner = ~np.isin(new, self.cartesian.breakpoints[1:-1])
-            table.add(new, solved)
-            other = self.tables["left" if side == "right" else "right"]
-            other.add(new[inner], tuple(x[inner] for x in solved))
+            # coarse to fine: every LEVEL_STRIDES[0]-th sample first, ..., so that each level starts
+            # from the interpolant of all samples solved before it (the finest needs no Newton step)
+            level = np.full(new.size, len(LEVEL_STRIDES) - 1)
+            for k, stride in reversed(list(enumerate(LEVEL_STRIDES[:-1]))):
+                level[::stride] = k
+            for k in range(len(LEVEL_STRIDES)):
+                batch = new[level == k]
+                if batch.size:
+                    self._add(batch, side, self._points(batch, self._guess(batch), *self._targets(batch, side)))
             self.seconds += time.perf_counter() - started
             index, _ = table.find(s)
         return JointSamples(s, *table.take(index))
+
+    def _add(self, s: np.ndarray, side: Side, solved: tuple[np.ndarray, ...]) -> None:
+        """Keep new samples: in the table of their side, and in the other one off breakpoints."""
+        inner = ~np.isin(s, self.cartesian.breakpoints[1:-1])  # one-sided values differ only there
+        self.tables[side].add(s, solved)
+        self.tables["left" if side == "right" else "right"].add(s[inner], tuple(x[inner] for x in solved))
+        self.predictor = None
 
 
 class _SampleTable:

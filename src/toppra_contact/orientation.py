@@ -60,6 +60,10 @@ class RotationPiece:
     s_start: float
     factors: list[tuple[np.ndarray, Polynomial]] = field(default_factory=list)
 
+    def __post_init__(self) -> None:
+        # each factor's angle profile with its first two derivatives
+        self._profiles = [(v, alpha, alpha.deriv(1), alpha.deriv(2)) for v, alpha in self.factors]
+
     def evaluate(self, s: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """R (N, 3, 3), world rate w (N, 3) and its derivative w' (N, 3) at s."""
         s = np.asarray(s, dtype=float).reshape(-1)
@@ -67,8 +71,8 @@ class RotationPiece:
         R = np.broadcast_to(self.base, (s.size, 3, 3)).copy()
         w = np.zeros((s.size, 3))  # body axes while composing
         dw = np.zeros((s.size, 3))
-        for v, alpha in self.factors:
-            a0, a1, a2 = alpha(x)[:, None], alpha.deriv(1)(x)[:, None], alpha.deriv(2)(x)[:, None]
+        for v, alpha, d_alpha, dd_alpha in self._profiles:
+            a0, a1, a2 = alpha(x)[:, None], d_alpha(x)[:, None], dd_alpha(x)[:, None]
             E_T = Rotation.from_rotvec(a0 * v).as_matrix().transpose(0, 2, 1)  # exp(a0 [v]x)^T, all samples
             # R <- R E: the body rate becomes E^T w + v a', and
             # d/ds (E^T w) = E^T w' - a' [v]x E^T w
