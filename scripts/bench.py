@@ -2,7 +2,7 @@
 """Benchmark: stage timings of toppra-contact beside stock toppra, on the same joint path and grid.
 
     python scripts/bench.py [--cases sigma_case2 ur5_wipe] [--gridpoints 100 1000 10000]
-                            [--repeat 5] [--fine 40000] [--json] [--no-memory]
+                            [--repeat 5] [--fine 20000] [--json] [--no-memory]
 
 For each case and gridpoint count, ``--repeat`` fresh plans from the task file
 (after one warm-up run), each timed by stage (medians printed):
@@ -28,7 +28,8 @@ its instance set-up, ``solve`` its passes, ``total`` both.
 ``ratio_solve`` = (ours constraints + solve) / (stock total); ``ratio_total`` =
 (ours plan) / (stock total); medians over the runs of each run's ratio.
 ``exponent`` is the least-squares slope of log(plan time) against
-log(gridpoints), ``exponent_solve`` that of constraints + solve.
+log(gridpoints), ``exponent_solve`` that of constraints + solve, ``exponent_tail``
+the slope of the plan time between the two largest counts.
 ``tf_error_default`` is |tf - tf_fine| / tf_fine for the task as shipped
 (its own [solver] gridpoints, or the default) against a plan with ``--fine``
 gridpoints. Peak memory: tracemalloc's peak of Python and NumPy allocations in
@@ -101,7 +102,8 @@ def stock_inputs(plan: ContourPlan, task) -> list[tuple[SampledPath, list]]:
         grid = sub.gridpoints
         # toppra's JointPath convention: right-hand limits, the left one at the last gridpoint
         right, last = plan.joint_path.evaluate(grid[:-1], "right"), plan.joint_path.evaluate(grid[-1:], "left")
-        path = SampledPath(grid, *(np.vstack([x, y]) for x, y in zip((right.q, right.B, right.Bbar), (last.q, last.B, last.Bbar))))
+        both = zip((right.q, right.B, right.Bbar), (last.q, last.B, last.Bbar))
+        path = SampledPath(grid, *(np.vstack([x, y]) for x, y in both))
         constraints = [
             JointTorqueConstraint(
                 lambda q, v, a: pin.rnea(model, data, q, v, a),
@@ -203,6 +205,9 @@ def bench_case(name: str, task_file: Path, counts: list[int], repeat: int, fine:
         result["exponent"] = float(np.polyfit(logn, np.log([result[str(n)]["ours"]["plan"] for n in counts]), 1)[0])
         solve = [result[str(n)]["ours"]["constraints"] + result[str(n)]["ours"]["solve"] for n in counts]
         result["exponent_solve"] = float(np.polyfit(logn, np.log(solve), 1)[0])
+        # between the two largest counts, where fixed costs weigh least
+        plan = [result[str(n)]["ours"]["plan"] for n in counts[-2:]]
+        result["exponent_tail"] = float(np.log(plan[1] / plan[0]) / np.log(counts[-1] / counts[-2]))
     default = plan_contour(load_task(task_file))
     converged = plan_contour(load_task(task_file), fine)
     result["tf_default"] = default.tf
@@ -252,7 +257,10 @@ def table(results: dict, counts: list[int]) -> str:
                 f" {mem.get('ours', float('nan')):8.1f} {mem.get('stock', float('nan')):8.1f}"
             )
         if "exponent" in res:
-            lines.append(f"  cost exponent: plan {res['exponent']:.2f}, constraints + solve {res['exponent_solve']:.2f}")
+            lines.append(
+                f"  cost exponent (fitted over all counts): plan {res['exponent']:.2f}, constraints + solve "
+                f"{res['exponent_solve']:.2f}; plan between the two largest counts {res['exponent_tail']:.2f}"
+            )
         lines.append(
             f"  default plan: {res['gridpoints_default']} gridpoints, tf = {res['tf_default']:.6f} s; "
             f"{res['gridpoints_converged']} gridpoints: {res['tf_converged']:.6f} s; "
@@ -266,7 +274,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--cases", nargs="+", choices=sorted(CASES), default=list(CASES))
     parser.add_argument("--gridpoints", nargs="+", type=int, default=[100, 1000, 10000])
     parser.add_argument("--repeat", type=int, default=5, help="timed runs per case and gridpoint count")
-    parser.add_argument("--fine", type=int, default=40000, help="gridpoints of the converged reference")
+    parser.add_argument("--fine", type=int, default=20000, help="even gridpoints of the converged reference")
     parser.add_argument("--json", action="store_true", help="print one JSON object (case -> gridpoints -> ...)")
     parser.add_argument("--no-memory", action="store_true", help="skip the peak-memory runs")
     args = parser.parse_args(argv)

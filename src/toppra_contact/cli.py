@@ -29,6 +29,9 @@ from .task import load_task
 from .trajectory import ContourPlan
 
 EXIT_INPUT = 2
+GRIDPOINTS_HELP = (
+    "plan on N even gridpoints (default: the task's [solver] gridpoints, else 2000 placed by a first plan)"
+)
 
 
 class _Parser(argparse.ArgumentParser):
@@ -41,12 +44,12 @@ def _parser() -> argparse.ArgumentParser:
     commands = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
     plan = commands.add_parser("plan", help="plan a contour-following task")
     plan.add_argument("task", type=Path, help="task file (TOML)")
-    plan.add_argument("--gridpoints", type=int, help="override [solver] gridpoints")
+    plan.add_argument("--gridpoints", type=int, help=GRIDPOINTS_HELP)
     plan.add_argument("--json", action="store_true", help="print one JSON object on stdout")
     plan.add_argument("--out", type=Path, help="write densely sampled arrays to this .npz file")
     verify = commands.add_parser("verify", help="plan, then simulate the plan's torques on the constrained robot")
     verify.add_argument("task", type=Path, help="task file (TOML)")
-    verify.add_argument("--gridpoints", type=int, help="override [solver] gridpoints")
+    verify.add_argument("--gridpoints", type=int, help=GRIDPOINTS_HELP)
     verify.add_argument("--json", action="store_true", help="print one JSON object on stdout")
     verify.add_argument(
         "--substeps", type=_positive_int, default=DEFAULT_SUBSTEPS,

@@ -23,9 +23,9 @@ normalised to one over the path: uniform (every piece keeps some points), time
 :math:`\sqrt{w}`. :func:`~toppra_contact.planner.make_gridpoints` then spaces
 the gridpoints evenly in the integral of the density, breakpoints kept.
 
-Measured on the shipped tasks (SIGMA Cases 1 and 2, UR5, Panda; the scripts/bench.py
-study): at 2000 gridpoints the relative error of tf is at most 3e-4 against
-even spacing's 6e-4 (Case 2), and below 1.2e-4 elsewhere.
+Measured on the shipped tasks at 2000 gridpoints, against 20000 even ones: the
+relative error of tf is 1.6e-4 on SIGMA Case 2, where even spacing gives 6.1e-4,
+and at most 3e-5 on Case 1 and the two arms.
 """
 
 from __future__ import annotations

@@ -221,4 +221,5 @@ class ContourPlan:
             "contacts": contacts,
             "gridpoints": int(self.gridpoints.size),
             "solve_seconds": self.solve_seconds,
+            "timings": dict(self.timings),
         }
