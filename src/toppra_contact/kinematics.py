@@ -28,9 +28,13 @@ of R per unit s) and :math:`\dot J B` the drift at joint velocity B.
 
 Q(s) is the solution branch reached by continuation from :math:`q_s`: Newton's
 method (Pinocchio's frame Jacobian, ``pin.integrate``) is solved on nodes at
-most :data:`NODE_SPACING` apart, each warm-started from the previous one, and
-any other s is warm-started from its nearest node. Unreachable points,
-joint limits and singular configurations are errors naming s.
+most :data:`NODE_SPACING` apart, each warm-started from the previous one. Any
+other s is warm-started from the quintic that matches Q, B, B̄ at the solved
+samples on either side; all new samples of a request are solved together
+(Newton in lockstep, one Jacobian call per sample and iteration), coarse to fine
+(:data:`LEVEL_STRIDES`), so that between close samples Newton has nothing left
+to do. Unreachable points, joint limits and singular configurations are errors
+naming s.
 """
 
 from __future__ import annotations
