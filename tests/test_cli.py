@@ -5,10 +5,10 @@ import subprocess
 import sys
 
 import numpy as np
-import pinocchio as pin
 import pytest
 
 from .conftest import SIGMA
+from .sigma_dynamics import assert_sigma_torques
 
 CLI = [sys.executable, "-m", "toppra_contact.cli"]
 
@@ -45,17 +45,7 @@ def test_out_arrays_obey_pinocchio_dynamics(tmp_path, case):
         assert d[key].shape == (n,)
     for key in ("q", "qd", "qdd", "tau"):
         assert d[key].shape == (n, 2)
-    model = pin.buildModelFromUrdf(str(SIGMA / "sigma.urdf"))
-    data = model.createData()
-    fid = model.getFrameId("tool")
-    for i in range(0, n, 7):
-        q = d["q"][i]
-        pin.framesForwardKinematics(model, data, q)
-        p = data.oMf[fid].translation
-        J = pin.computeFrameJacobian(model, data, q, fid, pin.LOCAL_WORLD_ALIGNED)[:3]
-        normal = np.array([p[0], p[1] - 1.5, 0.0]) / 0.5
-        expected = pin.rnea(model, data, q, d["qd"][i], d["qdd"][i]) - J.T @ normal * d["normal_force"][i]
-        np.testing.assert_allclose(d["tau"][i], expected, atol=1e-12)
+    assert_sigma_torques(d, stride=7)
     # consistency of the time law: integrate sd over t to get s back
     s_int = d["s"][0] + np.concatenate([[0], np.cumsum(0.5 * (d["sd"][1:] + d["sd"][:-1]) * np.diff(d["t"]))])
     np.testing.assert_allclose(s_int, d["s"], atol=1e-4)

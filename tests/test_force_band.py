@@ -10,7 +10,6 @@ import subprocess
 import sys
 
 import numpy as np
-import pinocchio as pin
 import pytest
 
 from toppra_contact import plan_contour
@@ -18,6 +17,7 @@ from toppra_contact.constraint import ContactTerms, eliminate_force
 from toppra_contact.forces import ForceBand, ForceTable
 
 from .conftest import SIGMA, replace_contact
+from .sigma_dynamics import assert_sigma_torques
 
 BAND = (0.5, 1.0)  # at most ~1.03 N can be held at Case 1's entry while setting off from rest
 FIXED = (0.5, 0.75, 0.9, 1.0)
@@ -161,15 +161,5 @@ def test_out_arrays_with_a_band_obey_pinocchio_dynamics(tmp_path):
     assert contact["force_chosen"] is True
     assert BAND[0] <= contact["normal_force"]["min"] < contact["normal_force"]["max"] <= BAND[1]
     d = np.load(out)
-    model = pin.buildModelFromUrdf(str(SIGMA / "sigma.urdf"))
-    data = model.createData()
-    fid = model.getFrameId("tool")
-    for i in range(0, d["t"].size, 5):
-        q = d["q"][i]
-        pin.framesForwardKinematics(model, data, q)
-        p = data.oMf[fid].translation
-        J = pin.computeFrameJacobian(model, data, q, fid, pin.LOCAL_WORLD_ALIGNED)[:3]
-        normal = np.array([p[0], p[1] - 1.5, 0.0]) / 0.5
-        expected = pin.rnea(model, data, q, d["qd"][i], d["qdd"][i]) - J.T @ normal * d["normal_force"][i]
-        np.testing.assert_allclose(d["tau"][i], expected, atol=1e-12)
+    assert_sigma_torques(d, stride=5)
     assert np.abs(d["tau"]).max() <= 1 + 1e-6

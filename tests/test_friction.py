@@ -11,6 +11,7 @@ from toppra_contact import plan_contour
 from toppra_contact.forces import ForceTable
 
 from .conftest import SIGMA, replace_contact
+from .sigma_dynamics import assert_sigma_torques
 from .sigma_arc import rest_to_rest_arc_time
 
 
@@ -83,18 +84,14 @@ def test_out_torques_obey_the_dynamics_with_friction(tmp_path):
     fid = model.getFrameId("tool")
     in_contact = d["normal_force"] > 0
     assert in_contact.sum() > 100
-    for i in range(0, d["t"].size, 3):
+    assert_sigma_torques(d, mu=mu, stride=3)
+    for i in np.flatnonzero(in_contact)[::3]:  # the tool slides forwards: the velocity is along +t
         q = d["q"][i]
         pin.framesForwardKinematics(model, data, q)
         p = data.oMf[fid].translation
         J = pin.computeFrameJacobian(model, data, q, fid, pin.LOCAL_WORLD_ALIGNED)[:3]
-        normal = np.array([p[0], p[1] - 1.5, 0.0]) / 0.5
-        tangent = np.array([-normal[1], normal[0], 0.0])  # counter-clockwise about +z
-        contact = J.T @ (normal - mu * tangent) * d["normal_force"][i]
-        expected = pin.rnea(model, data, q, d["qd"][i], d["qdd"][i]) - contact
-        np.testing.assert_allclose(d["tau"][i], expected, atol=1e-12)
-        if in_contact[i]:  # the tool slides forwards: the velocity is along +t
-            assert J @ d["qd"][i] @ tangent >= -1e-12
+        tangent = np.array([-(p[1] - 1.5), p[0], 0.0]) / 0.5  # counter-clockwise about +z
+        assert J @ d["qd"][i] @ tangent >= -1e-12
     assert np.abs(d["tau"]).max() <= 1 + 1e-6
 
 
