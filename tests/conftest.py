@@ -48,6 +48,19 @@ def replace_contact(task, index=0, **changes):
     return dataclasses.replace(task, contacts=contacts)
 
 
+CONTACT_FIELDS = ("surface", "entry", "exit", "normal_force", "direction", "friction")
+
+
+def replace_task(task, **changes):
+    """A one-contact task with any field changed: the contact's (a number for normal_force) or the task's."""
+    from toppra_contact.forces import ForceTable
+
+    contact = {k: changes.pop(k) for k in CONTACT_FIELDS if k in changes}
+    if isinstance(contact.get("normal_force"), (int, float)):
+        contact["normal_force"] = ForceTable.constant(float(contact["normal_force"]))
+    return replace_contact(dataclasses.replace(task, **changes), **contact)
+
+
 @pytest.fixture(scope="session")
 def two_circles_task():
     return load_sigma("two_circles.toml")

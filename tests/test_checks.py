@@ -20,12 +20,14 @@ def run(*args):
 
 @pytest.mark.parametrize("case", ["case1", "case2"])
 def test_plan_json_has_the_dense_checks(case):
-    """A time-optimal plan saturates a limit: max |T|/limit is 1 within toppra's margin (1e-6);
-    the tool is on the circle (|phi| <= 1e-12) and the torques hold the force (1e-9)."""
+    """A time-optimal plan saturates a limit: max |T|/limit is 1 within toppra's margin: above by at
+    most 1e-6, below by at most 1e-5 (the planner keeps |a| 1e-8 / 2 delta of each row's range free for
+    toppra's forward-pass margin, 2e-6 at 400 gridpoints, see scaling.py); the tool is on the circle
+    (|phi| <= 1e-12) and the torques hold the force (1e-9)."""
     res = run("plan", SIGMA / f"{case}.toml", "--json", "--gridpoints", 400)
     assert res.returncode == 0, res.stderr
     out = json.loads(res.stdout)
-    assert 1.0 - 1e-6 <= out["max_torque_ratio"] <= 1.0 + 1e-6
+    assert 1.0 - 1e-5 <= out["max_torque_ratio"] <= 1.0 + 1e-6
     assert out["max_contact_error"] <= 1e-12 and out["contact_error_measure"] == "phi"
     assert out["max_contact_distance"] <= 1e-12
     assert out["contact_force_error"] <= 1e-9

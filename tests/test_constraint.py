@@ -46,15 +46,16 @@ def test_interpolation_rows_use_left_limits_at_breakpoints(robot):
     _, s1, s2, sf = cart.breakpoints
     grid = np.array([0.0, 0.2, s1, 0.5, s2, sf])
     a, b, c, F, g, _, _ = con.compute_constraint_params(joint, grid)
-    assert a.shape == (6, 4) and F.shape == (8, 4)
-    # row 1 ends at s1: its second half is the free side (no contact force: c = 0)
-    np.testing.assert_allclose(c[1, 2:], 0.0, atol=1e-15)
+    # four blocks of 2 joints per row: T at s_i, at s_i+1, and the two midpoint (bulge) rows
+    assert a.shape == (6, 8) and F.shape == (16, 8)
+    # row 1 ends at s1: its second block is the free side (no contact force: c = 0)
+    np.testing.assert_allclose(c[1, 2:4], 0.0, atol=1e-15)
     # row 2 starts at s1 on the contact side: c = -D^T lambda
     p1 = cart.evaluate([s1])[0]
     np.testing.assert_allclose(c[2, :2], -np.array([2 * p1[0], 2 * (p1[1] - 1.5)]), atol=1e-12)
     # row 3 ends at s2 on the contact side, row 4 starts there on the free side
-    assert np.linalg.norm(c[3, 2:]) == pytest.approx(1.0)
+    assert np.linalg.norm(c[3, 2:4]) == pytest.approx(1.0)
     np.testing.assert_allclose(c[4, :2], 0.0, atol=1e-15)
-    # second-half a includes 2 delta b (x_i+1 = x_i + 2 delta u_i)
+    # the second block's a includes 2 delta b (x_i+1 = x_i + 2 delta u_i)
     a_end, b_end, _ = (x[0] for x in con.coefficients(joint, joint.evaluate([s1], "left"), "left"))
-    np.testing.assert_allclose(a[1, 2:], a_end + 2 * (s1 - 0.2) * b_end, atol=1e-12)
+    np.testing.assert_allclose(a[1, 2:4], a_end + 2 * (s1 - 0.2) * b_end, atol=1e-12)

@@ -111,10 +111,11 @@ def test_case1_band_beats_its_lower_end(case1_task):
 
 @pytest.mark.parametrize("case", ["case1_task", "case2_task"])
 def test_zero_width_band_is_the_fixed_force(case, request, case1_plan, case2_plan):
-    """{min = 1, max = 1} through the elimination gives the fixed-force plan.
+    """{min = 1, max = 1} gives the fixed-force plan.
 
-    The eliminated rows are the box rows at f = 1 combined with the band rows,
-    equal up to rounding: tf within 1e-12 relative, sd within 1e-9.
+    A band of zero width on the grid leaves nothing to choose: the planner uses
+    the fixed force's rows (constraint.chooses_force), so tf agrees within 1e-12
+    relative and sd within 1e-9.
     """
     task = request.getfixturevalue(case)
     fixed = case1_plan if case == "case1_task" else case2_plan

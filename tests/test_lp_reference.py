@@ -6,15 +6,20 @@ F (a_i u_i + b_i x_i + c_i) <= h that toppra gets, x_i+1 = x_i + 2 delta_i u_i,
 x >= 0, and x = 0 at the ends of each rest-to-rest piece; the LP maximises
 sum(x) (tests/lp.py). The rows come from the same
 ``ContactTorqueConstraint.compute_constraint_params`` on the same sub-paths
-the planner handed to toppra, so this checks the toppra integration
-(splitting at rest points, the forward pass, the time law), not the rows
-themselves (tests/test_constraint.py checks those against closed forms).
+the planner handed to toppra (which got them time-scaled, see scaling.py), so
+this checks the toppra integration (time scaling, splitting at rest points, the
+forward pass, the time law), not the rows themselves
+(tests/test_constraint_rows.py checks those against closed forms).
 
 Tolerance: tf of the plan is at least the LP's (1e-9 relative, HiGHS's
 precision) and at most 1e-4 relative above it, and the two profiles agree to
 1e-4 of their peak. toppra's forward pass lowers each x_i+1 by
-min(1e-8, 1e-4 x_i+1) to stay inside the controllable sets; what we see is
-4e-7 to 7e-6 relative at 300-1000 gridpoints (printed with ``-s``).
+min(1e-8, 1e-4 x_i+1) (in its scaled units) to stay inside the controllable
+sets, and the planner narrows the rows by what that can move them; what we
+see is 4e-7 to 8e-6 relative at 300-1000 gridpoints (printed with ``-s``).
+(On coarse grids over long curved arcs the feasible profiles need not have a
+greatest element, and TOPP-RA's greedy profile and the LP's can cross: see
+tests/test_properties.py.)
 """
 
 from __future__ import annotations
@@ -35,7 +40,7 @@ def lp_profile(plan) -> np.ndarray:
     """x at the plan's gridpoints from one LP over all of its sub-problems (their own rows)."""
     blocks = []
     for sub in plan.subproblems:
-        (constraint,) = sub.instance.constraints  # the planner's ContactTorqueConstraint (SIGMA: no other)
+        (constraint,) = sub.constraints  # the planner's ContactTorqueConstraint (SIGMA: no other), unscaled
         blocks.append((sub.gridpoints, constraint.compute_constraint_params(sub.instance.path, sub.gridpoints)))
     x = solve_lp(blocks)
     assert x is not None, "the LP is infeasible for a plan TOPP-RA found"

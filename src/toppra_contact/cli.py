@@ -198,11 +198,12 @@ def main(argv: Sequence[str] | None = None) -> int:
     logging.getLogger("toppra").setLevel(logging.ERROR)  # its retries are not the user's business
     try:
         return _verify(args) if args.command == "verify" else _plan(args)
-    except ToppraContactError as exc:
-        print(f"toppra-contact: error: {exc}", file=sys.stderr)
-        return EXIT_INPUT
-    except OSError as exc:
-        print(f"toppra-contact: error: {exc}", file=sys.stderr)
+    except (ToppraContactError, OSError) as exc:
+        # one line, and always where: errors found while planning name the task file too
+        message = " ".join(str(exc).split())
+        if not message.startswith(str(args.task)):
+            message = f"{args.task}: {message}"
+        print(f"toppra-contact: error: {message}", file=sys.stderr)
         return EXIT_INPUT
 
 

@@ -68,7 +68,9 @@ def resolve_limit(value: np.ndarray | str | None, robot: Robot, what: str) -> np
     limit = np.asarray(value, dtype=float)
     if limit.shape != (robot.nq,):
         locked = f" ({', '.join(robot.locked_joints)} locked)" if robot.locked_joints else ""
-        raise TaskError(f"[limits] {what} has {limit.size} values for a robot with {robot.nq} joints{locked}")
+        raise TaskError(
+            f"[limits] {what} has {limit.size} values for a robot with {robot.nq} joints{locked}: give one per joint"
+        )
     return limit
 
 
@@ -93,8 +95,9 @@ class JointAccelerationConstraint(ContactTorqueConstraint):
         self,
         acceleration_limit: Sequence[float] | np.ndarray,
         discretization_scheme: DiscretizationType = DiscretizationType.Interpolation,
+        midpoints: bool = True,
     ) -> None:
-        super().__init__(acceleration_limit, constant_force(0.0), discretization_scheme)
+        super().__init__(acceleration_limit, constant_force(0.0), discretization_scheme, midpoints)
         self._format_string = f"    Joint acceleration limit: {self.torque_limit.tolist()}\n"
 
     def laws(self, path: JointPath) -> list:

@@ -15,6 +15,7 @@ from __future__ import annotations
 from typing import Literal, NamedTuple, Sequence
 
 import numpy as np
+from scipy.optimize import minimize_scalar
 from toppra.interpolator import AbstractGeometricPath
 
 from .exceptions import GeometryError
@@ -27,6 +28,12 @@ Side = Literal["left", "right"]
 PROJECTION_TOLERANCE = 1e-3
 #: Samples per free segment on which phi > 0 (4.1, 4.3) is checked.
 FREE_CHECK_SAMPLES = 2000
+#: A free segment may dip this far (m) into a surface and still count as free: the
+#: rounding of positions is about 1e-16 m, which phi = 0 at a tangent end cannot beat.
+FREE_DEPTH_TOLERANCE = 1e-12
+#: Shortest piece of path (m): below a micron, toppra's fixed margin of 1e-8 on
+#: sd^2 per grid step, not the torque limits, would decide the motion.
+MIN_SEGMENT_LENGTH = 1e-6
 
 
 class ContourPath(AbstractGeometricPath):
@@ -105,17 +112,54 @@ def _on_surface(surface: Surface, point: np.ndarray, name: str) -> np.ndarray:
     return surface.project(point)
 
 
+def _signed_distance(surface: Surface, points: np.ndarray) -> np.ndarray:
+    """phi / |D|: the distance to the surface to first order, negative inside it."""
+    phi = surface.phi(points)
+    norm = np.linalg.norm(surface.gradient(points), axis=-1)
+    return np.where(norm > 0.0, phi / np.where(norm > 0.0, norm, 1.0), np.where(phi > 0.0, np.inf, -np.inf))
+
+
 def _check_free(path_piece: Segment, surface: Surface, name: str, what: str = "the surface") -> None:
-    """(4.1), (4.3): phi(P(s)) > 0 strictly inside a piece that must not touch ``surface``."""
-    s = np.linspace(path_piece.s_start, path_piece.s_end, FREE_CHECK_SAMPLES + 2)[1:-1]
-    phi = surface.phi(path_piece(s))
-    worst = int(np.argmin(phi))
-    if phi[worst] <= 0.0:
-        p = path_piece(s[worst])[0]
+    """(4.1), (4.3): P(s) stays out of ``surface`` strictly inside a piece that must not touch it.
+
+    Sampled evenly and, geometrically, ever closer to both ends (a line that
+    reaches the entry point from inside the surface is inside only near its
+    end), every sampled local minimum refined by a bounded scalar search; the
+    piece may not enter the surface by more than :data:`FREE_DEPTH_TOLERANCE`.
+    """
+    a, b = path_piece.s_start, path_piece.s_end
+    length = b - a
+    near = length * 0.5 ** np.arange(2, 41)
+    s = np.unique(np.concatenate([np.linspace(a, b, FREE_CHECK_SAMPLES + 2)[1:-1], a + near, b - near]))
+    s = s[(s > a) & (s < b)]
+    depth = _signed_distance(surface, path_piece(s))
+    worst = int(np.argmin(depth))
+    s_worst, d_worst = float(s[worst]), float(depth[worst])
+    minima = np.flatnonzero((depth[1:-1] <= depth[:-2]) & (depth[1:-1] <= depth[2:])) + 1
+    for j in minima[np.argsort(depth[minima])][:4]:
+        res = minimize_scalar(
+            lambda t: float(_signed_distance(surface, path_piece(s[j - 1] + t))[0]),
+            bounds=(0.0, s[j + 1] - s[j - 1]),
+            method="bounded",
+            options={"xatol": 1e-12 * length},
+        )
+        if res.fun < d_worst:
+            s_worst, d_worst = float(s[j - 1] + res.x), float(res.fun)
+    if d_worst < -FREE_DEPTH_TOLERANCE:
+        p = path_piece(s_worst)[0]
         raise GeometryError(
-            f"the {name} segment cuts through {what} at s = {s[worst]:.6g}, "
-            f"p = {np.round(p, 6).tolist()} (phi = {phi[worst]:.3g}): move the start/end point "
+            f"the {name} segment cuts through {what} at s = {s_worst:.6g}, "
+            f"p = {(np.round(p, 6) + 0.0).tolist()} (phi = {float(surface.phi(p)):.3g} < 0): move the start/end point "
             "or the entry/exit point, or use another approach"
+        )
+
+
+def _check_length(length: float, name: str, ends: str, fix: str) -> None:
+    """Every piece at least :data:`MIN_SEGMENT_LENGTH` long."""
+    if not length >= MIN_SEGMENT_LENGTH:
+        raise GeometryError(
+            f"the {name} segment ({ends}) is {length:.3g} m long, shorter than the "
+            f"{MIN_SEGMENT_LENGTH:g} m a piece of path needs: {fix}"
         )
 
 
@@ -138,8 +182,11 @@ def _free_piece(
     contact curves).
     """
     s_b = s_a + float(np.linalg.norm(p_b - p_a))
-    if s_b == s_a:
-        raise GeometryError(f"zero-length {name} segment at {np.round(p_a, 6).tolist()}: move its end points apart")
+    ends, fix = {
+        "approach": ("start to entry", "move the start point farther from the entry point"),
+        "retract": ("exit to end", "move the end point farther from the exit point"),
+    }.get(name, ("exit to the next entry", "move that exit and entry apart"))
+    _check_length(s_b - s_a, name, ends, fix)
     if tangent_a is None and tangent_b is None:
         return PolynomialSegment.line(p_a, p_b, s_a)
     if tangent_b is None:
@@ -177,7 +224,8 @@ def multi_contour_path(
             if not surface.phi(point) > 0.0:
                 raise GeometryError(
                     f"{name} point {np.round(point, 6).tolist()} is not in free space "
-                    f"(phi = {float(surface.phi(point)):.3g} <= 0): it must be off the surface, on its free side"
+                    f"(phi = {float(surface.phi(point)):.3g} <= 0, on or inside the surface): "
+                    "move it off the surface, to its free side"
                 )
     many = len(contacts) > 1
     tangent = approach == "quadratic"
@@ -190,9 +238,16 @@ def multi_contour_path(
         p1 = _on_surface(contact.surface, np.asarray(contact.entry, dtype=float), "entry" + label)
         p2 = _on_surface(contact.surface, np.asarray(contact.exit, dtype=float), "exit" + label)
         if np.linalg.norm(p2 - p1) == 0.0:
-            raise GeometryError(f"entry and exit{label} are the same point: the contact curve would be empty")
+            raise GeometryError(
+                f"entry and exit{label} are the same point: the contact curve would be empty; "
+                "move the exit point along the surface, away from the entry"
+            )
         s1 = s + float(np.linalg.norm(p1 - point))
         curve = contact.surface.contact_curve(p1, p2, contact.direction, s1)
+        sense = f", {contact.direction}" if contact.direction else ""
+        _check_length(
+            curve.length, f"contact{label}", f"entry to exit{sense}", "move the exit point farther from the entry point"
+        )
         arriving = curve(s1, 1)[0] if tangent else None
         name = "approach" if k == 0 else f"transfer {k}"
         segments += [_free_piece(name, point, s, p1, leaving, arriving), curve]

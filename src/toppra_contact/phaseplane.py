@@ -61,7 +61,7 @@ def _collocation(constraints) -> list:
 
 def max_velocity_curve(plan: ContourPlan, samples: int = DEFAULT_SAMPLES) -> list[MaxVelocityPiece]:
     """The maximum-velocity curve, piece by piece, with toppra's feasible sets."""
-    constraints = _collocation(plan.subproblems[0].instance.constraints)
+    constraints = _collocation(plan.subproblems[0].constraints)
     cartesian = plan.joint_path.cartesian
     breaks = cartesian.breakpoints
     lengths = np.diff(breaks)
@@ -90,7 +90,7 @@ def acceleration_bounds(plan: ContourPlan) -> tuple[np.ndarray, np.ndarray]:
         x = sub.sd**2
         n = sub.gridpoints.size - 1
         u_lo, u_hi = np.full(n, -np.inf), np.full(n, np.inf)
-        for con in _collocation(sub.instance.constraints):
+        for con in _collocation(sub.constraints):
             if not isinstance(con, LinearConstraint):
                 continue
             a, b, c, F, g, ubound, _ = con.compute_constraint_params(sub.instance.path, sub.gridpoints)

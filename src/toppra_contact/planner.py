@@ -18,12 +18,12 @@ from typing import Sequence
 
 import numpy as np
 import toppra
-from scipy.optimize import linprog
 from toppra.constraint import DiscretizationType
 
-from .constraint import ContactTorqueConstraint
+from .constraint import ContactTorqueConstraint, GridRows
 from .dynamics import ForceProfile
 from .exceptions import DynamicsError, SolverError, TaskError, ToppraContactError
+from .feasibility import asked, check_entries, check_holdable, check_solution, largest_force, rest_acceleration, tightest_spot
 from .forces import ContactLaw, contact_laws
 from .impact import ImpactWarning, Transition, entry_impulse, is_tangent
 from .kinematics import JointPath
@@ -31,6 +31,7 @@ from .limits import joint_limits, limit_constraints
 from .orientation import orientation_path
 from .path import ContactCurve, ContourPath, multi_contour_path
 from .placement import gridpoint_density
+from .scaling import TimeScaled, speed_scale
 from .task import Task, check_gridpoints
 from .trajectory import ContourPlan, SubProblem
 
@@ -40,6 +41,10 @@ KINK_TOLERANCE = 1e-8
 #: COARSE_GRIDPOINTS even ones (:mod:`.placement`): tf within 3e-4 of converged on the shipped tasks.
 DEFAULT_GRIDPOINTS = 2000
 COARSE_GRIDPOINTS = 200
+#: Every piece of the path gets at least this many grid intervals.
+MIN_INTERVALS_PER_PIECE = 2
+#: If TOPP-RA fails, it is tried again with rows below this fraction of the largest zeroed.
+DROP_TINY_ROWS = 1e-4
 
 
 def make_gridpoints(
@@ -50,12 +55,18 @@ def make_gridpoints(
     ``density`` is (s, rho): rho[k] > 0 on [s[k], s[k+1]], over the whole path
     (:func:`~toppra_contact.placement.gridpoint_density`); the gridpoints are then
     evenly spaced in its integral F(s). Each piece gets a number of intervals
-    proportional to its length (or its share of F), at least one, by the
-    largest-remainder rule so that the total is exact.
+    proportional to its length (or its share of F), and at least two: a piece
+    between two rest points with a single interval would have to be crossed at
+    zero speed (x = 0 at both ends of its only interval). The largest-remainder
+    rule makes the total exact.
     """
     pieces = len(breakpoints) - 1
-    if count < pieces + 1:
-        raise SolverError(f"gridpoints = {count} is too few for {pieces} path pieces")
+    least = MIN_INTERVALS_PER_PIECE * pieces + 1
+    if count < least:
+        raise SolverError(
+            f"gridpoints = {count} is too few for a path of {pieces} pieces: use at least {least} "
+            f"({MIN_INTERVALS_PER_PIECE} intervals per piece)"
+        )
     if density is None:
         weights = np.diff(breakpoints)
     else:
@@ -63,8 +74,8 @@ def make_gridpoints(
         F = np.concatenate([[0.0], np.cumsum(rho * np.diff(s_density))])
         F_breaks = np.interp(breakpoints, s_density, F)
         weights = np.diff(F_breaks)
-    share = (count - 1 - pieces) * weights / weights.sum()
-    intervals = 1 + np.floor(share).astype(int)
+    share = (count - least) * weights / weights.sum()
+    intervals = MIN_INTERVALS_PER_PIECE + np.floor(share).astype(int)
     remainder = count - 1 - intervals.sum()
     intervals[np.argsort(-(share - np.floor(share)))[:remainder]] += 1
     grid = []
@@ -93,84 +104,109 @@ def _transitions(joint: JointPath, cartesian: ContourPath) -> list[Transition]:
     return out
 
 
-def _at_rest(constraint: ContactTorqueConstraint, path: JointPath, s: float, side: str, cost, force_bounds=None):
-    """The LP over (sdd, f) at rest at s: minimise cost . (sdd, f) with T = a sdd + g - w f in its box.
+def _diagnose(
+    sub: SubProblem, path: JointPath, constraint: ContactTorqueConstraint, rows: GridRows | None
+) -> DynamicsError | SolverError:
+    """Turn a failed TOPP-RA instance into a clear error.
 
-    ``force_bounds`` defaults to the force band at s.
+    With ``rows`` (a requested force) the tool was checked holdable, able to
+    leave and to reach rest before (:func:`~toppra_contact.feasibility.check_holdable`);
+    with a force band that is checked here. Then an empty feasible set on an
+    interval, or an empty controllable set, means no speed profile on this
+    grid keeps the torques within their limits from there to the piece's end
+    (e.g. where the force can be held only while accelerating and the tool
+    would gather more speed than the path allows further on): a
+    :class:`DynamicsError`. Anything else is toppra failing: a :class:`SolverError`.
     """
-    terms = constraint.terms(path, path.evaluate([s], side), side)
-    a, g, w = terms.a[0], terms.g[0], terms.w[0]  # w: generalized contact force per newton
-    lo, hi = constraint.torque_limit[:, 0], constraint.torque_limit[:, 1]
-    A = np.vstack([np.column_stack([a, -w]), np.column_stack([-a, w])])
-    b = np.concatenate([hi - g, g - lo])
-    band = (float(terms.f_lo[0]), float(terms.f_hi[0])) if force_bounds is None else force_bounds
-    return linprog(cost, A_ub=A, b_ub=b, bounds=[(None, None), band], method="highs")
-
-
-def _largest_force(constraint: ContactTorqueConstraint, path: JointPath, s: float) -> float:
-    """Largest normal force the torque limits can hold at rest at s."""
-    res = _at_rest(constraint, path, s, "right", [0.0, -1.0], (0.0, None))
-    return float(res.x[1]) if res.status == 0 else 0.0
-
-
-def _rest_acceleration(constraint: ContactTorqueConstraint, path: JointPath, s: float, side: str, sense: float):
-    """Largest (sense = 1) or smallest (-1) path acceleration at rest at s, f in its band; None if none."""
-    res = _at_rest(constraint, path, s, side, [-sense, 0.0])
-    return float(res.x[0]) if res.status == 0 else None
-
-
-def _asked(terms) -> str:
-    least, most = float(terms.f_lo[0]), float(terms.f_hi[0])
-    return f"{least:g} N is asked" if least == most else f"at least {least:g} N (the band's min) is asked"
-
-
-def _diagnose(sub: SubProblem, path: JointPath, constraint: ContactTorqueConstraint) -> SolverError | DynamicsError:
-    """Turn a failed TOPP-RA instance into a clear error."""
+    grid = sub.gridpoints
     X = sub.feasible_sets()
-    bad = np.flatnonzero(np.isnan(X[:, 1]) | (X[:, 1] < 0))
-    if bad.size:
-        s = float(sub.gridpoints[bad[0]])
-        p = path.cartesian.evaluate([s], 0, "right")[0]
-        asked = _asked(constraint.terms(path, path.evaluate([s], "right"), "right"))
-        held = _largest_force(constraint, path, s)
-        return DynamicsError(
-            f"the torque limits cannot hold the path at s = {s:.6g}, p = {np.round(p, 6).tolist()}, "
-            f"even at rest: {asked}, at most {held:.4g} N can be held there; "
-            "lower the normal force or raise the torque limits"
-        )
-    # every sub-problem starts and ends at rest: the tool must be able to set off
-    # forwards (sdd > 0) at its start and to brake (sdd < 0) at its end
-    for s, side, sense, what in (
-        (float(sub.gridpoints[0]), "right", 1.0, "set off forwards from rest"),
-        (float(sub.gridpoints[-1]), "left", -1.0, "come to rest"),
-    ):
-        extreme = _rest_acceleration(constraint, path, s, side, sense)
-        if extreme is not None and sense * extreme < 1e-9:
-            p = path.cartesian.evaluate([s], 0, side)[0]
-            asked = _asked(constraint.terms(path, path.evaluate([s], side), side))
+    empty = np.flatnonzero(np.isnan(X[:, 1]) | (X[:, 1] < 0))
+    if rows is None:
+        if empty.size:
+            s = float(grid[empty[0]])
+            p = path.cartesian.evaluate([s], 0, "right")[0]
+            held = largest_force(constraint, path, s)
             return DynamicsError(
-                f"the tool cannot {what} at s = {s:.6g}, p = {np.round(p, 6).tolist()}: {asked} and "
-                f"the torque limits leave no path acceleration of that sign (at best sdd = {extreme:.3g}); "
-                "lower the normal force or the friction, or raise the torque limits"
+                f"the torque limits cannot hold the path at s = {s:.6g}, p = {(np.round(p, 6) + 0.0).tolist()}, "
+                f"even at rest: {asked(constraint.terms(path, path.evaluate([s], 'right'), 'right'))}, "
+                f"at most {max(held, 0.0):.6g} N can be held there; lower the normal force or raise the torque limits"
             )
-    where = ""
-    K = np.asarray(sub.controllable) if sub.controllable is not None else np.empty((0, 2))
-    empty = np.flatnonzero(np.isnan(K).any(axis=1)) if K.ndim == 2 else np.empty(0, int)
-    if empty.size:
-        # the backward pass empties the controllable set here: no speed at s lets the
-        # rest of the sub-problem be followed within the limits
-        s = float(sub.gridpoints[empty[-1]])
-        p = path.cartesian.evaluate([s], 0, "right")[0]
-        asked = _asked(constraint.terms(path, path.evaluate([s], "right"), "right"))
-        where = (
-            f": at s = {s:.6g}, p = {np.round(p, 6).tolist()}, no speed lets the rest be followed within the "
-            f"torque limits ({asked} there; lower the normal force or the friction, or raise the torque limits)"
+        # every sub-problem starts and ends at rest: the tool must be able to set off
+        # forwards (sdd > 0) at its start and to brake (sdd < 0) at its end
+        for s, side, sense, what in (
+            (float(grid[0]), "right", 1.0, "set off forwards from rest"),
+            (float(grid[-1]), "left", -1.0, "come to rest"),
+        ):
+            extreme = rest_acceleration(constraint, path, s, side, sense)
+            if extreme is not None and sense * extreme < 1e-9:
+                p = path.cartesian.evaluate([s], 0, side)[0]
+                return DynamicsError(
+                    f"the tool cannot {what} at s = {s:.6g}, p = {(np.round(p, 6) + 0.0).tolist()}: "
+                    f"{asked(constraint.terms(path, path.evaluate([s], side), side))} and the torque limits leave "
+                    f"no path acceleration of that sign (at best sdd = {extreme:.3g}); lower the normal force or "
+                    "the friction, or raise the torque limits"
+                )
+    tight = ""
+    if rows is not None:
+        margin, where = tightest_spot(path, rows)
+        if margin < 1e-3:
+            tight = (
+                f" The tightest spot is {where}, with {margin:.2g} of a joint's torque range to spare, "
+                "below what toppra's fixed margin (1e-8 on sd^2 per step) resolves."
+            )
+    K = sub.controllable
+    uncontrollable = np.flatnonzero(np.isnan(K).any(axis=1)) if K is not None else np.array([], int)
+    if empty.size or uncontrollable.size:
+        i = min(int(empty[0]) if empty.size else int(uncontrollable[-1]), grid.size - 2)
+        p = path.cartesian.evaluate([grid[i]], 0, "right")[0]
+        what = "no speed keeps the torques within their limits on" if empty.size else "no speed carries the tool on from"
+        return DynamicsError(
+            f"{what} the grid interval [{grid[i]:.6g}, {grid[i + 1]:.6g}] (p = {(np.round(p, 6) + 0.0).tolist()}) to the "
+            f"end of its piece at s = {grid[-1]:.6g}, though the tool can be held at rest everywhere: lower the "
+            "normal force or the friction, raise the torque limits or change the path there (or use more "
+            "gridpoints)." + tight
         )
     return SolverError(
-        f"TOPP-RA could not parameterize the path on [{sub.gridpoints[0]:.6g}, {sub.gridpoints[-1]:.6g}] "
-        f"with {sub.gridpoints.size} gridpoints ({sub.instance.problem_data.return_code}){where}; "
-        "if another gridpoint count fails the same way, the limits are too tight"
+        f"TOPP-RA found no parameterization of [{grid[0]:.6g}, {grid[-1]:.6g}] with {grid.size} gridpoints "
+        f"({sub.instance.problem_data.return_code.name}): try another gridpoint count." + tight
     )
+
+
+def _solve(
+    constraint: ContactTorqueConstraint, others: list, path: JointPath, grid: np.ndarray, timings: dict[str, float]
+) -> SubProblem:
+    """One rest-to-rest TOPP-RA instance: checked before, solved in scaled time, checked after.
+
+    For a requested force the rest margin is checked before TOPP-RA runs
+    (:mod:`.feasibility`); every constraint is handed to toppra time-scaled
+    (:mod:`.scaling`), and the solution is checked against the torque rows.
+    ``timings`` gets the constraints' evaluation (without new IK samples) and the solves.
+    """
+    ik, start = path.ik_seconds, time.perf_counter()
+    rows = constraint.grid_rows(path, grid) if constraint.box_rows(path, grid) else None
+    if rows is not None:
+        check_holdable(constraint, path, rows)
+        x_ref = speed_scale(rows.start.a)
+    else:
+        x_ref = speed_scale(constraint.box(constraint.grid_terms(path, grid).start).a)
+    failed = []
+    for drop in (0.0, DROP_TINY_ROWS):  # the second try only if the first fails (see scaling._drop_tiny)
+        scaled = [TimeScaled(c, x_ref, drop) for c in (constraint, *others)]
+        # toppra evaluates every constraint's coefficients on the grid here (the torque rows are kept)
+        instance = toppra.algorithm.TOPPRA(scaled, path, gridpoints=grid, solver_wrapper="seidel")
+        built = time.perf_counter()
+        timings["constraints"] += built - start - (path.ik_seconds - ik)  # new samples count as IK
+        _, sd, _, K = instance.compute_parameterization(0.0, 0.0, return_data=True)
+        start, ik = time.perf_counter(), path.ik_seconds
+        timings["solve"] += start - built
+        sub = SubProblem(grid, None if sd is None else sd * np.sqrt(x_ref), None if K is None else K * x_ref, instance, x_ref)
+        if sd is not None and np.all(np.isfinite(sd)):
+            break
+        failed.append(sub)
+    else:
+        raise _diagnose(failed[0], path, constraint, rows)
+    check_solution(constraint.compute_constraint_params(path, grid), grid, sub.sd)
+    return sub
 
 
 def plan_path(
@@ -213,6 +249,7 @@ def plan_path(
     kinks = [tr.s for tr in transitions if tr.rest]
     if not rest_at_kinks:
         transitions = [Transition(tr.s, tr.tangent, False) for tr in transitions]
+    check_entries(joint, transitions)
     constraint = ContactTorqueConstraint(torque_limit, laws, discretization)
     others = limit_constraints(velocity_limit, acceleration_limit, discretization)
     timings = dict.fromkeys(("inverse_kinematics", "constraints", "solve"), 0.0)
@@ -220,25 +257,16 @@ def plan_path(
     def solve(grid: np.ndarray) -> ContourPlan:
         """One TOPP-RA instance per piece between rest points (Theorem 4.1), on ``grid``."""
         cuts = [grid[0]] + [tr.s for tr in transitions if tr.rest] + [grid[-1]]
-        subproblems: list[SubProblem] = []
-        for a, b in zip(cuts[:-1], cuts[1:]):
-            sub_grid = grid[(grid >= a) & (grid <= b)]
-            sub_path = joint.restrict(a, b)
-            ik, start = joint.ik_seconds, time.perf_counter()
-            # toppra evaluates every constraint's coefficients on the grid here
-            instance = toppra.algorithm.TOPPRA(
-                [constraint, *others], sub_path, gridpoints=sub_grid, solver_wrapper="seidel"
-            )
-            built = time.perf_counter()
-            timings["constraints"] += built - start - (joint.ik_seconds - ik)  # new samples count as IK
-            _, sd, _, K = instance.compute_parameterization(0.0, 0.0, return_data=True)
-            timings["solve"] += time.perf_counter() - built
-            sub = SubProblem(sub_grid, sd, K, instance)
-            if sd is None or not np.all(np.isfinite(sd)):
-                raise _diagnose(sub, sub_path, constraint)
-            subproblems.append(sub)
+        subproblems = [
+            _solve(constraint, others, joint.restrict(a, b), grid[(grid >= a) & (grid <= b)], timings)
+            for a, b in zip(cuts[:-1], cuts[1:])
+        ]
         sd_all = np.concatenate([subproblems[0].sd] + [sub.sd[1:] for sub in subproblems[1:]])
-        return ContourPlan(joint, laws, constraint.torque_limit, grid, sd_all, transitions, subproblems)
+        plan = ContourPlan(joint, laws, constraint.torque_limit, grid, sd_all, transitions, subproblems)
+        with np.errstate(divide="ignore"):
+            if not np.isfinite(plan.tf):  # some interval crossed at zero speed: a bug, never a plan
+                raise SolverError(f"the plan would take forever (tf = {plan.tf}); try another gridpoint count")
+        return plan
 
     breakpoints = cartesian.breakpoints
     if gridpoints is None:
@@ -294,7 +322,9 @@ def plan_contour(task: Task, gridpoints: int | None = None, rest_at_kinks: bool 
     q_guess = robot.q_reference if task.q0 is None else task.q0
     if q_guess.shape != (robot.nq,):
         locked = f" ({', '.join(robot.locked_joints)} locked)" if robot.locked_joints else ""
-        raise TaskError(f"[robot] q0 has {q_guess.size} values for a robot with {robot.nq} joints{locked}")
+        raise TaskError(
+            f"[robot] q0 has {q_guess.size} values for a robot with {robot.nq} joints{locked}: give one per joint"
+        )
     curves = [ContactCurve(c.surface, c.entry, c.exit, c.direction) for c in task.contacts]
     cartesian = multi_contour_path(task.start, curves, task.end, task.approach)
     orientation = None

@@ -15,13 +15,37 @@ carried rigidly by the last link.
 
 from __future__ import annotations
 
+import os
+import sys
+import tempfile
+from contextlib import contextmanager
 from pathlib import Path
-from typing import Sequence
+from typing import Callable, Iterator, Sequence
 
 import numpy as np
 import pinocchio as pin
 
 from .exceptions import RobotError
+
+
+@contextmanager
+def _native_stderr() -> Iterator[Callable[[], list[str]]]:
+    """Capture what C++ code writes on file descriptor 2 (urdfdom's parse errors).
+
+    Yields a function that returns the captured lines once the block has ended.
+    """
+    sys.stderr.flush()
+    saved = os.dup(2)
+    with tempfile.TemporaryFile(mode="w+b") as sink:
+        os.dup2(sink.fileno(), 2)
+        lines: list[str] = []
+        try:
+            yield lambda: lines
+        finally:
+            os.dup2(saved, 2)
+            os.close(saved)
+            sink.seek(0)
+            lines.extend(sink.read().decode(errors="replace").splitlines())
 
 CONTACT_FRAME = "toppra_contact_point"
 
@@ -53,7 +77,7 @@ class Robot:
     ) -> None:
         if not model.existFrame(frame):
             known = ", ".join(f.name for f in model.frames if f.name != "universe")
-            raise RobotError(f"{name}: no frame named '{frame}'; frames are: {known}")
+            raise RobotError(f"{name}: no frame named '{frame}'; set [robot] frame to one of: {known}")
         reference = pin.neutral(model) if reference is None else np.asarray(reference, dtype=float)
         if reference.shape != (model.nq,):
             raise RobotError(f"{name}: reference configuration has {reference.size} values, the model nq = {model.nq}")
@@ -117,20 +141,26 @@ class Robot:
         """
         urdf = Path(urdf)
         if not urdf.is_file():
-            raise RobotError(f"URDF file not found: {urdf}")
+            raise RobotError(f"URDF file not found: {urdf} ([robot] urdf is relative to the task file)")
         visual = collision = None
-        try:
-            if package_dirs is None:
-                model = pin.buildModelFromUrdf(str(urdf))
-            else:
-                for d in package_dirs:
-                    if not Path(d).is_dir():
-                        raise RobotError(f"package directory not found: {d}")
-                model, collision, visual = pin.buildModelsFromUrdf(
-                    str(urdf), package_dirs=[str(d) for d in package_dirs]
-                )
-        except (RuntimeError, ValueError) as exc:
-            raise RobotError(f"cannot load URDF {urdf}: {exc}".splitlines()[0]) from None
+        for d in package_dirs or ():
+            if not Path(d).is_dir():
+                raise RobotError(f"package directory not found: {d}")
+        error = None
+        with _native_stderr() as complaints:
+            try:
+                if package_dirs is None:
+                    model = pin.buildModelFromUrdf(str(urdf))
+                else:
+                    model, collision, visual = pin.buildModelsFromUrdf(
+                        str(urdf), package_dirs=[str(d) for d in package_dirs]
+                    )
+            except (RuntimeError, ValueError) as exc:
+                error = exc
+        if error is not None:
+            # the URDF parser explains itself on the process's stderr, several lines: keep the first
+            why = next((x.strip().removeprefix("Error:").strip() for x in complaints() if x.strip()), str(error))
+            raise RobotError(f"cannot load URDF {urdf}: {why}; fix the file or give another one".splitlines()[0]) from None
         return cls(model, frame, tool_offset, urdf.name, None, visual, collision)
 
     @classmethod
@@ -154,7 +184,9 @@ class Robot:
         loader = robots_loader.ROBOTS.get(robot_name)
         if loader is None:
             known = ", ".join(sorted(robots_loader.ROBOTS))
-            raise RobotError(f"example-robot-data has no robot '{robot_name}'; known: {known}")
+            raise RobotError(
+                f"example-robot-data has no robot '{robot_name}': set [robot] example_robot_data to one of {known}"
+            )
         plain = (
             loader.__init__ is RobotLoader.__init__ and loader.urdf_filename and not loader.sdf_filename
             and not loader.free_flyer

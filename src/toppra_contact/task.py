@@ -21,9 +21,11 @@ from .forces import ForceBand, ForceTable, NormalForce
 from .orientation import ORIENTATIONS
 from .surfaces import SURFACES, Surface
 
-#: Gridpoint counts accepted by the planner.
+#: Gridpoint counts accepted by the planner: every count in between is tested on both
+#: paper cases (tests/test_gridpoints.py). Beyond 50000, toppra's fixed margin of 1e-8 on
+#: sd^2 per grid step costs more time than the finer grid gains.
 MIN_GRIDPOINTS = 10
-MAX_GRIDPOINTS = 100_000
+MAX_GRIDPOINTS = 50_000
 
 # section -> key -> (required, kind); kinds: "vec3", "vec", "number", "int", "str", "force", "table",
 # "bool", "strlist", "limit" (a list of numbers or the string "urdf")
@@ -367,7 +369,9 @@ def parse_task(data: dict[str, Any], source: Path | None = None) -> Task:
 
 
 def check_gridpoints(n: int, where: str = "gridpoints") -> None:
-    """Raise a TaskError unless MIN_GRIDPOINTS <= n <= MAX_GRIDPOINTS."""
+    """Raise a TaskError unless n is an integer with MIN_GRIDPOINTS <= n <= MAX_GRIDPOINTS."""
+    if isinstance(n, bool) or not isinstance(n, (int, np.integer)):
+        raise TaskError(f"{where} = {n!r} must be an integer")
     if not MIN_GRIDPOINTS <= n <= MAX_GRIDPOINTS:
         raise TaskError(f"{where} = {n} is out of range: use {MIN_GRIDPOINTS} to {MAX_GRIDPOINTS}")
 
@@ -378,7 +382,7 @@ def load_task(path: str | Path) -> Task:
     try:
         text = path.read_text()
     except OSError as exc:
-        raise TaskError(f"cannot read task file {path}: {exc.strerror}") from None
+        raise TaskError(f"{path}: cannot read the task file: {exc.strerror}") from None
     try:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:

@@ -33,16 +33,24 @@ class SubProblem:
         sd: Path velocities at the gridpoints.
         controllable: toppra's controllable sets K (N+1, 2) of squared velocities.
         instance: The toppra algorithm instance (for feasible sets and inspection).
+        x_ref: The instance works in sd^2 / x_ref (:mod:`~toppra_contact.scaling`);
+            everything here is in physical units.
     """
 
     gridpoints: np.ndarray
     sd: np.ndarray
     controllable: np.ndarray
     instance: Any = field(repr=False)
+    x_ref: float = 1.0
+
+    @property
+    def constraints(self) -> list:
+        """The instance's constraints in physical units (its time scaling unwrapped)."""
+        return [getattr(c, "constraint", c) for c in self.instance.constraints]
 
     def feasible_sets(self) -> np.ndarray:
         """Feasible squared velocities X (N+1, 2): the maximum-velocity curve is X[:, 1]."""
-        return self.instance.compute_feasible_sets()
+        return self.instance.compute_feasible_sets() * self.x_ref
 
 
 @dataclass

@@ -1,0 +1,351 @@
+"""Every kind of bad input gets one clear line on stderr and exit status 2, through the command line.
+
+Each case changes one thing in the paper's Case 1 task (or Case 2 where the
+quadratic approach matters) and checks: status 2, exactly one line on stderr,
+no traceback, the task file named, the error's class, what is wrong and where
+(key, or s and point), and a hint of what to do. Most cases call the console
+entry point ``main`` in-process (the same argument parsing and error printing
+as the installed ``toppra-contact``); a few run the real executable in a
+subprocess, e.g. the malformed URDF, whose parser writes on the process's own
+stderr.
+"""
+
+from __future__ import annotations
+
+import math
+import subprocess
+import sys
+import tomllib
+
+import numpy as np
+import pytest
+
+from toppra_contact import DynamicsError, GeometryError, KinematicsError, RobotError, SolverError, TaskError
+from toppra_contact.cli import main
+from toppra_contact.task import MAX_GRIDPOINTS, MIN_GRIDPOINTS
+
+from .conftest import SIGMA
+
+DROP = object()
+BASE = tomllib.loads((SIGMA / "case1.toml").read_text())
+CENTER, RADIUS = np.array([0.0, 1.5, 0.0]), 0.5
+THETA1 = math.atan2(1.0173 - 1.5, 0.1303)  # the paper's entry angle
+
+
+def on_circle(theta: float, radius: float = RADIUS) -> list[float]:
+    return (CENTER + radius * np.array([math.cos(theta), math.sin(theta), 0.0])).tolist()
+
+
+def toml_value(value) -> str:
+    if isinstance(value, str):
+        return '"' + value + '"'
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, float) and math.isnan(value):
+        return "nan"
+    if isinstance(value, float) and math.isinf(value):
+        return "inf" if value > 0 else "-inf"
+    if isinstance(value, list):
+        return "[" + ", ".join(toml_value(v) for v in value) + "]"
+    return repr(value)
+
+
+def write_task(directory, changes=None, base=BASE, raw=""):
+    """Case 1 with ``changes`` {(section, key): value or DROP} ({section: DROP} drops a section)."""
+    data = {section: dict(keys) for section, keys in base.items()}
+    data["robot"]["urdf"] = str(SIGMA / "sigma.urdf")
+    for where, value in (changes or {}).items():
+        if isinstance(where, str):
+            data.pop(where) if value is DROP else data.setdefault(where, {})
+            continue
+        section, key = where
+        if value is DROP:
+            data[section].pop(key)
+        else:
+            data.setdefault(section, {})[key] = value
+    text = "\n".join(
+        f"[{section}]\n" + "\n".join(f"{key} = {toml_value(v)}" for key, v in keys.items())
+        for section, keys in data.items()
+    )
+    path = directory / "task.toml"
+    path.write_text(text + "\n" + raw)
+    return path
+
+
+def run_main(capsys, *args) -> tuple[int, list[str]]:
+    code = main([str(a) for a in args])
+    err = capsys.readouterr().err
+    return code, err.strip().splitlines()
+
+
+def assert_one_line(code, lines, task, *fragments):
+    assert code == 2
+    assert len(lines) == 1, lines
+    line = lines[0]
+    assert line.startswith(f"toppra-contact: error: {task}: "), line
+    for fragment in fragments:
+        # a tuple: any one of them (where rounding decides which of two true statements comes first)
+        assert any(f in line for f in fragment) if isinstance(fragment, tuple) else fragment in line, (fragment, line)
+
+
+CASE2 = tomllib.loads((SIGMA / "case2.toml").read_text())
+
+# (id, changes, fragments that must all appear: what is wrong, where, what to do)
+TASK_FILE_CASES = [
+    ("missing section", {"contact": DROP}, ["missing section [contact]"]),
+    ("missing key", {("path", "start"): DROP}, ["[path]: missing key 'start'"]),
+    ("unknown key lists known keys", {("surface", "colour"): 3}, ["[surface]: unknown key(s) ['colour']", "known: ['axis', 'center', 'inside', 'kind', 'normal', 'point', 'radius']"]),
+    ("unknown section", {"extras": {}, ("extras", "x"): 1}, ["unknown section(s) ['extras']", "known:"]),
+    ("wrong type: string for a number", {("surface", "radius"): "big"}, ["[surface] radius", "expected a number"]),
+    ("wrong type: number for a point", {("path", "start"): 3}, ["[path] start", "expected a list of numbers"]),
+    ("wrong type: float gridpoints", {("solver", "gridpoints"): 1.5}, ["[solver] gridpoints", "expected an integer"]),
+    ("wrong type: bool force", {("contact", "normal_force"): True}, ["[contact] normal_force", "expected newtons, a table"]),
+    ("wrong shape: 2-D point", {("path", "entry"): [0.1, 1.0]}, ["[path] entry", "expected 3 numbers"]),
+    ("wrong shape: torque per joint", {("limits", "torque"): [1.0, 1.0, 1.0]}, ["[limits] torque has 3 values for a robot with 2 joints", "give one per joint"]),
+    ("wrong shape: q0 per joint", {("robot", "q0"): [0.0]}, ["[robot] q0 has 1 values for a robot with 2 joints", "give one per joint"]),
+    ("nested list", {("path", "start"): [[0.4], 0.8, 0.0]}, ["[path] start", "expected a number"]),
+    ("NaN radius", {("surface", "radius"): float("nan")}, ["[surface] radius", "not a finite number"]),
+    ("NaN coordinate", {("path", "exit"): [float("nan"), 1.0, 0.0]}, ["[path] exit", "not a finite number"]),
+    ("infinite torque", {("limits", "torque"): [float("inf"), 1.0]}, ["[limits] torque", "not a finite number"]),
+    ("unknown surface kind", {("surface", "kind"): "torus"}, ["kind 'torus' is unknown", "known: ['cylinder', 'plane', 'sphere']"]),
+    ("unknown approach", {("path", "approach"): "spline"}, ["[path] approach = 'spline' is unknown", "['line', 'quadratic']"]),
+    ("unknown direction", {("path", "direction"): "up"}, ["[path] direction = 'up' is unknown", "['ccw', 'cw']"]),
+    ("both robot sources", {("robot", "example_robot_data"): "ur5"}, ["exactly one of 'urdf' or 'example_robot_data'"]),
+    ("no robot source", {("robot", "urdf"): DROP}, ["exactly one of 'urdf' or 'example_robot_data'"]),
+    ("negative force", {("contact", "normal_force"): -1.0}, ["normal_force = -1.0 is negative", "the surface can only push"]),
+    ("zero torque limit", {("limits", "torque"): [1.0, 0.0]}, ["[limits] torque must be positive for every joint, got [1.0, 0.0]"]),
+    ("negative torque limit", {("limits", "torque"): [-1.0, 1.0]}, ["[limits] torque", "positive"]),
+    ("empty torque list", {("limits", "torque"): []}, ["[limits] torque has 0 values for a robot with 2 joints"]),
+    ("zero radius", {("surface", "radius"): 0.0}, ["[surface]: cylinder radius must be positive, got 0.0"]),
+    ("zero axis", {("surface", "axis"): [0.0, 0.0, 0.0]}, ["[surface]", "axis must be a non-zero vector"]),
+    ("too few gridpoints", {("solver", "gridpoints"): MIN_GRIDPOINTS - 1}, [f"gridpoints = {MIN_GRIDPOINTS - 1} is out of range", f"use {MIN_GRIDPOINTS} to {MAX_GRIDPOINTS}"]),
+    ("one gridpoint", {("solver", "gridpoints"): 1}, ["gridpoints = 1 is out of range"]),
+    ("too many gridpoints", {("solver", "gridpoints"): MAX_GRIDPOINTS + 1}, [f"gridpoints = {MAX_GRIDPOINTS + 1} is out of range"]),
+]
+
+
+@pytest.mark.parametrize("changes, fragments", [c[1:] for c in TASK_FILE_CASES], ids=[c[0] for c in TASK_FILE_CASES])
+def test_task_file_errors(tmp_path, capsys, changes, fragments):
+    task = write_task(tmp_path, changes)
+    assert_one_line(*run_main(capsys, "plan", task), task, *fragments)
+
+
+def test_not_toml(tmp_path, capsys):
+    task = tmp_path / "task.toml"
+    task.write_text("[robot\nurdf = 1\n")
+    assert_one_line(*run_main(capsys, "plan", task), task, "not valid TOML", "line 1")
+
+
+def test_missing_task_file(tmp_path, capsys):
+    task = tmp_path / "nope.toml"
+    assert_one_line(*run_main(capsys, "plan", task), task, "cannot read the task file", "No such file")
+
+
+def test_duplicate_key_is_bad_toml(tmp_path, capsys):
+    task = write_task(tmp_path, raw='[robot]\nframe = "tool"\n')
+    assert_one_line(*run_main(capsys, "plan", task), task, "not valid TOML")
+
+
+@pytest.mark.parametrize("n", [MIN_GRIDPOINTS - 1, MAX_GRIDPOINTS + 1])
+def test_gridpoints_option_out_of_range(tmp_path, capsys, n):
+    task = write_task(tmp_path)
+    assert_one_line(*run_main(capsys, "plan", task, "--gridpoints", n), task, f"gridpoints = {n} is out of range")
+
+
+def test_gridpoints_option_not_an_integer(tmp_path, capsys):
+    with pytest.raises(SystemExit) as exc:
+        main(["plan", str(write_task(tmp_path)), "--gridpoints", "many"])
+    assert exc.value.code == 2
+    lines = capsys.readouterr().err.strip().splitlines()
+    assert len(lines) == 1 and "--gridpoints" in lines[0] and "invalid int value" in lines[0]
+
+
+ROBOT_CASES = [
+    ("URDF not found", {("robot", "urdf"): "missing.urdf"}, ["URDF file not found", "missing.urdf", "relative to the task file"]),
+    ("unknown frame lists frames", {("robot", "frame"): "nozzle"}, ["no frame named 'nozzle'", "set [robot] frame to one of", "tool"]),
+    ("unknown example-robot-data robot", {("robot", "urdf"): DROP, ("robot", "example_robot_data"): "no_such_robot"}, ["example-robot-data has no robot 'no_such_robot'", "ur5"]),
+]
+
+
+@pytest.mark.parametrize("changes, fragments", [c[1:] for c in ROBOT_CASES], ids=[c[0] for c in ROBOT_CASES])
+def test_robot_errors(tmp_path, capsys, changes, fragments):
+    task = write_task(tmp_path, changes)
+    assert_one_line(*run_main(capsys, "plan", task), task, *fragments)
+
+
+CLI = [sys.executable, "-m", "toppra_contact.cli"]
+
+
+@pytest.mark.parametrize(
+    "urdf, fragment",
+    [
+        ('<robot name="x"><link name="a"/><joint name="j" type="revolute"><parent link="a"/>'
+         '<child link="b"/></joint></robot>', "Joint [j] is of type REVOLUTE but it does not specify limits"),
+        ("this is not XML <<<", "XML_ERROR_PARSING"),
+    ],
+    ids=["invalid URDF", "not XML"],
+)
+def test_malformed_urdf_in_a_real_process(tmp_path, urdf, fragment):
+    """The URDF parser writes several lines on the process's stderr; the CLI keeps one line."""
+    (tmp_path / "bad.urdf").write_text(urdf)
+    task = write_task(tmp_path, {("robot", "urdf"): "bad.urdf"})
+    res = subprocess.run(CLI + ["plan", str(task)], capture_output=True, text=True)
+    assert res.returncode == 2 and "Traceback" not in res.stderr
+    lines = res.stderr.strip().splitlines()
+    assert len(lines) == 1, lines
+    assert lines[0].startswith(f"toppra-contact: error: {task}: cannot load URDF") and fragment in lines[0]
+    assert "fix the file" in lines[0]
+
+
+def _paper_point(theta, radius=RADIUS):
+    return on_circle(theta, radius)
+
+
+GEOMETRY_CASES = [
+    ("start inside the surface", {("path", "start"): [0.0, 1.4, 0.0], ("path", "end"): [0.4, 0.8, 0.0]},
+     ["start point [0.0, 1.4, 0.0] is not in free space", "move it off the surface"]),
+    ("end inside the surface", {("path", "end"): [0.1, 1.5, 0.0]}, ["end point [0.1, 1.5, 0.0] is not in free space"]),
+    ("start on the surface (entry at the start)", {("path", "start"): _paper_point(THETA1), ("path", "end"): [0.4, 0.8, 0.0]},
+     # phi(start) is 0 up to rounding: either it counts as on the surface or the approach is 0 m long
+     [("start point [0.130306, 1.017278, 0.0] is not in free space", "the approach segment (start to entry) is"),
+      ("move it off the surface", "move the start point farther from the entry point")]),
+    ("entry off the surface", {("path", "entry"): [0.1303, 1.05, 0.0]}, ["entry point [0.1303, 1.05, 0.0] is 0.0315 m from the surface", "put it on the surface"]),
+    ("exit off the surface", {("path", "exit"): [0.3716, 1.2, 0.0]}, ["exit point", "from the surface", "put it on the surface"]),
+    ("entry equal to exit", {("path", "exit"): [0.1303, 1.0173, 0.0]}, ["entry and exit are the same point", "move the exit point"]),
+    ("free segment cuts through the surface", {("path", "entry"): _paper_point(THETA1 + math.pi)},
+     ["the approach segment cuts through the surface at s =", "p = [", "(phi = ", "move the start/end point"]),
+    ("approach too short", {("path", "start"): _paper_point(THETA1, RADIUS + 5e-7), ("path", "end"): [0.4, 0.8, 0.0]},
+     ["the approach segment (start to entry) is 5e-07 m long, shorter than the 1e-06 m"]),
+    ("contact arc too short", {("path", "exit"): _paper_point(THETA1 + 1e-6)},
+     ["the contact segment (entry to exit, ccw) is 5e-07 m long", "move the exit point farther from the entry point"]),
+    ("retract too short", {("path", "exit"): [0.3716, 1.1654, 0.0], ("path", "end"): _paper_point(math.atan2(1.1654 - 1.5, 0.3716), RADIUS + 2e-7)},
+     ["the retract segment (exit to end) is 2e-07 m long", "move the end point farther from the exit point"]),
+]
+
+
+@pytest.mark.parametrize("changes, fragments", [c[1:] for c in GEOMETRY_CASES], ids=[c[0] for c in GEOMETRY_CASES])
+def test_geometry_errors(tmp_path, capsys, changes, fragments):
+    task = write_task(tmp_path, changes)
+    assert_one_line(*run_main(capsys, "plan", task), task, *fragments)
+
+
+def test_quadratic_blend_that_cuts_through(tmp_path, capsys):
+    """A visible entry, but the tangent blend from (0.4, 1.6) bulges into the circle."""
+    task = write_task(tmp_path, {("path", "start"): [0.7, 1.5, 0.0], ("path", "end"): [0.4, 0.8, 0.0]}, base=CASE2)
+    assert_one_line(*run_main(capsys, "plan", task), task, "the approach segment cuts through the surface", "use another approach")
+
+
+KINEMATICS_CASES = [
+    ("point out of the robot's plane", {("path", "start"): [0.4, 0.8, 0.1], ("path", "end"): [0.4, 0.8, 0.0]},
+     ["the contact point cannot reach p = [0.4, 0.8, 0.1]", "misses it by 0.1", "move the start point"]),
+    ("beyond the URDF joint limits", {("surface", "center"): [12.0, 1.5, 0.0], ("path", "start"): [12.4, 0.8, 0.0],
+                                      ("path", "entry"): [12.1303, 1.0173, 0.0], ("path", "exit"): [12.3716, 1.1654, 0.0],
+                                      ("path", "end"): [12.4, 0.8, 0.0]},
+     ["at s = 0 joint 'x' would be at 12.4, outside its limits [-10, 10]", "move the path"]),
+]
+
+
+@pytest.mark.parametrize("changes, fragments", [c[1:] for c in KINEMATICS_CASES], ids=[c[0] for c in KINEMATICS_CASES])
+def test_kinematics_errors(tmp_path, capsys, changes, fragments):
+    task = write_task(tmp_path, changes)
+    assert_one_line(*run_main(capsys, "plan", task), task, *fragments)
+
+
+def held_at(theta, tau_x=1.0, tau_y=1.0):
+    """Largest force SIGMA holds at rest at angle theta: T = t u - f n in the box iff f <= tau_x|cos| + tau_y|sin|."""
+    return tau_x * abs(math.cos(theta)) + tau_y * abs(math.sin(theta))
+
+
+def test_force_the_limits_cannot_hold_says_where_and_how_much(tmp_path, capsys):
+    """At the entry (the circle's weakest point on this arc) at most |cos| + |sin| = 1.22606 N can be held."""
+    task = write_task(tmp_path, {("contact", "normal_force"): 1.3})
+    code, lines = run_main(capsys, "plan", task)
+    assert_one_line(code, lines, task, "cannot hold the path at s = 0.34633", "even at rest", "1.3 N is asked",
+                    "lower the normal force or raise the torque limits")
+    held = float(lines[0].split("at most ")[1].split(" N")[0])
+    p1 = np.array([0.1303, 1.0173, 0.0]) - CENTER
+    assert held == pytest.approx(held_at(math.atan2(p1[1], p1[0])), rel=1e-4)
+
+
+@pytest.mark.parametrize("base", [BASE, CASE2], ids=["line", "quadratic"])
+def test_force_exactly_at_the_holdable_limit_at_an_interior_point_is_not_traversable(tmp_path, capsys, base):
+    """cw from the paper's entry the arc passes theta = -pi/2, where |cos| + |sin| = 1 N exactly = the asked force.
+
+    There the limits hold the tool only at rest: the speed limit is zero, and
+    the error names that point, p = (0, 1, 0).
+    """
+    task = write_task(tmp_path, {("path", "direction"): "cw"}, base=base)
+    code, lines = run_main(capsys, "plan", task)
+    assert_one_line(code, lines, task, "the path is not traversable at s =", "p = [0.0, 1.0, 0.0]",
+                    "only at rest", "speed limit is zero", "1 N is asked, at most 1 N")
+
+
+def test_force_just_below_the_limit_at_that_point_plans(tmp_path, capsys):
+    task = write_task(tmp_path, {("path", "direction"): "cw", ("contact", "normal_force"): 0.99, ("solver", "gridpoints"): 400})
+    code, _ = run_main(capsys, "plan", task, "--json")
+    assert code == 0
+
+
+def test_a5_violated_at_entry(tmp_path, capsys):
+    """A cylinder about the x axis touching the robot's plane z = 0 along y = 0: there its normal is -z,
+    a direction the planar SIGMA cannot move in, so A(q) = D J M^-1 J^T D^T = 0 (A5)."""
+    task = write_task(tmp_path, {
+        ("surface", "center"): [0.0, 0.0, 0.5], ("surface", "axis"): [1.0, 0.0, 0.0],
+        ("path", "start"): [0.0, 0.5, 0.0], ("path", "entry"): [0.2, 0.0, 0.0],
+        ("path", "exit"): [0.6, 0.0, 0.0], ("path", "end"): [0.0, 0.5, 0.0],
+    })
+    assert_one_line(*run_main(capsys, "plan", task), task, "at the entry s = 0.538516, p = [0.2, 0.0, 0.0]",
+                    "A(q) = D J M^-1 J^T D^T =", "violates assumption A5", "choose another entry point or surface")
+
+
+def test_error_classes_through_the_api(tmp_path):
+    """The same mistakes raise the documented subclass of ToppraContactError."""
+    from toppra_contact import load_task, plan_contour
+
+    cases = [
+        ({("surface", "colour"): 3}, TaskError),
+        ({("robot", "frame"): "nozzle"}, RobotError),
+        ({("path", "exit"): [0.1303, 1.0173, 0.0]}, GeometryError),
+        ({("path", "start"): [0.4, 0.8, 0.1], ("path", "end"): [0.4, 0.8, 0.0]}, KinematicsError),
+        ({("contact", "normal_force"): 1.3}, DynamicsError),
+        ({("limits", "torque"): [1.0, 1.0, 1.0]}, TaskError),
+    ]
+    for changes, error in cases:
+        with pytest.raises(error):
+            plan_contour(load_task(write_task(tmp_path, changes)), 100)
+    with pytest.raises(SolverError, match="too few for a path of 3 pieces: use at least 7"):
+        from toppra_contact.planner import make_gridpoints
+
+        make_gridpoints(np.array([0.0, 1.0, 2.0, 3.0]), 6)
+
+
+def test_negative_or_nan_force_profile_through_the_api():
+    """A force profile (API) that goes negative or NaN is refused at the first s where it does."""
+    from toppra_contact import JointPath, Robot, contour_path, plan_path
+
+    from .test_path import CIRCLE, P0, P1, P2
+
+    joint = JointPath(Robot.from_urdf(SIGMA / "sigma.urdf", "tool"), contour_path(CIRCLE, P0, P1, P2))
+    for bad in (lambda s: 1.0 - 10.0 * (s - 0.35), lambda s: np.where(s > 0.5, np.nan, 1.0)):
+        with pytest.raises(TaskError, match=r"contact piece 1 asks for a normal force in .* at s = 0\.\d+: it must be >= 0"):
+            plan_path(joint, np.array([1.0, 1.0]), bad, 200)
+    with pytest.raises(DynamicsError, match="finite, increasing"):
+        plan_path(joint, np.array([1.0, np.inf]), lambda s: np.ones_like(s), 200)
+
+
+def test_surface_keys_of_another_kind_are_refused(tmp_path, capsys):
+    """A plane's 'normal' on a cylinder is an error, not ignored."""
+    task = write_task(tmp_path, {("surface", "normal"): [0.0, 0.0, 1.0]})
+    assert_one_line(*run_main(capsys, "plan", task), task, "[surface]: key(s) ['normal'] do not apply to kind = 'cylinder'")
+
+
+def test_real_executable_exit_status_and_one_line(tmp_path):
+    """The installed console script behaves as main(): a geometry and a dynamics error, status 2, one line."""
+    for changes, fragment in (
+        ({("path", "entry"): [0.1303, 1.05, 0.0]}, "entry point"),
+        ({("contact", "normal_force"): 2.0}, "at most 1.22606 N"),
+    ):
+        task = write_task(tmp_path, changes)
+        res = subprocess.run(CLI + ["plan", str(task)], capture_output=True, text=True)
+        lines = res.stderr.strip().splitlines()
+        assert res.returncode == 2 and len(lines) == 1 and fragment in lines[0] and res.stdout == ""
