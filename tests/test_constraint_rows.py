@@ -5,7 +5,8 @@ T = P' u + P'' x - f n on the contact piece (5.14)-(5.16), (5.19)-(5.21).
 P', P'' and n are written here from the task's geometry alone (lines, the
 quadratic blends through p0, p1 tangent to the arc, the arc theta(s)), not
 from the package's segments. Every block of every interpolation row must
-equal the closed form to 1e-12 (rounding of the trigonometry).
+equal the closed form to 1e-12 (rounding of the trigonometry), but the
+interpolated midpoint on the arc, within the quintic's error bound.
 """
 
 from __future__ import annotations
@@ -15,7 +16,7 @@ import pytest
 from scipy.optimize import linprog
 
 from toppra_contact import ContactTorqueConstraint, Cylinder, JointPath, Robot, constant_force, contour_path
-from toppra_contact.constraint import rest_margin
+from toppra_contact.rows import rest_margin
 from toppra_contact.planner import make_gridpoints
 from toppra_contact.scaling import TimeScaled
 
@@ -101,6 +102,7 @@ def test_every_interpolation_row_matches_the_closed_form(sigma, name):
     con = ContactTorqueConstraint(limit, constant_force(k["force"]))
     a, b, c, F, h, _, _ = con.compute_constraint_params(JointPath(sigma, cart), grid)
     np.testing.assert_array_equal(h, 1.0)  # |v| <= 1 with v = T / limit
+    r, f = k["radius"], k["force"]
     for i in range(grid.size - 1):
         d = grid[i + 1] - grid[i]
         a0, b0, c0 = torque_coefficients(pieces, on_grid, grid[i], "right", k["force"])
@@ -113,11 +115,20 @@ def test_every_interpolation_row_matches_the_closed_form(sigma, name):
         middle = (am + d * bm, bm, cm)  # T at the midpoint with x_m = x_i + delta u
         blocks += [tuple(m + 0.5 * (p - q) for m, p, q in zip(middle, blocks[0], blocks[1])),
                    tuple(m + 0.5 * (q - p) for m, p, q in zip(middle, blocks[0], blocks[1]))]
-        for j, (aa, bb, cc) in enumerate(blocks):
+        # the midpoint is interpolated by the quintic through six gridpoints of its piece: exact on the
+        # lines and quadratic blends, off by at most 0.021 d^6 max |6th derivative| on the arc (an even
+        # grid), where P' = t, P'' = -n / r and f n have sixth derivatives of size 1/r^6, 1/r^7, f/r^6
+        on_arc = on_grid[0] <= grid[i] < on_grid[1]
+
+        def bound(m6):
+            return 1e-12 + (0.021 * d**6 * m6 / limit if on_arc else 0.0)
+
+        tolerance = [(1e-12, 1e-12, 1e-12)] * 2 + [(bound(r**-6 + d * r**-7), bound(r**-7), bound(f * r**-6))] * 2
+        for j, ((aa, bb, cc), (ta, tb, tc)) in enumerate(zip(blocks, tolerance)):
             cols = slice(2 * j, 2 * j + 2)
-            np.testing.assert_allclose(a[i, cols], aa / limit, atol=1e-12)
-            np.testing.assert_allclose(b[i, cols], bb / limit, atol=1e-12)
-            np.testing.assert_allclose(c[i, cols], cc / limit, atol=1e-12)
+            assert np.all(np.abs(a[i, cols] - aa / limit) <= ta), (i, j)
+            assert np.all(np.abs(b[i, cols] - bb / limit) <= tb), (i, j)
+            assert np.all(np.abs(c[i, cols] - cc / limit) <= tc), (i, j)
 
 
 def test_bulge_rows_keep_the_quadratic_inside_the_box():
@@ -194,3 +205,29 @@ def test_plans_scale_exactly_with_the_limits(case, request):
         plan = plan_contour(scaled, 400)
         assert plan.tf * np.sqrt(k) == pytest.approx(reference, rel=1e-6)
         assert np.abs(plan.sample(3)["tau"]).max() <= k * (1 + 1e-6)
+
+
+def test_midpoint_weights_reproduce_polynomials_piece_by_piece():
+    """On an uneven grid cut into pieces of 1, 2, 3, 5 and 9 intervals, each piece's midpoints come
+    from its own gridpoints only: a polynomial of degree below the nodes a piece has is reproduced
+    to rounding, and another piece's values (here a jump) never leak in."""
+    from toppra_contact.rows import STENCIL, midpoint_weights
+
+    rng = np.random.default_rng(3)
+    sizes = [1, 2, 3, 5, 9]
+    cuts = np.concatenate([[0], np.cumsum(sizes)])
+    grid = np.cumsum(np.concatenate([[0.0], rng.uniform(0.5, 1.5, cuts[-1])]))
+    nodes, weights, at_end = midpoint_weights(grid, cuts)
+    mid = 0.5 * (grid[:-1] + grid[1:])
+    np.testing.assert_allclose(weights.sum(axis=1), 1.0, atol=1e-12)
+    for p, (lo, hi) in enumerate(zip(cuts[:-1], cuts[1:])):
+        degree = min(STENCIL, hi - lo + 1) - 1
+        coefficients = rng.normal(size=degree + 1)
+        jump = 100.0 * p  # a different offset on every piece: a node from a neighbour would show
+        values = np.polynomial.polynomial.polyval(grid, coefficients) + jump
+        rows = slice(lo, hi)
+        estimate = (weights[rows] * values[nodes[rows]]).sum(axis=1)
+        exact = np.polynomial.polynomial.polyval(mid[rows], coefficients) + jump
+        np.testing.assert_allclose(estimate, exact, rtol=1e-9, atol=1e-9)
+        assert np.all((nodes[rows] >= lo) & (nodes[rows] <= hi))
+        assert np.array_equal(at_end[rows], nodes[rows] == hi)

@@ -26,16 +26,11 @@ again a canonical linear constraint in (u, x), which toppra's seidel solver
 handles, and the torque limits stay exact.
 
 Between two gridpoints toppra's interpolation scheme holds u constant and
-x linear, but T(s) is not linear in s: checked only at the interval's ends,
-a torque can overshoot its limit inside by O(delta^2) (1e-5 of the limit at 50
-gridpoints on the paper's arc, 5e-3 at 10). For a requested force each
-interval therefore also gets its midpoint m: with e = T_m - (T_0 + T_1)/2 the
-bulge of the quadratic through the three values, that quadratic stays in the
-box iff T_0 + e and T_1 + e do too (its extremum exceeds max(T_0, T_1) by at
-most max(e, 0), and falls below min(T_0, T_1) by at most max(-e, 0)). These
-rows are linear in (u, x); what is left inside an interval is the cubic
-remainder, O(delta^3). (A force band's eliminated rows pair joints by the sign
-of w, which may change inside an interval; they keep the two-block rows.)
+x linear, but T(s) is not linear in s: for a requested force each interval
+also gets rows that keep the quadratic through T at its ends and midpoint
+inside the box (:mod:`.rows`), so that what is left inside an interval is the
+cubic remainder, O(delta^3). (A force band's eliminated rows pair joints by the
+sign of w, which may change inside an interval; they keep the two-block rows.)
 
 The rows handed to toppra are normalized, v = (T - T_mid)/T_half with |v| <= 1
 (a band's rows divided by the largest T_half), so that its solver's absolute
@@ -55,6 +50,7 @@ from .exceptions import DynamicsError
 from .forces import ContactLaw, contact_laws, force_band, friction_at
 from .kinematics import JointPath, JointSamples
 from .path import Side
+from .rows import GridRows, Rows
 
 
 @dataclass
@@ -169,7 +165,7 @@ class ContactTorqueConstraint(LinearConstraint):
         #: The rows are of v = (T - torque_center) / torque_half, |v| <= 1.
         self.torque_center = limit.mean(axis=1)
         self.torque_half = 0.5 * (limit[:, 1] - limit[:, 0])
-        self._memo: tuple[JointPath, np.ndarray, GridTerms] | None = None
+        self._memo: dict | None = None
         self.force = force
         self.dof = limit.shape[0]
         self.identical = True
@@ -212,7 +208,7 @@ class ContactTorqueConstraint(LinearConstraint):
         if not any(law.chosen for law in self.laws(path)):
             return False
         t = self.grid_terms(path, gridpoints)
-        return any(np.any(x.f_hi > x.f_lo) for x in (t.start, t.end, t.mid))
+        return bool(np.any(t.start.f_hi > t.start.f_lo) or np.any(t.end.f_hi > t.end.f_lo))
 
     def box_rows(self, path: JointPath, gridpoints: np.ndarray) -> bool:
         """Whether the rows on this grid are the normalized box |v| <= 1 (a requested force everywhere)."""
@@ -236,48 +232,51 @@ class ContactTorqueConstraint(LinearConstraint):
         rows = self.box(terms)
         return rows.a, rows.b, rows.c, np.vstack([np.eye(self.dof), -np.eye(self.dof)]), np.ones(2 * self.dof)
 
-    def grid_terms(self, path: JointPath, gridpoints: np.ndarray) -> GridTerms:
-        """The terms at every gridpoint (both sides of breakpoints) and interval midpoint.
-
-        The last result is kept: the planner inspects the rows of a sub-problem
-        before toppra asks for them.
-        """
+    def _cached(self, path: JointPath, gridpoints: np.ndarray) -> dict:
+        """What was computed for this path and grid (the planner asks for the rows before toppra does)."""
         if path.dof != self.dof:
             raise DynamicsError(f"{self.dof} torque limits given for a robot with {path.dof} joints")
         gridpoints = np.asarray(gridpoints, dtype=float)
-        if self._memo is not None and self._memo[0] is path and np.array_equal(self._memo[1], gridpoints):
-            return self._memo[2]
+        memo = self._memo
+        if memo is None or memo["path"] is not path or not np.array_equal(memo["gridpoints"], gridpoints):
+            memo = self._memo = {"path": path, "gridpoints": gridpoints.copy()}
+        return memo
+
+    def grid_terms(self, path: JointPath, gridpoints: np.ndarray) -> GridTerms:
+        """The terms at every gridpoint, on both sides of breakpoints (kept for the same path and grid)."""
+        memo = self._cached(path, gridpoints)
+        if "terms" in memo:
+            return memo["terms"]
+        gridpoints = memo["gridpoints"]
         # start of each interval (and the last gridpoint) from inside the path's interval; interval
         # ends as left-hand limits, which differ from the starts only at breakpoints. One pass per side.
         inner = np.flatnonzero(np.isin(gridpoints[1:-1], path.cartesian.breakpoints))
         left_s = np.concatenate([gridpoints[1:-1][inner], gridpoints[-1:]])
-        left_samples = path.evaluate(left_s, "left")
-        left = self.terms(path, left_samples, "left")
+        left = self.terms(path, path.evaluate(left_s, "left"), "left")
         last = ContactTerms(*(x[-1:] for x in left.fields()))
-        right = path.evaluate(gridpoints[:-1], "right")
-        start = self.terms(path, right, "right").stack(last)
+        start = self.terms(path, path.evaluate(gridpoints[:-1], "right"), "right").stack(last)
         end = ContactTerms(*(x[1:].copy() for x in start.fields()))
         if inner.size:
             end.replace(inner, ContactTerms(*(x[:-1] for x in left.fields())))
-        # midpoints lie inside their interval, never on a breakpoint
-        mid_samples = path.evaluate(0.5 * (gridpoints[:-1] + gridpoints[1:]), "right")
-        terms = GridTerms(
-            gridpoints,
-            start,
-            end,
-            self.terms(path, mid_samples, "right"),
-            np.vstack([right.q, left_samples.q[-1:]]),
-            mid_samples.q,
-        )
-        self._memo = (path, gridpoints.copy(), terms)
-        return terms
+        cuts = np.concatenate([[0], inner + 1, [gridpoints.size - 1]])
+        memo["terms"] = GridTerms(gridpoints, start, end, cuts)
+        return memo["terms"]
 
     def grid_rows(self, path: JointPath, gridpoints: np.ndarray) -> GridRows:
-        """The normalized box rows on the grid (a requested force; a band's lower end otherwise)."""
-        t = self.grid_terms(path, gridpoints)
-        return GridRows(t.gridpoints, self.box(t.start), self.box(t.end), self.box(t.mid), t.q_start, t.q_mid)
+        """The normalized box rows on the grid, midpoints interpolated (a band's lower end for a band)."""
+        memo = self._cached(path, gridpoints)
+        if "rows" not in memo:
+            t = self.grid_terms(path, gridpoints)
+            memo["rows"] = GridRows.from_ends(t.gridpoints, self.box(t.start), self.box(t.end), t.cuts)
+        return memo["rows"]
 
     def compute_constraint_params(self, path: JointPath, gridpoints: np.ndarray, *args, **kwargs):
+        memo = self._cached(path, gridpoints)
+        if "params" not in memo:
+            memo["params"] = self._params(path, gridpoints)
+        return memo["params"]
+
+    def _params(self, path: JointPath, gridpoints: np.ndarray) -> tuple:
         terms = self.grid_terms(path, gridpoints)
         chosen = self.chooses_force(path, gridpoints)
         if self.discretization_type == DiscretizationType.Collocation:
@@ -315,105 +314,10 @@ class GridTerms:
         start: At s_i as the start of interval i (a right-hand limit), and at s_N
             as a left-hand limit; N + 1 samples.
         end: At s_i+1 as the end of interval i (a left-hand limit); N samples.
-        mid: At (s_i + s_i+1) / 2; N samples.
-        q_start, q_mid: Joint positions at the start and mid samples.
+        cuts: Indices of the gridpoints where path pieces meet, the grid's ends included.
     """
 
     gridpoints: np.ndarray
     start: ContactTerms
     end: ContactTerms
-    mid: ContactTerms
-    q_start: np.ndarray
-    q_mid: np.ndarray
-
-
-@dataclass
-class Rows:
-    """v = a u + b x + c at N samples, each of shape (N, nq)."""
-
-    a: np.ndarray
-    b: np.ndarray
-    c: np.ndarray
-
-    def __call__(self, u: np.ndarray, x: np.ndarray) -> np.ndarray:
-        """v for u, x of shape (N,)."""
-        return self.a * u[:, None] + self.b * x[:, None] + self.c
-
-
-@dataclass
-class GridRows:
-    """Normalized torque rows (|v| <= 1) of a grid s_0 < ... < s_N.
-
-    Attributes:
-        gridpoints: s_0 ... s_N.
-        start: At s_i as the start of interval i (a right-hand limit), and at s_N
-            as a left-hand limit; N + 1 samples.
-        end: At s_i+1 as the end of interval i (a left-hand limit); N samples.
-        mid: At (s_i + s_i+1) / 2; N samples.
-        q_start, q_mid: Joint positions at the start and mid samples.
-    """
-
-    gridpoints: np.ndarray
-    start: Rows
-    end: Rows
-    mid: Rows
-    q_start: np.ndarray
-    q_mid: np.ndarray
-
-    def interpolation(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """toppra's interpolation rows in (u_i, x_i), four blocks per interval, shape (N + 1, 4 nq).
-
-        Blocks: T_0 at s_i; T_1 at s_i+1 with x_i+1 = x_i + 2 delta u; and T_0 + e,
-        T_1 + e with the midpoint's T_m (x_m = x_i + delta u), e = T_m - (T_0 + T_1)/2.
-        The last row (no interval) repeats T_0 at s_N.
-        """
-        delta = np.diff(self.gridpoints)[:, None]
-        s, e, m = self.start, self.end, self.mid
-        first = (s.a[:-1], s.b[:-1], s.c[:-1])
-        second = (e.a + 2.0 * delta * e.b, e.b, e.c)
-        middle = (m.a + delta * m.b, m.b, m.c)
-        bulge_0 = tuple(mi + 0.5 * (fi - si) for mi, fi, si in zip(middle, first, second))
-        bulge_1 = tuple(mi + 0.5 * (si - fi) for mi, fi, si in zip(middle, first, second))
-        last = (s.a[-1:], s.b[-1:], s.c[-1:])
-        return tuple(
-            np.vstack([np.hstack(blocks), np.hstack([end] * 4)])
-            for blocks, end in zip(zip(first, second, bulge_0, bulge_1), last)
-        )
-
-    def rest_margin(self) -> np.ndarray:
-        """:func:`rest_margin` at the start samples, then at the end samples, then at the midpoints."""
-        a = np.vstack([self.start.a, self.end.a, self.mid.a])
-        c = np.vstack([self.start.c, self.end.c, self.mid.c])
-        return rest_margin(a, c)
-
-
-def rest_margin(a: np.ndarray, c: np.ndarray, sign: int = 0) -> np.ndarray:
-    r"""How far inside the box the torques can be at rest: :math:`\max_u \min_i (1 - |a_i u + c_i|)`.
-
-    For normalized rows (|v| <= 1) at x = 0, per sample (shape (N, nq) each);
-    ``sign`` = -1 or +1 restricts u to u <= 0 or u >= 0 (the deceleration that
-    ends at a rest point, the acceleration that leaves one). 1 is the centre
-    of the box; 0 means a single u (or only u = 0) keeps the torques in it, so
-    no speed (or no stop, no start) is possible; below 0 the limits cannot
-    hold the tool at all. Each joint's set of admissible u at level t is an
-    interval, and intervals on a line share a point iff every two of them do
-    (Helly in 1-D), the half-line of the sign included: so the margin is the
-    least over joints with a_i = 0 of 1 - |c_i|, over pairs of
-    1 - |c_i a_j - c_j a_i| / (|a_i| + |a_j|) (where their intervals, centres
-    -c/a and radii (1 - t)/|a|, just touch), and with a sign over joints of
-    1 - sign c_i sgn(a_i) (where an interval's end reaches u = 0).
-    """
-    margin = np.ones(a.shape[0])
-    fixed = a == 0.0
-    margin = np.minimum(margin, np.where(fixed, 1.0 - np.abs(c), 1.0).min(axis=1, initial=1.0))
-    n = a.shape[1]
-    for i in range(n):
-        for j in range(i + 1, n):
-            den = np.abs(a[:, i]) + np.abs(a[:, j])
-            num = np.abs(c[:, i] * a[:, j] - c[:, j] * a[:, i])
-            pair = np.where(den > 0.0, 1.0 - num / np.where(den > 0.0, den, 1.0), 1.0)
-            margin = np.minimum(margin, pair)
-    if sign:
-        reach = np.where(fixed, 1.0, 1.0 - sign * c * np.sign(a))
-        margin = np.minimum(margin, reach.min(axis=1, initial=1.0))
-    return margin
+    cuts: np.ndarray

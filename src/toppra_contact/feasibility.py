@@ -26,7 +26,8 @@ import pinocchio as pin
 from scipy.ndimage import maximum_filter1d
 from scipy.optimize import linprog, minimize_scalar
 
-from .constraint import ContactTorqueConstraint, GridRows, rest_margin
+from .constraint import ContactTorqueConstraint
+from .rows import GridRows, rest_margin
 from .exceptions import DynamicsError, SolverError
 from .impact import Transition, impact_gain
 from .kinematics import JointPath

@@ -20,7 +20,8 @@ import numpy as np
 import toppra
 from toppra.constraint import DiscretizationType
 
-from .constraint import ContactTorqueConstraint, GridRows
+from .constraint import ContactTorqueConstraint
+from .rows import GridRows
 from .dynamics import ForceProfile
 from .exceptions import DynamicsError, SolverError, TaskError, ToppraContactError
 from .feasibility import asked, check_entries, check_holdable, check_solution, largest_force, rest_acceleration, tightest_spot
@@ -180,7 +181,8 @@ def _solve(
     For a requested force the rest margin is checked before TOPP-RA runs
     (:mod:`.feasibility`); every constraint is handed to toppra time-scaled
     (:mod:`.scaling`), and the solution is checked against the torque rows.
-    ``timings`` gets the constraints' evaluation (without new IK samples) and the solves.
+    ``timings`` gets the constraints' evaluation (without new IK samples) and the solves
+    with the check of their result.
     """
     ik, start = path.ik_seconds, time.perf_counter()
     rows = constraint.grid_rows(path, grid) if constraint.box_rows(path, grid) else None
@@ -205,7 +207,8 @@ def _solve(
         failed.append(sub)
     else:
         raise _diagnose(failed[0], path, constraint, rows)
-    check_solution(constraint.compute_constraint_params(path, grid), grid, sub.sd)
+    check_solution(constraint.compute_constraint_params(path, grid), grid, sub.sd)  # the rows are kept
+    timings["solve"] += time.perf_counter() - start
     return sub
 
 
