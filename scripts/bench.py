@@ -34,15 +34,24 @@ the slope of the plan time between the two largest counts.
 (its own [solver] gridpoints, or the default) against a plan with ``--fine``
 gridpoints. Peak memory: tracemalloc's peak of Python and NumPy allocations in
 one extra (untimed) run of each, and the process's peak resident set.
+BLAS runs on one thread (``OPENBLAS_NUM_THREADS`` etc. default to 1 here): the
+matrices are small, and threads on a shared machine only add waiting and noise.
 """
 
 from __future__ import annotations
+
+import os
+
+# Both sides multiply small matrices (toppra's solver set-up, our checks): with BLAS threads on a
+# shared machine those calls wait on each other and their time varies tenfold between runs. One
+# thread for both, unless the caller sets otherwise; set before numpy is imported.
+for _variable in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_variable, "1")
 
 import argparse
 import gc
 import json
 import logging
-import os
 import platform
 import resource
 import statistics
@@ -234,7 +243,8 @@ def machine() -> dict[str, str]:
             versions[package] = metadata.version(package)
         except metadata.PackageNotFoundError:
             versions[package] = "not installed"
-    return {"nproc": str(os.cpu_count()), "cpu": cpu, "python": platform.python_version(), **versions}
+    threads = os.environ.get("OPENBLAS_NUM_THREADS", "default")
+    return {"nproc": str(os.cpu_count()), "cpu": cpu, "python": platform.python_version(), "blas_threads": threads, **versions}
 
 
 def table(results: dict, counts: list[int]) -> str:
@@ -291,7 +301,8 @@ def main(argv: list[str] | None = None) -> int:
         info = machine()
         print(
             f"machine: {info['nproc']} x {info['cpu']}, Python {info['python']}, toppra {info['toppra']}, "
-            f"pin {info['pin']}, numpy {info['numpy']}, example-robot-data {info['example-robot-data']}; "
+            f"pin {info['pin']}, numpy {info['numpy']}, example-robot-data {info['example-robot-data']}, "
+            f"BLAS threads {info['blas_threads']}; "
             f"peak RSS {resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024:.0f} MB"
         )
         print(table(results, counts))

@@ -49,7 +49,7 @@ from .dynamics import ForceProfile, contact_directions, free_torques, generalize
 from .exceptions import DynamicsError
 from .forces import ContactLaw, contact_laws, force_band, friction_at
 from .kinematics import JointPath, JointSamples
-from .path import Side
+from .path import Sides
 from .rows import GridRows, Rows
 
 
@@ -176,8 +176,8 @@ class ContactTorqueConstraint(LinearConstraint):
         """The contact law of each contact piece of the path."""
         return contact_laws(self.force, path.cartesian)
 
-    def terms(self, path: JointPath, samples: JointSamples, side: Side) -> ContactTerms:
-        """a, b, g, w and the force band at the samples (4.10 with friction)."""
+    def terms(self, path: JointPath, samples: JointSamples, side: Sides) -> ContactTerms:
+        """a, b, g, w and the force band at the samples (4.10 with friction), one-sided as ``side`` says."""
         robot = path.robot
         laws = self.laws(path)
         f_lo, f_hi = force_band(path.cartesian, laws, samples.s, side)
@@ -192,7 +192,7 @@ class ContactTorqueConstraint(LinearConstraint):
         w = generalized_directions(robot, samples.q, directions, samples.J)
         return ContactTerms(a, b, g, w, f_lo, f_hi)
 
-    def coefficients(self, path: JointPath, samples: JointSamples, side: Side) -> tuple[np.ndarray, ...]:
+    def coefficients(self, path: JointPath, samples: JointSamples, side: Sides) -> tuple[np.ndarray, ...]:
         """a(s), b(s), c(s) = g - w f of (4.10) at the samples, shape (N, nq) each.
 
         For a band, c is that of its lower end.
@@ -248,18 +248,18 @@ class ContactTorqueConstraint(LinearConstraint):
         if "terms" in memo:
             return memo["terms"]
         gridpoints = memo["gridpoints"]
-        # start of each interval (and the last gridpoint) from inside the path's interval; interval
-        # ends as left-hand limits, which differ from the starts only at breakpoints. One pass per side.
+        # the start of each interval as a right-hand limit, and as left-hand limits the last gridpoint
+        # and the interval ends that are breakpoints (elsewhere an end is the next start): one pass
         inner = np.flatnonzero(np.isin(gridpoints[1:-1], path.cartesian.breakpoints))
-        left_s = np.concatenate([gridpoints[1:-1][inner], gridpoints[-1:]])
-        left = self.terms(path, path.evaluate(left_s, "left"), "left")
-        last = ContactTerms(*(x[-1:] for x in left.fields()))
-        start = self.terms(path, path.evaluate(gridpoints[:-1], "right"), "right").stack(last)
-        end = ContactTerms(*(x[1:].copy() for x in start.fields()))
-        if inner.size:
-            end.replace(inner, ContactTerms(*(x[:-1] for x in left.fields())))
-        cuts = np.concatenate([[0], inner + 1, [gridpoints.size - 1]])
-        memo["terms"] = GridTerms(gridpoints, start, end, cuts)
+        right = path.evaluate(gridpoints[:-1], "right")
+        left = path.evaluate(np.concatenate([gridpoints[1:-1][inner], gridpoints[-1:]]), "left")
+        both = JointSamples(*(None if x is None else np.concatenate([x, y]) for x, y in zip(
+            (right.s, right.q, right.B, right.Bbar, right.J), (left.s, left.q, left.B, left.Bbar, left.J))))
+        sides = np.arange(both.s.size) >= right.s.size  # True: left-hand limit
+        terms = self.terms(path, both, sides)
+        n = gridpoints.size  # start: N + 1 samples, the last a left-hand limit; then the inner ends
+        start = ContactTerms(*(np.concatenate([x[: n - 1], x[-1:]]) for x in terms.fields()))
+        memo["terms"] = GridTerms(gridpoints, start, ContactTerms(*(x[n - 1 : -1] for x in terms.fields())), inner)
         return memo["terms"]
 
     def grid_rows(self, path: JointPath, gridpoints: np.ndarray) -> GridRows:
@@ -267,7 +267,7 @@ class ContactTorqueConstraint(LinearConstraint):
         memo = self._cached(path, gridpoints)
         if "rows" not in memo:
             t = self.grid_terms(path, gridpoints)
-            memo["rows"] = GridRows.from_ends(t.gridpoints, self.box(t.start), self.box(t.end), t.cuts)
+            memo["rows"] = GridRows.from_samples(t.gridpoints, self.box(t.start), self.box(t.left), t.inner)
         return memo["rows"]
 
     def compute_constraint_params(self, path: JointPath, gridpoints: np.ndarray, *args, **kwargs):
@@ -313,11 +313,18 @@ class GridTerms:
     Attributes:
         start: At s_i as the start of interval i (a right-hand limit), and at s_N
             as a left-hand limit; N + 1 samples.
-        end: At s_i+1 as the end of interval i (a left-hand limit); N samples.
-        cuts: Indices of the gridpoints where path pieces meet, the grid's ends included.
+        left: Left-hand limits at the interior gridpoints that are breakpoints of the path.
+        inner: The intervals that end at those breakpoints (interval i ends at s_i+1).
     """
 
     gridpoints: np.ndarray
     start: ContactTerms
-    end: ContactTerms
-    cuts: np.ndarray
+    left: ContactTerms
+    inner: np.ndarray
+
+    @property
+    def end(self) -> ContactTerms:
+        """At s_i+1 as the end of interval i (a left-hand limit); N samples."""
+        end = ContactTerms(*(x[1:].copy() for x in self.start.fields()))
+        end.replace(self.inner, self.left)
+        return end

@@ -17,7 +17,7 @@ from typing import Callable
 import numpy as np
 import pinocchio as pin
 
-from .path import ContourPath, Side
+from .path import ContourPath, Sides
 from .robot import Robot
 
 #: Normal force in newtons as a function of the path parameter, on contact pieces.
@@ -29,7 +29,7 @@ def constant_force(newtons: float) -> ForceProfile:
     return lambda s: np.full(np.shape(s), float(newtons))
 
 
-def contact_normals(cartesian: ContourPath, s: np.ndarray, side: Side) -> np.ndarray:
+def contact_normals(cartesian: ContourPath, s: np.ndarray, side: Sides) -> np.ndarray:
     """Unit normal n = D^T/|D| at P(s) on contact pieces, zero on free pieces; shape (N, 3)."""
     s = np.asarray(s, dtype=float).reshape(-1)
     p = cartesian.evaluate(s, 0, side)
@@ -43,7 +43,7 @@ def contact_normals(cartesian: ContourPath, s: np.ndarray, side: Side) -> np.nda
     return out
 
 
-def contact_directions(cartesian: ContourPath, s: np.ndarray, side: Side, friction: np.ndarray) -> np.ndarray:
+def contact_directions(cartesian: ContourPath, s: np.ndarray, side: Sides, friction: np.ndarray) -> np.ndarray:
     """Force of the surface on the tool per newton of normal force, d = n - mu t; shape (N, 3).
 
     t = P'/|P'| is the direction of sliding (the path is followed with sd >= 0),

@@ -25,7 +25,7 @@ import numpy as np
 
 from .dynamics import ForceProfile
 from .exceptions import TaskError
-from .path import ContourPath, Side
+from .path import ContourPath, Sides
 
 
 @dataclass(frozen=True, eq=False)  # arrays: compare fractions and newtons yourself
@@ -147,7 +147,7 @@ def contact_laws(
     return laws
 
 
-def _per_contact(cartesian: ContourPath, s: np.ndarray, side: Side) -> np.ndarray:
+def _per_contact(cartesian: ContourPath, s: np.ndarray, side: Sides) -> np.ndarray:
     """Index of the contact piece holding each s, -1 on free pieces (one-sided at breakpoints)."""
     contact = np.array([surface is not None for surface in cartesian.surfaces])
     ordinal = np.cumsum(contact) - 1
@@ -156,7 +156,7 @@ def _per_contact(cartesian: ContourPath, s: np.ndarray, side: Side) -> np.ndarra
 
 
 def force_band(
-    cartesian: ContourPath, laws: Sequence[ContactLaw], s: np.ndarray, side: Side
+    cartesian: ContourPath, laws: Sequence[ContactLaw], s: np.ndarray, side: Sides
 ) -> tuple[np.ndarray, np.ndarray]:
     """Lowest and highest admissible normal force at s (equal for a requested force, 0 when free).
 
@@ -179,7 +179,7 @@ def force_band(
     return lo, hi
 
 
-def friction_at(cartesian: ContourPath, laws: Sequence[ContactLaw], s: np.ndarray, side: Side) -> np.ndarray:
+def friction_at(cartesian: ContourPath, laws: Sequence[ContactLaw], s: np.ndarray, side: Sides) -> np.ndarray:
     """Friction coefficient mu at s (0 on free pieces)."""
     piece = _per_contact(cartesian, np.asarray(s, dtype=float).reshape(-1), side)
     mu = np.array([law.friction for law in laws] + [0.0])

@@ -12,7 +12,7 @@ transfers between them (approach, contact 1, transfer, contact 2, ..., retract):
 
 from __future__ import annotations
 
-from typing import Literal, NamedTuple, Sequence
+from typing import Literal, NamedTuple, Sequence, Union
 
 import numpy as np
 from scipy.optimize import minimize_scalar
@@ -23,6 +23,8 @@ from .segments import PolynomialSegment, Segment
 from .surfaces import Surface
 
 Side = Literal["left", "right"]
+#: A side for all samples, or one per sample: a boolean array, True where the left-hand limit is meant.
+Sides = Union[Side, np.ndarray]
 
 #: Entry and exit points at most this far from the surface (m) are projected onto it.
 PROJECTION_TOLERANCE = 1e-3
@@ -70,12 +72,15 @@ class ContourPath(AbstractGeometricPath):
         """Parameters where one piece ends and the next begins, with 0 and s_f."""
         return self._breaks.copy()
 
-    def segment_index(self, s: np.ndarray, side: Side = "right") -> np.ndarray:
+    def segment_index(self, s: np.ndarray, side: Sides = "right") -> np.ndarray:
         """Index of the piece that holds s: [b_k, b_k+1) for ``right``, (b_k, b_k+1] for ``left``."""
-        k = np.searchsorted(self._breaks, s, side="right" if side == "right" else "left") - 1
+        if isinstance(side, np.ndarray):  # one side per sample
+            k = np.where(side, np.searchsorted(self._breaks, s, "left"), np.searchsorted(self._breaks, s, "right")) - 1
+        else:
+            k = np.searchsorted(self._breaks, s, side="right" if side == "right" else "left") - 1
         return np.clip(k, 0, len(self.segments) - 1)
 
-    def evaluate(self, s: np.ndarray, order: int = 0, side: Side = "right") -> np.ndarray:
+    def evaluate(self, s: np.ndarray, order: int = 0, side: Sides = "right") -> np.ndarray:
         """P, P' or P'' at s (shape (N,)) with one-sided limits at breakpoints; shape (N, 3)."""
         s = np.asarray(s, dtype=float).reshape(-1)
         out = np.empty((s.size, 3))

@@ -26,8 +26,10 @@ own cubic remainder, O(delta^3).
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
+from scipy import sparse
 
 
 @dataclass
@@ -69,11 +71,21 @@ def midpoint_weights(gridpoints: np.ndarray, cuts: np.ndarray) -> tuple[np.ndarr
     first = np.clip(interval - (k // 2 - 1), lo, hi - size + 1)
     used = np.arange(k) < size[:, None]
     nodes = np.where(used, first[:, None] + np.arange(k), first[:, None])
-    s = gridpoints[nodes]
-    to_mid = 0.5 * (gridpoints[:-1] + gridpoints[1:])[:, None] - s  # (N, k): m - s_l
-    others = used[:, :, None] & used[:, None, :] & ~np.eye(k, dtype=bool)  # for used j, the used l != j
-    apart = np.where(others, s[:, :, None] - s[:, None, :], 1.0)  # s_j - s_l
-    weights = np.where(others, to_mid[:, None, :] / apart, 1.0).prod(axis=2)
+    s = gridpoints[nodes].T  # (k, N)
+    to_mid = 0.5 * (gridpoints[:-1] + gridpoints[1:]) - s  # m - s_l
+    weights = np.ones((k, n))
+    with np.errstate(divide="ignore", invalid="ignore"):  # the rows of short pieces are redone below
+        for j in range(k):  # one product per pair (j, l) over all intervals at once
+            for l in range(k):
+                if l != j:
+                    weights[j] *= to_mid[l] / (s[j] - s[l])
+    weights = weights.T
+    short = np.flatnonzero(size < k)
+    if short.size:  # pieces of fewer than k gridpoints: only their used nodes
+        u, ss, tm = used[short], s.T[short], to_mid.T[short]
+        others = u[:, :, None] & u[:, None, :] & ~np.eye(k, dtype=bool)  # for used j, the used l != j
+        apart = np.where(others, ss[:, :, None] - ss[:, None, :], 1.0)  # s_j - s_l
+        weights[short] = np.where(others, tm[:, None, :] / apart, 1.0).prod(axis=2)
     return nodes, np.where(used, weights, 0.0), nodes == hi[:, None]
 
 
@@ -87,22 +99,38 @@ class GridRows:
             as a left-hand limit; N + 1 samples.
         end: At s_i+1 as the end of interval i (a left-hand limit); N samples.
         mid: At (s_i + s_i+1) / 2, interpolated (:func:`midpoint_weights`); N samples.
+        inner: The intervals whose end is an interior breakpoint of the path: there
+            ``end`` differs from the next ``start``.
     """
 
     gridpoints: np.ndarray
     start: Rows
     end: Rows
     mid: Rows
+    inner: np.ndarray
 
     @classmethod
-    def from_ends(cls, gridpoints: np.ndarray, start: Rows, end: Rows, cuts: np.ndarray) -> "GridRows":
-        """The rows with their midpoints interpolated within each piece (``cuts`` as in :func:`midpoint_weights`)."""
-        nodes, weights, at_end = midpoint_weights(gridpoints, cuts)
-        values = np.hstack([start.a, start.b, start.c])[nodes]  # (N, STENCIL, 3 nq)
-        last = np.nonzero(at_end)  # a piece's last node: its left-hand value, from the end rows
-        values[last] = np.hstack([end.a, end.b, end.c])[nodes[last] - 1]
-        mid = np.einsum("nk,nkj->nj", weights, values)
-        return cls(gridpoints, start, end, Rows(*np.split(mid, 3, axis=1)))
+    def from_samples(cls, gridpoints: np.ndarray, start: Rows, left: Rows, inner: np.ndarray) -> "GridRows":
+        """The rows from those at the gridpoints (``start``) and the left-hand ones at breakpoints (``left``).
+
+        The ends of the intervals are the next starts but at the breakpoints; the
+        midpoints are interpolated within each path piece (:func:`midpoint_weights`).
+        """
+        n = gridpoints.size - 1
+        table = np.vstack([np.hstack([start.a, start.b, start.c]), np.hstack([left.a, left.b, left.c])])
+        nodes, weights, at_end = midpoint_weights(gridpoints, np.concatenate([[0], inner + 1, [n]]))
+        # a node that ends its piece at a breakpoint takes the left-hand value there (rows n + 1 ...);
+        # at s_N the start row is the left-hand one already
+        left_end = at_end & (nodes < n)
+        columns = np.where(left_end, n + 1 + np.searchsorted(inner, nodes - 1), nodes)
+        stencil = sparse.csr_matrix(
+            (weights.ravel(), columns.ravel(), np.arange(0, weights.size + 1, weights.shape[1])),
+            shape=(n, table.shape[0]),
+        )
+        ends = table[1 : n + 1].copy()
+        ends[inner] = table[n + 1 :]
+        split = lambda x: Rows(*np.split(x, 3, axis=1))  # noqa: E731
+        return cls(gridpoints, start, split(ends), split(stencil @ table), inner)
 
     def interpolation(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """toppra's interpolation rows in (u_i, x_i), four blocks per interval, shape (N + 1, 4 nq).
@@ -113,22 +141,28 @@ class GridRows:
         """
         delta = np.diff(self.gridpoints)[:, None]
         s, e, m = self.start, self.end, self.mid
+        n, nq = delta.shape[0], s.a.shape[1]
+        out = tuple(np.empty((n + 1, 4 * nq)) for _ in range(3))
         first = (s.a[:-1], s.b[:-1], s.c[:-1])
         second = (e.a + 2.0 * delta * e.b, e.b, e.c)
         middle = (m.a + delta * m.b, m.b, m.c)
-        bulge_0 = tuple(mi + 0.5 * (fi - si) for mi, fi, si in zip(middle, first, second))
-        bulge_1 = tuple(mi + 0.5 * (si - fi) for mi, fi, si in zip(middle, first, second))
-        last = (s.a[-1:], s.b[-1:], s.c[-1:])
-        return tuple(
-            np.vstack([np.hstack(blocks), np.hstack([end] * 4)])
-            for blocks, end in zip(zip(first, second, bulge_0, bulge_1), last)
-        )
+        for rows, t0, t1, tm, final in zip(out, first, second, middle, (s.a[-1], s.b[-1], s.c[-1])):
+            half = 0.5 * (t0 - t1)
+            rows[:n, :nq], rows[:n, nq : 2 * nq] = t0, t1
+            rows[:n, 2 * nq : 3 * nq], rows[:n, 3 * nq :] = tm + half, tm - half  # T_0 + e, T_1 + e
+            rows[n] = np.tile(final, 4)
+        return out
 
     def rest_margin(self) -> np.ndarray:
         """:func:`rest_margin` at the start samples, then at the end samples, then at the midpoints."""
-        a = np.vstack([self.start.a, self.end.a, self.mid.a])
-        c = np.vstack([self.start.c, self.end.c, self.mid.c])
-        return rest_margin(a, c)
+        n, inner = self.start.a.shape[0], self.inner
+        # one call for all; an interval's end is the next start but at breakpoints
+        a = np.vstack([self.start.a, self.end.a[inner], self.mid.a])
+        c = np.vstack([self.start.c, self.end.c[inner], self.mid.c])
+        margin = rest_margin(a, c)
+        end = margin[1:n].copy()
+        end[inner] = margin[n : n + inner.size]
+        return np.concatenate([margin[:n], end, margin[n + inner.size :]])
 
 
 def rest_margin(a: np.ndarray, c: np.ndarray, sign: int = 0) -> np.ndarray:
@@ -148,13 +182,20 @@ def rest_margin(a: np.ndarray, c: np.ndarray, sign: int = 0) -> np.ndarray:
     1 - sign c_i sgn(a_i) (where an interval's end reaches u = 0).
     """
     fixed = a == 0.0
-    margin = np.minimum(1.0, np.where(fixed, 1.0 - np.abs(c), 1.0).min(axis=1, initial=1.0))
-    i, j = np.triu_indices(a.shape[1], 1)  # all pairs at once
-    den = np.abs(a[:, i]) + np.abs(a[:, j])
+    margin = np.where(fixed, 1.0 - np.abs(c), 1.0).min(axis=1, initial=1.0)
+    i, j = _pairs(a.shape[1])  # all pairs at once
+    size = np.abs(a)
+    den = size[:, i] + size[:, j]
     num = np.abs(c[:, i] * a[:, j] - c[:, j] * a[:, i])
-    pair = np.where(den > 0.0, 1.0 - num / np.where(den > 0.0, den, 1.0), 1.0)
+    pair = 1.0 - np.divide(num, den, out=np.zeros_like(num), where=den > 0.0)
     margin = np.minimum(margin, pair.min(axis=1, initial=1.0))
     if sign:
         reach = np.where(fixed, 1.0, 1.0 - sign * c * np.sign(a))
         margin = np.minimum(margin, reach.min(axis=1, initial=1.0))
     return margin
+
+
+@lru_cache(maxsize=None)
+def _pairs(n: int) -> tuple[np.ndarray, np.ndarray]:
+    """Indices (i, j), i < j, of all pairs of n joints."""
+    return np.triu_indices(n, 1)
