@@ -115,6 +115,10 @@ TASK_FILE_CASES = [
     ("negative force", {("contact", "normal_force"): -1.0}, ["normal_force = -1.0 is negative", "the surface can only push"]),
     ("zero torque limit", {("limits", "torque"): [1.0, 0.0]}, ["[limits] torque must be positive for every joint, got [1.0, 0.0]"]),
     ("negative torque limit", {("limits", "torque"): [-1.0, 1.0]}, ["[limits] torque", "positive"]),
+    ("zero velocity limit", {("limits", "velocity"): [1.0, 0.0]}, ["[limits] velocity must be positive for every joint, got [1.0, 0.0]"]),
+    ("negative velocity limit", {("limits", "velocity"): [-1.0, 1.0]}, ["[limits] velocity must be positive for every joint, got [-1.0, 1.0]"]),
+    ("zero acceleration limit", {("limits", "acceleration"): [0.0, 1.0]}, ["[limits] acceleration must be positive for every joint, got [0.0, 1.0]"]),
+    ("negative acceleration limit", {("limits", "acceleration"): [1.0, -2.0]}, ["[limits] acceleration must be positive for every joint, got [1.0, -2.0]"]),
     ("empty torque list", {("limits", "torque"): []}, ["[limits] torque has 0 values for a robot with 2 joints"]),
     ("zero radius", {("surface", "radius"): 0.0}, ["[surface]: cylinder radius must be positive, got 0.0"]),
     ("zero axis", {("surface", "axis"): [0.0, 0.0, 0.0]}, ["[surface]", "axis must be a non-zero vector"]),
@@ -134,6 +138,13 @@ def test_not_toml(tmp_path, capsys):
     task = tmp_path / "task.toml"
     task.write_text("[robot\nurdf = 1\n")
     assert_one_line(*run_main(capsys, "plan", task), task, "not valid TOML", "line 1")
+
+
+def test_binary_file_is_not_toml(tmp_path, capsys):
+    """Bytes that are not UTF-8 (TOML's encoding) are a bad task file, not a UnicodeDecodeError."""
+    task = tmp_path / "task.toml"
+    task.write_bytes(bytes(range(256)))
+    assert_one_line(*run_main(capsys, "plan", task), task, "not valid TOML", "byte 128 is not UTF-8", "give a TOML task file")
 
 
 def test_missing_task_file(tmp_path, capsys):
@@ -242,6 +253,19 @@ KINEMATICS_CASES = [
                                       ("path", "entry"): [12.1303, 1.0173, 0.0], ("path", "exit"): [12.3716, 1.1654, 0.0],
                                       ("path", "end"): [12.4, 0.8, 0.0]},
      ["at s = 0 joint 'x' would be at 12.4, outside its limits [-10, 10]", "move the path"]),
+    # the ccw arc of the circle about (5, 0) of radius 6 from (5, -6) to (5, 6) passes x = 11, beyond the
+    # prismatic joint's limit 10; the cw arc would stay within it
+    ("contact curve the direction cannot reach", {("surface", "center"): [5.0, 0.0, 0.0], ("surface", "radius"): 6.0,
+                                                  ("path", "start"): [5.0, -7.0, 0.0], ("path", "entry"): [5.0, -6.0, 0.0],
+                                                  ("path", "exit"): [5.0, 6.0, 0.0], ("path", "end"): [5.0, 7.0, 0.0],
+                                                  ("path", "direction"): "ccw"},
+     ["joint 'x' would be at", "outside its limits [-10, 10]", "move the path"]),
+    # a cylinder about the x axis: from (0, 1, 0) to (0.3, 2, 0) the contact helix turns half round the
+    # axis, out of the robot's plane z = 0, whichever way
+    ("contact helix out of the robot's plane", {("surface", "axis"): [1.0, 0.0, 0.0], ("path", "start"): [0.0, 0.8, 0.0],
+                                               ("path", "entry"): [0.0, 1.0, 0.0], ("path", "exit"): [0.3, 2.0, 0.0],
+                                               ("path", "end"): [0.3, 2.8, 0.0], ("path", "direction"): "cw"},
+     ["at s = 0.2 the robot cannot move its contact point along the path", "leaves the directions the joints can move"]),
 ]
 
 
@@ -331,6 +355,17 @@ def test_negative_or_nan_force_profile_through_the_api():
             plan_path(joint, np.array([1.0, 1.0]), bad, 200)
     with pytest.raises(DynamicsError, match="finite, increasing"):
         plan_path(joint, np.array([1.0, np.inf]), lambda s: np.ones_like(s), 200)
+
+
+def test_direction_on_a_plane_is_refused(tmp_path, capsys):
+    """A plane's contact curve is the segment from entry to exit: a direction cannot pick another one."""
+    task = write_task(tmp_path, {
+        ("surface", "center"): DROP, ("surface", "axis"): DROP, ("surface", "radius"): DROP, ("surface", "kind"): "plane",
+        ("surface", "point"): [0.0, 1.0, 0.0], ("surface", "normal"): [0.0, -1.0, 0.0],
+        ("path", "entry"): [0.1, 1.0, 0.0], ("path", "exit"): [0.3, 1.0, 0.0],
+    })
+    assert_one_line(*run_main(capsys, "plan", task), task, "[path] direction = 'ccw' is unknown",
+                    "a plane has a unique contact curve and takes no direction: remove it")
 
 
 def test_surface_keys_of_another_kind_are_refused(tmp_path, capsys):

@@ -380,9 +380,13 @@ def load_task(path: str | Path) -> Task:
     """Read a task from a TOML file."""
     path = Path(path)
     try:
-        text = path.read_text()
+        text = path.read_bytes().decode("utf-8")  # TOML is UTF-8 (tomllib's own reading)
     except OSError as exc:
         raise TaskError(f"{path}: cannot read the task file: {exc.strerror}") from None
+    except UnicodeDecodeError as exc:
+        raise TaskError(
+            f"{path}: not valid TOML: byte {exc.start} is not UTF-8 (a binary file?); give a TOML task file"
+        ) from None
     try:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
