@@ -147,6 +147,21 @@ def test_binary_file_is_not_toml(tmp_path, capsys):
     assert_one_line(*run_main(capsys, "plan", task), task, "not valid TOML", "byte 128 is not UTF-8", "give a TOML task file")
 
 
+@pytest.mark.parametrize(
+    "text, fragments",
+    [
+        ("a = " + "[" * 5000 + "]" * 5000, ["cannot parse the TOML", "nested too deeply; flatten them"]),
+        ("a = 1" + "0" * 5000, ["cannot parse the TOML", "value has 5001 digits; write a shorter number"]),
+    ],
+    ids=["nested 5000 deep", "integer of 5001 digits"],
+)
+def test_toml_that_python_cannot_parse(tmp_path, capsys, text, fragments):
+    """tomllib raises RecursionError or int()'s ValueError on these, not its TOMLDecodeError."""
+    task = tmp_path / "task.toml"
+    task.write_text(text + "\n")
+    assert_one_line(*run_main(capsys, "plan", task), task, *fragments)
+
+
 def test_missing_task_file(tmp_path, capsys):
     task = tmp_path / "nope.toml"
     assert_one_line(*run_main(capsys, "plan", task), task, "cannot read the task file", "No such file")

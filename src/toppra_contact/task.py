@@ -391,4 +391,8 @@ def load_task(path: str | Path) -> Task:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise TaskError(f"{path}: not valid TOML: {exc}") from None
+    except ValueError as exc:  # Python's int() refuses literals of more than sys.get_int_max_str_digits() digits
+        raise TaskError(f"{path}: cannot parse the TOML: {str(exc).split(';')[0]}; write a shorter number") from None
+    except RecursionError:  # tomllib parses nested arrays and inline tables recursively
+        raise TaskError(f"{path}: cannot parse the TOML: its arrays or tables are nested too deeply; flatten them") from None
     return parse_task(data, path)
