@@ -27,14 +27,21 @@ from .surfaces import SURFACES, Surface
 MIN_GRIDPOINTS = 10
 MAX_GRIDPOINTS = 50_000
 
-# section -> key -> (required, kind); kinds: "vec3", "vec", "number", "int", "str", "force", "table",
-# "bool", "strlist", "limit" (a list of numbers or the string "urdf")
+#: Largest coordinate or length (m) a task may give. The free-space check allows
+#: FREE_DEPTH_TOLERANCE = 1e-12 m of depth for rounding, which is about 1e-16 of the
+#: coordinates: beyond a kilometre it would no longer cover it (and near 1e154 m the
+#: squares in phi overflow).
+MAX_COORDINATE = 1e3
+
+# section -> key -> (required, kind); kinds: "vec3" (a direction), "position" (a point or offset in m),
+# "length" (m), "vec", "number", "int", "str", "force", "table", "bool", "strlist", "limit" (a list of
+# numbers or the string "urdf")
 SCHEMA: dict[str, dict[str, tuple[bool, str]]] = {
     "robot": {
         "urdf": (False, "str"),
         "example_robot_data": (False, "str"),
         "frame": (True, "str"),
-        "tool_offset": (False, "vec3"),
+        "tool_offset": (False, "position"),
         "q0": (False, "vec"),
         "package_dirs": (False, "strlist"),
     },
@@ -45,18 +52,18 @@ SCHEMA: dict[str, dict[str, tuple[bool, str]]] = {
     },
     "surface": {
         "kind": (True, "str"),
-        "center": (False, "vec3"),
+        "center": (False, "position"),
         "axis": (False, "vec3"),
-        "radius": (False, "number"),
-        "point": (False, "vec3"),
+        "radius": (False, "length"),
+        "point": (False, "position"),
         "normal": (False, "vec3"),
         "inside": (False, "bool"),
     },
     "path": {
-        "start": (True, "vec3"),
-        "entry": (True, "vec3"),
-        "exit": (True, "vec3"),
-        "end": (False, "vec3"),
+        "start": (True, "position"),
+        "entry": (True, "position"),
+        "exit": (True, "position"),
+        "end": (False, "position"),
         "approach": (False, "str"),
         "direction": (False, "str"),
         "orientation": (False, "str"),
@@ -70,8 +77,8 @@ SURFACE_OPTIONAL = {"cylinder": (), "plane": (), "sphere": ("inside",)}
 #: Keys of each ``[[contact_segment]]`` of a task with several contacts, visited in order.
 CONTACT_SEGMENT: dict[str, tuple[bool, str]] = {
     "surface": (True, "table"),
-    "entry": (True, "vec3"),
-    "exit": (True, "vec3"),
+    "entry": (True, "position"),
+    "exit": (True, "position"),
     "direction": (False, "str"),
     "normal_force": (True, "force"),
     "friction": (False, "number"),
@@ -158,9 +165,21 @@ def _value(where: str, value: Any, kind: str) -> Any:
     def finite(x: Any) -> float:
         if isinstance(x, bool) or not isinstance(x, (int, float)):
             raise TaskError(f"{where}: expected a number, got {x!r}")
-        if not math.isfinite(x):
+        try:
+            number = float(x)
+        except OverflowError:  # an integer beyond the largest float
+            raise TaskError(f"{where}: an integer of {x.bit_length()} bits is beyond the largest float: give a finite number") from None
+        if not math.isfinite(number):
             raise TaskError(f"{where}: {x!r} is not a finite number")
-        return float(x)
+        return number
+
+    def metres(x: float) -> float:
+        if abs(x) > MAX_COORDINATE:
+            raise TaskError(
+                f"{where}: {x:g} m is beyond the {MAX_COORDINATE:g} m this planner handles "
+                "(its free-space check needs positions rounded finer than 1e-12 m): give metres, within that"
+            )
+        return x
 
     if kind == "str":
         if not isinstance(value, str):
@@ -184,6 +203,8 @@ def _value(where: str, value: Any, kind: str) -> Any:
         return value
     if kind == "number":
         return finite(value)
+    if kind == "length":
+        return metres(finite(value))
     if kind == "force":
         return _force(where, value)
     if kind == "table":
@@ -193,8 +214,10 @@ def _value(where: str, value: Any, kind: str) -> Any:
     if not isinstance(value, list):
         raise TaskError(f"{where}: expected a list of numbers, got {value!r}")
     vec = np.array([finite(x) for x in value])
-    if kind == "vec3" and vec.shape != (3,):
+    if kind in ("vec3", "position") and vec.shape != (3,):
         raise TaskError(f"{where}: expected 3 numbers [x, y, z], got {len(value)}")
+    if kind == "position":
+        vec = np.array([metres(x) for x in vec])
     return vec
 
 
