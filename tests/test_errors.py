@@ -403,3 +403,12 @@ def test_real_executable_exit_status_and_one_line(tmp_path):
         res = subprocess.run(CLI + ["plan", str(task)], capture_output=True, text=True)
         lines = res.stderr.strip().splitlines()
         assert res.returncode == 2 and len(lines) == 1 and fragment in lines[0] and res.stdout == ""
+
+
+@pytest.mark.parametrize("option, target", [("--out", "missing/plan.npz"), ("--plot", "a_file")], ids=["out", "plot"])
+def test_output_that_cannot_be_written(tmp_path, capsys, option, target):
+    """An --out file in a missing directory, a --plot directory that is a file: one line naming that path."""
+    (tmp_path / "a_file").write_text("")
+    task = write_task(tmp_path, {("solver", "gridpoints"): 50})
+    code, lines = run_main(capsys, "plan", task, option, tmp_path / target)
+    assert_one_line(code, lines, task, f"cannot write {tmp_path / target}", "give a writable --out file or --plot directory")

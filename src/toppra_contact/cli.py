@@ -201,6 +201,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     except (ToppraContactError, OSError) as exc:
         # one line, and always where: errors found while planning name the task file too
         message = " ".join(str(exc).split())
+        if isinstance(exc, OSError):  # reading is checked (TaskError, RobotError): this is writing the output
+            message = f"cannot write {exc.filename}: {exc.strerror}; give a writable --out file or --plot directory"
         if not message.startswith(str(args.task)):
             message = f"{args.task}: {message}"
         print(f"toppra-contact: error: {message}", file=sys.stderr)
