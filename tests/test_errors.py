@@ -92,8 +92,8 @@ CASE2 = tomllib.loads((SIGMA / "case2.toml").read_text())
 
 # (id, changes, fragments that must all appear: what is wrong, where, what to do)
 TASK_FILE_CASES = [
-    ("missing section", {"contact": DROP}, ["missing section [contact]"]),
-    ("missing key", {("path", "start"): DROP}, ["[path]: missing key 'start'"]),
+    ("missing section", {"contact": DROP}, ["missing section [contact]: add it"]),
+    ("missing key", {("path", "start"): DROP}, ["[path]: missing key 'start': add it"]),
     ("unknown key lists known keys", {("surface", "colour"): 3}, ["[surface]: unknown key(s) ['colour']", "known: ['axis', 'center', 'inside', 'kind', 'normal', 'point', 'radius']"]),
     ("unknown section", {"extras": {}, ("extras", "x"): 1}, ["unknown section(s) ['extras']", "known:"]),
     ("wrong type: string for a number", {("surface", "radius"): "big"}, ["[surface] radius", "expected a number"]),
@@ -113,11 +113,11 @@ TASK_FILE_CASES = [
     ("both robot sources", {("robot", "example_robot_data"): "ur5"}, ["exactly one of 'urdf' or 'example_robot_data'"]),
     ("no robot source", {("robot", "urdf"): DROP}, ["exactly one of 'urdf' or 'example_robot_data'"]),
     ("negative force", {("contact", "normal_force"): -1.0}, ["normal_force = -1.0 is negative", "the surface can only push"]),
-    ("zero torque limit", {("limits", "torque"): [1.0, 0.0]}, ["[limits] torque must be positive for every joint, got [1.0, 0.0]"]),
+    ("zero torque limit", {("limits", "torque"): [1.0, 0.0]}, ["[limits] torque must be positive for every joint, got [1.0, 0.0]: give each joint a bound > 0"]),
     ("negative torque limit", {("limits", "torque"): [-1.0, 1.0]}, ["[limits] torque", "positive"]),
-    ("zero velocity limit", {("limits", "velocity"): [1.0, 0.0]}, ["[limits] velocity must be positive for every joint, got [1.0, 0.0]"]),
+    ("zero velocity limit", {("limits", "velocity"): [1.0, 0.0]}, ["[limits] velocity must be positive for every joint, got [1.0, 0.0]: give each joint a bound > 0 (or remove the key: no bound)"]),
     ("negative velocity limit", {("limits", "velocity"): [-1.0, 1.0]}, ["[limits] velocity must be positive for every joint, got [-1.0, 1.0]"]),
-    ("zero acceleration limit", {("limits", "acceleration"): [0.0, 1.0]}, ["[limits] acceleration must be positive for every joint, got [0.0, 1.0]"]),
+    ("zero acceleration limit", {("limits", "acceleration"): [0.0, 1.0]}, ["[limits] acceleration must be positive for every joint, got [0.0, 1.0]: give each joint a bound > 0 (or remove the key: no bound)"]),
     ("negative acceleration limit", {("limits", "acceleration"): [1.0, -2.0]}, ["[limits] acceleration must be positive for every joint, got [1.0, -2.0]"]),
     ("empty torque list", {("limits", "torque"): []}, ["[limits] torque has 0 values for a robot with 2 joints"]),
     ("zero radius", {("surface", "radius"): 0.0}, ["[surface]: cylinder radius must be positive, got 0.0"]),

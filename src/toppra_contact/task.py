@@ -265,7 +265,7 @@ def _read_table(where: str, table: Any, keys: dict[str, tuple[bool, str]]) -> di
     for key, (required, kind) in keys.items():
         if key not in table:
             if required:
-                raise TaskError(f"{where}: missing key '{key}'")
+                raise TaskError(f"{where}: missing key '{key}': add it")
             continue
         values[key] = _value(f"{where} {key}", table[key], kind)
     return values
@@ -337,7 +337,7 @@ def parse_task(data: dict[str, Any], source: Path | None = None) -> Task:
     values: dict[str, dict[str, Any]] = {}
     for section, keys in schema.items():
         if section not in data and any(req for req, _ in keys.values()):
-            raise TaskError(f"{name}: missing section [{section}]")
+            raise TaskError(f"{name}: missing section [{section}]: add it")
         table = data.get(section, {})
         if not isinstance(table, dict):
             raise TaskError(f"{name}: [{section}] must be a table")
@@ -363,7 +363,11 @@ def parse_task(data: dict[str, Any], source: Path | None = None) -> Task:
     for key in ("torque", "velocity", "acceleration"):
         limit = limits.get(key)
         if isinstance(limit, np.ndarray) and not np.all(limit > 0.0):
-            raise TaskError(f"{name}: [limits] {key} must be positive for every joint, got {limit.tolist()}")
+            unbounded = "" if key == "torque" else " (or remove the key: no bound)"
+            raise TaskError(
+                f"{name}: [limits] {key} must be positive for every joint, got {limit.tolist()}: "
+                f"give each joint a bound > 0{unbounded}"
+            )
     gridpoints = values["solver"].get("gridpoints")
     if gridpoints is not None:
         check_gridpoints(gridpoints, f"{name}: [solver] gridpoints")
