@@ -92,8 +92,8 @@ CASE2 = tomllib.loads((SIGMA / "case2.toml").read_text())
 
 # (id, changes, fragments that must all appear: what is wrong, where, what to do)
 TASK_FILE_CASES = [
-    ("missing section", {"contact": DROP}, ["missing section [contact]"]),
-    ("missing key", {("path", "start"): DROP}, ["[path]: missing key 'start'"]),
+    ("missing section", {"contact": DROP}, ["missing section [contact]: add it"]),
+    ("missing key", {("path", "start"): DROP}, ["[path]: missing key 'start': add it"]),
     ("unknown key lists known keys", {("surface", "colour"): 3}, ["[surface]: unknown key(s) ['colour']", "known: ['axis', 'center', 'inside', 'kind', 'normal', 'point', 'radius']"]),
     ("unknown section", {"extras": {}, ("extras", "x"): 1}, ["unknown section(s) ['extras']", "known:"]),
     ("wrong type: string for a number", {("surface", "radius"): "big"}, ["[surface] radius", "expected a number"]),
@@ -113,11 +113,19 @@ TASK_FILE_CASES = [
     ("both robot sources", {("robot", "example_robot_data"): "ur5"}, ["exactly one of 'urdf' or 'example_robot_data'"]),
     ("no robot source", {("robot", "urdf"): DROP}, ["exactly one of 'urdf' or 'example_robot_data'"]),
     ("negative force", {("contact", "normal_force"): -1.0}, ["normal_force = -1.0 is negative", "the surface can only push"]),
-    ("zero torque limit", {("limits", "torque"): [1.0, 0.0]}, ["[limits] torque must be positive for every joint, got [1.0, 0.0]"]),
+    ("zero torque limit", {("limits", "torque"): [1.0, 0.0]}, ["[limits] torque must be positive for every joint, got [1.0, 0.0]: give each joint a bound > 0"]),
     ("negative torque limit", {("limits", "torque"): [-1.0, 1.0]}, ["[limits] torque", "positive"]),
+    ("zero velocity limit", {("limits", "velocity"): [1.0, 0.0]}, ["[limits] velocity must be positive for every joint, got [1.0, 0.0]: give each joint a bound > 0 (or remove the key: no bound)"]),
+    ("negative velocity limit", {("limits", "velocity"): [-1.0, 1.0]}, ["[limits] velocity must be positive for every joint, got [-1.0, 1.0]"]),
+    ("zero acceleration limit", {("limits", "acceleration"): [0.0, 1.0]}, ["[limits] acceleration must be positive for every joint, got [0.0, 1.0]: give each joint a bound > 0 (or remove the key: no bound)"]),
+    ("negative acceleration limit", {("limits", "acceleration"): [1.0, -2.0]}, ["[limits] acceleration must be positive for every joint, got [1.0, -2.0]"]),
     ("empty torque list", {("limits", "torque"): []}, ["[limits] torque has 0 values for a robot with 2 joints"]),
     ("zero radius", {("surface", "radius"): 0.0}, ["[surface]: cylinder radius must be positive, got 0.0"]),
     ("zero axis", {("surface", "axis"): [0.0, 0.0, 0.0]}, ["[surface]", "axis must be a non-zero vector"]),
+    ("radius beyond the largest length", {("surface", "radius"): 1e300}, ["[surface] radius: 1e+300 m is beyond the 1000 m", "give metres, within that"]),
+    ("coordinate beyond the largest length", {("path", "start"): [1e308, 0.8, 0.0]}, ["[path] start: 1e+308 m is beyond the 1000 m"]),
+    ("tool offset beyond the largest length", {("robot", "tool_offset"): [0.0, 0.0, -1001.0]}, ["[robot] tool_offset: -1001 m is beyond the 1000 m"]),
+    ("integer beyond the largest float", {("path", "start"): [10**400, 0.8, 0.0]}, ["[path] start: an integer of 1329 bits is beyond the largest float", "give a finite number"]),
     ("too few gridpoints", {("solver", "gridpoints"): MIN_GRIDPOINTS - 1}, [f"gridpoints = {MIN_GRIDPOINTS - 1} is out of range", f"use {MIN_GRIDPOINTS} to {MAX_GRIDPOINTS}"]),
     ("one gridpoint", {("solver", "gridpoints"): 1}, ["gridpoints = 1 is out of range"]),
     ("too many gridpoints", {("solver", "gridpoints"): MAX_GRIDPOINTS + 1}, [f"gridpoints = {MAX_GRIDPOINTS + 1} is out of range"]),
@@ -134,6 +142,28 @@ def test_not_toml(tmp_path, capsys):
     task = tmp_path / "task.toml"
     task.write_text("[robot\nurdf = 1\n")
     assert_one_line(*run_main(capsys, "plan", task), task, "not valid TOML", "line 1")
+
+
+def test_binary_file_is_not_toml(tmp_path, capsys):
+    """Bytes that are not UTF-8 (TOML's encoding) are a bad task file, not a UnicodeDecodeError."""
+    task = tmp_path / "task.toml"
+    task.write_bytes(bytes(range(256)))
+    assert_one_line(*run_main(capsys, "plan", task), task, "not valid TOML", "byte 128 is not UTF-8", "give a TOML task file")
+
+
+@pytest.mark.parametrize(
+    "text, fragments",
+    [
+        ("a = " + "[" * 5000 + "]" * 5000, ["cannot parse the TOML", "nested too deeply; flatten them"]),
+        ("a = 1" + "0" * 5000, ["cannot parse the TOML", "value has 5001 digits; write a shorter number"]),
+    ],
+    ids=["nested 5000 deep", "integer of 5001 digits"],
+)
+def test_toml_that_python_cannot_parse(tmp_path, capsys, text, fragments):
+    """tomllib raises RecursionError or int()'s ValueError on these, not its TOMLDecodeError."""
+    task = tmp_path / "task.toml"
+    task.write_text(text + "\n")
+    assert_one_line(*run_main(capsys, "plan", task), task, *fragments)
 
 
 def test_missing_task_file(tmp_path, capsys):
@@ -242,6 +272,19 @@ KINEMATICS_CASES = [
                                       ("path", "entry"): [12.1303, 1.0173, 0.0], ("path", "exit"): [12.3716, 1.1654, 0.0],
                                       ("path", "end"): [12.4, 0.8, 0.0]},
      ["at s = 0 joint 'x' would be at 12.4, outside its limits [-10, 10]", "move the path"]),
+    # the ccw arc of the circle about (5, 0) of radius 6 from (5, -6) to (5, 6) passes x = 11, beyond the
+    # prismatic joint's limit 10; the cw arc would stay within it
+    ("contact curve the direction cannot reach", {("surface", "center"): [5.0, 0.0, 0.0], ("surface", "radius"): 6.0,
+                                                  ("path", "start"): [5.0, -7.0, 0.0], ("path", "entry"): [5.0, -6.0, 0.0],
+                                                  ("path", "exit"): [5.0, 6.0, 0.0], ("path", "end"): [5.0, 7.0, 0.0],
+                                                  ("path", "direction"): "ccw"},
+     ["joint 'x' would be at", "outside its limits [-10, 10]", "move the path"]),
+    # a cylinder about the x axis: from (0, 1, 0) to (0.3, 2, 0) the contact helix turns half round the
+    # axis, out of the robot's plane z = 0, whichever way
+    ("contact helix out of the robot's plane", {("surface", "axis"): [1.0, 0.0, 0.0], ("path", "start"): [0.0, 0.8, 0.0],
+                                               ("path", "entry"): [0.0, 1.0, 0.0], ("path", "exit"): [0.3, 2.0, 0.0],
+                                               ("path", "end"): [0.3, 2.8, 0.0], ("path", "direction"): "cw"},
+     ["at s = 0.2 the robot cannot move its contact point along the path", "leaves the directions the joints can move"]),
 ]
 
 
@@ -333,6 +376,17 @@ def test_negative_or_nan_force_profile_through_the_api():
         plan_path(joint, np.array([1.0, np.inf]), lambda s: np.ones_like(s), 200)
 
 
+def test_direction_on_a_plane_is_refused(tmp_path, capsys):
+    """A plane's contact curve is the segment from entry to exit: a direction cannot pick another one."""
+    task = write_task(tmp_path, {
+        ("surface", "center"): DROP, ("surface", "axis"): DROP, ("surface", "radius"): DROP, ("surface", "kind"): "plane",
+        ("surface", "point"): [0.0, 1.0, 0.0], ("surface", "normal"): [0.0, -1.0, 0.0],
+        ("path", "entry"): [0.1, 1.0, 0.0], ("path", "exit"): [0.3, 1.0, 0.0],
+    })
+    assert_one_line(*run_main(capsys, "plan", task), task, "[path] direction = 'ccw' is unknown",
+                    "a plane has a unique contact curve and takes no direction: remove it")
+
+
 def test_surface_keys_of_another_kind_are_refused(tmp_path, capsys):
     """A plane's 'normal' on a cylinder is an error, not ignored."""
     task = write_task(tmp_path, {("surface", "normal"): [0.0, 0.0, 1.0]})
@@ -349,3 +403,12 @@ def test_real_executable_exit_status_and_one_line(tmp_path):
         res = subprocess.run(CLI + ["plan", str(task)], capture_output=True, text=True)
         lines = res.stderr.strip().splitlines()
         assert res.returncode == 2 and len(lines) == 1 and fragment in lines[0] and res.stdout == ""
+
+
+@pytest.mark.parametrize("option, target", [("--out", "missing/plan.npz"), ("--plot", "a_file")], ids=["out", "plot"])
+def test_output_that_cannot_be_written(tmp_path, capsys, option, target):
+    """An --out file in a missing directory, a --plot directory that is a file: one line naming that path."""
+    (tmp_path / "a_file").write_text("")
+    task = write_task(tmp_path, {("solver", "gridpoints"): 50})
+    code, lines = run_main(capsys, "plan", task, option, tmp_path / target)
+    assert_one_line(code, lines, task, f"cannot write {tmp_path / target}", "give a writable --out file or --plot directory")

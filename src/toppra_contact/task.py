@@ -27,14 +27,21 @@ from .surfaces import SURFACES, Surface
 MIN_GRIDPOINTS = 10
 MAX_GRIDPOINTS = 50_000
 
-# section -> key -> (required, kind); kinds: "vec3", "vec", "number", "int", "str", "force", "table",
-# "bool", "strlist", "limit" (a list of numbers or the string "urdf")
+#: Largest coordinate or length (m) a task may give. The free-space check allows
+#: FREE_DEPTH_TOLERANCE = 1e-12 m of depth for rounding, which is about 1e-16 of the
+#: coordinates: beyond a kilometre it would no longer cover it (and near 1e154 m the
+#: squares in phi overflow).
+MAX_COORDINATE = 1e3
+
+# section -> key -> (required, kind); kinds: "vec3" (a direction), "position" (a point or offset in m),
+# "length" (m), "vec", "number", "int", "str", "force", "table", "bool", "strlist", "limit" (a list of
+# numbers or the string "urdf")
 SCHEMA: dict[str, dict[str, tuple[bool, str]]] = {
     "robot": {
         "urdf": (False, "str"),
         "example_robot_data": (False, "str"),
         "frame": (True, "str"),
-        "tool_offset": (False, "vec3"),
+        "tool_offset": (False, "position"),
         "q0": (False, "vec"),
         "package_dirs": (False, "strlist"),
     },
@@ -45,18 +52,18 @@ SCHEMA: dict[str, dict[str, tuple[bool, str]]] = {
     },
     "surface": {
         "kind": (True, "str"),
-        "center": (False, "vec3"),
+        "center": (False, "position"),
         "axis": (False, "vec3"),
-        "radius": (False, "number"),
-        "point": (False, "vec3"),
+        "radius": (False, "length"),
+        "point": (False, "position"),
         "normal": (False, "vec3"),
         "inside": (False, "bool"),
     },
     "path": {
-        "start": (True, "vec3"),
-        "entry": (True, "vec3"),
-        "exit": (True, "vec3"),
-        "end": (False, "vec3"),
+        "start": (True, "position"),
+        "entry": (True, "position"),
+        "exit": (True, "position"),
+        "end": (False, "position"),
         "approach": (False, "str"),
         "direction": (False, "str"),
         "orientation": (False, "str"),
@@ -70,8 +77,8 @@ SURFACE_OPTIONAL = {"cylinder": (), "plane": (), "sphere": ("inside",)}
 #: Keys of each ``[[contact_segment]]`` of a task with several contacts, visited in order.
 CONTACT_SEGMENT: dict[str, tuple[bool, str]] = {
     "surface": (True, "table"),
-    "entry": (True, "vec3"),
-    "exit": (True, "vec3"),
+    "entry": (True, "position"),
+    "exit": (True, "position"),
     "direction": (False, "str"),
     "normal_force": (True, "force"),
     "friction": (False, "number"),
@@ -158,9 +165,21 @@ def _value(where: str, value: Any, kind: str) -> Any:
     def finite(x: Any) -> float:
         if isinstance(x, bool) or not isinstance(x, (int, float)):
             raise TaskError(f"{where}: expected a number, got {x!r}")
-        if not math.isfinite(x):
+        try:
+            number = float(x)
+        except OverflowError:  # an integer beyond the largest float
+            raise TaskError(f"{where}: an integer of {x.bit_length()} bits is beyond the largest float: give a finite number") from None
+        if not math.isfinite(number):
             raise TaskError(f"{where}: {x!r} is not a finite number")
-        return float(x)
+        return number
+
+    def metres(x: float) -> float:
+        if abs(x) > MAX_COORDINATE:
+            raise TaskError(
+                f"{where}: {x:g} m is beyond the {MAX_COORDINATE:g} m this planner handles "
+                "(its free-space check needs positions rounded finer than 1e-12 m): give metres, within that"
+            )
+        return x
 
     if kind == "str":
         if not isinstance(value, str):
@@ -184,6 +203,8 @@ def _value(where: str, value: Any, kind: str) -> Any:
         return value
     if kind == "number":
         return finite(value)
+    if kind == "length":
+        return metres(finite(value))
     if kind == "force":
         return _force(where, value)
     if kind == "table":
@@ -193,8 +214,10 @@ def _value(where: str, value: Any, kind: str) -> Any:
     if not isinstance(value, list):
         raise TaskError(f"{where}: expected a list of numbers, got {value!r}")
     vec = np.array([finite(x) for x in value])
-    if kind == "vec3" and vec.shape != (3,):
+    if kind in ("vec3", "position") and vec.shape != (3,):
         raise TaskError(f"{where}: expected 3 numbers [x, y, z], got {len(value)}")
+    if kind == "position":
+        vec = np.array([metres(x) for x in vec])
     return vec
 
 
@@ -242,7 +265,7 @@ def _read_table(where: str, table: Any, keys: dict[str, tuple[bool, str]]) -> di
     for key, (required, kind) in keys.items():
         if key not in table:
             if required:
-                raise TaskError(f"{where}: missing key '{key}'")
+                raise TaskError(f"{where}: missing key '{key}': add it")
             continue
         values[key] = _value(f"{where} {key}", table[key], kind)
     return values
@@ -314,7 +337,7 @@ def parse_task(data: dict[str, Any], source: Path | None = None) -> Task:
     values: dict[str, dict[str, Any]] = {}
     for section, keys in schema.items():
         if section not in data and any(req for req, _ in keys.values()):
-            raise TaskError(f"{name}: missing section [{section}]")
+            raise TaskError(f"{name}: missing section [{section}]: add it")
         table = data.get(section, {})
         if not isinstance(table, dict):
             raise TaskError(f"{name}: [{section}] must be a table")
@@ -340,7 +363,11 @@ def parse_task(data: dict[str, Any], source: Path | None = None) -> Task:
     for key in ("torque", "velocity", "acceleration"):
         limit = limits.get(key)
         if isinstance(limit, np.ndarray) and not np.all(limit > 0.0):
-            raise TaskError(f"{name}: [limits] {key} must be positive for every joint, got {limit.tolist()}")
+            unbounded = "" if key == "torque" else " (or remove the key: no bound)"
+            raise TaskError(
+                f"{name}: [limits] {key} must be positive for every joint, got {limit.tolist()}: "
+                f"give each joint a bound > 0{unbounded}"
+            )
     gridpoints = values["solver"].get("gridpoints")
     if gridpoints is not None:
         check_gridpoints(gridpoints, f"{name}: [solver] gridpoints")
@@ -380,11 +407,19 @@ def load_task(path: str | Path) -> Task:
     """Read a task from a TOML file."""
     path = Path(path)
     try:
-        text = path.read_text()
+        text = path.read_bytes().decode("utf-8")  # TOML is UTF-8 (tomllib's own reading)
     except OSError as exc:
         raise TaskError(f"{path}: cannot read the task file: {exc.strerror}") from None
+    except UnicodeDecodeError as exc:
+        raise TaskError(
+            f"{path}: not valid TOML: byte {exc.start} is not UTF-8 (a binary file?); give a TOML task file"
+        ) from None
     try:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise TaskError(f"{path}: not valid TOML: {exc}") from None
+    except ValueError as exc:  # Python's int() refuses literals of more than sys.get_int_max_str_digits() digits
+        raise TaskError(f"{path}: cannot parse the TOML: {str(exc).split(';')[0]}; write a shorter number") from None
+    except RecursionError:  # tomllib parses nested arrays and inline tables recursively
+        raise TaskError(f"{path}: cannot parse the TOML: its arrays or tables are nested too deeply; flatten them") from None
     return parse_task(data, path)
