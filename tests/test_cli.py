@@ -90,3 +90,19 @@ def test_missing_file_and_bad_toml(tmp_path):
     bad.write_text("[robot\nurdf = 1")
     res = run("plan", bad)
     assert res.returncode == 2 and "not valid TOML" in res.stderr and len(res.stderr.strip().splitlines()) == 1
+
+
+def test_plan_that_fails_its_dense_checks_exits_3_with_a_warning(tmp_path):
+    """Torque limits of 1e10 with 1 N of force: the force is 1e-10 of the torques, below what their
+    rounding resolves, so the dense check cannot recover it (error ~1e-3 > 1e-6). The plan is
+    printed, one warning line on stderr names the check, and the status is 3; the shipped tasks pass
+    (their errors: force 1e-12, distance 1e-12 m, torque ratio <= 1)."""
+    task = _task(tmp_path, {"torque = [1.0, 1.0]": "torque = [1e10, 1e10]"})
+    res = run("plan", task, "--gridpoints", 400)
+    assert res.returncode == 3, res.stderr
+    assert "tf = 3.24e-05 s" in res.stdout  # the plan, in digits that show: the force barely slows it
+    lines = res.stderr.strip().splitlines()
+    assert len(lines) == 1 and "fails its dense checks" in lines[0] and "contact_force_error" in lines[0]
+    for shipped in ("case1", "case2"):
+        ok = run("plan", SIGMA / f"{shipped}.toml", "--json", "--gridpoints", 400)
+        assert ok.returncode == 0 and ok.stderr == "", ok.stderr

@@ -16,7 +16,7 @@ precision) and at most 1e-4 relative above it, and the two profiles agree to
 1e-4 of their peak. toppra's forward pass lowers each x_i+1 by
 min(1e-8, 1e-4 x_i+1) (in its scaled units) to stay inside the controllable
 sets, and the planner narrows the rows by what that can move them; what we
-see is 4e-7 to 8e-6 relative at 300-1000 gridpoints (printed with ``-s``).
+see is 6e-7 to 9.3e-6 relative at 300-1000 gridpoints (printed with ``-s``).
 (On coarse grids over long curved arcs the feasible profiles need not have a
 greatest element, and TOPP-RA's greedy profile and the LP's can cross: see
 tests/test_properties.py.)

@@ -33,13 +33,14 @@ inside each interval, evaluated exactly from the path and s(t)):
 - |T_i| <= tau_i (1 + 1e-6): the rows hold at the gridpoints and midpoints and
   keep the quadratic model of T in the box, so what is left inside an interval
   is the cubic remainder, O(delta^3) (1e-7 at these grids);
-- in contact the tool on the circle (1e-9 m) and the force exactly as asked;
+- in contact the tool on the circle (1e-9 m) and the force as asked: the one the planned torques
+  produce, from Pinocchio's constrained dynamics, within 1e-6 relative;
   off contact strictly outside the circle;
 - sd = 0 at non-tangent entries and exits, no impulse at tangent ones, time
   increasing.
 
 And raising a torque limit never makes tf longer, beyond toppra's forward-pass
-margin (1e-5 relative; test_lp_reference measures it below 8e-6), nor the task
+margin (1e-5 relative; test_lp_reference measures it up to 9.3e-6), nor the task
 infeasible.
 
 Examples: 30 per test (20 for the monotonicity, which plans twice), derandomized so CI is
@@ -69,6 +70,7 @@ from toppra_contact import (
     load_task,
     plan_contour,
 )
+from toppra_contact.checks import check_plan as dense_checks
 from toppra_contact.planner import make_gridpoints
 from toppra_contact.task import Task
 
@@ -259,6 +261,8 @@ def check_plan(sc: Scenario, plan) -> None:
     free = (out["s"] < s1) | (out["s"] > s2)
     np.testing.assert_allclose(radial[inside], 0.0, atol=1e-9)
     np.testing.assert_array_equal(out["normal_force"][inside], sc.force)
+    if sc.force > 0.0:  # the force the planned torques produce, from Pinocchio's constrained dynamics
+        assert dense_checks(plan, out)["contact_force_error"] <= 1e-6
     assert np.all(radial[free] > -1e-12) and np.all(out["normal_force"][free] == 0.0)
     for tr in plan.transitions:
         i = int(np.flatnonzero(plan.gridpoints == tr.s)[0])

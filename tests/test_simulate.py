@@ -171,6 +171,26 @@ def test_bad_integrator_settings_are_clear_errors(case2_plan):
         simulate_plan(case2_plan, baumgarte=-1.0)
 
 
+def test_baumgarte_steps_beyond_rk4_stability_are_refused_with_the_substeps_needed(case2_task):
+    """A slow plan (limits and force times 1e-6: tf = 3992 s) has RK4 steps of seconds: omega h = 5 h > 2
+    would diverge (it gave a NaN deviation, exit 0); the error names the substeps that keep omega h <= 2,
+    and with them the simulation stays on the circle with the force as asked."""
+    import re
+
+    from toppra_contact import SolverError
+
+    from .conftest import replace_task
+
+    slow = plan_contour(replace_task(case2_task, torque_limit=case2_task.torque_limit * 1e-6, normal_force=1e-6), 400)
+    with pytest.raises(SolverError, match=r"omega h = .* would diverge .* use at least \d+ substeps") as info:
+        simulate_plan(slow)
+    need = int(re.search(r"at least (\d+) substeps", str(info.value)).group(1))
+    sim = simulate_plan(slow, substeps=need)
+    report = sim.report()
+    assert np.isfinite(report["max_path_deviation"]) and report["max_path_deviation"] < 1e-3
+    assert not report["contact_lost"]
+
+
 def test_contact_row_drift_is_the_second_derivative_of_phi(robot):
     """drift = phi'' at zero qdd: check against central differences of phi along q + v t (1e-6)."""
     rng = np.random.default_rng(2)

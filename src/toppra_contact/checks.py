@@ -9,7 +9,8 @@ On the plan's dense samples (:meth:`ContourPlan.sample`):
   surface's own units, m^2 for the cylinder's :math:`\phi`), with
   ``max_contact_distance`` the largest distance to the surface in m;
 - ``contact_force_error``: the largest relative error between the requested normal
-  force and the one the planned torques produce at the planned state, from
+  force and the one the planned torques produce at the planned state (relative to
+  the request, or to 1e-3 of the largest request or 1e-6 N where it is smaller), from
   Pinocchio's constrained forward dynamics (:mod:`.constrained`), independent of
   the contact term the planner put into the torques. With Coulomb friction the
   contact piece's own coefficient (``plan.laws``) acts against the sliding
@@ -28,6 +29,20 @@ from .forces import friction_at
 from .path import ContourPath, Side
 from .surfaces import Surface
 from .trajectory import ContourPlan
+
+#: The force error is relative to the request, but to this fraction of the largest request, or this
+#: many newtons, where the request is smaller.
+FORCE_FLOOR_FRACTION = 1e-3
+FORCE_FLOOR = 1e-6
+
+#: Beyond these a plan fails its dense checks (the command line exits with status 3): the torque rows
+#: keep T in its box inside each interval up to a third-order remainder, the inverse kinematics holds
+#: the contact point on the surface to rounding, the contact term is exact.
+CHECK_TOLERANCES = {
+    "max_torque_ratio": 1.0 + 1e-6,
+    "max_contact_distance": 1e-9,  # m
+    "contact_force_error": 1e-6,  # relative
+}
 
 
 def held_normal_force(plan: ContourPlan, samples: dict[str, np.ndarray]) -> np.ndarray:
@@ -75,8 +90,10 @@ def check_plan(plan: ContourPlan, samples: dict[str, np.ndarray] | None = None) 
         phi[j], distance[j] = abs(float(surface.phi(p))), surface.distance(p)
     held = held_normal_force(plan, out)[contact]
     requested = out["normal_force"][contact]
-    pressing = requested > 0.0
-    force_error = np.abs(held[pressing] - requested[pressing]) / requested[pressing]
+    # relative to the request, or to a floor where it nearly vanishes (a table's end at 0 N, a
+    # force of 1e-300 N), whose relative error says nothing but the rounding of the torques
+    floor = max(FORCE_FLOOR_FRACTION * float(requested.max(initial=0.0)), FORCE_FLOOR)
+    force_error = np.abs(held - requested) / np.maximum(requested, floor)
     return {
         "max_torque_ratio": float(ratio[worst]),
         "max_torque_ratio_at": {"t": float(out["t"][worst[0]]), "joint": int(worst[1])},
@@ -86,3 +103,12 @@ def check_plan(plan: ContourPlan, samples: dict[str, np.ndarray] | None = None) 
         "contact_force_error": float(force_error.max(initial=0.0)),
         "dense_samples": int(out["t"].size),
     }
+
+
+def failed_checks(checks: dict[str, Any]) -> list[str]:
+    """The dense checks of :func:`check_plan` beyond :data:`CHECK_TOLERANCES`, each as a phrase."""
+    return [
+        f"{name} = {checks[name]:.3g} > {bound:.7g}"
+        for name, bound in CHECK_TOLERANCES.items()
+        if not checks[name] <= bound  # NaN fails too
+    ]

@@ -5,7 +5,8 @@
 ``toppra-contact verify TASK.toml [--gridpoints N] [--json] [--plot DIR] [--no-rest] [--substeps M] [--baumgarte W]``
 
 Bad input prints one line on stderr and exits with status 2; only a bug gives
-a traceback.
+a traceback. A plan that is made but fails its dense checks (:mod:`.checks`) is
+printed, with a warning on stderr, and the status is 3.
 """
 
 from __future__ import annotations
@@ -20,7 +21,7 @@ from typing import Sequence
 
 import numpy as np
 
-from .checks import check_plan
+from .checks import check_plan, failed_checks
 from .exceptions import ToppraContactError
 from .figures import plot_plan
 from .planner import plan_contour
@@ -29,6 +30,7 @@ from .task import load_task
 from .trajectory import ContourPlan
 
 EXIT_INPUT = 2
+EXIT_CHECKS = 3
 GRIDPOINTS_HELP = (
     "plan on N even gridpoints (default: the task's [solver] gridpoints, else 2000 placed by a first plan)"
 )
@@ -82,6 +84,11 @@ def _non_negative(text: str) -> float:
     return value
 
 
+def _seconds(t: float) -> str:
+    """A time to 0.1 ms, or to 4 significant digits where that would hide it (slow or very fast plans)."""
+    return f"{t:.4f}" if t == 0.0 or 1e-2 <= abs(t) < 1e5 else f"{t:.4g}"
+
+
 def format_summary(plan: ContourPlan, name: str) -> str:
     """A short human-readable summary of a plan."""
     d = plan.durations
@@ -91,10 +98,10 @@ def format_summary(plan: ContourPlan, name: str) -> str:
         return ("tangent" if tr.tangent else "not tangent") + (", at rest" if tr.rest else ", moving")
 
     lines = [
-        f"{name}: tf = {plan.tf:.4f} s",
-        f"  approach {d['approach']:.4f} s | contact {d['contact']:.4f} s | retract {d['retract']:.4f} s",
-        f"  entry  s = {entry.s:.4f}, t = {plan.t_entry:.4f} s: {how(entry)}, impulse {entry.impulse:.3g}",
-        f"  exit   s = {exit.s:.4f}, t = {plan.t_exit:.4f} s: {how(exit)}",
+        f"{name}: tf = {_seconds(plan.tf)} s",
+        f"  approach {_seconds(d['approach'])} s | contact {_seconds(d['contact'])} s | retract {_seconds(d['retract'])} s",
+        f"  entry  s = {entry.s:.4f}, t = {_seconds(plan.t_entry)} s: {how(entry)}, impulse {entry.impulse:.3g}",
+        f"  exit   s = {exit.s:.4f}, t = {_seconds(plan.t_exit)} s: {how(exit)}",
     ]
     if len(plan.laws) > 1 or plan.laws[0].chosen or plan.laws[0].friction:
         for k, c in enumerate(plan.summary()["contacts"], 1):
@@ -176,6 +183,14 @@ def _plan(args: argparse.Namespace) -> int:
             print(f"  samples written to {args.out}")
         for path in figures:
             print(f"  figure {path}")
+    failed = failed_checks(checks)
+    if failed:
+        print(
+            f"toppra-contact: warning: {args.task}: the plan fails its dense checks ({'; '.join(failed)}): "
+            "do not run it; try more gridpoints, or limits and forces of less extreme scale",
+            file=sys.stderr,
+        )
+        return EXIT_CHECKS
     return 0
 
 

@@ -60,6 +60,9 @@ DEFAULT_SUBSTEPS = 4
 DEFAULT_BAUMGARTE = 5.0
 #: A simulated normal force below this (N) in contact means the surface would have to pull.
 CONTACT_LOSS_TOLERANCE = 1e-6
+#: Largest omega h the Baumgarte term may see: its critically damped mode (double eigenvalue -omega)
+#: leaves RK4's stability interval (about |lambda h| <= 2.78) beyond it, and the simulation diverges.
+MAX_BAUMGARTE_STEP = 2.0
 
 
 @dataclass
@@ -174,6 +177,14 @@ def simulate_plan(
     ref = plan.states(np.repeat(np.arange(n), stages), np.tile(frac, n))
     ref = {k: x.reshape((n, stages) + x.shape[1:]) for k, x in ref.items()}
     contact = ref["in_contact"][:, 0]
+    longest = float(np.max(ref["t"][:, -1] - ref["t"][:, 0], where=contact, initial=0.0))
+    if baumgarte * longest / substeps > MAX_BAUMGARTE_STEP:
+        need = int(np.ceil(baumgarte * longest / MAX_BAUMGARTE_STEP))
+        raise SolverError(
+            f"the Baumgarte term (omega = {baumgarte:g} 1/s) with RK4 steps of up to {longest / substeps:.3g} s "
+            f"in contact (omega h = {baumgarte * longest / substeps:.3g}) would diverge (omega h must be at most "
+            f"{MAX_BAUMGARTE_STEP:g}): use at least {need} substeps (--substeps {need}) or a smaller omega (--baumgarte)"
+        )
     surfaces = [cartesian.surface_at(float(s), "right") for s in plan.gridpoints[:-1]]
     mu = friction_at(cartesian, plan.laws, plan.gridpoints[:-1], "right")
     heading = _planned_headings(plan, ref["s"], mu > 0.0)
