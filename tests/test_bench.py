@@ -1,0 +1,50 @@
+"""scripts/bench.py's JSON, as issue 7 specifies it (no timing is asserted: speed is the bench's to print).
+
+One small run (SIGMA Case 2, 60 and 120 gridpoints, one repeat, a 400-point reference): the object is
+keyed by case, then by gridpoint count as a string, with ``ours`` and ``stock`` stage medians, the
+two ratios as the stages define them, and per case the fitted exponent and the default's tf error.
+"""
+
+import importlib.util
+import io
+import json
+from contextlib import redirect_stdout
+from pathlib import Path
+
+import pytest
+
+BENCH = Path(__file__).resolve().parent.parent / "scripts" / "bench.py"
+
+
+@pytest.fixture(scope="module")
+def result():
+    spec = importlib.util.spec_from_file_location("bench", BENCH)
+    bench = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(bench)
+    out = io.StringIO()
+    with redirect_stdout(out):
+        args = ["--cases", "sigma_case2", "--gridpoints", "60", "120", "--repeat", "1", "--fine", "400"]
+        assert bench.main(args + ["--json", "--no-memory"]) == 0
+    return json.loads(out.getvalue())
+
+
+def test_json_is_keyed_by_case_then_gridpoints(result):
+    case = result["sigma_case2"]
+    for n in ("60", "120"):
+        entry = case[n]
+        assert set(entry["ours"]) == {"path", "inverse_kinematics", "constraints", "solve", "plan", "sampling", "total"}
+        assert set(entry["stock"]) == {"constraints", "solve", "total"}
+        ours, stock = entry["ours"], entry["stock"]
+        # one repeat: the medians are that run's, so the ratios are these stages' quotients
+        assert entry["ratio_solve"] == pytest.approx((ours["constraints"] + ours["solve"]) / stock["total"])
+        assert entry["ratio_total"] == pytest.approx(ours["plan"] / stock["total"])
+        assert stock["total"] == pytest.approx(stock["constraints"] + stock["solve"])
+        assert 0.0 < ours["constraints"] + ours["solve"] < ours["plan"] <= ours["total"]
+    assert {"exponent", "exponent_solve", "exponent_tail", "tf_error_default"} <= set(case)
+
+
+def test_default_error_is_against_the_fine_plan(result):
+    case = result["sigma_case2"]
+    assert case["gridpoints_converged"] == 400 and case["gridpoints_default"] == 2000
+    assert case["tf_error_default"] == pytest.approx(abs(case["tf_default"] - case["tf_converged"]) / case["tf_converged"])
+    assert case["tf_default"] == pytest.approx(3.99252, abs=1e-4)  # the paper's 3.992 s, default placement
