@@ -180,9 +180,10 @@ class ContactTorqueConstraint(LinearConstraint):
         """a, b, g, w and the force band at the samples (4.10 with friction), one-sided as ``side`` says."""
         robot = path.robot
         laws = self.laws(path)
-        f_lo, f_hi = force_band(path.cartesian, laws, samples.s, side)
-        mu = friction_at(path.cartesian, laws, samples.s, side)
-        directions = contact_directions(path.cartesian, samples.s, side, mu)
+        index = path.cartesian.segment_index(samples.s, side)  # the path piece of each sample, found once
+        f_lo, f_hi = force_band(path.cartesian, laws, samples.s, side, index)
+        mu = friction_at(path.cartesian, laws, samples.s, side, index)
+        directions = contact_directions(path.cartesian, samples.s, side, mu, index)
         # one RNEA per quantity and sample, all in one batched call: g = RNEA(q, 0, 0),
         # M B = RNEA(q, 0, B) - g and M Bbar + C(q, B) B = RNEA(q, B, Bbar) - g (C quadratic in the velocity)
         q, B, zero = samples.q, samples.B, np.zeros_like(samples.q)

@@ -29,28 +29,35 @@ def constant_force(newtons: float) -> ForceProfile:
     return lambda s: np.full(np.shape(s), float(newtons))
 
 
-def contact_normals(cartesian: ContourPath, s: np.ndarray, side: Sides) -> np.ndarray:
-    """Unit normal n = D^T/|D| at P(s) on contact pieces, zero on free pieces; shape (N, 3)."""
+def contact_normals(cartesian: ContourPath, s: np.ndarray, side: Sides, index: np.ndarray | None = None) -> np.ndarray:
+    """Unit normal n = D^T/|D| at P(s) on contact pieces, zero on free pieces; shape (N, 3).
+
+    ``index``: the path piece of each s (:meth:`~toppra_contact.path.ContourPath.segment_index`
+    with the same ``side``), if the caller has it.
+    """
     s = np.asarray(s, dtype=float).reshape(-1)
-    p = cartesian.evaluate(s, 0, side)
+    index = cartesian.segment_index(s, side) if index is None else index
     out = np.zeros((s.size, 3))
-    index = cartesian.segment_index(s, side)
-    for k in np.unique(index):
-        surface = cartesian.surfaces[k]
-        if surface is not None:
+    for k, surface in enumerate(cartesian.surfaces):
+        if surface is not None:  # P(s) only where it is needed: on this contact piece
             mask = index == k
-            out[mask] = surface.normal(p[mask])
+            if mask.any():
+                out[mask] = surface.normal(cartesian.segments[k](s[mask], 0))
     return out
 
 
-def contact_directions(cartesian: ContourPath, s: np.ndarray, side: Sides, friction: np.ndarray) -> np.ndarray:
+def contact_directions(
+    cartesian: ContourPath, s: np.ndarray, side: Sides, friction: np.ndarray, index: np.ndarray | None = None
+) -> np.ndarray:
     """Force of the surface on the tool per newton of normal force, d = n - mu t; shape (N, 3).
 
     t = P'/|P'| is the direction of sliding (the path is followed with sd >= 0),
-    so Coulomb friction mu f_n acts along -t; d = 0 on free pieces.
+    so Coulomb friction mu f_n acts along -t; d = 0 on free pieces. ``index`` as
+    for :func:`contact_normals`.
     """
     s = np.asarray(s, dtype=float).reshape(-1)
-    normals = contact_normals(cartesian, s, side)
+    index = cartesian.segment_index(s, side) if index is None else index
+    normals = contact_normals(cartesian, s, side, index)
     mu = np.broadcast_to(np.asarray(friction, dtype=float), s.shape)
     if not np.any(mu):
         return normals

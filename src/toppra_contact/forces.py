@@ -147,26 +147,32 @@ def contact_laws(
     return laws
 
 
-def _per_contact(cartesian: ContourPath, s: np.ndarray, side: Sides) -> np.ndarray:
-    """Index of the contact piece holding each s, -1 on free pieces (one-sided at breakpoints)."""
+def _per_contact(cartesian: ContourPath, s: np.ndarray, side: Sides, index: np.ndarray | None = None) -> np.ndarray:
+    """Index of the contact piece holding each s, -1 on free pieces (one-sided at breakpoints).
+
+    ``index``: the path piece of each s (:meth:`~toppra_contact.path.ContourPath.segment_index`
+    with the same ``side``), if the caller has it.
+    """
     contact = np.array([surface is not None for surface in cartesian.surfaces])
-    ordinal = np.cumsum(contact) - 1
-    segment = cartesian.segment_index(s, side)
-    return np.where(contact[segment], ordinal[segment], -1)
+    ordinal = np.where(contact, np.cumsum(contact) - 1, -1)
+    return ordinal[cartesian.segment_index(s, side) if index is None else index]
 
 
 def force_band(
-    cartesian: ContourPath, laws: Sequence[ContactLaw], s: np.ndarray, side: Sides
+    cartesian: ContourPath, laws: Sequence[ContactLaw], s: np.ndarray, side: Sides, index: np.ndarray | None = None
 ) -> tuple[np.ndarray, np.ndarray]:
     """Lowest and highest admissible normal force at s (equal for a requested force, 0 when free).
 
     Profiles given as functions are checked here: 0 <= lo <= hi (the surface can only push, 2.5).
+    ``index`` as for :func:`_per_contact`.
     """
     s = np.asarray(s, dtype=float).reshape(-1)
-    piece = _per_contact(cartesian, s, side)
+    piece = _per_contact(cartesian, s, side, index)
     lo, hi = np.zeros(s.size), np.zeros(s.size)
-    for k in np.unique(piece[piece >= 0]):
+    for k in range(len(laws)):
         mask = piece == k
+        if not mask.any():
+            continue
         lo[mask] = laws[k].force(s[mask])
         hi[mask] = laws[k].upper(s[mask]) if laws[k].chosen else lo[mask]
     bad = np.flatnonzero(~((lo >= 0.0) & (lo <= hi)))
@@ -179,9 +185,11 @@ def force_band(
     return lo, hi
 
 
-def friction_at(cartesian: ContourPath, laws: Sequence[ContactLaw], s: np.ndarray, side: Sides) -> np.ndarray:
-    """Friction coefficient mu at s (0 on free pieces)."""
-    piece = _per_contact(cartesian, np.asarray(s, dtype=float).reshape(-1), side)
+def friction_at(
+    cartesian: ContourPath, laws: Sequence[ContactLaw], s: np.ndarray, side: Sides, index: np.ndarray | None = None
+) -> np.ndarray:
+    """Friction coefficient mu at s (0 on free pieces); ``index`` as for :func:`_per_contact`."""
+    piece = _per_contact(cartesian, np.asarray(s, dtype=float).reshape(-1), side, index)
     mu = np.array([law.friction for law in laws] + [0.0])
     return mu[piece]  # index -1 picks the trailing 0
 

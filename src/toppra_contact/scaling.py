@@ -54,10 +54,11 @@ class TimeScaled(LinearConstraint):
         a, b, c, F, g, ubound, xbound = self.constraint.compute_constraint_params(path, gridpoints, *args, **kwargs)
         k = self.x_ref
         if a is not None:
-            a, b = a * k, b * k
             box_rows = getattr(self.constraint, "box_rows", None)
             if box_rows is not None and box_rows(path, gridpoints):
-                a, b, c = _reserve_margin(a, b, c, np.asarray(gridpoints, dtype=float))
+                a, b, c = _reserve_margin(a, b, c, k, np.asarray(gridpoints, dtype=float))
+            else:
+                a, b = a * k, b * k
             if self.drop_below > 0.0:
                 a, b = _drop_tiny(a, b, self.drop_below)
         return (
@@ -71,28 +72,32 @@ class TimeScaled(LinearConstraint):
         )
 
 
-def _reserve_margin(a: np.ndarray, b: np.ndarray, c: np.ndarray, gridpoints: np.ndarray):
-    """Rows |v| <= 1 narrowed by what toppra's forward-pass margin can move them (see the module).
+def _reserve_margin(a: np.ndarray, b: np.ndarray, c: np.ndarray, x_ref: float, gridpoints: np.ndarray):
+    r"""Rows |v| <= 1 scaled by ``x_ref`` and narrowed by what toppra's forward-pass margin can move them.
 
     The margin only ever lowers u (toppra also clamps x_i+1 into K_i+1, which
     lowers it or leaves it), so a row with a > 0 can only fall, one with a < 0
-    only rise: only that side of the box is narrowed, [-1 + m, 1] or [-1, 1 - m],
-    and mapped back onto [-1, 1].
+    only rise: only that side of the box is narrowed, by
+    :math:`m = |\tilde a| \epsilon / 2\Delta_i` (:math:`\tilde a = a x_{ref}`,
+    :math:`\epsilon` = toppra's TINY), to [-1 + m, 1] or [-1, 1 - m], and mapped
+    back onto [-1, 1]: :math:`\tilde v \mapsto (\tilde v - \mu) / h` with the
+    new centre :math:`\mu = \tilde a \epsilon / 4\Delta_i` and half-width
+    :math:`h = 1 - |\mu|`. The last row has no step (m = 0). One pass, no
+    intermediate copies of the scaled rows.
     """
-    delta = np.diff(gridpoints)
-    margin = np.zeros_like(a)
-    margin[:-1] = np.abs(a[:-1]) * TINY / (2.0 * delta[:, None])  # the last row has no step
-    worst = float(margin.max())
+    rate = np.zeros((a.shape[0], 1))
+    rate[:-1, 0] = x_ref * TINY / (4.0 * np.diff(gridpoints))  # mu = a * rate
+    centre = a * rate
+    half = 1.0 - np.abs(centre)
+    worst = 2.0 * float(1.0 - half.min())  # the largest m
     if worst >= 0.5:
-        i = int(np.argmax(margin.max(axis=1)))
+        i = int(np.argmin(half.min(axis=1)))
         raise SolverError(
             f"the grid interval [{gridpoints[i]:.6g}, {gridpoints[i + 1]:.6g}] is too short for toppra's "
             f"fixed margin (it would take {worst:.0%} of the torque range): use fewer gridpoints"
         )
-    low = np.where(a > 0.0, margin, 0.0)  # v >= -1 + low
-    high = np.where(a < 0.0, margin, 0.0)  # v <= 1 - high
-    middle, half = 0.5 * (low - high), 1.0 - 0.5 * (low + high)
-    return a / half, b / half, (c - middle) / half
+    scale = x_ref / half
+    return a * scale, b * scale, (c - centre) / half
 
 
 def _drop_tiny(a: np.ndarray, b: np.ndarray, ratio: float) -> tuple[np.ndarray, np.ndarray]:
