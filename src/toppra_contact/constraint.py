@@ -40,6 +40,7 @@ tolerances mean the same for any torque scale.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import lru_cache
 from typing import Sequence
 
 import numpy as np
@@ -123,6 +124,14 @@ def eliminate_force(terms: ContactTerms, torque_limit: np.ndarray) -> tuple[np.n
         rows.append(np.where(scale > 0.0, combined, above[:, p, :3]))
     alpha, beta, gamma = np.moveaxis(np.stack(rows, axis=1), -1, 0)
     return alpha, beta, gamma
+
+
+@lru_cache(maxsize=None)
+def box_selector(n: int, blocks: int) -> np.ndarray:
+    """F of the box |v| <= 1 on ``blocks`` blocks of n rows: kron(I, [I; -I]) (read-only, shared)."""
+    F = np.kron(np.eye(blocks), np.vstack([np.eye(n), -np.eye(n)]))
+    F.setflags(write=False)
+    return F
 
 
 class ContactTorqueConstraint(LinearConstraint):
@@ -285,8 +294,7 @@ class ContactTorqueConstraint(LinearConstraint):
         if not chosen and self.midpoints:
             a, b, c = self.grid_rows(path, gridpoints).interpolation()
             blocks = a.shape[1] // self.dof
-            F = np.kron(np.eye(blocks), np.vstack([np.eye(self.dof), -np.eye(self.dof)]))
-            return a, b, c, F, np.ones(2 * self.dof * blocks), None, None
+            return a, b, c, box_selector(self.dof, blocks), np.ones(2 * self.dof * blocks), None, None
         # toppra's two-block interpolation rows (a band's, or without midpoints): constraint at
         # s_i+1 with x_i+1 = x_i + 2 delta u_i
         end = ContactTerms(*(x.copy() for x in terms.end.fields()))

@@ -212,11 +212,12 @@ def check_solution(params: tuple, gridpoints: np.ndarray, sd: np.ndarray) -> Non
     x = sd**2
     u = np.diff(x) / (2.0 * np.diff(gridpoints))
     v = a[:-1] * u[:, None] + b[:-1] * x[:-1, None] + c[:-1]
-    excess = (v @ np.asarray(F).T - h).max(axis=1)
-    i = int(np.argmax(excess))
-    if excess[i] > ROW_TOLERANCE:
+    excess = v @ np.asarray(F).T
+    excess -= h
+    if excess.max() > ROW_TOLERANCE:
+        i = int(np.argmax(excess.max(axis=1)))
         raise SolverError(
-            f"TOPP-RA's solution exceeds the torque limits by {excess[i]:.3g} of their range on "
+            f"TOPP-RA's solution exceeds the torque limits by {excess[i].max():.3g} of their range on "
             f"[{gridpoints[i]:.6g}, {gridpoints[i + 1]:.6g}] (a numerical failure); "
             "try another gridpoint count"
         )

@@ -121,11 +121,12 @@ class _Solver:
         n = q.shape[0]
         J = np.empty((n, 6, self.model.nv))
         placement = np.empty((n, 4, 4))
-        for i in range(n):
-            J[i] = pin.computeFrameJacobian(
-                self.model, self.data, q[i], self.fid, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
-            )
-            placement[i] = self.data.oMf[self.fid].homogeneous  # updated by computeFrameJacobian
+        # one Pinocchio call per sample (the loop is the cost at 1000s of samples: no lookups in it)
+        model, data, fid, frames, jacobian = self.model, self.data, self.fid, self.data.oMf, pin.computeFrameJacobian
+        world = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+        for i, qi in enumerate(q):
+            J[i] = jacobian(model, data, qi, fid, world)
+            placement[i] = frames[fid].homogeneous  # updated by computeFrameJacobian
         error = p - placement[:, :3, 3]
         if R is not None:
             # world-axes rotation error: R = exp([e]x) R(q), matched by the angular rows of J
@@ -264,11 +265,12 @@ class _Solver:
         B = np.einsum("nij,nj->ni", inverse, rhs1)
         drift = np.empty((n, self.rows))
         acceleration = np.zeros(self.model.nv)
-        for i in range(n):
-            pin.forwardKinematics(self.model, self.data, q[i], B[i], acceleration)
-            drift[i] = pin.getFrameClassicalAcceleration(
-                self.model, self.data, self.fid, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
-            ).vector[: self.rows]
+        model, data, fid, rows = self.model, self.data, self.fid, self.rows
+        kinematics, classical = pin.forwardKinematics, pin.getFrameClassicalAcceleration
+        world = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+        for i, (qi, Bi) in enumerate(zip(q, B)):
+            kinematics(model, data, qi, Bi, acceleration)
+            drift[i] = classical(model, data, fid, world).vector[:rows]
         rhs2 = np.hstack([d2 - drift, zeros]) if zeros.size else d2 - drift
         Bbar = np.einsum("nij,nj->ni", inverse, rhs2)
         miss = np.zeros(n)
@@ -514,10 +516,9 @@ class JointPath(AbstractGeometricPath):
     def __call__(self, path_positions, order: int = 0) -> np.ndarray:
         scalar = np.ndim(path_positions) == 0
         s = np.atleast_1d(np.asarray(path_positions, dtype=float))
-        sides = np.where(s >= self._interval[1], "left", "right")
+        at_end = s >= self._interval[1]
         out = np.empty((s.size, self.dof))
-        for side in ("left", "right"):
-            mask = sides == side
+        for side, mask in (("left", at_end), ("right", ~at_end)):
             if mask.any():
                 samples = self.evaluate(s[mask], side)
                 out[mask] = (samples.q, samples.B, samples.Bbar)[order]
