@@ -14,10 +14,14 @@ For each case and gridpoint count, ``--repeat`` fresh plans from the task file
 - ``constraints``: the constraint coefficients on the grid, without their IK
   (toppra's instance set-up);
 - ``solve``: TOPP-RA's passes (controllable sets, forward pass);
+- ``checks``: the planner's own checks around each solve, which stock toppra does
+  not make: the rest margin before (can the tool be held, leave and reach rest?)
+  and the solution against every row after;
 - ``plan``: all of it, task file to plan; ``sampling``: the dense output
   (``plan.sample()``, 3 exact samples inside each interval); ``total``: both.
 
-Stock toppra, in the same run, on the same joint path samples at the same
+Each timed run starts after a garbage collection, with the collector off (as
+``timeit`` does). Stock toppra, in the same run, on the same joint path samples at the same
 gridpoints (one instance per sub-problem of the plan): toppra's
 ``JointTorqueConstraint`` with ``pinocchio.rnea`` and, when the task has
 velocity limits, ``JointVelocityConstraint``, the same interpolation scheme and
@@ -25,8 +29,9 @@ seidel solver; the path is an object that returns the precomputed samples at the
 gridpoints, so stock toppra pays nothing for path evaluation. ``constraints`` is
 its instance set-up, ``solve`` its passes, ``total`` both.
 
-``ratio_solve`` = (ours constraints + solve) / (stock total); ``ratio_total`` =
-(ours plan) / (stock total); medians over the runs of each run's ratio.
+``ratio_solve`` = (ours constraints + solve) / (stock total), what issue 7 asks;
+``ratio_checked`` the same with our checks added; ``ratio_total`` = (ours plan) /
+(stock total); medians over the runs of each run's ratio.
 ``exponent`` is the least-squares slope of log(plan time) against
 log(gridpoints), ``exponent_solve`` that of constraints + solve, ``exponent_tail``
 the slope of the plan time between the two largest counts.
@@ -76,7 +81,7 @@ CASES = {
     "sigma_case2": ROOT / "robots" / "sigma" / "case2.toml",
     "ur5_wipe": ROOT / "robots" / "ur5" / "wipe_table.toml",
 }
-STAGES = ("path", "inverse_kinematics", "constraints", "solve", "plan", "sampling", "total")
+STAGES = ("path", "inverse_kinematics", "constraints", "solve", "checks", "plan", "sampling", "total")
 STOCK_STAGES = ("constraints", "solve", "total")
 
 
@@ -158,11 +163,26 @@ def run_ours(task_file: Path, gridpoints: int) -> tuple[dict[str, float], Contou
         "inverse_kinematics": t["inverse_kinematics"],
         "constraints": t["constraints"],
         "solve": t["solve"],
+        "checks": t["checks"],
         "plan": planned - start,
         "sampling": done - planned,
         "total": done - start,
     }
     return times, plan, task
+
+
+def untimed_gc(call, *args):
+    """``call(*args)`` with Python's garbage collector off, after a collection (as timeit does).
+
+    Our plan allocates many small objects before its solve; a collection that
+    happens to fall inside a timed stage would charge that stage for it.
+    """
+    gc.collect()
+    gc.disable()
+    try:
+        return call(*args)
+    finally:
+        gc.enable()
 
 
 def peak_mb(call) -> float:
@@ -186,18 +206,23 @@ def bench_case(name: str, task_file: Path, counts: list[int], repeat: int, fine:
     for n in counts:
         ours_runs, stock_runs, ratios = [], [], []
         for _ in range(repeat):
-            ours, plan, task = run_ours(task_file, n)
-            stock = run_stock(stock_inputs(plan, task))
+            ours, plan, task = untimed_gc(run_ours, task_file, n)
+            stock = untimed_gc(run_stock, stock_inputs(plan, task))
             ours_runs.append(ours)
             stock_runs.append(stock)
             ratios.append(
-                ((ours["constraints"] + ours["solve"]) / stock["total"], ours["plan"] / stock["total"])
+                (
+                    (ours["constraints"] + ours["solve"]) / stock["total"],
+                    ours["plan"] / stock["total"],
+                    (ours["constraints"] + ours["solve"] + ours["checks"]) / stock["total"],
+                )
             )
         entry = {
             "ours": median_of(ours_runs, STAGES),
             "stock": median_of(stock_runs, STOCK_STAGES),
             "ratio_solve": statistics.median(r[0] for r in ratios),
             "ratio_total": statistics.median(r[1] for r in ratios),
+            "ratio_checked": statistics.median(r[2] for r in ratios),
             "tf": plan.tf,
             "runs": repeat,
         }
@@ -248,13 +273,16 @@ def machine() -> dict[str, str]:
 
 
 def table(results: dict, counts: list[int]) -> str:
-    ms = lambda x: f"{1e3 * x:9.1f}"  # noqa: E731
+    def ms(x: float, width: int = 7) -> str:
+        return f"{1e3 * x:{width}.1f}"
+
     lines = []
     for name, res in results.items():
         lines.append(f"\n{name}  (milliseconds, medians of {res[str(counts[0])]['runs']} runs)")
         lines.append(
-            f"{'gridpoints':>10} {'path':>9} {'IK':>9} {'constr':>9} {'solve':>9} {'plan':>9} {'sampling':>9}"
-            f" | {'stock c.':>9} {'stock s.':>9} | {'r_solve':>7} {'r_total':>7} {'MB ours':>8} {'MB stock':>8}"
+            f"{'gridpoints':>10} {'path':>7} {'IK':>7} {'constr':>7} {'solve':>7} {'checks':>7} {'plan':>7}"
+            f" {'sampling':>8} | {'stock c.':>8} {'stock s.':>8} | {'r_solve':>7} {'r_check':>7} {'r_total':>7}"
+            f" {'MB ours':>8} {'MB stock':>8}"
         )
         for n in counts:
             e = res[str(n)]
@@ -262,8 +290,8 @@ def table(results: dict, counts: list[int]) -> str:
             mem = e.get("peak_mb", {})
             lines.append(
                 f"{n:>10} {ms(o['path'])} {ms(o['inverse_kinematics'])} {ms(o['constraints'])} {ms(o['solve'])}"
-                f" {ms(o['plan'])} {ms(o['sampling'])} | {ms(s['constraints'])} {ms(s['solve'])} |"
-                f" {e['ratio_solve']:7.2f} {e['ratio_total']:7.2f}"
+                f" {ms(o['checks'])} {ms(o['plan'])} {ms(o['sampling'], 8)} | {ms(s['constraints'], 8)}"
+                f" {ms(s['solve'], 8)} | {e['ratio_solve']:7.2f} {e['ratio_checked']:7.2f} {e['ratio_total']:7.2f}"
                 f" {mem.get('ours', float('nan')):8.1f} {mem.get('stock', float('nan')):8.1f}"
             )
         if "exponent" in res:

@@ -32,14 +32,18 @@ def test_json_is_keyed_by_case_then_gridpoints(result):
     case = result["sigma_case2"]
     for n in ("60", "120"):
         entry = case[n]
-        assert set(entry["ours"]) == {"path", "inverse_kinematics", "constraints", "solve", "plan", "sampling", "total"}
+        stages = {"path", "inverse_kinematics", "constraints", "solve", "checks", "plan", "sampling", "total"}
+        assert set(entry["ours"]) == stages
         assert set(entry["stock"]) == {"constraints", "solve", "total"}
         ours, stock = entry["ours"], entry["stock"]
         # one repeat: the medians are that run's, so the ratios are these stages' quotients
         assert entry["ratio_solve"] == pytest.approx((ours["constraints"] + ours["solve"]) / stock["total"])
         assert entry["ratio_total"] == pytest.approx(ours["plan"] / stock["total"])
+        checked = ours["constraints"] + ours["solve"] + ours["checks"]
+        assert entry["ratio_checked"] == pytest.approx(checked / stock["total"])
+        assert ours["checks"] > 0.0
         assert stock["total"] == pytest.approx(stock["constraints"] + stock["solve"])
-        assert 0.0 < ours["constraints"] + ours["solve"] < ours["plan"] <= ours["total"]
+        assert 0.0 < checked < ours["plan"] <= ours["total"]
     assert {"exponent", "exponent_solve", "exponent_tail", "tf_error_default"} <= set(case)
 
 

@@ -181,23 +181,28 @@ def _solve(
     For a requested force the rest margin is checked before TOPP-RA runs
     (:mod:`.feasibility`); every constraint is handed to toppra time-scaled
     (:mod:`.scaling`), and the solution is checked against the torque rows.
-    ``timings`` gets the constraints' evaluation (without new IK samples) and the solves
-    with the check of their result.
+    ``timings`` gets the constraints' evaluation (without new IK samples), the solves,
+    and the two checks (before and after) apart.
     """
     ik, start = path.ik_seconds, time.perf_counter()
+    checked = 0.0  # the rest-margin check's time, without its IK samples
     rows = constraint.grid_rows(path, grid) if constraint.box_rows(path, grid) else None
     if rows is not None:
+        ik_check, began = path.ik_seconds, time.perf_counter()
         check_holdable(constraint, path, rows)
+        checked = time.perf_counter() - began - (path.ik_seconds - ik_check)
         x_ref = speed_scale(rows.start.a)
     else:
         x_ref = speed_scale(constraint.box(constraint.grid_terms(path, grid).start).a)
+    timings["checks"] += checked
     failed = []
     for drop in (0.0, DROP_TINY_ROWS):  # the second try only if the first fails (see scaling._drop_tiny)
         scaled = [TimeScaled(c, x_ref, drop) for c in (constraint, *others)]
         # toppra evaluates every constraint's coefficients on the grid here (the torque rows are kept)
         instance = toppra.algorithm.TOPPRA(scaled, path, gridpoints=grid, solver_wrapper="seidel")
         built = time.perf_counter()
-        timings["constraints"] += built - start - (path.ik_seconds - ik)  # new samples count as IK
+        timings["constraints"] += built - start - (path.ik_seconds - ik) - checked  # new samples count as IK
+        checked = 0.0
         _, sd, _, K = instance.compute_parameterization(0.0, 0.0, return_data=True)
         start, ik = time.perf_counter(), path.ik_seconds
         timings["solve"] += start - built
@@ -208,7 +213,7 @@ def _solve(
     else:
         raise _diagnose(failed[0], path, constraint, rows)
     check_solution(constraint.compute_constraint_params(path, grid), grid, sub.sd)  # the rows are kept
-    timings["solve"] += time.perf_counter() - start
+    timings["checks"] += time.perf_counter() - start
     return sub
 
 
@@ -255,7 +260,7 @@ def plan_path(
     check_entries(joint, transitions)
     constraint = ContactTorqueConstraint(torque_limit, laws, discretization)
     others = limit_constraints(velocity_limit, acceleration_limit, discretization)
-    timings = dict.fromkeys(("inverse_kinematics", "constraints", "solve"), 0.0)
+    timings = dict.fromkeys(("inverse_kinematics", "constraints", "solve", "checks"), 0.0)
 
     def solve(grid: np.ndarray) -> ContourPlan:
         """One TOPP-RA instance per piece between rest points (Theorem 4.1), on ``grid``."""
