@@ -341,6 +341,23 @@ def test_a5_violated_at_entry(tmp_path, capsys):
                     "A(q) = D J M^-1 J^T D^T =", "violates assumption A5", "choose another entry point or surface")
 
 
+def test_speed_limits_too_small_to_resolve_say_so(tmp_path, capsys):
+    """A velocity limit of 1e-300 m/s is positive, but its speed is 1e-300 of what the torques allow:
+    TOPP-RA's speed is zero from the start and the plan would take forever. The error says where and
+    names the limits (it used to say only 'try another gridpoint count')."""
+    task = write_task(tmp_path, {("limits", "velocity"): [1e-300, 1e-300]})
+    assert_one_line(*run_main(capsys, "plan", task), task, "the plan would take forever",
+                    "speed is zero on [0, ", "p = [0.4, 0.8, 0.0]", "check the velocity and acceleration limits")
+
+
+def test_acceleration_limit_too_small_for_toppras_margin_names_the_limits(tmp_path, capsys):
+    """An acceleration limit of 1e-300 next to torque limits of 1: toppra's fixed margin (1e-8 on sd^2 per
+    step) would take the whole of that limit's range; the error says so without a 1e298 % figure."""
+    task = write_task(tmp_path, {("limits", "acceleration"): [1e-300, 1e-300]})
+    assert_one_line(*run_main(capsys, "plan", task), task, "too short for toppra's fixed margin",
+                    "100% or more of a limit's range", "check the limits")
+
+
 def test_error_classes_through_the_api(tmp_path):
     """The same mistakes raise the documented subclass of ToppraContactError."""
     from toppra_contact import load_task, plan_contour

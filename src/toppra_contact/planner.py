@@ -272,8 +272,16 @@ def plan_path(
         sd_all = np.concatenate([subproblems[0].sd] + [sub.sd[1:] for sub in subproblems[1:]])
         plan = ContourPlan(joint, laws, constraint.torque_limit, grid, sd_all, transitions, subproblems)
         with np.errstate(divide="ignore"):
-            if not np.isfinite(plan.tf):  # some interval crossed at zero speed: a bug, never a plan
-                raise SolverError(f"the plan would take forever (tf = {plan.tf}); try another gridpoint count")
+            finite = np.isfinite(plan.tf)
+        if not finite:  # some interval crossed at zero speed: never a plan
+            i = int(np.flatnonzero((plan.sd[:-1] == 0.0) & (plan.sd[1:] == 0.0))[0])
+            p = cartesian.evaluate([grid[i]], 0, "right")[0]
+            raise SolverError(
+                f"the plan would take forever: TOPP-RA's speed is zero on [{grid[i]:.6g}, {grid[i + 1]:.6g}] "
+                f"(p = {(np.round(p, 6) + 0.0).tolist()}); check the velocity and acceleration limits (many orders "
+                "of magnitude below what the torque limits allow, its tolerances cannot resolve them), "
+                "else try another gridpoint count"
+            )
         return plan
 
     breakpoints = cartesian.breakpoints
