@@ -123,3 +123,18 @@ def test_negative_force_given_as_a_function_is_refused(case1_task):
     joint = JointPath(task.load_robot(), path)
     with pytest.raises(TaskError, match="must be >= 0"):
         plan_path(joint, task.torque_limit, lambda s: 1.0 - 4.0 * (s - path.contact_intervals[0][0]), 200)
+
+
+@pytest.mark.parametrize("case", ["case1_task", "case2_task"])
+@pytest.mark.parametrize("gridpoints", [100, 400])
+def test_kinked_table_keeps_the_torques_in_their_box_between_gridpoints(case, gridpoints, request):
+    """A table with steep knots (0.2 -> 1.2 -> 0.1 -> 1.0 N) where Case 1's torques saturate: the torques
+    kink at the knots, so the knots are put on the grid and no midpoint is interpolated across them.
+    Without that the dense torques overshot by 2 % at 100 gridpoints and 4e-3 at 400 (1.2e-4 at 2000)."""
+    table = ForceTable(np.array([0.0, 0.3, 0.6, 1.0]), np.array([0.2, 1.2, 0.1, 1.0]))
+    plan = plan_contour(replace_contact(request.getfixturevalue(case), normal_force=table), gridpoints)
+    s_in, s_out = plan.joint_path.cartesian.contact_intervals[0]
+    for fraction in (0.3, 0.6):
+        assert np.any(np.isclose(plan.gridpoints, s_in + fraction * (s_out - s_in), rtol=0.0, atol=1e-15))
+    out = plan.sample(3)
+    assert np.abs(out["tau"]).max() <= 1.0 + 1e-6

@@ -108,7 +108,7 @@ def check_plan(plan: ContourPlan, samples: dict[str, np.ndarray] | None = None) 
 def failed_checks(checks: dict[str, Any]) -> list[str]:
     """The dense checks of :func:`check_plan` beyond :data:`CHECK_TOLERANCES`, each as a phrase."""
     return [
-        f"{name} = {checks[name]:.3g} > {bound:.7g}"
+        f"{name} = {checks[name]:.7g} > {bound:.7g}"
         for name, bound in CHECK_TOLERANCES.items()
         if not checks[name] <= bound  # NaN fails too
     ]

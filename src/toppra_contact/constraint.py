@@ -48,7 +48,7 @@ from toppra.constraint import DiscretizationType, LinearConstraint
 
 from .dynamics import ForceProfile, contact_directions, free_torques, generalized_directions
 from .exceptions import DynamicsError
-from .forces import ContactLaw, contact_laws, force_band, friction_at
+from .forces import ContactLaw, contact_laws, force_band, friction_at, law_kinks
 from .kinematics import JointPath, JointSamples
 from .path import Sides
 from .rows import GridRows, Rows
@@ -269,7 +269,10 @@ class ContactTorqueConstraint(LinearConstraint):
         terms = self.terms(path, both, sides)
         n = gridpoints.size  # start: N + 1 samples, the last a left-hand limit; then the inner ends
         start = ContactTerms(*(np.concatenate([x[: n - 1], x[-1:]]) for x in terms.fields()))
-        memo["terms"] = GridTerms(gridpoints, start, ContactTerms(*(x[n - 1 : -1] for x in terms.fields())), inner)
+        kinks = np.flatnonzero(np.isin(gridpoints[1:-1], law_kinks(self.laws(path)))) + 1
+        memo["terms"] = GridTerms(
+            gridpoints, start, ContactTerms(*(x[n - 1 : -1] for x in terms.fields())), inner, kinks
+        )
         return memo["terms"]
 
     def grid_rows(self, path: JointPath, gridpoints: np.ndarray) -> GridRows:
@@ -277,7 +280,7 @@ class ContactTorqueConstraint(LinearConstraint):
         memo = self._cached(path, gridpoints)
         if "rows" not in memo:
             t = self.grid_terms(path, gridpoints)
-            memo["rows"] = GridRows.from_samples(t.gridpoints, self.box(t.start), self.box(t.left), t.inner)
+            memo["rows"] = GridRows.from_samples(t.gridpoints, self.box(t.start), self.box(t.left), t.inner, t.kinks)
         return memo["rows"]
 
     def compute_constraint_params(self, path: JointPath, gridpoints: np.ndarray, *args, **kwargs):
@@ -324,12 +327,14 @@ class GridTerms:
             as a left-hand limit; N + 1 samples.
         left: Left-hand limits at the interior gridpoints that are breakpoints of the path.
         inner: The intervals that end at those breakpoints (interval i ends at s_i+1).
+        kinks: The gridpoints (indices) where a force profile's slope jumps.
     """
 
     gridpoints: np.ndarray
     start: ContactTerms
     left: ContactTerms
     inner: np.ndarray
+    kinks: np.ndarray
 
     @property
     def end(self) -> ContactTerms:

@@ -103,11 +103,15 @@ class ContactLaw:
         force: Requested normal force f_n(s) in newtons, or the lower end of the band.
         upper: Upper end of the band if the planner chooses the force, else None.
         friction: Coulomb coefficient mu >= 0 of kinetic friction.
+        kinks: Parameters s inside the piece where a profile's slope jumps (a table's
+            knots): the torques have a kink there too, so the planner puts them on
+            its grid and interpolates nothing across them (:mod:`.rows`).
     """
 
     force: ForceProfile
     upper: ForceProfile | None = None
     friction: float = 0.0
+    kinks: tuple[float, ...] = ()
 
     def __post_init__(self) -> None:
         if not (np.isfinite(self.friction) and self.friction >= 0.0):
@@ -122,8 +126,17 @@ class ContactLaw:
     def along(cls, normal_force: NormalForce, s_in: float, s_out: float, friction: float = 0.0) -> "ContactLaw":
         """The law of a task's contact piece [s_in, s_out]."""
         if isinstance(normal_force, ForceBand):
-            return cls(normal_force.lower.along(s_in, s_out), normal_force.upper.along(s_in, s_out), friction)
-        return cls(normal_force.along(s_in, s_out), None, friction)
+            tables = (normal_force.lower, normal_force.upper)
+            lower, upper = (table.along(s_in, s_out) for table in tables)
+        else:
+            tables, lower, upper = (normal_force,), normal_force.along(s_in, s_out), None
+        knots = np.unique(np.concatenate([table.fractions[1:-1] for table in tables]))
+        return cls(lower, upper, friction, tuple(float(s_in + k * (s_out - s_in)) for k in knots))
+
+
+def law_kinks(laws: Sequence[ContactLaw]) -> np.ndarray:
+    """All the laws' kinks, sorted."""
+    return np.unique(np.array([s for law in laws for s in law.kinks], dtype=float))
 
 
 def contact_laws(

@@ -25,7 +25,7 @@ from .rows import GridRows
 from .dynamics import ForceProfile
 from .exceptions import DynamicsError, SolverError, TaskError, ToppraContactError
 from .feasibility import asked, check_entries, check_holdable, check_solution, largest_force, rest_acceleration, tightest_spot
-from .forces import ContactLaw, contact_laws
+from .forces import ContactLaw, contact_laws, law_kinks
 from .impact import ImpactWarning, Transition, entry_impulse, is_tangent
 from .kinematics import JointPath
 from .limits import joint_limits, limit_constraints
@@ -235,8 +235,8 @@ def plan_path(
     symmetric joint velocity and acceleration limits (shape (nq,)) become toppra
     constraints beside the contact torque constraint (4.10)-(4.13).
 
-    ``gridpoints``: that many, evenly spaced by arc length (breakpoints among
-    them); None (the default): :data:`DEFAULT_GRIDPOINTS` placed where they pay,
+    ``gridpoints``: that many, evenly spaced by arc length (breakpoints, and the
+    kinks of force tables, among them); None (the default): :data:`DEFAULT_GRIDPOINTS` placed where they pay,
     by the density (:mod:`.placement`) of a first plan on
     :data:`COARSE_GRIDPOINTS` even ones.
 
@@ -284,7 +284,8 @@ def plan_path(
             )
         return plan
 
-    breakpoints = cartesian.breakpoints
+    # the path's breakpoints and the force profiles' kinks are on every grid
+    breakpoints = np.union1d(cartesian.breakpoints, law_kinks(laws))
     if gridpoints is None:
         try:
             density = gridpoint_density(solve(make_gridpoints(breakpoints, COARSE_GRIDPOINTS)))

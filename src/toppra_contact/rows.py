@@ -110,18 +110,23 @@ class GridRows:
     inner: np.ndarray
 
     @classmethod
-    def from_samples(cls, gridpoints: np.ndarray, start: Rows, left: Rows, inner: np.ndarray) -> "GridRows":
+    def from_samples(
+        cls, gridpoints: np.ndarray, start: Rows, left: Rows, inner: np.ndarray, kinks: np.ndarray = np.empty(0, int)
+    ) -> "GridRows":
         """The rows from those at the gridpoints (``start``) and the left-hand ones at breakpoints (``left``).
 
         The ends of the intervals are the next starts but at the breakpoints; the
-        midpoints are interpolated within each path piece (:func:`midpoint_weights`).
+        midpoints are interpolated within each smooth piece (:func:`midpoint_weights`):
+        between the breakpoints and the gridpoints ``kinks`` (indices), where the
+        rows are continuous but not smooth (a force table's knots).
         """
         n = gridpoints.size - 1
         table = np.vstack([np.hstack([start.a, start.b, start.c]), np.hstack([left.a, left.b, left.c])])
-        nodes, weights, at_end = midpoint_weights(gridpoints, np.concatenate([[0], inner + 1, [n]]))
+        cuts = np.unique(np.concatenate([[0], inner + 1, kinks, [n]]))
+        nodes, weights, at_end = midpoint_weights(gridpoints, cuts)
         # a node that ends its piece at a breakpoint takes the left-hand value there (rows n + 1 ...);
-        # at s_N the start row is the left-hand one already
-        left_end = at_end & (nodes < n)
+        # at a kink the value is the same from both sides, and at s_N the start row is the left-hand one
+        left_end = at_end & np.isin(nodes - 1, inner)
         columns = np.where(left_end, n + 1 + np.searchsorted(inner, nodes - 1), nodes)
         stencil = sparse.csr_matrix(
             (weights.ravel(), columns.ravel(), np.arange(0, weights.size + 1, weights.shape[1])),
