@@ -46,6 +46,16 @@ def pieces(plan):
         yield jp.restrict(a, b), grid
 
 
+def assert_same_rows_and_tf(ours, anchor, plan, atol):
+    """On each path piece: our rows (in torque units) equal the anchor's to ``atol`` of their size, tf to 1e-9."""
+    for path, grid in pieces(plan):
+        mine = in_torque_units(ours.compute_constraint_params(path, grid), ours)
+        theirs = anchor.compute_constraint_params(path, grid)
+        for x, y in zip(mine, theirs[:3]):
+            np.testing.assert_allclose(x, y, rtol=0, atol=atol * max(1.0, np.abs(y).max()))
+        assert tf_of(ours, path, grid) == pytest.approx(tf_of(anchor, path, grid), rel=1e-9)
+
+
 @pytest.mark.parametrize("scheme", SCHEMES)
 def test_zero_force_contact_constraint_is_toppra_joint_torque_constraint(ur5_plan, scheme):
     robot = ur5_plan.joint_path.robot
@@ -53,12 +63,7 @@ def test_zero_force_contact_constraint_is_toppra_joint_torque_constraint(ur5_pla
     limit = ur5_plan.torque_limit
     ours = ContactTorqueConstraint(limit, constant_force(0.0), scheme, midpoints=False)
     anchor = JointTorqueConstraint(lambda q, v, a: pin.rnea(model, data, q, v, a), limit, np.zeros(6), scheme)
-    for path, grid in pieces(ur5_plan):
-        mine = in_torque_units(ours.compute_constraint_params(path, grid), ours)
-        theirs = anchor.compute_constraint_params(path, grid)
-        for x, y in zip(mine, theirs[:3]):
-            np.testing.assert_allclose(x, y, rtol=0, atol=1e-10 * max(1.0, np.abs(y).max()))
-        assert tf_of(ours, path, grid) == pytest.approx(tf_of(anchor, path, grid), rel=1e-9)
+    assert_same_rows_and_tf(ours, anchor, ur5_plan, atol=1e-10)
 
 
 def test_rows_differ_only_where_an_interval_ends_at_a_breakpoint(ur5_plan):
@@ -82,9 +87,4 @@ def test_one_sided_acceleration_constraint_is_toppras_between_breakpoints(ur5_pl
     limit = np.full(6, 25.0)
     ours = OneSidedAcceleration(limit, scheme, midpoints=False)
     anchor = JointAccelerationConstraint(limit, scheme)
-    for path, grid in pieces(ur5_plan):
-        mine = in_torque_units(ours.compute_constraint_params(path, grid), ours)
-        theirs = anchor.compute_constraint_params(path, grid)
-        for x, y in zip(mine, theirs[:3]):
-            np.testing.assert_allclose(x, y, rtol=0, atol=1e-12 * max(1.0, np.abs(y).max()))
-        assert tf_of(ours, path, grid) == pytest.approx(tf_of(anchor, path, grid), rel=1e-9)
+    assert_same_rows_and_tf(ours, anchor, ur5_plan, atol=1e-12)

@@ -218,7 +218,8 @@ class ContactTorqueConstraint(LinearConstraint):
         if not any(law.chosen for law in self.laws(path)):
             return False
         t = self.grid_terms(path, gridpoints)
-        return bool(np.any(t.start.f_hi > t.start.f_lo) or np.any(t.end.f_hi > t.end.f_lo))
+        # the interval ends are the next starts, or the left-hand values at breakpoints
+        return bool(np.any(t.start.f_hi > t.start.f_lo) or np.any(t.left.f_hi > t.left.f_lo))
 
     def box_rows(self, path: JointPath, gridpoints: np.ndarray) -> bool:
         """Whether the rows on this grid are the normalized box |v| <= 1 (a requested force everywhere)."""
@@ -300,7 +301,7 @@ class ContactTorqueConstraint(LinearConstraint):
             return a, b, c, box_selector(self.dof, blocks), np.ones(2 * self.dof * blocks), None, None
         # toppra's two-block interpolation rows (a band's, or without midpoints): constraint at
         # s_i+1 with x_i+1 = x_i + 2 delta u_i
-        end = ContactTerms(*(x.copy() for x in terms.end.fields()))
+        end = terms.end  # a fresh copy
         end.a = end.a + 2.0 * np.diff(terms.gridpoints)[:, None] * end.b
         end = end.stack(ContactTerms(*(x[-1:] for x in terms.start.fields())))
         a, b, c, F, h = self._rows(terms.start, chosen)

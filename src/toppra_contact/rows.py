@@ -40,10 +40,6 @@ class Rows:
     b: np.ndarray
     c: np.ndarray
 
-    def __call__(self, u: np.ndarray, x: np.ndarray) -> np.ndarray:
-        """v for u, x of shape (N,)."""
-        return self.a * u[:, None] + self.b * x[:, None] + self.c
-
 
 #: Gridpoints of the polynomial that interpolates a midpoint: quintic, error 0.02 delta^6 max|v^(6)| at most.
 STENCIL = 6
