@@ -46,8 +46,8 @@ def test_interpolation_rows_use_left_limits_at_breakpoints(robot):
     _, s1, s2, sf = cart.breakpoints
     grid = np.array([0.0, 0.2, s1, 0.5, s2, sf])
     a, b, c, F, g, _, _ = con.compute_constraint_params(joint, grid)
-    # four blocks of 2 joints per row: T at s_i, at s_i+1, and the two midpoint (bulge) rows
-    assert a.shape == (6, 8) and F.shape == (16, 8)
+    # three blocks of 2 joints per row: T at s_i, at s_i+1, and the midpoint's Bernstein control point
+    assert a.shape == (6, 6) and F.shape == (12, 6)
     # row 1 ends at s1: its second block is the free side (no contact force: c = 0)
     np.testing.assert_allclose(c[1, 2:4], 0.0, atol=1e-15)
     # row 2 starts at s1 on the contact side: c = -D^T lambda

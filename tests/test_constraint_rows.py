@@ -113,8 +113,8 @@ def test_every_interpolation_row_matches_the_closed_form(sigma, name):
             (a1 + 2 * d * b1, b1, c1),  # T at s_i+1 with x_i+1 = x_i + 2 delta u
         ]
         middle = (am + d * bm, bm, cm)  # T at the midpoint with x_m = x_i + delta u
-        blocks += [tuple(m + 0.5 * (p - q) for m, p, q in zip(middle, blocks[0], blocks[1])),
-                   tuple(m + 0.5 * (q - p) for m, p, q in zip(middle, blocks[0], blocks[1]))]
+        # the Bernstein control point P = 2 T_m - (T_0 + T_1)/2 of the quadratic through the three
+        blocks.append(tuple(2 * m - 0.5 * (p + q) for m, p, q in zip(middle, blocks[0], blocks[1])))
         # the midpoint is interpolated by the quintic through six gridpoints of its piece: exact on the
         # lines and quadratic blends, off by at most 0.021 d^6 max |6th derivative| on the arc (an even
         # grid), where P' = t, P'' = -n / r and f n have sixth derivatives of size 1/r^6, 1/r^7, f/r^6
@@ -123,7 +123,8 @@ def test_every_interpolation_row_matches_the_closed_form(sigma, name):
         def bound(m6):
             return 1e-12 + (0.021 * d**6 * m6 / limit if on_arc else 0.0)
 
-        tolerance = [(1e-12, 1e-12, 1e-12)] * 2 + [(bound(r**-6 + d * r**-7), bound(r**-7), bound(f * r**-6))] * 2
+        # P weighs T_m by 2
+        tolerance = [(1e-12, 1e-12, 1e-12)] * 2 + [(2 * bound(r**-6 + d * r**-7), 2 * bound(r**-7), 2 * bound(f * r**-6))]
         for j, ((aa, bb, cc), (ta, tb, tc)) in enumerate(zip(blocks, tolerance)):
             cols = slice(2 * j, 2 * j + 2)
             assert np.all(np.abs(a[i, cols] - aa / limit) <= ta), (i, j)
@@ -131,20 +132,23 @@ def test_every_interpolation_row_matches_the_closed_form(sigma, name):
             assert np.all(np.abs(c[i, cols] - cc / limit) <= tc), (i, j)
 
 
-def test_bulge_rows_keep_the_quadratic_inside_the_box():
-    """If T_0 + e and T_1 + e are in [-1, 1] (with T_0, T_1), the quadratic through T_0, T_m, T_1 is too.
+def test_bernstein_rows_keep_the_quadratic_inside_the_box():
+    """If T_0, T_1 and P = 2 T_m - (T_0 + T_1)/2 are in [-1, 1], the quadratic through T_0, T_m, T_1 is too.
 
-    Exhaustive over random triples: the rows' condition is sufficient, and at the
-    boundary (T_0 + e = 1 with e >= 0 and T_0 >= T_1) the quadratic's maximum is 1.
+    Exhaustive over random triples: the rows' condition is sufficient, and it is
+    tight where the quadratic's extremum is an end (P between T_0 and T_1 or the
+    quadratic monotone): there the rows admit the quadratics that touch 1.
     """
     rng = np.random.default_rng(0)
     t0, tm, t1 = rng.uniform(-1.2, 1.2, (3, 200000))
-    e = tm - 0.5 * (t0 + t1)
-    rows_ok = np.all(np.abs([t0, t1, t0 + e, t1 + e]) <= 1.0, axis=0)
+    control = 2.0 * tm - 0.5 * (t0 + t1)
+    rows_ok = np.all(np.abs([t0, t1, control]) <= 1.0, axis=0)
     sigma = np.linspace(0.0, 1.0, 201)[:, None]
-    quadratic = t0 * (1 - sigma) + t1 * sigma + 4 * e * sigma * (1 - sigma)
+    quadratic = t0 * (1 - sigma) ** 2 + 2 * control * sigma * (1 - sigma) + t1 * sigma**2
+    np.testing.assert_allclose(quadratic[100], tm, atol=1e-12)  # the quadratic through T_m
     assert rows_ok.sum() > 10000
     assert np.abs(quadratic[:, rows_ok]).max() <= 1.0 + 1e-12
+    assert np.abs(quadratic[:, rows_ok]).max() >= 1.0 - 1e-3
 
 
 @pytest.mark.parametrize("sign, u_bounds", [(0, (None, None)), (-1, (None, 0.0)), (1, (0.0, None))])

@@ -126,6 +126,14 @@ def eliminate_force(terms: ContactTerms, torque_limit: np.ndarray) -> tuple[np.n
     return alpha, beta, gamma
 
 
+def _grid_indices(gridpoints: np.ndarray, values: np.ndarray) -> np.ndarray:
+    """Sorted indices of the gridpoints (increasing) that equal one of ``values``: a search per value."""
+    if not gridpoints.size:
+        return np.empty(0, dtype=int)
+    at = np.minimum(np.searchsorted(gridpoints, values), gridpoints.size - 1)
+    return np.unique(at[gridpoints[at] == values])
+
+
 @lru_cache(maxsize=None)
 def box_selector(n: int, blocks: int) -> np.ndarray:
     """F of the box |v| <= 1 on ``blocks`` blocks of n rows: kron(I, [I; -I]) (read-only, shared)."""
@@ -261,7 +269,7 @@ class ContactTorqueConstraint(LinearConstraint):
         gridpoints = memo["gridpoints"]
         # the start of each interval as a right-hand limit, and as left-hand limits the last gridpoint
         # and the interval ends that are breakpoints (elsewhere an end is the next start): one pass
-        inner = np.flatnonzero(np.isin(gridpoints[1:-1], path.cartesian.breakpoints))
+        inner = _grid_indices(gridpoints[1:-1], path.cartesian.breakpoints)
         right = path.evaluate(gridpoints[:-1], "right")
         left = path.evaluate(np.concatenate([gridpoints[1:-1][inner], gridpoints[-1:]]), "left")
         both = JointSamples(*(None if x is None else np.concatenate([x, y]) for x, y in zip(
@@ -270,7 +278,7 @@ class ContactTorqueConstraint(LinearConstraint):
         terms = self.terms(path, both, sides)
         n = gridpoints.size  # start: N + 1 samples, the last a left-hand limit; then the inner ends
         start = ContactTerms(*(np.concatenate([x[: n - 1], x[-1:]]) for x in terms.fields()))
-        kinks = np.flatnonzero(np.isin(gridpoints[1:-1], law_kinks(self.laws(path)))) + 1
+        kinks = _grid_indices(gridpoints[1:-1], law_kinks(self.laws(path))) + 1
         memo["terms"] = GridTerms(
             gridpoints, start, ContactTerms(*(x[n - 1 : -1] for x in terms.fields())), inner, kinks
         )

@@ -8,11 +8,12 @@ Between two gridpoints toppra's interpolation scheme holds u constant and x
 linear, but T(s) is not linear in s: checked only at an interval's ends, a
 torque can overshoot its limit inside by O(delta^2) (1e-5 of the limit at 50
 gridpoints on the paper's arc, 5e-3 at 10). Each interval therefore also gets
-its midpoint m: with e = T_m - (T_0 + T_1)/2 the bulge of the quadratic
-through the three values, that quadratic stays in the box if T_0 + e and
-T_1 + e do too (its extremum exceeds max(T_0, T_1) by at most max(e, 0), and
-falls below min(T_0, T_1) by at most max(-e, 0)). These rows are linear in
-(u, x).
+its midpoint m, and the quadratic q through T_0, T_m, T_1 is kept in the box:
+in Bernstein form :math:`q(t) = T_0 (1-t)^2 + 2 P t (1-t) + T_1 t^2` with the
+control point :math:`P = 2 T_m - (T_0 + T_1)/2`, q lies in the convex hull of
+T_0, P, T_1 (Bernstein weights are non-negative and sum to 1), so T_0, T_1
+and P in the box keep all of q there. P is linear in (u, x): one block of rows
+more than toppra's two.
 
 The midpoint's coefficients are not evaluated (that would cost one more
 inverse kinematics sample and three RNEA passes per interval): they are
@@ -67,15 +68,20 @@ def midpoint_weights(gridpoints: np.ndarray, cuts: np.ndarray) -> tuple[np.ndarr
     first = np.clip(interval - (k // 2 - 1), lo, hi - size + 1)
     used = np.arange(k) < size[:, None]
     nodes = np.where(used, first[:, None] + np.arange(k), first[:, None])
-    s = gridpoints[nodes].T  # (k, N)
+    s = np.ascontiguousarray(gridpoints[nodes].T)  # (k, N), rows contiguous for the products below
     to_mid = 0.5 * (gridpoints[:-1] + gridpoints[1:]) - s  # m - s_l
-    weights = np.ones((k, n))
+    # w_j = prod_{l != j} (m - s_l) / (s_j - s_l): the numerator is prod_l (m - s_l) / (m - s_j),
+    # the denominator one product per pair j < l over all intervals at once, (s_j - s_l) for j
+    # and -(s_j - s_l) for l (the sign of node j's product is then (-1)^j)
+    apart = np.ones((k, n))
+    for j in range(k):
+        for l in range(j + 1, k):
+            d = s[j] - s[l]
+            apart[j] *= d
+            apart[l] *= d
+    apart *= ((-1.0) ** np.arange(k))[:, None]
     with np.errstate(divide="ignore", invalid="ignore"):  # the rows of short pieces are redone below
-        for j in range(k):  # one product per pair (j, l) over all intervals at once
-            for l in range(k):
-                if l != j:
-                    weights[j] *= to_mid[l] / (s[j] - s[l])
-    weights = weights.T
+        weights = (to_mid.prod(axis=0) / (to_mid * apart)).T
     short = np.flatnonzero(size < k)
     if short.size:  # pieces of fewer than k gridpoints: only their used nodes
         u, ss, tm = used[short], s.T[short], to_mid.T[short]
@@ -117,13 +123,20 @@ class GridRows:
         rows are continuous but not smooth (a force table's knots).
         """
         n = gridpoints.size - 1
-        table = np.vstack([np.hstack([start.a, start.b, start.c]), np.hstack([left.a, left.b, left.c])])
+        nq = start.a.shape[1]
+        table = np.empty((n + 1 + inner.size, 3 * nq))  # rows: start samples, then left-hand ones
+        for j, (x, y) in enumerate(zip((start.a, start.b, start.c), (left.a, left.b, left.c))):
+            table[: n + 1, j * nq : (j + 1) * nq], table[n + 1 :, j * nq : (j + 1) * nq] = x, y
         cuts = np.unique(np.concatenate([[0], inner + 1, kinks, [n]]))
         nodes, weights, at_end = midpoint_weights(gridpoints, cuts)
         # a node that ends its piece at a breakpoint takes the left-hand value there (rows n + 1 ...);
         # at a kink the value is the same from both sides, and at s_N the start row is the left-hand one
-        left_end = at_end & np.isin(nodes - 1, inner)
-        columns = np.where(left_end, n + 1 + np.searchsorted(inner, nodes - 1), nodes)
+        if inner.size:
+            k = np.searchsorted(inner, nodes - 1)  # inner is sorted
+            left_end = at_end & (inner[np.minimum(k, inner.size - 1)] == nodes - 1)
+            columns = np.where(left_end, n + 1 + k, nodes)
+        else:
+            columns = nodes
         stencil = sparse.csr_matrix(
             (weights.ravel(), columns.ravel(), np.arange(0, weights.size + 1, weights.shape[1])),
             shape=(n, table.shape[0]),
@@ -134,24 +147,24 @@ class GridRows:
         return cls(gridpoints, start, split(ends), split(stencil @ table), inner)
 
     def interpolation(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """toppra's interpolation rows in (u_i, x_i), four blocks per interval, shape (N + 1, 4 nq).
+        """toppra's interpolation rows in (u_i, x_i), three blocks per interval, shape (N + 1, 3 nq).
 
-        Blocks: T_0 at s_i; T_1 at s_i+1 with x_i+1 = x_i + 2 delta u; and T_0 + e,
-        T_1 + e with the midpoint's T_m (x_m = x_i + delta u), e = T_m - (T_0 + T_1)/2.
-        The last row (no interval) repeats T_0 at s_N.
+        Blocks: T_0 at s_i; T_1 at s_i+1 with x_i+1 = x_i + 2 delta u; and the
+        Bernstein control point P = 2 T_m - (T_0 + T_1)/2 of the quadratic through
+        them and the midpoint's T_m (x_m = x_i + delta u). The last row (no
+        interval) repeats T_0 at s_N.
         """
         delta = np.diff(self.gridpoints)[:, None]
         s, e, m = self.start, self.end, self.mid
         n, nq = delta.shape[0], s.a.shape[1]
-        out = tuple(np.empty((n + 1, 4 * nq)) for _ in range(3))
+        out = tuple(np.empty((n + 1, 3 * nq)) for _ in range(3))
         first = (s.a[:-1], s.b[:-1], s.c[:-1])
         second = (e.a + 2.0 * delta * e.b, e.b, e.c)
         middle = (m.a + delta * m.b, m.b, m.c)
         for rows, t0, t1, tm, final in zip(out, first, second, middle, (s.a[-1], s.b[-1], s.c[-1])):
-            half = 0.5 * (t0 - t1)
             rows[:n, :nq], rows[:n, nq : 2 * nq] = t0, t1
-            rows[:n, 2 * nq : 3 * nq], rows[:n, 3 * nq :] = tm + half, tm - half  # T_0 + e, T_1 + e
-            rows[n] = np.tile(final, 4)
+            rows[:n, 2 * nq :] = 2.0 * tm - 0.5 * (t0 + t1)  # P
+            rows[n].reshape(3, nq)[:] = final
         return out
 
     def rest_margin(self) -> np.ndarray:
