@@ -49,7 +49,7 @@ from toppra.interpolator import AbstractGeometricPath
 
 from .exceptions import KinematicsError
 from .orientation import OrientationPath
-from .path import ContourPath, Side
+from .path import ContourPath, Side, Sides
 from .robot import Robot
 
 #: Newton stops when the task error (m and rad) is this small.
@@ -102,13 +102,11 @@ class _Solver:
         self.tables = {side: _SampleTable(robot.model.nv) for side in ("left", "right")}
         self.seconds = 0.0  # wall time spent solving (start, nodes, new samples), for benchmarks
         started = time.perf_counter()
-        s0 = float(cartesian.path_interval[0])
-        p = cartesian.evaluate([s0])[0]
-        R = None if orientation is None else orientation.evaluate(np.array([s0]))[0][0]
+        planned, targets = self._plan_nodes()
         self.extra = np.zeros((0, robot.nq))
-        self.q_start = self._posture(s0, p, R, q_guess)
+        self.q_start = self._posture(float(planned[0]), targets[0][0], None if orientation is None else targets[1][0], q_guess)
         self.extra_rhs = self.extra @ self.q_start
-        self._build_nodes()
+        self._build_nodes(planned, targets)
         self.seconds += time.perf_counter() - started
 
     # --- task ------------------------------------------------------------
@@ -135,9 +133,13 @@ class _Solver:
         return error, J[:, : self.rows]
 
     def _task_at(self, q: np.ndarray, p: np.ndarray, R: np.ndarray | None):
-        """:meth:`_task` at one configuration: error (rows,) and Jacobian (rows, nv)."""
-        error, J = self._task(q[None], p[None], None if R is None else R[None])
-        return error[0], J[0]
+        """:meth:`_task` at one configuration, on plain vectors: error (rows,) and Jacobian (rows, nv)."""
+        J = pin.computeFrameJacobian(self.model, self.data, q, self.fid, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED)
+        placement = self.data.oMf[self.fid]  # updated by computeFrameJacobian
+        error = p - placement.translation
+        if R is not None:
+            error = np.concatenate([error, pin.log3(R @ placement.rotation.T)])
+        return error, J[: self.rows]
 
     def _newton(self, p: np.ndarray, R: np.ndarray | None, q: np.ndarray):
         """Newton's method on the square system for n points at once, each stopping when converged.
@@ -169,15 +171,38 @@ class _Solver:
             q[active] += step
         return q, residual, K
 
+    def _newton_at(self, p: np.ndarray, R: np.ndarray | None, q: np.ndarray):
+        """:meth:`_newton` for one point, on plain vectors: q, the residual norm and K at q.
+
+        The continuation nodes are solved one after another (each warm-starts the
+        next), where the batch's bookkeeping on stacks of one sample would cost
+        more than the Newton steps themselves.
+        """
+        q = np.array(q, dtype=float)
+        rows = self.rows
+        K = np.empty((rows + self.extra.shape[0], self.model.nv))
+        K[rows:] = self.extra
+        rhs = np.empty(K.shape[0])
+        for iteration in range(IK_MAX_ITERATIONS + 1):
+            rhs[:rows], K[:rows] = self._task_at(q, p, R)
+            rhs[rows:] = self.extra_rhs - self.extra @ q
+            residual = float(np.linalg.norm(rhs))
+            if residual < IK_TOLERANCE or iteration == IK_MAX_ITERATIONS:
+                break
+            step = self._solve(K, rhs)
+            step *= MAX_STEP / max(float(np.abs(step).max()), MAX_STEP)  # as in _newton
+            q += step  # nq == nv (Robot): pin.integrate(q, v) is q + v
+        return q, residual, K
+
     @staticmethod
     def _solve(K: np.ndarray, rhs: np.ndarray) -> np.ndarray:
-        """Solutions of K x = rhs for stacks (n, m, nv), (n, m); least squares if not square or singular."""
-        if K.shape[1] == K.shape[2]:
+        """Solutions of K x = rhs for K (..., m, nv), rhs (..., m); least squares if not square or singular."""
+        if K.shape[-2] == K.shape[-1]:
             try:
                 return np.linalg.solve(K, rhs[..., None])[..., 0]
             except np.linalg.LinAlgError:
                 pass
-        return np.einsum("nij,nj->ni", np.linalg.pinv(K), rhs)
+        return np.einsum("...ij,...j->...i", np.linalg.pinv(K), rhs)
 
     def _posture(self, s: float, p: np.ndarray, R: np.ndarray | None, q_guess: np.ndarray) -> np.ndarray:
         """Start configuration: min |q - q_guess|^2 subject to H(q) = X(s); fixes the extra rows."""
@@ -239,50 +264,51 @@ class _Solver:
 
     # --- derivatives -----------------------------------------------------
     def _derivatives(self, q: np.ndarray, K: np.ndarray, d1: np.ndarray, d2: np.ndarray):
-        """B and Bbar from K B = (X', 0), K Bbar = (X'' - drift, 0) for n points.
+        """B and Bbar from K B = (X', 0), K Bbar = (X'' - drift, 0) for n points, or for one.
 
-        Also returns each K's condition number (|K| |K^-1|, Frobenius; inf or nan
-        if singular) and, for an over-determined K, the residual of the two systems
-        relative to their right-hand sides (0 for a square K).
+        ``q`` (n, nq) or (nq,), ``K``, ``d1``, ``d2`` stacked likewise. Also returns
+        each K's condition number (|K| |K^-1|, Frobenius; inf or nan if singular)
+        and, for an over-determined K, the residual of the two systems relative to
+        their right-hand sides (0 for a square K).
         """
-        n, square = q.shape[0], K.shape[1] == K.shape[2]
+        square = K.shape[-2] == K.shape[-1]
         if square:
             try:
                 inverse = np.linalg.inv(K)
             except np.linalg.LinAlgError:  # some K singular: those get nan (an infinite condition)
                 inverse = np.full(K.shape, np.nan)
-                for i in range(n):
+                for i in np.ndindex(K.shape[:-2]):
                     try:
                         inverse[i] = np.linalg.inv(K[i])
                     except np.linalg.LinAlgError:
                         pass
         else:
             inverse = np.linalg.pinv(K)
-        frobenius = lambda X: np.sqrt(np.einsum("nij,nij->n", X, X))  # noqa: E731
+        frobenius = lambda X: np.sqrt(np.einsum("...ij,...ij->...", X, X))  # noqa: E731
         condition = frobenius(K) * frobenius(inverse)
-        zeros = np.zeros((n, self.extra.shape[0]))
-        rhs1 = np.hstack([d1, zeros]) if zeros.size else d1
-        B = np.einsum("nij,nj->ni", inverse, rhs1)
-        drift = np.empty((n, self.rows))
+        zeros = np.zeros(q.shape[:-1] + self.extra.shape[:1])
+        rhs1 = np.concatenate([d1, zeros], axis=-1) if zeros.size else d1
+        B = np.einsum("...ij,...j->...i", inverse, rhs1)
+        drift = np.empty(d2.shape)
         acceleration = np.zeros(self.model.nv)
         model, data, fid, rows = self.model, self.data, self.fid, self.rows
         kinematics, classical = pin.forwardKinematics, pin.getFrameClassicalAcceleration
         world = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
-        for i, (qi, Bi) in enumerate(zip(q, B)):
+        for qi, Bi, out in zip(q.reshape(-1, model.nq), B.reshape(-1, model.nv), drift.reshape(-1, rows)):
             kinematics(model, data, qi, Bi, acceleration)
-            drift[i] = classical(model, data, fid, world).vector[:rows]
-        rhs2 = np.hstack([d2 - drift, zeros]) if zeros.size else d2 - drift
-        Bbar = np.einsum("nij,nj->ni", inverse, rhs2)
-        miss = np.zeros(n)
+            out[:] = classical(model, data, fid, world).vector[:rows]
+        rhs2 = np.concatenate([d2 - drift, zeros], axis=-1) if zeros.size else d2 - drift
+        Bbar = np.einsum("...ij,...j->...i", inverse, rhs2)
+        miss = np.zeros(q.shape[:-1])
         if not square:  # over-determined (fewer joints than rows): must be consistent
+            norm = lambda x: np.linalg.norm(x, axis=-1)  # noqa: E731
             miss = np.maximum(
-                np.linalg.norm(np.einsum("nij,nj->ni", K, B) - rhs1, axis=1),
-                np.linalg.norm(np.einsum("nij,nj->ni", K, Bbar) - rhs2, axis=1),
+                norm(np.einsum("...ij,...j->...i", K, B) - rhs1), norm(np.einsum("...ij,...j->...i", K, Bbar) - rhs2)
             )
-            miss /= np.maximum(1.0, np.maximum(np.linalg.norm(rhs1, axis=1), np.linalg.norm(rhs2, axis=1)))
+            miss /= np.maximum(1.0, np.maximum(norm(rhs1), norm(rhs2)))
         return B, Bbar, condition, miss
 
-    def _targets(self, s: np.ndarray, side: Side):
+    def _targets(self, s: np.ndarray, side: Sides):
         """X(s) as (p, R or None) and X'(s), X''(s) as stacked rows, for arrays of s."""
         p, dp, ddp = (self.cartesian.evaluate(s, order, side) for order in range(3))
         if self.orientation is None:
@@ -297,65 +323,85 @@ class _Solver:
         outside = np.any((q < lo - LIMIT_TOLERANCE) | (q > hi + LIMIT_TOLERANCE), axis=1)
         B, Bbar, condition, miss = self._derivatives(q, K, d1, d2)
         bad = ~(residual <= IK_ACCEPT) | outside | ~(condition < SINGULAR_CONDITION) | (miss > 1e-9)
-        for i in np.flatnonzero(bad)[:1]:  # the first failure, checked in this order
-            si = float(s[i])
-            if not residual[i] <= IK_ACCEPT:
-                raise KinematicsError(
-                    f"at s = {si:.6g} the contact point cannot reach p = {np.round(p[i], 6).tolist()}"
-                    + ("" if R is None else " with the asked orientation")
-                    + f" (the best configuration found misses it by {residual[i]:.3g}): "
-                    "the path leaves the robot's workspace"
-                )
-            self._check_limits(si, q[i])
-            if not condition[i] < SINGULAR_CONDITION:
-                raise KinematicsError(
-                    f"at s = {si:.6g} the robot is at (or next to) a singular configuration "
-                    f"(condition number {condition[i]:.3g}): it cannot move its contact point"
-                    + ("" if self.rows == 3 else " and tool")
-                    + " along the path there; move the path away from it"
-                )
-            raise KinematicsError(
-                f"at s = {si:.6g} the robot cannot move its contact point along the path "
-                f"(relative residual {miss[i]:.3g}): the path leaves the directions the joints can move"
-            )
+        for i in np.flatnonzero(bad)[:1]:  # the first failure
+            self._check(float(s[i]), p[i], R is not None, q[i], residual[i], condition[i], miss[i])
         return q, B, Bbar, K[:, :3].copy()
 
-    def _point_at(self, s: float, side: Side, guess: np.ndarray, targets: tuple | None = None):
-        """(q, B, Bbar, J) at one s from the guess (and its targets, if known)."""
-        targets = self._targets(np.array([s]), side) if targets is None else targets
-        solved = self._points(np.array([s]), guess[None], *targets)
-        return tuple(x[0] for x in solved)
+    def _point(self, s: float, guess: np.ndarray, p, R, d1, d2):
+        """:meth:`_points` for one point on plain vectors (the targets of that one s): (q, B, Bbar, J)."""
+        q, residual, K = self._newton_at(p, R, guess)
+        B, Bbar, condition, miss = self._derivatives(q, K, d1, d2)
+        self._check(s, p, R is not None, q, residual, condition, miss)
+        return q, B, Bbar, K[:3].copy()
+
+    def _check(self, s: float, p: np.ndarray, oriented: bool, q: np.ndarray, residual, condition, miss) -> None:
+        """Raise the first failed check of a solved point, in this order: reach, limits, singularity, consistency."""
+        if not residual <= IK_ACCEPT:
+            raise KinematicsError(
+                f"at s = {s:.6g} the contact point cannot reach p = {np.round(p, 6).tolist()}"
+                + (" with the asked orientation" if oriented else "")
+                + f" (the best configuration found misses it by {residual:.3g}): "
+                "the path leaves the robot's workspace"
+            )
+        self._check_limits(s, q)
+        if not condition < SINGULAR_CONDITION:
+            raise KinematicsError(
+                f"at s = {s:.6g} the robot is at (or next to) a singular configuration "
+                f"(condition number {condition:.3g}): it cannot move its contact point"
+                + ("" if self.rows == 3 else " and tool")
+                + " along the path there; move the path away from it"
+            )
+        if miss > 1e-9:
+            raise KinematicsError(
+                f"at s = {s:.6g} the robot cannot move its contact point along the path "
+                f"(relative residual {miss:.3g}): the path leaves the directions the joints can move"
+            )
 
     # --- continuation ----------------------------------------------------
-    def _build_nodes(self) -> None:
+    def _plan_nodes(self) -> tuple[np.ndarray, tuple]:
+        """The planned continuation nodes, at most NODE_SPACING apart, and their targets in one pass.
+
+        Returns the nodes (breakpoints among them), then the interior breakpoints
+        again, and the targets there: the nodes' as left-hand limits (the first as
+        a right-hand one, the start), the repeated breakpoints' as right-hand limits.
+        """
+        breaks = self.cartesian.breakpoints
+        planned = [np.linspace(a, b, max(1, int(np.ceil((b - a) / NODE_SPACING))) + 1)[:-1]
+                   for a, b in zip(breaks[:-1], breaks[1:])]
+        planned = np.concatenate(planned + [breaks[-1:]])
+        s = np.concatenate([planned, breaks[1:-1]])
+        left = np.arange(s.size) < planned.size
+        left[0] = False
+        return s, self._targets(s, left)
+
+    def _build_nodes(self, planned: np.ndarray, targets: tuple) -> None:
         """Solve Q on nodes along the whole path by continuation from the start.
 
         Nodes are at most NODE_SPACING apart, closer where needed: a step whose
         Newton correction exceeds MAX_CORRECTION (the second-order prediction
         failed, as next to a singularity or a branch switch) or that fails is
         halved, down to MIN_NODE_SPACING, where the failure is reported at its s.
-        The targets of the planned nodes are evaluated in one pass; only the
-        Newton steps are sequential.
+        The targets of the planned nodes (``planned`` and ``targets`` of
+        :meth:`_plan_nodes`) are evaluated in one pass; only the Newton steps are
+        sequential, one point at a time.
         """
-        planned = []
-        for a, b in zip(self.cartesian.breakpoints[:-1], self.cartesian.breakpoints[1:]):
-            count = max(1, int(np.ceil((b - a) / NODE_SPACING)))
-            planned.append(np.linspace(a, b, count + 1)[:-1])
-        planned = np.concatenate(planned + [self.cartesian.breakpoints[-1:]])
-        targets = self._targets(planned, "left")
+        at = lambda k: tuple(None if x is None else x[k] for x in targets)  # noqa: E731 (one node's targets)
+        count = planned.size - len(self.breaks)  # the nodes; then the breakpoints' right-hand limits
+        right_of = {float(planned[count + j]): at(count + j) for j in range(len(self.breaks))}
         s0 = float(planned[0])
-        first = self._point_at(s0, "right", self.q_start)
+        first = self._point(s0, self.q_start, *at(0))
         nodes = [(s0, first, first)]  # s, (q, B, Bbar, J) as left and as right limits
         # a stack, the next node last: (s, its targets, or None for a refinement)
-        pending = [(float(planned[k]), tuple(None if x is None else x[k : k + 1] for x in targets))
-                   for k in range(planned.size - 1, 0, -1)]
+        pending = [(float(planned[k]), at(k)) for k in range(count - 1, 0, -1)]
         while pending:
             s, known = pending[-1]
             s_prev, _, (q_prev, B_prev, Bbar_prev, _) = nodes[-1]
             ds = s - s_prev
             guess = pin.integrate(self.model, q_prev, B_prev * ds + 0.5 * Bbar_prev * ds * ds)
             try:
-                left = self._point_at(s, "left", guess, known)
+                if known is None:
+                    known = tuple(None if x is None else x[0] for x in self._targets(np.array([s]), "left"))
+                left = self._point(s, guess, *known)
                 failure = None
                 correction = float(np.abs(pin.difference(self.model, guess, left[0])).max())
                 if correction > MAX_CORRECTION:
@@ -372,7 +418,7 @@ class _Solver:
                 pending.append((s_prev + 0.5 * ds, None))
                 continue
             pending.pop()
-            right = self._point_at(s, "right", left[0]) if s in self.breaks else left
+            right = self._point(s, left[0], *right_of[s]) if s in right_of else left
             nodes.append((s, left, right))
         self.s_nodes = np.array([node[0] for node in nodes])
         for k, side in ((1, "left"), (2, "right")):

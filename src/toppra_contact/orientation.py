@@ -40,7 +40,7 @@ from numpy.polynomial import Polynomial
 from scipy.spatial.transform import Rotation
 
 from .exceptions import GeometryError
-from .path import ContourPath, Side
+from .path import ContourPath, Sides
 
 #: Orientation modes of the task file.
 ORIENTATIONS = ("fixed", "normal")
@@ -98,7 +98,7 @@ class OrientationPath:
         self.pieces = list(pieces)
         self.mode = mode
 
-    def evaluate(self, s: np.ndarray, side: Side = "right") -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def evaluate(self, s: np.ndarray, side: Sides = "right") -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """R (N, 3, 3), w (N, 3) with R' = [w]x R, and w' (N, 3) at s."""
         s = np.asarray(s, dtype=float).reshape(-1)
         R, w, dw = np.empty((s.size, 3, 3)), np.empty((s.size, 3)), np.empty((s.size, 3))
