@@ -92,3 +92,49 @@ def test_direction_changes_the_arc():
     arc_ccw = ccw.breakpoints[2] - ccw.breakpoints[1]
     arc_cw = cw.breakpoints[2] - cw.breakpoints[1]
     assert arc_ccw + arc_cw == pytest.approx(2 * np.pi * 0.5, rel=1e-12)
+
+
+def test_deepest_point_of_a_line_is_its_closest_approach_to_the_axis():
+    """A line passing the circle's axis at distance d: deepest at the foot of the perpendicular.
+
+    There phi/|D| = (d^2 - r^2) / (2 d) (the closed form; 1e-15 is rounding, and
+    the foot's parameter to 1e-12). A chord 1e-9 deep, 6e-5 m long on a 2 m line,
+    is caught; a pass 1e-9 outside is not.
+    """
+    from toppra_contact.path import _check_free, _deepest
+    from toppra_contact.segments import PolynomialSegment
+
+    for d in (0.5 - 1e-9, 0.5 + 1e-9, 0.3, 0.7):
+        line = PolynomialSegment.line([-1.3, 1.5 + d, 0.2], [0.7, 1.5 + d, 0.2], 0.25)
+        s, depth = _deepest(line, CIRCLE)
+        assert s == pytest.approx(0.25 + 1.3, abs=1e-12)
+        assert depth == pytest.approx((d * d - 0.25) / (2.0 * d), abs=1e-15)
+        if d < 0.5:
+            with pytest.raises(GeometryError, match="cuts through the surface at s = 1.55"):
+                _check_free(line, CIRCLE, "approach")
+        else:
+            _check_free(line, CIRCLE, "approach")
+
+
+@pytest.mark.parametrize("degree", [1, 2, 3])
+def test_deepest_point_of_a_polynomial_piece_beats_dense_sampling(degree):
+    """The exact deepest point of a random polynomial piece against a circle and a ball.
+
+    No point of 200001 even samples is deeper (rounding: 1e-15), and the depth
+    returned is that of the piece at the parameter returned.
+    """
+    from toppra_contact.path import _deepest, _signed_distance
+    from toppra_contact.segments import PolynomialSegment
+    from toppra_contact.surfaces import Sphere
+
+    rng = np.random.default_rng(degree)
+    for surface in (CIRCLE, Sphere([0.1, 1.2, 0.1], 0.4), Sphere([0.1, 1.2, 0.1], 0.9, inside=True)):
+        for _ in range(20):
+            coeffs = rng.normal(size=(degree + 1, 3)) * 0.5 ** np.arange(degree + 1)[:, None]
+            coeffs[0] += [0.0, 1.5, 0.0]
+            piece = PolynomialSegment(coeffs, 0.4, 0.4 + rng.uniform(0.1, 2.0))
+            s, depth = _deepest(piece, surface)
+            assert piece.s_start <= s <= piece.s_end
+            assert depth == float(_signed_distance(surface, piece([s]))[0])
+            dense = _signed_distance(surface, piece(np.linspace(piece.s_start, piece.s_end, 200001)))
+            assert depth <= dense.min() + 1e-15

@@ -123,3 +123,33 @@ def test_hessians_are_the_closed_forms(surface):
     expected = np.zeros((3, 3)) if surface is PLANE else (-2.0 if surface.inside else 2.0) * np.eye(3)
     np.testing.assert_array_equal(surface.hessian(p), expected)
     np.testing.assert_allclose(Surface.hessian(surface, p), expected, atol=1e-8)
+
+
+CYLINDER = Cylinder([0.0, 1.5, 0.0], [0.3, 0.0, 1.0], 0.5)
+
+
+@pytest.mark.parametrize("surface", [PLANE, BALL, BOWL, CYLINDER])
+def test_phi_along_a_polynomial_curve_is_the_composed_polynomial(surface):
+    """phi_polynomial(C)(x) = phi(sum_k C_k x^k) on 101 x for a random cubic (rounding, 1e-13 relative)."""
+    coeffs = rng.normal(size=(4, 3)) * 0.4
+    x = np.linspace(-1.0, 1.0, 101)
+    points = np.polynomial.polynomial.polyval(x, coeffs).T
+    composed = np.polynomial.polynomial.polyval(x, surface.phi_polynomial(coeffs))
+    np.testing.assert_allclose(composed, surface.phi(points), rtol=1e-13, atol=1e-13)
+
+
+@pytest.mark.parametrize("surface", [PLANE, BALL, BOWL, CYLINDER])
+def test_first_order_distance_grows_with_phi(surface):
+    """What phi_polynomial promises: phi/|D| is an increasing function of phi alone.
+
+    On 2000 random points sorted by phi, phi/|D| never decreases (exactly, up to
+    rounding: 1e-15), so the deepest point of a curve is where phi is least.
+    """
+    from toppra_contact.path import _signed_distance
+
+    points = surface.project(np.zeros(3)) + rng.normal(size=(2000, 3)) * 0.1
+    if surface is BOWL:  # inside the bowl's ball is free space; stay off its center (|D| = 0)
+        points = points[np.linalg.norm(points - BOWL.center, axis=1) > 1e-3]
+    order = np.argsort(surface.phi(points))
+    depth = _signed_distance(surface, points[order])
+    assert np.all(np.diff(depth) >= -1e-15)

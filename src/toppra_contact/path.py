@@ -15,6 +15,7 @@ from __future__ import annotations
 from typing import Literal, NamedTuple, Sequence, Union
 
 import numpy as np
+from numpy.polynomial import polynomial as npoly
 from scipy.optimize import minimize_scalar
 from toppra.interpolator import AbstractGeometricPath
 
@@ -28,7 +29,7 @@ Sides = Union[Side, np.ndarray]
 
 #: Entry and exit points at most this far from the surface (m) are projected onto it.
 PROJECTION_TOLERANCE = 1e-3
-#: Samples per free segment on which phi > 0 (4.1, 4.3) is checked.
+#: Samples per piece on which phi > 0 (4.1, 4.3) is checked where it is not exact (an arc).
 FREE_CHECK_SAMPLES = 2000
 #: A free segment may dip this far (m) into a surface and still count as free: the
 #: rounding of positions is about 1e-16 m, which phi = 0 at a tangent end cannot beat.
@@ -124,15 +125,53 @@ def _signed_distance(surface: Surface, points: np.ndarray) -> np.ndarray:
     return np.where(norm > 0.0, phi / np.where(norm > 0.0, norm, 1.0), np.where(phi > 0.0, np.inf, -np.inf))
 
 
-def _check_free(path_piece: Segment, surface: Surface, name: str, what: str = "the surface") -> None:
-    """(4.1), (4.3): P(s) stays out of ``surface`` strictly inside a piece that must not touch it.
+def _local(coeffs: np.ndarray, a: float, b: float) -> np.ndarray:
+    """Coefficients (K, 3) in x of P(m + h x), x in [-1, 1] on [a, b], by Horner's rule with the map."""
+    m, h = 0.5 * (a + b), 0.5 * (b - a)
+    local = np.zeros_like(coeffs)
+    for c in coeffs[::-1]:  # local <- local * (m + h x) + c
+        local[1:] = m * local[1:] + h * local[:-1]
+        local[0] = m * local[0] + c
+    return local
 
-    Sampled evenly and, geometrically, ever closer to both ends (a line that
-    reaches the entry point from inside the surface is inside only near its
-    end), every sampled local minimum refined by a bounded scalar search; the
-    piece may not enter the surface by more than :data:`FREE_DEPTH_TOLERANCE`.
+
+def _deepest(path_piece: Segment, surface: Surface) -> tuple[float, float]:
+    """The parameter and first-order depth phi/|D| of the deepest point of a piece (negative: inside).
+
+    A polynomial piece against a surface whose phi is a polynomial in p
+    (:meth:`Surface.phi_polynomial`), exactly: phi(P(s)) is then a polynomial, and
+    phi/|D| an increasing function of phi, so the deepest point of [a, b] is an end
+    or a root of d phi(P)/ds. The roots are the eigenvalues numpy finds (their
+    real parts in [a, b]), each also refined by Newton's method on the
+    derivative; the depth is evaluated on the path itself at every candidate.
+    This is the minimum over the closed piece, which no sampled check can miss
+    and no interior sample can beat (the infimum over the open piece is the same
+    by continuity). phi(P) is composed in the local variable x in [-1, 1], where
+    its coefficients are as large as its variation along the piece.
+
+    Any other piece (an arc against another surface) is sampled evenly and,
+    geometrically, ever closer to both ends (a curve that reaches an end from
+    inside the surface is inside only near it), every sampled local minimum
+    refined by a bounded scalar search.
     """
     a, b = path_piece.s_start, path_piece.s_end
+    phi = None
+    if isinstance(path_piece, PolynomialSegment):
+        phi = surface.phi_polynomial(_local(path_piece.coeffs, a, b))
+    if phi is not None:
+        slope = npoly.polyder(phi)
+        roots = npoly.polyroots(slope).real if slope.size > 1 else np.empty(0)
+        x = roots[np.abs(roots) <= 1.0]
+        curvature = npoly.polyder(slope)
+        refined = x.copy()
+        with np.errstate(divide="ignore", invalid="ignore"):
+            for _ in range(3):
+                refined = refined - npoly.polyval(refined, slope) / npoly.polyval(refined, curvature)
+        refined = refined[np.abs(refined) <= 1.0]  # (nan where the curvature vanished: dropped)
+        s = np.concatenate([[a, b], 0.5 * (a + b) + 0.5 * (b - a) * np.concatenate([x, refined])])
+        depth = _signed_distance(surface, path_piece(s))
+        worst = int(np.argmin(depth))
+        return float(s[worst]), float(depth[worst])
     length = b - a
     near = length * 0.5 ** np.arange(2, 41)
     s = np.unique(np.concatenate([np.linspace(a, b, FREE_CHECK_SAMPLES + 2)[1:-1], a + near, b - near]))
@@ -150,6 +189,16 @@ def _check_free(path_piece: Segment, surface: Surface, name: str, what: str = "t
         )
         if res.fun < d_worst:
             s_worst, d_worst = float(s[j - 1] + res.x), float(res.fun)
+    return s_worst, d_worst
+
+
+def _check_free(path_piece: Segment, surface: Surface, name: str, what: str = "the surface") -> None:
+    """(4.1), (4.3): P(s) stays out of ``surface`` on a piece that must not touch it.
+
+    The piece may not enter the surface by more than :data:`FREE_DEPTH_TOLERANCE`
+    at its deepest point (:func:`_deepest`).
+    """
+    s_worst, d_worst = _deepest(path_piece, surface)
     if d_worst < -FREE_DEPTH_TOLERANCE:
         p = path_piece(s_worst)[0]
         raise GeometryError(

@@ -85,6 +85,17 @@ class Surface(abc.ABC):
             )
         return direction
 
+    def phi_polynomial(self, coeffs: np.ndarray) -> np.ndarray | None:
+        """:math:`\\phi(P(x))` along a polynomial curve :math:`P(x) = \\sum_k c_k x^k` (``coeffs`` (K, 3)).
+
+        Coefficients in increasing powers of x, or None where :math:`\\phi` is not
+        a polynomial in p (this default). A surface that gives them must have its
+        first-order distance :math:`\\phi / |D|` increasing with :math:`\\phi` alone,
+        so that the deepest point of a polynomial piece is where :math:`\\phi(P)`
+        is least (the free-space check of :mod:`toppra_contact.path`).
+        """
+        return None
+
     def hessian(self, p: np.ndarray) -> np.ndarray:
         """Second derivative :math:`\\partial^2\\phi/\\partial p^2` at a point (3,), shape (3, 3).
 
@@ -106,6 +117,11 @@ class Surface(abc.ABC):
         """Unit normal :math:`D^T / |D|`, pointing into free space."""
         d = self.gradient(p)
         return d / np.linalg.norm(d, axis=-1, keepdims=True)
+
+
+def _squared_norm(coeffs: np.ndarray) -> np.ndarray:
+    """|V(x)|^2 for the polynomial vector V(x) = sum_k coeffs[k] x^k (coeffs (K, 3)), increasing powers."""
+    return sum(np.convolve(c, c) for c in coeffs.T)  # the product of two power series: (2K - 1,)
 
 
 @dataclass(frozen=True)
@@ -147,6 +163,15 @@ class Cylinder(Surface):
 
     def hessian(self, p: np.ndarray) -> np.ndarray:
         return 2.0 * (np.eye(3) - np.outer(self.axis, self.axis))
+
+    def phi_polynomial(self, coeffs: np.ndarray) -> np.ndarray:
+        """|rho(x)|^2 - r^2 with rho the radial part of P(x) - c; phi / |D| = phi / (2 sqrt(phi + r^2)) grows with phi."""
+        rel = np.array(coeffs, dtype=float)
+        rel[0] -= self.center
+        rho = rel - (rel @ self.axis)[:, None] * self.axis
+        phi = _squared_norm(rho)
+        phi[0] -= self.radius**2
+        return phi
 
     def project(self, p: np.ndarray) -> np.ndarray:
         rho = self._radial(p)
@@ -225,6 +250,12 @@ class Plane(Surface):
     def hessian(self, p: np.ndarray) -> np.ndarray:
         return np.zeros((3, 3))
 
+    def phi_polynomial(self, coeffs: np.ndarray) -> np.ndarray:
+        """n . (P(x) - p_0); phi / |D| = phi (|D| = 1)."""
+        phi = np.asarray(coeffs, dtype=float) @ self.normal_vector
+        phi[0] -= self.point @ self.normal_vector
+        return phi
+
     def project(self, p: np.ndarray) -> np.ndarray:
         p = np.asarray(p, dtype=float)
         return p - self.phi(p) * self.normal_vector
@@ -279,6 +310,14 @@ class Sphere(Surface):
 
     def hessian(self, p: np.ndarray) -> np.ndarray:
         return self._sign * 2.0 * np.eye(3)
+
+    def phi_polynomial(self, coeffs: np.ndarray) -> np.ndarray:
+        """+-(|P(x) - c|^2 - r^2); phi / |D| = phi / (2 sqrt(r^2 +- phi)) grows with phi on either side."""
+        rel = np.array(coeffs, dtype=float)
+        rel[0] -= self.center
+        phi = _squared_norm(rel)
+        phi[0] -= self.radius**2
+        return self._sign * phi
 
     def project(self, p: np.ndarray) -> np.ndarray:
         rel = np.asarray(p, dtype=float) - self.center
