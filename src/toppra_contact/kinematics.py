@@ -120,11 +120,12 @@ class _Solver:
         J = np.empty((n, 6, self.model.nv))
         placement = np.empty((n, 4, 4))
         # one Pinocchio call per sample (the loop is the cost at 1000s of samples: no lookups in it)
-        model, data, fid, frames, jacobian = self.model, self.data, self.fid, self.data.oMf, pin.computeFrameJacobian
+        model, data, fid, jacobian = self.model, self.data, self.fid, pin.computeFrameJacobian
         world = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+        frame = data.oMf[fid]  # a reference into data (no copy), updated by every computeFrameJacobian
         for i, qi in enumerate(q):
             J[i] = jacobian(model, data, qi, fid, world)
-            placement[i] = frames[fid].homogeneous  # updated by computeFrameJacobian
+            placement[i] = frame.homogeneous
         error = p - placement[:, :3, 3]
         if R is not None:
             # world-axes rotation error: R = exp([e]x) R(q), matched by the angular rows of J
@@ -458,10 +459,12 @@ class _Solver:
             level = np.full(new.size, len(LEVEL_STRIDES) - 1)
             for k, stride in reversed(list(enumerate(LEVEL_STRIDES[:-1]))):
                 level[::stride] = k
+            targets = self._targets(new, side)  # all levels' in one pass
             for k in range(len(LEVEL_STRIDES)):
-                batch = new[level == k]
-                if batch.size:
-                    self._add(batch, side, self._points(batch, self._guess(batch), *self._targets(batch, side)))
+                batch = level == k
+                if batch.any():
+                    at = tuple(None if x is None else x[batch] for x in targets)
+                    self._add(new[batch], side, self._points(new[batch], self._guess(new[batch]), *at))
             self.seconds += time.perf_counter() - started
             index, _ = table.find(s)
         return JointSamples(s, *table.take(index))
