@@ -37,6 +37,7 @@ from typing import Sequence
 import numpy as np
 import pinocchio as pin
 from numpy.polynomial import Polynomial
+from numpy.polynomial import polynomial as npoly
 from scipy.spatial.transform import Rotation
 
 from .exceptions import GeometryError
@@ -61,8 +62,10 @@ class RotationPiece:
     factors: list[tuple[np.ndarray, Polynomial]] = field(default_factory=list)
 
     def __post_init__(self) -> None:
-        # each factor's angle profile with its first two derivatives
-        self._profiles = [(v, alpha, alpha.deriv(1), alpha.deriv(2)) for v, alpha in self.factors]
+        # each factor's angle profile with its first two derivatives, as coefficient arrays (polyval
+        # on them is what Polynomial.__call__ does, without its domain mapping per call)
+        plain = [alpha if tuple(alpha.mapparms()) == (0.0, 1.0) else alpha.convert() for _, alpha in self.factors]
+        self._profiles = [(v, *(alpha.deriv(k).coef for k in range(3))) for (v, _), alpha in zip(self.factors, plain)]
 
     def evaluate(self, s: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """R (N, 3, 3), world rate w (N, 3) and its derivative w' (N, 3) at s."""
@@ -72,7 +75,7 @@ class RotationPiece:
         w = np.zeros((s.size, 3))  # body axes while composing
         dw = np.zeros((s.size, 3))
         for v, alpha, d_alpha, dd_alpha in self._profiles:
-            a0, a1, a2 = alpha(x)[:, None], d_alpha(x)[:, None], dd_alpha(x)[:, None]
+            a0, a1, a2 = (npoly.polyval(x, c)[:, None] for c in (alpha, d_alpha, dd_alpha))
             E_T = Rotation.from_rotvec(a0 * v).as_matrix().transpose(0, 2, 1)  # exp(a0 [v]x)^T, all samples
             # R <- R E: the body rate becomes E^T w + v a', and
             # d/ds (E^T w) = E^T w' - a' [v]x E^T w
