@@ -104,7 +104,8 @@ class _Solver:
         started = time.perf_counter()
         planned, targets = self._plan_nodes()
         self.extra = np.zeros((0, robot.nq))
-        self.q_start = self._posture(float(planned[0]), targets[0][0], None if orientation is None else targets[1][0], q_guess)
+        p, R = targets[0][0], None if orientation is None else targets[1][0]  # X at the start
+        self.q_start = self._posture(float(planned[0]), p, R, q_guess)
         self.extra_rhs = self.extra @ self.q_start
         self._build_nodes(planned, targets)
         self.seconds += time.perf_counter() - started

@@ -165,7 +165,7 @@ class Cylinder(Surface):
         return 2.0 * (np.eye(3) - np.outer(self.axis, self.axis))
 
     def phi_polynomial(self, coeffs: np.ndarray) -> np.ndarray:
-        """|rho(x)|^2 - r^2 with rho the radial part of P(x) - c; phi / |D| = phi / (2 sqrt(phi + r^2)) grows with phi."""
+        """|rho(x)|^2 - r^2, rho the radial part of P(x) - c; phi / |D| = phi / (2 sqrt(phi + r^2)) grows with phi."""
         rel = np.array(coeffs, dtype=float)
         rel[0] -= self.center
         rho = rel - (rel @ self.axis)[:, None] * self.axis
