@@ -233,3 +233,39 @@ def test_rest_where_the_orientation_kinks_at_a_tangent_entry(panda_plan):
     for tr in plan.transitions:
         assert plan.sd[int(np.flatnonzero(plan.gridpoints == tr.s)[0])] == 0.0
     assert all(tr.tangent and not tr.rest for tr in panda_plan.transitions)
+
+
+def _solver_of(name, request):
+    if name == "ur5_position":  # 3 task rows and 3 frozen null-space rows
+        robot = Robot.from_example_robot_data("ur5", "tool0", [0, 0, 0.05])
+        return JointPath(robot, contour_path(TABLE, (0.40, -0.05, 0.30), (0.45, 0.0, 0.1), (0.45, 0.35, 0.1), None,
+                                             "quadratic"), UR5_Q0)._solver
+    return request.getfixturevalue(name).joint_path._solver
+
+
+@pytest.mark.parametrize("name", ["ur5_plan", "panda_plan", "ur5_position"])
+def test_one_point_solve_is_the_batch_solve(name, request):
+    """The continuation nodes' one-point Newton and derivatives give what the batched solve gives.
+
+    From the same guesses (solved samples moved by up to 1e-3 rad), at 31 s:
+    q, B, Bbar and J agree to 1e-12 (the IK tolerance; the two run the same
+    iteration, so in practice they agree to rounding), and a target out of reach
+    is the same error from both.
+    """
+    solver = _solver_of(name, request)
+    s = np.linspace(*solver.cartesian.path_interval, 31)
+    targets = solver._targets(s, "right")
+    rng = np.random.default_rng(7)
+    guesses = solver.evaluate(s, "right").q + rng.uniform(-1e-3, 1e-3, (s.size, solver.model.nq))
+    batch = solver._points(s, guesses, *targets)
+    for i in range(s.size):
+        one = solver._point(float(s[i]), guesses[i], *(None if x is None else x[i] for x in targets))
+        for a, b in zip(one, batch):
+            np.testing.assert_allclose(a, b[i], rtol=0, atol=1e-12)
+    far = (targets[0] + [2.0, 0.0, 0.0],) + targets[1:]
+    with pytest.raises(KinematicsError) as from_batch:
+        solver._points(s[5:6], guesses[5:6], *(None if x is None else x[5:6] for x in far))
+    with pytest.raises(KinematicsError) as from_one:
+        solver._point(float(s[5]), guesses[5], *(None if x is None else x[5] for x in far))
+    assert str(from_one.value) == str(from_batch.value)
+    assert "cannot reach" in str(from_one.value)
