@@ -162,9 +162,28 @@ def ur5_joint_path(robot, start=(0.40, -0.05, 0.30), entry=(0.45, 0.0, 0.1), exi
 
 
 def test_unreachable_point_names_s():
+    """A stroke to x = 1.4 m: the continuation follows it to the edge of the workspace (0.89 m
+    out, the arm stretched), where Newton stalls just short of the path: named there."""
     robot = Robot.from_example_robot_data("ur5", "tool0", [0, 0, 0.05])
-    with pytest.raises(KinematicsError, match=r"at s = 0\.\d+ the contact point cannot reach p = .* leaves the robot's workspace"):
+    with pytest.raises(KinematicsError, match=r"at s = 0\.\d+ the inverse kinematics stalls .* short of p = .* "
+                       r"singular configuration there, such as the edge of its workspace"):
         ur5_joint_path(robot, exit=(1.4, 0.35, 0.1))
+
+
+def test_shoulder_singularity_is_not_called_out_of_reach():
+    """A stroke over the table along y = 0 passes x = d4 = 0.10915 m with the pad held down.
+
+    There the UR5's wrist centre meets the shoulder axis's offset cylinder (the
+    shoulder singularity: q1 turns by pi across it), Newton stalls within 1e-6
+    of a target well inside the workspace, and the error says so instead of "out
+    of reach", at the singular x (to 1e-4 m, the node refinement's resolution of it).
+    """
+    robot = Robot.from_example_robot_data("ur5", "tool0", [0, 0, 0.05])
+    with pytest.raises(KinematicsError, match=r"stalls .* short of p = \[0\.109\d*, 0\.0, 0\.1\] .* singular configuration") as err:
+        ur5_joint_path(robot, start=(0.3, 0.0, 0.3), entry=(0.3, 0.0, 0.1), exit=(-0.3, 0.0, 0.1))
+    x = float(str(err.value).split("p = [")[1].split(",")[0])
+    assert x == pytest.approx(0.10915, abs=1e-4)
+    assert "leaves the robot's workspace" not in str(err.value)
 
 
 def test_joint_limit_names_s_and_joint():

@@ -56,6 +56,9 @@ from .robot import Robot
 IK_TOLERANCE = 1e-12
 #: A solution with a larger task error than this (m and rad) is an error.
 IK_ACCEPT = 1e-9
+#: Newton stalled closer than this (m and rad) to its target: a singularity is in the way (the UR5's
+#: shoulder singularity, or the workspace's edge, where the arm is stretched out), not a far target.
+IK_STALL = 1e-4
 IK_MAX_ITERATIONS = 50
 #: Largest joint step (rad or m) of one Newton iteration: keeps far starts on their branch.
 MAX_STEP = 0.2
@@ -338,6 +341,13 @@ class _Solver:
 
     def _check(self, s: float, p: np.ndarray, oriented: bool, q: np.ndarray, residual, condition, miss) -> None:
         """Raise the first failed check of a solved point, in this order: reach, limits, singularity, consistency."""
+        if residual < IK_STALL and not residual <= IK_ACCEPT:
+            raise KinematicsError(
+                f"at s = {s:.6g} the inverse kinematics stalls {residual:.3g} short of p = "
+                f"{np.round(p, 6).tolist()}" + (" with the asked orientation" if oriented else "")
+                + f" (condition number {condition:.3g}): the robot is at (or next to) a singular configuration "
+                "there, such as the edge of its workspace (the arm stretched out); move the path away from it"
+            )
         if not residual <= IK_ACCEPT:
             raise KinematicsError(
                 f"at s = {s:.6g} the contact point cannot reach p = {np.round(p, 6).tolist()}"
