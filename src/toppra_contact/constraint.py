@@ -225,9 +225,8 @@ class ContactTorqueConstraint(LinearConstraint):
         """
         if not any(law.chosen for law in self.laws(path)):
             return False
-        t = self.grid_terms(path, gridpoints)
-        # the interval ends are the next starts, or the left-hand values at breakpoints
-        return bool(np.any(t.start.f_hi > t.start.f_lo) or np.any(t.left.f_hi > t.left.f_lo))
+        t = self.grid_terms(path, gridpoints).samples  # the interval ends are among them
+        return bool(np.any(t.f_hi > t.f_lo))
 
     def box_rows(self, path: JointPath, gridpoints: np.ndarray) -> bool:
         """Whether the rows on this grid are the normalized box |v| <= 1 (a requested force everywhere)."""
@@ -268,20 +267,16 @@ class ContactTorqueConstraint(LinearConstraint):
             return memo["terms"]
         gridpoints = memo["gridpoints"]
         # the start of each interval as a right-hand limit, and as left-hand limits the last gridpoint
-        # and the interval ends that are breakpoints (elsewhere an end is the next start): one pass
+        # and the interval ends that are breakpoints (elsewhere an end is the next start): one pass,
+        # in this order, so that the N + 1 starts come first
         inner = _grid_indices(gridpoints[1:-1], path.cartesian.breakpoints)
         right = path.evaluate(gridpoints[:-1], "right")
-        left = path.evaluate(np.concatenate([gridpoints[1:-1][inner], gridpoints[-1:]]), "left")
+        left = path.evaluate(np.concatenate([gridpoints[-1:], gridpoints[1:-1][inner]]), "left")
         both = JointSamples(*(None if x is None else np.concatenate([x, y]) for x, y in zip(
             (right.s, right.q, right.B, right.Bbar, right.J), (left.s, left.q, left.B, left.Bbar, left.J))))
         sides = np.arange(both.s.size) >= right.s.size  # True: left-hand limit
-        terms = self.terms(path, both, sides)
-        n = gridpoints.size  # start: N + 1 samples, the last a left-hand limit; then the inner ends
-        start = ContactTerms(*(np.concatenate([x[: n - 1], x[-1:]]) for x in terms.fields()))
         kinks = _grid_indices(gridpoints[1:-1], law_kinks(self.laws(path))) + 1
-        memo["terms"] = GridTerms(
-            gridpoints, start, ContactTerms(*(x[n - 1 : -1] for x in terms.fields())), inner, kinks
-        )
+        memo["terms"] = GridTerms(gridpoints, self.terms(path, both, sides), inner, kinks)
         return memo["terms"]
 
     def grid_rows(self, path: JointPath, gridpoints: np.ndarray) -> GridRows:
@@ -289,7 +284,7 @@ class ContactTorqueConstraint(LinearConstraint):
         memo = self._cached(path, gridpoints)
         if "rows" not in memo:
             t = self.grid_terms(path, gridpoints)
-            memo["rows"] = GridRows.from_samples(t.gridpoints, self.box(t.start), self.box(t.left), t.inner, t.kinks)
+            memo["rows"] = GridRows.from_samples(t.gridpoints, self.box(t.samples), t.inner, t.kinks)
         return memo["rows"]
 
     def compute_constraint_params(self, path: JointPath, gridpoints: np.ndarray, *args, **kwargs):
@@ -332,22 +327,31 @@ class GridTerms:
     """The :class:`ContactTerms` of a grid s_0 < ... < s_N.
 
     Attributes:
-        start: At s_i as the start of interval i (a right-hand limit), and at s_N
-            as a left-hand limit; N + 1 samples.
-        left: Left-hand limits at the interior gridpoints that are breakpoints of the path.
+        samples: At s_0 ... s_N as the starts of the intervals (right-hand limits; at
+            s_N the left-hand one), then the left-hand limits at the interior
+            gridpoints that are breakpoints of the path; N + 1 + len(inner) samples.
         inner: The intervals that end at those breakpoints (interval i ends at s_i+1).
         kinks: The gridpoints (indices) where a force profile's slope jumps.
     """
 
     gridpoints: np.ndarray
-    start: ContactTerms
-    left: ContactTerms
+    samples: ContactTerms
     inner: np.ndarray
     kinks: np.ndarray
 
     @property
+    def start(self) -> ContactTerms:
+        """At s_i as the start of interval i, and at s_N (N + 1 samples; views of ``samples``)."""
+        return ContactTerms(*(x[: self.gridpoints.size] for x in self.samples.fields()))
+
+    @property
+    def left(self) -> ContactTerms:
+        """The left-hand limits at the inner breakpoints (views of ``samples``)."""
+        return ContactTerms(*(x[self.gridpoints.size :] for x in self.samples.fields()))
+
+    @property
     def end(self) -> ContactTerms:
         """At s_i+1 as the end of interval i (a left-hand limit); N samples."""
-        end = ContactTerms(*(x[1:].copy() for x in self.start.fields()))
+        end = ContactTerms(*(x[1 : self.gridpoints.size].copy() for x in self.samples.fields()))
         end.replace(self.inner, self.left)
         return end

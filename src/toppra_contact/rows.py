@@ -113,20 +113,19 @@ class GridRows:
 
     @classmethod
     def from_samples(
-        cls, gridpoints: np.ndarray, start: Rows, left: Rows, inner: np.ndarray, kinks: np.ndarray = np.empty(0, int)
+        cls, gridpoints: np.ndarray, samples: Rows, inner: np.ndarray, kinks: np.ndarray = np.empty(0, int)
     ) -> "GridRows":
-        """The rows from those at the gridpoints (``start``) and the left-hand ones at breakpoints (``left``).
+        """The rows from those at the N + 1 gridpoints, then the left-hand ones at the breakpoints ``inner``.
 
-        The ends of the intervals are the next starts but at the breakpoints; the
-        midpoints are interpolated within each smooth piece (:func:`midpoint_weights`):
-        between the breakpoints and the gridpoints ``kinks`` (indices), where the
-        rows are continuous but not smooth (a force table's knots).
+        ``samples``: at s_0 ... s_N as interval starts (s_N as a left-hand limit),
+        then at the ends of the intervals ``inner``. The ends of the intervals are
+        the next starts but at the breakpoints; the midpoints are interpolated
+        within each smooth piece (:func:`midpoint_weights`): between the
+        breakpoints and the gridpoints ``kinks`` (indices), where the rows are
+        continuous but not smooth (a force table's knots).
         """
         n = gridpoints.size - 1
-        nq = start.a.shape[1]
-        table = np.empty((n + 1 + inner.size, 3 * nq))  # rows: start samples, then left-hand ones
-        for j, (x, y) in enumerate(zip((start.a, start.b, start.c), (left.a, left.b, left.c))):
-            table[: n + 1, j * nq : (j + 1) * nq], table[n + 1 :, j * nq : (j + 1) * nq] = x, y
+        table = np.hstack([samples.a, samples.b, samples.c])  # rows: the starts, then the left-hand ones
         cuts = np.unique(np.concatenate([[0], inner + 1, kinks, [n]]))
         nodes, weights, at_end = midpoint_weights(gridpoints, cuts)
         # a node that ends its piece at a breakpoint takes the left-hand value there (rows n + 1 ...);
@@ -144,6 +143,7 @@ class GridRows:
         ends = table[1 : n + 1].copy()
         ends[inner] = table[n + 1 :]
         split = lambda x: Rows(*np.split(x, 3, axis=1))  # noqa: E731
+        start = Rows(samples.a[: n + 1], samples.b[: n + 1], samples.c[: n + 1])
         return cls(gridpoints, start, split(ends), split(stencil @ table), inner)
 
     def interpolation(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
