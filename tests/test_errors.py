@@ -284,7 +284,8 @@ KINEMATICS_CASES = [
     ("contact helix out of the robot's plane", {("surface", "axis"): [1.0, 0.0, 0.0], ("path", "start"): [0.0, 0.8, 0.0],
                                                ("path", "entry"): [0.0, 1.0, 0.0], ("path", "exit"): [0.3, 2.0, 0.0],
                                                ("path", "end"): [0.3, 2.8, 0.0], ("path", "direction"): "cw"},
-     ["at s = 0.2 the robot cannot move its contact point along the path", "leaves the directions the joints can move"]),
+     ["at s = 0.2 the robot cannot move its contact point along the path", "leaves the directions the joints can move",
+      "keep it where they can move the contact point"]),
 ]
 
 

@@ -95,14 +95,26 @@ def test_out_torques_obey_the_dynamics_with_friction(tmp_path):
     assert np.abs(d["tau"]).max() <= 1 + 1e-6
 
 
-def test_negative_friction_is_an_input_error(tmp_path):
+@pytest.mark.parametrize("mu, says", [("-0.1", "is negative"), ("1e300", "is beyond 10"), ("11", "is beyond 10")])
+def test_friction_outside_zero_to_ten_is_an_input_error(tmp_path, mu, says):
+    """A negative coefficient, or one beyond 10 (1e300 used to break the rest LP's numerics and be
+    reported as the robot's weight exceeding the limits)."""
     text = (SIGMA / "case1.toml").read_text().replace('urdf = "sigma.urdf"', f'urdf = "{SIGMA / "sigma.urdf"}"')
     task = tmp_path / "bad.toml"
-    task.write_text(text.replace("normal_force = 1.0 ", "normal_force = 1.0\nfriction = -0.1 "))
+    task.write_text(text.replace("normal_force = 1.0 ", f"normal_force = 1.0\nfriction = {mu} "))
     cli = [sys.executable, "-m", "toppra_contact.cli", "plan", str(task)]
     res = subprocess.run(cli, capture_output=True, text=True)
     assert res.returncode == 2
-    assert "[contact] friction" in res.stderr and len(res.stderr.strip().splitlines()) == 1
+    assert f"[contact] friction = {float(mu):g} {says}" in res.stderr and len(res.stderr.strip().splitlines()) == 1
+
+
+def test_contact_law_rejects_friction_beyond_ten():
+    from toppra_contact import TaskError, constant_force
+    from toppra_contact.forces import ContactLaw
+
+    assert ContactLaw(constant_force(1.0), friction=10.0).friction == 10.0
+    with pytest.raises(TaskError, match=r"in \[0, 10\], got 10.5"):
+        ContactLaw(constant_force(1.0), friction=10.5)
 
 
 def test_too_much_friction_says_where_the_tool_cannot_set_off(case1_task):

@@ -95,6 +95,11 @@ class ForceBand:
 NormalForce = Union[ForceTable, ForceBand]
 
 
+#: Largest Coulomb coefficient accepted: real contacts stay below about 2, and beyond this the
+#: friction term swamps the normal one in every row (1e300 broke the rest LP's numerics).
+MAX_FRICTION = 10.0
+
+
 @dataclass(frozen=True)
 class ContactLaw:
     """The contact law on one contact piece, in the absolute path parameter s.
@@ -114,8 +119,11 @@ class ContactLaw:
     kinks: tuple[float, ...] = ()
 
     def __post_init__(self) -> None:
-        if not (np.isfinite(self.friction) and self.friction >= 0.0):
-            raise TaskError(f"friction coefficient must be a finite number >= 0, got {self.friction}")
+        if not (np.isfinite(self.friction) and 0.0 <= self.friction <= MAX_FRICTION):
+            raise TaskError(
+                f"friction coefficient must be a number in [0, {MAX_FRICTION:g}], got {self.friction:g}: Coulomb "
+                "coefficients of real contacts are below about 2; give mu, not an angle or a percentage"
+            )
 
     @property
     def chosen(self) -> bool:

@@ -366,7 +366,8 @@ class _Solver:
         if miss > 1e-9:
             raise KinematicsError(
                 f"at s = {s:.6g} the robot cannot move its contact point along the path "
-                f"(relative residual {miss:.3g}): the path leaves the directions the joints can move"
+                f"(relative residual {miss:.3g}): the path leaves the directions the joints can move; keep it "
+                "where they can move the contact point (a planar robot: in its plane)"
             )
 
     # --- continuation ----------------------------------------------------

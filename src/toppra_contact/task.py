@@ -17,7 +17,7 @@ from typing import Any
 import numpy as np
 
 from .exceptions import GeometryError, TaskError
-from .forces import ForceBand, ForceTable, NormalForce
+from .forces import MAX_FRICTION, ForceBand, ForceTable, NormalForce
 from .orientation import ORIENTATIONS
 from .surfaces import SURFACES, Surface
 
@@ -308,6 +308,11 @@ def _contact(
     friction = values.get("friction", 0.0)
     if friction < 0.0:
         raise TaskError(f"{where} friction = {friction} is negative: a Coulomb coefficient is >= 0")
+    if friction > MAX_FRICTION:
+        raise TaskError(
+            f"{where} friction = {friction:g} is beyond {MAX_FRICTION:g}: Coulomb coefficients of real "
+            "contacts are below about 2; give mu, not an angle or a percentage"
+        )
     return ContactSegment(surface, entry, exit, values["normal_force"], direction, friction)
 
 
