@@ -128,7 +128,7 @@ def eliminate_force(terms: ContactTerms, torque_limit: np.ndarray) -> tuple[np.n
 
 def _grid_indices(gridpoints: np.ndarray, values: np.ndarray) -> np.ndarray:
     """Sorted indices of the gridpoints (increasing) that equal one of ``values``: a search per value."""
-    if not gridpoints.size:
+    if not gridpoints.size or not values.size:
         return np.empty(0, dtype=int)
     at = np.minimum(np.searchsorted(gridpoints, values), gridpoints.size - 1)
     return np.unique(at[gridpoints[at] == values])
@@ -183,6 +183,7 @@ class ContactTorqueConstraint(LinearConstraint):
         self.torque_center = limit.mean(axis=1)
         self.torque_half = 0.5 * (limit[:, 1] - limit[:, 0])
         self._memo: dict | None = None
+        self._laws: tuple | None = None
         self.force = force
         self.dof = limit.shape[0]
         self.identical = True
@@ -190,8 +191,11 @@ class ContactTorqueConstraint(LinearConstraint):
         self._format_string = f"    Torque limit: {limit.tolist()}\n"
 
     def laws(self, path: JointPath) -> list[ContactLaw]:
-        """The contact law of each contact piece of the path."""
-        return contact_laws(self.force, path.cartesian)
+        """The contact law of each contact piece of the path (kept for the same force and path)."""
+        key = (self.force, path.cartesian)
+        if self._laws is None or any(x is not y for x, y in zip(self._laws[0], key)):
+            self._laws = (key, contact_laws(self.force, path.cartesian))
+        return self._laws[1]
 
     def terms(self, path: JointPath, samples: JointSamples, side: Sides) -> ContactTerms:
         """a, b, g, w and the force band at the samples (4.10 with friction), one-sided as ``side`` says."""
@@ -203,10 +207,10 @@ class ContactTorqueConstraint(LinearConstraint):
         directions = contact_directions(path.cartesian, samples.s, side, mu, index)
         # one RNEA per quantity and sample, all in one batched call: g = RNEA(q, 0, 0),
         # M B = RNEA(q, 0, B) - g and M Bbar + C(q, B) B = RNEA(q, B, Bbar) - g (C quadratic in the velocity)
-        q, B, zero = samples.q, samples.B, np.zeros_like(samples.q)
-        g, a, b = np.split(free_torques(robot, np.vstack([q, q, q]), np.vstack([zero, zero, B]),
-                                        np.vstack([zero, B, samples.Bbar])), 3)
-        a, b = a - g, b - g
+        q, B, zero, n = samples.q, samples.B, np.zeros_like(samples.q), samples.q.shape[0]
+        tau = free_torques(robot, np.vstack([q, q, q]), np.vstack([zero, zero, B]), np.vstack([zero, B, samples.Bbar]))
+        g = tau[:n]
+        a, b = tau[n : 2 * n] - g, tau[2 * n :] - g
         w = generalized_directions(robot, samples.q, directions, samples.J)
         return ContactTerms(a, b, g, w, f_lo, f_hi)
 
@@ -223,10 +227,14 @@ class ContactTorqueConstraint(LinearConstraint):
 
         A band {min = f, max = f} is the requested force f: the same rows.
         """
-        if not any(law.chosen for law in self.laws(path)):
-            return False
-        t = self.grid_terms(path, gridpoints).samples  # the interval ends are among them
-        return bool(np.any(t.f_hi > t.f_lo))
+        memo = self._cached(path, gridpoints)
+        if "chosen" not in memo:
+            chosen = any(law.chosen for law in self.laws(path))
+            if chosen:
+                t = self.grid_terms(path, gridpoints).samples  # the interval ends are among them
+                chosen = bool(np.any(t.f_hi > t.f_lo))
+            memo["chosen"] = chosen
+        return memo["chosen"]
 
     def box_rows(self, path: JointPath, gridpoints: np.ndarray) -> bool:
         """Whether the rows on this grid are the normalized box |v| <= 1 (a requested force everywhere)."""
@@ -252,11 +260,16 @@ class ContactTorqueConstraint(LinearConstraint):
 
     def _cached(self, path: JointPath, gridpoints: np.ndarray) -> dict:
         """What was computed for this path and grid (the planner asks for the rows before toppra does)."""
-        if path.dof != self.dof:
-            raise DynamicsError(f"{self.dof} torque limits given for a robot with {path.dof} joints")
         gridpoints = np.asarray(gridpoints, dtype=float)
         memo = self._memo
-        if memo is None or memo["path"] is not path or not np.array_equal(memo["gridpoints"], gridpoints):
+        if (
+            memo is None
+            or memo["path"] is not path
+            or memo["gridpoints"].shape != gridpoints.shape
+            or not (memo["gridpoints"] == gridpoints).all()
+        ):
+            if path.dof != self.dof:
+                raise DynamicsError(f"{self.dof} torque limits given for a robot with {path.dof} joints")
             memo = self._memo = {"path": path, "gridpoints": gridpoints.copy()}
         return memo
 

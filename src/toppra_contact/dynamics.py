@@ -58,9 +58,9 @@ def contact_directions(
     s = np.asarray(s, dtype=float).reshape(-1)
     index = cartesian.segment_index(s, side) if index is None else index
     normals = contact_normals(cartesian, s, side, index)
-    mu = np.broadcast_to(np.asarray(friction, dtype=float), s.shape)
-    if not np.any(mu):
+    if not np.any(friction):
         return normals
+    mu = np.broadcast_to(np.asarray(friction, dtype=float), s.shape)
     tangent = cartesian.evaluate(s, 1, side)
     tangent /= np.linalg.norm(tangent, axis=1, keepdims=True)
     return normals - mu[:, None] * tangent

@@ -144,7 +144,8 @@ class ContactLaw:
 
 def law_kinks(laws: Sequence[ContactLaw]) -> np.ndarray:
     """All the laws' kinks, sorted."""
-    return np.unique(np.array([s for law in laws for s in law.kinks], dtype=float))
+    kinks = [s for law in laws for s in law.kinks]
+    return np.unique(np.array(kinks, dtype=float)) if kinks else np.empty(0)
 
 
 def contact_laws(

@@ -460,7 +460,8 @@ class _Solver:
             self.predictor = BPoly(bernstein, right.s)
         return self.predictor(s)
 
-    def evaluate(self, s: np.ndarray, side: Side) -> JointSamples:
+    def evaluate(self, s: np.ndarray, side: Side, order: int | None = None) -> JointSamples | np.ndarray:
+        """The samples at s (solved if new): all of them, or only Q, B or Bbar (``order`` 0, 1, 2)."""
         table = self.tables[side]
         index, found = table.find(s)
         if not found.all():
@@ -479,6 +480,8 @@ class _Solver:
                     self._add(new[batch], side, self._points(new[batch], self._guess(new[batch]), *at))
             self.seconds += time.perf_counter() - started
             index, _ = table.find(s)
+        if order is not None:
+            return table.values[order][index]
         return JointSamples(s, *table.take(index))
 
     def _add(self, s: np.ndarray, side: Side, solved: tuple[np.ndarray, ...]) -> None:
@@ -576,13 +579,14 @@ class JointPath(AbstractGeometricPath):
 
     def __call__(self, path_positions, order: int = 0) -> np.ndarray:
         scalar = np.ndim(path_positions) == 0
-        s = np.atleast_1d(np.asarray(path_positions, dtype=float))
+        s = np.asarray(path_positions, dtype=float).reshape(-1)
+        if order not in (0, 1, 2):
+            raise ValueError(f"order {order} is not supported (Q, B = Q' or Bbar = Q'')")
         at_end = s >= self._interval[1]
         out = np.empty((s.size, self.dof))
         for side, mask in (("left", at_end), ("right", ~at_end)):
             if mask.any():
-                samples = self.evaluate(s[mask], side)
-                out[mask] = (samples.q, samples.B, samples.Bbar)[order]
+                out[mask] = self._solver.evaluate(s[mask], side, order)
         return out[0] if scalar else out
 
     def evaluate(self, s: np.ndarray, side: Side = "right") -> JointSamples:

@@ -18,7 +18,9 @@ from typing import Sequence
 
 import numpy as np
 import toppra
+from toppra.algorithm.algorithm import ParameterizationAlgorithm
 from toppra.constraint import DiscretizationType
+from toppra.solverwrapper import seidelWrapper
 
 from .constraint import ContactTorqueConstraint
 from .rows import GridRows
@@ -173,6 +175,21 @@ def _diagnose(
     )
 
 
+class SeidelTOPPRA(toppra.algorithm.TOPPRA):
+    """toppra's TOPPRA with its seidel solver wrapper, as ``solver_wrapper="seidel"`` builds it.
+
+    toppra's constructor first probes the import system for its optional
+    solvers (qpOASES, cvxpy) on every instance, whichever solver is asked for:
+    0.1-0.3 ms, a tenth of a 100-gridpoint solve. Our constraints are all
+    canonical linear, so the seidel wrapper is the one toppra would pick;
+    nothing else differs.
+    """
+
+    def __init__(self, constraints: list, path, gridpoints: np.ndarray) -> None:
+        ParameterizationAlgorithm.__init__(self, constraints, path, gridpoints=gridpoints)
+        self.solver_wrapper = seidelWrapper(self.constraints, self.path, self.gridpoints, solve_lp1d=True)
+
+
 def _solve(
     constraint: ContactTorqueConstraint, others: list, path: JointPath, grid: np.ndarray, timings: dict[str, float]
 ) -> SubProblem:
@@ -199,7 +216,7 @@ def _solve(
     for drop in (0.0, DROP_TINY_ROWS):  # the second try only if the first fails (see scaling._drop_tiny)
         scaled = [TimeScaled(c, x_ref, drop) for c in (constraint, *others)]
         # toppra evaluates every constraint's coefficients on the grid here (the torque rows are kept)
-        instance = toppra.algorithm.TOPPRA(scaled, path, gridpoints=grid, solver_wrapper="seidel")
+        instance = SeidelTOPPRA(scaled, path, grid)
         built = time.perf_counter()
         timings["constraints"] += built - start - (path.ik_seconds - ik) - checked  # new samples count as IK
         checked = 0.0

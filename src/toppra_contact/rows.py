@@ -65,7 +65,7 @@ def midpoint_weights(gridpoints: np.ndarray, cuts: np.ndarray) -> tuple[np.ndarr
     piece = np.searchsorted(cuts, interval, side="right") - 1
     lo, hi = cuts[piece], cuts[piece + 1]
     size = np.minimum(k, hi - lo + 1)  # nodes available in the piece, at most k
-    first = np.clip(interval - (k // 2 - 1), lo, hi - size + 1)
+    first = np.minimum(np.maximum(interval - (k // 2 - 1), lo), hi - size + 1)
     used = np.arange(k) < size[:, None]
     nodes = np.where(used, first[:, None] + np.arange(k), first[:, None])
     s = np.ascontiguousarray(gridpoints[nodes].T)  # (k, N), rows contiguous for the products below
@@ -126,7 +126,9 @@ class GridRows:
         """
         n = gridpoints.size - 1
         table = np.hstack([samples.a, samples.b, samples.c])  # rows: the starts, then the left-hand ones
-        cuts = np.unique(np.concatenate([[0], inner + 1, kinks, [n]]))
+        cuts = np.concatenate([[0], inner + 1, [n]])  # sorted: inner + 1 is in 1 ... n - 1
+        if kinks.size:
+            cuts = np.union1d(cuts, kinks)
         nodes, weights, at_end = midpoint_weights(gridpoints, cuts)
         # a node that ends its piece at a breakpoint takes the left-hand value there (rows n + 1 ...);
         # at a kink the value is the same from both sides, and at s_N the start row is the left-hand one
@@ -140,11 +142,13 @@ class GridRows:
             (weights.ravel(), columns.ravel(), np.arange(0, weights.size + 1, weights.shape[1])),
             shape=(n, table.shape[0]),
         )
+        mid = stencil @ table
         ends = table[1 : n + 1].copy()
         ends[inner] = table[n + 1 :]
-        split = lambda x: Rows(*np.split(x, 3, axis=1))  # noqa: E731
+        nq = samples.a.shape[1]
+        split = lambda x: Rows(x[:, :nq], x[:, nq : 2 * nq], x[:, 2 * nq :])  # noqa: E731
         start = Rows(samples.a[: n + 1], samples.b[: n + 1], samples.c[: n + 1])
-        return cls(gridpoints, start, split(ends), split(stencil @ table), inner)
+        return cls(gridpoints, start, split(ends), split(mid), inner)
 
     def interpolation(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """toppra's interpolation rows in (u_i, x_i), three blocks per interval, shape (N + 1, 3 nq).
@@ -154,7 +158,7 @@ class GridRows:
         them and the midpoint's T_m (x_m = x_i + delta u). The last row (no
         interval) repeats T_0 at s_N.
         """
-        delta = np.diff(self.gridpoints)[:, None]
+        delta = (self.gridpoints[1:] - self.gridpoints[:-1])[:, None]
         s, e, m = self.start, self.end, self.mid
         n, nq = delta.shape[0], s.a.shape[1]
         out = tuple(np.empty((n + 1, 3 * nq)) for _ in range(3))

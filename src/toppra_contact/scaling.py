@@ -86,7 +86,7 @@ def _reserve_margin(a: np.ndarray, b: np.ndarray, c: np.ndarray, x_ref: float, g
     intermediate copies of the scaled rows.
     """
     rate = np.zeros((a.shape[0], 1))
-    rate[:-1, 0] = x_ref * TINY / (4.0 * np.diff(gridpoints))  # mu = a * rate
+    rate[:-1, 0] = (x_ref * TINY / 4.0) / (gridpoints[1:] - gridpoints[:-1])  # mu = a * rate
     centre = a * rate
     half = 1.0 - np.abs(centre)
     worst = 2.0 * float(1.0 - half.min())  # the largest m
@@ -128,5 +128,8 @@ def speed_scale(a: np.ndarray) -> float:
     1 if a vanishes everywhere.
     """
     with np.errstate(divide="ignore"):
-        u_star = np.median(1.0 / np.abs(a).max(axis=1))
+        inverse = 1.0 / np.abs(a).max(axis=1)
+    # the median, by one partial sort (np.median's own checks cost more than the sort at small N)
+    middle = [(inverse.size - 1) // 2, inverse.size // 2]
+    u_star = 0.5 * np.partition(inverse, middle)[middle].sum()
     return float(u_star) if np.isfinite(u_star) and u_star > 0.0 else 1.0
