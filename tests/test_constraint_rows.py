@@ -235,3 +235,32 @@ def test_midpoint_weights_reproduce_polynomials_piece_by_piece():
         np.testing.assert_allclose(estimate, exact, rtol=1e-9, atol=1e-9)
         assert np.all((nodes[rows] >= lo) & (nodes[rows] <= hi))
         assert np.array_equal(at_end[rows], nodes[rows] == hi)
+
+
+@pytest.mark.parametrize("dense_below", [0, 10**9])
+def test_midpoint_rows_take_each_pieces_own_values(monkeypatch, dense_below):
+    """The midpoint rows (dense product at small grids, sparse at large ones: both forced here) are
+    the stencil sums of the gridpoint rows of the interval's own piece: at a breakpoint the left-hand
+    row for the piece that ends there, the right-hand one for the piece that starts there."""
+    from toppra_contact import rows as R
+
+    monkeypatch.setattr(R, "DENSE_STENCIL_BELOW", dense_below)
+    rng = np.random.default_rng(5)
+    n, nq, inner, kinks = 40, 3, np.array([14]), np.array([25])  # interval 14 ends at the breakpoint s_15
+    grid = np.cumsum(np.concatenate([[0.0], rng.uniform(0.5, 1.5, n)]))
+    samples = R.Rows(*(rng.normal(size=(n + 2, nq)) for _ in range(3)))  # N + 1 starts, then s_15 from the left
+    got = R.GridRows.from_samples(grid, samples, inner, kinks)
+    cuts = np.array([0, 15, 25, n])
+    nodes, weights, _ = R.midpoint_weights(grid, cuts)
+    for field in ("a", "b", "c"):
+        values = getattr(samples, field)
+        expected = np.empty((n, nq))
+        for i in range(n):
+            left = i < 15  # intervals 0 ... 14 end at or before the breakpoint
+            rows = [n + 1 if (left and g == 15) else g for g in nodes[i]]
+            assert left or all(g >= 15 for g in nodes[i])
+            expected[i] = weights[i] @ values[rows]
+        np.testing.assert_allclose(getattr(got.mid, field), expected, rtol=1e-13, atol=1e-13)
+        end = values[1 : n + 1].copy()
+        end[14] = values[n + 1]
+        np.testing.assert_array_equal(getattr(got.end, field), end)

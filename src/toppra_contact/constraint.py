@@ -127,11 +127,14 @@ def eliminate_force(terms: ContactTerms, torque_limit: np.ndarray) -> tuple[np.n
 
 
 def _grid_indices(gridpoints: np.ndarray, values: np.ndarray) -> np.ndarray:
-    """Sorted indices of the gridpoints (increasing) that equal one of ``values``: a search per value."""
+    """Indices of the gridpoints (increasing) that equal one of ``values`` (increasing): a search per value.
+
+    Both increasing, the indices found are too.
+    """
     if not gridpoints.size or not values.size:
         return np.empty(0, dtype=int)
     at = np.minimum(np.searchsorted(gridpoints, values), gridpoints.size - 1)
-    return np.unique(at[gridpoints[at] == values])
+    return at[gridpoints[at] == values]
 
 
 @lru_cache(maxsize=None)

@@ -175,9 +175,11 @@ def _per_contact(cartesian: ContourPath, s: np.ndarray, side: Sides, index: np.n
     ``index``: the path piece of each s (:meth:`~toppra_contact.path.ContourPath.segment_index`
     with the same ``side``), if the caller has it.
     """
-    contact = np.array([surface is not None for surface in cartesian.surfaces])
-    ordinal = np.where(contact, np.cumsum(contact) - 1, -1)
-    return ordinal[cartesian.segment_index(s, side) if index is None else index]
+    ordinal, count = [], 0
+    for surface in cartesian.surfaces:
+        ordinal.append(-1 if surface is None else count)
+        count += surface is not None
+    return np.array(ordinal)[cartesian.segment_index(s, side) if index is None else index]
 
 
 def force_band(
@@ -197,9 +199,9 @@ def force_band(
             continue
         lo[mask] = laws[k].force(s[mask])
         hi[mask] = laws[k].upper(s[mask]) if laws[k].chosen else lo[mask]
-    bad = np.flatnonzero(~((lo >= 0.0) & (lo <= hi)))
-    if bad.size:
-        i = bad[0]
+    ok = (lo >= 0.0) & (lo <= hi)  # NaN fails
+    if not ok.all():
+        i = int(np.flatnonzero(~ok)[0])
         raise TaskError(
             f"contact piece {piece[i] + 1} asks for a normal force in [{lo[i]:g}, {hi[i]:g}] N at s = {s[i]:.6g}: "
             "it must be >= 0 (the surface can only push, eq. 2.5), and a band's min at most its max"

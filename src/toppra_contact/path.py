@@ -79,7 +79,7 @@ class ContourPath(AbstractGeometricPath):
             k = np.where(side, np.searchsorted(self._breaks, s, "left"), np.searchsorted(self._breaks, s, "right")) - 1
         else:
             k = np.searchsorted(self._breaks, s, side="right" if side == "right" else "left") - 1
-        return np.clip(k, 0, len(self.segments) - 1)
+        return np.minimum(np.maximum(k, 0), len(self.segments) - 1)
 
     def evaluate(self, s: np.ndarray, order: int = 0, side: Sides = "right") -> np.ndarray:
         """P, P' or P'' at s (shape (N,)) with one-sided limits at breakpoints; shape (N, 3)."""

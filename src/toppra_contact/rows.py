@@ -44,6 +44,11 @@ class Rows:
 
 #: Gridpoints of the polynomial that interpolates a midpoint: quintic, error 0.02 delta^6 max|v^(6)| at most.
 STENCIL = 6
+_ALTERNATING = (-1.0) ** np.arange(STENCIL)
+#: Below this many intervals the midpoints are one batched dense product of the gathered
+#: stencil rows; above, a sparse product (scipy.sparse's set-up, some 60 us, then costs
+#: less than the gathered copy).
+DENSE_STENCIL_BELOW = 300
 
 
 def midpoint_weights(gridpoints: np.ndarray, cuts: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -74,12 +79,11 @@ def midpoint_weights(gridpoints: np.ndarray, cuts: np.ndarray) -> tuple[np.ndarr
     # the denominator one product per pair j < l over all intervals at once, (s_j - s_l) for j
     # and -(s_j - s_l) for l (the sign of node j's product is then (-1)^j)
     apart = np.ones((k, n))
-    for j in range(k):
-        for l in range(j + 1, k):
-            d = s[j] - s[l]
-            apart[j] *= d
-            apart[l] *= d
-    apart *= ((-1.0) ** np.arange(k))[:, None]
+    for j in range(k - 1):
+        d = s[j] - s[j + 1 :]  # s_j - s_l for all l > j
+        apart[j] *= d.prod(axis=0)
+        apart[j + 1 :] *= d
+    apart *= _ALTERNATING[:, None]
     with np.errstate(divide="ignore", invalid="ignore"):  # the rows of short pieces are redone below
         weights = (to_mid.prod(axis=0) / (to_mid * apart)).T
     short = np.flatnonzero(size < k)
@@ -133,16 +137,19 @@ class GridRows:
         # a node that ends its piece at a breakpoint takes the left-hand value there (rows n + 1 ...);
         # at a kink the value is the same from both sides, and at s_N the start row is the left-hand one
         if inner.size:
-            k = np.searchsorted(inner, nodes - 1)  # inner is sorted
-            left_end = at_end & (inner[np.minimum(k, inner.size - 1)] == nodes - 1)
-            columns = np.where(left_end, n + 1 + k, nodes)
+            left_row = np.arange(n + 1)  # the row of each gridpoint's left-hand value
+            left_row[inner + 1] = np.arange(n + 1, n + 1 + inner.size)
+            columns = np.where(at_end, left_row[nodes], nodes)
         else:
             columns = nodes
-        stencil = sparse.csr_matrix(
-            (weights.ravel(), columns.ravel(), np.arange(0, weights.size + 1, weights.shape[1])),
-            shape=(n, table.shape[0]),
-        )
-        mid = stencil @ table
+        if n < DENSE_STENCIL_BELOW:
+            mid = np.matmul(weights[:, None, :], table[columns])[:, 0]
+        else:
+            stencil = sparse.csr_matrix(
+                (weights.ravel(), columns.ravel(), np.arange(0, weights.size + 1, weights.shape[1])),
+                shape=(n, table.shape[0]),
+            )
+            mid = stencil @ table
         ends = table[1 : n + 1].copy()
         ends[inner] = table[n + 1 :]
         nq = samples.a.shape[1]

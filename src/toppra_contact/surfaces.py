@@ -247,6 +247,10 @@ class Plane(Surface):
     def gradient(self, p: np.ndarray) -> np.ndarray:
         return np.broadcast_to(self.normal_vector, np.shape(p)).copy()
 
+    def normal(self, p: np.ndarray) -> np.ndarray:
+        """The unit normal: the gradient is one already."""
+        return self.gradient(p)
+
     def hessian(self, p: np.ndarray) -> np.ndarray:
         return np.zeros((3, 3))
 
