@@ -230,11 +230,13 @@ class ContactTorqueConstraint(LinearConstraint):
 
         A band {min = f, max = f} is the requested force f: the same rows.
         """
-        memo = self._cached(path, gridpoints)
+        return self._chosen(path, self._cached(path, gridpoints))
+
+    def _chosen(self, path: JointPath, memo: dict) -> bool:
         if "chosen" not in memo:
             chosen = any(law.chosen for law in self.laws(path))
             if chosen:
-                t = self.grid_terms(path, gridpoints).samples  # the interval ends are among them
+                t = self._grid_terms(path, memo).samples  # the interval ends are among them
                 chosen = bool(np.any(t.f_hi > t.f_lo))
             memo["chosen"] = chosen
         return memo["chosen"]
@@ -278,7 +280,9 @@ class ContactTorqueConstraint(LinearConstraint):
 
     def grid_terms(self, path: JointPath, gridpoints: np.ndarray) -> GridTerms:
         """The terms at every gridpoint, on both sides of breakpoints (kept for the same path and grid)."""
-        memo = self._cached(path, gridpoints)
+        return self._grid_terms(path, self._cached(path, gridpoints))
+
+    def _grid_terms(self, path: JointPath, memo: dict) -> GridTerms:
         if "terms" in memo:
             return memo["terms"]
         gridpoints = memo["gridpoints"]
@@ -297,29 +301,31 @@ class ContactTorqueConstraint(LinearConstraint):
 
     def grid_rows(self, path: JointPath, gridpoints: np.ndarray) -> GridRows:
         """The normalized box rows on the grid, midpoints interpolated (a band's lower end for a band)."""
-        memo = self._cached(path, gridpoints)
+        return self._grid_rows(path, self._cached(path, gridpoints))
+
+    def _grid_rows(self, path: JointPath, memo: dict) -> GridRows:
         if "rows" not in memo:
-            t = self.grid_terms(path, gridpoints)
+            t = self._grid_terms(path, memo)
             memo["rows"] = GridRows.from_samples(t.gridpoints, self.box(t.samples), t.inner, t.kinks)
         return memo["rows"]
 
     def compute_constraint_params(self, path: JointPath, gridpoints: np.ndarray, *args, **kwargs):
         memo = self._cached(path, gridpoints)
         if "params" not in memo:
-            memo["params"] = self._params(path, gridpoints)
+            memo["params"] = self._params(path, memo)
         return memo["params"]
 
-    def _params(self, path: JointPath, gridpoints: np.ndarray) -> tuple:
-        terms = self.grid_terms(path, gridpoints)
-        chosen = self.chooses_force(path, gridpoints)
+    def _params(self, path: JointPath, memo: dict) -> tuple:
+        chosen = self._chosen(path, memo)
         if self.discretization_type == DiscretizationType.Collocation:
-            return (*self._rows(terms.start, chosen), None, None)
+            return (*self._rows(self._grid_terms(path, memo).start, chosen), None, None)
         if not chosen and self.midpoints:
-            a, b, c = self.grid_rows(path, gridpoints).interpolation()
+            a, b, c = self._grid_rows(path, memo).interpolation()
             blocks = a.shape[1] // self.dof
             return a, b, c, box_selector(self.dof, blocks), np.ones(2 * self.dof * blocks), None, None
         # toppra's two-block interpolation rows (a band's, or without midpoints): constraint at
         # s_i+1 with x_i+1 = x_i + 2 delta u_i
+        terms = self._grid_terms(path, memo)
         end = terms.end  # a fresh copy
         end.a = end.a + 2.0 * np.diff(terms.gridpoints)[:, None] * end.b
         end = end.stack(ContactTerms(*(x[-1:] for x in terms.start.fields())))

@@ -29,41 +29,34 @@ def constant_force(newtons: float) -> ForceProfile:
     return lambda s: np.full(np.shape(s), float(newtons))
 
 
-def contact_normals(cartesian: ContourPath, s: np.ndarray, side: Sides, index: np.ndarray | None = None) -> np.ndarray:
-    """Unit normal n = D^T/|D| at P(s) on contact pieces, zero on free pieces; shape (N, 3).
-
-    ``index``: the path piece of each s (:meth:`~toppra_contact.path.ContourPath.segment_index`
-    with the same ``side``), if the caller has it.
-    """
-    s = np.asarray(s, dtype=float).reshape(-1)
-    index = cartesian.segment_index(s, side) if index is None else index
-    out = np.zeros((s.size, 3))
-    for k, surface in enumerate(cartesian.surfaces):
-        if surface is not None:  # P(s) only where it is needed: on this contact piece
-            mask = index == k
-            if mask.any():
-                out[mask] = surface.normal(cartesian.segments[k](s[mask], 0))
-    return out
-
-
 def contact_directions(
     cartesian: ContourPath, s: np.ndarray, side: Sides, friction: np.ndarray, index: np.ndarray | None = None
 ) -> np.ndarray:
     """Force of the surface on the tool per newton of normal force, d = n - mu t; shape (N, 3).
 
-    t = P'/|P'| is the direction of sliding (the path is followed with sd >= 0),
-    so Coulomb friction mu f_n acts along -t; d = 0 on free pieces. ``index`` as
-    for :func:`contact_normals`.
+    n = D^T/|D| is the unit normal at P(s), into free space; t = P'/|P'| is the
+    direction of sliding (the path is followed with sd >= 0), so Coulomb
+    friction mu f_n acts along -t. d = 0 on free pieces. ``index``: the path
+    piece of each s (:meth:`~toppra_contact.path.ContourPath.segment_index`
+    with the same ``side``), if the caller has it.
     """
     s = np.asarray(s, dtype=float).reshape(-1)
     index = cartesian.segment_index(s, side) if index is None else index
-    normals = contact_normals(cartesian, s, side, index)
-    if not np.any(friction):
-        return normals
     mu = np.broadcast_to(np.asarray(friction, dtype=float), s.shape)
-    tangent = cartesian.evaluate(s, 1, side)
-    tangent /= np.linalg.norm(tangent, axis=1, keepdims=True)
-    return normals - mu[:, None] * tangent
+    out = np.zeros((s.size, 3))
+    for k, surface in enumerate(cartesian.surfaces):
+        if surface is None:
+            continue
+        mask = index == k
+        if not mask.any():
+            continue
+        # P(s) and P'(s) only where they are needed: on this contact piece
+        segment, at = cartesian.segments[k], s[mask]
+        out[mask] = surface.normal(segment(at, 0))
+        if np.any(mu[mask]):
+            tangent = segment(at, 1)
+            out[mask] -= mu[mask, None] * tangent / np.linalg.norm(tangent, axis=1, keepdims=True)
+    return out
 
 
 def contact_torque(robot: Robot, q: np.ndarray, normal: np.ndarray, newtons: float) -> np.ndarray:

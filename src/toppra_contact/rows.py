@@ -99,21 +99,38 @@ def midpoint_weights(gridpoints: np.ndarray, cuts: np.ndarray) -> tuple[np.ndarr
 class GridRows:
     """Normalized torque rows (|v| <= 1) of a grid s_0 < ... < s_N.
 
+    Each table holds a row [a | b | c] per sample, shape (samples, 3 nq).
+
     Attributes:
         gridpoints: s_0 ... s_N.
-        start: At s_i as the start of interval i (a right-hand limit), and at s_N
-            as a left-hand limit; N + 1 samples.
-        end: At s_i+1 as the end of interval i (a left-hand limit); N samples.
-        mid: At (s_i + s_i+1) / 2, interpolated (:func:`midpoint_weights`); N samples.
+        starts: At s_i as the start of interval i (a right-hand limit), and at s_N
+            as a left-hand limit; N + 1 rows.
+        ends: At s_i+1 as the end of interval i (a left-hand limit); N rows.
+        mids: At (s_i + s_i+1) / 2, interpolated (:func:`midpoint_weights`); N rows.
         inner: The intervals whose end is an interior breakpoint of the path: there
-            ``end`` differs from the next ``start``.
+            ``ends`` differs from the next ``starts``.
     """
 
     gridpoints: np.ndarray
-    start: Rows
-    end: Rows
-    mid: Rows
+    starts: np.ndarray
+    ends: np.ndarray
+    mids: np.ndarray
     inner: np.ndarray
+
+    @property
+    def start(self) -> Rows:
+        """``starts`` as a, b, c (views)."""
+        return _split(self.starts)
+
+    @property
+    def end(self) -> Rows:
+        """``ends`` as a, b, c (views)."""
+        return _split(self.ends)
+
+    @property
+    def mid(self) -> Rows:
+        """``mids`` as a, b, c (views)."""
+        return _split(self.mids)
 
     @classmethod
     def from_samples(
@@ -152,10 +169,7 @@ class GridRows:
             mid = stencil @ table
         ends = table[1 : n + 1].copy()
         ends[inner] = table[n + 1 :]
-        nq = samples.a.shape[1]
-        split = lambda x: Rows(x[:, :nq], x[:, nq : 2 * nq], x[:, 2 * nq :])  # noqa: E731
-        start = Rows(samples.a[: n + 1], samples.b[: n + 1], samples.c[: n + 1])
-        return cls(gridpoints, start, split(ends), split(mid), inner)
+        return cls(gridpoints, table[: n + 1], ends, mid, inner)
 
     def interpolation(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """toppra's interpolation rows in (u_i, x_i), three blocks per interval, shape (N + 1, 3 nq).
@@ -166,17 +180,18 @@ class GridRows:
         interval) repeats T_0 at s_N.
         """
         delta = (self.gridpoints[1:] - self.gridpoints[:-1])[:, None]
-        s, e, m = self.start, self.end, self.mid
-        n, nq = delta.shape[0], s.a.shape[1]
-        out = tuple(np.empty((n + 1, 3 * nq)) for _ in range(3))
-        first = (s.a[:-1], s.b[:-1], s.c[:-1])
-        second = (e.a + 2.0 * delta * e.b, e.b, e.c)
-        middle = (m.a + delta * m.b, m.b, m.c)
-        for rows, t0, t1, tm, final in zip(out, first, second, middle, (s.a[-1], s.b[-1], s.c[-1])):
-            rows[:n, :nq], rows[:n, nq : 2 * nq] = t0, t1
-            rows[:n, 2 * nq :] = 2.0 * tm - 0.5 * (t0 + t1)  # P
-            rows[n].reshape(3, nq)[:] = final
-        return out
+        n, nq = delta.shape[0], self.starts.shape[1] // 3
+        # (quantity a b c, sample, block T_0 T_1 P, joint): each quantity's rows contiguous
+        start, end, mid = (x.reshape(-1, 3, nq).transpose(1, 0, 2) for x in (self.starts, self.ends, self.mids))
+        out = np.empty((3, n + 1, 3, nq))
+        out[:, :n, 0] = start[:, :n]
+        out[:, :n, 1] = end
+        out[0, :n, 1] += 2.0 * delta * end[1]
+        np.multiply(mid, 2.0, out=out[:, :n, 2])
+        out[0, :n, 2] += 2.0 * delta * mid[1]  # 2 T_m with x_m = x_i + delta u
+        out[:, :n, 2] -= 0.5 * (out[:, :n, 0] + out[:, :n, 1])  # P
+        out[:, n] = start[:, n, None]
+        return tuple(x.reshape(n + 1, 3 * nq) for x in out)
 
     def rest_margin(self) -> np.ndarray:
         """:func:`rest_margin` at the start samples, then at the end samples, then at the midpoints."""
@@ -188,6 +203,11 @@ class GridRows:
         end = margin[1:n].copy()
         end[inner] = margin[n : n + inner.size]
         return np.concatenate([margin[:n], end, margin[n + inner.size :]])
+
+
+def _split(table: np.ndarray) -> Rows:
+    nq = table.shape[1] // 3
+    return Rows(table[:, :nq], table[:, nq : 2 * nq], table[:, 2 * nq :])
 
 
 def rest_margin(a: np.ndarray, c: np.ndarray, sign: int = 0) -> np.ndarray:

@@ -48,7 +48,10 @@ class TimeScaled(LinearConstraint):
         self.n_extra_vars = constraint.n_extra_vars
         self.identical = constraint.identical
         self.dof = constraint.dof
-        self._format_string = f"    Time-scaled (x_ref = {self.x_ref:.3g}):\n" + getattr(constraint, "_format_string", "")
+
+    @property
+    def _format_string(self) -> str:  # toppra's repr, written when asked for
+        return f"    Time-scaled (x_ref = {self.x_ref:.3g}):\n" + getattr(self.constraint, "_format_string", "")
 
     def compute_constraint_params(self, path, gridpoints, *args, **kwargs):
         a, b, c, F, g, ubound, xbound = self.constraint.compute_constraint_params(path, gridpoints, *args, **kwargs)
