@@ -182,11 +182,13 @@ class SeidelTOPPRA(toppra.algorithm.TOPPRA):
     solvers (qpOASES, cvxpy) on every instance, whichever solver is asked for:
     0.1-0.3 ms, a tenth of a 100-gridpoint solve. Our constraints are all
     canonical linear, so the seidel wrapper is the one toppra would pick;
-    nothing else differs.
+    nothing else differs (toppra's own set-up and checks run as they are).
     """
 
     def __init__(self, constraints: list, path, gridpoints: np.ndarray) -> None:
-        ParameterizationAlgorithm.__init__(self, constraints, path, gridpoints=gridpoints)
+        # as a list: toppra checks that the gridpoints increase one by one in Python, which on
+        # NumPy scalars costs 0.4 us each (4 ms at 10000 gridpoints); it keeps them as an array
+        ParameterizationAlgorithm.__init__(self, constraints, path, gridpoints=gridpoints.tolist())
         self.solver_wrapper = seidelWrapper(self.constraints, self.path, self.gridpoints, solve_lp1d=True)
 
 
