@@ -208,12 +208,11 @@ class ContactTorqueConstraint(LinearConstraint):
         f_lo, f_hi = force_band(path.cartesian, laws, samples.s, side, index)
         mu = friction_at(path.cartesian, laws, samples.s, side, index)
         directions = contact_directions(path.cartesian, samples.s, side, mu, index)
-        # one RNEA per quantity and sample, all in one batched call: g = RNEA(q, 0, 0),
+        # one RNEA per quantity and sample, each quantity one batched call: g = RNEA(q, 0, 0),
         # M B = RNEA(q, 0, B) - g and M Bbar + C(q, B) B = RNEA(q, B, Bbar) - g (C quadratic in the velocity)
-        q, B, zero, n = samples.q, samples.B, np.zeros_like(samples.q), samples.q.shape[0]
-        tau = free_torques(robot, np.vstack([q, q, q]), np.vstack([zero, zero, B]), np.vstack([zero, B, samples.Bbar]))
-        g = tau[:n]
-        a, b = tau[n : 2 * n] - g, tau[2 * n :] - g
+        q, B, zero = samples.q, samples.B, np.zeros_like(samples.q)
+        g = free_torques(robot, q, zero, zero)
+        a, b = free_torques(robot, q, zero, B) - g, free_torques(robot, q, B, samples.Bbar) - g
         w = generalized_directions(robot, samples.q, directions, samples.J)
         return ContactTerms(a, b, g, w, f_lo, f_hi)
 
