@@ -5,7 +5,10 @@
                             [--repeat 5] [--fine 20000] [--json] [--no-memory]
 
 For each case and gridpoint count, ``--repeat`` fresh plans from the task file
-(after one warm-up run), each timed by stage (medians printed):
+(after one warm-up run), each timed by stage (medians printed); below
+:data:`FULL_RUN_POINTS` gridpoints, proportionally more (``--repeat`` x 10 at
+100): those runs take milliseconds, and a few of them are at the mercy of
+anything else the machine does.
 
 - ``path``: reading the task, loading the robot, the Cartesian path and the tool
   orientation;
@@ -81,6 +84,8 @@ CASES = {
     "sigma_case2": ROOT / "robots" / "sigma" / "case2.toml",
     "ur5_wipe": ROOT / "robots" / "ur5" / "wipe_table.toml",
 }
+#: From this many gridpoints on, ``--repeat`` runs; below, repeat * FULL_RUN_POINTS // gridpoints.
+FULL_RUN_POINTS = 1000
 STAGES = ("path", "inverse_kinematics", "constraints", "solve", "checks", "plan", "sampling", "total")
 STOCK_STAGES = ("constraints", "solve", "total")
 
@@ -205,7 +210,8 @@ def bench_case(name: str, task_file: Path, counts: list[int], repeat: int, fine:
     run_ours(task_file, counts[0])  # warm-up: imports, file caches, first calls
     for n in counts:
         ours_runs, stock_runs, ratios = [], [], []
-        for _ in range(repeat):
+        runs = max(repeat, repeat * FULL_RUN_POINTS // n)
+        for _ in range(runs):
             ours, plan, task = untimed_gc(run_ours, task_file, n)
             stock = untimed_gc(run_stock, stock_inputs(plan, task))
             ours_runs.append(ours)
@@ -224,7 +230,7 @@ def bench_case(name: str, task_file: Path, counts: list[int], repeat: int, fine:
             "ratio_total": statistics.median(r[1] for r in ratios),
             "ratio_checked": statistics.median(r[2] for r in ratios),
             "tf": plan.tf,
-            "runs": repeat,
+            "runs": runs,
         }
         if memory:
             inputs = stock_inputs(plan, task)
@@ -278,7 +284,8 @@ def table(results: dict, counts: list[int]) -> str:
 
     lines = []
     for name, res in results.items():
-        lines.append(f"\n{name}  (milliseconds, medians of {res[str(counts[0])]['runs']} runs)")
+        runs = ", ".join(f"{res[str(n)]['runs']} at {n}" for n in counts)
+        lines.append(f"\n{name}  (milliseconds, medians of runs: {runs} gridpoints)")
         lines.append(
             f"{'gridpoints':>10} {'path':>7} {'IK':>7} {'constr':>7} {'solve':>7} {'checks':>7} {'plan':>7}"
             f" {'sampling':>8} | {'stock c.':>8} {'stock s.':>8} | {'r_solve':>7} {'r_check':>7} {'r_total':>7}"
@@ -311,7 +318,7 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--cases", nargs="+", choices=sorted(CASES), default=list(CASES))
     parser.add_argument("--gridpoints", nargs="+", type=int, default=[100, 1000, 10000])
-    parser.add_argument("--repeat", type=int, default=5, help="timed runs per case and gridpoint count")
+    parser.add_argument("--repeat", type=int, default=5, help=f"timed runs per case and gridpoint count (more below {FULL_RUN_POINTS} gridpoints)")
     parser.add_argument("--fine", type=int, default=20000, help="even gridpoints of the converged reference")
     parser.add_argument("--json", action="store_true", help="print one JSON object (case -> gridpoints -> ...)")
     parser.add_argument("--no-memory", action="store_true", help="skip the peak-memory runs")
