@@ -6,9 +6,9 @@
 
 For each case and gridpoint count, ``--repeat`` fresh plans from the task file
 (after one warm-up run), each timed by stage (medians printed); below
-:data:`FULL_RUN_POINTS` gridpoints, proportionally more (``--repeat`` x 10 at
-100): those runs take milliseconds, and a few of them are at the mercy of
-anything else the machine does.
+:data:`FULL_RUN_POINTS` gridpoints more, as the square root of how much fewer
+(``--repeat`` x 3 at 1000, x 10 at 100): short runs are at the mercy of anything
+else the machine does. Ours and stock toppra take turns going first.
 
 - ``path``: reading the task, loading the robot, the Cartesian path and the tool
   orientation;
@@ -84,8 +84,8 @@ CASES = {
     "sigma_case2": ROOT / "robots" / "sigma" / "case2.toml",
     "ur5_wipe": ROOT / "robots" / "ur5" / "wipe_table.toml",
 }
-#: From this many gridpoints on, ``--repeat`` runs; below, repeat * FULL_RUN_POINTS // gridpoints.
-FULL_RUN_POINTS = 1000
+#: From this many gridpoints on, ``--repeat`` runs; below, repeat * round(sqrt(FULL_RUN_POINTS / gridpoints)).
+FULL_RUN_POINTS = 10000
 STAGES = ("path", "inverse_kinematics", "constraints", "solve", "checks", "plan", "sampling", "total")
 STOCK_STAGES = ("constraints", "solve", "total")
 
@@ -210,10 +210,16 @@ def bench_case(name: str, task_file: Path, counts: list[int], repeat: int, fine:
     run_ours(task_file, counts[0])  # warm-up: imports, file caches, first calls
     for n in counts:
         ours_runs, stock_runs, ratios = [], [], []
-        runs = max(repeat, repeat * FULL_RUN_POINTS // n)
-        for _ in range(runs):
-            ours, plan, task = untimed_gc(run_ours, task_file, n)
-            stock = untimed_gc(run_stock, stock_inputs(plan, task))
+        runs = repeat * max(1, round((FULL_RUN_POINTS / n) ** 0.5))
+        for k in range(runs):
+            # in turns, so that a drift of the machine's speed within a pair favours neither side;
+            # stock toppra's inputs are built anew (untimed) for each of its runs
+            if k % 2 == 0:
+                ours, plan, task = untimed_gc(run_ours, task_file, n)
+                stock = untimed_gc(run_stock, stock_inputs(plan, task))
+            else:
+                stock = untimed_gc(run_stock, stock_inputs(plan, task))
+                ours, plan, task = untimed_gc(run_ours, task_file, n)
             ours_runs.append(ours)
             stock_runs.append(stock)
             ratios.append(

@@ -1,7 +1,7 @@
 """scripts/bench.py's JSON, as issue 7 specifies it (no timing is asserted: speed is the bench's to print).
 
-One small run (SIGMA Case 2, 1000 and 1200 gridpoints, one repeat, a 400-point reference): the object is
-keyed by case, then by gridpoint count as a string, with ``ours`` and ``stock`` stage medians, the
+One run each (SIGMA Case 2 at 10000 and 12000 gridpoints, where ``--repeat`` is the number of runs;
+a 400-point reference): the object is keyed by case, then by gridpoint count as a string, with ``ours`` and ``stock`` stage medians, the
 two ratios as the stages define them, and per case the fitted exponent and the default's tf error.
 """
 
@@ -23,14 +23,14 @@ def result():
     spec.loader.exec_module(bench)
     out = io.StringIO()
     with redirect_stdout(out):
-        args = ["--cases", "sigma_case2", "--gridpoints", "1000", "1200", "--repeat", "1", "--fine", "400"]
+        args = ["--cases", "sigma_case2", "--gridpoints", "10000", "12000", "--repeat", "1", "--fine", "400"]
         assert bench.main(args + ["--json", "--no-memory"]) == 0
     return json.loads(out.getvalue())
 
 
 def test_json_is_keyed_by_case_then_gridpoints(result):
     case = result["sigma_case2"]
-    for n in ("1000", "1200"):
+    for n in ("10000", "12000"):
         entry = case[n]
         stages = {"path", "inverse_kinematics", "constraints", "solve", "checks", "plan", "sampling", "total"}
         assert set(entry["ours"]) == stages
