@@ -48,7 +48,7 @@ from toppra.constraint import DiscretizationType, LinearConstraint
 
 from .dynamics import ForceProfile, contact_directions, free_torques, generalized_directions
 from .exceptions import DynamicsError
-from .forces import ContactLaw, contact_laws, force_band, friction_at, law_kinks
+from .forces import ContactLaw, contact_laws, law_kinks, law_values
 from .kinematics import JointPath, JointSamples
 from .path import Sides
 from .rows import GridRows, Rows
@@ -205,8 +205,7 @@ class ContactTorqueConstraint(LinearConstraint):
         robot = path.robot
         laws = self.laws(path)
         index = path.cartesian.segment_index(samples.s, side)  # the path piece of each sample, found once
-        f_lo, f_hi = force_band(path.cartesian, laws, samples.s, side, index)
-        mu = friction_at(path.cartesian, laws, samples.s, side, index)
+        f_lo, f_hi, mu = law_values(path.cartesian, laws, samples.s, side, index)
         directions = contact_directions(path.cartesian, samples.s, side, mu, index)
         # one RNEA per quantity and sample, each quantity one batched call: g = RNEA(q, 0, 0),
         # M B = RNEA(q, 0, B) - g and M Bbar + C(q, B) B = RNEA(q, B, Bbar) - g (C quadratic in the velocity)

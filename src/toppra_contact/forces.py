@@ -182,12 +182,13 @@ def _per_contact(cartesian: ContourPath, s: np.ndarray, side: Sides, index: np.n
     return np.array(ordinal)[cartesian.segment_index(s, side) if index is None else index]
 
 
-def force_band(
+def law_values(
     cartesian: ContourPath, laws: Sequence[ContactLaw], s: np.ndarray, side: Sides, index: np.ndarray | None = None
-) -> tuple[np.ndarray, np.ndarray]:
-    """Lowest and highest admissible normal force at s (equal for a requested force, 0 when free).
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The normal force band (lo, hi) and the friction coefficient mu at s, the contact piece found once.
 
-    Profiles given as functions are checked here: 0 <= lo <= hi (the surface can only push, 2.5).
+    lo = hi for a requested force; all 0 on free pieces. Profiles given as
+    functions are checked here: 0 <= lo <= hi (the surface can only push, 2.5).
     ``index`` as for :func:`_per_contact`.
     """
     s = np.asarray(s, dtype=float).reshape(-1)
@@ -206,7 +207,8 @@ def force_band(
             f"contact piece {piece[i] + 1} asks for a normal force in [{lo[i]:g}, {hi[i]:g}] N at s = {s[i]:.6g}: "
             "it must be >= 0 (the surface can only push, eq. 2.5), and a band's min at most its max"
         )
-    return lo, hi
+    mu = np.array([law.friction for law in laws] + [0.0])[piece]  # index -1 picks the trailing 0
+    return lo, hi, mu
 
 
 def friction_at(

@@ -19,7 +19,7 @@ from typing import Any
 import numpy as np
 
 from .dynamics import contact_directions, free_torques, generalized_directions
-from .forces import ContactLaw, choose_force, force_band, friction_at
+from .forces import ContactLaw, choose_force, law_values
 from .impact import Transition
 from .kinematics import JointPath
 
@@ -154,8 +154,7 @@ class ContourPlan:
                 continue
             js = self.joint_path.evaluate(s[mask], side)
             q[mask], B[mask], Bbar[mask], J[mask] = js.q, js.B, js.Bbar, js.J
-            f_lo[mask], f_hi[mask] = force_band(cartesian, self.laws, s[mask], side)
-            mu = friction_at(cartesian, self.laws, s[mask], side)
+            f_lo[mask], f_hi[mask], mu = law_values(cartesian, self.laws, s[mask], side)
             directions[mask] = contact_directions(cartesian, s[mask], side, mu)
             contact[mask] = cartesian.in_contact(s[mask], side)
         qd = B * v[:, None]
