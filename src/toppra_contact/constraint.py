@@ -133,7 +133,7 @@ def _grid_indices(gridpoints: np.ndarray, values: np.ndarray) -> np.ndarray:
     """
     if not gridpoints.size or not values.size:
         return np.empty(0, dtype=int)
-    at = np.minimum(np.searchsorted(gridpoints, values), gridpoints.size - 1)
+    at = np.minimum(gridpoints.searchsorted(values), gridpoints.size - 1)
     return at[gridpoints[at] == values]
 
 

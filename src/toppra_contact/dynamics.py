@@ -42,7 +42,9 @@ def contact_directions(
     """
     s = np.asarray(s, dtype=float).reshape(-1)
     index = cartesian.segment_index(s, side) if index is None else index
-    mu = np.broadcast_to(np.asarray(friction, dtype=float), s.shape)
+    mu = np.asarray(friction, dtype=float)
+    if mu.shape != s.shape:  # one coefficient for all
+        mu = np.broadcast_to(mu, s.shape)
     out = np.zeros((s.size, 3))
     for k, surface in enumerate(cartesian.surfaces):
         if surface is None:

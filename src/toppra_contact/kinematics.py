@@ -503,7 +503,7 @@ class _SampleTable:
         """Index of each s in the table, and whether it is there."""
         if not self.s.size:
             return np.zeros(s.shape, dtype=int), np.zeros(s.shape, dtype=bool)
-        index = np.minimum(np.searchsorted(self.s, s), self.s.size - 1)
+        index = np.minimum(self.s.searchsorted(s), self.s.size - 1)
         return index, self.s[index] == s
 
     def add(self, s: np.ndarray, values: tuple[np.ndarray, ...]) -> None:

@@ -76,9 +76,9 @@ class ContourPath(AbstractGeometricPath):
     def segment_index(self, s: np.ndarray, side: Sides = "right") -> np.ndarray:
         """Index of the piece that holds s: [b_k, b_k+1) for ``right``, (b_k, b_k+1] for ``left``."""
         if isinstance(side, np.ndarray):  # one side per sample
-            k = np.where(side, np.searchsorted(self._breaks, s, "left"), np.searchsorted(self._breaks, s, "right")) - 1
+            k = np.where(side, self._breaks.searchsorted(s, "left"), self._breaks.searchsorted(s, "right")) - 1
         else:
-            k = np.searchsorted(self._breaks, s, side="right" if side == "right" else "left") - 1
+            k = self._breaks.searchsorted(s, side="right" if side == "right" else "left") - 1
         return np.minimum(np.maximum(k, 0), len(self.segments) - 1)
 
     def evaluate(self, s: np.ndarray, order: int = 0, side: Sides = "right") -> np.ndarray:

@@ -67,7 +67,7 @@ def midpoint_weights(gridpoints: np.ndarray, cuts: np.ndarray) -> tuple[np.ndarr
     k = STENCIL
     n = gridpoints.size - 1
     interval = np.arange(n)
-    piece = np.searchsorted(cuts, interval, side="right") - 1
+    piece = cuts.searchsorted(interval, side="right") - 1
     lo, hi = cuts[piece], cuts[piece + 1]
     size = np.minimum(k, hi - lo + 1)  # nodes available in the piece, at most k
     first = np.minimum(np.maximum(interval - (k // 2 - 1), lo), hi - size + 1)
@@ -84,10 +84,12 @@ def midpoint_weights(gridpoints: np.ndarray, cuts: np.ndarray) -> tuple[np.ndarr
         apart[j] *= d.prod(axis=0)
         apart[j + 1 :] *= d
     apart *= _ALTERNATING[:, None]
-    with np.errstate(divide="ignore", invalid="ignore"):  # the rows of short pieces are redone below
-        weights = (to_mid.prod(axis=0) / (to_mid * apart)).T
     short = np.flatnonzero(size < k)
-    if short.size:  # pieces of fewer than k gridpoints: only their used nodes
+    if not short.size:
+        weights = (to_mid.prod(axis=0) / (to_mid * apart)).T
+    else:  # pieces of fewer than k gridpoints: only their used nodes (their repeated ones divide by 0 here)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            weights = (to_mid.prod(axis=0) / (to_mid * apart)).T
         u, ss, tm = used[short], s.T[short], to_mid.T[short]
         others = u[:, :, None] & u[:, None, :] & ~np.eye(k, dtype=bool)  # for used j, the used l != j
         apart = np.where(others, ss[:, :, None] - ss[:, None, :], 1.0)  # s_j - s_l

@@ -130,8 +130,8 @@ def speed_scale(a: np.ndarray) -> float:
     scale toppra's solver tolerances are written for (seidel's 1e-10 and 1e-8).
     1 if a vanishes everywhere.
     """
-    with np.errstate(divide="ignore"):
-        inverse = 1.0 / np.abs(a).max(axis=1)
+    largest = np.abs(a).max(axis=1)
+    inverse = np.divide(1.0, largest, out=np.full(largest.shape, np.inf), where=largest > 0.0)
     # the median, by one partial sort (np.median's own checks cost more than the sort at small N)
     middle = [(inverse.size - 1) // 2, inverse.size // 2]
     u_star = 0.5 * np.partition(inverse, middle)[middle].sum()

@@ -245,7 +245,9 @@ class Plane(Surface):
         return (np.asarray(p, dtype=float) - self.point) @ self.normal_vector
 
     def gradient(self, p: np.ndarray) -> np.ndarray:
-        return np.broadcast_to(self.normal_vector, np.shape(p)).copy()
+        out = np.empty(np.shape(p))
+        out[...] = self.normal_vector
+        return out
 
     def normal(self, p: np.ndarray) -> np.ndarray:
         """The unit normal: the gradient is one already."""
