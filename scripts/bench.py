@@ -2,7 +2,7 @@
 """Benchmark: stage timings of toppra-contact beside stock toppra, on the same joint path and grid.
 
     python scripts/bench.py [--cases sigma_case2 ur5_wipe] [--gridpoints 100 1000 10000]
-                            [--repeat 5] [--fine 20000] [--json] [--no-memory]
+                            [--repeat 9] [--fine 20000] [--json] [--no-memory]
 
 For each case and gridpoint count, ``--repeat`` fresh plans from the task file
 (after one warm-up run), each timed by stage (medians printed); below
@@ -324,7 +324,7 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--cases", nargs="+", choices=sorted(CASES), default=list(CASES))
     parser.add_argument("--gridpoints", nargs="+", type=int, default=[100, 1000, 10000])
-    parser.add_argument("--repeat", type=int, default=5, help=f"timed runs per case and gridpoint count (more below {FULL_RUN_POINTS} gridpoints)")
+    parser.add_argument("--repeat", type=int, default=9, help=f"timed runs per case and gridpoint count (more below {FULL_RUN_POINTS} gridpoints)")
     parser.add_argument("--fine", type=int, default=20000, help="even gridpoints of the converged reference")
     parser.add_argument("--json", action="store_true", help="print one JSON object (case -> gridpoints -> ...)")
     parser.add_argument("--no-memory", action="store_true", help="skip the peak-memory runs")
