@@ -195,10 +195,13 @@ class ContactTorqueConstraint(LinearConstraint):
 
     def laws(self, path: JointPath) -> list[ContactLaw]:
         """The contact law of each contact piece of the path (kept for the same force and path)."""
-        key = (self.force, path.cartesian)
-        if self._laws is None or any(x is not y for x, y in zip(self._laws[0], key)):
-            self._laws = (key, contact_laws(self.force, path.cartesian))
-        return self._laws[1]
+        force = self.force
+        # the same objects: the path, the force and, for one law per piece, each law in the list
+        key = (path.cartesian, force, *(force if isinstance(force, (list, tuple)) else ()))
+        kept = self._laws
+        if kept is None or len(kept[0]) != len(key) or any(x is not y for x, y in zip(kept[0], key)):
+            self._laws = kept = (key, contact_laws(force, path.cartesian))
+        return kept[1]
 
     def terms(self, path: JointPath, samples: JointSamples, side: Sides) -> ContactTerms:
         """a, b, g, w and the force band at the samples (4.10 with friction), one-sided as ``side`` says."""

@@ -76,8 +76,8 @@ def midpoint_weights(gridpoints: np.ndarray, cuts: np.ndarray) -> tuple[np.ndarr
     s = np.ascontiguousarray(gridpoints[nodes].T)  # (k, N), rows contiguous for the products below
     to_mid = 0.5 * (gridpoints[:-1] + gridpoints[1:]) - s  # m - s_l
     # w_j = prod_{l != j} (m - s_l) / (s_j - s_l): the numerator is prod_l (m - s_l) / (m - s_j),
-    # the denominator one product per pair j < l over all intervals at once, (s_j - s_l) for j
-    # and -(s_j - s_l) for l (the sign of node j's product is then (-1)^j)
+    # the denominator from each node's differences to the later ones, over all intervals at once:
+    # s_j - s_l for j, and -(s_l - s_j) for each l > j (the sign of node j's product is then (-1)^j)
     apart = np.ones((k, n))
     for j in range(k - 1):
         d = s[j] - s[j + 1 :]  # s_j - s_l for all l > j
