@@ -130,6 +130,8 @@ def speed_scale(a: np.ndarray) -> float:
     scale toppra's solver tolerances are written for (seidel's 1e-10 and 1e-8).
     1 if a vanishes everywhere.
     """
+    if not a.size:
+        return 1.0
     largest = np.abs(a).max(axis=1)
     inverse = np.divide(1.0, largest, out=np.full(largest.shape, np.inf), where=largest > 0.0)
     # the median, by one partial sort (np.median's own checks cost more than the sort at small N)
