@@ -262,7 +262,7 @@ class ContactTorqueConstraint(LinearConstraint):
             scale = float(self.torque_half.max())
             return alpha / scale, beta / scale, gamma / scale, np.eye(m), np.zeros(m)
         rows = self.box(terms)
-        return rows.a, rows.b, rows.c, np.vstack([np.eye(self.dof), -np.eye(self.dof)]), np.ones(2 * self.dof)
+        return rows.a, rows.b, rows.c, box_selector(self.dof, 1), np.ones(2 * self.dof)
 
     def _cached(self, path: JointPath, gridpoints: np.ndarray) -> dict:
         """What was computed for this path and grid (the planner asks for the rows before toppra does)."""
