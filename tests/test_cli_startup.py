@@ -70,7 +70,7 @@ def test_help_is_plain_text(capsys, command):
 
 @pytest.mark.parametrize(
     "command, commands, statuses",
-    [((), {"plan", "verify"}, {0, 2, 3}), (("plan",), {"plan"}, {0, 2, 3}), (("verify",), {"verify"}, {0, 2})],
+    [((), {"plan", "verify"}, {0, 2, 3}), (("plan",), {"plan"}, {0, 2, 3}), (("verify",), {"verify"}, {0, 2, 3})],
     ids=["top", "plan", "verify"],
 )
 def test_help_examples_are_real_commands_and_statuses_are_stated(capsys, command, commands, statuses):
@@ -85,7 +85,7 @@ def test_help_examples_are_real_commands_and_statuses_are_stated(capsys, command
     section = text.split("exit status:\n", 1)[1]
     listed = {int(m) for m in re.findall(r"^  (\d)  ", section, flags=re.M)}
     assert listed == statuses
-    assert {cli.EXIT_OK, cli.EXIT_INPUT} <= listed and (cli.EXIT_CHECKS in listed) == ("verify" not in command)
+    assert {cli.EXIT_OK, cli.EXIT_INPUT, cli.EXIT_CHECKS} <= listed
 
 
 def test_top_help_shows_the_promised_examples(capsys):
@@ -104,8 +104,13 @@ def test_verify_defaults_in_the_help_are_the_simulators():
     """The CLI repeats them so that --help needs no NumPy: they must not drift apart."""
     from toppra_contact.analysis.simulate import DEFAULT_BAUMGARTE, DEFAULT_SUBSTEPS
 
+    from toppra_contact.analysis.verdict import VERIFY_TOLERANCES
+
     args = cli._parser().parse_args(["verify", "task.toml"])
     assert (args.substeps, args.baumgarte) == (DEFAULT_SUBSTEPS, DEFAULT_BAUMGARTE)
+    assert cli.TOLERANCES == VERIFY_TOLERANCES
+    assert (args.max_deviation, args.max_force_error, args.max_penetration, args.max_touchdown_speed) == tuple(
+        VERIFY_TOLERANCES[k] for k in ("path_deviation", "force_error", "penetration", "touchdown_speed"))
 
 
 # lazy imports

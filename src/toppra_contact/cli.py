@@ -2,13 +2,14 @@
 
 ``toppra-contact plan TASK.toml [--gridpoints N] [--json] [--out FILE.npz|.csv] [--export FILE.csv|.json|.yaml [--rate HZ]] [--plot DIR] [--animate FILE.html] [--no-rest]``
 
-``toppra-contact verify TASK.toml [--gridpoints N] [--json] [--plot DIR] [--animate FILE.html] [--no-rest] [--substeps M] [--baumgarte W]``
+``toppra-contact verify TASK.toml [--gridpoints N] [--json] [--plot DIR] [--animate FILE.html] [--no-rest] [--engine rigid|mujoco] [--substeps M] [--baumgarte W] [--kp KP --kd KD] [--payload KG] [--mass-scale K] [--approach-error M] [--robustness] [--max-deviation M] [--max-force-error R] [--max-penetration M] [--max-touchdown-speed V]``
 
 Bad input prints one line on stderr and exits with status 2 (with ``--json``,
 also an object ``{"error", "type", "status"}`` on stdout); only a bug gives a
 traceback. A plan that is made but fails its dense checks
 (:mod:`~toppra_contact.analysis.checks`) is printed, with a warning on stderr,
-and the status is 3.
+and the status is 3; so is a simulated run (``verify``) that leaves verify's
+tolerances (:mod:`~toppra_contact.analysis.verdict`).
 
 NumPy, toppra, Pinocchio, matplotlib and the package's stages are imported
 inside the command functions only, so that ``--help`` and ``--version`` answer
@@ -41,6 +42,19 @@ EXIT_PIPE = 141
 SUBSTEPS = 4
 BAUMGARTE = 5.0
 RATE = 1000.0  # planning.export.DEFAULT_RATE, Hz
+# analysis.verdict.VERIFY_TOLERANCES, for --help (checked in tests/test_cli_startup.py too)
+TOLERANCES = {"path_deviation": 1e-3, "force_error": 0.01, "penetration": 1e-4, "touchdown_speed": 0.01}
+#: verify --robustness: the model errors of its grid, each run feed-forward and with a joint PD.
+ROBUSTNESS_CASES = (
+    ("as planned", {}),
+    ("payload 0.5 kg", {"payload": 0.5}),
+    ("masses x 1.1", {"mass_scale": 1.1}),
+    ("masses x 0.9", {"mass_scale": 0.9}),
+    ("surface +1 mm", {"approach_error": 1e-3}),
+    ("surface -1 mm", {"approach_error": -1e-3}),
+)
+#: The PD of --robustness's second column when --kp/--kd are not given (N m/rad, N m s/rad).
+ROBUSTNESS_PD = (100.0, 5.0)
 GRIDPOINTS_HELP = (
     "plan on N even gridpoints (default: the task's [solver] gridpoints, else 2000 placed by a first plan)"
 )
@@ -58,7 +72,9 @@ PLAN_EXAMPLES = """\
 
 VERIFY_EXAMPLES = """\
   toppra-contact verify robots/sigma/case1.toml
-  toppra-contact verify robots/sigma/case2.toml --json --substeps 8"""
+  toppra-contact verify robots/ur5/wipe_table.toml --kp 100 --kd 5 --payload 0.5 --json
+  toppra-contact verify robots/ur5/wipe_table.toml --robustness
+  toppra-contact verify robots/panda/polish_sphere.toml --engine mujoco --kp 100 --kd 5"""
 
 BAD_INPUT = """\
   2  bad input (task file, option, output path): one line on stderr, and with
@@ -72,8 +88,9 @@ examples (from the repository's root):
 exit status:
   0  done (plan: the plan also passes its dense checks)
 {BAD_INPUT}
-  3  plan only: the plan is made but fails its dense checks; it is printed
-     (with --json, "failed_checks" names them) and a warning goes to stderr
+  3  plan: the plan is made but fails its dense checks; it is printed
+     (with --json, "failed_checks" names them) and a warning goes to stderr;
+     verify: the simulated run leaves verify's tolerances ("failed" in the JSON)
      (batch, sweep: the largest status of their tasks)
 
 Run '{PROG} COMMAND --help' (plan, verify, batch, sweep) for its options."""
@@ -93,8 +110,11 @@ examples (from the repository's root):
 {VERIFY_EXAMPLES}
 
 exit status:
-  0  the plan is made and simulated
-{BAD_INPUT}"""
+  0  the plan is made, simulated, and the run stays within the tolerances
+{BAD_INPUT}
+  3  the simulated run leaves a tolerance (path deviation, force error,
+     penetration, touch-down speed, contact lost or never made): one warning line on stderr names what failed (with
+     --json, "failed" does); with --robustness, the run as planned decides"""
 
 
 class UsageError(ToppraContactError):
@@ -161,9 +181,10 @@ def _parser() -> argparse.ArgumentParser:
     verify = commands.add_parser(
         "verify", help="plan, then simulate the plan's torques on the constrained robot", formatter_class=raw,
         description=(
-            "Plan the task, then integrate the robot's constrained dynamics under the plan's\n"
-            "feed-forward torques, and report how far the motion and the contact force stray\n"
-            "from the plan."
+            "Plan the task, then simulate the robot under the plan's feed-forward torques\n"
+            "(and a joint PD with --kp/--kd), on the rigid constrained model or in MuJoCo's\n"
+            "compliant contact, with the model errors asked for, and report how far the\n"
+            "motion and the contact force stray from the plan."
         ),
         epilog=VERIFY_EPILOG,
     )
@@ -178,6 +199,35 @@ def _parser() -> argparse.ArgumentParser:
         "--baumgarte", type=_non_negative, default=BAUMGARTE, metavar="W",
         help=f"Baumgarte omega (1/s) on the contact constraint, 0 = off (default {BAUMGARTE:g})",
     )
+    verify.add_argument(
+        "--engine", choices=("rigid", "mujoco"), default="rigid",
+        help="rigid: the constrained model (2.1)-(2.7) from the plan's Pinocchio model (default); mujoco: "
+        "MuJoCo's compliant contact from the same URDF (pip install -e \".[mujoco]\")",
+    )
+    feedback = verify.add_argument_group("feedback and model error (none by default: feed-forward on the planned model)")
+    feedback.add_argument("--kp", type=_non_negative, default=0.0, metavar="KP",
+                          help="joint PD stiffness on the planned q, N m/rad (N/m on prismatic joints)")
+    feedback.add_argument("--kd", type=_non_negative, default=0.0, metavar="KD",
+                          help="joint PD damping on the planned qdot, N m s/rad (N s/m)")
+    feedback.add_argument("--payload", type=_non_negative, default=0.0, metavar="KG",
+                          help="an unmodelled point mass at the tool point, kg")
+    feedback.add_argument("--mass-scale", type=_positive, default=1.0, metavar="K",
+                          help="every link's mass and inertia multiplied by K")
+    feedback.add_argument("--approach-error", type=_finite, default=0.0, metavar="M",
+                          help="each contact surface moved by M metres along its normal at the entry "
+                          "(> 0 towards the tool: it touches early; < 0 away: it flies on until it touches)")
+    feedback.add_argument("--robustness", action="store_true",
+                          help="run a stated grid (payload 0.5 kg, masses x1.1 and x0.9, surface +-1 mm; each "
+                          "feed-forward and with the PD of --kp/--kd, else 100/5) and print a table")
+    limits = verify.add_argument_group("tolerances (beyond any: exit status 3)")
+    limits.add_argument("--max-deviation", type=_positive, default=TOLERANCES["path_deviation"], metavar="M",
+                        help=f"largest distance of the tool from the planned path, m (default {TOLERANCES['path_deviation']:g})")
+    limits.add_argument("--max-force-error", type=_positive, default=TOLERANCES["force_error"], metavar="R",
+                        help=f"largest relative normal-force error in contact (default {TOLERANCES['force_error']:g})")
+    limits.add_argument("--max-penetration", type=_positive, default=TOLERANCES["penetration"], metavar="M",
+                        help=f"deepest penetration of a surface, m (default {TOLERANCES['penetration']:g})")
+    limits.add_argument("--max-touchdown-speed", type=_positive, default=TOLERANCES["touchdown_speed"], metavar="V",
+                        help=f"largest normal speed at a touch-down, m/s (default {TOLERANCES['touchdown_speed']:g})")
     from .batch.command import add_commands  # no NumPy: the batch's commands import it when run
 
     add_commands(commands, _Parser, raw)
@@ -203,8 +253,22 @@ def _positive_int(text: str) -> int:
 
 def _non_negative(text: str) -> float:
     value = float(text)
-    if not value >= 0.0:
-        raise argparse.ArgumentTypeError(f"must be a number >= 0, got {text}")
+    if not 0.0 <= value < float("inf"):
+        raise argparse.ArgumentTypeError(f"must be a finite number >= 0, got {text}")
+    return value
+
+
+def _positive(text: str) -> float:
+    value = float(text)
+    if not (value > 0.0 and value < float("inf")):
+        raise argparse.ArgumentTypeError(f"must be a finite number > 0, got {text}")
+    return value
+
+
+def _finite(text: str) -> float:
+    value = float(text)
+    if not abs(value) < float("inf"):
+        raise argparse.ArgumentTypeError(f"must be a finite number, got {text}")
     return value
 
 
@@ -274,29 +338,50 @@ def format_checks(checks: dict) -> str:
 
 
 def format_simulation(report: dict, name: str) -> str:
-    """A short human-readable account of a simulation against its plan."""
-    integ = report["integrator"]
-    omega = integ["baumgarte_omega"]
-    entries = "; ".join(
-        f"t = {e['t']:.4f} s: xi = {e['impulse']:.4g} ((3.2) gives {e['impulse_formula']:.4g})"
-        for e in report["entries"]
-    ) or "none"
+    """A short human-readable account of a simulation against its plan (either engine)."""
+    perturbation = report.get("perturbation", {})
+    kp, kd = perturbation.get("kp", 0.0), perturbation.get("kd", 0.0)
+    feedback = f"feed-forward torques and a joint PD ({kp:g} / {kd:g})" if kp or kd else "feed-forward torques only"
+    errors = [text.format(perturbation[key]) for key, text in
+              (("payload", "payload {:g} kg"), ("approach_error", "surface moved {:g} m along its normal"))
+              if perturbation.get(key)]
+    if perturbation.get("mass_scale", 1.0) != 1.0:
+        errors.append(f"masses x {perturbation['mass_scale']:g}")
+    integ = report.get("integrator")
+    if integ is not None:
+        how = f"RK4, {integ['steps_per_interval']} steps per plan interval (largest step {integ['max_step']:.3g} s)"
+    else:
+        how = report.get("engine", {}).get("description", "MuJoCo")
+    lines = [f"{name}: simulated with {how}, {feedback}"]
+    if errors:
+        lines.append("  model error: " + ", ".join(errors))
+    if integ is not None:
+        omega = integ["baumgarte_omega"]
+        lines.append("  constraint drift: " + (f"Baumgarte, omega = {omega:g} 1/s" if omega > 0 else "not stabilised")
+                     + " (the force below is the exact multiplier, without that term)")
     lost = f"yes, from t = {report['contact_lost_at']:.4f} s" if report["contact_lost"] else "no"
-    return "\n".join(
-        [
-            f"{name}: simulated with RK4, {integ['steps_per_interval']} steps per plan interval "
-            f"(largest step {integ['max_step']:.3g} s), feed-forward torques only",
-            "  constraint drift: " + (f"Baumgarte, omega = {omega:g} 1/s" if omega > 0 else "not stabilised")
-            + " (the force below is the exact multiplier, without that term)",
-            f"  max deviation from the planned path  {report['max_path_deviation']:.3g} m "
-            f"(joints {report['max_joint_deviation']:.3g})",
-            f"  max |phi| in contact                 {report['max_contact_error']:.3g}",
-            f"  normal force in contact              {report['min_normal_force']:.6f} .. {report['max_normal_force']:.6f} N, "
-            f"largest relative error {report['contact_force_error']:.3g}",
-            f"  contact lost (lambda < 0)            {lost}",
-            f"  impacts at entry                     {entries}",
-        ]
-    )
+    if report.get("contact_missed_at") is not None:
+        lost += f"; no touch-down on the contact planned from t = {report['contact_missed_at']:.4f} s"
+    lines += [
+        f"  max deviation from the planned path  {report['max_path_deviation']:.3g} m "
+        f"(joints {report['max_joint_deviation']:.3g})",
+    ]
+    if "max_contact_error" in report:
+        lines.append(f"  max |phi| in contact                 {report['max_contact_error']:.3g}")
+    lines += [
+        f"  normal force in contact              {report['min_normal_force']:.6f} .. {report['max_normal_force']:.6f} N, "
+        f"largest relative error {report['contact_force_error']:.3g}",
+        f"  contact lost                         {lost}",
+        f"  touch-down speed (normal)            {report['touchdown_speed']:.3g} m/s",
+        f"  deepest penetration                  {report['max_penetration']:.3g} m",
+    ]
+    if "entries" in report:
+        entries = "; ".join(
+            f"t = {e['t']:.4f} s: xi = {e['impulse']:.4g} ((3.2) gives {e['impulse_formula']:.4g})"
+            for e in report["entries"]
+        ) or "none"
+        lines.append(f"  impacts at entry                     {entries}")
+    return "\n".join(lines)
 
 
 def _plan_task(args: argparse.Namespace) -> ContourPlan:
@@ -387,23 +472,111 @@ def _plan(args: argparse.Namespace) -> int:
 
 
 def _verify(args: argparse.Namespace) -> int:
-    from .analysis.simulate import simulate_plan
+    from .analysis.perturbation import Perturbation
+    from .analysis.verdict import failed_verification
 
+    model_error = {"payload": args.payload, "mass_scale": args.mass_scale, "approach_error": args.approach_error}
+    if args.robustness and model_error != {"payload": 0.0, "mass_scale": 1.0, "approach_error": 0.0}:
+        raise UsageError(
+            "--robustness runs its own grid of model errors: drop --payload, --mass-scale and --approach-error "
+            "(--kp/--kd set its PD column)"
+        )
+    if args.robustness and (args.plot is not None or args.animate is not None):
+        raise UsageError("--robustness prints a table only: drop --plot and --animate, or run without --robustness")
+    tolerances = {"path_deviation": args.max_deviation, "force_error": args.max_force_error,
+                  "penetration": args.max_penetration, "touchdown_speed": args.max_touchdown_speed}
+    simulate = _engine(args)
     plan = _plan_task(args)
-    simulation = simulate_plan(plan, args.substeps, args.baumgarte)
+    if args.robustness:
+        return _robustness(args, plan, simulate, tolerances)
+    perturbation = Perturbation(args.kp, args.kd, **model_error)
+    simulation = simulate(plan, perturbation)
     report = simulation.report()
-    figures = _figures(plan, args.plot, simulation)
-    animation = _animation(plan, args, simulation)
+    failed = failed_verification(report, tolerances)
+    rigid = args.engine == "rigid"
+    figures = _figures(plan, args.plot, simulation if rigid else None)
+    animation = _animation(plan, args, simulation if rigid else None)
     if args.json:
         extra = {**({"figures": figures} if figures else {}), **({"animation": animation} if animation else {})}
-        print(json.dumps({**report, "plan": plan.summary(), **extra}))
+        print(json.dumps({**report, "tolerances": tolerances, "failed": failed, "plan": plan.summary(), **extra}))
     else:
         print(format_simulation(report, str(args.task)))
         for path in figures:
             print(f"  figure {path}")
         if animation:
             print(f"  animation {animation}")
+    if failed:
+        _warn_failed(args, failed)
+        return EXIT_CHECKS
     return EXIT_OK
+
+
+def _warn_failed(args: argparse.Namespace, failed: list[str]) -> None:
+    print(
+        f"{PROG}: warning: {args.task}: the simulated run leaves verify's tolerances ({'; '.join(failed)}): "
+        "do not run this plan as it is on a real arm; see docs/verification.md",
+        file=sys.stderr,
+    )
+
+
+def _engine(args: argparse.Namespace):
+    """The simulation the --engine option names, as a function (plan, perturbation) -> simulation."""
+    if args.engine == "mujoco":
+        from .analysis.mujoco_engine import simulate_mujoco
+        from .task import load_task
+
+        task = load_task(args.task)
+        return lambda plan, perturbation: simulate_mujoco(task, plan, perturbation)
+    from .analysis.simulate import simulate_plan
+
+    return lambda plan, perturbation: simulate_plan(plan, args.substeps, args.baumgarte, perturbation)
+
+
+def _robustness(args: argparse.Namespace, plan: ContourPlan, simulate, tolerances: dict) -> int:
+    """verify --robustness: the grid of ROBUSTNESS_CASES, each feed-forward and with a PD; the first decides."""
+    from .analysis.perturbation import Perturbation
+    from .analysis.verdict import failed_verification
+
+    pd = (args.kp, args.kd) if args.kp > 0.0 or args.kd > 0.0 else ROBUSTNESS_PD
+    runs = []
+    for case, error in ROBUSTNESS_CASES:
+        for gains in ((0.0, 0.0), pd):
+            report = simulate(plan, Perturbation(*gains, **error)).report()
+            runs.append({
+                "case": case, "kp": gains[0], "kd": gains[1],
+                **{key: report[key] for key in ("max_path_deviation", "contact_force_error", "touchdown_speed",
+                                                "max_penetration", "contact_lost", "contact_missed_at")},
+                "failed": failed_verification(report, tolerances),
+            })
+    first = runs[0]["failed"]
+    if args.json:
+        print(json.dumps({"engine": args.engine, "robustness": runs, "tolerances": tolerances, "failed": first,
+                          "plan": plan.summary()}))
+    else:
+        print(format_robustness(runs, str(args.task), args.engine, tolerances))
+    if first:
+        _warn_failed(args, first)
+        return EXIT_CHECKS
+    return EXIT_OK
+
+
+def format_robustness(runs: list[dict], name: str, engine: str, tolerances: dict) -> str:
+    """The --robustness table: one row per run."""
+    lines = [
+        f"{name}: robustness ({engine} engine); tolerances: deviation {tolerances['path_deviation']:g} m, "
+        f"force {tolerances['force_error']:g}, penetration {tolerances['penetration']:g} m, "
+        f"touch-down {tolerances['touchdown_speed']:g} m/s",
+        f"  {'model':<16} {'feedback':<14} {'deviation m':>11} {'force err':>10} {'touch-down':>10} "
+        f"{'contact':<8} verdict",
+    ]
+    for run in runs:
+        feedback = f"PD {run['kp']:g}/{run['kd']:g}" if run["kp"] or run["kd"] else "feed-forward"
+        contact = "lost" if run["contact_lost"] else "missed" if run["contact_missed_at"] is not None else "held"
+        lines.append(
+            f"  {run['case']:<16} {feedback:<14} {run['max_path_deviation']:>11.3g} {run['contact_force_error']:>10.3g} "
+            f"{run['touchdown_speed']:>10.3g} {contact:<8} {'fails' if run['failed'] else 'ok'}"
+        )
+    return "\n".join(lines)
 
 
 def _error(message: str, exc: Exception, as_json: bool) -> int:

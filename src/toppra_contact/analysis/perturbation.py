@@ -96,9 +96,16 @@ class Perturbation:
 
     def surface(self, surface, entry: np.ndarray):
         """``surface`` moved by :meth:`offset` (itself when there is no approach error)."""
+        return self.move(surface, self.offset(surface, entry))
+
+    def move(self, surface, offset: np.ndarray):
+        """``surface`` translated by ``offset`` (itself when there is no approach error).
+
+        A part's surfaces move together: its mesh and the ribbons its contact pieces lie on.
+        """
         if self.approach_error == 0.0:
             return surface
-        return MovedSurface(surface, self.offset(surface, entry))
+        return MovedSurface(surface, offset)
 
 
 class MovedSurface:

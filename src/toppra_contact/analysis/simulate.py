@@ -42,16 +42,18 @@ impulse :math:`\mu |D| |\xi|` is left out.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import asdict, dataclass, field
 from typing import Any
 
 import numpy as np
+import pinocchio as pin
 
 from ..robot.constrained import REST_SPEED, constrained_acceleration, free_acceleration, impact
 from ..exceptions import SolverError
 from ..constraints.forces import friction_at
 from ..robot.impact import entry_impulse
 from ..planning.trajectory import ContourPlan
+from .perturbation import Perturbation
 
 #: RK4 steps per interval of the plan's time grid.
 DEFAULT_SUBSTEPS = 4
@@ -63,6 +65,11 @@ CONTACT_LOSS_TOLERANCE = 1e-6
 #: Largest omega h the Baumgarte term may see: its critically damped mode (double eigenvalue -omega)
 #: leaves RK4's stability interval (about |lambda h| <= 2.78) beyond it, and the simulation diverges.
 MAX_BAUMGARTE_STEP = 2.0
+#: Distance (m) within which the tool counts as on a contact surface at its planned entry; a free tool
+#: farther than this inside a surface has gone through it within a step, and touches down where it met it.
+TOUCH_DISTANCE = 1e-6
+#: Bisections of a step to find where a free tool met a surface (the step's 2^-40).
+BISECTIONS = 40
 
 
 @dataclass
@@ -75,6 +82,9 @@ class Entry:
         impulse: xi from Pinocchio's impulse dynamics at the simulated state.
         impulse_formula: xi of (3.2), -A^-1 D pdot^-, at the same state.
         phi: phi at the simulated entry state (the gap left by the free flight).
+        normal_speed: Speed of the tool point towards the surface just before (m/s).
+        delay: t minus the planned entry time (s): negative for a tool that met a
+            surface moved towards it early, positive for one that flew on to it.
     """
 
     t: float
@@ -82,6 +92,8 @@ class Entry:
     impulse: float
     impulse_formula: float
     phi: float
+    normal_speed: float = 0.0
+    delay: float = 0.0
 
 
 @dataclass
@@ -92,15 +104,19 @@ class Simulation:
         t, q, v: Time, joint positions and velocities.
         p, p_planned: Simulated contact point H(q) and the planned P(s(t)).
         q_planned: Planned joint positions at the same times.
-        in_contact: Whether the sample is on a contact piece of the plan.
+        in_contact: Whether the simulated tool is on a surface (from its touch-down
+            to the plan's exit; without an approach error, the plan's contact pieces).
         phi: phi(H(q)) on contact samples (0 elsewhere).
         normal_force, requested_force: |D| lambda of the exact dynamics and the
             plan's force at the same time, on contact samples (0 elsewhere).
-        free_phi: smallest phi of the task's surfaces on free samples (inf
+        free_phi: smallest distance phi / |D| (m) from the parts on free samples (inf
             elsewhere): negative means the tool went through a surface.
         entries: One per entry into contact.
         substeps, baumgarte, max_step: Integrator settings.
         friction: Coulomb coefficient of each contact piece, in order.
+        perturbation: The feedback and model error of the run.
+        missed: Planned entry times of contact pieces the tool never touched down on.
+        planned_contact: Whether the sample is on a contact piece of the plan.
     """
 
     t: np.ndarray
@@ -119,6 +135,9 @@ class Simulation:
     baumgarte: float = DEFAULT_BAUMGARTE
     max_step: float = 0.0
     friction: list[float] = field(default_factory=list)
+    perturbation: Perturbation = field(default_factory=Perturbation)
+    missed: list[float] = field(default_factory=list)
+    planned_contact: np.ndarray | None = None
 
     @property
     def contact_force_error(self) -> float:
@@ -131,25 +150,32 @@ class Simulation:
 
     @property
     def contact_lost(self) -> bool:
-        """Whether lambda < 0 (beyond CONTACT_LOSS_TOLERANCE) anywhere in contact (2.5)."""
-        return bool(np.any(self.normal_force[self.in_contact] < -CONTACT_LOSS_TOLERANCE))
+        """Whether lambda < 0 (beyond CONTACT_LOSS_TOLERANCE) anywhere on the plan's contact pieces (2.5)."""
+        return bool(np.any(self.normal_force[self._holding] < -CONTACT_LOSS_TOLERANCE))
+
+    @property
+    def _holding(self) -> np.ndarray:
+        """Samples on a surface within the plan's contact pieces."""
+        return self.in_contact if self.planned_contact is None else self.in_contact & self.planned_contact
 
     def report(self) -> dict[str, Any]:
         """The comparison with the plan as plain JSON-able values (lengths in m, forces in N)."""
-        contact = self.in_contact
-        lost = np.flatnonzero(contact & (self.normal_force < -CONTACT_LOSS_TOLERANCE))
+        contact, holding = self.in_contact, self._holding
+        lost = np.flatnonzero(self._holding & (self.normal_force < -CONTACT_LOSS_TOLERANCE))
         return {
             "max_path_deviation": float(np.linalg.norm(self.p - self.p_planned, axis=1).max()),
             "max_joint_deviation": float(np.abs(self.q - self.q_planned).max()),
             "max_contact_error": float(np.abs(self.phi[contact]).max()) if contact.any() else 0.0,
             "contact_error_measure": "phi",
             "contact_force_error": self.contact_force_error,
-            "min_normal_force": float(self.normal_force[contact].min()) if contact.any() else 0.0,
-            "max_normal_force": float(self.normal_force[contact].max()) if contact.any() else 0.0,
+            "min_normal_force": float(self.normal_force[holding].min()) if holding.any() else 0.0,
+            "max_normal_force": float(self.normal_force[holding].max()) if holding.any() else 0.0,
             "contact_lost": self.contact_lost,
             "contact_lost_at": float(self.t[lost[0]]) if lost.size else None,
             "max_penetration": float(max(0.0, -self.free_phi.min())),
             "entry_impulse": self.entries[0].impulse if self.entries else 0.0,
+            "touchdown_speed": max((e.normal_speed for e in self.entries), default=0.0),
+            "contact_missed_at": self.missed[0] if self.missed else None,
             "entries": [vars(e).copy() for e in self.entries],
             "integrator": {
                 "method": "RK4",
@@ -158,18 +184,27 @@ class Simulation:
                 "baumgarte_omega": self.baumgarte,
             },
             "friction": {"coefficients": list(self.friction), "rest_speed": REST_SPEED},
+            "perturbation": asdict(self.perturbation),
+            "engine": {"name": "rigid", "description": "the rigid constrained model (2.1)-(2.7)"},
         }
 
 
 def simulate_plan(
-    plan: ContourPlan, substeps: int = DEFAULT_SUBSTEPS, baumgarte: float = DEFAULT_BAUMGARTE
+    plan: ContourPlan,
+    substeps: int = DEFAULT_SUBSTEPS,
+    baumgarte: float = DEFAULT_BAUMGARTE,
+    perturbation: Perturbation | None = None,
 ) -> Simulation:
-    """Apply the plan's torques to the constrained robot and integrate (see the module docstring)."""
+    """Apply the plan's torques to the constrained robot and integrate (see the module docstring).
+
+    ``perturbation``: feedback and model error (:mod:`.perturbation`); none by default.
+    """
     if substeps < 1:
         raise SolverError(f"substeps must be at least 1, got {substeps}")
     if baumgarte < 0.0:
         raise SolverError(f"baumgarte omega must be >= 0, got {baumgarte}")
-    robot = plan.joint_path.robot
+    perturbation = Perturbation() if perturbation is None else perturbation
+    robot = perturbation.robot(plan.joint_path.robot)
     cartesian = plan.joint_path.cartesian
     n = plan.gridpoints.size - 1
     stages = 2 * substeps + 1  # step ends and midpoints
@@ -185,66 +220,209 @@ def simulate_plan(
             f"in contact (omega h = {baumgarte * longest / substeps:.3g}) would diverge (omega h must be at most "
             f"{MAX_BAUMGARTE_STEP:g}): use at least {need} substeps (--substeps {need}) or a smaller omega (--baumgarte)"
         )
-    surfaces = [cartesian.surface_at(float(s), "right") for s in plan.gridpoints[:-1]]
+    if perturbation.feedback:
+        _check_pd_step(robot, ref["q"][:, 0], (ref["t"][:, -1] - ref["t"][:, 0]) / substeps, substeps, perturbation)
+    surfaces, bodies = _moved_surfaces(plan, contact, perturbation)
+    coming = _coming_surfaces(surfaces)
     mu = friction_at(cartesian, plan.laws, plan.gridpoints[:-1], "right")
-    heading = _planned_headings(plan, ref["s"], mu > 0.0)
-    obstacles = list({id(surf): surf for surf in cartesian.surfaces if surf is not None}.values())
+    rough = mu > 0.0
+    heading = _planned_headings(plan, ref["s"], rough)
+    obstacles = bodies  # the parts themselves: a mesh, not the ribbons its contact pieces lie on
     k_gain, d_gain = baumgarte**2, 2.0 * baumgarte
 
-    def acceleration(i: int, j: int, q: np.ndarray, v: np.ndarray, tau: np.ndarray) -> np.ndarray:
-        if contact[i]:
-            return constrained_acceleration(robot, surfaces[i], q, v, tau, k_gain, d_gain, mu[i], heading[i, j])[0]
+    def stage(i: int, j: int) -> tuple[np.ndarray, ...]:
+        """Planned torque, q, qd and sliding direction at stage j of interval i."""
+        return ref["tau"][i, j], ref["q"][i, j], ref["qd"][i, j], heading[i, j]
+
+    def stages_at(i: int, fractions: np.ndarray) -> list[tuple[np.ndarray, ...]]:
+        """The same at any fractions of interval i (the steps cut at a touch-down)."""
+        at = plan.states(np.full(fractions.size, i), fractions)
+        directions = np.zeros((fractions.size, 3))
+        if rough[i]:
+            directions = cartesian.evaluate(at["s"], 1, "left")
+            directions /= np.linalg.norm(directions, axis=1, keepdims=True)
+        return [(at["tau"][m], at["q"][m], at["qd"][m], directions[m]) for m in range(fractions.size)]
+
+    def acceleration(i: int, surface, q: np.ndarray, v: np.ndarray, r: tuple) -> np.ndarray:
+        tau = perturbation.torque(r[0], q, v, r[1], r[2])
+        if surface is not None:
+            friction = mu[i] if contact[i] else 0.0  # a touch-down before the planned entry: frictionless
+            return constrained_acceleration(robot, surface, q, v, tau, k_gain, d_gain, friction, r[3])[0]
         return free_acceleration(robot, q, v, tau)
 
+    def rk4(i: int, surface, q: np.ndarray, v: np.ndarray, h: float, r0: tuple, rm: tuple, r1: tuple):
+        # q + h v is pin.integrate since Robot has nq == nv
+        a1 = acceleration(i, surface, q, v, r0)
+        q2, v2 = q + 0.5 * h * v, v + 0.5 * h * a1
+        a2 = acceleration(i, surface, q2, v2, rm)
+        q3, v3 = q + 0.5 * h * v2, v + 0.5 * h * a2
+        a3 = acceleration(i, surface, q3, v3, rm)
+        q4, v4 = q + h * v3, v + h * a3
+        a4 = acceleration(i, surface, q4, v4, r1)
+        return q + h / 6.0 * (v + 2.0 * v2 + 2.0 * v3 + v4), v + h / 6.0 * (a1 + 2.0 * a2 + 2.0 * a3 + a4)
+
+    def partial(i: int, surface, q: np.ndarray, v: np.ndarray, f0: float, f1: float):
+        """One RK4 step over the fractions [f0, f1] of interval i."""
+        r0, rm, r1 = stages_at(i, np.array([f0, 0.5 * (f0 + f1), f1]))
+        return rk4(i, surface, q, v, (f1 - f0) * span[i], r0, rm, r1)
+
+    span = ref["t"][:, -1] - ref["t"][:, 0]
     q = ref["q"][0, 0].copy()
     v = ref["qd"][0, 0].copy()
     rows: list[tuple] = []
     entries: list[Entry] = []
+    missed: list[float] = []
+    entry_time = _entry_times(ref["t"][:, 0], contact)
 
-    def record(i: int, j: int, q: np.ndarray, v: np.ndarray) -> None:
+    def touch_down(i: int, surface, q: np.ndarray, v: np.ndarray, t: float, s: float) -> np.ndarray:
+        """The impact (2.7) where the tool meets ``surface``; the entry recorded."""
+        p = robot.frame_position(q)
+        p_dot = robot.frame_jacobian(q) @ v
+        formula = entry_impulse(robot, surface, q, p_dot)
+        v_after, xi = impact(robot, surface, q, v)
+        speed = max(0.0, -float(surface.normal(p) @ p_dot))
+        entries.append(Entry(float(t), float(s), xi, formula, float(surface.phi(p)), speed, float(t - entry_time[i])))
+        return v_after
+
+    def record(i: int, j: int, surface, q: np.ndarray, v: np.ndarray) -> None:
         p = robot.frame_position(q)
         p_planned = cartesian.evaluate([ref["s"][i, j]], 0, "right" if j == 0 else "left")[0]
-        if contact[i]:
-            _, lam, c = constrained_acceleration(robot, surfaces[i], q, v, ref["tau"][i, j],
-                                                 friction=mu[i], at_rest=heading[i, j])
+        if surface is not None:
+            tau = perturbation.torque(ref["tau"][i, j], q, v, ref["q"][i, j], ref["qd"][i, j])
+            friction = mu[i] if contact[i] else 0.0
+            _, lam, c = constrained_acceleration(robot, surface, q, v, tau, friction=friction, at_rest=heading[i, j])
             phi, force, free_phi = c.phi, lam * c.gradient_norm, np.inf
         else:
             phi, force = 0.0, 0.0
-            free_phi = min((float(surf.phi(p)) for surf in obstacles), default=np.inf)
+            free_phi = min((_distance(surf, p) for surf in obstacles), default=np.inf)
         rows.append(
-            (ref["t"][i, j], q.copy(), v.copy(), p, p_planned, ref["q"][i, j], bool(contact[i]), phi, force,
-             ref["normal_force"][i, j] if contact[i] else 0.0, free_phi)
+            (ref["t"][i, j], q.copy(), v.copy(), p, p_planned, ref["q"][i, j], surface is not None, phi, force,
+             ref["normal_force"][i, j] if contact[i] else 0.0, free_phi, bool(contact[i]))
         )
+        return force
 
-    record(0, 0, q, v)
+    touching = None  # the surface the tool is on, or None in free flight
+    record(0, 0, touching, q, v)
     max_step = 0.0
     for i in range(n):
-        if contact[i] and (i == 0 or not contact[i - 1]):
-            p = robot.frame_position(q)
-            formula = entry_impulse(robot, surfaces[i], q, robot.frame_jacobian(q) @ v)
-            v, xi = impact(robot, surfaces[i], q, v)
-            entries.append(Entry(float(ref["t"][i, 0]), float(plan.gridpoints[i]), xi, formula,
-                                 float(surfaces[i].phi(p))))
-        h = (ref["t"][i, -1] - ref["t"][i, 0]) / substeps
+        entering = contact[i] and (i == 0 or not contact[i - 1])
+        if entering and touching is None and _distance(surfaces[i], robot.frame_position(q)) <= TOUCH_DISTANCE:
+            touching = surfaces[i]
+            v = touch_down(i, touching, q, v, ref["t"][i, 0], plan.gridpoints[i])
+        if touching is not None and contact[i]:
+            touching = surfaces[i]  # contact pieces in a row (strokes, fillets) may each have a surface of their own
+        if not contact[i] and i > 0 and contact[i - 1]:  # the planned exit: the schedule's
+            if touching is None:
+                missed.append(float(entry_time[i - 1]))
+            touching = None
+        h = span[i] / substeps
         max_step = max(max_step, float(h))
-        for k in range(substeps):  # RK4; q + h v is pin.integrate since Robot has nq == nv
-            tau0, tau_half, tau1 = ref["tau"][i, 2 * k], ref["tau"][i, 2 * k + 1], ref["tau"][i, 2 * k + 2]
-            a1 = acceleration(i, 2 * k, q, v, tau0)
-            q2, v2 = q + 0.5 * h * v, v + 0.5 * h * a1
-            a2 = acceleration(i, 2 * k + 1, q2, v2, tau_half)
-            q3, v3 = q + 0.5 * h * v2, v + 0.5 * h * a2
-            a3 = acceleration(i, 2 * k + 1, q3, v3, tau_half)
-            q4, v4 = q + h * v3, v + h * a3
-            a4 = acceleration(i, 2 * k + 2, q4, v4, tau1)
-            q = q + h / 6.0 * (v + 2.0 * v2 + 2.0 * v3 + v4)
-            v = v + h / 6.0 * (a1 + 2.0 * a2 + 2.0 * a3 + a4)
-            record(i, 2 * k + 2, q, v)
+        for k in range(substeps):
+            q0, v0 = q, v
+            q, v = rk4(i, touching, q, v, h, stage(i, 2 * k), stage(i, 2 * k + 1), stage(i, 2 * k + 2))
+            target = coming[i]
+            if touching is None and target is not None and _distance(target, robot.frame_position(q)) < -TOUCH_DISTANCE:
+                # the free tool went through the surface within this step: touch down where it met it
+                f0, f1 = frac[2 * k], frac[2 * k + 2]
+                lo, hi = 0.0, 1.0
+                for _ in range(BISECTIONS):
+                    mid = 0.5 * (lo + hi)
+                    qm, _ = partial(i, None, q0, v0, f0, f0 + mid * (f1 - f0))
+                    lo, hi = (mid, hi) if _distance(target, robot.frame_position(qm)) > 0.0 else (lo, mid)
+                fc = f0 + hi * (f1 - f0)
+                qc, vc = partial(i, None, q0, v0, f0, fc)
+                touching = target
+                vc = touch_down(i, touching, qc, vc, ref["t"][i, 0] + fc * span[i],
+                                float(plan.states(np.array([i]), np.array([fc]))["s"][0]))
+                q, v = partial(i, touching, qc, vc, fc, f1)
+            force = record(i, 2 * k + 2, touching, q, v)
+            if touching is not None and not contact[i] and force < -CONTACT_LOSS_TOLERANCE:
+                touching = None  # an early touch-down the free motion pulls away from: the tool lifts off
+    if contact[-1] and touching is None:
+        missed.append(float(entry_time[-1]))
 
     cols = list(zip(*rows))
     t, qs, vs, ps, pps, qps = (np.array(c) for c in cols[:6])
-    flags, phis, forces, requested, free_phis = (np.array(c) for c in cols[6:])
+    flags, phis, forces, requested, free_phis, planned = (np.array(c) for c in cols[6:])
     return Simulation(t, qs, vs, ps, pps, qps, flags.astype(bool), phis, forces, requested, free_phis,
-                      entries, substeps, baumgarte, max_step, [law.friction for law in plan.laws])
+                      entries, substeps, baumgarte, max_step, [law.friction for law in plan.laws],
+                      perturbation, missed, planned.astype(bool))
+
+
+def _check_pd_step(robot, q: np.ndarray, h: np.ndarray, substeps: int, perturbation: Perturbation) -> None:
+    r"""Refuse RK4 steps the joint PD would make diverge, as for Baumgarte's term.
+
+    Its linear part :math:`\ddot e = -M^{-1} (K_p e + K_d \dot e)` has the eigenvalues of
+    :math:`[[0, I], [-K_p M^{-1}, -K_d M^{-1}]]` (M at each interval's start); RK4 stays
+    stable for :math:`|\lambda| h` up to about 2.8, and :data:`MAX_BAUMGARTE_STEP` is kept.
+    """
+    n = robot.nq
+    worst = 0.0
+    for qk, hk in zip(q, h):
+        inverse = np.linalg.inv(pin.crba(robot.model, robot.data, qk))
+        system = np.block([[np.zeros((n, n)), np.eye(n)], [-perturbation.kp * inverse, -perturbation.kd * inverse]])
+        worst = max(worst, float(np.abs(np.linalg.eigvals(system)).max() * hk))
+    if worst > MAX_BAUMGARTE_STEP:
+        need = int(np.ceil(substeps * worst / MAX_BAUMGARTE_STEP))
+        raise SolverError(
+            f"the joint PD (kp = {perturbation.kp:g}, kd = {perturbation.kd:g}) with RK4 steps of up to "
+            f"{h.max():.3g} s would diverge (its fastest mode times the step reaches {worst:.3g}, at most "
+            f"{MAX_BAUMGARTE_STEP:g}): use at least {need} substeps (--substeps {need}) or smaller gains"
+        )
+
+
+def _distance(surface, p: np.ndarray) -> float:
+    """phi / |D|: the first-order distance of p from the surface (m), negative inside."""
+    return float(surface.phi(p)) / float(np.linalg.norm(surface.gradient(p)))
+
+
+def _moved_surfaces(plan: ContourPlan, contact: np.ndarray, perturbation: Perturbation) -> tuple[list, list]:
+    """The contact surface of each interval (None on free ones), and the parts' surfaces (bodies), moved.
+
+    Each contact curve's part moves rigidly by the approach error along its normal at the curve's
+    first entry: its mesh and all its pieces' ribbons by the same offset.
+    """
+    cartesian = plan.joint_path.cartesian
+    pieces = [j for j, surf in enumerate(cartesian.surfaces) if surf is not None]
+    group = dict(zip(pieces, cartesian.groups))
+    offsets: dict[int, np.ndarray] = {}
+    for j in pieces:  # in path order: a curve's first piece comes first
+        start = cartesian.segments[j].s_start
+        offsets.setdefault(group[j], perturbation.offset(cartesian.surfaces[j],
+                                                         cartesian.evaluate([start], 0, "right")[0]))
+    moved = {j: perturbation.move(cartesian.surfaces[j], offsets[group[j]]) for j in pieces}
+    index = cartesian.segment_index(plan.gridpoints[:-1], "right")
+    per_interval = [moved[int(j)] if c else None for j, c in zip(index, contact)]
+    bodies = [perturbation.move(body, offsets.get(k, np.zeros(3))) for k, body in enumerate(cartesian.bodies)]
+    return per_interval, bodies
+
+
+def _entry_times(t: np.ndarray, contact: np.ndarray) -> np.ndarray:
+    """For each interval (start times ``t``), the planned entry time of its contact piece, or of the next one
+    on a free interval (what a touch-down there is early or late for; 0 after the last)."""
+    out = np.zeros(t.size)
+    start = 0.0
+    for i in range(t.size):  # contact intervals: their piece's start
+        if contact[i] and (i == 0 or not contact[i - 1]):
+            start = t[i]
+        out[i] = start
+    coming = 0.0
+    for i in range(t.size - 1, -1, -1):  # free intervals: the next piece's start
+        if contact[i] and (i == 0 or not contact[i - 1]):
+            coming = t[i]
+        if not contact[i]:
+            out[i] = coming
+    return out
+
+
+def _coming_surfaces(surfaces: list) -> list:
+    """For each interval, the surface of its own contact piece or of the next one (None after the last)."""
+    out: list = [None] * len(surfaces)
+    upcoming = None
+    for i in range(len(surfaces) - 1, -1, -1):
+        upcoming = surfaces[i] if surfaces[i] is not None else upcoming
+        out[i] = upcoming
+    return out
 
 
 def _planned_headings(plan: ContourPlan, s: np.ndarray, rough: np.ndarray) -> np.ndarray:

@@ -3,7 +3,8 @@
 A simulation report (either engine) has ``max_path_deviation`` (m, the tool point's
 largest distance from the planned P(s(t))), ``contact_force_error`` (the largest
 relative error of the normal force in contact; MuJoCo's from ``settle`` after each
-touch-down), ``contact_lost`` / ``contact_lost_at``, ``max_penetration`` (m) and
+touch-down), ``contact_lost`` / ``contact_lost_at``, ``contact_missed_at`` (a planned contact
+never touched), ``max_penetration`` (m) and
 ``touchdown_speed`` (m/s, the largest normal speed towards the surface at a
 touch-down). :func:`failed_verification` names those beyond their tolerance.
 """
@@ -20,12 +21,12 @@ VERIFY_TOLERANCES: dict[str, float] = {
     "touchdown_speed": 0.01,
 }
 
-#: The report's figure that each tolerance bounds, and its unit.
-BOUNDED: dict[str, tuple[str, str]] = {
-    "path_deviation": ("max_path_deviation", "m"),
-    "force_error": ("contact_force_error", ""),
-    "penetration": ("max_penetration", "m"),
-    "touchdown_speed": ("touchdown_speed", "m/s"),
+#: The report's figure that each tolerance bounds, its name in a warning, and its unit.
+BOUNDED: dict[str, tuple[str, str, str]] = {
+    "path_deviation": ("max_path_deviation", "path deviation", "m"),
+    "force_error": ("contact_force_error", "force error", ""),
+    "penetration": ("max_penetration", "penetration", "m"),
+    "touchdown_speed": ("touchdown_speed", "touch-down speed", "m/s"),
 }
 
 
@@ -33,12 +34,14 @@ def failed_verification(report: Mapping[str, Any], tolerances: Mapping[str, floa
     """What the simulated run breaks, one phrase each (empty if nothing): figures beyond their tolerance, contact lost."""
     limits = {**VERIFY_TOLERANCES, **(tolerances or {})}
     failed = []
-    for name, (key, unit) in BOUNDED.items():
+    for name, (key, label, unit) in BOUNDED.items():
         value = report.get(key)
         if value is not None and value > limits[name]:
-            label = name.replace("_", " ")
-            failed.append(f"{label} {value:.3g}{' ' + unit if unit else ''} > {limits[name]:g}{' ' + unit if unit else ''}")
+            unit = f" {unit}" if unit else ""
+            failed.append(f"{label} {value:.3g}{unit} > {limits[name]:g}{unit}")
     if report.get("contact_lost"):
         at = report.get("contact_lost_at")
         failed.append("contact lost" + (f" from t = {at:.4f} s" if at is not None else ""))
+    if report.get("contact_missed_at") is not None:
+        failed.append(f"no touch-down on the contact planned from t = {report['contact_missed_at']:.4f} s")
     return failed

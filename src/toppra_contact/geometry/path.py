@@ -46,15 +46,26 @@ class ContourPath(AbstractGeometricPath):
     Attributes:
         segments: The curve pieces, in order, each on [s_start, s_end].
         surfaces: For each piece, the surface it lies on, or None for a free piece.
+        bodies: For each contact curve, the surface of its part, which the free pieces keep
+            out of (4.1): the contact pieces' own, or on a mesh the mesh, whose contact
+            pieces lie on ribbons (:mod:`.ribbon`).
     """
 
     def __init__(
-        self, segments: Sequence[Segment], surfaces: Sequence[Surface | None], groups: Sequence[int] | None = None
+        self,
+        segments: Sequence[Segment],
+        surfaces: Sequence[Surface | None],
+        groups: Sequence[int] | None = None,
+        bodies: Sequence[Surface] | None = None,
     ) -> None:
         self.segments = list(segments)
         self.surfaces = list(surfaces)
         #: For each contact piece, the contact curve it belongs to: a curve split at corners gives several.
         self.groups = list(range(sum(s is not None for s in self.surfaces))) if groups is None else list(groups)
+        if bodies is None:  # each contact curve's first piece's surface
+            owners = [surf for surf in self.surfaces if surf is not None]
+            bodies = [owners[self.groups.index(k)] for k in range(max(self.groups, default=-1) + 1)]
+        self.bodies = list(bodies)
         self._breaks = np.array([seg.s_start for seg in self.segments] + [self.segments[-1].s_end])
 
     # toppra.interpolator.AbstractGeometricPath interface
@@ -349,7 +360,7 @@ def multi_contour_path(
         for piece, name, owner in zip(segments, names, contact_of):
             if owner != j:  # every piece but contact j's own
                 _check_free(piece, surface, name, what)
-    return ContourPath(segments, owners, [k for k in contact_of if k >= 0])
+    return ContourPath(segments, owners, [k for k in contact_of if k >= 0], surfaces)
 
 
 def contour_path(
