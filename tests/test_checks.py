@@ -68,9 +68,11 @@ def test_verify_json(case):
 
 def test_verify_no_rest_warns_and_shows_the_impact():
     res = run("verify", SIGMA / "case1.toml", "--no-rest", "--json", "--gridpoints", 300, "--substeps", 2)
-    assert res.returncode == 0, res.stderr
+    assert res.returncode == 3, res.stderr  # the run leaves verify's tolerances (issue 18)
     warnings = [line for line in res.stderr.splitlines() if line]
-    assert len(warnings) == 2 and all(line.startswith("toppra-contact: warning:") for line in warnings)
+    # the planner's two kinks without rest, then verify's one line on what failed
+    assert len(warnings) == 3 and all(line.startswith("toppra-contact: warning:") for line in warnings)
+    assert "verify's tolerances" in warnings[-1] and "contact lost" in warnings[-1]
     out = json.loads(res.stdout)
     assert out["entry_impulse"] > 0.1
     assert out["entry_impulse"] == pytest.approx(out["plan"]["entry"]["impulse"], rel=1e-5)

@@ -371,7 +371,7 @@ def format_simulation(report: dict, name: str) -> str:
     lines += [
         f"  normal force in contact              {report['min_normal_force']:.6f} .. {report['max_normal_force']:.6f} N, "
         f"largest relative error {report['contact_force_error']:.3g}",
-        f"  contact lost                         {lost}",
+        f"  contact lost (lambda < 0)            {lost}",
         f"  touch-down speed (normal)            {report['touchdown_speed']:.3g} m/s",
         f"  deepest penetration                  {report['max_penetration']:.3g} m",
     ]
@@ -544,8 +544,8 @@ def _robustness(args: argparse.Namespace, plan: ContourPlan, simulate, tolerance
             report = simulate(plan, Perturbation(*gains, **error)).report()
             runs.append({
                 "case": case, "kp": gains[0], "kd": gains[1],
-                **{key: report[key] for key in ("max_path_deviation", "contact_force_error", "touchdown_speed",
-                                                "max_penetration", "contact_lost", "contact_missed_at")},
+                **{key: report.get(key) for key in ("max_path_deviation", "contact_force_error", "touchdown_speed",
+                                                    "max_penetration", "contact_lost", "contact_missed_at")},
                 "failed": failed_verification(report, tolerances),
             })
     first = runs[0]["failed"]

@@ -62,6 +62,12 @@ DEFAULT_SUBSTEPS = 4
 DEFAULT_BAUMGARTE = 5.0
 #: A simulated normal force below this (N) in contact means the surface would have to pull.
 CONTACT_LOSS_TOLERANCE = 1e-6
+#: ... or this fraction of the plan's largest requested force, if larger: where a ramp brings the request
+#: to 0 at an exit, the simulated force there is the integration's error, a few 1e-6 N on a 20 N process.
+CONTACT_LOSS_FRACTION = 1e-6
+#: The force error is relative to the request, or to this fraction of the largest request where the
+#: request is smaller (a ramp's ends), where a relative error would measure the ramp, not the run.
+FORCE_ERROR_FLOOR = 0.1
 #: Largest omega h the Baumgarte term may see: its critically damped mode (double eigenvalue -omega)
 #: leaves RK4's stability interval (about |lambda h| <= 2.78) beyond it, and the simulation diverges.
 MAX_BAUMGARTE_STEP = 2.0
@@ -141,17 +147,22 @@ class Simulation:
 
     @property
     def contact_force_error(self) -> float:
-        """Largest |f_sim - f_req| / f_req over contact samples with f_req > 0 (0 if none)."""
+        """Largest |f_sim - f_req| / max(f_req, FORCE_ERROR_FLOOR f_max) on a surface, f_max the largest request (0 if none)."""
         mask = self.in_contact & (self.requested_force > 0.0)
         if not mask.any():
             return 0.0
-        err = np.abs(self.normal_force[mask] - self.requested_force[mask]) / self.requested_force[mask]
-        return float(err.max())
+        scale = np.maximum(self.requested_force[mask], FORCE_ERROR_FLOOR * self.requested_force.max())
+        return float((np.abs(self.normal_force[mask] - self.requested_force[mask]) / scale).max())
+
+    @property
+    def contact_loss_tolerance(self) -> float:
+        """lambda |D| below minus this (N) is contact lost: CONTACT_LOSS_TOLERANCE, or CONTACT_LOSS_FRACTION of the largest request."""
+        return max(CONTACT_LOSS_TOLERANCE, CONTACT_LOSS_FRACTION * float(self.requested_force.max(initial=0.0)))
 
     @property
     def contact_lost(self) -> bool:
-        """Whether lambda < 0 (beyond CONTACT_LOSS_TOLERANCE) anywhere on the plan's contact pieces (2.5)."""
-        return bool(np.any(self.normal_force[self._holding] < -CONTACT_LOSS_TOLERANCE))
+        """Whether lambda < 0 (beyond contact_loss_tolerance) anywhere on the plan's contact pieces (2.5)."""
+        return bool(np.any(self.normal_force[self._holding] < -self.contact_loss_tolerance))
 
     @property
     def _holding(self) -> np.ndarray:
@@ -161,7 +172,7 @@ class Simulation:
     def report(self) -> dict[str, Any]:
         """The comparison with the plan as plain JSON-able values (lengths in m, forces in N)."""
         contact, holding = self.in_contact, self._holding
-        lost = np.flatnonzero(self._holding & (self.normal_force < -CONTACT_LOSS_TOLERANCE))
+        lost = np.flatnonzero(self._holding & (self.normal_force < -self.contact_loss_tolerance))
         return {
             "max_path_deviation": float(np.linalg.norm(self.p - self.p_planned, axis=1).max()),
             "max_joint_deviation": float(np.abs(self.q - self.q_planned).max()),
