@@ -1,0 +1,551 @@
+r"""Compliant contact: a plan simulated in MuJoCo, an engine of its own (issue 18).
+
+The rigid simulation (:mod:`.simulate`) holds the tool on the surface by the
+constraint :math:`\phi = 0`; here the contact is MuJoCo's soft one and nothing
+holds the tool but the torques: it may bounce, sink, slide off or never arrive.
+
+Model (:func:`mujoco_model`):
+
+- the robot from the task's URDF (its own or example-robot-data's), parsed by
+  MuJoCo with its ``<visual>``, ``<collision>`` and ``<dynamics>`` removed (no
+  meshes, no damping, armature or friction loss: the planner's model has none),
+  static bodies kept, the joints the planner locked fixed where it locked them;
+- a sphere of :data:`BALL_RADIUS` centred on the tool point, and each task surface
+  as a geom moved by that radius (a plane lowered, a sphere or cylinder shrunk, a
+  convex mesh's vertices moved in along their normals), so that the contact's
+  distance is the tool point's distance to the task surface;
+- one explicit contact pair per surface, frictionless (condim 1) or with the
+  contact's Coulomb coefficient (condim 3), ``solref`` :data:`SOLREF` and
+  ``solimp`` :data:`SOLIMP`: the stiffest that kept the ball contact engaged;
+- the model error of a :class:`~.perturbation.Perturbation` in MuJoCo's own
+  model: a payload as a point mass at the tool point, the mass scale on every
+  body's mass and inertia, the approach error as each surface geom translated by
+  :meth:`~.perturbation.Perturbation.offset` at the task's entry point onto it.
+
+Integration (:func:`simulate_mujoco`): RK4 with steps of at most ``max_step``,
+an integer number of them in each interval of the plan's time grid, so no step
+straddles a gridpoint, where the torque jumps (switching points, breakpoints).
+Each step holds the torque :math:`T_{ff}` of the plan at the step's midpoint,
+evaluated exactly in its own interval (:meth:`ContourPlan.states`), plus the PD
+of the perturbation on the state at the step's start and the plan's state at
+that time, as a controller at 1 / ``max_step`` Hz would.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import xml.etree.ElementTree as ET
+from dataclasses import dataclass, field
+from os.path import join
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+import pinocchio as pin
+
+from ..constraints.forces import law_values
+from ..exceptions import SolverError
+from ..geometry.mesh import MeshSurface
+from ..geometry.surfaces import Cylinder, Plane, Sphere
+from ..planning.trajectory import ContourPlan
+from ..robot.dynamics import contact_directions
+from ..robot.model import Robot
+from .perturbation import Perturbation
+
+if TYPE_CHECKING:  # mujoco is an optional extra: imported where it is used
+    import mujoco
+
+    from ..task import Task
+
+#: m, the tool's sphere: small against the surfaces' radii, large against the penetration (µm).
+BALL_RADIUS = 0.005
+#: MuJoCo's contact time constant (s) and damping ratio: stiff, critically damped.
+SOLREF = (0.001, 1.0)
+#: MuJoCo's impedance (d0, d_width, width in m, midpoint, power): d near 1 drops the curvature terms and the
+#: ball contact chatters 1-3 µm above the surface (shared notes of the independent checks).
+SOLIMP = (0.3, 0.3, 0.001, 0.5, 2.0)
+#: s, the largest RK4 step.
+MAX_STEP = 1e-4
+#: s after each touch-down before the force is compared with the plan.
+SETTLE = 0.010
+#: Relative force band that counts as settled (for the settling time reported).
+SETTLED = 0.01
+#: Half-length (m) of a cylinder surface's geom: the task's cylinders are infinite.
+CYLINDER_HALF_LENGTH = 10.0
+#: Torsional and rolling friction of a condim-3 pair (unused: condim 3 is sliding friction only).
+_SPIN_ROLL = (0.005, 0.0001, 0.0001)
+
+
+def _mujoco():
+    """The ``mujoco`` module, or a SolverError saying how to install it."""
+    try:
+        import mujoco
+    except ImportError:
+        raise SolverError(
+            "the MuJoCo engine needs the mujoco package, an optional extra: pip install -e \".[mujoco]\" "
+            "(or pip install mujoco), or use the rigid engine"
+        ) from None
+    return mujoco
+
+
+def urdf_file(task: Task) -> Path:
+    """The task's URDF: its own, or the file example-robot-data's path helpers find."""
+    if task.urdf is not None:
+        return Path(task.urdf)
+    from example_robot_data import robots_loader
+    from example_robot_data.utils import getModelPath
+
+    loader = robots_loader.ROBOTS[task.example_robot_data]
+    if not loader.urdf_filename or loader.sdf_filename:
+        raise SolverError(
+            f"example-robot-data's '{task.example_robot_data}' has no plain URDF for MuJoCo to read: "
+            "give the robot as [robot] urdf"
+        )
+    urdf = join(loader.path, loader.urdf_subpath, loader.urdf_filename)
+    return Path(join(loader.model_path or getModelPath(urdf), urdf))
+
+
+def locked_values(task: Task, robot: Robot) -> dict[str, float]:
+    """The positions of the joints the planner locked, from the full model's reference posture."""
+    if not robot.locked_joints:
+        return {}
+    from example_robot_data import robots_loader
+    from example_robot_data.utils import getModelPath, readParamsFromSrdf
+
+    full = pin.buildModelFromUrdf(str(urdf_file(task)))
+    reference = pin.neutral(full)
+    if task.example_robot_data is not None:
+        loader = robots_loader.ROBOTS[task.example_robot_data]
+        if loader.srdf_filename:
+            urdf = join(loader.path, loader.urdf_subpath, loader.urdf_filename)
+            srdf = join(loader.model_path or getModelPath(urdf), loader.path, loader.srdf_subpath, loader.srdf_filename)
+            reference = readParamsFromSrdf(full, srdf, False, loader.has_rotor_parameters, loader.ref_posture)
+    return {name: float(reference[full.idx_qs[full.getJointId(name)]]) for name in robot.locked_joints}
+
+
+def stripped_urdf(path: Path, locked: dict[str, float]) -> str:
+    """The URDF without visuals, collisions and joint dynamics, locked joints fixed at their value."""
+    root = ET.parse(path).getroot()
+    for link in root.iter("link"):
+        for tag in ("visual", "collision"):
+            for element in link.findall(tag):
+                link.remove(element)
+    for joint in root.iter("joint"):
+        for tag in ("dynamics", "mimic", "safety_controller", "calibration"):
+            for element in joint.findall(tag):
+                joint.remove(element)
+        name = joint.get("name")
+        if name in locked:
+            origin = joint.find("origin")
+            if origin is None:
+                origin = ET.SubElement(joint, "origin", xyz="0 0 0", rpy="0 0 0")
+            xyz = np.array([float(x) for x in origin.get("xyz", "0 0 0").split()])
+            rpy = np.array([float(x) for x in origin.get("rpy", "0 0 0").split()])
+            axis_tag = joint.find("axis")
+            axis = np.array([float(x) for x in (axis_tag.get("xyz") if axis_tag is not None else "1 0 0").split()])
+            rotation = pin.rpy.rpyToMatrix(*rpy)
+            if joint.get("type") == "prismatic":
+                xyz = xyz + rotation @ axis * locked[name]
+            else:  # revolute: turn the child frame by the locked angle
+                rotation = rotation @ pin.exp3(axis * locked[name])
+                rpy = pin.rpy.matrixToRpy(rotation)
+            origin.set("xyz", " ".join(repr(float(x)) for x in xyz))
+            origin.set("rpy", " ".join(repr(float(x)) for x in rpy))
+            joint.set("type", "fixed")
+            for tag in ("axis", "limit"):
+                for element in joint.findall(tag):
+                    joint.remove(element)
+    extension = ET.SubElement(root, "mujoco")
+    ET.SubElement(extension, "compiler", fusestatic="false", discardvisual="true", inertiafromgeom="false")
+    return ET.tostring(root, encoding="unicode")
+
+
+def _quaternion_z_to(direction: np.ndarray) -> np.ndarray:
+    """A unit quaternion (w, x, y, z) turning +z onto ``direction``."""
+    z = np.array([0.0, 0.0, 1.0])
+    n = np.asarray(direction, dtype=float) / np.linalg.norm(direction)
+    axis = np.cross(z, n)
+    if np.linalg.norm(axis) < 1e-12:
+        return np.array([1.0, 0.0, 0.0, 0.0]) if n[2] > 0 else np.array([0.0, 1.0, 0.0, 0.0])
+    quaternion = pin.Quaternion(pin.exp3(axis / np.linalg.norm(axis) * np.arccos(np.clip(n @ z, -1.0, 1.0))))
+    return np.array([quaternion.w, quaternion.x, quaternion.y, quaternion.z])
+
+
+@dataclass(frozen=True)
+class ContactGeom:
+    """A task surface as MuJoCo sees it: the surface, its pair's Coulomb coefficient, its translation (m)."""
+
+    surface: Any
+    friction: float = 0.0
+    offset: np.ndarray = field(default_factory=lambda: np.zeros(3))
+
+
+def contact_geoms(task: Task, perturbation: Perturbation = Perturbation()) -> list[ContactGeom]:
+    """One :class:`ContactGeom` per distinct surface of the task's contact segments, in order.
+
+    Each is moved by ``perturbation.offset`` at the task's entry point onto it (its first).
+    Two segments on one surface share its geom and pair, so they must share its μ too.
+    """
+    geoms: dict[int, ContactGeom] = {}
+    for k, contact in enumerate(task.contacts):
+        key = id(contact.surface)
+        if key in geoms:
+            if geoms[key].friction != contact.friction:
+                raise SolverError(
+                    f"contact segments on one surface with different friction ({geoms[key].friction:g} and "
+                    f"{contact.friction:g}, segment {k + 1}): MuJoCo's pair has one μ; give each its own surface"
+                )
+            continue
+        geoms[key] = ContactGeom(contact.surface, float(contact.friction), perturbation.offset(contact.surface, contact.entry))
+    return list(geoms.values())
+
+
+def _add_surface(spec: mujoco.MjSpec, name: str, geom: ContactGeom) -> None:
+    """``geom``'s surface as a world geom, moved in by :data:`BALL_RADIUS` and by its offset."""
+    mujoco = _mujoco()
+    surface, offset = geom.surface, geom.offset
+    kind = type(surface).__name__
+    common = {"name": name, "contype": 0, "conaffinity": 0}
+    if isinstance(surface, Plane):
+        n = surface.normal_vector
+        spec.worldbody.add_geom(type=mujoco.mjtGeom.mjGEOM_PLANE, size=[0.0, 0.0, 1.0],
+                                pos=surface.point - BALL_RADIUS * n + offset, quat=_quaternion_z_to(n), **common)
+    elif isinstance(surface, Sphere) and not surface.inside:
+        _check_radius(surface.radius, "sphere")
+        spec.worldbody.add_geom(type=mujoco.mjtGeom.mjGEOM_SPHERE, size=[surface.radius - BALL_RADIUS, 0.0, 0.0],
+                                pos=surface.center + offset, **common)
+    elif isinstance(surface, Cylinder):
+        _check_radius(surface.radius, "cylinder")
+        spec.worldbody.add_geom(type=mujoco.mjtGeom.mjGEOM_CYLINDER,
+                                size=[surface.radius - BALL_RADIUS, CYLINDER_HALF_LENGTH, 0.0],
+                                pos=surface.center + offset, quat=_quaternion_z_to(surface.axis), **common)
+    elif isinstance(surface, MeshSurface):
+        mesh = surface.mesh
+        if not mesh.is_convex:
+            raise SolverError(
+                "the mesh surface is not convex: MuJoCo collides a mesh by its convex hull, so the tool would "
+                "press on the hull, not on the part; use the rigid engine, or split the part into convex meshes"
+            )
+        # the inner parallel surface at BALL_RADIUS, vertex by vertex (exact on the facets of a smooth part
+        # up to BALL_RADIUS (1 - cos) of the angle between neighbouring facets)
+        vertices = mesh.vertices - BALL_RADIUS * mesh.vertex_normals + offset
+        spec.add_mesh(name=name + "_mesh", uservert=vertices.ravel().tolist(), userface=mesh.faces.ravel().tolist())
+        spec.worldbody.add_geom(type=mujoco.mjtGeom.mjGEOM_MESH, meshname=name + "_mesh", **common)
+    else:
+        what = "a sphere with inside = true (a bowl)" if isinstance(surface, Sphere) else f"a {kind} surface"
+        raise SolverError(
+            f"the MuJoCo engine does not model {what}: it has geoms for planes, spheres (outside), cylinders "
+            "and convex meshes; give the surface as one of those, or use the rigid engine"
+        )
+
+
+def _check_radius(radius: float, kind: str) -> None:
+    if radius <= 2.0 * BALL_RADIUS:
+        raise SolverError(
+            f"the {kind}'s radius {radius:g} m is not large against the tool's ball of {BALL_RADIUS:g} m "
+            "that MuJoCo presses on it: use the rigid engine"
+        )
+
+
+def mujoco_model(
+    task: Task, robot: Robot, geoms: list[ContactGeom] | None = None, perturbation: Perturbation = Perturbation()
+) -> mujoco.MjModel:
+    """MuJoCo's model of the robot from its URDF, with the tool's ball in contact with ``geoms``.
+
+    ``geoms`` defaults to the task's surfaces unmoved (:func:`contact_geoms`). The
+    perturbation's payload and mass scale go into the model; its approach error is
+    in ``geoms``. Built as an MjSpec, not through a saved MJCF file, whose numbers
+    are rounded to a few digits.
+    """
+    mujoco = _mujoco()
+    geoms = contact_geoms(task) if geoms is None else geoms
+    spec = mujoco.MjSpec.from_string(stripped_urdf(urdf_file(task), locked_values(task, robot)))
+    spec.option.integrator = mujoco.mjtIntegrator.mjINT_RK4
+    spec.option.timestep = MAX_STEP
+    spec.option.gravity = [0.0, 0.0, -9.81]
+    tool = spec.body(task.frame)
+    if tool is None:
+        raise SolverError(
+            f"the contact frame '{task.frame}' is not a link of the URDF, so MuJoCo has no body for it: "
+            "set [robot] frame to a link (with tool_offset for the point)"
+        )
+    offset = robot.tool_offset
+    tool.add_geom(name="tool_ball", type=mujoco.mjtGeom.mjGEOM_SPHERE, size=[BALL_RADIUS, 0.0, 0.0], pos=offset,
+                  contype=0, conaffinity=0, mass=0.0)
+    tool.add_site(name="tool_point", pos=offset, size=[0.001, 0.0, 0.0])
+    if perturbation.payload > 0.0:  # a point mass (its inertia about itself a rounding's worth)
+        tool.add_body(name="payload", pos=offset, mass=perturbation.payload, inertia=[1e-12] * 3)
+    for k, geom in enumerate(geoms):
+        name = f"surface_{k}"
+        _add_surface(spec, name, geom)
+        condim = 3 if geom.friction > 0.0 else 1
+        spec.add_pair(geomname1="tool_ball", geomname2=name, condim=condim,
+                      friction=[geom.friction, geom.friction, *_SPIN_ROLL],
+                      solref=list(SOLREF), solimp=list(SOLIMP))
+    model = spec.compile()
+    if perturbation.mass_scale != 1.0:
+        scaled = np.array([model.body(b).name != "payload" for b in range(model.nbody)])
+        model.body_mass[scaled] *= perturbation.mass_scale
+        model.body_inertia[scaled] *= perturbation.mass_scale
+        mujoco.mj_setConst(model, mujoco.MjData(model))
+    return model
+
+
+def joint_addresses(model: mujoco.MjModel, names: list[str]) -> tuple[np.ndarray, np.ndarray]:
+    """MuJoCo's qpos and dof addresses of the joints ``names`` (the planner's order)."""
+    qpos = np.array([model.joint(name).qposadr[0] for name in names])
+    dof = np.array([model.joint(name).dofadr[0] for name in names])
+    return qpos, dof
+
+
+def inverse_dynamics_error(
+    model: mujoco.MjModel, names: list[str], q: np.ndarray, qd: np.ndarray, qdd: np.ndarray,
+    tau: np.ndarray, contact_force: np.ndarray, limit: np.ndarray,
+) -> float:
+    r"""max |T - (mj_inverse - J^T F)| / limit over the samples: MuJoCo's dynamics against the plan's.
+
+    ``contact_force`` (N, 3) is the surface's force on the tool, :math:`(n - \mu t) f_n`
+    (0 off contact); J is MuJoCo's Jacobian of the tool point's site; contacts off.
+    """
+    mujoco = _mujoco()
+    data = mujoco.MjData(model)
+    qpos, dof = joint_addresses(model, names)
+    saved = model.opt.disableflags
+    model.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_CONTACT)
+    site = model.site("tool_point").id
+    jacp = np.zeros((3, model.nv))
+    worst = 0.0
+    try:
+        for k in range(q.shape[0]):
+            data.qpos[qpos], data.qvel[dof], data.qacc[dof] = q[k], qd[k], qdd[k]
+            mujoco.mj_inverse(model, data)
+            mujoco.mj_jacSite(model, data, jacp, None, site)
+            mine = data.qfrc_inverse[dof] - jacp[:, dof].T @ contact_force[k]
+            worst = max(worst, float(np.max(np.abs(mine - tau[k]) / limit)))
+    finally:
+        model.opt.disableflags = saved
+    return worst
+
+
+def _plan_inverse_dynamics(model: mujoco.MjModel, names: list[str], plan: ContourPlan, inner: int = 3) -> float:
+    """:func:`inverse_dynamics_error` on the plan's dense samples (gridpoints as right-hand limits, ``inner`` inside)."""
+    n = plan.gridpoints.size - 1
+    fraction = np.append(np.tile(np.arange(inner + 1) / (inner + 1), n), 1.0)
+    interval = np.append(np.repeat(np.arange(n), inner + 1), n - 1)
+    x = plan.states(interval, fraction)
+    cartesian = plan.joint_path.cartesian
+    force = np.zeros((x["s"].size, 3))
+    for side, mask in (("right", fraction == 0.0), ("left", fraction > 0.0)):
+        _, _, mu = law_values(cartesian, plan.laws, x["s"][mask], side)
+        force[mask] = contact_directions(cartesian, x["s"][mask], side, mu) * x["normal_force"][mask, None]
+    return inverse_dynamics_error(model, names, x["q"], x["qd"], x["qdd"], x["tau"], force, plan.torque_limit[:, 1])
+
+
+@dataclass
+class MujocoSimulation:
+    """The motion in MuJoCo at t = 0 and at the end of every step, beside the plan's.
+
+    Attributes:
+        t, q, v: Time (s), joint positions and velocities.
+        tool, tool_planned: The tool point in MuJoCo and the planned P(s(t)) (m).
+        tool_velocity: The tool point's velocity (m/s).
+        force: MuJoCo's normal contact force (N), summed over the contacts.
+        distance: The smallest contact distance (m; negative is penetration, inf without contact).
+        normal: The first contact's unit normal, into the surface (0 without contact).
+        requested_force: The plan's normal force (N; 0 on free pieces).
+        in_contact: Whether the plan is on a contact piece.
+        q_planned: The plan's joint positions.
+        inverse_dynamics: max |T_plan - (mj_inverse - J^T (n - mu t) f)| / limit on the plan's dense samples.
+        settle: s after each touch-down before the force is compared.
+        engine: MuJoCo's settings; perturbation: the run's feedback and model error.
+    """
+
+    t: np.ndarray
+    q: np.ndarray
+    v: np.ndarray
+    tool: np.ndarray
+    tool_planned: np.ndarray
+    tool_velocity: np.ndarray
+    force: np.ndarray
+    distance: np.ndarray
+    normal: np.ndarray
+    requested_force: np.ndarray
+    in_contact: np.ndarray
+    q_planned: np.ndarray
+    inverse_dynamics: float
+    settle: float
+    engine: dict[str, Any]
+    perturbation: Perturbation
+
+    def windows(self) -> list[dict[str, Any]]:
+        """Each planned contact piece: its step indices, the touch-down (first force > 0 since the last piece)."""
+        flags = np.concatenate([[False], self.in_contact, [False]]).astype(int)
+        starts = np.flatnonzero(np.diff(flags) == 1)
+        ends = np.flatnonzero(np.diff(flags) == -1)  # one past the last
+        out, since = [], 0
+        for a, b in zip(starts, ends):
+            touching = since + np.flatnonzero(self.force[since:b] > 0.0)
+            touch = int(touching[0]) if touching.size else None
+            out.append({"first": int(a), "end": int(b), "touch": touch})
+            since = b
+        return out
+
+    def report(self) -> dict[str, Any]:
+        """The comparison with the plan as plain JSON-able values (lengths in m, forces in N).
+
+        The force is compared from ``settle`` after each touch-down to the planned exit:
+        relative to the plan's force where it is > 0 (``contact_force_error_measure``
+        "relative"), in N where the plan asks for none ("N"); the contact is lost where
+        the force is 0 in those windows (the tool left the surface) or never starts.
+        """
+        entries, compared, lost_at = [], [], []
+        for w in self.windows():
+            a, b, touch = w["first"], w["end"], w["touch"]
+            entry = {"t_planned": float(self.t[a - 1] if a > 0 else self.t[a]), "t_touch": None,
+                     "touchdown_speed": None, "force_overshoot": None, "settling_time": None}
+            entries.append(entry)
+            if touch is None:
+                lost_at.append(float(self.t[a]))
+                continue
+            t0 = float(self.t[touch])
+            entry["t_touch"] = t0
+            entry["touchdown_speed"] = abs(float(self.tool_velocity[touch] @ self.normal[touch]))
+            inside = np.arange(max(a, touch), b)
+            f, f_plan = self.force[inside], self.requested_force[inside]
+            pushing = f_plan > 0.0
+            early = self.t[inside] < t0 + self.settle
+            if (pushing & early).any():
+                entry["force_overshoot"] = float(np.max((f - f_plan)[pushing & early] / f_plan[pushing & early]))
+            off = np.flatnonzero(pushing & (np.abs(f - f_plan) > SETTLED * f_plan))
+            entry["settling_time"] = float(self.t[inside[off[-1]]] - t0) if off.size else 0.0
+            window = inside[~early]
+            compared.append(window)
+            gone = window[(self.force[window] <= 0.0) & (self.requested_force[window] > 0.0)]
+            if gone.size:
+                lost_at.append(float(self.t[gone[0]]))
+        window = np.concatenate(compared) if compared else np.zeros(0, dtype=int)
+        f, f_plan = self.force[window], self.requested_force[window]
+        pushing = f_plan > 0.0
+        if pushing.any():
+            error, measure = float(np.max(np.abs(f - f_plan)[pushing] / f_plan[pushing])), "relative"
+        else:
+            error, measure = (float(np.max(np.abs(f - f_plan))) if f.size else 0.0), "N"
+        touched = [i for w in self.windows() if (i := w["touch"]) is not None]
+        contact = np.concatenate([np.arange(w["touch"], w["end"]) for w in self.windows() if w["touch"] is not None]
+                                 or [np.zeros(0, dtype=int)])
+        speeds = [e["touchdown_speed"] for e in entries if e["touchdown_speed"] is not None]
+        return {
+            "max_path_deviation": float(np.linalg.norm(self.tool - self.tool_planned, axis=1).max()),
+            "max_joint_deviation": float(np.abs(self.q - self.q_planned).max()),
+            "contact_force_error": error,
+            "contact_force_error_measure": measure,
+            "min_normal_force": float(self.force[window].min()) if window.size else 0.0,
+            "max_normal_force": float(self.force[contact].max()) if contact.size else 0.0,
+            "contact_lost": bool(lost_at),
+            "contact_lost_at": min(lost_at) if lost_at else None,
+            "max_penetration": float(max(0.0, -self.distance.min())),
+            "touchdown_speed": max(speeds) if speeds else None,
+            "t_touch": float(self.t[touched[0]]) if touched else None,
+            "entries": entries,
+            "inverse_dynamics": self.inverse_dynamics,
+            "settle": self.settle,
+            "engine": dict(self.engine),
+            "perturbation": dataclasses.asdict(self.perturbation),
+        }
+
+
+def simulate_mujoco(
+    task: Task,
+    plan: ContourPlan,
+    perturbation: Perturbation = Perturbation(),
+    settle: float = SETTLE,
+    max_step: float = MAX_STEP,
+) -> MujocoSimulation:
+    """Simulate ``plan`` (made for ``task``) in MuJoCo with the perturbation's feedback and model error.
+
+    See the module docstring. The inverse dynamics reported are those of the
+    unperturbed model: whether MuJoCo and the planner agree on the robot.
+    """
+    mujoco = _mujoco()
+    if not (np.isfinite(max_step) and max_step > 0.0):
+        raise SolverError(f"max_step must be a positive time in s, got {max_step}")
+    if not (np.isfinite(settle) and settle >= 0.0):
+        raise SolverError(f"settle must be a time >= 0 in s, got {settle}")
+    robot = plan.joint_path.robot
+    names = [str(robot.model.names[j]) for j in range(1, robot.model.njoints)]
+    nominal = mujoco_model(task, robot)
+    inverse = _plan_inverse_dynamics(nominal, names, plan)
+    geoms = contact_geoms(task, perturbation)
+    moved = perturbation.model_error or perturbation.approach_error != 0.0
+    model = mujoco_model(task, robot, geoms, perturbation) if moved else nominal
+    data = mujoco.MjData(model)
+    qpos, dof = joint_addresses(model, names)
+    site = model.site("tool_point").id
+
+    # the steps: an integer number in each interval of the plan's time grid, none straddling a gridpoint
+    n = plan.gridpoints.size - 1
+    span = np.diff(plan.t_grid)
+    count = np.where(span > 0.0, np.ceil(span / max_step), 0).astype(int)
+    interval = np.repeat(np.arange(n), count)
+    m = np.concatenate([np.arange(c) for c in count])
+    per = count[interval].astype(float)
+    middle = plan.states(interval, (m + 0.5) / per)  # each step's feed-forward, inside its own interval
+    end = plan.states(interval, (m + 1.0) / per)  # the plan at each step's end (a left-hand limit)
+    start = plan.states(np.arange(n), np.zeros(n))  # at each interval's start (right-hand: q' may jump)
+    h = span[interval] / per
+    cartesian = plan.joint_path.cartesian
+    planned_tool = cartesian.evaluate(end["s"], 0, "left")
+
+    size = interval.size + 1
+    t = np.concatenate([[0.0], end["t"]])
+    q_out, v_out = np.empty((size, len(names))), np.empty((size, len(names)))
+    tool, velocity, normal = np.empty((size, 3)), np.empty((size, 3)), np.zeros((size, 3))
+    force, distance = np.zeros(size), np.full(size, np.inf)
+    jacp = np.zeros((3, model.nv))
+    frame = np.zeros(6)
+
+    def record(k: int) -> None:
+        q_out[k], v_out[k] = data.qpos[qpos], data.qvel[dof]
+        tool[k] = data.site_xpos[site]
+        mujoco.mj_jacSite(model, data, jacp, None, site)
+        velocity[k] = jacp @ data.qvel
+        for c in range(data.ncon):
+            mujoco.mj_contactForce(model, data, c, frame)
+            force[k] += frame[0]
+            distance[k] = min(distance[k], data.contact[c].dist)
+        if data.ncon:
+            normal[k] = data.contact[0].frame[:3]
+
+    data.qpos[qpos], data.qvel[dof] = start["q"][0], start["qd"][0]
+    mujoco.mj_forward(model, data)
+    record(0)
+    for k in range(interval.size):
+        if m[k] == 0:
+            q_ref, v_ref = start["q"][interval[k]], start["qd"][interval[k]]
+            model.opt.timestep = h[k]
+        else:
+            q_ref, v_ref = end["q"][k - 1], end["qd"][k - 1]
+        data.qfrc_applied[dof] = perturbation.torque(middle["tau"][k], data.qpos[qpos], data.qvel[dof], q_ref, v_ref)
+        mujoco.mj_step(model, data)
+        mujoco.mj_forward(model, data)  # the new state's own contacts and forces, with this step's torque
+        record(k + 1)
+
+    contact = np.concatenate([[bool(start["in_contact"][0])], end["in_contact"]])
+    requested = np.concatenate([[start["normal_force"][0]], end["normal_force"]]) * contact
+    engine = {
+        "name": "mujoco",
+        "version": mujoco.__version__,
+        "integrator": "RK4",
+        "max_step": float(max_step),
+        "step": float(h.max()),
+        "solref": list(SOLREF),
+        "solimp": list(SOLIMP),
+        "ball_radius": BALL_RADIUS,
+        "friction": [g.friction for g in geoms],
+        "condim": [3 if g.friction > 0.0 else 1 for g in geoms],
+    }
+    return MujocoSimulation(
+        t, q_out, v_out, tool, np.concatenate([cartesian.evaluate(start["s"][:1], 0, "right"), planned_tool]),
+        velocity, force, distance, normal, requested, contact,
+        np.concatenate([start["q"][:1], end["q"]]), inverse, float(settle), engine, perturbation,
+    )
