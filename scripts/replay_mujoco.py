@@ -4,7 +4,8 @@
 
 The task is planned (or its rows read from ``--rows``, a ``toppra-contact plan --out`` file) and
 the rows' torques, interpolated piecewise-linearly between consecutive rows, are applied to a
-MuJoCo model of the same robot (the settings of shared/notes/independent-checks.md):
+MuJoCo model of the same robot, the one of ``verify --engine mujoco``
+(:func:`toppra_contact.analysis.mujoco_engine.mujoco_model`):
 
 - the URDF with its ``<visual>``, ``<collision>`` and ``<dynamics>`` removed, compiled by MuJoCo
   with static bodies kept; joints the planner locked (the Panda's fingers) fixed where it
@@ -28,129 +29,15 @@ from __future__ import annotations
 import argparse
 import sys
 import tempfile
-import xml.etree.ElementTree as ET
 from dataclasses import dataclass
-from os.path import join
 from pathlib import Path
 
 import mujoco
 import numpy as np
-import pinocchio as pin
 
-from toppra_contact import Plane, Sphere, load_task, plan_contour
+from toppra_contact import load_task, plan_contour
+from toppra_contact.analysis.mujoco_engine import MAX_STEP, SETTLE, inverse_dynamics_error, joint_addresses, mujoco_model
 from toppra_contact.planning.export import write_samples
-
-BALL = 0.005  # m, the tool's sphere
-SOLREF = (0.001, 1.0)
-SOLIMP = (0.3, 0.3, 0.001, 0.5, 2.0)
-MAX_STEP = 1e-4  # s
-SETTLE = 0.010  # s after touch-down before the force is compared
-
-
-def urdf_file(task) -> Path:
-    """The task's URDF: its own, or the file example-robot-data's path helpers find."""
-    if task.urdf is not None:
-        return Path(task.urdf)
-    from example_robot_data import robots_loader
-    from example_robot_data.utils import getModelPath
-
-    loader = robots_loader.ROBOTS[task.example_robot_data]
-    urdf = join(loader.path, loader.urdf_subpath, loader.urdf_filename)
-    return Path(join(loader.model_path or getModelPath(urdf), urdf))
-
-
-def locked_values(task, robot) -> dict[str, float]:
-    """The positions of the joints the planner locked, from the full model's reference posture."""
-    if not robot.locked_joints:
-        return {}
-    from example_robot_data import robots_loader
-    from example_robot_data.utils import getModelPath, readParamsFromSrdf
-
-    full = pin.buildModelFromUrdf(str(urdf_file(task)))
-    reference = pin.neutral(full)
-    if task.example_robot_data is not None:
-        loader = robots_loader.ROBOTS[task.example_robot_data]
-        if loader.srdf_filename:
-            urdf = join(loader.path, loader.urdf_subpath, loader.urdf_filename)
-            srdf = join(loader.model_path or getModelPath(urdf), loader.path, loader.srdf_subpath, loader.srdf_filename)
-            reference = readParamsFromSrdf(full, srdf, False, loader.has_rotor_parameters, loader.ref_posture)
-    return {name: float(reference[full.idx_qs[full.getJointId(name)]]) for name in robot.locked_joints}
-
-
-def stripped_urdf(path: Path, locked: dict[str, float]) -> str:
-    """The URDF without visuals, collisions and joint dynamics, locked joints fixed at their value."""
-    root = ET.parse(path).getroot()
-    for link in root.iter("link"):
-        for tag in ("visual", "collision"):
-            for element in link.findall(tag):
-                link.remove(element)
-    for joint in root.iter("joint"):
-        for tag in ("dynamics", "mimic", "safety_controller", "calibration"):
-            for element in joint.findall(tag):
-                joint.remove(element)
-        name = joint.get("name")
-        if name in locked:
-            origin = joint.find("origin")
-            if origin is None:
-                origin = ET.SubElement(joint, "origin", xyz="0 0 0", rpy="0 0 0")
-            xyz = np.array([float(x) for x in origin.get("xyz", "0 0 0").split()])
-            rpy = np.array([float(x) for x in origin.get("rpy", "0 0 0").split()])
-            axis_tag = joint.find("axis")
-            axis = np.array([float(x) for x in (axis_tag.get("xyz") if axis_tag is not None else "1 0 0").split()])
-            rotation = pin.rpy.rpyToMatrix(*rpy)
-            if joint.get("type") == "prismatic":
-                xyz = xyz + rotation @ axis * locked[name]
-            else:  # revolute: turn the child frame by the locked angle
-                rotation = rotation @ pin.exp3(axis * locked[name])
-                rpy = pin.rpy.matrixToRpy(rotation)
-            origin.set("xyz", " ".join(repr(float(x)) for x in xyz))
-            origin.set("rpy", " ".join(repr(float(x)) for x in rpy))
-            joint.set("type", "fixed")
-            for tag in ("axis", "limit"):
-                for element in joint.findall(tag):
-                    joint.remove(element)
-    extension = ET.SubElement(root, "mujoco")
-    ET.SubElement(extension, "compiler", fusestatic="false", discardvisual="true", inertiafromgeom="false")
-    return ET.tostring(root, encoding="unicode")
-
-
-def _quaternion_z_to(normal: np.ndarray) -> np.ndarray:
-    """A unit quaternion (w, x, y, z) turning +z onto ``normal``."""
-    z = np.array([0.0, 0.0, 1.0])
-    n = normal / np.linalg.norm(normal)
-    axis = np.cross(z, n)
-    if np.linalg.norm(axis) < 1e-12:
-        return np.array([1.0, 0.0, 0.0, 0.0]) if n[2] > 0 else np.array([0.0, 1.0, 0.0, 0.0])
-    quaternion = pin.Quaternion(pin.exp3(axis / np.linalg.norm(axis) * np.arccos(np.clip(n @ z, -1.0, 1.0))))
-    return np.array([quaternion.w, quaternion.x, quaternion.y, quaternion.z])
-
-
-def mujoco_model(task, robot) -> mujoco.MjModel:
-    """MuJoCo's model of the robot from its URDF, with the tool's ball and the task's surface in contact.
-
-    Edited as an MjSpec, not through a saved MJCF file, whose numbers are rounded to a few digits.
-    """
-    spec = mujoco.MjSpec.from_string(stripped_urdf(urdf_file(task), locked_values(task, robot)))
-    spec.option.integrator = mujoco.mjtIntegrator.mjINT_RK4
-    spec.option.timestep = MAX_STEP
-    spec.option.gravity = [0.0, 0.0, -9.81]
-    offset = np.zeros(3) if task.tool_offset is None else np.asarray(task.tool_offset, dtype=float)
-    tool = spec.body(task.frame)
-    tool.add_geom(name="tool_ball", type=mujoco.mjtGeom.mjGEOM_SPHERE, size=[BALL, 0.0, 0.0], pos=offset,
-                  contype=0, conaffinity=0, mass=0.0)
-    tool.add_site(name="tool_point", pos=offset, size=[0.001, 0.0, 0.0])
-    surface = task.contacts[0].surface
-    if isinstance(surface, Plane):
-        n = surface.normal_vector
-        spec.worldbody.add_geom(name="surface", type=mujoco.mjtGeom.mjGEOM_PLANE, size=[2.0, 2.0, 0.01],
-                                pos=surface.point - BALL * n, quat=_quaternion_z_to(n), contype=0, conaffinity=0)
-    elif isinstance(surface, Sphere) and not surface.inside:
-        spec.worldbody.add_geom(name="surface", type=mujoco.mjtGeom.mjGEOM_SPHERE, size=[surface.radius - BALL, 0, 0],
-                                pos=surface.center, contype=0, conaffinity=0)
-    else:
-        raise SystemExit(f"replay_mujoco: a {type(surface).__name__} surface is not modelled here (plane, ball)")
-    spec.add_pair(geomname1="tool_ball", geomname2="surface", condim=1, solref=list(SOLREF), solimp=list(SOLIMP))
-    return spec.compile()
 
 
 @dataclass
@@ -160,32 +47,6 @@ class Replay:
     tool_velocity: np.ndarray  # m/s
     force: np.ndarray  # N, the contact's normal force
     q: np.ndarray
-
-
-def joint_addresses(model: mujoco.MjModel, names: list[str]) -> tuple[np.ndarray, np.ndarray]:
-    qpos = np.array([model.joint(name).qposadr[0] for name in names])
-    dof = np.array([model.joint(name).dofadr[0] for name in names])
-    return qpos, dof
-
-
-def inverse_dynamics_error(model, names, rows) -> float:
-    """max |tau_rows - (mj_inverse - J^T n f)| / limit over every tenth row: the two models agree."""
-    data = mujoco.MjData(model)
-    qpos, dof = joint_addresses(model, names)
-    model.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_CONTACT)
-    site = model.site("tool_point").id
-    worst = 0.0
-    limit = rows["limit"]
-    normal = rows["normal"]
-    for k in range(0, rows["t"].size, 10):
-        data.qpos[qpos], data.qvel[dof], data.qacc[dof] = rows["q"][k], rows["qd"][k], rows["qdd"][k]
-        mujoco.mj_inverse(model, data)
-        jacp = np.zeros((3, model.nv))
-        mujoco.mj_jacSite(model, data, jacp, None, site)
-        tau = data.qfrc_inverse[dof] - jacp[:, dof].T @ normal[k] * rows["normal_force"][k]
-        worst = max(worst, float(np.max(np.abs(tau - rows["tau"][k]) / limit)))
-    model.opt.disableflags &= ~int(mujoco.mjtDisableBit.mjDSBL_CONTACT)
-    return worst
 
 
 def replay(model, names, rows) -> Replay:
@@ -246,7 +107,14 @@ def replay_plan(task, plan, rows_file: Path | None = None) -> dict:
     )
     rows["limit"] = plan.torque_limit[:, 1]
     model = mujoco_model(task, robot)
-    report = {"rows": int(rows["t"].size), "inverse_dynamics": inverse_dynamics_error(model, names, rows)}
+    every = slice(None, None, 10)  # every tenth row
+    force = rows["normal"] * rows["normal_force"][:, None]
+    report = {
+        "rows": int(rows["t"].size),
+        "inverse_dynamics": inverse_dynamics_error(
+            model, names, *(rows[key][every] for key in ("q", "qd", "qdd", "tau")), force[every], rows["limit"]
+        ),
+    }
     result = replay(model, names, rows)
     planned = plan.at(result.t)
     p_plan = planned_tool(robot, planned["q"])

@@ -226,10 +226,8 @@ def _add_surface(spec: mujoco.MjSpec, name: str, geom: ContactGeom) -> None:
                 "the mesh surface is not convex: MuJoCo collides a mesh by its convex hull, so the tool would "
                 "press on the hull, not on the part; use the rigid engine, or split the part into convex meshes"
             )
-        # the inner parallel surface at BALL_RADIUS, vertex by vertex (exact on the facets of a smooth part
-        # up to BALL_RADIUS (1 - cos) of the angle between neighbouring facets)
-        vertices = mesh.vertices - BALL_RADIUS * mesh.vertex_normals + offset
-        spec.add_mesh(name=name + "_mesh", uservert=vertices.ravel().tolist(), userface=mesh.faces.ravel().tolist())
+        vertices = _eroded(mesh, BALL_RADIUS) + offset
+        spec.add_mesh(name=name + "_mesh", uservert=vertices.ravel().tolist(), userface=[])  # MuJoCo takes the hull
         spec.worldbody.add_geom(type=mujoco.mjtGeom.mjGEOM_MESH, meshname=name + "_mesh", **common)
     else:
         what = "a sphere with inside = true (a bowl)" if isinstance(surface, Sphere) else f"a {kind} surface"
@@ -237,6 +235,22 @@ def _add_surface(spec: mujoco.MjSpec, name: str, geom: ContactGeom) -> None:
             f"the MuJoCo engine does not model {what}: it has geoms for planes, spheres (outside), cylinders "
             "and convex meshes; give the surface as one of those, or use the rigid engine"
         )
+
+
+def _eroded(mesh, depth: float) -> np.ndarray:
+    """The vertices of a convex mesh's inner parallel body at ``depth``: every facet's plane moved in by it.
+
+    Exact for a convex polytope (moving the vertices along their normals is not: at an edge
+    between facets at 90 degrees it moves them 0.7 of the depth).
+    """
+    from scipy.spatial import HalfspaceIntersection
+
+    normals = mesh.face_normals
+    offsets = np.einsum("ij,ij->i", normals, mesh.vertices[mesh.faces[:, 0]]) - depth
+    inside = mesh.centroid
+    if not np.all(normals @ inside < offsets):
+        raise SolverError(f"the mesh part is thinner than the tool's ball ({2 * depth:g} m): use the rigid engine")
+    return HalfspaceIntersection(np.column_stack([normals, -offsets]), inside).intersections
 
 
 def _check_radius(radius: float, kind: str) -> None:
@@ -274,7 +288,8 @@ def mujoco_model(
                   contype=0, conaffinity=0, mass=0.0)
     tool.add_site(name="tool_point", pos=offset, size=[0.001, 0.0, 0.0])
     if perturbation.payload > 0.0:  # a point mass (its inertia about itself a rounding's worth)
-        tool.add_body(name="payload", pos=offset, mass=perturbation.payload, inertia=[1e-12] * 3)
+        tool.add_body(name="payload", pos=offset, ipos=[0.0, 0.0, 0.0], mass=perturbation.payload,
+                      inertia=[1e-12] * 3, explicitinertial=True)
     for k, geom in enumerate(geoms):
         name = f"surface_{k}"
         _add_surface(spec, name, geom)
@@ -282,7 +297,14 @@ def mujoco_model(
         spec.add_pair(geomname1="tool_ball", geomname2=name, condim=condim,
                       friction=[geom.friction, geom.friction, *_SPIN_ROLL],
                       solref=list(SOLREF), solimp=list(SOLIMP))
-    model = spec.compile()
+    try:
+        model = spec.compile()
+    except ValueError as exc:  # MuJoCo's compiler names the element; say what to do
+        why = " ".join(str(exc).split())
+        raise SolverError(
+            f"MuJoCo cannot compile the robot of {urdf_file(task).name}: {why}; MuJoCo needs a positive mass and "
+            "inertia on every moving link (Pinocchio does not): give them in the URDF, or use the rigid engine"
+        ) from None
     if perturbation.mass_scale != 1.0:
         scaled = np.array([model.body(b).name != "payload" for b in range(model.nbody)])
         model.body_mass[scaled] *= perturbation.mass_scale
