@@ -128,7 +128,7 @@ def test_approach_error_touchdown_speed(ur5_task, ur5_plan):
         report = simulate_mujoco(ur5_task, ur5_plan, Perturbation(kp=100.0, kd=5.0, approach_error=d)).report()
         assert report["t_touch"] < ur5_plan.t_entry  # the raised table is met early
         speeds.append(report["touchdown_speed"])
-        assert 0.5 < report["touchdown_speed"] / np.sqrt(2.0 * a * d) < 1.5
+        assert 0.8 < report["touchdown_speed"] / np.sqrt(2.0 * a * d) < 1.3  # a grows on the way down: 18 to 24 m/s²
     assert speeds[1] > 1.5 * speeds[0]
 
 

@@ -419,6 +419,8 @@ class MujocoSimulation:
         relative to the plan's force where it is > 0 (``contact_force_error_measure``
         "relative"), in N where the plan asks for none ("N"); the contact is lost where
         the force is 0 in those windows (the tool left the surface) or never starts.
+        The touch-down speed is the tool point's normal speed at the last state before
+        the first contact (MuJoCo's stiff contact brakes it within the step that touches).
         """
         entries, compared, lost_at = [], [], []
         for w in self.windows():
@@ -431,7 +433,8 @@ class MujocoSimulation:
                 continue
             t0 = float(self.t[touch])
             entry["t_touch"] = t0
-            entry["touchdown_speed"] = abs(float(self.tool_velocity[touch] @ self.normal[touch]))
+            # the arrival speed: the state before the first contact's (within that step the stiff contact brakes)
+            entry["touchdown_speed"] = abs(float(self.tool_velocity[max(touch - 1, 0)] @ self.normal[touch]))
             inside = np.arange(max(a, touch), b)
             f, f_plan = self.force[inside], self.requested_force[inside]
             pushing = f_plan > 0.0
