@@ -50,6 +50,7 @@ from ..geometry.surfaces import Cylinder, Plane, Sphere
 from ..planning.trajectory import ContourPlan
 from ..robot.dynamics import contact_directions
 from ..robot.model import Robot
+from .checks import FORCE_FLOOR, FORCE_FLOOR_FRACTION
 from .perturbation import Perturbation
 
 if TYPE_CHECKING:  # mujoco is an optional extra: imported where it is used
@@ -68,7 +69,7 @@ SOLIMP = (0.3, 0.3, 0.001, 0.5, 2.0)
 MAX_STEP = 1e-4
 #: s after each touch-down before the force is compared with the plan.
 SETTLE = 0.010
-#: Relative force band that counts as settled (for the settling time reported).
+#: |f - f_plan| within this fraction of the piece's largest request counts as settled (the settling time reported).
 SETTLED = 0.01
 #: Half-length (m) of a cylinder surface's geom: the task's cylinders are infinite.
 CYLINDER_HALF_LENGTH = 10.0
@@ -417,12 +418,19 @@ class MujocoSimulation:
 
         The force is compared from ``settle`` after each touch-down to the planned exit:
         relative to the plan's force where it is > 0 (``contact_force_error_measure``
-        "relative"), in N where the plan asks for none ("N"); the contact is lost where
+        "relative"; to 1e-3 of the largest request where the request is smaller, as
+        :func:`~.checks.check_plan` does), in N where the plan asks for none ("N"); the contact is lost where
         the force is 0 in those windows (the tool left the surface) or never starts.
+        ``contact_force_error_N`` is the same largest error in N. Per entry:
+        ``force_overshoot``, the largest f - f_plan in the first ``settle`` after
+        touch-down, and ``settling_time``, after which |f - f_plan| stays within 1 %,
+        both relative to the piece's largest request.
         The touch-down speed is the tool point's normal speed at the last state before
         the first contact (MuJoCo's stiff contact brakes it within the step that touches).
         """
         entries, compared, lost_at = [], [], []
+        # relative to the request, or to a floor where it nearly vanishes (a ramp's first steps), as the dense checks
+        floor = max(FORCE_FLOOR_FRACTION * float(self.requested_force.max(initial=0.0)), FORCE_FLOOR)
         for w in self.windows():
             a, b, touch = w["first"], w["end"], w["touch"]
             entry = {"t_planned": float(self.t[a - 1] if a > 0 else self.t[a]), "t_touch": None,
@@ -438,10 +446,11 @@ class MujocoSimulation:
             inside = np.arange(max(a, touch), b)
             f, f_plan = self.force[inside], self.requested_force[inside]
             pushing = f_plan > 0.0
+            largest = float(f_plan.max(initial=0.0))  # the piece's: a ramp's first steps ask for nearly nothing
             early = self.t[inside] < t0 + self.settle
             if (pushing & early).any():
-                entry["force_overshoot"] = float(np.max((f - f_plan)[pushing & early] / f_plan[pushing & early]))
-            off = np.flatnonzero(pushing & (np.abs(f - f_plan) > SETTLED * f_plan))
+                entry["force_overshoot"] = float(np.max((f - f_plan)[pushing & early]) / largest)
+            off = np.flatnonzero(pushing & (np.abs(f - f_plan) > SETTLED * largest))
             entry["settling_time"] = float(self.t[inside[off[-1]]] - t0) if off.size else 0.0
             window = inside[~early]
             compared.append(window)
@@ -452,7 +461,8 @@ class MujocoSimulation:
         f, f_plan = self.force[window], self.requested_force[window]
         pushing = f_plan > 0.0
         if pushing.any():
-            error, measure = float(np.max(np.abs(f - f_plan)[pushing] / f_plan[pushing])), "relative"
+            error = float(np.max(np.abs(f - f_plan)[pushing] / np.maximum(f_plan[pushing], floor)))
+            measure = "relative"
         else:
             error, measure = (float(np.max(np.abs(f - f_plan))) if f.size else 0.0), "N"
         touched = [i for w in self.windows() if (i := w["touch"]) is not None]
@@ -464,6 +474,7 @@ class MujocoSimulation:
             "max_joint_deviation": float(np.abs(self.q - self.q_planned).max()),
             "contact_force_error": error,
             "contact_force_error_measure": measure,
+            "contact_force_error_N": float(np.max(np.abs(f - f_plan), initial=0.0)),
             "min_normal_force": float(self.force[window].min()) if window.size else 0.0,
             "max_normal_force": float(self.force[contact].max()) if contact.size else 0.0,
             "contact_lost": bool(lost_at),
