@@ -188,3 +188,24 @@ def test_without_mujoco_the_error_says_what_to_install(ur5_task, ur5_plan, monke
     monkeypatch.setitem(sys.modules, "mujoco", None)
     with pytest.raises(SolverError, match=r'pip install -e "\.\[mujoco\]"'):
         simulate_mujoco(ur5_task, ur5_plan)
+
+
+def test_two_surfaces_in_one_plan():
+    """Two contact segments on two surfaces (a table, then a ball): a geom and a pair each, each entry
+    found where planned, the torques MuJoCo's, the first piece's force within 1 % after 10 ms."""
+    task = load_task(HELD_OUT.parent / "ur5_two_surfaces.toml")
+    plan = plan_contour(task, ARM_GRIDPOINTS)
+    sim = simulate_mujoco(task, plan, PD)
+    report = sim.report()
+    assert report["engine"]["condim"] == [1, 1]
+    assert report["inverse_dynamics"] <= 1e-9
+    entries = report["entries"]
+    assert len(entries) == 2
+    planned = [plan.time_at(t.s) for t in plan.transitions[::2]]
+    for entry, t in zip(entries, planned):
+        assert abs(entry["t_planned"] - t) <= 1e-9
+        assert abs(entry["t_touch"] - t) <= 5e-3  # s
+    first = sim.windows()[0]
+    window = np.arange(first["touch"], first["end"])
+    window = window[sim.t[window] >= entries[0]["t_touch"] + 0.010]
+    assert np.max(np.abs(sim.force[window] - 20.0)) <= 0.2  # N

@@ -401,14 +401,24 @@ class MujocoSimulation:
     perturbation: Perturbation
 
     def windows(self) -> list[dict[str, Any]]:
-        """Each planned contact piece: its step indices, the touch-down (first force > 0 since the last piece)."""
+        """Each planned contact piece: its step indices and its touch-down.
+
+        The touch-down is the first force > 0 once the tool is free (force 0) after the
+        previous piece: early for a surface met early, late for one met late, the first
+        of the bounces; the planned entry itself if the tool never left the surface
+        since the previous piece.
+        """
         flags = np.concatenate([[False], self.in_contact, [False]]).astype(int)
         starts = np.flatnonzero(np.diff(flags) == 1)
         ends = np.flatnonzero(np.diff(flags) == -1)  # one past the last
         out, since = [], 0
         for a, b in zip(starts, ends):
-            touching = since + np.flatnonzero(self.force[since:b] > 0.0)
-            touch = int(touching[0]) if touching.size else None
+            free = since + np.flatnonzero(self.force[since:a] <= 0.0)  # the previous contact's end, if it did
+            if free.size == 0:  # in contact all along since the last piece
+                touch = int(a)
+            else:
+                touching = free[0] + np.flatnonzero(self.force[free[0] : b] > 0.0)
+                touch = int(touching[0]) if touching.size else None
             out.append({"first": int(a), "end": int(b), "touch": touch})
             since = b
         return out
