@@ -155,7 +155,8 @@ def test_two_surfaces_get_a_pair_each(ur5_task, ur5_plan):
     robot = ur5_plan.joint_path.robot
     geoms = [ContactGeom(Plane(np.array([0.0, 0.0, 0.1]), np.array([0.0, 0.0, 1.0]))),
              ContactGeom(Sphere(np.array([0.5, 0.0, -0.3]), 0.2), friction=0.3)]
-    model = mujoco_model(ur5_task, robot, geoms)
+    assert list(mujoco_model(ur5_task, robot, geoms).pair_dim) == [1, 1]  # Coulomb's law beside the pairs
+    model = mujoco_model(ur5_task, robot, geoms, friction="mujoco")  # MuJoCo's own cone where μ > 0
     assert model.npair == 2
     assert list(model.pair_dim) == [1, 3]
     assert model.pair_friction[1, 0] == 0.3
@@ -209,3 +210,17 @@ def test_two_surfaces_in_one_plan():
     window = np.arange(first["touch"], first["end"])
     window = window[sim.t[window] >= entries[0]["t_touch"] + 0.010]
     assert np.max(np.abs(sim.force[window] - 20.0)) <= 0.2  # N
+
+
+def test_coulomb_friction_on_the_table(ur5_task):
+    """The UR5 wiping at μ = 0.2: Coulomb's law on MuJoCo's normal force at the tool point (the default)
+    follows the plan (its torques carry J^T μ t f); the same torques with friction left out run ahead."""
+    rough = dataclasses.replace(ur5_task, contacts=[dataclasses.replace(ur5_task.contacts[0], friction=0.2)])
+    plan = plan_contour(rough, ARM_GRIDPOINTS)
+    report = simulate_mujoco(rough, plan, PD).report()
+    assert report["engine"]["friction"] == [0.2] and report["engine"]["condim"] == [1]
+    assert report["inverse_dynamics"] <= 1e-9
+    assert failed_verification(report) == []
+    ignored = simulate_mujoco(ur5_task, plan, PD).report()  # the task's surface without μ: nothing rubs
+    assert ignored["max_path_deviation"] > 10.0 * report["max_path_deviation"]
+    assert failed_verification(ignored)

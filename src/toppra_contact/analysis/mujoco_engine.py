@@ -14,9 +14,15 @@ Model (:func:`mujoco_model`):
   as a geom moved by that radius (a plane lowered, a sphere or cylinder shrunk, a
   convex mesh's vertices moved in along their normals), so that the contact's
   distance is the tool point's distance to the task surface;
-- one explicit contact pair per surface, frictionless (condim 1) or with the
-  contact's Coulomb coefficient (condim 3), ``solref`` :data:`SOLREF` and
-  ``solimp`` :data:`SOLIMP`: the stiffest that kept the ball contact engaged;
+- one explicit contact pair per surface, ``solref`` :data:`SOLREF` and ``solimp``
+  :data:`SOLIMP`: the stiffest that kept the ball contact engaged; frictionless
+  (condim 1), the contact's Coulomb friction applied beside it as a force at the
+  tool point, :math:`-\mu f_n v_t / |v_t|` with :math:`f_n` MuJoCo's normal force
+  and :math:`v_t` the tool point's sliding velocity at each step's start (the
+  plan's direction at rest, as in :mod:`.simulate`), ``friction="coulomb"``; or
+  MuJoCo's own friction cone (condim 3), ``friction="mujoco"``, whose soft
+  friction pulls the normal force up at this stiffness and sliding speed (the
+  UR5's wipe at μ = 0.2 chatters, docs/verification.md);
 - the model error of a :class:`~.perturbation.Perturbation` in MuJoCo's own
   model: a payload as a point mass at the tool point, the mass scale on every
   body's mass and inertia, the approach error as each surface geom translated by
@@ -73,6 +79,10 @@ SETTLE = 0.010
 SETTLED = 0.01
 #: Half-length (m) of a cylinder surface's geom: the task's cylinders are infinite.
 CYLINDER_HALF_LENGTH = 10.0
+#: How friction acts: Coulomb's law at the tool point on MuJoCo's normal force, or MuJoCo's own cone (condim 3).
+FRICTION_MODELS = ("coulomb", "mujoco")
+#: m/s: below this sliding speed the tool is at rest and friction takes the plan's direction (as the rigid simulation).
+REST_SPEED = 1e-4
 #: Torsional and rolling friction of a condim-3 pair (unused: condim 3 is sliding friction only).
 _SPIN_ROLL = (0.005, 0.0001, 0.0001)
 
@@ -254,6 +264,11 @@ def _eroded(mesh, depth: float) -> np.ndarray:
     return HalfspaceIntersection(np.column_stack([normals, -offsets]), inside).intersections
 
 
+def _check_friction(friction: str) -> None:
+    if friction not in FRICTION_MODELS:
+        raise SolverError(f"friction must be one of {', '.join(FRICTION_MODELS)}, got {friction!r}")
+
+
 def _check_radius(radius: float, kind: str) -> None:
     if radius <= 2.0 * BALL_RADIUS:
         raise SolverError(
@@ -263,16 +278,19 @@ def _check_radius(radius: float, kind: str) -> None:
 
 
 def mujoco_model(
-    task: Task, robot: Robot, geoms: list[ContactGeom] | None = None, perturbation: Perturbation = Perturbation()
+    task: Task, robot: Robot, geoms: list[ContactGeom] | None = None, perturbation: Perturbation = Perturbation(),
+    friction: str = "coulomb",
 ) -> mujoco.MjModel:
     """MuJoCo's model of the robot from its URDF, with the tool's ball in contact with ``geoms``.
 
     ``geoms`` defaults to the task's surfaces unmoved (:func:`contact_geoms`). The
     perturbation's payload and mass scale go into the model; its approach error is
-    in ``geoms``. Built as an MjSpec, not through a saved MJCF file, whose numbers
+    in ``geoms``. The pairs are frictionless but with ``friction="mujoco"``
+    (condim 3 where μ > 0). Built as an MjSpec, not through a saved MJCF file, whose numbers
     are rounded to a few digits.
     """
     mujoco = _mujoco()
+    _check_friction(friction)
     geoms = contact_geoms(task) if geoms is None else geoms
     spec = mujoco.MjSpec.from_string(stripped_urdf(urdf_file(task), locked_values(task, robot)))
     spec.option.integrator = mujoco.mjtIntegrator.mjINT_RK4
@@ -294,7 +312,7 @@ def mujoco_model(
     for k, geom in enumerate(geoms):
         name = f"surface_{k}"
         _add_surface(spec, name, geom)
-        condim = 3 if geom.friction > 0.0 else 1
+        condim = 3 if geom.friction > 0.0 and friction == "mujoco" else 1
         spec.add_pair(geomname1="tool_ball", geomname2=name, condim=condim,
                       friction=[geom.friction, geom.friction, *_SPIN_ROLL],
                       solref=list(SOLREF), solimp=list(SOLIMP))
@@ -506,27 +524,33 @@ def simulate_mujoco(
     perturbation: Perturbation = Perturbation(),
     settle: float = SETTLE,
     max_step: float = MAX_STEP,
+    friction: str = "coulomb",
 ) -> MujocoSimulation:
     """Simulate ``plan`` (made for ``task``) in MuJoCo with the perturbation's feedback and model error.
 
     See the module docstring. The inverse dynamics reported are those of the
     unperturbed model: whether MuJoCo and the planner agree on the robot.
+    ``friction``: :data:`FRICTION_MODELS` (the module docstring).
     """
     mujoco = _mujoco()
+    _check_friction(friction)
     if not (np.isfinite(max_step) and max_step > 0.0):
         raise SolverError(f"max_step must be a positive time in s, got {max_step}")
     if not (np.isfinite(settle) and settle >= 0.0):
         raise SolverError(f"settle must be a time >= 0 in s, got {settle}")
     robot = plan.joint_path.robot
     names = [str(robot.model.names[j]) for j in range(1, robot.model.njoints)]
-    nominal = mujoco_model(task, robot)
+    nominal = mujoco_model(task, robot, friction=friction)
     inverse = _plan_inverse_dynamics(nominal, names, plan)
     geoms = contact_geoms(task, perturbation)
     moved = perturbation.model_error or perturbation.approach_error != 0.0
-    model = mujoco_model(task, robot, geoms, perturbation) if moved else nominal
+    model = mujoco_model(task, robot, geoms, perturbation, friction) if moved else nominal
     data = mujoco.MjData(model)
     qpos, dof = joint_addresses(model, names)
     site = model.site("tool_point").id
+    coulomb = friction == "coulomb"
+    mu = {model.geom(f"surface_{k}").id: g.friction for k, g in enumerate(geoms)}
+    ball = model.geom("tool_ball").id
 
     # the steps: an integer number in each interval of the plan's time grid, none straddling a gridpoint
     n = plan.gridpoints.size - 1
@@ -541,6 +565,9 @@ def simulate_mujoco(
     h = span[interval] / per
     cartesian = plan.joint_path.cartesian
     planned_tool = cartesian.evaluate(end["s"], 0, "left")
+    # the plan's direction of sliding at each state, for friction at rest
+    heading = np.concatenate([cartesian.evaluate(start["s"][:1], 1, "right"), cartesian.evaluate(end["s"], 1, "left")])
+    heading /= np.maximum(np.linalg.norm(heading, axis=1, keepdims=True), 1e-300)
 
     size = interval.size + 1
     t = np.concatenate([[0.0], end["t"]])
@@ -549,18 +576,33 @@ def simulate_mujoco(
     force, distance = np.zeros(size), np.full(size, np.inf)
     jacp = np.zeros((3, model.nv))
     frame = np.zeros(6)
+    rubbing = np.zeros(3)  # N, the Coulomb force on the tool point at the last state recorded
 
     def record(k: int) -> None:
         q_out[k], v_out[k] = data.qpos[qpos], data.qvel[dof]
         tool[k] = data.site_xpos[site]
         mujoco.mj_jacSite(model, data, jacp, None, site)
         velocity[k] = jacp @ data.qvel
+        rubbing[:] = 0.0
         for c in range(data.ncon):
             mujoco.mj_contactForce(model, data, c, frame)
             force[k] += frame[0]
             distance[k] = min(distance[k], data.contact[c].dist)
-        if data.ncon:
-            normal[k] = data.contact[0].frame[:3]
+            contact = data.contact[c]
+            # MuJoCo orders a contact's geoms by type (a plane first), its normal pointing from geom1 to geom2
+            into = 1.0 if contact.geom1 == ball else -1.0
+            n_c = into * contact.frame[:3]  # into the surface
+            if c == 0:
+                normal[k] = n_c
+            mu_c = mu.get(int(contact.geom2 if contact.geom1 == ball else contact.geom1), 0.0)
+            if coulomb and mu_c > 0.0 and frame[0] > 0.0:
+                slide = velocity[k] - (velocity[k] @ n_c) * n_c
+                speed = np.linalg.norm(slide)
+                if speed <= REST_SPEED:  # at rest: the direction the plan slides in
+                    slide = heading[k] - (heading[k] @ n_c) * n_c
+                    speed = np.linalg.norm(slide)
+                if speed > 0.0:
+                    rubbing[:] -= mu_c * frame[0] * slide / speed
 
     data.qpos[qpos], data.qvel[dof] = start["q"][0], start["qd"][0]
     mujoco.mj_forward(model, data)
@@ -572,6 +614,8 @@ def simulate_mujoco(
         else:
             q_ref, v_ref = end["q"][k - 1], end["qd"][k - 1]
         data.qfrc_applied[dof] = perturbation.torque(middle["tau"][k], data.qpos[qpos], data.qvel[dof], q_ref, v_ref)
+        if rubbing.any():  # Coulomb friction, held over the step (jacp is the state's, from record)
+            data.qfrc_applied[dof] += jacp[:, dof].T @ rubbing
         mujoco.mj_step(model, data)
         mujoco.mj_forward(model, data)  # the new state's own contacts and forces, with this step's torque
         record(k + 1)
@@ -588,7 +632,8 @@ def simulate_mujoco(
         "solimp": list(SOLIMP),
         "ball_radius": BALL_RADIUS,
         "friction": [g.friction for g in geoms],
-        "condim": [3 if g.friction > 0.0 else 1 for g in geoms],
+        "friction_model": friction,
+        "condim": [3 if g.friction > 0.0 and not coulomb else 1 for g in geoms],
     }
     return MujocoSimulation(
         t, q_out, v_out, tool, np.concatenate([cartesian.evaluate(start["s"][:1], 0, "right"), planned_tool]),
