@@ -10,6 +10,7 @@ Pinocchio's dynamics of the perturbed robot.
 from __future__ import annotations
 
 import dataclasses
+import json
 import sys
 from pathlib import Path
 
@@ -76,6 +77,7 @@ def test_pd_run_follows_the_plan_and_passes(arm, request):
     assert report["contact_force_error"] <= 0.01
     assert not report["contact_lost"]
     assert failed_verification(report) == []
+    assert json.loads(json.dumps(report)) == report  # plain values, for verify --json
 
 
 def test_inverse_dynamics_can_fail(ur5_task, ur5_plan):
