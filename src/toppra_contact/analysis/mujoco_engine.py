@@ -448,7 +448,8 @@ class MujocoSimulation:
         relative to the plan's force where it is > 0 (``contact_force_error_measure``
         "relative"; to 1e-3 of the largest request where the request is smaller, as
         :func:`~.checks.check_plan` does), in N where the plan asks for none ("N"); the contact is lost where
-        the force is 0 in those windows (the tool left the surface) or never starts.
+        the force is 0 in those windows (the tool left the surface); ``contact_missed_at``
+        is the planned entry of the first piece the tool never touches down on.
         ``contact_force_error_N`` is the same largest error in N. Per entry:
         ``force_overshoot``, the largest f - f_plan in the first ``settle`` after
         touch-down, and ``settling_time``, after which |f - f_plan| stays within 1 %,
@@ -456,7 +457,7 @@ class MujocoSimulation:
         The touch-down speed is the tool point's normal speed at the last state before
         the first contact (MuJoCo's stiff contact brakes it within the step that touches).
         """
-        entries, compared, lost_at = [], [], []
+        entries, compared, lost_at, missed = [], [], [], []
         # relative to the request, or to a floor where it nearly vanishes (a ramp's first steps), as the dense checks
         floor = max(FORCE_FLOOR_FRACTION * float(self.requested_force.max(initial=0.0)), FORCE_FLOOR)
         for w in self.windows():
@@ -465,7 +466,7 @@ class MujocoSimulation:
                      "touchdown_speed": None, "force_overshoot": None, "settling_time": None}
             entries.append(entry)
             if touch is None:
-                lost_at.append(float(self.t[a]))
+                missed.append(entry["t_planned"])
                 continue
             t0 = float(self.t[touch])
             entry["t_touch"] = t0
@@ -508,7 +509,8 @@ class MujocoSimulation:
             "contact_lost": bool(lost_at),
             "contact_lost_at": min(lost_at) if lost_at else None,
             "max_penetration": float(max(0.0, -self.distance.min())),
-            "touchdown_speed": max(speeds) if speeds else None,
+            "touchdown_speed": max(speeds, default=0.0),
+            "contact_missed_at": missed[0] if missed else None,
             "t_touch": float(self.t[touched[0]]) if touched else None,
             "entries": entries,
             "inverse_dynamics": self.inverse_dynamics,
