@@ -68,7 +68,7 @@ def arm_figure(name: str, task_file: Path, out: Path, gridpoints: int | None) ->
     for (label, sim), colour in zip(runs.items(), ("tab:red", "tab:blue")):
         report = sim.report()
         key = "ff" if sim.perturbation.kp == 0.0 else "pd"
-        entry = report["entries"][0]
+        entry = report["touchdowns"][0]
         figures[key] = {k: report[k] for k in ("max_path_deviation", "contact_force_error", "max_normal_force",
                                                  "touchdown_speed", "max_penetration", "inverse_dynamics")}
         figures[key].update(overshoot=entry["force_overshoot"], settling=entry["settling_time"], t_touch=report["t_touch"])

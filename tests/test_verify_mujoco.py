@@ -202,7 +202,7 @@ def test_two_surfaces_in_one_plan():
     report = sim.report()
     assert report["engine"]["condim"] == [1, 1]
     assert report["inverse_dynamics"] <= 1e-9
-    entries = report["entries"]
+    entries = report["touchdowns"]
     assert len(entries) == 2
     planned = [plan.time_at(t.s) for t in plan.transitions[::2]]
     for entry, t in zip(entries, planned):

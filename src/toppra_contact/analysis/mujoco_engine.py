@@ -450,7 +450,7 @@ class MujocoSimulation:
         :func:`~.checks.check_plan` does), in N where the plan asks for none ("N"); the contact is lost where
         the force is 0 in those windows (the tool left the surface); ``contact_missed_at``
         is the planned entry of the first piece the tool never touches down on.
-        ``contact_force_error_N`` is the same largest error in N. Per entry:
+        ``contact_force_error_N`` is the same largest error in N. Per contact piece (``touchdowns``):
         ``force_overshoot``, the largest f - f_plan in the first ``settle`` after
         touch-down, and ``settling_time``, after which |f - f_plan| stays within 1 %,
         both relative to the piece's largest request.
@@ -512,7 +512,7 @@ class MujocoSimulation:
             "touchdown_speed": max(speeds, default=0.0),
             "contact_missed_at": missed[0] if missed else None,
             "t_touch": float(self.t[touched[0]]) if touched else None,
-            "entries": entries,
+            "touchdowns": entries,
             "inverse_dynamics": self.inverse_dynamics,
             "settle": self.settle,
             "engine": dict(self.engine),
@@ -624,7 +624,13 @@ def simulate_mujoco(
 
     contact = np.concatenate([[bool(start["in_contact"][0])], end["in_contact"]])
     requested = np.concatenate([[start["normal_force"][0]], end["normal_force"]]) * contact
+    rubs = ("Coulomb friction" if coulomb else "MuJoCo's friction cone") if any(g.friction > 0 for g in geoms) else "frictionless"
     engine = {
+        "description": (
+            f"MuJoCo {mujoco.__version__}, a {BALL_RADIUS * 1e3:g} mm ball on a compliant contact (solref "
+            f"{SOLREF[0]:g} s, {SOLREF[1]:g}; solimp {SOLIMP[0]:g}, {SOLIMP[1]:g}, {SOLIMP[2]:g} m), "
+            f"{rubs}, RK4 steps of at most {max_step:.3g} s on the plan's grid"
+        ),
         "name": "mujoco",
         "version": mujoco.__version__,
         "integrator": "RK4",
