@@ -56,7 +56,7 @@ from ..geometry.surfaces import Cylinder, Plane, Sphere
 from ..planning.trajectory import ContourPlan
 from ..robot.dynamics import contact_directions
 from ..robot.model import Robot
-from .checks import FORCE_FLOOR, FORCE_FLOOR_FRACTION
+from .simulate import FORCE_ERROR_FLOOR
 from .perturbation import Perturbation
 
 if TYPE_CHECKING:  # mujoco is an optional extra: imported where it is used
@@ -446,8 +446,8 @@ class MujocoSimulation:
 
         The force is compared from ``settle`` after each touch-down to the planned exit:
         relative to the plan's force where it is > 0 (``contact_force_error_measure``
-        "relative"; to 1e-3 of the largest request where the request is smaller, as
-        :func:`~.checks.check_plan` does), in N where the plan asks for none ("N"); the contact is lost where
+        "relative"; to a tenth of the largest request where the request is smaller, as
+        the rigid report), in N where the plan asks for none ("N"); the contact is lost where
         the force is 0 in those windows (the tool left the surface); ``contact_missed_at``
         is the planned entry of the first piece the tool never touches down on.
         ``contact_force_error_N`` is the same largest error in N. Per contact piece (``touchdowns``):
@@ -458,8 +458,8 @@ class MujocoSimulation:
         the first contact (MuJoCo's stiff contact brakes it within the step that touches).
         """
         entries, compared, lost_at, missed = [], [], [], []
-        # relative to the request, or to a floor where it nearly vanishes (a ramp's first steps), as the dense checks
-        floor = max(FORCE_FLOOR_FRACTION * float(self.requested_force.max(initial=0.0)), FORCE_FLOOR)
+        # relative to the request, or to a tenth of the largest where it is smaller (a ramp's ends), as the rigid report
+        floor = FORCE_ERROR_FLOOR * float(self.requested_force.max(initial=0.0))
         for w in self.windows():
             a, b, touch = w["first"], w["end"], w["touch"]
             entry = {"t_planned": float(self.t[a - 1] if a > 0 else self.t[a]), "t_touch": None,
