@@ -226,3 +226,24 @@ def test_coulomb_friction_on_the_table(ur5_task):
     ignored = simulate_mujoco(ur5_task, plan, PD).report()  # the task's surface without μ: nothing rubs
     assert ignored["max_path_deviation"] > 10.0 * report["max_path_deviation"]
     assert failed_verification(ignored)
+
+
+def test_engine_errors_through_the_command_line(monkeypatch, capsys):
+    """verify --engine mujoco: a robot MuJoCo cannot compile and a missing mujoco are one line each, status 2."""
+    from toppra_contact.cli import main
+
+    from .conftest import SIGMA
+
+    case2 = str(SIGMA / "case2.toml")
+    for setup in ("sigma", "no mujoco"):
+        if setup == "no mujoco":
+            monkeypatch.setitem(sys.modules, "mujoco", None)
+        status = main(["verify", case2, "--gridpoints", "200", "--engine", "mujoco", "--json"])
+        out = capsys.readouterr()
+        lines = out.err.strip().splitlines()
+        assert status == 2 and len(lines) == 1 and lines[0].startswith(f"toppra-contact: error: {case2}: ")
+        assert json.loads(out.out)["type"] == "SolverError"
+        if setup == "no mujoco":
+            assert 'pip install -e ".[mujoco]"' in lines[0]
+        else:
+            assert "rigid engine" in lines[0]  # what to do instead
