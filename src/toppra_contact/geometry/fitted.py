@@ -163,6 +163,7 @@ class FittedSegment(Segment):
         points: The points it passes through, shape (N, 3).
         knots: Their arc-length parameters s (absolute), shape (N,).
         surface: The surface it lies on, or None (the spline through the points itself).
+        radius: A fillet's radius r (m), None on a stroke.
     """
 
     def __init__(
@@ -175,6 +176,7 @@ class FittedSegment(Segment):
     ) -> None:
         self.points = np.asarray(points, dtype=float)
         self.surface = surface
+        self.radius = None if curve is None else curve.r  # a fillet's radius, None on a stroke
         sigma = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(self.points, axis=0), axis=1))])
         if curve is not None:  # a fillet: its own smooth curve between the two end points
             sigma = np.linspace(0.0, curve.length, FILLET_INTERVALS + 1)

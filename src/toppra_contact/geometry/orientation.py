@@ -104,6 +104,14 @@ RIGID_TOLERANCE = 1e-9
 CORNER_TOLERANCE = 1e-9
 #: Samples per contact piece at which the uniform turn of its frame is checked.
 RIGID_SAMPLES = 5
+#: Where two contact pieces meet tangent to each other (a fillet's end) and the orientation's rate jumps,
+#: it is smoothed over a window of length l = min(FILLET_WINDOW r, the two pieces' lengths), r the fillet's
+#: radius: its largest departure from the exact orientation is l |dw| / 12 rad, |dw| the rate's jump.
+FILLET_WINDOW = 0.5
+#: Pieces meet tangent to each other where their unit tangents differ by at most this.
+TANGENT_TOLERANCE = 1e-9
+#: A jump of the orientation's rate (rad/m) at most this times max(1, |w|) is rounding: no window there.
+RATE_JUMP_TOLERANCE = 1e-12
 
 #: Value and first two s-derivatives of a vector along a curve, each (N, 3).
 Jet = tuple[np.ndarray, np.ndarray, np.ndarray]
@@ -291,6 +299,64 @@ class NormalTurnPiece:
         return E @ self.R_a, _vee(E1 @ Et), _vee(E2 @ Et + E1 @ np.swapaxes(E1, 1, 2))
 
 
+@dataclass(frozen=True)
+class FilletEnd:
+    r"""The window about a fillet's end s where the orientation is smoothed (:class:`SmoothedPiece`).
+
+    Attributes:
+        s: The fillet's end, where the exact orientation's rate jumps (m).
+        length: The window's length l, centred on s (m).
+        jump: The exact rate's jump there, :math:`\Delta w = w(s^+) - w(s^-)` (world axes, rad/m).
+        departure: The largest angle (rad) between the smoothed and the exact orientation,
+            :math:`l |\Delta w| / 12`, reached at s.
+    """
+
+    s: float
+    length: float
+    jump: np.ndarray
+    departure: float
+
+
+class SmoothedPiece:
+    r"""A piece's orientation made C^1 through the fillet ends it touches: :math:`\tilde R = R \exp([\chi(s)]_\times)`.
+
+    About a fillet end :math:`s_e` where the exact rate jumps by :math:`\Delta w`, over
+    :math:`|s - s_e| \le h = l/2`, :math:`\chi = c\, x^3` with :math:`x = 1 - |s - s_e|/h` and
+    :math:`c = h R(s_e)^T \Delta w / 6` (body axes; zero elsewhere). χ stays parallel to c,
+    so :math:`\tilde w = w + R \chi'` and :math:`\tilde w' = w' + w \times R\chi' + R \chi''`
+    exactly. At :math:`s_e` the correction's rate :math:`R\chi' = \mp \Delta w / 2` on either
+    side cancels the jump (:math:`\tilde R'` continuous); at the window's ends χ, χ' and χ''
+    vanish (:math:`\tilde R''` continuous: no new breakpoint). :math:`\tilde R R^T` turns by
+    :math:`|\chi| \le |c| = l |\Delta w| / 12`.
+
+    Attributes:
+        piece: The exact orientation piece.
+        windows: (s_a, s_b, c, rising): χ = c x^3 on [s_a, s_b], x rising from 0 at s_a to 1 at
+            s_b (a window ending at the piece's end) or falling from 1 at s_a (at its start).
+    """
+
+    def __init__(self, piece: Piece, windows: Sequence[tuple[float, float, np.ndarray, bool]]) -> None:
+        self.piece, self.windows = piece, list(windows)
+
+    def evaluate(self, s: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        s = np.asarray(s, dtype=float).reshape(-1)
+        R, w, dw = self.piece.evaluate(s)
+        for s_a, s_b, c, rising in self.windows:
+            mask = (s >= s_a) & (s <= s_b)
+            if not mask.any():
+                continue
+            h = s_b - s_a
+            x = ((s[mask] - s_a) if rising else (s_b - s[mask])) / h
+            f, f1, f2 = x**3, (3.0 if rising else -3.0) * x**2 / h, 6.0 * x / h**2
+            E = Rotation.from_rotvec(f[:, None] * c).as_matrix()
+            v = np.einsum("nij,j->ni", R[mask], c)  # R c, world axes
+            R_rate = f1[:, None] * v  # R chi'
+            dw[mask] = dw[mask] + np.cross(w[mask], R_rate) + f2[:, None] * v
+            w[mask] = w[mask] + R_rate
+            R[mask] = R[mask] @ E
+        return R, w, dw
+
+
 class OrientationPath:
     """Tool orientation R(s) over the pieces of a :class:`ContourPath`.
 
@@ -299,10 +365,17 @@ class OrientationPath:
 
     Attributes:
         tilt: (lead, side) in radians with a tilted ``"normal"`` orientation, else None.
+        fillet_ends: The windows where the orientation departs from the exact one to be C^1
+            through a fillet's end (:class:`FilletEnd`), in order of s.
     """
 
     def __init__(
-        self, cartesian: ContourPath, pieces: Sequence[Piece], mode: str, tilt: tuple[float, float] | None = None
+        self,
+        cartesian: ContourPath,
+        pieces: Sequence[Piece],
+        mode: str,
+        tilt: tuple[float, float] | None = None,
+        fillet_ends: Sequence[FilletEnd] = (),
     ) -> None:
         if len(pieces) != len(cartesian.segments):
             raise ValueError("one rotation piece per path piece")
@@ -310,6 +383,7 @@ class OrientationPath:
         self.pieces = list(pieces)
         self.mode = mode
         self.tilt = tilt
+        self.fillet_ends = list(fillet_ends)
 
     def evaluate(self, s: np.ndarray, side: Sides = "right") -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """R (N, 3, 3), w (N, 3) with R' = [w]x R, and w' (N, 3) at s."""
@@ -450,4 +524,43 @@ def orientation_path(
                     f"would have to turn in place by {np.degrees(jump):.3g} degrees while pressing: round the "
                     "corner (a tangent-continuous curve) or remove the tilt"
                 )
-    return OrientationPath(cartesian, pieces, mode, angles)
+    pieces, ends = _smooth_fillet_ends(segments, surfaces, pieces)
+    return OrientationPath(cartesian, pieces, mode, angles, ends)
+
+
+def _smooth_fillet_ends(
+    segments: Sequence[Segment], surfaces: Sequence[Surface | None], pieces: Sequence[Piece]
+) -> tuple[list[Piece], list[FilletEnd]]:
+    """The pieces made C^1 where two contact pieces meet tangent (a fillet's end) and the rate jumps.
+
+    There the path is C^1 and the orientation C^0, but its rate jumps with the curvature (the
+    feed frame's geodesic curvature; on a mesh also the normals' turn), so Q' would jump and the
+    plan would stop (Theorem 3.1). Each such end gets a window of length
+    l = min(FILLET_WINDOW r, the two pieces' lengths) (:class:`SmoothedPiece`), so that windows
+    never overlap nor reach a piece's other end.
+    """
+    windows: list[list[tuple[float, float, np.ndarray, bool]]] = [[] for _ in pieces]
+    ends = []
+    for k in range(1, len(segments)):
+        before, after = segments[k - 1], segments[k]
+        if surfaces[k - 1] is None or surfaces[k] is None:
+            continue
+        s_e = np.array([after.s_start])
+        if np.linalg.norm(before(s_e, 1)[0] - after(s_e, 1)[0]) > TANGENT_TOLERANCE:
+            continue  # a stop corner: the tool is at rest there anyway
+        (R_l,), (w_l,), _ = pieces[k - 1].evaluate(s_e)
+        (R_r,), (w_r,), _ = pieces[k].evaluate(s_e)
+        jump = w_r - w_l
+        if np.linalg.norm(pin.log3(R_l.T @ R_r)) > CORNER_TOLERANCE:
+            continue
+        if np.linalg.norm(jump) <= RATE_JUMP_TOLERANCE * max(1.0, float(np.linalg.norm(w_l))):
+            continue
+        radius = [r for r in (getattr(before, "radius", None), getattr(after, "radius", None)) if r is not None]
+        length = min([FILLET_WINDOW * r for r in radius] + [before.length, after.length])
+        h = 0.5 * length
+        c = h / 6.0 * (R_l.T @ jump)
+        windows[k - 1].append((s_e[0] - h, s_e[0], c, True))
+        windows[k].append((s_e[0], s_e[0] + h, c, False))
+        ends.append(FilletEnd(float(s_e[0]), float(length), jump, float(length * np.linalg.norm(jump) / 12.0)))
+    smoothed = [SmoothedPiece(piece, w) if w else piece for piece, w in zip(pieces, windows)]
+    return smoothed, ends
