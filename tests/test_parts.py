@@ -235,9 +235,19 @@ def raster_task(**path):
     return parse_task(data, ROOT / "robots" / "ur5" / "raster.toml"), np.array([c + [0.1] for c in corners[1:-1]])
 
 
-@pytest.fixture(scope="module", params=["stop", "round"])
+#: The raster's fillet radius (m) with corner_radius, and the tilted variant's lead (degrees).
+RASTER_RADIUS, RASTER_LEAD = 0.02, 5.0
+RASTER_PATHS = {
+    "stop": {},
+    "round": {"corner_radius": RASTER_RADIUS},
+    # the pad's roll follows the feed round each fillet: smoothed at the fillet ends, no stop (orientation.py)
+    "tilted": {"corner_radius": RASTER_RADIUS, "orientation": "normal", "tilt": [RASTER_LEAD, 0.0]},
+}
+
+
+@pytest.fixture(scope="module", params=list(RASTER_PATHS))
 def raster(request):
-    task, corners = raster_task(**({"corner_radius": 0.02} if request.param == "round" else {}))
+    task, corners = raster_task(**RASTER_PATHS[request.param])
     plan = plan_contour(task)
     return request.param, task, corners, plan, plan.sample()
 
@@ -282,7 +292,63 @@ def test_raster_stops_at_corners_or_rounds_them(raster):
             assert np.abs(cartesian.evaluate([b], 1, "left") - cartesian.evaluate([c], 1, "right")).max() < 1e-9
         fillet = cartesian.segments[2]
         s = np.linspace(fillet.s_start, fillet.s_end, 101)
-        assert np.abs(np.linalg.norm(fillet(s, 2), axis=1) - 1.0 / 0.02).max() < 1e-6  # radius 0.02 m
+        assert np.abs(np.linalg.norm(fillet(s, 2), axis=1) - 1.0 / RASTER_RADIUS).max() < 1e-6
+
+
+def raster_fillet_ends(s_entry: float) -> tuple[np.ndarray, np.ndarray]:
+    """The fillet ends' s and the jump of the feed's turn rate about +z there (1/m), from the raster's corners.
+
+    Three 0.3 m strokes and two 0.05 m steps with 90-degree turns (right, right, left, left):
+    each stroke and step is cut back by r at a corner, and each fillet is a quarter circle,
+    pi r / 2 long, turning at 1/r: the rate jumps by turn/r into it and by -turn/r out of it.
+    """
+    r, quarter = RASTER_RADIUS, 0.5 * np.pi * RASTER_RADIUS
+    ends, s = [], s_entry
+    for k, (length, turn) in enumerate(zip((0.3, 0.05, 0.3, 0.05), (-1, -1, 1, 1))):
+        s += length - (r if k == 0 else 2.0 * r)
+        ends += [(s, turn / r), (s + quarter, -turn / r)]
+        s += quarter
+    ends = np.array(ends)
+    return ends[:, 0], ends[:, 1]
+
+
+@pytest.mark.parametrize("raster", ["tilted"], indirect=True)
+def test_tilted_raster_through_fillets_without_stopping(raster):
+    """A tilted pad through 2 cm fillets: moving at every fillet end, its axis the CAM axis but near them.
+
+    Against the closed form on the table (n = +z): the exact CAM tool axis a(T, n) everywhere
+    but within l/2 = r/4 of a fillet end, where the heading is turned about n by
+    chi = (l/12) dk x^3, x = 1 - |s - s_e|/(l/2), dk = +-1/r the jump of the feed's turn rate
+    there (docs/parts.md): at most l/(12 r) = 1/24 rad. The tool's speed by Pinocchio (J qd)
+    stays well above 0 across every fillet end, where without the smoothing it stopped.
+    """
+    from .test_tilt import cam_axis
+
+    _, _, _, plan, samples = raster
+    robot, cartesian = plan.joint_path.robot, plan.joint_path.cartesian
+    s_ends, jump = raster_fillet_ends(cartesian.contact_intervals[0][0])
+    np.testing.assert_allclose(s_ends, [a for a, _ in cartesian.contact_intervals[1:]], atol=1e-9)
+    window = RASTER_RADIUS / 2  # l = min(r/2, the pieces' lengths): the steps' 1 cm, the fillets' 3.1 cm
+    inside = (samples["s"] >= cartesian.contact_intervals[0][0]) & (samples["s"] <= cartesian.contact_intervals[-1][1])
+    s, q, qd = samples["s"][inside], samples["q"][inside], samples["qd"][inside]
+    chi = np.zeros_like(s)
+    for s_e, dk in zip(s_ends, jump):
+        x = np.clip(1.0 - np.abs(s - s_e) / (window / 2), 0.0, None)
+        chi += window / 12.0 * dk * x**3
+    assert np.abs(chi).max() == pytest.approx(window / (12.0 * RASTER_RADIUS), rel=1e-2)  # 1/24 rad, 2.39 degrees
+    assert np.abs(chi).max() <= window / (12.0 * RASTER_RADIUS) + 1e-15
+    n = np.tile([0.0, 0.0, 1.0], (s.size, 1))
+    T = cartesian.evaluate(s, 1, "right")
+    turned = np.column_stack([np.cos(chi) * T[:, 0] - np.sin(chi) * T[:, 1], np.sin(chi) * T[:, 0] + np.cos(chi) * T[:, 1], T[:, 2]])
+    rotations = np.array([robot.frame_rotation(x) for x in q])
+    np.testing.assert_allclose(-rotations[:, :, 2], cam_axis(RASTER_LEAD, 0.0, turned, n), atol=1e-9)
+    # the roll follows the turned feed: the tool's x-axis keeps its angle to it
+    roll = np.arctan2(np.sum(rotations[:, :, 0] * np.cross(n, turned), axis=1), np.sum(rotations[:, :, 0] * turned, axis=1))
+    np.testing.assert_allclose(np.unwrap(roll), roll[0], atol=1e-9)
+    speed = np.linalg.norm([robot.frame_jacobian(x) @ v for x, v in zip(q, qd)], axis=1)
+    for s_e in s_ends:
+        near = np.abs(s - s_e) <= window
+        assert near.sum() >= 3 and speed[near].min() > 0.01  # m/s; a stop is 0
 
 
 def test_contact_segment_from_cam_points(tmp_path):

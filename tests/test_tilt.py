@@ -463,3 +463,73 @@ def test_fitted_great_circle_orientation_is_the_analytic_one():
         b = orientation_path(fitted, "normal", R0, None if tilt is None else np.radians(tilt)).evaluate(s)
         for x, y, atol in zip(a, b, (1e-8, 1e-6, 1e-4)):
             np.testing.assert_allclose(y, x, atol=atol)
+
+
+# --- fillet ends: the orientation smoothed so that corner_radius needs no stop ---------------------
+
+
+@pytest.fixture(scope="module", params=["plane", "mesh"])
+def raster_path(request):
+    """The contour path of the plane raster (tests/test_parts.py, 2 cm fillets) or of the shipped mesh raster."""
+    from .test_parts import raster_task
+
+    task = raster_task(corner_radius=0.02)[0] if request.param == "plane" else load_task(ROOT / "robots" / "ur5" / "sand_raster.toml")
+    c = task.contacts[0]
+    curve = ContactCurve(c.surface, c.entry, c.exit, c.direction, c.points, c.normals, c.corner_radius)
+    return multi_contour_path(task.start, [curve], task.end, task.approach), request.param
+
+
+@pytest.mark.parametrize("tilt", [None, (5.0, 0.0), (5.0, 3.0)])
+def test_orientation_is_c1_through_fillet_ends(raster_path, tilt):
+    """At each fillet end: R and w continuous, where the exact R's rate jumps; within l/2 of it R
+    departs from the exact one by at most l |dw| / 12, reached at the end; elsewhere it is exact.
+    w and w' against finite differences inside the windows.
+    """
+    path, name = raster_path
+    orient = orientation_path(path, "normal", R0, None if tilt is None else np.radians(tilt))
+    ends = orient.fillet_ends
+    if tilt is None and name == "plane":  # the normal does not turn: nothing jumps, nothing is smoothed
+        assert ends == []
+        return
+    fillet_ends = [b for (_, b), (c, _) in zip(path.contact_intervals[:-1], path.contact_intervals[1:]) if b == c]
+    np.testing.assert_allclose([e.s for e in ends], fillet_ends, atol=0.0)
+    assert len(ends) == (16 if name == "mesh" else 8)  # both ends of each fillet: 8 corners, 4
+    assert_c1_at(orient, [e.s for e in ends])
+    exact = [getattr(piece, "piece", piece) for piece in orient.pieces]
+    s1, s2 = path.contact_intervals[0][0], path.contact_intervals[-1][1]
+    s = np.union1d(np.linspace(s1, s2, 20001), [e.s for e in ends])
+    index = path.segment_index(s, "right")
+    R = orient.evaluate(s)[0]
+    R_exact = np.empty_like(R)
+    for k in np.unique(index):
+        R_exact[index == k] = exact[k].evaluate(s[index == k])[0]
+    angle = np.linalg.norm([pin.log3(a @ b.T) for a, b in zip(R, R_exact)], axis=1)
+    outside = np.ones(s.size, dtype=bool)
+    for e in ends:
+        k = int(index[np.searchsorted(s, e.s)]) - 1  # the piece that ends at e.s
+        (_, w_l, _), (_, w_r, _) = exact[k].evaluate(np.array([e.s])), exact[k + 1].evaluate(np.array([e.s]))
+        np.testing.assert_allclose(w_r[0] - w_l[0], e.jump, atol=1e-12 * np.abs(e.jump).max())
+        if tilt is not None:  # the feed frame's turn rate about n jumps by 1/r: 50 /m on the plane's 2 cm
+            assert np.linalg.norm(e.jump) > (20.0 if name == "mesh" else 50.0 - 1e-9)
+        if name == "plane":
+            assert e.length == pytest.approx(0.01, abs=1e-15)  # min(r/2, the steps' 1 cm, the fillets' 3.1 cm)
+            if tilt is not None:
+                assert e.departure == pytest.approx(e.length / (12 * 0.02), rel=1e-9)  # 1/24 rad, 2.39 degrees
+        assert e.departure == pytest.approx(e.length * np.linalg.norm(e.jump) / 12.0, rel=1e-15)
+        window = np.abs(s - e.s) < e.length / 2
+        outside &= ~window
+        assert angle[window].max() <= e.departure * (1 + 1e-9)
+        assert angle[s == e.s][0] == pytest.approx(e.departure, rel=1e-9)  # the largest, at the end
+        # the smoothing's own rates against finite differences: the departure of the smoothed w, w'
+        # from differences of R, w, less the exact piece's own (on a mesh stroke up to 2e-7 rad/m)
+        for at in e.s + e.length * np.array([-0.4, -0.1, 0.1, 0.4]):
+            piece = orient.pieces[k if at < e.s else k + 1]
+            errors = []
+            for ev in (piece.evaluate, piece.piece.evaluate):
+                (Ra, Rb), (wa, w, wb), (_, dw, _) = (ev(at + 1e-7 * np.array([-1.0, 1.0]))[0],
+                                                     *ev(at + 1e-7 * np.array([-1.0, 0.0, 1.0]))[1:])
+                errors.append((pin.log3(Rb @ Ra.T) / 2e-7 - w, (wb - wa) / 2e-7 - dw, np.abs(dw).max()))
+            (w_error, dw_error, scale), (w_exact, dw_exact, _) = errors
+            np.testing.assert_allclose(w_error, w_exact, atol=5e-9 * max(1.0, np.abs(e.jump).max()))
+            np.testing.assert_allclose(dw_error, dw_exact, atol=1e-6 * scale)
+    assert angle[outside].max() < 1e-14  # the exact orientation beyond the windows
