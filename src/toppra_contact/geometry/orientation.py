@@ -63,9 +63,23 @@ normal field, a method ``normal_derivatives(s)`` returning n, n', n'' (and
 ``P'''`` from its ``__call__``), as fitted curves on every surface kind and on meshes
 do, gets :math:`F(s) K` from those. Where two contact pieces meet at a corner the feed
 direction jumps, and the tilted orientation with it: that is an error, not a spin in
-place (round the corner, ``corner_radius``). At a fillet's ends the frame is continuous
-but its rate jumps with the geodesic curvature, so the joint path has a kink there and
-the plan stops (Theorem 3.1).
+place (round the corner, ``corner_radius``).
+
+**Fillet ends.** Where a fillet meets a stroke the path is C^1 and the orientation C^0,
+but its rate jumps: with a tilt by the feed frame's geodesic curvature (0 to 1/r), on a
+mesh also by the CAM normals' turn, tilted or not. The joint path would have a kink
+there and the plan would stop (Theorem 3.1). So the orientation is smoothed there
+(:class:`SmoothedPiece`): over a window of length
+:math:`l = \min(r/2, \text{the two pieces' lengths})` centred on the end,
+:math:`\tilde R = R \exp([c\, x^3]_\times)`, :math:`x = 1 - 2|s - s_e|/l`,
+:math:`c = l R^T \Delta w / 12`, :math:`\Delta w` the rate's jump: R' continuous at the
+end, R'' at the window's ends (R'' jumps at the end itself, a breakpoint already), the
+position path untouched. It departs from the exact orientation by at most
+:math:`l |\Delta w| / 12` rad, at the end; on a plane the tilted frame's jump is n/r, so
+the heading (and the roll with it) turns about n by at most l/(12 r), 1/24 rad = 2.39
+degrees with l = r/2, and the tool axis by sin(lead) times that. Beyond the windows the
+orientation is exact. (A linear ramp of the turn rate would depart by l/(8 r) and make
+R'' jump at the window's ends, between gridpoints.)
 
 Every piece is a product of rotations about fixed body axes,
 :math:`R = R_{base} \prod_k \exp(\alpha_k(s)[v_k])` with polynomial
