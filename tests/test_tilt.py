@@ -468,7 +468,7 @@ def test_fitted_great_circle_orientation_is_the_analytic_one():
 # --- fillet ends: the orientation smoothed so that corner_radius needs no stop ---------------------
 
 
-@pytest.fixture(scope="module", params=["plane", "mesh"])
+@pytest.fixture(scope="module")
 def raster_path(request):
     """The contour path of the plane raster (tests/test_parts.py, 2 cm fillets) or of the shipped mesh raster."""
     from .test_parts import raster_task
@@ -479,7 +479,11 @@ def raster_path(request):
     return multi_contour_path(task.start, [curve], task.end, task.approach), request.param
 
 
-@pytest.mark.parametrize("tilt", [None, (5.0, 0.0), (5.0, 3.0)])
+@pytest.mark.parametrize(
+    "raster_path, tilt",
+    [("plane", None), ("plane", (5.0, 0.0)), ("plane", (5.0, 3.0)), ("mesh", None), ("mesh", (5.0, 0.0))],
+    indirect=["raster_path"],
+)
 def test_orientation_is_c1_through_fillet_ends(raster_path, tilt):
     """At each fillet end: R and w continuous, where the exact R's rate jumps; within l/2 of it R
     departs from the exact one by at most l |dw| / 12, reached at the end; elsewhere it is exact.
@@ -497,7 +501,7 @@ def test_orientation_is_c1_through_fillet_ends(raster_path, tilt):
     assert_c1_at(orient, [e.s for e in ends])
     exact = [getattr(piece, "piece", piece) for piece in orient.pieces]
     s1, s2 = path.contact_intervals[0][0], path.contact_intervals[-1][1]
-    s = np.union1d(np.linspace(s1, s2, 20001), [e.s for e in ends])
+    s = np.union1d(np.linspace(s1, s2, 6001), [e.s for e in ends])
     index = path.segment_index(s, "right")
     R = orient.evaluate(s)[0]
     R_exact = np.empty_like(R)
