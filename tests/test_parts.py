@@ -318,8 +318,8 @@ def test_tilted_raster_through_fillets_without_stopping(raster):
 
     Against the closed form on the table (n = +z): the exact CAM tool axis a(T, n) everywhere
     but within l/2 = r/4 of a fillet end, where the heading is turned about n by
-    chi = (l/12) dk x^3, x = 1 - |s - s_e|/(l/2), dk = +-1/r the jump of the feed's turn rate
-    there (docs/parts.md): at most l/(12 r) = 1/24 rad. The tool's speed by Pinocchio (J qd)
+    chi = (l/16) dk x^4, x = 1 - |s - s_e|/(l/2), dk = +-1/r the jump of the feed's turn rate
+    there (docs/parts.md): at most l/(16 r) = 1/32 rad. The tool's speed by Pinocchio (J qd)
     stays well above 0 across every fillet end, where without the smoothing it stopped.
     """
     from .test_tilt import cam_axis
@@ -334,9 +334,9 @@ def test_tilted_raster_through_fillets_without_stopping(raster):
     chi = np.zeros_like(s)
     for s_e, dk in zip(s_ends, jump):
         x = np.clip(1.0 - np.abs(s - s_e) / (window / 2), 0.0, None)
-        chi += window / 12.0 * dk * x**3
-    assert np.abs(chi).max() == pytest.approx(window / (12.0 * RASTER_RADIUS), rel=1e-2)  # 1/24 rad, 2.39 degrees
-    assert np.abs(chi).max() <= window / (12.0 * RASTER_RADIUS) + 1e-15
+        chi += window / 16.0 * dk * x**4
+    assert np.abs(chi).max() == pytest.approx(window / (16.0 * RASTER_RADIUS), rel=1e-2)  # 1/32 rad, 1.79 degrees
+    assert np.abs(chi).max() <= window / (16.0 * RASTER_RADIUS) + 1e-15
     n = np.tile([0.0, 0.0, 1.0], (s.size, 1))
     T = cartesian.evaluate(s, 1, "right")
     turned = np.column_stack([np.cos(chi) * T[:, 0] - np.sin(chi) * T[:, 1], np.sin(chi) * T[:, 0] + np.cos(chi) * T[:, 1], T[:, 2]])

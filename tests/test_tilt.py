@@ -486,7 +486,7 @@ def raster_path(request):
 )
 def test_orientation_is_c1_through_fillet_ends(raster_path, tilt):
     """At each fillet end: R and w continuous, where the exact R's rate jumps; within l/2 of it R
-    departs from the exact one by at most l |dw| / 12, reached at the end; elsewhere it is exact.
+    departs from the exact one by at most l |dw| / 16, reached at the end; elsewhere it is exact.
     w and w' against finite differences inside the windows.
     """
     path, name = raster_path
@@ -518,8 +518,8 @@ def test_orientation_is_c1_through_fillet_ends(raster_path, tilt):
         if name == "plane":
             assert e.length == pytest.approx(0.01, abs=1e-15)  # min(r/2, the steps' 1 cm, the fillets' 3.1 cm)
             if tilt is not None:
-                assert e.departure == pytest.approx(e.length / (12 * 0.02), rel=1e-9)  # 1/24 rad, 2.39 degrees
-        assert e.departure == pytest.approx(e.length * np.linalg.norm(e.jump) / 12.0, rel=1e-15)
+                assert e.departure == pytest.approx(e.length / (16 * 0.02), rel=1e-9)  # 1/32 rad, 1.79 degrees
+        assert e.departure == pytest.approx(e.length * np.linalg.norm(e.jump) / 16.0, rel=1e-15)
         window = np.abs(s - e.s) < e.length / 2
         outside &= ~window
         assert angle[window].max() <= e.departure * (1 + 1e-9)

@@ -71,15 +71,18 @@ mesh also by the CAM normals' turn, tilted or not. The joint path would have a k
 there and the plan would stop (Theorem 3.1). So the orientation is smoothed there
 (:class:`SmoothedPiece`): over a window of length
 :math:`l = \min(r/2, \text{the two pieces' lengths})` centred on the end,
-:math:`\tilde R = R \exp([c\, x^3]_\times)`, :math:`x = 1 - 2|s - s_e|/l`,
-:math:`c = l R^T \Delta w / 12`, :math:`\Delta w` the rate's jump: R' continuous at the
-end, R'' at the window's ends (R'' jumps at the end itself, a breakpoint already), the
-position path untouched. It departs from the exact orientation by at most
-:math:`l |\Delta w| / 12` rad, at the end; on a plane the tilted frame's jump is n/r, so
-the heading (and the roll with it) turns about n by at most l/(12 r), 1/24 rad = 2.39
+:math:`\tilde R = R \exp([c\, x^4]_\times)`, :math:`x = 1 - 2|s - s_e|/l`,
+:math:`c = l R^T \Delta w / 16`, :math:`\Delta w` the rate's jump: R' continuous at the
+end (R'' jumps there, a breakpoint already), and the correction with its first three
+derivatives zero at the window's ends, so that R is as smooth there as the exact one;
+the position path untouched. It departs from the exact orientation by at most
+:math:`l |\Delta w| / 16` rad, at the end; on a plane the tilted frame's jump is n/r, so
+the heading (and the roll with it) turns about n by at most l/(16 r), 1/32 rad = 1.79
 degrees with l = r/2, and the tool axis by sin(lead) times that. Beyond the windows the
 orientation is exact. (A linear ramp of the turn rate would depart by l/(8 r) and make
-R'' jump at the window's ends, between gridpoints.)
+R'' jump at the window's ends, between gridpoints; a cubic profile c x^3, by l/(12 r),
+makes R''' jump there, and a feed-forward simulation of the tilted plane raster drifted
+1e-5 m from the plan instead of 1e-8 m.)
 
 Every piece is a product of rotations about fixed body axes,
 :math:`R = R_{base} \prod_k \exp(\alpha_k(s)[v_k])` with polynomial
@@ -120,8 +123,11 @@ CORNER_TOLERANCE = 1e-9
 RIGID_SAMPLES = 5
 #: Where two contact pieces meet tangent to each other (a fillet's end) and the orientation's rate jumps,
 #: it is smoothed over a window of length l = min(FILLET_WINDOW r, the two pieces' lengths), r the fillet's
-#: radius: its largest departure from the exact orientation is l |dw| / 12 rad, |dw| the rate's jump.
+#: radius: its largest departure from the exact orientation is l |dw| / 16 rad, |dw| the rate's jump.
 FILLET_WINDOW = 0.5
+#: The power m of the window's profile c x^m: R', R'' and R''' vanish at the window's ends (with m = 3 the
+#: jump of R''' there, l^-2 |dw|, made a feed-forward simulation of the tilted plane raster drift 1e-5 m, 1e-8 m with m = 4).
+WINDOW_POWER = 4
 #: Pieces meet tangent to each other where their unit tangents differ by at most this.
 TANGENT_TOLERANCE = 1e-9
 #: A jump of the orientation's rate (rad/m) at most this times max(1, |w|) is rounding: no window there.
@@ -322,7 +328,7 @@ class FilletEnd:
         length: The window's length l, centred on s (m).
         jump: The exact rate's jump there, :math:`\Delta w = w(s^+) - w(s^-)` (world axes, rad/m).
         departure: The largest angle (rad) between the smoothed and the exact orientation,
-            :math:`l |\Delta w| / 12`, reached at s.
+            :math:`l |\Delta w| / 16`, reached at s.
     """
 
     s: float
@@ -335,17 +341,18 @@ class SmoothedPiece:
     r"""A piece's orientation made C^1 through the fillet ends it touches: :math:`\tilde R = R \exp([\chi(s)]_\times)`.
 
     About a fillet end :math:`s_e` where the exact rate jumps by :math:`\Delta w`, over
-    :math:`|s - s_e| \le h = l/2`, :math:`\chi = c\, x^3` with :math:`x = 1 - |s - s_e|/h` and
-    :math:`c = h R(s_e)^T \Delta w / 6` (body axes; zero elsewhere). χ stays parallel to c,
-    so :math:`\tilde w = w + R \chi'` and :math:`\tilde w' = w' + w \times R\chi' + R \chi''`
-    exactly. At :math:`s_e` the correction's rate :math:`R\chi' = \mp \Delta w / 2` on either
-    side cancels the jump (:math:`\tilde R'` continuous); at the window's ends χ, χ' and χ''
-    vanish (:math:`\tilde R''` continuous: no new breakpoint). :math:`\tilde R R^T` turns by
-    :math:`|\chi| \le |c| = l |\Delta w| / 12`.
+    :math:`|s - s_e| \le h = l/2`, :math:`\chi = c\, x^m` (m = :data:`WINDOW_POWER` = 4) with
+    :math:`x = 1 - |s - s_e|/h` and :math:`c = h R(s_e)^T \Delta w / (2m)` (body axes; zero
+    elsewhere). χ stays parallel to c, so :math:`\tilde w = w + R \chi'` and
+    :math:`\tilde w' = w' + w \times R\chi' + R \chi''` exactly. At :math:`s_e` the
+    correction's rate :math:`R\chi' = \mp \Delta w / 2` on either side cancels the jump
+    (:math:`\tilde R'` continuous); at the window's ends χ and its first m - 1 derivatives
+    vanish (no new breakpoint). :math:`\tilde R R^T` turns by
+    :math:`|\chi| \le |c| = l |\Delta w| / (4m)`.
 
     Attributes:
         piece: The exact orientation piece.
-        windows: (s_a, s_b, c, rising): χ = c x^3 on [s_a, s_b], x rising from 0 at s_a to 1 at
+        windows: (s_a, s_b, c, rising): χ = c x^m on [s_a, s_b], x rising from 0 at s_a to 1 at
             s_b (a window ending at the piece's end) or falling from 1 at s_a (at its start).
     """
 
@@ -361,7 +368,8 @@ class SmoothedPiece:
                 continue
             h = s_b - s_a
             x = ((s[mask] - s_a) if rising else (s_b - s[mask])) / h
-            f, f1, f2 = x**3, (3.0 if rising else -3.0) * x**2 / h, 6.0 * x / h**2
+            m = WINDOW_POWER
+            f, f1, f2 = x**m, (m if rising else -m) * x ** (m - 1) / h, m * (m - 1) * x ** (m - 2) / h**2
             E = Rotation.from_rotvec(f[:, None] * c).as_matrix()
             v = np.einsum("nij,j->ni", R[mask], c)  # R c, world axes
             R_rate = f1[:, None] * v  # R chi'
@@ -572,9 +580,9 @@ def _smooth_fillet_ends(
         radius = [r for r in (getattr(before, "radius", None), getattr(after, "radius", None)) if r is not None]
         length = min([FILLET_WINDOW * r for r in radius] + [before.length, after.length])
         h = 0.5 * length
-        c = h / 6.0 * (R_l.T @ jump)
+        c = h / (2.0 * WINDOW_POWER) * (R_l.T @ jump)
         windows[k - 1].append((s_e[0] - h, s_e[0], c, True))
         windows[k].append((s_e[0], s_e[0] + h, c, False))
-        ends.append(FilletEnd(float(s_e[0]), float(length), jump, float(length * np.linalg.norm(jump) / 12.0)))
+        ends.append(FilletEnd(float(s_e[0]), float(length), jump, float(length * np.linalg.norm(jump) / (4.0 * WINDOW_POWER))))
     smoothed = [SmoothedPiece(piece, w) if w else piece for piece, w in zip(pieces, windows)]
     return smoothed, ends
