@@ -38,7 +38,7 @@ def ur5_part(axis_x: float = 0.5, axis_z: float = -0.2, radius: float = 0.3) -> 
     for k, theta in enumerate(thetas):
         ys = np.linspace(0.0, 0.25, 11)[:: 1 if k % 2 == 0 else -1]
         stroke = [point(theta, y) for y in ys]
-        rows += stroke if k == 0 else stroke[1:]
+        rows += stroke  # the step before it added its inner points only: the corner is the stroke's first
         if k + 1 < len(thetas):  # the step to the next stroke: two points on the arc between
             rows += [point(t, ys[-1]) for t in np.linspace(theta, thetas[k + 1], 4)[1:-1]]
     write_cam(ROBOTS / "ur5" / "sand_raster.csv", np.array(rows))

@@ -368,3 +368,20 @@ def test_contact_segment_from_cam_points(tmp_path):
     plan = plan_contour(dataclasses.replace(parse_task(data, tmp_path / "task.toml"), gridpoints=SIGMA_GRIDPOINTS))
     assert abs(plan.tf / reference.tf - 1.0) < 5e-3
     assert check_plan(plan)["contact_force_error"] < CHECK_TOLERANCES["contact_force_error"]
+
+
+def test_shipped_raster_is_a_zig_zag_of_right_angles():
+    """robots/ur5/sand_raster.csv: five strokes of 11 points along the cylinder's axis (y), joined by steps of
+    two inner points round it, so the chords turn by 90 degrees at each of the 8 corners and nowhere else
+    (a corner point dropped once made every second corner a 42-degree diagonal)."""
+    rows = np.loadtxt(ROOT / "robots" / "ur5" / "sand_raster.csv", delimiter=",", skiprows=1)
+    assert rows.shape == (5 * 11 + 4 * 2, 6)
+    chords = np.diff(rows[:, :3], axis=0)
+    chords /= np.linalg.norm(chords, axis=1, keepdims=True)
+    turns = np.degrees(np.arccos(np.clip((chords[:-1] * chords[1:]).sum(axis=1), -1.0, 1.0)))
+    corners = np.flatnonzero(turns > 30.0)
+    assert corners.size == 8 and np.all(np.abs(turns[corners] - 90.0) < 1e-6)
+    strokes = np.split(rows, [11, 13, 24, 26, 37, 39, 50, 52])[::2]
+    for stroke in strokes:
+        assert len(stroke) == 11 and np.ptp(stroke[:, [0, 2]], axis=0).max() < 1e-12  # along y only
+        assert np.ptp(stroke[:, 1]) == pytest.approx(0.25)

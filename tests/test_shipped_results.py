@@ -30,7 +30,7 @@ SHIPPED_TF = {
     "panda/polish_ring.toml": 1.5472258711000577,
     # issue 15: a raster on a mesh part, tilted 5 degrees, corners rounded (was 1.5955 s, "fixed", stopping at them;
     # 5.7574 s while the tilted orientation stopped at both ends of every fillet, before its smoothing there)
-    "ur5/sand_raster.toml": 5.294363381749605,
+    "ur5/sand_raster.toml": 5.425569983825091,
 }
 
 
