@@ -113,8 +113,9 @@ exit status:
   0  the plan is made, simulated, and the run stays within the tolerances
 {BAD_INPUT}
   3  the simulated run leaves a tolerance (path deviation, force error,
-     penetration, touch-down speed, contact lost or never made): one warning line on stderr names what failed (with
-     --json, "failed" does); with --robustness, the run as planned decides"""
+     penetration, touch-down speed, contact lost or never made): one warning
+     line on stderr names what failed (with --json, "failed" does); with
+     --robustness, the run as planned decides"""
 
 
 class UsageError(ToppraContactError):

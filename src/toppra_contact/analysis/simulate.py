@@ -295,7 +295,8 @@ def simulate_plan(
         entries.append(Entry(float(t), float(s), xi, formula, float(surface.phi(p)), speed, float(t - entry_time[i])))
         return v_after
 
-    def record(i: int, j: int, surface, q: np.ndarray, v: np.ndarray) -> None:
+    def record(i: int, j: int, surface, q: np.ndarray, v: np.ndarray) -> float:
+        """Append the sample at stage j of interval i; return its normal force (0 in free flight)."""
         p = robot.frame_position(q)
         p_planned = cartesian.evaluate([ref["s"][i, j]], 0, "right" if j == 0 else "left")[0]
         if surface is not None:
