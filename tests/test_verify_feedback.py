@@ -16,7 +16,7 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from toppra_contact import load_task, plan_contour, simulate_plan
+from toppra_contact import SolverError, load_task, plan_contour, simulate_plan
 from toppra_contact.analysis.perturbation import Perturbation
 from toppra_contact.analysis.verdict import VERIFY_TOLERANCES, failed_verification
 from toppra_contact.cli import main
@@ -65,7 +65,7 @@ def test_pd_law_and_bad_values():
     tau = pd.torque(np.array([1.0, 2.0]), np.array([0.1, 0.2]), np.array([1.0, 0.0]), np.array([0.2, 0.2]), np.zeros(2))
     np.testing.assert_allclose(tau, [1.0 + 10.0 - 5.0, 2.0])
     for bad in ({"kp": -1.0}, {"payload": np.nan}, {"mass_scale": 0.0}, {"approach_error": np.inf}):
-        with pytest.raises(Exception, match=next(iter(bad))):
+        with pytest.raises(SolverError, match=next(iter(bad))):
             Perturbation(**bad)
 
 

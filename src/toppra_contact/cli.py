@@ -385,8 +385,8 @@ def format_simulation(report: dict, name: str) -> str:
     return "\n".join(lines)
 
 
-def _plan_task(args: argparse.Namespace) -> ContourPlan:
-    """Load and plan, printing the planner's warnings (e.g. --no-rest) on stderr."""
+def _plan_task(args: argparse.Namespace, task=None) -> ContourPlan:
+    """Load (unless ``task`` is given) and plan, printing the planner's warnings (e.g. --no-rest) on stderr."""
     import logging
     import warnings
 
@@ -394,7 +394,7 @@ def _plan_task(args: argparse.Namespace) -> ContourPlan:
     from .task import load_task
 
     logging.getLogger("toppra").setLevel(logging.ERROR)  # its retries are not the user's business
-    task = load_task(args.task)
+    task = load_task(args.task) if task is None else task
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         plan = plan_contour(task, args.gridpoints, rest_at_kinks=not args.no_rest)
@@ -486,8 +486,11 @@ def _verify(args: argparse.Namespace) -> int:
         raise UsageError("--robustness prints a table only: drop --plot and --animate, or run without --robustness")
     tolerances = {"path_deviation": args.max_deviation, "force_error": args.max_force_error,
                   "penetration": args.max_penetration, "touchdown_speed": args.max_touchdown_speed}
-    simulate = _engine(args)
-    plan = _plan_task(args)
+    from .task import load_task
+
+    task = load_task(args.task)
+    simulate = _engine(args, task)
+    plan = _plan_task(args, task)
     if args.robustness:
         return _robustness(args, plan, simulate, tolerances)
     perturbation = Perturbation(args.kp, args.kd, **model_error)
@@ -520,13 +523,11 @@ def _warn_failed(args: argparse.Namespace, failed: list[str]) -> None:
     )
 
 
-def _engine(args: argparse.Namespace):
+def _engine(args: argparse.Namespace, task):
     """The simulation the --engine option names, as a function (plan, perturbation) -> simulation."""
     if args.engine == "mujoco":
         from .analysis.mujoco_engine import simulate_mujoco
-        from .task import load_task
 
-        task = load_task(args.task)
         return lambda plan, perturbation: simulate_mujoco(task, plan, perturbation)
     from .analysis.simulate import simulate_plan
 

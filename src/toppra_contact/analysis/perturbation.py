@@ -94,10 +94,6 @@ class Perturbation:
         """The translation (m) of ``surface`` for an entry at ``entry``: M n(entry)."""
         return self.approach_error * np.asarray(surface.normal(np.asarray(entry, dtype=float)), dtype=float)
 
-    def surface(self, surface, entry: np.ndarray):
-        """``surface`` moved by :meth:`offset` (itself when there is no approach error)."""
-        return self.move(surface, self.offset(surface, entry))
-
     def move(self, surface, offset: np.ndarray):
         """``surface`` translated by ``offset`` (itself when there is no approach error).
 
@@ -112,7 +108,7 @@ class MovedSurface:
     r"""A surface translated by ``offset``: :math:`\phi_m(p) = \phi(p - o)`, for the simulations only.
 
     It has what the simulated contact needs (phi, its gradient and Hessian, the
-    normal, the closest point), not what planning on it would (a contact curve).
+    normal), not what planning on it would (a contact curve).
     """
 
     def __init__(self, surface, offset: np.ndarray) -> None:
@@ -130,6 +126,3 @@ class MovedSurface:
 
     def normal(self, p: np.ndarray) -> np.ndarray:
         return self.base.normal(np.asarray(p, dtype=float) - self.offset)
-
-    def project(self, p: np.ndarray) -> np.ndarray:
-        return self.base.project(np.asarray(p, dtype=float) - self.offset) + self.offset

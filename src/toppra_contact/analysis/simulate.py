@@ -248,10 +248,7 @@ def simulate_plan(
     def stages_at(i: int, fractions: np.ndarray) -> list[tuple[np.ndarray, ...]]:
         """The same at any fractions of interval i (the steps cut at a touch-down)."""
         at = plan.states(np.full(fractions.size, i), fractions)
-        directions = np.zeros((fractions.size, 3))
-        if rough[i]:
-            directions = cartesian.evaluate(at["s"], 1, "left")
-            directions /= np.linalg.norm(directions, axis=1, keepdims=True)
+        directions = _planned_headings(plan, at["s"][None, :], rough[i : i + 1])[0]  # the first a right-hand limit
         return [(at["tau"][m], at["q"][m], at["qd"][m], directions[m]) for m in range(fractions.size)]
 
     def acceleration(i: int, surface, q: np.ndarray, v: np.ndarray, r: tuple) -> np.ndarray:
