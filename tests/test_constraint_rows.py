@@ -237,6 +237,32 @@ def test_midpoint_weights_reproduce_polynomials_piece_by_piece():
         assert np.array_equal(at_end[rows], nodes[rows] == hi)
 
 
+def test_midpoint_stencil_is_centred_on_each_interval():
+    """The quintic of each midpoint goes through the gridpoints i - 2 ... i + 3, shifted only to stay in its piece.
+
+    For v(s) = s^6 the quintic's error at the midpoint m is exactly the node polynomial
+    prod_j (m - s_j) (the sixth derivative is 6!): on an even grid of step 1, -(2.5 * 1.5 * 0.5)^2
+    = -3.515625 for a centred stencil, -(3.5 * 2.5 * 1.5 * 0.5^2 * 1.5) = -4.921875 shifted by one,
+    -14.765625 at a piece's first and last interval. Any other stencil gives another error.
+    """
+    from toppra_contact.constraints.rows import midpoint_weights
+
+    n = 30
+    grid = np.arange(n + 1, dtype=float)
+    cuts = np.array([0, 12, n])  # two pieces, of 12 and 18 intervals
+    nodes, weights, _ = midpoint_weights(grid, cuts)
+    mid = grid[:-1] + 0.5
+    error = mid**6 - (weights * grid[nodes] ** 6).sum(axis=1)
+    expected = np.empty(n)
+    for i in range(n):
+        lo, hi = (0, 12) if i < 12 else (12, n)
+        first = min(max(i - 2, lo), hi - 5)
+        expected[i] = np.prod(mid[i] - grid[first : first + 6])
+    np.testing.assert_allclose(error, expected, rtol=1e-9)
+    assert error[5] == pytest.approx(-3.515625, rel=1e-9)  # interior: centred
+    assert error[0] == pytest.approx(-14.765625, rel=1e-9) and error[11] == pytest.approx(-14.765625, rel=1e-9)
+
+
 @pytest.mark.parametrize("dense_below", [0, 10**9])
 def test_midpoint_rows_take_each_pieces_own_values(monkeypatch, dense_below):
     """The midpoint rows (dense product at small grids, sparse at large ones: both forced here) are
