@@ -1,7 +1,9 @@
-"""The shipped tasks' minimum times, as the planner gives them by default: a guard against refactors.
+"""Regression tests: the shipped tasks' minimum times, as the planner gave them by default.
 
-These are the planner's own figures (default gridpoint placement), not independent references: the
-paper's figures and the closed forms are checked in test_paper_cases.py and test_placement.py. A
+They notice a change, not an error (``pytest -m regression`` runs them alone): these are the
+planner's own figures (default gridpoint placement), not independent references. The paper's
+figures, the closed forms and the independent reference are checked in test_paper_cases.py,
+test_independent_reference.py and test_placement.py. A
 change of the method or its defaults changes them beyond 1e-7 relative and must update them here,
 saying why in its commit; a refactor (modules moved or split, the same arithmetic) must not. The
 tolerance is far above what rounding between processors should move them by (toppra's LPs are
@@ -14,6 +16,8 @@ from pathlib import Path
 import pytest
 
 from toppra_contact import load_task, plan_contour
+
+pytestmark = pytest.mark.regression
 
 ROBOTS = Path(__file__).resolve().parents[1] / "robots"
 
@@ -39,6 +43,6 @@ def test_every_shipped_task_is_listed():
 
 
 @pytest.mark.parametrize("name", sorted(SHIPPED_TF))
-def test_shipped_task_tf_unchanged(name):
+def test_regression_shipped_task_tf_unchanged(name):
     plan = plan_contour(load_task(ROBOTS / name))
     assert plan.tf == pytest.approx(SHIPPED_TF[name], rel=1e-7)
