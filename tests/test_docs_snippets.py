@@ -11,13 +11,29 @@ Conventions in the Markdown files:
 - an HTML comment ``<!-- runnable -->`` on the line just before a ```sh fence marks
   that block as runnable; an unmarked ```sh block (``make demo``, which would build a
   virtual environment, or a usage synopsis) is not run;
-- a ```text block right after a runnable block is the output it prints: each
-  ``tf = ...`` in it must be what the run prints, to the digits shown, so that the
-  documented figures cannot drift from the code.
+- a ```text block right after a runnable block is the output it prints, compared in
+  full (:func:`compare_output`): line by line, the words as shown, every number to the
+  digits shown (durations, entry s, impulses, binding ratios, check figures, row counts),
+  so that the documented figures cannot drift from the code. Three kinds of figure are
+  volatile and compared as such, explicitly:
+
+  - timings (``TOPP-RA in 0.063 s``): any non-negative number (speed is the
+    benchmarks' to report, never a test's);
+  - rounding-level figures, shown below 1e-9 in magnitude (``impulse 5.55e-17``,
+    ``max |phi| in contact 4.5e-13``): the run's must be below 1e-9 too, its digits and
+    sign are the processor's;
+  - the order of the limits on a ``binds in`` line: ties at a ratio of 1.0000 are
+    ordered by rounding, so the items are compared as a set (each to its digits);
+
+- a block with no shown output must not print anything (but ``toppra-contact --version``,
+  which prints pyproject.toml's version); and every block's files that
+  :data:`FILE_CHECKS` knows are checked: their columns and row counts as docs/usage.md
+  and docs/batch.md state them.
 """
 
 from __future__ import annotations
 
+import json
 import os
 import re
 import subprocess
@@ -25,6 +41,7 @@ import sys
 from dataclasses import dataclass
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -32,6 +49,12 @@ DOCUMENTS = [ROOT / "README.md", *sorted((ROOT / "docs").glob("*.md"))]
 RUNNABLE = "<!-- runnable -->"
 LINKED = ("robots", "scripts")  # what the examples reach by a relative path
 TF = re.compile(r"\btf = ([0-9]+(?:\.[0-9]+)?) s\b")
+#: A number as the docs print it: not part of a word (``panda_joint2``, ``wipe_table-001``) or a path.
+NUMBER = re.compile(r"(?<![\w.\-/])[-+]?\d+(?:\.\d+)?(?:e[-+]?\d+)?(?![\w/]|\.\w)")
+#: Figures of timing: any value (see the module docstring).
+VOLATILE = [re.compile(r"TOPP-RA in ([0-9.]+) s")]
+#: Figures shown below this magnitude are rounding: the run's must be below it too.
+ROUNDING = 1e-9
 TIMEOUT = 300  # seconds per block: a hung example fails instead of stalling the suite
 
 
@@ -142,13 +165,155 @@ def test_example_runs(block: Block, scratch: Path) -> None:
                 f"{block.name}: `{command}` exited with status {result.returncode}\n{result.stderr}"
             )
             printed += result.stdout
-    if block.output is not None:
-        shown = [m.group(1) for m in TF.finditer(block.output)]
-        ran = [float(m.group(1)) for m in TF.finditer(printed)]
-        assert len(ran) == len(shown), f"{block.name}: the output shows {shown}, the run printed {printed!r}"
-        for text, value in zip(shown, ran):
-            digits = len(text.partition(".")[2])
-            # the run's value, rounded as it prints, is within half a unit of the last digit shown
-            assert abs(value - float(text)) <= 0.5 * 10.0**-digits + 1e-12, (
-                f"{block.name}: the output shows tf = {text} s, the run printed tf = {value} s"
-            )
+    if block.output is None and block.text.strip() == "toppra-contact --version":  # each release changes it
+        version = re.search(r'^version = "(.+)"$', (ROOT / "pyproject.toml").read_text(), re.M).group(1)
+        assert printed == f"toppra-contact {version}\n", printed
+    elif block.output is None:
+        assert not printed.strip(), f"{block.name}: prints {printed!r}; show it in a ```text block after it"
+    else:
+        compare_output(block.name, block.output, printed)
+    for relative, check in FILE_CHECKS.items():
+        if (scratch / relative).exists():
+            check(scratch / relative, block)
+
+
+def _numbers(line: str) -> tuple[list[str], list[str]]:
+    """The line's words between numbers, and its numbers (as text)."""
+    words, numbers, at = [], [], 0
+    for m in NUMBER.finditer(line):
+        words.append(line[at : m.start()])
+        numbers.append(m.group(0))
+        at = m.end()
+    words.append(line[at:])
+    return words, numbers
+
+
+def _same_figure(shown: str, ran: str) -> bool:
+    """``ran`` is ``shown`` to the digits shown (half a unit of the last one), or both are rounding-level."""
+    value, target = float(ran), float(shown)
+    if abs(target) < ROUNDING:
+        return abs(value) < ROUNDING
+    mantissa, _, exponent = shown.lower().partition("e")
+    digits = len(mantissa.partition(".")[2])
+    unit = 10.0 ** (int(exponent or 0) - digits)
+    return abs(value - target) <= 0.5 * unit + 1e-12 * abs(target)
+
+
+def _volatile(line: str) -> str:
+    """The line with its timings replaced by a marker (compared as a number >= 0 below)."""
+    for pattern in VOLATILE:
+        line = pattern.sub(lambda m: m.group(0).replace(m.group(1), "<volatile>"), line)
+    return line
+
+
+def _compare_line(name: str, k: int, shown: str, ran: str) -> None:
+    where = f"{name}, output line {k + 1}"
+    for pattern in VOLATILE:
+        for m in pattern.finditer(ran):
+            assert float(m.group(1)) >= 0.0, f"{where}: {ran!r}"
+    shown, ran = _volatile(shown), _volatile(ran)
+    if shown.lstrip().startswith("binds in") and ran.lstrip().startswith("binds in"):
+        head_shown, _, items_shown = shown.partition(" binds in ")[2].partition(" ")
+        head_ran, _, items_ran = ran.partition(" binds in ")[2].partition(" ")
+        assert head_shown == head_ran, f"{where}: shows {shown!r}, the run printed {ran!r}"
+        items_shown, items_ran = [x.strip() for x in items_shown.split(",")], [x.strip() for x in items_ran.split(",")]
+        assert len(items_shown) == len(items_ran), f"{where}: shows {shown!r}, the run printed {ran!r}"
+        for item in items_shown:  # each limit once, its ratio to the digits shown
+            limit, _, ratio = item.rpartition(" ")
+            matches = [x for x in items_ran if x.rpartition(" ")[0] == limit]
+            assert matches and _same_figure(ratio, matches[0].rpartition(" ")[2]), (
+                f"{where}: shows {item!r}, the run printed {ran!r}")
+        return
+    words_shown, numbers_shown = _numbers(shown)
+    words_ran, numbers_ran = _numbers(ran)
+    assert words_shown == words_ran and len(numbers_shown) == len(numbers_ran), (
+        f"{where}: shows {shown!r}, the run printed {ran!r}")
+    for a, b in zip(numbers_shown, numbers_ran):
+        assert _same_figure(a, b), f"{where}: shows {a} in {shown!r}, the run printed {b} in {ran!r}"
+
+
+def compare_output(name: str, shown: str, printed: str) -> None:
+    """Every line of the shown output against the run's (module docstring)."""
+    shown_lines, ran_lines = shown.rstrip("\n").splitlines(), printed.rstrip("\n").splitlines()
+    assert len(shown_lines) == len(ran_lines), (
+        f"{name}: the output shows {len(shown_lines)} lines, the run printed {len(ran_lines)}:\n{printed}")
+    for k, (a, b) in enumerate(zip(shown_lines, ran_lines)):
+        _compare_line(name, k, a, b)
+
+
+def test_the_comparison_catches_a_changed_figure():
+    """compare_output fails on a changed duration, word, line count or binding item; passes on volatile ones."""
+    shown = "x.toml: tf = 3.9925 s\n  binds in contact  torque y 1.0000, torque x 0.9998\n  2000 gridpoints, TOPP-RA in 0.063 s\n  impulse 5.55e-17"
+    same = "x.toml: tf = 3.9925 s\n  binds in contact  torque x 0.9998, torque y 1.0000\n  2000 gridpoints, TOPP-RA in 1.234 s\n  impulse -2e-16"
+    compare_output("ok", shown, same)
+    for changed in (same.replace("3.9925", "3.9926"), same.replace("0.9998", "0.9997"), same.replace("torque x", "torque z"),
+                    same.replace("2000", "1000"), same.replace("-2e-16", "2e-9"), same + "\nmore", same.replace("tf =", "tf:")):
+        with pytest.raises(AssertionError):
+            compare_output("changed", shown, changed)
+
+
+def _csv(path: Path) -> tuple[list[str], list[list[str]]]:
+    import csv
+
+    with open(path, newline="") as fh:
+        rows = list(csv.reader(fh))
+    return rows[0], rows[1:]
+
+
+def _joint_columns(names: list[str]) -> list[str]:
+    return [f"{q}_{j}" for q in ("q", "qd", "qdd", "tau") for j in names]
+
+
+def _check_export_csv(path: Path, block: Block) -> None:
+    """docs/usage.md, controller-rate export: t, q_, qd_, qdd_, tau_ per joint, normal_force, in_contact;
+    one row per t = k / rate up to tf, and tf itself when it is not one of those."""
+    header, rows = _csv(path)
+    assert header == ["t", *_joint_columns(["x", "y"]), "normal_force", "in_contact"], header
+    rate = float(re.search(r"--rate (\S+)", block.text).group(1)) if "--rate" in block.text else 1000.0
+    t = [float(r[0]) for r in rows]
+    tf = t[-1]
+    on_grid = int(np.floor(tf * rate + 1e-9)) + 1
+    assert len(rows) == on_grid + (0 if abs(tf * rate - round(tf * rate)) < 1e-9 else 1)
+    np.testing.assert_allclose(t[:on_grid], np.arange(on_grid) / rate, rtol=0, atol=1e-12)
+    assert {r[-1] for r in rows} <= {"0", "1"}
+
+
+def _check_samples_npz(path: Path, block: Block) -> None:
+    """docs/usage.md, the --out rows: 11 (N - 1) rows of t, s, sd, sdd, q, qd, qdd, tau, normal_force, in_contact."""
+    with np.load(path) as z:
+        rows = z["t"].shape[0]
+        assert rows == 11 * (2000 - 1)  # the default 2000 gridpoints
+        for name in ("s", "sd", "sdd", "normal_force", "in_contact"):
+            assert z[name].shape == (rows,), name
+        for name in ("q", "qd", "qdd", "tau"):
+            assert z[name].shape == (rows, 2), name
+        assert list(z["joint_names"]) == ["x", "y"]
+
+
+def _check_trajectory_json(path: Path, block: Block) -> None:
+    """docs/usage.md: a ROS 2 JointTrajectory, one point per controller time, as many as the summary's rows."""
+    message = json.loads(path.read_text())
+    assert message["joint_names"] == ["x", "y"]
+    summary = json.loads((path.parent / "plan.json").read_text())
+    assert len(message["points"]) == summary["export"]["rows"]
+    assert all(len(p["positions"]) == len(p["velocities"]) == len(p["effort"]) == 2 for p in message["points"])
+
+
+def _check_sweep_summary(path: Path, block: Block) -> None:
+    """docs/batch.md: summary.csv, its documented columns then each swept key's, one row per combination."""
+    header, rows = _csv(path)
+    documented = ["task", "status", "tf", "approach", "contact", "retract", "binding", "max_torque_ratio", "error"]
+    keys = re.findall(r"--set ([\w.]+)=(\S+)", block.text)
+    assert header == documented + [key for key, _ in keys], header
+    assert len(rows) == int(np.prod([len(values.split(",")) for _, values in keys]))
+    for row in rows:
+        assert row[1] == "0" and float(row[2]) == pytest.approx(sum(float(x) for x in row[3:6]), rel=1e-12)
+
+
+#: Files the examples write, by their path relative to the scratch folder, and what they must hold.
+FILE_CHECKS = {
+    "case2.csv": _check_export_csv,
+    "plan.npz": _check_samples_npz,
+    "case2.json": _check_trajectory_json,
+    "sweep/summary.csv": _check_sweep_summary,
+}
