@@ -29,7 +29,8 @@ TIMES = ("solve_seconds", "timings")
 
 @pytest.fixture(scope="module")
 def tasks(tmp_path_factory):
-    """Case 1 and Case 2 (their URDF beside them), a force the limits cannot hold, and a file that is not TOML."""
+    """Case 1 and Case 2 (their URDF beside them), a force the limits cannot hold, a plan that fails its checks
+    (limits of 1e10), and a file that is not TOML."""
     folder = tmp_path_factory.mktemp("tasks")
     for name in ("case1.toml", "case2.toml", "sigma.urdf"):
         shutil.copy(SIGMA / name, folder / name)
@@ -37,6 +38,8 @@ def tasks(tmp_path_factory):
     assert "normal_force = 1.0" in text
     (folder / "heavy.toml").write_text(text.replace("normal_force = 1.0", "normal_force = 50.0"))
     (folder / "broken.toml").write_text("[robot\nurdf = 1\n")
+    assert "torque = [1.0, 1.0]" in text
+    (folder / "stiff.toml").write_text(text.replace("torque = [1.0, 1.0]", "torque = [1e10, 1e10]"))
     return folder
 
 
@@ -130,22 +133,33 @@ def test_plan_many_keeps_the_order_and_rebuilds_the_plan(tasks):
     assert results[1].replan().tf == results[1].tf == plan_contour(load_task(given[1]), GRID).tf
 
 
-def test_a_plan_that_fails_its_checks_gives_status_3_and_the_batch_exits_with_it(tasks, tmp_path, monkeypatch, capsys):
-    """Status 3 (planned, checks failed) above 2 (bad input): the command exits with the largest."""
-    from toppra_contact.analysis import checks
+def test_a_plan_that_fails_its_checks_gives_status_3_and_the_batch_exits_with_it(tasks, tmp_path, capsys):
+    """Status 3 (planned, checks failed) above 2 (bad input): the command exits with the largest.
 
-    real = checks.failed_checks
-    monkeypatch.setattr(checks, "failed_checks", lambda c: real(c) + ["max_torque_ratio 1.5 > 1 (forced by the test)"])
-    code = main(["batch", str(tasks / "case2.toml"), str(tasks / "heavy.toml"), "--jobs", "0", "--gridpoints",
-                 str(GRID), "--out-dir", str(tmp_path)])
+    The failing task really fails: torque limits of 1e10 with 1 N of force, the force is 1e-10 of the
+    torques, below what their rounding resolves (test_cli.py), so its dense force check fails.
+    """
+    code = main(["batch", str(tasks / "stiff.toml"), str(tasks / "heavy.toml"), str(tasks / "case2.toml"),
+                 "--jobs", "0", "--gridpoints", "400", "--out-dir", str(tmp_path)])
     assert code == EXIT_CHECKS
     table = rows(tmp_path / "summary.csv")
-    assert [r["status"] for r in table] == ["3", "2"]
-    assert table[0]["tf"] != "" and "forced by the test" in table[0]["error"]
+    assert [r["status"] for r in table] == ["3", "2", "0"]
+    assert float(table[0]["tf"]) == pytest.approx(3.24e-05, rel=1e-3) and "contact_force_error = " in table[0]["error"]
+    assert json.loads((tmp_path / "stiff.json").read_text())["failed_checks"][0].startswith("contact_force_error = ")
     out = capsys.readouterr().out.splitlines()
-    assert out[0].startswith(f"{tasks / 'case2.toml'}: tf = ") and out[0].endswith("(forced by the test))")
+    assert out[0].startswith(f"{tasks / 'stiff.toml'}: tf = ") and "contact_force_error = " in out[0]
     assert out[1].startswith(f"{tasks / 'heavy.toml'}: status 2: ") and "50 N is asked" in out[1]
-    assert out[2] == f"summary in {tmp_path / 'summary.csv'}"
+    assert out[3] == f"summary in {tmp_path / 'summary.csv'}"
+
+
+def test_a_sweep_with_a_failing_variant_exits_3(tasks, tmp_path, capsys):
+    """The same stiff limits as one value of a sweep: that variant's status is 3, and so is the command's."""
+    code = main(["sweep", str(tasks / "case1.toml"), "--set", "limits.torque=[1e10,1e10],[1.0,1.0]", "--jobs", "0",
+                 "--gridpoints", "400", "--out-dir", str(tmp_path)])
+    assert code == EXIT_CHECKS
+    table = rows(tmp_path / "summary.csv")
+    assert [r["status"] for r in table] == ["3", "0"]
+    assert "contact_force_error = " in table[0]["error"] and table[1]["error"] == ""
 
 
 def test_same_file_names_are_told_apart_by_folder(tmp_path):

@@ -281,3 +281,36 @@ def test_one_panel_per_joint_each_on_its_own_scale(shipped_figures, task, reques
     for j in small:
         lo, hi = torques.figure.axes[j].get_ylim()
         assert hi - lo < 0.5 * (limits[j, 1] - limits[j, 0])
+
+
+def test_verify_plot_draws_the_simulation(tmp_path, monkeypatch, capsys):
+    """``verify --plot DIR`` writes the five figures, the normal force with the simulated run in it.
+
+    With masses 5 % heavier than planned the simulated force leaves the requested 1 N (by 3 %,
+    verify's report): the figure's simulated curve is that run's, sample for sample (a fresh
+    simulation of the same plan and model error in this process), not the plan's.
+    """
+    from toppra_contact import load_task, plan_contour, simulate_plan
+    from toppra_contact.analysis import figures as F
+    from toppra_contact.analysis.perturbation import Perturbation
+    from toppra_contact.cli import main
+
+    drawn = []
+    real = F.plot_plan
+    monkeypatch.setattr(F, "plot_plan", lambda *args: drawn.append(real(*args)) or drawn[-1])
+    task = ROOT / "robots/sigma/case2.toml"
+    code = main(["verify", str(task), "--gridpoints", "200", "--mass-scale", "1.05", "--plot", str(tmp_path), "--json"])
+    report = __import__("json").loads(capsys.readouterr().out)
+    assert code == 3 and report["contact_force_error"] > 0.01  # the run leaves the force tolerance
+    assert sorted(report["figures"]) == sorted(str(tmp_path / f"{name}.png") for name in FIGURES)
+    for name in FIGURES:
+        assert_png(tmp_path / f"{name}.png")
+    (figures,) = drawn
+    force = figures["normal_force"].data
+    sim = simulate_plan(plan_contour(load_task(task), 200), perturbation=Perturbation(mass_scale=1.05))
+    np.testing.assert_array_equal(force["simulated_t"], sim.t)
+    np.testing.assert_array_equal(force["simulated"], sim.normal_force)
+    contact = sim.in_contact
+    error = np.abs(force["simulated"][contact] - 1.0).max()
+    assert error == pytest.approx(report["contact_force_error"], rel=1e-12)
+    np.testing.assert_array_equal(force["requested"][force["requested"] > 0], 1.0)  # the plan's own curve beside it

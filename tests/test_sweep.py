@@ -10,6 +10,7 @@ import json
 import shutil
 import tomllib
 
+import numpy as np
 import pytest
 
 from toppra_contact import TaskError, load_task, plan_contour
@@ -74,17 +75,28 @@ def test_set_key_creates_tables_and_indexes_contact_segments_from_1():
         assert str(exc.value).startswith("t.toml: --set ") and fragment in str(exc.value)
 
 
+#: The figure the sweep_run's command drew (its return value).
+DRAWN: dict = {}
+
+
 @pytest.fixture(scope="module")
 def sweep_run(tmp_path_factory):
     """Case 2 at two forces (one the limits cannot hold) and both approaches, in this process."""
     folder = tmp_path_factory.mktemp("sweep")
     for name in ("case2.toml", "sigma.urdf"):
         shutil.copy(SIGMA / name, folder / name)
-    code = main([
-        "sweep", str(folder / "case2.toml"), "--set", "contact.normal_force=0.5,50",
-        "--set", 'path.approach="line","quadratic"', "--jobs", "0", "--gridpoints", str(GRID),
-        "--out-dir", str(folder / "out"),
-    ])
+    from toppra_contact.batch import report
+
+    drawn = []  # what the command's plot_sweep returned: the figure's path and the data it drew
+    real = report.plot_sweep
+    with pytest.MonkeyPatch.context() as patch:
+        patch.setattr(report, "plot_sweep", lambda *args: drawn.append(real(*args)) or drawn[-1])
+        code = main([
+            "sweep", str(folder / "case2.toml"), "--set", "contact.normal_force=0.5,50",
+            "--set", 'path.approach="line","quadratic"', "--jobs", "0", "--gridpoints", str(GRID),
+            "--out-dir", str(folder / "out"),
+        ])
+    DRAWN["sweep"] = drawn[0]
     return code, folder
 
 
@@ -123,10 +135,31 @@ def test_a_bad_value_is_reported_under_its_key(sweep_run, tmp_path):
     assert "[contact] normal_force: expected newtons" in errors[1]
 
 
-def test_sweep_figure_is_written(sweep_run):
+def test_sweep_figure_draws_the_summary(sweep_run):
+    """sweep.png: per key, one line per value of the other key, its points the summary's tf and segment times
+    (NaN, a gap, where the variant has no plan), in the order of the key's values."""
     _, folder = sweep_run
-    figure = folder / "out" / "sweep.png"
-    assert figure.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    figure = DRAWN["sweep"]
+    with open(folder / "out" / "summary.csv", newline="") as stream:
+        table = list(csv.DictReader(stream))
+
+    def planned(row, key):
+        return float(row[key]) if row["tf"] else float("nan")
+
+    assert list(figure.data) == ["contact.normal_force", "path.approach"]
+    forces = figure.data["contact.normal_force"]  # x: the forces; a line per approach
+    approaches = figure.data["path.approach"]  # x: the approaches, placed at 0, 1; a line per force
+    assert [line["label"] for line in forces] == ['path.approach = "line"', 'path.approach = "quadratic"']
+    assert [line["label"] for line in approaches] == ["contact.normal_force = 0.5", "contact.normal_force = 50"]
+    for lines, other, values, x in ((forces, "path.approach", ["line", "quadratic"], [0.5, 50.0]),
+                                    (approaches, "contact.normal_force", ["0.5", "50"], [0.0, 1.0])):
+        for line, value in zip(lines, values):
+            members = [r for r in table if r[other] == value]  # in the summary's order: the key's values in order
+            assert len(members) == 2
+            np.testing.assert_array_equal(line["x"], x)
+            for key in ("tf", "approach", "contact", "retract"):
+                np.testing.assert_array_equal(line[key], [planned(r, key) for r in members])
+    assert np.isfinite(forces[0]["tf"][0]) and np.isnan(forces[0]["tf"][1])  # 50 N cannot be held: a gap
 
 
 def test_a_bad_setting_stops_the_sweep_before_planning(sweep_run, tmp_path, capsys):

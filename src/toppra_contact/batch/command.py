@@ -155,7 +155,7 @@ def _run(args: argparse.Namespace) -> int:
         print(result_line(result, args.command == "sweep"))
     print(f"summary in {args.out_dir / SUMMARY}")
     if settings:
-        print(f"figure {plot_sweep(results, settings, args.out_dir / SWEEP_FIGURE)}")
+        print(f"figure {plot_sweep(results, settings, args.out_dir / SWEEP_FIGURE).path}")
     return max(r.status for r in results)
 
 

@@ -8,10 +8,13 @@ from __future__ import annotations
 import csv
 import json
 from pathlib import Path
-from typing import Any, Sequence
+from typing import TYPE_CHECKING, Any, Sequence
 
 from .sweep import toml_text
 from .worker import PlanResult
+
+if TYPE_CHECKING:
+    from ..analysis.figures import Figure
 
 #: summary.csv's columns; a sweep adds one per swept key, named by its dotted key.
 COLUMNS = ("task", "status", "tf", "approach", "contact", "retract", "binding", "max_torque_ratio", "error")
@@ -82,23 +85,28 @@ def write_summary(results: Sequence[PlanResult], path: Path, keys: Sequence[str]
         writer.writerows(row(r) for r in results)
 
 
-def plot_sweep(results: Sequence[PlanResult], settings: dict[str, list[Any]], path: Path) -> Path:
+def plot_sweep(results: Sequence[PlanResult], settings: dict[str, list[Any]], path: Path) -> "Figure":
     """tf and each segment's time against each swept key's values (one column of panels per key).
 
     Each line holds the other keys fixed (one line per combination of their values); a task
-    with no plan is a gap. Values that are not numbers (lists, strings) are placed evenly and
-    labelled as written.
+    with no plan is a gap (NaN). Values that are not numbers (lists, strings) are placed evenly and
+    labelled as written. Returns the figure's path and what it draws: per key, one entry per line
+    with its ``label``, ``x``, ``tf`` and each segment's times, in the order drawn.
     """
     import numpy as np
     from matplotlib.backends.backend_agg import FigureCanvasAgg
-    from matplotlib.figure import Figure
+    from matplotlib.figure import Figure as MplFigure
+
+    from ..analysis.figures import Figure  # noqa: F811 (at run time)
 
     keys = list(settings)
-    fig = Figure(figsize=(4.5 * len(keys), 6.5), layout="constrained")
+    fig = MplFigure(figsize=(4.5 * len(keys), 6.5), layout="constrained")
     FigureCanvasAgg(fig)
     axes = fig.subplots(2, len(keys), squeeze=False, sharex="col")
+    data: dict[str, list[dict[str, Any]]] = {}
     for col, key in enumerate(keys):
         values = settings[key]
+        drawn = data.setdefault(key, [])
         numeric = all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in values)
         x_of = {toml_text(v): (float(v) if numeric else i) for i, v in enumerate(values)}
         others = [k for k in keys if k != key]
@@ -113,12 +121,15 @@ def plot_sweep(results: Sequence[PlanResult], settings: dict[str, list[Any]], pa
             def times(get) -> np.ndarray:
                 return np.array([get(r.summary) if "tf" in r.summary else np.nan for r in members])[order]
 
-            tf_line, = axes[0, col].plot(x[order], times(lambda s: s["tf"]), "o-", label=label or "tf")
+            line = {"label": label, "x": x[order], "tf": times(lambda s: s["tf"])}
+            tf_line, = axes[0, col].plot(line["x"], line["tf"], "o-", label=label or "tf")
             for segment, style in zip(SEGMENTS, ("--", "-", ":")):
+                line[segment] = times(lambda s: s["durations"][segment])
                 axes[1, col].plot(
-                    x[order], times(lambda s: s["durations"][segment]), style, marker=".", color=tf_line.get_color(),
+                    line["x"], line[segment], style, marker=".", color=tf_line.get_color(),
                     label=segment if len(lines) == 1 else None,
                 )
+            drawn.append(line)
         axes[0, col].set_ylabel("tf [s]")
         axes[1, col].set_ylabel("segment time [s]")
         axes[1, col].set_xlabel(key)
@@ -135,4 +146,4 @@ def plot_sweep(results: Sequence[PlanResult], settings: dict[str, list[Any]], pa
     fig.suptitle(f"{results[0].source}: cycle time against the swept values" if results else "sweep")
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=100)
-    return path
+    return Figure(path, data, fig)
