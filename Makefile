@@ -1,11 +1,20 @@
 # Two commands do all the set-up on a fresh machine:
 #   make demo   installs what is missing into .venv and plans SIGMA Case 2
-#   make test   installs what is missing into .venv and runs the tests
+#   make test   installs what is missing into .venv (and, as root with apt-get, Debian's
+#               chromium and chromium-driver for the browser test) and runs the whole suite
+# For development (docs/development.md):
+#   make test-fast   the quick subset (pytest -m "not slow"), about a minute
+#   make mutants     mutation testing of constraints/, planning/ and the CLI's options (mutmut)
 PYTHON ?= python3
 VENV ?= .venv
 BIN := $(VENV)/bin
+# whether the browser test's Debian packages are missing (the test skips without them)
+NO_BROWSER := { ! command -v chromium > /dev/null && ! command -v chromium-browser > /dev/null; } \
+	|| ! command -v chromedriver > /dev/null
+BROWSER_NOTE := make test: the browser test (tests/test_animation.py) did not run: no chromium and \
+chromedriver here; install Debian's chromium and chromium-driver (as root, make browser does) and run it again
 
-.PHONY: demo test bench clean
+.PHONY: demo test test-fast browser mutants clean
 
 $(BIN)/toppra-contact: pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -16,8 +25,25 @@ $(BIN)/toppra-contact: pyproject.toml
 demo: $(BIN)/toppra-contact
 	$(BIN)/toppra-contact plan robots/sigma/case2.toml
 
-test: $(BIN)/toppra-contact
-	$(BIN)/python -m pytest -q
+# Debian's headless browser, installed only when missing, and only where we can (root, apt-get):
+# a browser that downloads its own build cannot be fetched on machines without internet.
+browser:
+	@if $(NO_BROWSER); then \
+		if command -v apt-get > /dev/null && [ "$$(id -u)" = 0 ]; then \
+			apt-get update -q && DEBIAN_FRONTEND=noninteractive apt-get install -y -q chromium chromium-driver \
+				|| echo "make browser: apt-get could not install chromium and chromium-driver" >&2; \
+		fi; \
+	fi
+
+test: $(BIN)/toppra-contact browser
+	@status=0; $(BIN)/python -m pytest -q || status=$$?; \
+	if $(NO_BROWSER); then echo "$(BROWSER_NOTE)"; fi; exit $$status
+
+test-fast: $(BIN)/toppra-contact
+	$(BIN)/python -m pytest -q -m "not slow"
+
+mutants: $(BIN)/toppra-contact
+	$(BIN)/python scripts/mutants.py
 
 clean:
 	rm -rf $(VENV)

@@ -1,4 +1,20 @@
-"""Shared fixtures: the paper's SIGMA tasks and their plans (computed once per session)."""
+"""Shared fixtures: the shipped tasks and their plans, computed once per session (per worker under xdist).
+
+The fixture API, for any test (plans are shared: treat them as read-only):
+
+- ``case1_task``, ``case2_task``, ``two_circles_task``: the SIGMA task files with
+  SIGMA_GRIDPOINTS (1000) even gridpoints; ``case1_plan``, ``case2_plan``, ``two_circles_plan``
+  their plans;
+- ``ur5_plan``, ``panda_plan``: the UR5 wipe and the Panda ball on ARM_GRIDPOINTS (400) even
+  gridpoints;
+- ``shipped_plan(name, gridpoints=None)``: any shipped task (``"ur5/wipe_table.toml"``,
+  relative to robots/) planned as ``plan_contour(load_task(...), gridpoints)`` plans it, the
+  default placement for None: the first test to ask plans it, the others share it;
+- ``replace_contact``, ``replace_task``: a task with fields changed (plain functions).
+
+Tests that take minutes rather than seconds carry the ``slow`` marker (SLOW below): ``make
+test-fast`` (``pytest -m "not slow"``) leaves them out.
+"""
 
 from __future__ import annotations
 
@@ -79,10 +95,24 @@ ARM_GRIDPOINTS = 400
 
 
 @pytest.fixture(scope="session")
-def ur5_plan():
-    return plan_contour(load_task(UR5_TASK), ARM_GRIDPOINTS)
+def shipped_plan():
+    """``shipped_plan(name, gridpoints=None)``: the plan of robots/NAME, once per session and grid."""
+    plans: dict[tuple[str, int | None], object] = {}
+
+    def plan(name: str, gridpoints: int | None = None):
+        key = (str(name), gridpoints)
+        if key not in plans:
+            plans[key] = plan_contour(load_task(ROBOTS / name), gridpoints)
+        return plans[key]
+
+    return plan
 
 
 @pytest.fixture(scope="session")
-def panda_plan():
-    return plan_contour(load_task(PANDA_TASK), ARM_GRIDPOINTS)
+def ur5_plan(shipped_plan):
+    return shipped_plan("ur5/wipe_table.toml", ARM_GRIDPOINTS)
+
+
+@pytest.fixture(scope="session")
+def panda_plan(shipped_plan):
+    return shipped_plan("panda/polish_sphere.toml", ARM_GRIDPOINTS)

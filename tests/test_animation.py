@@ -3,8 +3,9 @@
 The scene's keyframes are checked against the paper's circle (5.2) in closed
 form; the page is checked for network references in its text and, in headless
 Chromium with every host name unresolvable, for failed loads and JavaScript
-errors; pictures at #t=0 and #t=tf/2 show that the robot is drawn (against the
-same page with ``&robot=0``) and that it moves.
+errors (the check itself shown to see a planted one); pictures at #t=0 and #t=tf/2 show that the
+robot is drawn (against the same page with ``&robot=0``) and that it moves, and ``#t=X`` pauses the
+page at X (the animator stopped there, the picture unchanged ten frames later).
 """
 
 from __future__ import annotations
@@ -179,6 +180,34 @@ def test_browser_draws_the_robot_and_it_moves(browser, pages, name, request):
     assert robot.mean() > 0.002, f"{name}: the robot covers {robot.mean():.2%} of the picture"
     moved = differ(start, middle)[robot].mean()
     assert moved > 0.1, f"{name}: {moved:.1%} of the robot's pixels change between t = 0 and t = tf/2"
+
+
+def test_hash_time_pauses_the_page_there(browser, pages, case2_plan):
+    """``#t=X``: the animation paused, at X seconds (clamped to [0, tf]), the picture still a few frames on."""
+    url = pages["case2"].as_uri()
+    tf = case2_plan.tf
+    for asked, expected in ((1.25, 1.25), (tf + 5.0, tf), (-1.0, 0.0)):
+        first = picture(browser, f"{url}#t={asked}")
+        playing, time = browser.execute_script("return [viewer.animator.playing, viewer.animator.time];")
+        assert playing is False and time == pytest.approx(expected, abs=1e-9), (asked, playing, time)
+        browser.execute_async_script(  # ten more frames: a playing animation would have moved the robot
+            "var done = arguments[arguments.length - 1], n = 0;"
+            "(function next() { if (++n > 10) done(); else requestAnimationFrame(next); })();"
+        )
+        later = imread(io.BytesIO(browser.get_screenshot_as_png()))[..., :3]
+        assert not differ(first, later).any(), asked
+    assert errors(browser) == []
+
+
+def test_javascript_errors_are_seen(browser, tmp_path):
+    """The error check itself: an uncaught exception, console.error and a failed load each show in the log."""
+    page = tmp_path / "broken.html"
+    page.write_text("<html><body><script>console.error('planted'); setTimeout(function () { null.x; }, 0);</script>"
+                    "<img src='http://example.invalid/x.png'></body></html>")
+    browser.get(page.as_uri())
+    browser.execute_async_script("var done = arguments[arguments.length - 1]; setTimeout(done, 200);")
+    found = " ".join(errors(browser))
+    assert "planted" in found and "null" in found and "example.invalid" in found, found
 
 
 def test_unwritable_page_is_one_error_line(tmp_path):

@@ -57,13 +57,11 @@ def test_the_export_rate_is_1000_hz(case1_defaults):
     assert summary["export"]["rate"] == 1000.0 and summary["export"]["rows"] == t.size
 
 
-def test_the_gridpoints_are_2000_placed_by_a_first_plan(case1_defaults):
+def test_the_gridpoints_are_2000_placed_by_a_first_plan(case1_defaults, shipped_plan):
     """docs/usage.md, --gridpoints: 2000 gridpoints placed where they pay, not even."""
     _, summary, _ = case1_defaults
     assert summary["gridpoints"] == 2000
-    from toppra_contact import load_task, plan_contour
-
-    plan = plan_contour(load_task(SIGMA / "case1.toml"))  # the library's default: the same plan
+    plan = shipped_plan("sigma/case1.toml")  # the library's default: the same plan
     assert plan.gridpoints.size == 2000 and plan.tf == summary["tf"]
     steps = np.diff(plan.gridpoints)
     assert steps.max() > 2.0 * steps.min()  # placed by density, not even

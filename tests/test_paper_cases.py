@@ -24,8 +24,6 @@ points rounded to 4 decimals) is the less accurate side. Hence 1 %, and only the
 import numpy as np
 import pytest
 
-from toppra_contact import plan_contour
-
 from .conftest import SIGMA_GRIDPOINTS
 from .sigma_arc import rest_to_rest_arc_time
 
@@ -44,13 +42,13 @@ def richardson(coarse: float, fine: float) -> float:
 
 
 @pytest.fixture(scope="module")
-def case1_fine(case1_task):
-    return plan_contour(case1_task, 2 * SIGMA_GRIDPOINTS)
+def case1_fine(shipped_plan):
+    return shipped_plan("sigma/case1.toml", 2 * SIGMA_GRIDPOINTS)
 
 
 @pytest.fixture(scope="module")
-def case2_fine(case2_task):
-    return {n: plan_contour(case2_task, n) for n in (2 * SIGMA_GRIDPOINTS, 4 * SIGMA_GRIDPOINTS)}
+def case2_fine(shipped_plan):
+    return {n: shipped_plan("sigma/case2.toml", n) for n in (2 * SIGMA_GRIDPOINTS, 4 * SIGMA_GRIDPOINTS)}
 
 
 def case1_closed_forms(plan) -> dict[str, float]:

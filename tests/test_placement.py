@@ -9,7 +9,7 @@ both arm tasks.
 import numpy as np
 import pytest
 
-from toppra_contact import load_task, plan_contour
+from toppra_contact import load_task
 from toppra_contact.planning.planner import COARSE_GRIDPOINTS, DEFAULT_GRIDPOINTS, make_gridpoints
 
 from .conftest import PANDA_TASK, SIGMA, UR5_TASK
@@ -24,7 +24,7 @@ def test_shipped_tasks_use_the_default():
     assert DEFAULT_GRIDPOINTS == 2000 and COARSE_GRIDPOINTS == 200
 
 
-def test_case1_default_against_the_independent_solution():
+def test_case1_default_against_the_independent_solution(shipped_plan):
     """Case 1 (rest at entry and exit): the exact tf is two bang-bang closed forms plus a scipy arc.
 
     Free segments: tau = 2 sqrt(L / sdd_max) on unit-speed lines; contact: the
@@ -34,7 +34,7 @@ def test_case1_default_against_the_independent_solution():
     the rest points, 3e-5 the discretization). We ask 3e-4, three
     times tighter than the target, and that it is not below (1e-6 for rounding).
     """
-    plan = plan_contour(load_task(SIGMA / "case1.toml"))
+    plan = shipped_plan("sigma/case1.toml")
     assert plan.gridpoints.size == DEFAULT_GRIDPOINTS
     path = plan.joint_path.cartesian
     _, s1, s2, sf = path.breakpoints
@@ -47,26 +47,27 @@ def test_case1_default_against_the_independent_solution():
     assert plan.tf >= exact * (1 - 1e-6)
 
 
-def test_case2_default_within_target_and_better_than_even_spacing():
-    """Case 2 (tangent, no rest): against a fine even plan (16000 gridpoints).
+def test_case2_default_within_target_and_better_than_even_spacing(shipped_plan):
+    """Case 2 (tangent, no rest): against the converged tf, Richardson's extrapolation 2 tf(4000) - tf(2000)
+    of even plans (3.991473 s; it agrees with the one from 1000 and 2000 to 1.5e-6, test_paper_cases.py).
 
-    Measured: the default is 1.5e-4 above it, even spacing at the same count
-    6.0e-4. Asked: within the target, and less than half of even spacing's error
+    Measured: the default is 2.6e-4 above it, even spacing at the same count
+    7.0e-4. Asked: within the target, and less than half of even spacing's error
     (the placement must earn its extra coarse plan).
     """
-    task = load_task(SIGMA / "case2.toml")
-    default, even = plan_contour(task), plan_contour(task, DEFAULT_GRIDPOINTS)
-    fine = plan_contour(task, 16000).tf
+    name = "sigma/case2.toml"
+    default, even = shipped_plan(name), shipped_plan(name, DEFAULT_GRIDPOINTS)
+    fine = 2.0 * shipped_plan(name, 2 * DEFAULT_GRIDPOINTS).tf - even.tf
     assert abs(default.tf / fine - 1) < TARGET
     assert abs(default.tf - fine) < 0.5 * abs(even.tf - fine)
     assert np.all(np.isin(default.joint_path.cartesian.breakpoints, default.gridpoints))
 
 
 @pytest.mark.parametrize("task_file", [UR5_TASK, PANDA_TASK], ids=["ur5", "panda"])
-def test_arm_defaults_within_target(task_file):
+def test_arm_defaults_within_target(task_file, shipped_plan):
     """The arm tasks against 8000 even gridpoints: measured 4e-6 (UR5) and 2.5e-5 (Panda); target 1e-3."""
-    task = load_task(task_file)
-    default, fine = plan_contour(task), plan_contour(task, 8000)
+    name = task_file.relative_to(task_file.parents[1]).as_posix()
+    default, fine = shipped_plan(name), shipped_plan(name, 8000)
     assert abs(default.tf / fine.tf - 1) < TARGET
 
 

@@ -31,9 +31,9 @@ def _script():
     return module
 
 
-def test_ur5_rows_replayed_in_mujoco_follow_the_plan():
+def test_ur5_rows_replayed_in_mujoco_follow_the_plan(shipped_plan):
     task = load_task(UR5_TASK)
-    plan = plan_contour(task)  # the shipped grid: what a user replays
+    plan = shipped_plan("ur5/wipe_table.toml")  # the shipped grid: what a user replays
     report = _script().replay_plan(task, plan)
     assert report["inverse_dynamics"] <= 1e-12
     assert report["approach_deviation"] <= 1e-4  # m

@@ -15,7 +15,6 @@ from pathlib import Path
 
 import pytest
 
-from toppra_contact import load_task, plan_contour
 
 pytestmark = pytest.mark.regression
 
@@ -43,6 +42,6 @@ def test_every_shipped_task_is_listed():
 
 
 @pytest.mark.parametrize("name", sorted(SHIPPED_TF))
-def test_regression_shipped_task_tf_unchanged(name):
-    plan = plan_contour(load_task(ROBOTS / name))
+def test_regression_shipped_task_tf_unchanged(name, shipped_plan):
+    plan = shipped_plan(name)  # shared with the other tests of the default plans (conftest.py)
     assert plan.tf == pytest.approx(SHIPPED_TF[name], rel=1e-7)
