@@ -35,14 +35,17 @@ browser:
 		fi; \
 	fi
 
+# the whole suite on every core (pytest-xdist; each test file on one worker, so that its
+# module fixtures are computed once)
 test: $(BIN)/toppra-contact browser
-	@status=0; $(BIN)/python -m pytest -q || status=$$?; \
+	@status=0; $(BIN)/python -m pytest -q -n auto --dist loadscope || status=$$?; \
 	if $(NO_BROWSER); then echo "$(BROWSER_NOTE)"; fi; exit $$status
 
 test-fast: $(BIN)/toppra-contact
-	$(BIN)/python -m pytest -q -m "not slow"
+	$(BIN)/python -m pytest -q -n auto --dist loadscope -m "not slow"
 
 mutants: $(BIN)/toppra-contact
+	$(BIN)/python -m pip install --quiet -e ".[test,mutants]"
 	$(BIN)/python scripts/mutants.py
 
 clean:

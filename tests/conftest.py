@@ -26,6 +26,20 @@ import pytest
 from toppra_contact import load_task, plan_contour
 
 ROOT = Path(__file__).resolve().parents[1]
+#: Test files that take much longer than the rest (subprocesses, simulations, browsers, big grids):
+#: marked ``slow``, left out by ``make test-fast``.
+SLOW = {
+    "test_animation.py", "test_bench.py", "test_cli.py", "test_cluster.py", "test_docs_snippets.py",
+    "test_friction_simulate.py", "test_gridpoints.py", "test_lp_reference.py", "test_parts.py",
+    "test_placement.py", "test_properties.py", "test_replay_mujoco.py", "test_shipped_results.py",
+    "test_tilt.py", "test_verify_feedback.py", "test_verify_mujoco.py",
+}
+
+
+def pytest_collection_modifyitems(config, items):
+    for item in items:
+        if item.path.name in SLOW:
+            item.add_marker(pytest.mark.slow)
 SIGMA = ROOT / "robots" / "sigma"
 #: The SIGMA fixtures plan on this many even gridpoints, the resolution their tolerances were
 #: measured at; the shipped files use the default placement (tested in test_placement.py).
