@@ -133,3 +133,13 @@ def test_batch_and_sweep_use_a_worker_per_core_and_write_here(command, tmp_path,
     names = ["case2.json", "case1.json"] if command == "batch" else ["case2-001.json", "case2-002.json"]
     assert all((tmp_path / name).is_file() for name in names)
     assert capsys.readouterr().out.splitlines()[2] == "summary in summary.csv"
+
+
+def test_the_apis_export_rate_is_1000_hz(case2_plan, tmp_path):
+    """docs/usage.md: ``plan.export(FILE, rate=1000.0)``: without a rate, rows at t = k / 1000 s."""
+    written = case2_plan.export(tmp_path / "case2.csv")
+    with open(tmp_path / "case2.csv", newline="") as stream:
+        t = np.array([float(row["t"]) for row in csv.DictReader(stream)])
+    k = np.arange(int(np.floor(case2_plan.tf * 1000.0)) + 1)
+    np.testing.assert_array_equal(t[: k.size], k / 1000.0)
+    assert written["rate"] == 1000.0 and t.size == k.size + 1
