@@ -183,13 +183,16 @@ def test_verify_option_errors(capsys, argv, message):
 
 
 def test_a_pd_too_stiff_for_the_steps_is_refused_with_the_substeps_needed(capsys):
-    """The PD's fastest mode sqrt(kp / m) on SIGMA (M = I: 1e4 1/s at kp = 1e8) times a step of ~3 ms."""
+    """The PD's fastest mode sqrt(kp / m) on SIGMA (M = I: 1e3 1/s at kp = 1e6) times a step of over 3 ms
+    (at 300 gridpoints the RK4 steps average 3.3 ms): above the 2 kept, so refused; with the substeps it
+    names (about 6, not 60 as at kp = 1e8: the run is ten times shorter), the run goes through."""
     task = str(SIGMA / "case2.toml")
-    status = main(["verify", task, "--gridpoints", str(GRID), "--kp", "1e8"])
+    status = main(["verify", task, "--gridpoints", str(GRID), "--kp", "1e6"])
     err = capsys.readouterr().err
-    assert status == 2 and "the joint PD (kp = 1e+08, kd = 0)" in err and "--substeps" in err
+    assert status == 2 and "the joint PD (kp = 1e+06, kd = 0)" in err and "--substeps" in err
     need = int(err.split("--substeps ")[1].split(")")[0])
-    assert main(["verify", task, "--gridpoints", str(GRID), "--kp", "1e8", "--substeps", str(need), "--json"]) in (0, 3)
+    assert need > 4
+    assert main(["verify", task, "--gridpoints", str(GRID), "--kp", "1e6", "--substeps", str(need), "--json"]) in (0, 3)
     assert "toppra-contact: error" not in capsys.readouterr().err
 
 
