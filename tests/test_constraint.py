@@ -59,3 +59,20 @@ def test_interpolation_rows_use_left_limits_at_breakpoints(robot):
     # the second block's a includes 2 delta b (x_i+1 = x_i + 2 delta u_i)
     a_end, b_end, _ = (x[0] for x in con.coefficients(joint, joint.evaluate([s1], "left"), "left"))
     np.testing.assert_allclose(a[1, 2:4], a_end + 2 * (s1 - 0.2) * b_end, atol=1e-12)
+
+
+def test_two_block_rows_are_the_first_two_of_the_midpoint_rows(robot):
+    """``midpoints=False`` gives toppra's two-block interpolation rows: T at s_i and at s_i+1 (with
+    x_i+1 = x_i + 2 delta u), the same as the first two blocks of the default rows, and the box |v| <= 1."""
+    cart = contour_path(CIRCLE, P0, P1, P2, None, "quadratic", "ccw")
+    joint = JointPath(robot, cart)
+    grid = np.union1d(np.linspace(0.0, cart.breakpoints[-1], 31), cart.breakpoints)
+    limit = np.array([0.8, 1.5])
+    a3, b3, c3, F3, h3, _, _ = ContactTorqueConstraint(limit, constant_force(1.0)).compute_constraint_params(joint, grid)
+    a2, b2, c2, F2, h2, _, _ = ContactTorqueConstraint(limit, constant_force(1.0), midpoints=False).compute_constraint_params(
+        joint, grid)
+    assert a2.shape == (grid.size, 4) and F2.shape == (8, 4) and h2.shape == (8,)
+    for x2, x3 in ((a2, a3), (b2, b3), (c2, c3)):
+        np.testing.assert_allclose(x2, x3[:, :4], rtol=1e-13, atol=1e-15)
+    np.testing.assert_array_equal(F2, np.kron(np.eye(2), np.vstack([np.eye(2), -np.eye(2)])))
+    np.testing.assert_array_equal(h2, 1.0)

@@ -5,6 +5,7 @@ linearly and is eliminated by Fourier-Motzkin, so the planner solves the
 relaxation of every fixed-force problem with a force inside the band.
 """
 
+import dataclasses
 import json
 import subprocess
 import sys
@@ -165,3 +166,20 @@ def test_out_arrays_with_a_band_obey_pinocchio_dynamics(tmp_path):
     d = np.load(out)
     assert_sigma_torques(d, stride=5)
     assert np.abs(d["tau"]).max() <= 1 + 1e-6
+
+
+def test_band_plans_scale_exactly_with_the_limits(case1_task):
+    """Torque limits and the band both k times larger: every torque row is the same up to k, so
+    tf(k) sqrt(k) = tf(1) and the chosen force is k times the one at k = 1 (to 1e-9, rounding).
+
+    SIGMA's limits are 1, where the band's rows' normalization (the largest half-width) is 1 too:
+    this is the test that sees it (scaled torques and forces, a scale of k)."""
+    base = plan_contour(replace_contact(case1_task, normal_force=band(*BAND)), 300)
+    for k in (4.0, 0.25):
+        task = replace_contact(dataclasses.replace(case1_task, torque_limit=case1_task.torque_limit * k),
+                               normal_force=band(BAND[0] * k, BAND[1] * k))
+        plan = plan_contour(task, 300)
+        assert plan.tf * np.sqrt(k) == pytest.approx(base.tf, rel=1e-9)
+        chosen = plan.summary()["contacts"][0]["normal_force"]
+        expected = base.summary()["contacts"][0]["normal_force"]
+        assert chosen["max"] == pytest.approx(k * expected["max"], rel=1e-9)
