@@ -152,7 +152,10 @@ def scenarios(draw) -> Scenario:
         end=end,
         approach=draw(st.sampled_from(["line", "quadratic"])),
         direction=direction,
-        normal_force=draw(st.floats(0.0, 2.0)),
+        # no force, or at least 1 mN: below that the dense check's force floor (1e-6 N, at a relative 1e-6)
+        # asks 1e-12 N of torques of order 1 N, their rounding, which differs between BLAS code paths
+        # (a force of 1e-292 N failed under pytest-xdist only, by 1.7e-12 N)
+        normal_force=draw(st.one_of(st.just(0.0), st.floats(1e-3, 2.0))),
         torque_limit=np.array([draw(st.floats(0.2, 3.0)), draw(st.floats(0.2, 3.0))]),
     )
     return Scenario(task, theta1, theta1 + sense * turn, draw(st.integers(60, 300)))
