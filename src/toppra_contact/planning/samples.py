@@ -27,6 +27,7 @@ from ..constraints.forces import choose_force, law_values
 from ..exceptions import ExportError
 from ..geometry.path import Side
 from ..robot.dynamics import contact_directions, free_torques, generalized_directions
+from .rates import third_order_states
 
 if TYPE_CHECKING:  # the plan's module delegates here: no import at run time
     from .trajectory import ContourPlan
@@ -47,13 +48,7 @@ def plan_states(plan: ContourPlan, interval: np.ndarray, fraction: np.ndarray) -
     """
     i = np.asarray(interval, dtype=int).reshape(-1)
     f = np.broadcast_to(np.asarray(fraction, dtype=float), i.shape)
-    ss, u = plan.gridpoints, plan.sdd
-    sd0 = plan.sd[i]
-    tau = f * np.diff(plan.t_grid)[i]
-    # clip: rounding must not carry a sample past its interval's end (a breakpoint, maybe)
-    s = np.clip(ss[i] + sd0 * tau + 0.5 * u[i] * tau**2, ss[i], ss[i + 1])
-    v = sd0 + u[i] * tau
-    a = u[i]
+    t, s, v, a, *third = plan.path_states(i, f)  # a third-order law also gives sddd
     starts = f == 0.0
     q, B, Bbar = (np.empty((s.size, plan.joint_path.dof)) for _ in range(3))
     J = np.empty((s.size, 3, plan.joint_path.dof))
@@ -76,8 +71,8 @@ def plan_states(plan: ContourPlan, interval: np.ndarray, fraction: np.ndarray) -
     w = generalized_directions(robot, q, directions, J)
     newtons = choose_force(free, w, f_lo, f_hi, plan.torque_limit)
     tau_joint = free - w * newtons[:, None]
-    return {
-        "t": plan.t_grid[i] + tau,
+    out = {
+        "t": t,
         "s": s,
         "sd": v,
         "sdd": a,
@@ -88,6 +83,23 @@ def plan_states(plan: ContourPlan, interval: np.ndarray, fraction: np.ndarray) -
         "normal_force": newtons,
         "in_contact": contact,
     }
+    if third:
+        out = {**out, "sddd": third[0]}
+        out.update(third_order_states(plan, i, f, out))
+    return out
+
+
+def constant_acceleration(plan: ContourPlan, i: np.ndarray, f: np.ndarray) -> tuple[np.ndarray, ...]:
+    """t, s, sd, sdd at fraction f of the time of interval i under TOPP-RA's law: sdd = u_i constant.
+
+    With tau = f dt_i: s = s_i + sd_i tau + u_i tau^2 / 2, sd = sd_i + u_i tau (4.17).
+    """
+    ss, u = plan.gridpoints, plan.sdd
+    sd0 = plan.sd[i]
+    tau = f * np.diff(plan.t_grid)[i]
+    # clip: rounding must not carry a sample past its interval's end (a breakpoint, maybe)
+    s = np.clip(ss[i] + sd0 * tau + 0.5 * u[i] * tau**2, ss[i], ss[i + 1])
+    return plan.t_grid[i] + tau, s, sd0 + u[i] * tau, u[i]
 
 
 def dense_samples(plan: ContourPlan, inner: int = 3, two_sided: bool = False) -> dict[str, np.ndarray]:

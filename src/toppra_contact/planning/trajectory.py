@@ -20,7 +20,7 @@ from ..geometry.path import Side
 from ..robot.impact import Transition
 from ..robot.kinematics import JointPath
 from .export import export_plan
-from .samples import dense_samples, plan_states, states_at
+from .samples import constant_acceleration, dense_samples, plan_states, states_at
 from .summary import plan_summary
 
 
@@ -119,6 +119,14 @@ class ContourPlan:
             "contact": self.t_exit - self.t_entry,
             "retract": self.tf - self.t_exit,
         }
+
+    def path_states(self, interval: np.ndarray, fraction: np.ndarray) -> tuple[np.ndarray, ...]:
+        """t, s, sd, sdd at fraction f of the time of grid interval i (arrays of the same shape).
+
+        TOPP-RA's law: the path acceleration is constant on each interval
+        (:func:`~toppra_contact.planning.samples.constant_acceleration`).
+        """
+        return constant_acceleration(self, interval, fraction)
 
     def states(self, interval: np.ndarray, fraction: np.ndarray) -> dict[str, np.ndarray]:
         """The planned motion at times t_i + f (t_i+1 - t_i), for interval i and fraction f in [0, 1].
