@@ -309,6 +309,8 @@ def format_summary(plan: ContourPlan, name: str) -> str:
                 f"{force['min']:.4g} to {force['max']:.4g} N{' (chosen)' if c['force_chosen'] else ''}"
                 f", friction {c['friction']:g}"
             )
+    if plan.gravity_compensated:
+        lines.append("  torque limits on the command T - g(q): the robot adds gravity itself")
     lines += format_binding(plan)
     lines.append(f"  {plan.gridpoints.size} gridpoints, TOPP-RA in {plan.solve_seconds:.3f} s")
     return "\n".join(lines)
@@ -328,10 +330,11 @@ def format_binding(plan: ContourPlan) -> list[str]:
     ]
 
 
-def format_checks(checks: dict) -> str:
-    """One line on the dense checks of a plan."""
+def format_checks(checks: dict, gravity_compensated: bool = False) -> str:
+    """One line on the dense checks of a plan (the torque that of the command tau - g(q) where the robot adds gravity)."""
+    torque = "|T - g(q)|" if gravity_compensated else "|T|"
     return (
-        f"  dense checks on {checks['dense_samples']} samples: max |T|/limit {checks['max_torque_ratio']:.6f}, "
+        f"  dense checks on {checks['dense_samples']} samples: max {torque}/limit {checks['max_torque_ratio']:.6f}, "
         f"max |phi| in contact {checks['max_contact_error']:.2g}, "
         f"normal force error {checks['contact_force_error']:.2g}"
         + (" (relative)" if checks["contact_force_error_measure"] == "relative" else " N")
@@ -449,7 +452,7 @@ def _plan(args: argparse.Namespace) -> int:
         print(json.dumps({**summary, **extra}))
     else:
         print(format_summary(plan, str(args.task)))
-        print(format_checks(checks))
+        print(format_checks(checks, plan.gravity_compensated))
         if args.out is not None:
             print(f"  samples written to {args.out}")
         if exported is not None:

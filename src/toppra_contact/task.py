@@ -19,6 +19,8 @@ import numpy as np
 from .exceptions import GeometryError, TaskError
 from .constraints.forces import MAX_FRICTION, ForceBand, ForceTable, NormalForce
 from .constraints.limits import URDF
+from .constraints.presets import preset as preset_named
+from .constraints.presets import presets
 from .constraints.process import ToolSpeed, Touchdown
 from .geometry.fitted import check_points
 from .geometry.orientation import MAX_TILT, ORIENTATIONS
@@ -70,9 +72,12 @@ SCHEMA: dict[str, dict[str, tuple[bool, str]]] = {
         "package_dirs": (False, "strlist"),
     },
     "limits": {
-        "torque": (True, "limit"),
+        "preset": (False, "str"),
+        "torque": (False, "limit"),  # required without a preset (REQUIRED_WITHOUT)
         "velocity": (False, "limit"),
         "acceleration": (False, "vec"),
+        "jerk": (False, "vec"),
+        "torque_rate": (False, "vec"),
         "tool_speed": (False, "speed"),
         "touchdown": (False, "table"),
     },
@@ -99,6 +104,10 @@ SCHEMA: dict[str, dict[str, tuple[bool, str]]] = {
     "contact": {"normal_force": (True, "force"), "friction": (False, "number"), "ramp": (False, "length")},
     "solver": {"gridpoints": (False, "int")},
 }
+#: Keys required unless another key gives them: (section, key) -> that key. A preset gives the torque limits.
+REQUIRED_WITHOUT = {("limits", "torque"): "preset"}
+#: Per-joint limits of [limits], in the order of the docs; those a preset can give (constraints/presets.py).
+JOINT_LIMIT_KEYS = ("torque", "velocity", "acceleration", "jerk", "torque_rate")
 # kind -> keys passed to its class in order (required), then optional keyword keys
 SURFACE_KEYS = {
     "cylinder": ("center", "axis", "radius"),
@@ -168,6 +177,10 @@ class Task:
     source: Path | None = field(default=None, compare=False)
     velocity_limit: np.ndarray | str | None = None
     acceleration_limit: np.ndarray | None = None
+    jerk_limit: np.ndarray | None = None  # rad/s^3 (m/s^3)
+    torque_rate_limit: np.ndarray | None = None  # N m/s (N/s)
+    preset: str | None = None  # [limits] preset: its limits are in the fields above, where the file gives none
+    gravity_compensated: bool = False  # the preset's robot adds g(q): torque limits hold for tau - g(q)
     orientation: str | None = None
     tilt: tuple[float, float] | None = None  # (lead, side), radians (the file gives degrees)
     package_dirs: list[Path] | None = None
@@ -489,7 +502,7 @@ def parse_task(data: dict[str, Any], source: Path | None = None) -> Task:
         schema["path"] = {k: v for k, v in SCHEMA["path"].items() if k not in SINGLE_CONTACT_PATH_KEYS}
     values: dict[str, dict[str, Any]] = {}
     for section, keys in schema.items():
-        if section not in data and any(req for req, _ in keys.values()):
+        if section not in data and (any(req for req, _ in keys.values()) or any(s == section for s, _ in REQUIRED_WITHOUT)):
             raise TaskError(f"{name}: missing section [{section}]: add it")
         table = data.get(section, {})
         if not isinstance(table, dict):
@@ -515,14 +528,23 @@ def parse_task(data: dict[str, Any], source: Path | None = None) -> Task:
             contacts.append(_contact(where, seg, surface, _points(where, seg, surface, base), direction))
 
     limits = values["limits"]
-    for key in ("torque", "velocity", "acceleration"):
+    for key in JOINT_LIMIT_KEYS:
         limit = limits.get(key)
-        if isinstance(limit, np.ndarray) and not np.all(limit > 0.0):
+        if isinstance(limit, np.ndarray) and not (limit.size and np.all(limit > 0.0)):
             unbounded = "" if key == "torque" else " (or remove the key: no bound)"
             raise TaskError(
                 f"{name}: [limits] {key} must be positive for every joint, got {limit.tolist()}: "
                 f"give each joint a bound > 0{unbounded}"
             )
+    published = None
+    if "preset" in limits:
+        published = preset_named(limits["preset"], f"{name}: [limits] preset")
+        limits = {key: published.limits[key] for key in JOINT_LIMIT_KEYS if key in published.limits} | limits
+    elif "torque" not in limits:
+        raise TaskError(
+            f"{name}: [limits]: missing key 'torque': add it, or a preset of a real arm's published limits "
+            f"(preset = one of {', '.join(sorted(presets()))})"
+        )
     tool_speed = _tool_speed(f"{name}: [limits] tool_speed", limits.get("tool_speed"))
     touchdown = _touchdown(f"{name}: [limits] touchdown", limits.get("touchdown"))
     gridpoints = values["solver"].get("gridpoints")
@@ -547,6 +569,10 @@ def parse_task(data: dict[str, Any], source: Path | None = None) -> Task:
         package_dirs=[base / d for d in robot["package_dirs"]] if "package_dirs" in robot else None,
         velocity_limit=limits.get("velocity"),
         acceleration_limit=limits.get("acceleration"),
+        jerk_limit=limits.get("jerk"),
+        torque_rate_limit=limits.get("torque_rate"),
+        preset=limits.get("preset"),
+        gravity_compensated=published is not None and published.gravity_compensated,
         orientation=path.get("orientation"),
         tilt=tilt,
         gridpoints=gridpoints,

@@ -4,7 +4,9 @@ On the plan's dense samples (:meth:`ContourPlan.sample`):
 
 - ``max_torque_ratio``: the largest :math:`T_i / T_i^{max}` (for :math:`T_i \ge 0`) or
   :math:`T_i / T_i^{min}` (for :math:`T_i < 0`), i.e. :math:`|T_i| / \text{limit}_i`
-  for a symmetric box (4.12); at most 1 for a plan within its limits;
+  for a symmetric box (4.12); at most 1 for a plan within its limits. T is the command
+  the limits hold for: :math:`\tau - g(q)` where the robot adds gravity itself
+  (``plan.gravity_compensated``, a Franka), else :math:`\tau`;
 - ``max_contact_error``: the largest :math:`|\phi(H(q))|` on contact samples (the
   surface's own units, m^2 for the cylinder's :math:`\phi`), with
   ``max_contact_distance`` the largest distance to the surface in m;
@@ -95,7 +97,7 @@ def check_plan(plan: ContourPlan, samples: dict[str, np.ndarray] | None = None) 
     robot = plan.joint_path.robot
     cartesian = plan.joint_path.cartesian
     lo, hi = plan.torque_limit[:, 0], plan.torque_limit[:, 1]
-    tau = out["tau"]
+    tau = plan.command_torques(out)
     ratio = np.where(tau >= 0.0, tau / hi, tau / lo)
     worst = np.unravel_index(int(np.argmax(ratio)), ratio.shape)
     contact = np.flatnonzero(out["in_contact"])

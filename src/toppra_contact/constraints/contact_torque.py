@@ -35,6 +35,11 @@ sign of w, which may change inside an interval; they keep the two-block rows.)
 The rows handed to toppra are normalized, v = (T - T_mid)/T_half with |v| <= 1
 (a band's rows divided by the largest T_half), so that its solver's absolute
 tolerances mean the same for any torque scale.
+
+A robot that adds gravity itself (a Franka's torque interface) takes the command
+:math:`T - g(Q)`, and its limits hold for that: with ``gravity_compensated`` the
+box bounds :math:`a \ddot s + b \dot s^2 - w f`, c(s) is :math:`-w f` (the terms'
+g is zero), and so do the rest margin and the force a band leaves.
 """
 
 from __future__ import annotations
@@ -75,6 +80,8 @@ class ContactTorqueConstraint(LinearConstraint):
         midpoints: With interpolation and a requested force, also constrain each interval's
             midpoint so that the torques stay within their limits inside it (the default);
             without, the rows are toppra's two-block interpolation rows.
+        gravity_compensated: The robot adds g(q) to the command itself: the limits bound
+            T - g(Q), not T.
     """
 
     def __init__(
@@ -83,8 +90,10 @@ class ContactTorqueConstraint(LinearConstraint):
         force: ForceProfile | ContactLaw | Sequence[ContactLaw],
         discretization_scheme: DiscretizationType = DiscretizationType.Interpolation,
         midpoints: bool = True,
+        gravity_compensated: bool = False,
     ) -> None:
         super().__init__()
+        self.gravity_compensated = bool(gravity_compensated)
         limit = np.asarray(torque_limit, dtype=float)
         if limit.ndim == 1:
             limit = np.stack([-limit, limit], axis=1)
@@ -109,7 +118,8 @@ class ContactTorqueConstraint(LinearConstraint):
         self.dof = limit.shape[0]
         self.identical = True
         self.set_discretization_type(discretization_scheme)
-        self._format_string = f"    Torque limit: {limit.tolist()}\n"
+        on = " on the command T - g(q)" if self.gravity_compensated else ""
+        self._format_string = f"    Torque limit{on}: {limit.tolist()}\n"
 
     def laws(self, path: JointPath) -> list[ContactLaw]:
         """The contact law of each contact piece of the path (kept for the same force and path)."""
@@ -122,13 +132,19 @@ class ContactTorqueConstraint(LinearConstraint):
         return kept[1]
 
     def terms(self, path: JointPath, samples: JointSamples, side: Sides) -> ContactTerms:
-        """a, b, g, w and the force band at the samples (4.10 with friction), one-sided as ``side`` says."""
-        return contact_terms(path, self.laws(path), samples, side)
+        """a, b, g, w and the force band at the samples (4.10 with friction), one-sided as ``side`` says.
+
+        With ``gravity_compensated`` g is zero: the rows bound the command T - g(Q).
+        """
+        terms = contact_terms(path, self.laws(path), samples, side)
+        if self.gravity_compensated:
+            terms.g = np.zeros_like(terms.g)
+        return terms
 
     def coefficients(self, path: JointPath, samples: JointSamples, side: Sides) -> tuple[np.ndarray, ...]:
         """a(s), b(s), c(s) = g - w f of (4.10) at the samples, shape (N, nq) each.
 
-        For a band, c is that of its lower end.
+        For a band, c is that of its lower end; with ``gravity_compensated``, c = -w f.
         """
         terms = self.terms(path, samples, side)
         return terms.a, terms.b, terms.g - terms.w * terms.f_lo[:, None]

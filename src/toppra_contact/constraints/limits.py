@@ -4,7 +4,9 @@ Torque limits (4.12) enter the contact torque constraint; velocity and
 acceleration limits are the boxes :math:`|B_i \dot s| \le \dot q_i^{max}` and
 :math:`|B_i \ddot s + \bar B_i \dot s^2| \le \ddot q_i^{max}`. ``"urdf"`` reads
 the model's effort or velocity limits (``<limit effort=... velocity=...>``);
-an explicit vector overrides them.
+an explicit vector overrides them. A preset (:mod:`.presets`) gives a real arm's
+published limits, jerk and torque rate among them, and whether the robot adds
+gravity itself (then the torque limits hold for the command :math:`\tau - g(q)`).
 
 toppra's :class:`~toppra.constraint.JointVelocityConstraint` bounds
 :math:`\dot s^2` at each gridpoint only, and between gridpoints the joint speeds
@@ -27,6 +29,8 @@ import numpy as np
 from toppra.constraint import DiscretizationType
 
 from .contact_torque import ContactTorqueConstraint
+from .presets import Preset
+from .presets import preset as preset_named
 from .process import SpeedCapConstraint
 from .terms import ContactTerms
 from ..robot.dynamics import constant_force
@@ -39,13 +43,31 @@ from ..robot.model import Robot
 URDF = "urdf"
 
 
+#: Limits that take only a list (no ``"urdf"``: a URDF has no such limits).
+LIST_ONLY = ("acceleration", "jerk", "torque_rate")
+
+
 @dataclass(frozen=True)
 class JointLimits:
-    """Symmetric per-joint limits, shape (nq,) each; velocity and acceleration optional."""
+    """Symmetric per-joint limits, shape (nq,) each; all but the torque optional.
+
+    Attributes:
+        torque: |tau_i| <= torque_i (N m, N), of the command tau - g(q) with ``gravity_compensated``.
+        velocity, acceleration, jerk: Of q (rad/s, rad/s^2, rad/s^3; m/s... prismatic).
+        torque_rate: |d tau_i / dt| <= torque_rate_i (N m/s, N/s), of the command likewise.
+        gravity_compensated: The robot adds g(q) itself (a Franka's torque interface): the torque
+            and torque-rate limits hold for the command tau - g(q), not for tau.
+        position: Lower and upper joint positions, shape (nq, 2) (a preset's, else the model's;
+            +-inf where there is none), or None where not resolved against a robot.
+    """
 
     torque: np.ndarray
     velocity: np.ndarray | None = None
     acceleration: np.ndarray | None = None
+    jerk: np.ndarray | None = None
+    torque_rate: np.ndarray | None = None
+    gravity_compensated: bool = False
+    position: np.ndarray | None = None
 
 
 def _model_limit(robot: Robot, what: str) -> np.ndarray:
@@ -66,9 +88,9 @@ def resolve_limit(value: np.ndarray | str | None, robot: Robot, what: str) -> np
     if value is None:
         return None
     if isinstance(value, str):
-        if value != URDF or what == "acceleration":
+        if value != URDF or what in LIST_ONLY:
             raise TaskError(f"[limits] {what} = '{value}' is unknown: give a list" + (
-                "" if what == "acceleration" else " or \"urdf\""))
+                "" if what in LIST_ONLY else " or \"urdf\""))
         return _model_limit(robot, what)
     limit = np.asarray(value, dtype=float)
     if limit.shape != (robot.nq,):
@@ -76,15 +98,41 @@ def resolve_limit(value: np.ndarray | str | None, robot: Robot, what: str) -> np
         raise TaskError(
             f"[limits] {what} has {limit.size} values for a robot with {robot.nq} joints{locked}: give one per joint"
         )
+    if not (np.all(np.isfinite(limit)) and np.all(limit > 0.0)):
+        raise TaskError(f"[limits] {what} must be a positive finite bound for every joint, got {limit.tolist()}")
     return limit
 
 
-def joint_limits(robot: Robot, torque, velocity=None, acceleration=None) -> JointLimits:
-    """Resolve the task's limits against the robot."""
+def joint_limits(
+    robot: Robot,
+    torque=None,
+    velocity=None,
+    acceleration=None,
+    jerk=None,
+    torque_rate=None,
+    preset: str | Preset | None = None,
+) -> JointLimits:
+    """Resolve the task's limits against the robot; a limit not given (None) is the preset's, if it has one.
+
+    ``preset``: a name of :mod:`.presets` (or a :class:`~.presets.Preset`); its joints must be the
+    robot's. It also says whether the robot adds gravity itself and where the joints stop.
+    """
+    given = {"torque": torque, "velocity": velocity, "acceleration": acceleration, "jerk": jerk, "torque_rate": torque_rate}
+    published = None
+    if preset is not None:
+        published = preset_named(preset) if isinstance(preset, str) else preset
+        published.check_joints(list(robot.model.names)[1:], robot.name)
+        given = {key: published.limits.get(key) if value is None else value for key, value in given.items()}
+    if given["torque"] is None:
+        raise TaskError("[limits] torque is missing: give it (a list, or \"urdf\"), or a preset")
+    if published is not None and published.position is not None:
+        position = np.array(published.position, dtype=float)
+    else:
+        position = np.stack([robot.model.lowerPositionLimit, robot.model.upperPositionLimit], axis=1).astype(float)
     return JointLimits(
-        resolve_limit(torque, robot, "torque"),
-        resolve_limit(velocity, robot, "velocity"),
-        resolve_limit(acceleration, robot, "acceleration"),
+        **{key: resolve_limit(value, robot, key) for key, value in given.items()},
+        gravity_compensated=published is not None and published.gravity_compensated,
+        position=position,
     )
 
 

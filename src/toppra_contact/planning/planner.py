@@ -248,6 +248,9 @@ def plan_path(
     acceleration_limit: np.ndarray | None = None,
     tool_speed: ToolSpeed | None = None,
     touchdown: Touchdown | None = None,
+    jerk_limit: np.ndarray | None = None,
+    torque_rate_limit: np.ndarray | None = None,
+    gravity_compensated: bool = False,
 ) -> ContourPlan:
     """Time-optimal parameterization of a joint path with contact (Problems 2 and 3).
 
@@ -268,9 +271,22 @@ def plan_path(
     speed is free there as at a tangent entry. Such a plan violates Theorem 3.1
     (an impact xi of (3.2) at a non-tangent entry, a velocity jump no finite
     torque makes); it is for impact analysis, and an :class:`ImpactWarning` says so.
+
+    ``jerk_limit`` (rad/s^3, m/s^3) and ``torque_rate_limit`` (N m/s, N/s), shape (nq,): the
+    third-order limits of a real arm's controller (``[limits] jerk``, ``torque_rate``); this
+    second-order planner cannot keep them and refuses them with a :class:`SolverError`.
+    ``gravity_compensated``: the robot adds g(q) itself, so ``torque_limit`` bounds the command
+    tau - g(q) (:class:`ContactTorqueConstraint`), and the plan's checks measure that command.
     """
     if gridpoints is not None:
         check_gridpoints(gridpoints)
+    third_order = [name for name, limit in (("jerk", jerk_limit), ("torque_rate", torque_rate_limit)) if limit is not None]
+    if third_order:
+        raise SolverError(
+            f"[limits] {' and '.join(third_order)}: this planner keeps torque, velocity and acceleration limits only, "
+            "not third-order ones yet; plan without them (a preset brings them: give its other limits as lists "
+            "instead) and test the export with toppra-contact check"
+        )
     ik_before = joint.ik_seconds
     cartesian = joint.cartesian
     laws = contact_laws(force, cartesian)
@@ -282,7 +298,7 @@ def plan_path(
     if not rest_at_kinks:
         transitions = [Transition(tr.s, tr.tangent, False) for tr in transitions]
     check_entries(joint, transitions)
-    constraint = ContactTorqueConstraint(torque_limit, laws, discretization)
+    constraint = ContactTorqueConstraint(torque_limit, laws, discretization, gravity_compensated=gravity_compensated)
     others = limit_constraints(velocity_limit, acceleration_limit, discretization)
     others += process_constraints(tool_speed, touchdown, cartesian)
     timings = dict.fromkeys(("inverse_kinematics", "constraints", "solve", "checks"), 0.0)
@@ -343,6 +359,7 @@ def plan_path(
             )
     timings["inverse_kinematics"] = joint.ik_seconds - ik_before
     plan.timings = timings
+    plan.gravity_compensated = bool(gravity_compensated)
     return plan
 
 
@@ -376,7 +393,10 @@ def plan_contour(task: Task, gridpoints: int | None = None, rest_at_kinks: bool 
     """
     started = time.perf_counter()
     robot = task.load_robot()
-    limits = joint_limits(robot, task.torque_limit, task.velocity_limit, task.acceleration_limit)
+    limits = joint_limits(
+        robot, task.torque_limit, task.velocity_limit, task.acceleration_limit, task.jerk_limit,
+        task.torque_rate_limit, task.preset,
+    )
     q_guess = robot.q_reference if task.q0 is None else task.q0
     if q_guess.shape != (robot.nq,):
         locked = f" ({', '.join(robot.locked_joints)} locked)" if robot.locked_joints else ""
@@ -413,6 +433,9 @@ def plan_contour(task: Task, gridpoints: int | None = None, rest_at_kinks: bool 
         acceleration_limit=limits.acceleration,
         tool_speed=task.tool_speed,
         touchdown=task.touchdown,
+        jerk_limit=limits.jerk,
+        torque_rate_limit=limits.torque_rate,
+        gravity_compensated=limits.gravity_compensated,
     )
     ik_path = joint.ik_seconds - plan.timings["inverse_kinematics"]  # the continuation nodes
     plan.timings = {

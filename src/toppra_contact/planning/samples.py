@@ -74,7 +74,9 @@ def plan_states(plan: ContourPlan, interval: np.ndarray, fraction: np.ndarray) -
     robot = plan.joint_path.robot
     free = free_torques(robot, q, qd, qdd)
     w = generalized_directions(robot, q, directions, J)
-    newtons = choose_force(free, w, f_lo, f_hi, plan.torque_limit)
+    # a band's force keeps the command in its box: tau - g(q) where the robot adds gravity
+    held = free - gravity_torques(robot, q) if plan.gravity_compensated else free
+    newtons = choose_force(held, w, f_lo, f_hi, plan.torque_limit)
     tau_joint = free - w * newtons[:, None]
     return {
         "t": plan.t_grid[i] + tau,
@@ -88,6 +90,24 @@ def plan_states(plan: ContourPlan, interval: np.ndarray, fraction: np.ndarray) -
         "normal_force": newtons,
         "in_contact": contact,
     }
+
+
+def gravity_torques(robot, q: np.ndarray) -> np.ndarray:
+    """g(q) = RNEA(q, 0, 0) at samples of shape (N, nq): the static torque that holds the robot."""
+    zero = np.zeros_like(q)
+    return free_torques(robot, q, zero, zero)
+
+
+def command_torques(plan: ContourPlan, states: dict[str, np.ndarray]) -> np.ndarray:
+    """The torque the plan's limits hold for at ``states``: tau, or tau - g(q) if the robot adds gravity.
+
+    ``states``: :func:`states_at` or :func:`dense_samples` (one state or many).
+    """
+    tau = np.asarray(states["tau"], dtype=float)
+    if not plan.gravity_compensated:
+        return tau
+    q = np.asarray(states["q"], dtype=float)
+    return tau - gravity_torques(plan.joint_path.robot, q.reshape(-1, q.shape[-1])).reshape(tau.shape)
 
 
 def dense_samples(plan: ContourPlan, inner: int = 3, two_sided: bool = False) -> dict[str, np.ndarray]:

@@ -26,7 +26,9 @@ def plan_summary(plan: ContourPlan) -> dict[str, Any]:
     lists every contact piece in order with its times and the normal force
     planned at its gridpoints; ``q_start`` and ``q_end`` are the joint positions
     Q(0) and Q(s_f) (rad, m for a prismatic joint): the robot must be moved to
-    ``q_start`` before the motion starts.
+    ``q_start`` before the motion starts. ``gravity_compensated``: the torque limits
+    (and the ``torque`` ratios of ``binding``) are of the command tau - g(q), the robot
+    adding g(q) itself.
     """
     entry, exit = plan.transitions[0], plan.transitions[-1]
     grid = plan.sample(0)
@@ -59,6 +61,7 @@ def plan_summary(plan: ContourPlan) -> dict[str, Any]:
         "contacts": contacts,
         "q_start": grid["q"][0].tolist(),
         "q_end": grid["q"][-1].tolist(),
+        "gravity_compensated": plan.gravity_compensated,
         "binding": binding(plan),
         "binding_tolerance": BINDING_TOLERANCE,
         "gridpoints": int(plan.gridpoints.size),
@@ -70,7 +73,8 @@ def plan_summary(plan: ContourPlan) -> dict[str, Any]:
 def limit_ratios(plan: ContourPlan, samples: dict[str, np.ndarray]) -> list[tuple[str, str | None, np.ndarray]]:
     """Every limit of the plan as (kind, joint name or None, value / limit at each sample).
 
-    Kinds: ``torque``, ``velocity``, ``acceleration`` (one per joint; the ratio of
+    Kinds: ``torque`` (of the command tau - g(q) where the robot adds gravity),
+    ``velocity``, ``acceleration`` (one per joint; the ratio of
     a box [lo, hi] is T / hi for T >= 0, T / lo below), ``tool_speed`` and
     ``touchdown`` (:mod:`~toppra_contact.constraints.process`, from Pinocchio's
     frame velocity J q').
@@ -82,7 +86,7 @@ def limit_ratios(plan: ContourPlan, samples: dict[str, np.ndarray]) -> list[tupl
         ratio = np.where(value >= 0.0, value / box[:, 1], value / box[:, 0])
         return [(kind, names[k], ratio[:, k]) for k in range(ratio.shape[1])]
 
-    out = per_joint("torque", samples["tau"], plan.torque_limit)
+    out = per_joint("torque", plan.command_torques(samples), plan.torque_limit)
     seen: set[type] = set()
     for c in plan.subproblems[0].constraints:  # every instance has the same limits
         if type(c) in seen:

@@ -20,7 +20,7 @@ from ..geometry.path import Side
 from ..robot.impact import Transition
 from ..robot.kinematics import JointPath
 from .export import export_plan
-from .samples import dense_samples, plan_states, states_at
+from .samples import command_torques, dense_samples, plan_states, states_at
 from .summary import plan_summary
 
 
@@ -70,6 +70,8 @@ class ContourPlan:
             new sample of Q), ``constraints`` (coefficients on the grid, without
             their IK), ``solve`` (TOPP-RA's passes); from :func:`~toppra_contact.plan_contour`
             also ``path`` (robot, Cartesian path, orientation) and ``plan`` (all of it).
+        gravity_compensated: The robot adds g(q) itself: ``torque_limit`` holds for the
+            command tau - g(q) (:meth:`command_torques`), which the export also writes.
     """
 
     joint_path: JointPath
@@ -81,6 +83,7 @@ class ContourPlan:
     subproblems: list[SubProblem]
     solve_seconds: float = 0.0
     timings: dict[str, float] = field(default_factory=dict)
+    gravity_compensated: bool = False
 
     @property
     def sdd(self) -> np.ndarray:
@@ -136,6 +139,14 @@ class ContourPlan:
         (``side="left"``): see :func:`~toppra_contact.planning.samples.states_at`.
         """
         return states_at(self, t, side)
+
+    def command_torques(self, states: dict[str, np.ndarray]) -> np.ndarray:
+        """The torque the limits hold for at ``states`` (from :meth:`at` or :meth:`sample`), shape (N, nq).
+
+        tau itself, or tau - g(q) where the robot adds gravity (``gravity_compensated``):
+        see :func:`~toppra_contact.planning.samples.command_torques`.
+        """
+        return command_torques(self, states)
 
     def sample(self, inner: int = 3, two_sided: bool = False) -> dict[str, np.ndarray]:
         """:meth:`states` at every gridpoint and ``inner`` points evenly in time inside each interval.

@@ -1,0 +1,117 @@
+"""Published limits of real arms: the presets of ``presets.toml`` beside this module.
+
+``[limits] preset = "franka_panda"`` in a task (and ``toppra-contact check --limits franka_panda``)
+takes every limit the manufacturer publishes for that arm: joint torques, velocities,
+accelerations, jerks, torque rates and positions, whichever it publishes, each with the document
+it comes from (docs/limits.md). ``gravity_compensated``: the robot adds g(q) to the command
+itself, so its torque and torque-rate limits hold for the command tau - g(q). A preset names its
+robot's joints; a model whose joints differ is another robot, and an error.
+"""
+
+from __future__ import annotations
+
+import tomllib
+from dataclasses import dataclass
+from functools import lru_cache
+from importlib import resources
+from typing import Mapping, Sequence
+
+import numpy as np
+
+from ..exceptions import TaskError
+
+#: The per-joint limits a preset may give, in the order the docs list them.
+LIMIT_KEYS = ("torque", "velocity", "acceleration", "jerk", "torque_rate")
+#: Units of each, for a revolute joint (m for rad on a prismatic one, N for N m).
+LIMIT_UNITS = {
+    "position": "rad",
+    "torque": "N m",
+    "velocity": "rad/s",
+    "acceleration": "rad/s^2",
+    "jerk": "rad/s^3",
+    "torque_rate": "N m/s",
+}
+
+
+@dataclass(frozen=True)
+class Preset:
+    """One arm's published limits.
+
+    Attributes:
+        name: The preset's key, e.g. ``"franka_panda"``.
+        robot: The arm's name as its maker gives it.
+        example_robot_data, frame: The model (example-robot-data's) and a frame on it, on which
+            ``check --limits`` computes g(q).
+        joints: The model's joint names, in the order of the limits.
+        gravity_compensated: The robot adds g(q) itself: torque and torque rate hold for tau - g(q).
+        limits: Of :data:`LIMIT_KEYS`, those published, shape (nq,) each (read-only).
+        position: Lower and upper joint positions, shape (nq, 2), or None if not published.
+        sources: The document each group of values comes from.
+    """
+
+    name: str
+    robot: str
+    example_robot_data: str
+    frame: str
+    joints: tuple[str, ...]
+    gravity_compensated: bool
+    limits: Mapping[str, np.ndarray]
+    position: np.ndarray | None
+    sources: Mapping[str, str]
+
+    def check_joints(self, names: Sequence[str], model: str) -> None:
+        """A :class:`TaskError` unless ``names`` are this preset's joints, in its order."""
+        if tuple(names) != self.joints:
+            raise TaskError(
+                f"[limits] preset = \"{self.name}\" is for the {self.robot} (joints {', '.join(self.joints)}), but the "
+                f"model {model} has joints {', '.join(names)}: use this robot's own preset or give its limits as lists"
+            )
+
+
+def _vector(name: str, key: str, value: object, size: int) -> np.ndarray:
+    """A preset's per-joint values, checked (a broken data file is a bug, said plainly)."""
+    vec = np.asarray(value, dtype=float)
+    if vec.shape != (size,) or not np.all(np.isfinite(vec)):
+        raise ValueError(f"presets.toml [{name}] {key}: expected {size} finite numbers, got {value!r}")
+    vec.setflags(write=False)
+    return vec
+
+
+def _preset(name: str, table: dict) -> Preset:
+    joints = tuple(table["joints"])
+    limits = {key: _vector(name, key, table[key], len(joints)) for key in LIMIT_KEYS if key in table}
+    for key, vec in limits.items():
+        if not np.all(vec > 0.0):
+            raise ValueError(f"presets.toml [{name}] {key}: every limit is > 0, got {vec.tolist()}")
+    position = None
+    if "position_lower" in table:
+        lower = _vector(name, "position_lower", table["position_lower"], len(joints))
+        upper = _vector(name, "position_upper", table["position_upper"], len(joints))
+        position = np.stack([lower, upper], axis=1)
+        position.setflags(write=False)
+    return Preset(
+        name=name,
+        robot=table["robot"],
+        example_robot_data=table["example_robot_data"],
+        frame=table["frame"],
+        joints=joints,
+        gravity_compensated=bool(table["gravity_compensated"]),
+        limits=limits,
+        position=position,
+        sources=dict(table["sources"]),
+    )
+
+
+@lru_cache(maxsize=1)
+def presets() -> dict[str, Preset]:
+    """Every preset of ``presets.toml``, by name (read once)."""
+    text = resources.files(__package__).joinpath("presets.toml").read_text(encoding="utf-8")
+    return {name: _preset(name, table) for name, table in tomllib.loads(text).items()}
+
+
+def preset(name: str, where: str = "[limits] preset") -> Preset:
+    """The preset ``name``, or a :class:`TaskError` naming ``where`` and the known presets."""
+    known = presets()
+    if name not in known:
+        raise TaskError(f"{where} = \"{name}\" is unknown; known presets: {', '.join(sorted(known))}")
+    return known[name]
