@@ -220,17 +220,19 @@ def test_an_output_format_no_suffix_names_is_an_error_and_writes_nothing(tmp_pat
 # --- --export: a controller's rate -----------------------------------------------------------------
 
 
-def test_controller_times_are_k_over_rate_and_tf():
+def test_controller_times_are_k_over_rate_up_to_the_first_at_or_after_tf():
+    """Every row on the controller's clock: k / rate for k = 0 ... ceil(tf rate), never tf itself."""
     t, ns = controller_times(0.5, 1000.0)
-    assert t.size == 501 and t[-1] == 0.5
+    assert t.size == 501 and t[-1] == 0.5  # tf on the clock: the last row is at tf
     np.testing.assert_array_equal(t, np.arange(501) / 1000.0)
     np.testing.assert_array_equal(ns, np.arange(501) * 1_000_000)
-    tf = 0.8489999
+    tf = 0.8489999  # 5.94 steps of 1/7 s: the last row at 6/7 s
     t, ns = controller_times(tf, 7.0)
-    np.testing.assert_array_equal(t[:-1], np.arange(6) / 7.0)
-    assert t[-1] == tf and ns[-1] == 848999900
-    assert ns.tolist() == [round(Fraction(k, 7) * 10**9) for k in range(6)] + [848999900]
-    assert np.all(np.diff(ns) > 0)
+    np.testing.assert_array_equal(t, np.arange(7) / 7.0)
+    assert ns.tolist() == [round(Fraction(k, 7) * 10**9) for k in range(7)]
+    for tf, rate in ((0.849036, 1000.0), (1e-4, 1000.0), (3.0, 3.0), (0.1 + 0.2, 10.0)):
+        t, _ = controller_times(tf, rate)
+        assert t[-2] < tf <= t[-1] and t[-1] == (t.size - 1) / rate
 
 
 @pytest.fixture(scope="module")
@@ -249,11 +251,17 @@ def test_export_csv_rows_at_1_khz_obey_pinocchio(ur5_plan, ur5_exports):
     assert header == ["t"] + [f"{k}_{j}" for k in ("q", "qd", "qdd", "tau") for j in names] + ["normal_force", "in_contact"]
     table = np.loadtxt(folder / "wipe.csv", delimiter=",", skiprows=1)
     t = table[:, 0]
-    k = int(np.floor(ur5_plan.tf * 1000.0))
-    assert table.shape == (k + 2, 1 + 4 * 6 + 2) and written["csv"]["rows"] == k + 2
-    np.testing.assert_array_equal(t[:-1], np.arange(k + 1) / 1000.0)
-    assert t[-1] == ur5_plan.tf
+    k = int(np.ceil(ur5_plan.tf * 1000.0))  # tf = 0.849... s: the last row at 0.850 s
+    assert table.shape == (k + 1, 1 + 4 * 6 + 2) and written["csv"]["rows"] == k + 1
+    np.testing.assert_array_equal(t, np.arange(k + 1) / 1000.0)
+    assert t[-2] < ur5_plan.tf < t[-1]
     q, qd, qdd, tau = (table[:, 1 + 6 * j : 7 + 6 * j] for j in range(4))
+    # the last row holds the final state at rest: q(tf), no velocity or acceleration, and the
+    # torque that holds the arm there, g(q) by Pinocchio's RNEA (the end is in free space)
+    np.testing.assert_array_equal(q[-1], ur5_plan.at(ur5_plan.tf)["q"])
+    assert np.all(qd[-1] == 0.0) and np.all(qdd[-1] == 0.0)
+    model = robot.model
+    np.testing.assert_allclose(tau[-1], pin.rnea(model, model.createData(), q[-1], qd[-1], qdd[-1]), rtol=0, atol=1e-9)
     force, contact = table[:, -2], table[:, -1].astype(bool)
     limit = ur5_plan.torque_limit[:, 1]
     assert np.abs(tau - pinocchio_torques(robot, q, qd, qdd, force)).max() / limit.min() <= 1e-9
@@ -272,8 +280,8 @@ def test_export_json_and_yaml_are_a_joint_trajectory(ur5_plan, ur5_exports):
     assert message["header"] == {"stamp": {"sec": 0, "nanosec": 0}, "frame_id": ""}
     assert message["joint_names"] == names
     points = message["points"]
-    k = int(np.floor(ur5_plan.tf * 1000.0))
-    assert len(points) == k + 2
+    k = int(np.ceil(ur5_plan.tf * 1000.0))
+    assert len(points) == k + 1
     for point in points:
         assert set(point) == {"positions", "velocities", "accelerations", "effort", "time_from_start"}
         for field in ("positions", "velocities", "accelerations", "effort"):
@@ -282,7 +290,7 @@ def test_export_json_and_yaml_are_a_joint_trajectory(ur5_plan, ur5_exports):
         assert set(duration) == {"sec", "nanosec"} and all(type(v) is int for v in duration.values())
         assert 0 <= duration["nanosec"] < 10**9 and 0 <= duration["sec"] < 2**31
     ns = [p["time_from_start"]["sec"] * 10**9 + p["time_from_start"]["nanosec"] for p in points]
-    assert ns[:-1] == [j * 10**6 for j in range(k + 1)] and ns[-1] == round(ur5_plan.tf * 1e9)
+    assert ns == [j * 10**6 for j in range(k + 1)]
     table = np.loadtxt(folder / "wipe.csv", delimiter=",", skiprows=1)
     np.testing.assert_array_equal([p["positions"] for p in points], table[:, 1:7])
     np.testing.assert_array_equal([p["effort"] for p in points], table[:, 19:25])
@@ -302,7 +310,9 @@ def test_export_through_the_command_line(tmp_path, capsys):
     assert summary["export"] == {"path": str(out), "format": "json", "rate": 250.0, "rows": len(message["points"])}
     assert summary["q_start"] == message["points"][0]["positions"] and summary["q_end"] == message["points"][-1]["positions"]
     nanos = [p["time_from_start"]["nanosec"] + 10**9 * p["time_from_start"]["sec"] for p in message["points"]]
-    assert nanos[:-1] == [4_000_000 * j for j in range(len(nanos) - 1)]
+    assert nanos == [4_000_000 * j for j in range(len(nanos))]
+    assert message["points"][-1]["velocities"] == [0.0, 0.0] and message["points"][-1]["accelerations"] == [0.0, 0.0]
+    assert "toppra_contact" not in message  # SIGMA adds no gravity of its own: the message is ROS's alone
 
 
 @pytest.mark.parametrize("rate", ["0", "-5", "nan", "inf", "1e6", "abc"])

@@ -93,7 +93,7 @@ exit status:
      verify: the simulated run leaves verify's tolerances ("failed" in the JSON)
      (batch, sweep: the largest status of their tasks)
 
-Run '{PROG} COMMAND --help' (plan, verify, batch, sweep) for its options."""
+Run '{PROG} COMMAND --help' (plan, verify, check, batch, sweep) for its options."""
 
 PLAN_EPILOG = f"""\
 examples (from the repository's root):
@@ -116,6 +116,31 @@ exit status:
      penetration, touch-down speed, contact lost or never made): one warning
      line on stderr names what failed (with --json, "failed" does); with
      --robustness, the run as planned decides"""
+
+
+CHECK_EXAMPLES = """\
+  toppra-contact plan robots/panda/polish_sphere.toml --export polish.csv
+  toppra-contact check polish.csv --limits franka_panda
+  toppra-contact check polish.csv --task robots/panda/polish_sphere.toml --json"""
+
+CHECK_EPILOG = f"""\
+examples (from the repository's root):
+{CHECK_EXAMPLES}
+
+what is checked, at the file's rate, as a controller checks its commands:
+  velocity, acceleration and jerk by backward differences of q, from rest
+  before the first row to rest after the last; torque and torque rate of
+  the command (tau, or tau - g(q) where the robot adds gravity itself, the
+  tau_cmd columns if the file has them), the command before the first row
+  the robot holding itself; positions within the joint limits; a uniform
+  rate. A value fails beyond its limit by more than a ratio 1 + 1e-6.
+
+exit status:
+  0  every row is within the limits
+  2  a bad file (unreadable, no q columns, not at a uniform rate, other
+     joints than the robot's) or a bad task or preset: one line on stderr
+  3  a limit is broken: one warning line on stderr names the first (time,
+     joint, quantity, value, limit)"""
 
 
 class UsageError(ToppraContactError):
@@ -229,6 +254,20 @@ def _parser() -> argparse.ArgumentParser:
                         help=f"deepest penetration of a surface, m (default {TOLERANCES['penetration']:g})")
     limits.add_argument("--max-touchdown-speed", type=_positive, default=TOLERANCES["touchdown_speed"], metavar="V",
                         help=f"largest normal speed at a touch-down, m/s (default {TOLERANCES['touchdown_speed']:g})")
+    check = commands.add_parser(
+        "check", help="check a trajectory file against a robot's limits, as its controller would", formatter_class=raw,
+        description=(
+            "Check a joint trajectory (CSV, or a ROS 2 JointTrajectory as JSON or YAML, of the\n"
+            "export's layout, from this planner or another) against a task's limits or a real\n"
+            "arm's published ones, the way the robot's controller checks its command stream."
+        ),
+        epilog=CHECK_EPILOG,
+    )
+    check.add_argument("trajectory", type=Path, help="trajectory file: .csv, .json, .yaml or .yml")
+    against = check.add_mutually_exclusive_group(required=True)
+    against.add_argument("--task", type=Path, metavar="TASK", help="the limits of this task file's [limits] (and its robot)")
+    against.add_argument("--limits", metavar="PRESET", help="a real arm's published limits, e.g. franka_panda (docs/limits.md)")
+    check.add_argument("--json", action="store_true", help="print one JSON object on stdout")
     from .batch.command import add_commands  # no NumPy: the batch's commands import it when run
 
     add_commands(commands, _Parser, raw)
@@ -584,6 +623,43 @@ def format_robustness(runs: list[dict], name: str, engine: str, tolerances: dict
     return "\n".join(lines)
 
 
+def _check(args: argparse.Namespace) -> int:
+    """``check``: the trajectory against the task's or the preset's limits; 3 with one line naming the first violation."""
+    from .analysis.command_check import check_trajectory
+    from .task import load_task
+
+    limits = load_task(args.task) if args.task is not None else args.limits
+    against = str(args.task) if args.task is not None else args.limits
+    result = check_trajectory(args.trajectory, limits)
+    if args.json:
+        print(json.dumps({**result.to_dict(), "limits": against}))
+    else:
+        print(format_check(result, against))
+    if not result.passed:
+        print(
+            f"{PROG}: warning: {args.trajectory}: breaks the limits of {against} first at "
+            f"{result.first_violation.describe()}: the robot would abort this motion",
+            file=sys.stderr,
+        )
+        return EXIT_CHECKS
+    return EXIT_OK
+
+
+def format_check(result, against: str) -> str:
+    """The check's summary: one line per quantity, its peak against its limit."""
+    command = " (torque: the command tau - g(q), the robot adds gravity)" if result.gravity_compensated else ""
+    verdict = "within" if result.passed else "NOT within"
+    lines = [f"{result.source}: {result.rows} rows at {result.rate:.6g} Hz, {verdict} the limits of {against}{command}"]
+    for quantity, peak in result.peaks.items():
+        lines.append(
+            f"  {quantity.replace('_', ' '):<13} peak {peak.ratio:.4f} of the limit ({peak.joint} at t = {peak.t:.6g} s: "
+            f"{peak.value:.6g} {peak.unit}, limit {peak.limit:.6g} {peak.unit})"
+        )
+    for quantity, why in result.unchecked.items():
+        lines.append(f"  {quantity.replace('_', ' '):<13} not checked: {why}")
+    return "\n".join(lines)
+
+
 def _error(message: str, exc: Exception, as_json: bool) -> int:
     """Report bad input: one line on stderr and, with --json, one object on stdout; status 2."""
     message = " ".join(message.split())
@@ -608,6 +684,8 @@ def main(argv: Sequence[str] | None = None) -> int:
 
         return run(args)
     try:
+        if args.command == "check":
+            return _check(args)
         return _verify(args) if args.command == "verify" else _plan(args)
     except BrokenPipeError:
         # the reader went away (`... | head`): not an output file's fault, and nothing left to say.
@@ -619,8 +697,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         message = " ".join(str(exc).split())
         if isinstance(exc, OSError):  # reading is checked (TaskError, RobotError): this is writing the output
             message = f"cannot write {exc.filename}: {exc.strerror}; give a writable --out file, --plot directory, --animate file or --export file"
-        if not message.startswith(str(args.task)):
-            message = f"{args.task}: {message}"
+        where = args.trajectory if args.command == "check" else args.task  # the file the command is about
+        if not message.startswith(str(where)) and not (args.command == "check" and message.startswith(str(args.task))):
+            message = f"{where}: {message}"
         return _error(message, exc, args.json)
 
 

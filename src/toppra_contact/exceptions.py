@@ -38,5 +38,9 @@ class ExportError(ToppraContactError):
     """A plan cannot be evaluated or written as asked: a time outside [0, tf], an unknown file format, a bad rate."""
 
 
+class TrajectoryError(ToppraContactError):
+    """A trajectory file cannot be checked: unreadable, no q columns, not at a uniform rate, other joints than the robot's."""
+
+
 class BatchError(ToppraContactError):
     """Many plans cannot be run: Dask missing or its scheduler unreachable, the worker processes broken."""

@@ -7,9 +7,13 @@ gridpoint has two rows at the same t, its left-hand limit first: s'' is
 constant on each interval (4.17) and jumps at gridpoints, and so do q'', the
 torque (4.11) and, at breakpoints and force-table knots, the normal force;
 piecewise-linear interpolation of the rows keeps those jumps. The export
-(:func:`export_plan`) samples t = k / rate from 0 to t_f, and t_f itself, for
-a joint trajectory controller: a CSV table, or a ROS 2
-``trajectory_msgs/msg/JointTrajectory`` as JSON or YAML.
+(:func:`export_plan`) is what a joint trajectory controller consumes: every row
+at t = k / rate, from 0 to the first k / rate at or after t_f, that last row
+the final state at rest (zero velocity and acceleration, the static torque);
+a CSV table, or a ROS 2 ``trajectory_msgs/msg/JointTrajectory`` as JSON or YAML.
+Where the robot adds gravity itself (``plan.gravity_compensated``) the export
+also holds the command it takes, tau - g(q): ``tau_cmd_<joint>`` columns in the
+CSV, a ``toppra_contact`` object beside the message in JSON and YAML.
 
 The format is the file's suffix; any other suffix is an :class:`ExportError`,
 never a file written under another name. Units are SI: t in s, s in m (arc
@@ -28,6 +32,8 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from ..exceptions import ExportError
+from ..robot.dynamics import free_torques
+from .samples import gravity_torques
 
 if TYPE_CHECKING:  # the plan's module delegates here: no import at run time
     from ..robot.model import Robot
@@ -44,8 +50,12 @@ MAX_RATE = 1e5
 #: a million rows is already 17 min of motion at 1 kHz, or a file of some hundreds of MB.
 MAX_ROWS = 1_000_000
 NANOSECONDS = 10**9
-#: Joint quantities (arrays of shape (n, nq)) and their column prefixes in the CSV files.
-JOINT_ARRAYS = ("q", "qd", "qdd", "tau")
+#: Joint quantities (arrays of shape (n, nq)) and their column prefixes in the CSV files; ``tau_cmd``
+#: (the command tau - g(q)) only where the robot adds gravity itself.
+JOINT_ARRAYS = ("q", "qd", "qdd", "tau", "tau_cmd")
+#: The key of the export's own fields beside a ROS 2 message (JSON, YAML): not ROS's, drop it before
+#: handing the message to ROS tools.
+EXTRA_KEY = "toppra_contact"
 
 
 def joint_units(robot: Robot) -> tuple[list[str], list[str], list[str]]:
@@ -92,10 +102,10 @@ def output_format(path: Path, formats: tuple[str, ...], option: str) -> str:
 
 
 def _columns(samples: dict[str, np.ndarray], names: list[str], scalars_before: tuple[str, ...]) -> tuple[list[str], np.ndarray]:
-    """CSV header and table: ``scalars_before``, then q_, qd_, qdd_, tau_ per joint, normal_force, in_contact."""
+    """CSV header and table: ``scalars_before``, then q_, qd_, qdd_, tau_ (tau_cmd_) per joint, normal_force, in_contact."""
     header = list(scalars_before)
     blocks = [samples[key][:, None] for key in scalars_before]
-    for key in JOINT_ARRAYS:
+    for key in (k for k in JOINT_ARRAYS if k in samples):
         header += [f"{key}_{name}" for name in names]
         blocks.append(samples[key])
     header += ["normal_force", "in_contact"]
@@ -162,30 +172,24 @@ def check_rate(rate: float, tf: float) -> float:
 
 
 def controller_times(tf: float, rate: float) -> tuple[np.ndarray, np.ndarray]:
-    """Times t = k / rate (s) from 0 to tf, then tf if it is not one of them; and each in whole nanoseconds.
+    """Times t = k / rate (s) for k = 0 ... K, K / rate the first at or after tf; and each in whole nanoseconds.
 
-    The nanoseconds are from the exact fraction k / rate (exact where rate divides 1e9 Hz, e.g. 1 kHz),
-    rounded to the nearest; tf rounded to the nanosecond. Where tf lies within half a nanosecond of the
-    last k / rate, tf replaces it, so that the times stay strictly increasing.
+    Every row is on the controller's clock: the last one, at K / rate = ceil(tf rate) / rate, is
+    where the final state is held (:func:`export_plan`). The nanoseconds are from the exact
+    fraction k / rate (exact where rate divides 1e9 Hz, e.g. 1 kHz: k ms), rounded to the nearest.
     """
-    last = int(math.floor(tf * rate))
-    while last > 0 and last / rate > tf:  # tf * rate rounded up onto an integer
+    last = max(int(math.ceil(tf * rate)), 0)
+    while last > 0 and (last - 1) / rate >= tf:  # tf * rate rounded up past an integer
         last -= 1
-    while (last + 1) / rate <= tf:
+    while last / rate < tf:
         last += 1
     k = np.arange(last + 1)
-    t = k / rate
     step = Fraction(rate)
     if step.denominator == 1 and NANOSECONDS % step.numerator == 0:  # 1 kHz: k ms, in integers
         ns = (k * (NANOSECONDS // step.numerator)).tolist()
     else:
         ns = [round(Fraction(int(j)) / step * NANOSECONDS) for j in k]
-    if t[-1] < tf:
-        end = round(Fraction(tf) * NANOSECONDS)
-        if end == ns[-1] and len(ns) > 1:  # never the start, t = 0
-            t, ns = t[:-1], ns[:-1]
-        t, ns = np.append(t, tf), ns + [end]
-    return t, np.array(ns, dtype=np.int64)
+    return k / rate, np.array(ns, dtype=np.int64)
 
 
 def joint_trajectory(names: list[str], states: dict[str, np.ndarray], ns: np.ndarray) -> dict[str, Any]:
@@ -195,6 +199,9 @@ def joint_trajectory(names: list[str], states: dict[str, np.ndarray], ns: np.nda
     controller reads as "start now", and an empty ``frame_id`` (joint space);
     each point's ``time_from_start`` is a ``builtin_interfaces/Duration``
     {``sec``: int32, ``nanosec``: uint32}; ``effort`` is the planned torque.
+    With ``tau_cmd`` in ``states`` (the robot adds gravity itself), the message also
+    gets :data:`EXTRA_KEY`: {``gravity_compensated``: true, ``effort_command``: one
+    list tau - g(q) per point}, beside ROS's fields (drop it for ROS's tools).
     """
     points = [
         {
@@ -208,17 +215,42 @@ def joint_trajectory(names: list[str], states: dict[str, np.ndarray], ns: np.nda
             states["q"].tolist(), states["qd"].tolist(), states["qdd"].tolist(), states["tau"].tolist(), ns.tolist()
         )
     ]
-    return {"header": {"stamp": {"sec": 0, "nanosec": 0}, "frame_id": ""}, "joint_names": list(names), "points": points}
+    message = {"header": {"stamp": {"sec": 0, "nanosec": 0}, "frame_id": ""}, "joint_names": list(names), "points": points}
+    if "tau_cmd" in states:
+        message[EXTRA_KEY] = {"gravity_compensated": True, "effort_command": states["tau_cmd"].tolist()}
+    return message
+
+
+def controller_states(plan: ContourPlan, t: np.ndarray) -> dict[str, np.ndarray]:
+    """The rows of the export at times ``t`` (:func:`controller_times`): the plan, then its final state held.
+
+    Rows before tf are :meth:`ContourPlan.at` (right-hand limits at gridpoints); the last row,
+    at or after tf, is the final state at rest: q(tf), zero velocity and acceleration, and the
+    static torque there, tau(tf) less M(q) q''(tf) (the torque that holds the robot at rest with
+    the force of that instant, g(q) in free space). With ``plan.gravity_compensated``, also
+    ``tau_cmd`` = tau - g(q).
+    """
+    inside = plan.at(t[:-1], side="right") if t.size > 1 else None
+    end = plan.at(np.array([plan.tf]), side="left")
+    robot = plan.joint_path.robot
+    zero = np.zeros_like(end["q"])
+    inertial = free_torques(robot, end["q"], zero, end["qdd"]) - gravity_torques(robot, end["q"])  # M q''
+    end.update(t=t[-1:], sd=np.zeros(1), sdd=np.zeros(1), qd=zero, qdd=zero.copy(), tau=end["tau"] - inertial)
+    states = end if inside is None else {key: np.concatenate([inside[key], end[key]]) for key in end}
+    if plan.gravity_compensated:
+        states["tau_cmd"] = plan.command_torques(states)
+    return states
 
 
 def export_plan(plan: ContourPlan, path: str | Path, rate: float = DEFAULT_RATE) -> dict[str, Any]:
     """Write the motion at t = k / rate (and t_f) to ``path``, exactly evaluated; return what was written.
 
     ``.csv``: a header row ``t, q_<joint>..., qd_<joint>..., qdd_<joint>...,
-    tau_<joint>..., normal_force, in_contact`` and one row per time.
+    tau_<joint>..., [tau_cmd_<joint>...,] normal_force, in_contact`` and one row per time.
     ``.json``, ``.yaml`` (``.yml``): a ROS 2 JointTrajectory (:func:`joint_trajectory`).
-    The right-hand limit is taken at a time on a gridpoint (the values the
-    controller holds from then on). The result has ``path``, ``format``,
+    Every row is at k / rate (:func:`controller_times`), the last one the final state held at
+    rest (:func:`controller_states`); the right-hand limit is taken at a time on a gridpoint
+    (the values the controller holds from then on). The result has ``path``, ``format``,
     ``rate``, ``rows``, ``q_start`` and ``q_end``: the robot must be at
     ``q_start`` before the trajectory starts.
     """
@@ -226,7 +258,7 @@ def export_plan(plan: ContourPlan, path: str | Path, rate: float = DEFAULT_RATE)
     suffix = output_format(path, EXPORT_FORMATS, "--export")
     rate = check_rate(rate, plan.tf)
     t, ns = controller_times(plan.tf, rate)
-    states = plan.at(t, side="right")
+    states = controller_states(plan, t)
     names = joint_units(plan.joint_path.robot)[0]
     if suffix == ".csv":
         _write_csv(path, *_columns(states, names, ("t",)))

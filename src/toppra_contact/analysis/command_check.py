@@ -1,0 +1,291 @@
+r"""A joint trajectory checked the way a robot controller checks its command stream, at the file's rate.
+
+A Franka's controller (and any that takes one set-point every 1/rate) sees only the commanded
+positions and torques, one row per tick; so does this check, on any trajectory of the export's
+layout (:mod:`.trajectory_file`), ours or another planner's:
+
+- **velocity, acceleration, jerk**: backward differences of q at the file's step h,
+  :math:`\dot q_k = (q_k - q_{k-1})/h` and so on, from rest before the first row (q held at
+  :math:`q_0`) to rest after the last (q held at :math:`q_{N-1}`): the stop after the last row
+  is checked too, at the ticks after it;
+- **torque and torque rate**: of the command the robot takes: the torque columns, or, where
+  the robot adds gravity itself (a preset's ``gravity_compensated``), the ``tau_cmd`` columns
+  if the file has them, else :math:`\tau - g(q)` by Pinocchio's RNEA; the rate
+  :math:`(c_k - c_{k-1})/h`, with the command before the first row the robot holding itself
+  at rest: :math:`g(q_0)`, which is a zero command where the robot adds gravity;
+- **positions** within the joint limits (a preset's, else the model's);
+- **a uniform rate**: every time on :math:`t_0 + k h` within 1 ns (else the file is refused).
+
+A value fails beyond its limit by more than the dense checks' tolerance, a ratio above
+:math:`1 + 10^{-6}` (for positions, of the half range from the range's middle). The first
+failure in time names the time, joint, quantity, value and limit.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import TYPE_CHECKING, Any, Mapping
+
+import numpy as np
+
+from ..constraints.limits import JointLimits, joint_limits
+from ..constraints.presets import Preset
+from ..constraints.presets import preset as preset_named
+from ..exceptions import TrajectoryError
+from ..planning.export import joint_units
+from ..planning.samples import gravity_torques
+from .trajectory_file import Trajectory, read_trajectory, uniform_rate
+
+if TYPE_CHECKING:
+    from ..robot.model import Robot
+    from ..task import Task
+
+#: A ratio value / limit beyond 1 + TOLERANCE fails, as in the dense checks (analysis.checks).
+TOLERANCE = 1e-6
+#: The quantities checked, in the order a tie at one time is reported.
+QUANTITIES = ("position", "velocity", "acceleration", "jerk", "torque", "torque_rate")
+#: Rows of rest padded before the first row and after the last: the third difference reaches three back.
+REST_ROWS = 3
+
+
+@dataclass(frozen=True)
+class LimitSample:
+    """One quantity of one joint at one time, against its limit.
+
+    Attributes:
+        t: Time (s), on the file's clock (after its last row for the stop that follows).
+        joint: The joint's name.
+        quantity: One of :data:`QUANTITIES`.
+        value: Its value (rad, rad/s, ..., N m, N m/s; m and N on a prismatic joint).
+        limit: The limit it is held to (for a position, the bound on its side).
+        ratio: value / limit (positions: the distance from the range's middle over its half range).
+        unit: The value's unit.
+    """
+
+    t: float
+    joint: str
+    quantity: str
+    value: float
+    limit: float
+    ratio: float
+    unit: str
+
+    def describe(self) -> str:
+        """One phrase: time, joint, quantity, value and limit, e.g. ``t = 0.001 s: jerk of panda_joint2 = ...``."""
+        name = self.quantity.replace("_", " ")
+        return (
+            f"t = {self.t:.6g} s: {name} of {self.joint} = {self.value:.6g} {self.unit}, limit "
+            f"{self.limit:.6g} {self.unit} ({self.ratio:.4g} of it)"
+        )
+
+
+@dataclass(frozen=True)
+class TrajectoryCheck:
+    """What :func:`check_trajectory` found.
+
+    Attributes:
+        source: The file checked (or ``"arrays"``).
+        rate: The file's rate (Hz).
+        rows: Its rows.
+        joints: The joints, in the model's order.
+        gravity_compensated: The torque checked is the command tau - g(q).
+        peaks: Per quantity checked, its largest ratio (a :class:`LimitSample`).
+        unchecked: Per quantity not checked, why (no limit for it, no torque in the file).
+        first_violation: The first sample in time beyond its limit, or None.
+    """
+
+    source: str
+    rate: float
+    rows: int
+    joints: tuple[str, ...]
+    gravity_compensated: bool
+    peaks: dict[str, LimitSample] = field(default_factory=dict)
+    unchecked: dict[str, str] = field(default_factory=dict)
+    first_violation: LimitSample | None = None
+
+    @property
+    def passed(self) -> bool:
+        return self.first_violation is None
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain JSON-able values (``check --json``)."""
+        def sample(x: LimitSample | None) -> dict | None:
+            return None if x is None else {key: getattr(x, key) for key in ("t", "joint", "quantity", "value", "limit", "ratio", "unit")}
+
+        return {
+            "source": self.source,
+            "rate": self.rate,
+            "rows": self.rows,
+            "joints": list(self.joints),
+            "gravity_compensated": self.gravity_compensated,
+            "tolerance": TOLERANCE,
+            "passed": self.passed,
+            "first_violation": sample(self.first_violation),
+            "peaks": {key: sample(value) for key, value in self.peaks.items()},
+            "unchecked": dict(self.unchecked),
+        }
+
+
+def _limits(limits: str | Preset | Task | JointLimits, robot: Robot | None) -> tuple[JointLimits, Robot | None]:
+    """The limits resolved against their robot: a preset's model, a task's robot, or the one given."""
+    from ..robot.model import Robot
+    from ..task import Task
+
+    if isinstance(limits, (str, Preset)):
+        preset = preset_named(limits, "--limits") if isinstance(limits, str) else limits
+        if robot is None:
+            robot = Robot.from_example_robot_data(preset.example_robot_data, preset.frame)
+        return joint_limits(robot, preset=preset), robot
+    if isinstance(limits, Task):
+        robot = limits.load_robot() if robot is None else robot
+        resolved = joint_limits(
+            robot, limits.torque_limit, limits.velocity_limit, limits.acceleration_limit, limits.jerk_limit,
+            limits.torque_rate_limit, limits.preset,
+        )
+        return resolved, robot
+    if isinstance(limits, JointLimits):
+        return limits, robot
+    raise TypeError(f"limits must be a preset name, a Preset, a Task or JointLimits, got {type(limits).__name__}")
+
+
+def _trajectory(trajectory: str | Path | Trajectory | Mapping[str, Any]) -> Trajectory:
+    if isinstance(trajectory, (str, Path)):
+        return read_trajectory(trajectory)
+    if isinstance(trajectory, Trajectory):
+        return trajectory
+    arrays = dict(trajectory)
+    q = np.asarray(arrays["q"], dtype=float)
+    if q.ndim != 2:
+        raise TrajectoryError(f"arrays: q has shape {q.shape}: give one row of joint positions per time, (N, nq)")
+    t = np.arange(q.shape[0]) / float(arrays["rate"]) if "t" not in arrays else np.asarray(arrays["t"], dtype=float)
+    tau, tau_cmd = (None if arrays.get(k) is None else np.asarray(arrays[k], dtype=float) for k in ("tau", "tau_cmd"))
+    for name, values in (("t", t), ("tau", tau), ("tau_cmd", tau_cmd)):
+        if values is not None and values.shape[0] != q.shape[0]:
+            raise TrajectoryError(f"arrays: {name} has {values.shape[0]} rows, q has {q.shape[0]}")
+    return Trajectory(t, q, tau, tau_cmd, arrays.get("joint_names"), "arrays")
+
+
+def _ordered(trajectory: Trajectory, names: list[str] | None, nq: int) -> Trajectory:
+    """The trajectory's columns in the model's joint order, or a TrajectoryError if its joints are others."""
+    width = trajectory.q.shape[1]
+    if trajectory.joints is None or names is None:
+        if width != nq:
+            raise TrajectoryError(f"{trajectory.source}: {width} joints, the limits are for {nq}: give one column per joint")
+        return trajectory
+    if sorted(trajectory.joints) != sorted(names) or len(set(trajectory.joints)) != len(trajectory.joints):
+        raise TrajectoryError(
+            f"{trajectory.source}: its joints {', '.join(trajectory.joints)} are not the robot's "
+            f"{', '.join(names)}: check it against the limits of the robot it is for"
+        )
+    order = [trajectory.joints.index(name) for name in names]
+
+    def pick(x: np.ndarray | None) -> np.ndarray | None:
+        return None if x is None else x[:, order]
+
+    return Trajectory(trajectory.t, pick(trajectory.q), pick(trajectory.tau), pick(trajectory.tau_cmd), list(names), trajectory.source)
+
+
+def _differences(q: np.ndarray, h: float) -> dict[str, np.ndarray]:
+    """Velocity, acceleration and jerk by backward differences of q, at rest before and after: rows k = 0 ... N + 2."""
+    padded = np.concatenate([np.repeat(q[:1], REST_ROWS, axis=0), q, np.repeat(q[-1:], REST_ROWS, axis=0)])
+    out, values = {}, padded
+    for quantity in ("velocity", "acceleration", "jerk"):
+        values = np.diff(values, axis=0) / h
+        out[quantity] = values[REST_ROWS - 1 - len(out) :]  # from row 0 on: (N + 3) rows each
+    return out
+
+
+def check_trajectory(
+    trajectory: str | Path | Trajectory | Mapping[str, Any],
+    limits: str | Preset | Task | JointLimits,
+    robot: Robot | None = None,
+) -> TrajectoryCheck:
+    """Check a trajectory as a controller checks its command stream at the trajectory's rate.
+
+    Args:
+        trajectory: A file (``.csv``, ``.json``, ``.yaml``/``.yml`` of the export's layout), a
+            :class:`~.trajectory_file.Trajectory`, or arrays {``t`` (or ``rate``), ``q`` (N, nq),
+            optionally ``tau``, ``tau_cmd``, ``joint_names``}.
+        limits: A preset's name (``"franka_panda"``) or :class:`~toppra_contact.constraints.presets.Preset`,
+            a :class:`~toppra_contact.task.Task` (its ``[limits]``), or :class:`JointLimits`.
+        robot: The model for g(q) and the joint names; default: the preset's model or the task's robot.
+            With bare ``JointLimits`` and no robot, g(q) is taken as zero.
+
+    Returns:
+        A :class:`TrajectoryCheck`: ``passed``, ``first_violation`` (time, joint, quantity, value,
+        limit), each quantity's peak. A file that cannot be checked (unreadable, no q columns, a
+        non-uniform rate, other joints than the robot's) is a :class:`TrajectoryError`.
+    """
+    data = _trajectory(trajectory)
+    resolved, robot = _limits(limits, robot)
+    names = None if robot is None else list(robot.model.names)[1:]
+    data = _ordered(data, names, resolved.torque.size)
+    rate = uniform_rate(data)
+    h = 1.0 / rate
+    joints = names if names is not None else data.joints or [f"joint {k + 1}" for k in range(data.q.shape[1])]
+    position_units = joint_units(robot)[1] if robot is not None else ["rad"] * len(joints)
+    effort_units = joint_units(robot)[2] if robot is not None else ["N m"] * len(joints)
+    n = data.t.size
+    times = data.t[0] + h * np.arange(n + REST_ROWS)  # rows 0 ... N - 1, then the stop after the last
+
+    def gravity(q: np.ndarray) -> np.ndarray:
+        return np.zeros_like(q) if robot is None else gravity_torques(robot, q)
+
+    # (quantity, values (M, nq), limits: (nq,) symmetric or (nq, 2) a box, units per joint)
+    checks: list[tuple[str, np.ndarray, np.ndarray, list[str]]] = []
+    unchecked: dict[str, str] = {}
+    if resolved.position is not None and np.isfinite(resolved.position).any():
+        checks.append(("position", data.q, resolved.position, position_units))
+    else:
+        unchecked["position"] = "no joint position limits"
+    differences = _differences(data.q, h)
+    for order, quantity in enumerate(("velocity", "acceleration", "jerk"), start=1):
+        limit = getattr(resolved, quantity)
+        units = [f"{u}/s" if order == 1 else f"{u}/s^{order}" for u in position_units]
+        if limit is None:
+            unchecked[quantity] = f"no {quantity} limit"
+        else:
+            checks.append((quantity, differences[quantity], limit, units))
+    command = None
+    if data.tau_cmd is not None and resolved.gravity_compensated:
+        command = data.tau_cmd
+    elif data.tau is not None:
+        command = data.tau - gravity(data.q) if resolved.gravity_compensated else data.tau
+    if command is None:
+        why = "no torque columns in the file" if data.tau is None else "the robot does not add gravity: tau_cmd is not its command"
+        unchecked.update(torque=why, torque_rate=why)
+    else:
+        checks.append(("torque", command, resolved.torque, effort_units))
+        if resolved.torque_rate is None:
+            unchecked["torque_rate"] = "no torque_rate limit"
+        else:
+            before = np.zeros_like(command[:1]) if resolved.gravity_compensated else gravity(data.q[:1])
+            rate_of_change = np.diff(np.concatenate([before, command]), axis=0) / h
+            checks.append(("torque_rate", rate_of_change, resolved.torque_rate, [f"{u}/s" for u in effort_units]))
+
+    peaks, first, first_key = {}, None, None
+    for quantity, values, limit, units in checks:
+        if limit.ndim == 2:  # a box [lower, upper]: the distance from its middle over its half range
+            middle, half = limit.mean(axis=1), 0.5 * (limit[:, 1] - limit[:, 0])
+            with np.errstate(invalid="ignore"):
+                ratio = np.where(np.isfinite(half), np.abs(values - middle) / half, 0.0)
+        else:
+            ratio = np.abs(values) / limit
+        ratio = np.where(np.isnan(ratio), np.inf, ratio)
+        k, j = np.unravel_index(int(np.argmax(ratio)), ratio.shape)
+        peaks[quantity] = _sample(quantity, times[k], joints[j], values[k, j], limit[j], ratio[k, j], units[j])
+        beyond = np.argwhere(ratio > 1.0 + TOLERANCE)
+        if beyond.size:
+            k, j = beyond[0]  # row-major: the first row, and its first joint
+            key = (times[k], QUANTITIES.index(quantity), j)
+            if first_key is None or key < first_key:
+                first_key = key
+                first = _sample(quantity, times[k], joints[j], values[k, j], limit[j], ratio[k, j], units[j])
+    return TrajectoryCheck(data.source, rate, n, tuple(joints), resolved.gravity_compensated, peaks, unchecked, first)
+
+
+def _sample(quantity: str, t: float, joint: str, value: float, limit: np.ndarray, ratio: float, unit: str) -> LimitSample:
+    if np.ndim(limit):  # a position box: the bound on the value's side
+        limit = limit[1] if value >= 0.5 * (limit[0] + limit[1]) else limit[0]
+    return LimitSample(float(t), joint, quantity, float(value), float(limit), float(ratio), unit)
