@@ -21,6 +21,7 @@ from typing import TYPE_CHECKING, Any
 if TYPE_CHECKING:  # the real imports, for type checkers and IDEs
     from .analysis.animation import animate_plan
     from .analysis.checks import check_plan
+    from .analysis.command_check import TrajectoryCheck, check_trajectory
     from .analysis.figures import plot_plan
     from .analysis.simulate import Simulation, simulate_plan
     from .batch.runner import plan_many
@@ -37,6 +38,7 @@ if TYPE_CHECKING:  # the real imports, for type checkers and IDEs
         SolverError,
         TaskError,
         ToppraContactError,
+        TrajectoryError,
     )
     from .geometry.implicit import ImplicitSurface
     from .geometry.mesh import MeshSurface
@@ -83,8 +85,11 @@ __all__ = [
     "Task",
     "TaskError",
     "ToppraContactError",
+    "TrajectoryCheck",
+    "TrajectoryError",
     "animate_plan",
     "check_plan",
+    "check_trajectory",
     "constant_force",
     "contour_path",
     "joint_limits",
@@ -103,6 +108,8 @@ __all__ = [
 _SOURCES: dict[str, str] = {
     "animate_plan": ".analysis.animation",
     "check_plan": ".analysis.checks",
+    "TrajectoryCheck": ".analysis.command_check",
+    "check_trajectory": ".analysis.command_check",
     "plot_plan": ".analysis.figures",
     "Simulation": ".analysis.simulate",
     "simulate_plan": ".analysis.simulate",
@@ -123,6 +130,7 @@ _SOURCES: dict[str, str] = {
     "SolverError": ".exceptions",
     "TaskError": ".exceptions",
     "ToppraContactError": ".exceptions",
+    "TrajectoryError": ".exceptions",
     "ImplicitSurface": ".geometry.implicit",
     "MeshSurface": ".geometry.mesh",
     "OrientationPath": ".geometry.orientation",

@@ -179,8 +179,9 @@ class Task:
     acceleration_limit: np.ndarray | None = None
     jerk_limit: np.ndarray | None = None  # rad/s^3 (m/s^3)
     torque_rate_limit: np.ndarray | None = None  # N m/s (N/s)
-    preset: str | None = None  # [limits] preset: its limits are in the fields above, where the file gives none
-    gravity_compensated: bool = False  # the preset's robot adds g(q): torque limits hold for tau - g(q)
+    # [limits] preset: its limits are in the fields above where the file gives none; it also says
+    # whether the robot adds gravity itself (constraints/presets.py), and is checked against the robot
+    preset: str | None = None
     orientation: str | None = None
     tilt: tuple[float, float] | None = None  # (lead, side), radians (the file gives degrees)
     package_dirs: list[Path] | None = None
@@ -536,7 +537,6 @@ def parse_task(data: dict[str, Any], source: Path | None = None) -> Task:
                 f"{name}: [limits] {key} must be positive for every joint, got {limit.tolist()}: "
                 f"give each joint a bound > 0{unbounded}"
             )
-    published = None
     if "preset" in limits:
         published = preset_named(limits["preset"], f"{name}: [limits] preset")
         limits = {key: published.limits[key] for key in JOINT_LIMIT_KEYS if key in published.limits} | limits
@@ -572,7 +572,6 @@ def parse_task(data: dict[str, Any], source: Path | None = None) -> Task:
         jerk_limit=limits.get("jerk"),
         torque_rate_limit=limits.get("torque_rate"),
         preset=limits.get("preset"),
-        gravity_compensated=published is not None and published.gravity_compensated,
         orientation=path.get("orientation"),
         tilt=tilt,
         gridpoints=gridpoints,

@@ -136,7 +136,7 @@ def _limits(limits: str | Preset | Task | JointLimits, robot: Robot | None) -> t
         preset = preset_named(limits, "--limits") if isinstance(limits, str) else limits
         if robot is None:
             robot = Robot.from_example_robot_data(preset.example_robot_data, preset.frame)
-        return joint_limits(robot, preset=preset), robot
+        return joint_limits(robot, **preset.limits, preset=preset), robot
     if isinstance(limits, Task):
         robot = limits.load_robot() if robot is None else robot
         resolved = joint_limits(
@@ -227,7 +227,7 @@ def check_trajectory(
     position_units = joint_units(robot)[1] if robot is not None else ["rad"] * len(joints)
     effort_units = joint_units(robot)[2] if robot is not None else ["N m"] * len(joints)
     n = data.t.size
-    times = data.t[0] + h * np.arange(n + REST_ROWS)  # rows 0 ... N - 1, then the stop after the last
+    times = data.t[0] + np.arange(n + REST_ROWS) / rate  # rows 0 ... N - 1, then the stop after the last
 
     def gravity(q: np.ndarray) -> np.ndarray:
         return np.zeros_like(q) if robot is None else gravity_torques(robot, q)

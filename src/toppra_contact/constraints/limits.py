@@ -112,17 +112,19 @@ def joint_limits(
     torque_rate=None,
     preset: str | Preset | None = None,
 ) -> JointLimits:
-    """Resolve the task's limits against the robot; a limit not given (None) is the preset's, if it has one.
+    """Resolve the task's limits against the robot (None: no such limit).
 
-    ``preset``: a name of :mod:`.presets` (or a :class:`~.presets.Preset`); its joints must be the
-    robot's. It also says whether the robot adds gravity itself and where the joints stop.
+    ``preset``: a name of :mod:`.presets` (or a :class:`~.presets.Preset`) whose robot this is: its
+    joints must be the robot's, and it says whether the robot adds gravity itself and where the
+    joints stop. Its limit values are not taken here: :func:`~toppra_contact.task.parse_task` has
+    put them into the task's limits already (``joint_limits(robot, **preset.limits, preset=preset)``
+    takes them all), so that a task with one of them replaced by None plans without it.
     """
     given = {"torque": torque, "velocity": velocity, "acceleration": acceleration, "jerk": jerk, "torque_rate": torque_rate}
     published = None
     if preset is not None:
         published = preset_named(preset) if isinstance(preset, str) else preset
         published.check_joints(list(robot.model.names)[1:], robot.name)
-        given = {key: published.limits.get(key) if value is None else value for key, value in given.items()}
     if given["torque"] is None:
         raise TaskError("[limits] torque is missing: give it (a list, or \"urdf\"), or a preset")
     if published is not None and published.position is not None:

@@ -1,0 +1,357 @@
+"""``toppra-contact check`` and ``check_trajectory``: a trajectory as a controller sees its command stream.
+
+The closed forms: a position sequence built by summing a chosen jerk sequence three times has
+exactly that jerk as its third backward difference, so its jerk, acceleration and velocity at
+every row are known by hand (an S-curve: jerk +J for n rows, -J for n rows, ... gives
+acceleration k J h and velocity J h^2 k (k + 1) / 2 over its first n rows); torques are checked
+against g(q) from Pinocchio's RNEA called here.
+"""
+
+from __future__ import annotations
+
+import csv
+import dataclasses
+import json
+
+import numpy as np
+import pinocchio as pin
+import pytest
+import yaml
+
+from toppra_contact import JointLimits, Robot, TrajectoryError, check_trajectory, load_task, plan_contour
+from toppra_contact.analysis.command_check import TOLERANCE
+from toppra_contact.cli import main
+from toppra_contact.constraints.presets import preset
+from toppra_contact.planning.export import joint_trajectory
+
+from .conftest import PANDA_TASK, SIGMA
+
+RATE, H = 1000.0, 1e-3
+J = 2000.0  # rad/s^3 of the synthetic S-curve
+N_RAMP = 20  # rows of +J: the acceleration reaches N_RAMP J h = 40 rad/s^2
+
+
+def integrate(jerk: np.ndarray, q0: float = 0.0) -> np.ndarray:
+    """q whose backward differences at step H are this jerk (row 0 at rest: jerk[0] = 0)."""
+    a = H * np.cumsum(jerk)
+    v = H * np.cumsum(a)
+    return q0 + H * np.cumsum(v)
+
+
+def s_curve(cruise: int = 10) -> np.ndarray:
+    """Rest, jerk +J, -J (acceleration up and down), cruise, -J, +J: back to rest, from row 0 to the last."""
+    up = np.r_[0.0, np.full(N_RAMP, J), np.full(N_RAMP, -J)]
+    jerk = np.r_[up, np.zeros(cruise), -up[1:]]
+    return integrate(jerk)
+
+
+def panda_rest() -> tuple[Robot, np.ndarray]:
+    p = preset("franka_panda")
+    robot = Robot.from_example_robot_data(p.example_robot_data, p.frame)
+    return robot, robot.q_reference.copy()
+
+
+def gravity(robot: Robot, q: np.ndarray) -> np.ndarray:
+    return pin.rnea(robot.model, robot.model.createData(), q, np.zeros_like(q), np.zeros_like(q)).copy()
+
+
+def on_joint(values: np.ndarray, q0: np.ndarray, joint: int) -> np.ndarray:
+    """Rows of q: q0 everywhere, ``values`` added on one joint."""
+    q = np.tile(q0, (values.size, 1))
+    q[:, joint] += values
+    return q
+
+
+def limits(**given) -> JointLimits:
+    return JointLimits(torque=np.full(7, 1e6), **given)
+
+
+# --- closed forms --------------------------------------------------------------------------------
+
+
+def test_the_s_curves_jerk_acceleration_and_velocity_are_the_closed_forms():
+    robot, q0 = panda_rest()
+    q = on_joint(s_curve(), q0, 1)
+    peaks = check_trajectory({"t": np.arange(q.shape[0]) * H, "q": q}, limits(jerk=np.full(7, J)), robot)
+    assert peaks.passed and peaks.rate == pytest.approx(RATE, rel=1e-12)
+    assert abs(peaks.peaks["jerk"].value) == pytest.approx(J, rel=1e-6) and peaks.peaks["jerk"].joint == "panda_joint2"
+    # just below the jerk: the first row that moves fails, at t = h, with the value J
+    first = check_trajectory({"rate": RATE, "q": q}, limits(jerk=np.full(7, J * (1 - 1e-4))), robot).first_violation
+    assert (first.quantity, first.joint, first.t) == ("jerk", "panda_joint2", pytest.approx(H, abs=1e-15))
+    assert first.value == pytest.approx(J, rel=1e-6) and first.limit == J * (1 - 1e-4)
+    # acceleration k J h on rows k <= N_RAMP: a limit of 7.5 J h is first broken at row 8, by 8 J h
+    first = check_trajectory({"rate": RATE, "q": q}, limits(acceleration=np.full(7, 7.5 * J * H)), robot).first_violation
+    assert first.quantity == "acceleration" and first.t == pytest.approx(8 * H, abs=1e-15)
+    assert first.value == pytest.approx(8 * J * H, rel=1e-6)
+    # velocity J h^2 k (k + 1) / 2: a limit of 50 J h^2 lies between rows 9 (45) and 10 (55)
+    first = check_trajectory({"rate": RATE, "q": q}, limits(velocity=np.full(7, 50 * J * H**2)), robot).first_violation
+    assert first.quantity == "velocity" and first.t == pytest.approx(10 * H, abs=1e-15)
+    assert first.value == pytest.approx(55 * J * H**2, rel=1e-6)
+
+
+def test_the_stop_after_the_last_row_is_checked():
+    """A file that ends moving: the controller holds the last q, so q'' = -v / h one tick after the last row."""
+    robot, q0 = panda_rest()
+    half = np.r_[0.0, np.full(N_RAMP, J), np.full(N_RAMP, -J)]  # up to a cruise speed, and the file ends
+    q = on_joint(integrate(half), q0, 3)
+    speed = N_RAMP**2 * J * H**2  # the velocity the ramp ends at
+    result = check_trajectory({"rate": RATE, "q": q}, limits(acceleration=np.full(7, N_RAMP * J * H * 1.01)), robot)
+    first = result.first_violation
+    assert first.quantity == "acceleration" and first.joint == "panda_joint4"
+    assert first.t == pytest.approx(q.shape[0] * H, abs=1e-12)  # one tick after the last row
+    assert first.value == pytest.approx(-speed / H, rel=1e-6)
+
+
+def test_positions_beyond_the_joint_limits():
+    robot, q0 = panda_rest()
+    upper = preset("franka_panda").position[0, 1]
+    q = on_joint(np.linspace(0.0, 1.0, 101), q0, 0)
+    q[:, 0] = np.linspace(upper - 0.5, upper + 0.5, 101)  # crosses q_max at row 50
+    q[50, 0] = upper  # at the bound: within
+    # at 10 Hz, 0.1 rad/s and 1 rad/s^2 from rest: only the position breaks a limit
+    first = check_trajectory({"rate": 10.0, "q": q}, "franka_panda", robot).first_violation
+    assert first.quantity == "position" and first.joint == "panda_joint1" and first.t == pytest.approx(5.1)
+    assert first.limit == upper and first.value == q[51, 0]
+
+
+def test_the_tolerance_is_a_ratio_of_one_plus_a_millionth():
+    robot, q0 = panda_rest()
+    q = on_joint(s_curve(), q0, 1)
+    inside = check_trajectory({"rate": RATE, "q": q}, limits(jerk=np.full(7, J / (1 + 0.5 * TOLERANCE))), robot)
+    outside = check_trajectory({"rate": RATE, "q": q}, limits(jerk=np.full(7, J / (1 + 2 * TOLERANCE))), robot)
+    assert TOLERANCE == 1e-6 and inside.passed and not outside.passed
+
+
+def test_torque_rate_from_the_holding_torque_before_the_first_row():
+    """Not gravity compensated (UR5): the command before the first row is g(q0); holding still is no change."""
+    p = preset("universal_robots_ur5")
+    robot = Robot.from_example_robot_data(p.example_robot_data, p.frame)
+    q0 = np.array([0.0, -1.57, 1.57, -1.57, -1.57, 0.0])
+    g = gravity(robot, q0)
+    rest = {"rate": RATE, "q": np.tile(q0, (5, 1)), "tau": np.tile(g, (5, 1))}
+    rate_limit = JointLimits(torque=p.limits["torque"], torque_rate=np.full(6, 1000.0))
+    assert check_trajectory(rest, rate_limit, robot).passed
+    ramp = dict(rest, tau=np.tile(g, (5, 1)) + np.outer(np.arange(5), [0, 2.0, 0, 0, 0, 0]))  # +2 N m a tick
+    first = check_trajectory(ramp, rate_limit, robot).first_violation
+    assert (first.quantity, first.joint, first.t) == ("torque_rate", "shoulder_lift_joint", pytest.approx(H))
+    assert first.value == pytest.approx(2000.0, rel=1e-9)
+    # the preset itself has no torque-rate limit (UR publishes none): only the torque is checked
+    result = check_trajectory(dict(rest, tau=np.zeros((5, 6))), "universal_robots_ur5", robot)
+    assert result.passed and "torque_rate" in result.unchecked and result.peaks["torque"].value == 0.0
+
+
+def test_gravity_compensated_command_starts_at_zero():
+    """A Franka takes tau - g(q), from a zero command: holding still is tau = g(q); tau = 0 commands -g(q) at once."""
+    robot, q0 = panda_rest()
+    g = gravity(robot, q0)
+    assert np.all(np.abs(g) < preset("franka_panda").limits["torque"])  # so the torque itself passes
+    q = np.tile(q0, (4, 1))
+    assert check_trajectory({"rate": RATE, "q": q, "tau": np.tile(g, (4, 1))}, "franka_panda", robot).passed
+    first = check_trajectory({"rate": RATE, "q": q, "tau": np.zeros((4, 7))}, "franka_panda", robot).first_violation
+    joint = int(np.flatnonzero(np.abs(g) * RATE > 1000.0 * (1 + TOLERANCE))[0])
+    assert (first.quantity, first.t, first.joint) == ("torque_rate", 0.0, f"panda_joint{joint + 1}")
+    assert first.value == pytest.approx(-g[joint] * RATE, rel=1e-9)
+    # a tau_cmd column is the command itself: zero, whatever tau says
+    cmd = {"rate": RATE, "q": q, "tau": np.zeros((4, 7)), "tau_cmd": np.zeros((4, 7))}
+    assert check_trajectory(cmd, "franka_panda", robot).passed
+
+
+# --- files: the same trajectory as CSV, JSON and YAML ---------------------------------------------
+
+
+def write_csv(path, t, names, q, tau=None):
+    with open(path, "w", newline="") as stream:
+        writer = csv.writer(stream)
+        writer.writerow(["t"] + [f"q_{n}" for n in names] + ([f"tau_{n}" for n in names] if tau is not None else []))
+        for k in range(t.size):
+            writer.writerow([repr(float(t[k]))] + q[k].tolist() + (tau[k].tolist() if tau is not None else []))
+    return path
+
+
+@pytest.fixture
+def s_curve_files(tmp_path):
+    robot, q0 = panda_rest()
+    q = on_joint(s_curve(), q0, 1)
+    g = np.array([gravity(robot, row) for row in q])
+    names = list(preset("franka_panda").joints)
+    t = np.arange(q.shape[0]) / RATE
+    ns = np.arange(q.shape[0]) * 1_000_000
+    message = joint_trajectory(names, {"q": q, "qd": 0 * q, "qdd": 0 * q, "tau": g}, ns)
+    (tmp_path / "s.json").write_text(json.dumps(message))
+    (tmp_path / "s.yaml").write_text(yaml.safe_dump(message))
+    write_csv(tmp_path / "s.csv", t, names, q, g)
+    return tmp_path
+
+
+@pytest.mark.parametrize("suffix", ["csv", "json", "yaml"])
+def test_every_format_gives_the_same_check(s_curve_files, suffix):
+    result = check_trajectory(s_curve_files / f"s.{suffix}", "franka_panda")
+    assert result.rows == 2 * 2 * N_RAMP + 10 + 1 and result.rate == pytest.approx(RATE, rel=1e-12)
+    assert not result.passed and result.first_violation.quantity == "acceleration"  # 40 rad/s^2 > 7.5
+    assert abs(result.peaks["jerk"].value) == pytest.approx(J, rel=1e-6)  # +J or -J: a tie
+    assert result.peaks["torque"].value == pytest.approx(0.0, abs=1e-9)  # tau = g(q): a zero command
+    reference = check_trajectory(s_curve_files / "s.csv", "franka_panda")
+    assert result.first_violation == reference.first_violation
+
+
+def test_joints_in_another_order_are_reordered(s_curve_files):
+    message = json.loads((s_curve_files / "s.json").read_text())
+    order = [6, 0, 1, 2, 3, 4, 5]
+    message["joint_names"] = [message["joint_names"][k] for k in order]
+    for point in message["points"]:
+        for key in ("positions", "effort"):
+            point[key] = [point[key][k] for k in order]
+    (s_curve_files / "r.json").write_text(json.dumps(message))
+    assert check_trajectory(s_curve_files / "r.json", "franka_panda") == dataclasses.replace(
+        check_trajectory(s_curve_files / "s.json", "franka_panda"), source=str(s_curve_files / "r.json")
+    )
+
+
+# --- the command line: every exit status --------------------------------------------------------
+
+
+def run(capsys, *args):
+    code = main([str(a) for a in args])
+    captured = capsys.readouterr()
+    return code, captured.out, captured.err.strip().splitlines()
+
+
+def test_exit_0_for_an_exported_plan_against_its_own_task(tmp_path, capsys, case2_plan):
+    """Our export round-trips: SIGMA's plan, at 250 Hz, keeps its own 1 N limits row by row."""
+    for suffix in ("csv", "json", "yaml"):
+        path = tmp_path / f"c2.{suffix}"
+        case2_plan.export(path, 250.0)
+        code, out, err = run(capsys, "check", path, "--task", SIGMA / "case2.toml")
+        assert code == 0 and err == [], err
+        assert f"{path}: {int(np.ceil(case2_plan.tf * 250)) + 1} rows at 250 Hz, within the limits" in out
+    code, out, _ = run(capsys, "check", tmp_path / "c2.csv", "--task", SIGMA / "case2.toml", "--json")
+    answer = json.loads(out)
+    assert code == 0 and answer["passed"] and answer["first_violation"] is None
+    assert answer["peaks"]["torque"]["ratio"] <= 1 + TOLERANCE and answer["peaks"]["torque"]["ratio"] > 0.99
+    assert set(answer["unchecked"]) == {"velocity", "acceleration", "jerk", "torque_rate"}
+
+
+def test_exit_3_names_the_first_violation_in_one_line(s_curve_files, capsys):
+    code, out, err = run(capsys, "check", s_curve_files / "s.csv", "--limits", "franka_panda")
+    assert code == 3 and len(err) == 1, err
+    # acceleration k J h = 2 k rad/s^2 on panda_joint2 first exceeds 7.5 rad/s^2 at row 4, t = 4 ms
+    assert err[0] == (
+        f"toppra-contact: warning: {s_curve_files / 's.csv'}: breaks the limits of franka_panda first at t = 0.004 s: "
+        "acceleration of panda_joint2 = 8 rad/s^2, limit 7.5 rad/s^2 (1.067 of it): the robot would abort this motion"
+    )
+    assert "NOT within the limits of franka_panda" in out
+    code, out, err = run(capsys, "check", s_curve_files / "s.yaml", "--limits", "franka_panda", "--json")
+    answer = json.loads(out)
+    assert code == 3 and not answer["passed"] and answer["first_violation"]["t"] == pytest.approx(0.004)
+
+
+def bad_files(tmp_path):
+    names = list(preset("franka_panda").joints)
+    q = np.zeros((5, 7))
+    t = np.arange(5) / RATE
+    cases = {}
+    cases["no q columns"] = (write_csv(tmp_path / "noq.csv", t, [], np.zeros((5, 0))), "no q_<joint> columns")
+    (tmp_path / "not.csv").write_text("t,q_panda_joint1\n0.0,abc\n")
+    cases["not a number"] = (tmp_path / "not.csv", "line 2, column q_panda_joint1: 'abc' is not a number")
+    uneven = t.copy()
+    uneven[3] += 2e-4
+    cases["non-uniform rate"] = (write_csv(tmp_path / "uneven.csv", uneven, names, q), "not at a uniform rate: row 3")
+    cases["wrong joints"] = (write_csv(tmp_path / "six.csv", t, names[:6], q[:, :6]), "are not the robot's")
+    (tmp_path / "not_t.csv").write_text("time,q_a\n0,1\n")
+    cases["no t column"] = (tmp_path / "not_t.csv", "no column 't'")
+    cases["missing file"] = (tmp_path / "missing.csv", "cannot read the trajectory file")
+    (tmp_path / "binary.csv").write_bytes(b"\xff\xfe\x00")
+    cases["binary file"] = (tmp_path / "binary.csv", "not a text file")
+    (tmp_path / "t.txt").write_text("")
+    cases["unknown suffix"] = (tmp_path / "t.txt", "names no trajectory format")
+    (tmp_path / "bad.json").write_text("{")
+    cases["bad JSON"] = (tmp_path / "bad.json", "not valid JSON")
+    (tmp_path / "nopoints.yaml").write_text("joint_names: [a]\n")
+    cases["no points"] = (tmp_path / "nopoints.yaml", "no 'points' list")
+    write_csv(tmp_path / "one.csv", t[:1], names, q[:1])
+    cases["one row"] = (tmp_path / "one.csv", "1 row(s): a rate needs two times or more")
+    return cases
+
+
+CASES = ["no q columns", "not a number", "non-uniform rate", "wrong joints", "no t column", "missing file", "binary file",
+         "unknown suffix", "bad JSON", "no points", "one row"]
+
+
+@pytest.mark.parametrize("case", CASES)
+def test_exit_2_for_a_bad_file_in_one_line_naming_it(tmp_path, capsys, case):
+    path, fragment = bad_files(tmp_path)[case]
+    code, out, err = run(capsys, "check", path, "--limits", "franka_panda")
+    assert code == 2 and len(err) == 1, err
+    assert err[0].startswith(f"toppra-contact: error: {path}"), err[0]
+    assert fragment in err[0], err[0]
+
+
+def test_exit_2_for_an_unknown_preset_or_a_bad_task_or_no_limits(s_curve_files, tmp_path, capsys):
+    code, _, err = run(capsys, "check", s_curve_files / "s.csv", "--limits", "kuka_iiwa")
+    assert code == 2 and len(err) == 1 and '--limits = "kuka_iiwa" is unknown; known presets: franka_panda' in err[0]
+    (tmp_path / "task.toml").write_text("[robot\n")
+    code, _, err = run(capsys, "check", s_curve_files / "s.csv", "--task", tmp_path / "task.toml")
+    assert code == 2 and len(err) == 1 and err[0].startswith(f"toppra-contact: error: {tmp_path / 'task.toml'}: not valid TOML")
+    with pytest.raises(SystemExit) as exc:
+        main(["check", str(s_curve_files / "s.csv")])
+    assert exc.value.code == 2 and "one of the arguments --task --limits is required" in capsys.readouterr().err
+
+
+# --- the shipped Panda task, planned second order, against the Panda's published limits -------------
+
+
+@pytest.fixture(scope="module")
+def shipped_panda_check(tmp_path_factory):
+    path = tmp_path_factory.mktemp("panda") / "polish.csv"
+    plan_contour(load_task(PANDA_TASK)).export(path, 1000.0)
+    return check_trajectory(path, "franka_panda")
+
+
+def test_the_shipped_panda_plan_fails_the_panda_at_1_khz(shipped_panda_check):
+    """Issue 22's table: the bang-bang plan's first command already breaks the Panda's limits.
+
+    At t = 0 the command tau - g(q) = M q'' on joint 2 is 109 N m (limit 87: the plan bounds tau,
+    not the command); its acceleration peaks near 64 rad/s^2 (8.6 x 7.5), its jerk near 40 700
+    rad/s^3 (11 x 3750) and its torque rate near 144 000 N m/s (144 x 1000), all on joint 2.
+    """
+    result = shipped_panda_check
+    first = result.first_violation
+    assert (first.t, first.quantity, first.joint) == (0.0, "torque", "panda_joint2")
+    assert 1.15 < first.ratio < 1.35
+    peaks = result.peaks
+    assert {peaks[k].joint for k in ("acceleration", "jerk", "torque_rate")} == {"panda_joint2"}
+    assert 7.0 < peaks["acceleration"].ratio < 10.0
+    assert 8.0 < peaks["jerk"].ratio < 14.0
+    assert 100.0 < peaks["torque_rate"].ratio < 200.0
+    assert peaks["velocity"].ratio <= 1 + TOLERANCE and peaks["position"].ratio < 1.0  # what it plans for, it keeps
+
+
+def test_the_panda_plan_with_its_published_lower_order_limits_fails_only_third_order(tmp_path):
+    """Franka's torque (on the command), velocity and acceleration planned, second order: those pass, jerk and
+    torque rate do not (issue 22: about 6200 rad/s^3 and 20 300 N m/s at the default grid)."""
+    task = dataclasses.replace(load_task(PANDA_TASK), preset="franka_panda", torque_limit=preset("franka_panda").limits["torque"],
+                               acceleration_limit=preset("franka_panda").limits["acceleration"])
+    plan = plan_contour(task, 400)
+    assert plan.gravity_compensated
+    plan.export(tmp_path / "f.csv", 1000.0)
+    result = check_trajectory(tmp_path / "f.csv", "franka_panda")
+    for quantity in ("position", "velocity", "acceleration", "torque"):
+        assert result.peaks[quantity].ratio <= 1 + TOLERANCE, result.peaks[quantity]
+    assert result.first_violation.quantity in ("jerk", "torque_rate")
+    assert 1.2 < result.peaks["jerk"].ratio < 3.0
+    assert 10.0 < result.peaks["torque_rate"].ratio < 40.0
+
+
+def test_a_file_from_another_planner_without_torques_gets_its_motion_checked(tmp_path):
+    """Only q and t, as a path planner without dynamics writes them: the torque checks say why they are skipped."""
+    robot, q0 = panda_rest()
+    q = on_joint(s_curve(), q0, 1)
+    write_csv(tmp_path / "other.csv", np.arange(q.shape[0]) / RATE, list(preset("franka_panda").joints), q)
+    result = check_trajectory(tmp_path / "other.csv", "franka_panda")
+    assert result.unchecked == {"torque": "no torque columns in the file", "torque_rate": "no torque columns in the file"}
+    assert abs(result.peaks["jerk"].value) == pytest.approx(J, rel=1e-6)  # +J or -J: a tie
+
+
+def test_a_bad_array_is_a_trajectory_error():
+    with pytest.raises(TrajectoryError, match="q has shape"):
+        check_trajectory({"rate": RATE, "q": np.zeros(5)}, "franka_panda")
