@@ -269,8 +269,11 @@ def export_plan(plan: ContourPlan, path: str | Path, rate: float = DEFAULT_RATE)
         else:
             import yaml  # PyYAML, a dependency: only this format needs it
 
-            # lists of numbers in flow style, one line each ([a, b, ...]), as `ros2 topic pub` shows them
-            text = yaml.safe_dump(message, sort_keys=False, default_flow_style=None, width=1 << 16)
+            # lists of numbers in flow style, one line each ([a, b, ...]), as `ros2 topic pub` shows them;
+            # libyaml's emitter where PyYAML has it: the same text, 4x faster than the pure-Python one
+            # (15 s for the Panda's 1506 points)
+            dumper = getattr(yaml, "CSafeDumper", yaml.SafeDumper)
+            text = yaml.dump(message, Dumper=dumper, sort_keys=False, default_flow_style=None, width=1 << 16)
             path.write_text(text, encoding="utf-8")
     return {
         "path": str(path),
