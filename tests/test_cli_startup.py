@@ -61,7 +61,7 @@ def test_version_without_metadata_says_it_is_not_installed(monkeypatch, capsys):
 # --help
 
 
-@pytest.mark.parametrize("command", [(), ("plan",), ("verify",)], ids=["top", "plan", "verify"])
+@pytest.mark.parametrize("command", [(), ("plan",), ("verify",), ("check",)], ids=["top", "plan", "verify", "check"])
 def test_help_is_plain_text(capsys, command):
     text = help_text(capsys, *command)
     assert "`" not in text
@@ -86,6 +86,22 @@ def test_help_examples_are_real_commands_and_statuses_are_stated(capsys, command
     listed = {int(m) for m in re.findall(r"^  (\d)  ", section, flags=re.M)}
     assert listed == statuses
     assert {cli.EXIT_OK, cli.EXIT_INPUT, cli.EXIT_CHECKS} <= listed
+
+
+def test_check_help_examples_parse_and_its_statuses_are_stated(capsys):
+    """check's examples: a shipped task exported, then checked against a preset and against the task."""
+    from toppra_contact.constraints.presets import presets
+
+    text = help_text(capsys, "check")
+    examples = [line.split() for line in text.splitlines() if line.startswith("  toppra-contact ")]
+    assert [words[1] for words in examples] == ["plan", "check", "check"]
+    exported = cli._parser().parse_args(examples[0][1:]).export
+    for words in examples[1:]:
+        args = cli._parser().parse_args(words[1:])
+        assert args.trajectory == exported
+        assert (args.limits in presets()) if args.limits is not None else (ROOT / args.task).is_file()
+    section = text.split("exit status:\n", 1)[1]
+    assert {int(m) for m in re.findall(r"^  (\d)  ", section, flags=re.M)} == {0, 2, 3}
 
 
 def test_top_help_shows_the_promised_examples(capsys):
@@ -123,11 +139,12 @@ def test_verify_defaults_in_the_help_are_the_simulators():
         "import toppra_contact, toppra_contact.exceptions",
         "from toppra_contact.cli import main\ntry:\n    main(['--help'])\nexcept SystemExit:\n    pass",
         "from toppra_contact.cli import main\ntry:\n    main(['plan', '--help'])\nexcept SystemExit:\n    pass",
+        "from toppra_contact.cli import main\ntry:\n    main(['check', '--help'])\nexcept SystemExit:\n    pass",
         "from toppra_contact.cli import main\ntry:\n    main(['--version'])\nexcept SystemExit:\n    pass",
         "from toppra_contact.cli import main\ntry:\n    main(['plan', 'x.toml', '--gridpoints', 'abc', '--json'])\n"
         "except SystemExit:\n    pass",
     ],
-    ids=["import cli", "import package", "--help", "plan --help", "--version", "usage error"],
+    ids=["import cli", "import package", "--help", "plan --help", "check --help", "--version", "usage error"],
 )
 def test_startup_does_not_import_the_numerics(code):
     assert heavy_modules_after(code) == []

@@ -19,6 +19,7 @@ import pytest
 from toppra_contact import TaskError, ToppraContactError, load_task
 from toppra_contact.constraints.forces import MAX_FRICTION
 from toppra_contact.constraints.limits import URDF, joint_limits
+from toppra_contact.constraints.presets import presets
 from toppra_contact.geometry.orientation import MAX_TILT, ORIENTATIONS
 from toppra_contact.geometry.path import PROJECTION_TOLERANCE, ContactCurve, multi_contour_path
 from toppra_contact.geometry.surfaces import SURFACES
@@ -30,6 +31,7 @@ from toppra_contact.task import (
     MAX_COORDINATE,
     MAX_GRIDPOINTS,
     MIN_GRIDPOINTS,
+    REQUIRED_WITHOUT,
     SCHEMA,
     SINGLE_CONTACT_PATH_KEYS,
     SINGLE_CONTACT_SECTIONS,
@@ -80,7 +82,8 @@ BASE = {
 }
 #: A shipped task on each kind of surface that takes a direction.
 BASE_OF_KIND = {"cylinder": "sigma/case1.toml", "sphere": "panda/polish_sphere.toml"}
-REQUIRED_WORDS = {"yes", "no", "by kind", "one of two"}
+#: "without `KEY`": required unless KEY is given (task.REQUIRED_WITHOUT: a preset gives the torque limits).
+REQUIRED_WORDS = {"yes", "no", "by kind", "one of two", *(f"without `{k}`" for k in REQUIRED_WITHOUT.values())}
 NUMBER = re.compile(r"(?<![\w.])-?\d+(?:\.\d+)?(?:e-?\d+)?(?![\w.])")
 REST_AS_IN = re.compile(r"# the rest as in (robots/\S+\.toml)$")
 
@@ -260,7 +263,9 @@ def test_sections_table_lists_every_section_and_when_it_is_required():
     documented = {cells[0].strip("`[]"): cells[1] for cells in table}
     assert set(documented) == set(SCHEMA) | {SEGMENT}
     for section, required in documented.items():
-        always = section in SCHEMA and any(req for req, _ in SCHEMA[section].values())
+        always = section in SCHEMA and (
+            any(req for req, _ in SCHEMA[section].values()) or any(s == section for s, _ in REQUIRED_WITHOUT)
+        )
         expected = ("yes, with one contact" if section in SINGLE_CONTACT_SECTIONS else "yes") if always else "no"
         assert required == expected, f"[{section}] is documented as required: {required!r}"
 
@@ -291,6 +296,8 @@ def test_required_column():
         assert cell in REQUIRED_WORDS, f"[{section}] {key}: required is {cell!r}, not one of {sorted(REQUIRED_WORDS)}"
         assert (cell == "yes") == required, f"[{section}] {key}: the parser has required = {required}"
         assert (cell == "by kind") == (section == "surface" and key in by_kind), f"[{section}] {key}"
+        other = REQUIRED_WITHOUT.get((section, key))
+        assert (cell == f"without `{other}`") == (other is not None), f"[{section}] {key}"
         # a key with no default is required in some way; one without is the only kind with a default
         assert (row["default"] == "—") == (cell != "no"), f"[{section}] {key}: default {row['default']!r}"
 
@@ -345,13 +352,26 @@ def test_surface_kinds_and_their_keys():
         ("limits", "torque", [URDF]),
         ("limits", "velocity", [URDF]),
         ("limits", "acceleration", []),
+        ("limits", "jerk", []),
+        ("limits", "torque_rate", []),
+        ("limits", "preset", sorted(presets())),
     ],
 )
 def test_enumerated_values(section, key, allowed):
     assert sorted(quoted(ROWS[section, key]["allowed values"])) == sorted(allowed)
 
 
-@pytest.mark.parametrize("key", ["torque", "velocity", "acceleration"])
+def test_required_without_is_the_parsers():
+    """A key required without another: missing both is an error naming the other; the other alone will do."""
+    for (section, key), other in REQUIRED_WITHOUT.items():
+        data = with_key(shipped("panda/polish_sphere.toml"), section, key)
+        with pytest.raises(TaskError, match=rf"missing key '{key}': add it, or a {other}"):
+            parse_task(data)
+        given = parse_task(with_key(data, section, other, sorted(presets())[0]))
+        assert getattr(given, f"{key}_limit") is not None
+
+
+@pytest.mark.parametrize("key", ["torque", "velocity", "acceleration", "jerk", "torque_rate"])
 def test_limit_strings_are_the_parsers(key):
     """The limits that take "urdf" are the ones parse_task lets through with it."""
     data = shipped("sigma/case1.toml")
@@ -488,7 +508,10 @@ def test_fragment_is_a_valid_task(fragment, folder):
     _, data = merged(fragment)
     task = parse_task(data, folder / "task.toml")
     robot = task.load_robot()  # a relative urdf resolves beside the task file
-    joint_limits(robot, task.torque_limit, task.velocity_limit, task.acceleration_limit)
+    joint_limits(
+        robot, task.torque_limit, task.velocity_limit, task.acceleration_limit, task.jerk_limit,
+        task.torque_rate_limit, task.preset,
+    )
     assert task.q0 is None or task.q0.shape == (robot.nq,)
     curves = [ContactCurve(c.surface, c.entry, c.exit, c.direction) for c in task.contacts]
     multi_contour_path(task.start, curves, task.end, task.approach)

@@ -531,7 +531,7 @@ def parse_task(data: dict[str, Any], source: Path | None = None) -> Task:
     limits = values["limits"]
     for key in JOINT_LIMIT_KEYS:
         limit = limits.get(key)
-        if isinstance(limit, np.ndarray) and not (limit.size and np.all(limit > 0.0)):
+        if isinstance(limit, np.ndarray) and not np.all(limit > 0.0):
             unbounded = "" if key == "torque" else " (or remove the key: no bound)"
             raise TaskError(
                 f"{name}: [limits] {key} must be positive for every joint, got {limit.tolist()}: "
