@@ -25,7 +25,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import TYPE_CHECKING, Any, Mapping
+from typing import Any, Mapping
 
 import numpy as np
 
@@ -35,11 +35,9 @@ from ..constraints.presets import preset as preset_named
 from ..exceptions import TrajectoryError
 from ..planning.export import joint_units
 from ..planning.samples import gravity_torques
+from ..robot.model import Robot
+from ..task import Task
 from .trajectory_file import Trajectory, read_trajectory, uniform_rate
-
-if TYPE_CHECKING:
-    from ..robot.model import Robot
-    from ..task import Task
 
 #: A ratio value / limit beyond 1 + TOLERANCE fails, as in the dense checks (analysis.checks).
 TOLERANCE = 1e-6
@@ -129,9 +127,6 @@ class TrajectoryCheck:
 
 def _limits(limits: str | Preset | Task | JointLimits, robot: Robot | None) -> tuple[JointLimits, Robot | None]:
     """The limits resolved against their robot: a preset's model, a task's robot, or the one given."""
-    from ..robot.model import Robot
-    from ..task import Task
-
     if isinstance(limits, (str, Preset)):
         preset = preset_named(limits, "--limits") if isinstance(limits, str) else limits
         if robot is None:
