@@ -273,20 +273,30 @@ def plan_path(
     torque makes); it is for impact analysis, and an :class:`ImpactWarning` says so.
 
     ``jerk_limit`` (rad/s^3, m/s^3) and ``torque_rate_limit`` (N m/s, N/s), shape (nq,): the
-    third-order limits of a real arm's controller (``[limits] jerk``, ``torque_rate``); this
-    second-order planner cannot keep them and refuses them with a :class:`SolverError`.
+    third-order limits of a real arm's controller (``[limits] jerk``, ``torque_rate``). With either
+    the plan is :func:`~toppra_contact.planning.third_order.plan_third_order`'s, on ``gridpoints``
+    of its own (default :data:`~toppra_contact.planning.third_order.DEFAULT_GRIDPOINTS`), after a
+    TOPP-RA plan with the same lower-order limits.
     ``gravity_compensated``: the robot adds g(q) itself, so ``torque_limit`` bounds the command
     tau - g(q) (:class:`ContactTorqueConstraint`), and the plan's checks measure that command.
     """
     if gridpoints is not None:
         check_gridpoints(gridpoints)
-    third_order = [name for name, limit in (("jerk", jerk_limit), ("torque_rate", torque_rate_limit)) if limit is not None]
-    if third_order:
-        raise SolverError(
-            f"[limits] {' and '.join(third_order)}: this planner keeps torque, velocity and acceleration limits only, "
-            "not third-order ones yet; plan without them (a preset brings them: give its other limits as lists "
-            "instead) and test the export with toppra-contact check"
+    if jerk_limit is not None or torque_rate_limit is not None:
+        if not rest_at_kinks:
+            raise SolverError(
+                "a plan without rest at kinks is for impact analysis only: it cannot keep jerk or torque-rate "
+                "limits (the joint velocity jumps there); plan it without [limits] jerk and torque_rate"
+            )
+        from .third_order import INNER_GRIDPOINTS, plan_third_order  # the third-order stage, on first use
+
+        # TOPP-RA with the same lower-order limits first: its clear errors if the task cannot be planned at
+        # all, its speeds to start the program from, its tf a lower bound of the plan's
+        second = plan_path(
+            joint, torque_limit, force, INNER_GRIDPOINTS, discretization, rest_at_kinks, velocity_limit,
+            acceleration_limit, tool_speed, touchdown, gravity_compensated=gravity_compensated,
         )
+        return plan_third_order(second, jerk_limit, torque_rate_limit, gravity_compensated, gridpoints)
     ik_before = joint.ik_seconds
     cartesian = joint.cartesian
     laws = contact_laws(force, cartesian)

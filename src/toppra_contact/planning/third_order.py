@@ -432,6 +432,9 @@ def solve_piece(
 
 #: Gridpoints of a third-order plan when none are asked for (all pieces together).
 DEFAULT_GRIDPOINTS = 1000
+#: Even gridpoints of the TOPP-RA plan that comes first (feasibility, the start point, an upper bound of
+#: x): it need not be converged.
+INNER_GRIDPOINTS = 500
 #: A jump |Bbar(s+) - Bbar(s-)| above this (relative to |Bbar|, or 1) makes a breakpoint a rest point
 #: under third-order limits: q'' = B sdd + Bbar sd^2 would jump there, an infinite jerk unless sd = 0.
 CURVATURE_TOLERANCE = 1e-8
