@@ -351,7 +351,16 @@ def format_summary(plan: ContourPlan, name: str) -> str:
     if plan.gravity_compensated:
         lines.append("  torque limits on the command T - g(q): the robot adds gravity itself")
     lines += format_binding(plan)
-    lines.append(f"  {plan.gridpoints.size} gridpoints, TOPP-RA in {plan.solve_seconds:.3f} s")
+    solver = getattr(plan, "solver", None)
+    if solver is not None:  # a third-order plan: its program's work
+        iterations = sum(p.iterations for p in solver)
+        lines.append(
+            f"  {plan.gridpoints.size} gridpoints, third-order program in {plan.solve_seconds:.3f} s "
+            f"({iterations} iterations, {len(solver)} piece{'s' if len(solver) > 1 else ''}; TOPP-RA's plan first: "
+            f"tf = {_seconds(plan.second_order.tf)} s)"
+        )
+    else:
+        lines.append(f"  {plan.gridpoints.size} gridpoints, TOPP-RA in {plan.solve_seconds:.3f} s")
     return "\n".join(lines)
 
 
@@ -377,6 +386,8 @@ def format_checks(checks: dict, gravity_compensated: bool = False) -> str:
         f"max |phi| in contact {checks['max_contact_error']:.2g}, "
         f"normal force error {checks['contact_force_error']:.2g}"
         + (" (relative)" if checks["contact_force_error_measure"] == "relative" else " N")
+        + "".join(f", max {label}/limit {checks[key]:.6f}" for key, label in
+                  (("max_jerk_ratio", "|jerk|"), ("max_torque_rate_ratio", "|torque rate|")) if key in checks)
     )
 
 

@@ -24,6 +24,7 @@ from .constraints.presets import presets
 from .constraints.process import ToolSpeed, Touchdown
 from .geometry.fitted import check_points
 from .geometry.orientation import MAX_TILT, ORIENTATIONS
+from .geometry.path import APPROACHES
 from .geometry.surfaces import SURFACES, Surface
 
 #: Gridpoint counts accepted by the planner: every count in between is tested on both
@@ -38,9 +39,6 @@ MAX_GRIDPOINTS = 50_000
 #: squares in phi overflow).
 MAX_COORDINATE = 1e3
 
-#: ``[path] approach``: the free pieces' shape, the default first. "line": straight lines (5.5)-(5.8),
-#: the tool stops at entry and exit; "quadratic": blends tangent to the contact curve (5.9)-(5.12).
-APPROACHES = ("line", "quadratic")
 #: ``corners``: what a fitted curve does at a corner of its points, the default first: stop there holding
 #: the force (Theorem 4.1), or round it with a fillet of ``corner_radius``.
 CORNERS = ("stop", "round")

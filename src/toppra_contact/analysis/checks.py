@@ -39,6 +39,7 @@ from ..constraints.limits import JointSpeedConstraint
 from ..constraints.process import ToolSpeedConstraint, TouchdownConstraint
 from ..geometry.path import ContourPath, Side
 from ..geometry.surfaces import Surface
+from ..planning.summary import third_order_limits
 from ..planning.trajectory import ContourPlan
 
 #: The force error is relative to the request, but to this fraction of the largest request, or this
@@ -60,6 +61,10 @@ PROCESS_TOLERANCES = {
     "max_tool_speed_ratio": 1.0 + 1e-6,  # with [limits] tool_speed
     "max_touchdown_ratio": 1.0 + 1e-6,  # with [limits] touchdown
     "max_velocity_ratio": 1.0 + 1e-6,  # with [limits] velocity: the same rows, one per joint
+    # with [limits] jerk, torque_rate: the third-order rows keep them between their nodes up to a
+    # fifth-order remainder (constraints/third_order.py)
+    "max_jerk_ratio": 1.0 + 1e-6,
+    "max_torque_rate_ratio": 1.0 + 1e-6,
 }
 
 
@@ -126,6 +131,8 @@ def check_plan(plan: ContourPlan, samples: dict[str, np.ndarray] | None = None) 
                 process[name] = float(peak.max(initial=0.0))
         if isinstance(c, JointSpeedConstraint) and "max_velocity_ratio" not in process:
             process["max_velocity_ratio"] = float(c.ratio(out["qd"]).max(initial=0.0))
+    for kind, limit, key in third_order_limits(plan):
+        process[f"max_{kind}_ratio"] = float((np.abs(out[key]) / limit).max(initial=0.0))
     return {
         "max_torque_ratio": float(ratio[worst]),
         "max_torque_ratio_at": {"t": float(out["t"][worst[0]]), "joint": int(worst[1])},

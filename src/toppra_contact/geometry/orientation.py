@@ -433,17 +433,28 @@ def _tilt_to(R0: np.ndarray, z_target: np.ndarray, where: str) -> np.ndarray:
     return pin.exp3(cross / sin * np.arctan2(sin, cos)) @ R0
 
 
-def _blend(s_a: float, s_b: float, R_a, w_a, R_b, w_b) -> RotationPiece:
-    """C^1 rotation from (R_a, w_a) at s_a to (R_b, w_b) at s_b (rates in world axes)."""
+def _blend(s_a: float, s_b: float, R_a, w_a, R_b, w_b, smooth: bool = False) -> RotationPiece:
+    """C^1 rotation from (R_a, w_a) at s_a to (R_b, w_b) at s_b (rates in world axes).
+
+    With ``smooth`` the profiles are quintic, :math:`\sigma = 10\tau^3 - 15\tau^4 + 6\tau^5`,
+    :math:`\gamma_a = L(\tau - 6\tau^3 + 8\tau^4 - 3\tau^5)`, :math:`\gamma_b = L(-4\tau^3 + 7\tau^4 - 3\tau^5)`:
+    each has a zero second derivative at both ends, so the rate's derivative w' vanishes there
+    too (C^2 against a contact piece that turns at a constant rate: a plane, a sphere, a cylinder).
+    """
     L = s_b - s_a
     theta = pin.log3(R_a.T @ R_b)
     if np.linalg.norm(theta) > np.pi - 1e-6:
         raise GeometryError(
             f"on [{s_a:.6g}, {s_b:.6g}] m the tool would have to turn by 180 degrees: the blend is ambiguous"
         )
-    sigma = Polynomial([0.0, 0.0, 3.0 / L**2, -2.0 / L**3])
-    gamma_a = Polynomial([0.0, 1.0, -2.0 / L, 1.0 / L**2])
-    gamma_b = Polynomial([0.0, 0.0, -1.0 / L, 1.0 / L**2])
+    if smooth:
+        sigma = Polynomial([0.0, 0.0, 0.0, 10.0 / L**3, -15.0 / L**4, 6.0 / L**5])
+        gamma_a = Polynomial([0.0, 1.0, 0.0, -6.0 / L**2, 8.0 / L**3, -3.0 / L**4])
+        gamma_b = Polynomial([0.0, 0.0, 0.0, -4.0 / L**2, 7.0 / L**3, -3.0 / L**4])
+    else:
+        sigma = Polynomial([0.0, 0.0, 3.0 / L**2, -2.0 / L**3])
+        gamma_a = Polynomial([0.0, 1.0, -2.0 / L, 1.0 / L**2])
+        gamma_b = Polynomial([0.0, 0.0, -1.0 / L, 1.0 / L**2])
     factors = [(R_a.T @ w_a, gamma_a), (theta, sigma), (R_b.T @ w_b, gamma_b)]
     return RotationPiece(R_a.copy(), s_a, [(np.asarray(v, float), p) for v, p in factors if np.any(v)])
 
@@ -480,12 +491,14 @@ def _turn_rate(seg: Segment, surface: Surface, F_k: np.ndarray) -> np.ndarray:
 
 
 def orientation_path(
-    cartesian: ContourPath, mode: str, start: np.ndarray, tilt: Sequence[float] | None = None
+    cartesian: ContourPath, mode: str, start: np.ndarray, tilt: Sequence[float] | None = None, smooth: bool = False
 ) -> OrientationPath:
     """The tool orientation of ``mode`` ("fixed" or "normal") starting from rotation ``start``.
 
     ``tilt``: (lead, side) in radians, with ``"normal"`` only: the tool axis tilted
     from the normal as CAM systems do, its roll following the feed (module docstring).
+    ``smooth``: the free pieces' blends with quintic profiles (:func:`_blend`), for the
+    curvature-continuous approach ``"cubic"``.
     """
     R0 = np.asarray(start, dtype=float)
     if mode not in ORIENTATIONS:
@@ -537,7 +550,7 @@ def orientation_path(
         if surfaces[k] is None:
             R_a, w_a = state(k - 1, at_start=False)
             R_b, w_b = state(k + 1, at_start=True)
-            pieces[k] = _blend(seg.s_start, seg.s_end, R_a, w_a, R_b, w_b)
+            pieces[k] = _blend(seg.s_start, seg.s_end, R_a, w_a, R_b, w_b, smooth)
         elif angles is not None and k > 0 and surfaces[k - 1] is not None:
             jump = float(np.linalg.norm(pin.log3(state(k - 1, at_start=False)[0].T @ state(k, at_start=True)[0])))
             if jump > CORNER_TOLERANCE:

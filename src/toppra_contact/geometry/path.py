@@ -24,6 +24,12 @@ from .fitted import fit_contact
 from .segments import PolynomialSegment, Segment
 from .surfaces import Surface
 
+#: ``[path] approach``: the free pieces' shape, the default first. "line": straight lines (5.5)-(5.8),
+#: the tool stops at entry and exit; "quadratic": blends tangent to the contact curve (5.9)-(5.12);
+#: "cubic": blends that match the curve's P' and P'' too (G2, curvature-continuous), so that a plan
+#: with a jerk limit need not stop at touch-down (docs/limits.md).
+APPROACHES = ("line", "quadratic", "cubic")
+
 Side = Literal["left", "right"]
 #: A side for all samples, or one per sample: a boolean array, True where the left-hand limit is meant.
 Sides = Union[Side, np.ndarray]
@@ -252,13 +258,16 @@ class ContactCurve(NamedTuple):
 
 
 def _free_piece(
-    name: str, p_a: np.ndarray, s_a: float, p_b: np.ndarray, tangent_a: np.ndarray | None, tangent_b: np.ndarray | None
+    name: str, p_a: np.ndarray, s_a: float, p_b: np.ndarray, tangent_a: np.ndarray | None, tangent_b: np.ndarray | None,
+    curvature_a: np.ndarray | None = None, curvature_b: np.ndarray | None = None,
 ) -> Segment:
     """A free piece from p_a at s_a to p_b, of parameter length |p_b - p_a| (as the paper's s1, s_f).
 
     A line if no end is to be tangent; a quadratic blend tangent at one end
     (5.9, 5.11); a cubic Hermite blend tangent at both (a transfer between two
-    contact curves).
+    contact curves). With ``curvature_a``/``curvature_b`` (the curve's P'' at that end) the
+    blend also matches P'' there (G2: the curvature does not jump where the tool touches
+    down): a cubic at one end, a quintic at both.
     """
     s_b = s_a + float(np.linalg.norm(p_b - p_a))
     ends, fix = {
@@ -268,6 +277,13 @@ def _free_piece(
     _check_length(s_b - s_a, name, ends, fix)
     if tangent_a is None and tangent_b is None:
         return PolynomialSegment.line(p_a, p_b, s_a)
+    if curvature_a is not None or curvature_b is not None:
+        conditions = [(s_a, 0, p_a), (s_b, 0, p_b)]
+        if tangent_a is not None:
+            conditions += [(s_a, 1, tangent_a), (s_a, 2, curvature_a)]
+        if tangent_b is not None:
+            conditions += [(s_b, 1, tangent_b), (s_b, 2, curvature_b)]
+        return PolynomialSegment.through(conditions, s_a, s_b)
     if tangent_b is None:
         return PolynomialSegment.quadratic(p_a, s_a, p_b, s_b, tangent_a, s_a)
     if tangent_a is None:
@@ -291,8 +307,8 @@ def multi_contour_path(
     contact piece its arc length. Every free piece is checked to stay in free
     space of every surface (4.1, 4.3), and every contact piece off the others.
     """
-    if approach not in ("line", "quadratic"):
-        raise GeometryError(f"approach must be 'line' or 'quadratic', got '{approach}'")
+    if approach not in APPROACHES:
+        raise GeometryError(f"approach must be one of {', '.join(repr(a) for a in APPROACHES)}, got '{approach}'")
     if not contacts:
         raise GeometryError("a contour path needs at least one contact curve")
     surfaces = [c.surface for c in contacts]
@@ -307,12 +323,13 @@ def multi_contour_path(
                     "move it off the surface, to its free side"
                 )
     many = len(contacts) > 1
-    tangent = approach == "quadratic"
+    tangent = approach != "line"
+    g2 = approach == "cubic"  # blends that match the contact curve's P'' too
     segments: list[Segment] = []
     owners: list[Surface | None] = []
     names: list[str] = []
     contact_of: list[int] = []  # the contact each piece belongs to, -1 for a free one
-    point, s, leaving = p0, 0.0, None  # where the next free piece starts, and its tangent there
+    point, s, leaving, leaving_bend = p0, 0.0, None, None  # where the next free piece starts, its P' and P'' there
     for k, contact in enumerate(contacts):
         label = f" of contact segment {k + 1}" if many else ""
         if contact.points is not None:  # a curve fitted through points (on a mesh: owned by its ribbon)
@@ -340,8 +357,9 @@ def multi_contour_path(
             pieces = [(curve, contact.surface)]
         first, last = pieces[0][0], pieces[-1][0]
         arriving = first(s1, 1)[0] if tangent else None
+        bending = first(s1, 2)[0] if g2 else None
         name = "approach" if k == 0 else f"transfer {k}"
-        segments.append(_free_piece(name, point, s, p1, leaving, arriving))
+        segments.append(_free_piece(name, point, s, p1, leaving, arriving, leaving_bend, bending))
         owners.append(None)
         names.append(name)
         contact_of.append(-1)
@@ -351,7 +369,8 @@ def multi_contour_path(
             names.append(f"contact {k + 1}")
             contact_of.append(k)
         point, s, leaving = p2, last.s_end, last(last.s_end, 1)[0] if tangent else None
-    segments.append(_free_piece("retract", point, s, pf, leaving, None))
+        leaving_bend = last(last.s_end, 2)[0] if g2 else None
+    segments.append(_free_piece("retract", point, s, pf, leaving, None, leaving_bend, None))
     owners.append(None)
     names.append("retract")
     contact_of.append(-1)

@@ -110,6 +110,26 @@ class PolynomialSegment(Segment):
         return cls(np.linalg.solve(rows, rhs), s_a, s_b)
 
 
+    @classmethod
+    def through(cls, conditions: list[tuple[float, int, np.ndarray]], s_a: float, s_b: float) -> "PolynomialSegment":
+        r"""The polynomial of degree len(conditions) - 1 with :math:`P^{(k)}(s) = v` for each (s, k, v).
+
+        The curvature-continuous (G2) blends: with P, P' and P'' of the contact curve at the end
+        that touches it and P at the other, a cubic; with both ends on curves, a quintic.
+        """
+        if not s_b > s_a:
+            raise GeometryError(f"zero-length blend at {np.asarray(conditions[0][2]).tolist()} m")
+        degree = len(conditions) - 1
+        rows, rhs = [], []
+        for s, order, value in conditions:
+            row = np.zeros(degree + 1)
+            for j in range(order, degree + 1):
+                row[j] = np.prod(np.arange(j - order + 1, j + 1)) * s ** (j - order)
+            rows.append(row)
+            rhs.append(np.asarray(value, dtype=float))
+        return cls(np.linalg.solve(np.array(rows), np.array(rhs)), s_a, s_b)
+
+
 class HelixSegment(Segment):
     r"""Unit-speed helix (a circular arc when the height is constant) on a cylinder (5.6).
 

@@ -419,7 +419,9 @@ def plan_contour(task: Task, gridpoints: int | None = None, rest_at_kinks: bool 
     cartesian = multi_contour_path(task.start, curves, task.end, task.approach)
     orientation = None
     if task.orientation is not None:
-        orientation = orientation_path(cartesian, task.orientation, robot.frame_rotation(q_guess), task.tilt)
+        orientation = orientation_path(
+            cartesian, task.orientation, robot.frame_rotation(q_guess), task.tilt, smooth=task.approach == "cubic"
+        )
     # one law per contact piece; a curve split at corners keeps its contact's force from first entry to last exit
     intervals = cartesian.contact_intervals
     spans = {

@@ -74,7 +74,7 @@ def limit_ratios(plan: ContourPlan, samples: dict[str, np.ndarray]) -> list[tupl
     """Every limit of the plan as (kind, joint name or None, value / limit at each sample).
 
     Kinds: ``torque`` (of the command tau - g(q) where the robot adds gravity),
-    ``velocity``, ``acceleration`` (one per joint; the ratio of
+    ``velocity``, ``acceleration``, ``jerk``, ``torque_rate`` (one per joint; the ratio of
     a box [lo, hi] is T / hi for T >= 0, T / lo below), ``tool_speed`` and
     ``touchdown`` (:mod:`~toppra_contact.constraints.process`, from Pinocchio's
     frame velocity J q').
@@ -100,6 +100,20 @@ def limit_ratios(plan: ContourPlan, samples: dict[str, np.ndarray]) -> list[tupl
             out.append(("tool_speed", None, c.ratio(robot, samples["q"], samples["qd"], samples["in_contact"])))
         elif isinstance(c, TouchdownConstraint):
             out.append(("touchdown", None, c.ratio(robot, samples["q"], samples["qd"], samples["in_contact"])))
+    for kind, limit, key in third_order_limits(plan):
+        out += per_joint(kind, samples[key], np.stack([-limit, limit], axis=1))
+    return out
+
+
+def third_order_limits(plan: ContourPlan) -> list[tuple[str, np.ndarray, str]]:
+    """(kind, limit, sample key) of the plan's third-order limits: ``jerk`` on q''', ``torque_rate`` on
+    the rate of the command (tau - g(q) where the robot adds gravity, else tau)."""
+    out = []
+    if plan.jerk_limit is not None:
+        out.append(("jerk", np.asarray(plan.jerk_limit, float), "qddd"))
+    if plan.torque_rate_limit is not None:
+        key = "tau_cmd_rate" if plan.gravity_compensated else "tau_rate"
+        out.append(("torque_rate", np.asarray(plan.torque_rate_limit, float), key))
     return out
 
 

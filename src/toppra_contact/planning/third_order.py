@@ -36,6 +36,7 @@ from scipy import sparse
 
 from ..constraints.third_order import BERNSTEIN, NODES, CubicRows, LinearRows, NodeGrid, limit_rows
 from ..exceptions import DynamicsError, SolverError
+from ..robot.impact import Transition
 from ..robot.kinematics import JointPath
 from .rest_map import RestMap
 
@@ -583,11 +584,15 @@ def plan_third_order(
     ]
     grid = _snap(np.concatenate(s_all), breaks_s)
     grid[0], grid[-1] = second.gridpoints[0], second.gridpoints[-1]
-    plan = ThirdOrderPlan(joint, second.laws, second.torque_limit, grid, np.concatenate(sd_all), second.transitions, second.subproblems)
+    # the plan stops where Q'' jumps too: those entries and exits are rest points now
+    transitions = [Transition(tr.s, tr.tangent, tr.rest or tr.s in rests, tr.impulse) for tr in second.transitions]
+    plan = ThirdOrderPlan(
+        joint, second.laws, second.torque_limit, grid, np.concatenate(sd_all), transitions, second.subproblems,
+        gravity_compensated=gravity_compensated, jerk_limit=jerk, torque_rate_limit=torque_rate,
+    )
     plan.law = law
     plan._t_grid = np.concatenate([[0.0], np.cumsum(law.durations())])
     plan.second_order = second
-    plan.jerk_limit, plan.torque_rate_limit, plan.gravity_compensated = jerk, torque_rate, gravity_compensated
     plan.solver = pieces
     plan.solve_seconds = sum(p.seconds + p.setup_seconds for p in pieces)
     plan.timings = {**second.timings, "third_order": time.perf_counter() - started}

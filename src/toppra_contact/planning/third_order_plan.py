@@ -116,15 +116,12 @@ class ThirdOrderPlan(ContourPlan):
     """A :class:`ContourPlan` whose path acceleration is continuous: made under jerk or torque-rate limits.
 
     Extra attributes: ``law`` (:class:`IntervalLaw`), ``second_order`` (TOPP-RA's plan with the
-    same lower-order limits, a lower bound of tf), ``jerk_limit``, ``torque_rate_limit``,
-    ``gravity_compensated`` and ``solver`` (the program's statistics per piece).
+    same lower-order limits, on its coarse grid) and ``solver`` (each piece's solution and
+    the program's statistics).
     """
 
     law: IntervalLaw
     second_order: ContourPlan | None = None
-    jerk_limit: np.ndarray | None = None
-    torque_rate_limit: np.ndarray | None = None
-    gravity_compensated: bool = False
     solver: list = []
 
     @property

@@ -72,6 +72,8 @@ class ContourPlan:
             also ``path`` (robot, Cartesian path, orientation) and ``plan`` (all of it).
         gravity_compensated: The robot adds g(q) itself: ``torque_limit`` holds for the
             command tau - g(q) (:meth:`command_torques`), which the export also writes.
+        jerk_limit, torque_rate_limit: The third-order limits the plan keeps (shape (nq,)), if
+            any: such a plan is a :class:`~toppra_contact.planning.third_order_plan.ThirdOrderPlan`.
     """
 
     joint_path: JointPath
@@ -84,6 +86,8 @@ class ContourPlan:
     solve_seconds: float = 0.0
     timings: dict[str, float] = field(default_factory=dict)
     gravity_compensated: bool = False
+    jerk_limit: np.ndarray | None = None
+    torque_rate_limit: np.ndarray | None = None
 
     @property
     def sdd(self) -> np.ndarray:
