@@ -492,12 +492,23 @@ def _plan(args: argparse.Namespace) -> int:
     exported = None if args.export is None else plan.export(args.export, RATE if args.rate is None else args.rate)
     checks = check_plan(plan, samples)
     failed = failed_checks(checks)
+    export_check = None
+    if exported is not None:
+        # the file as the robot's controller reads it: backward differences at its rate, from rest
+        from .analysis.command_check import check_trajectory
+        from .task import load_task
+
+        export_check = check_trajectory(args.export, load_task(args.task), plan.joint_path.robot)
+        if not export_check.passed:
+            failed.append(f"the export at {exported['rate']:g} Hz: {export_check.first_violation.describe()}")
     figures = _figures(plan, args.plot)
     animation = _animation(plan, args)
     if args.json:
         summary = {**plan.summary(), **checks, "failed_checks": failed}
         if exported is not None:
             summary["export"] = {key: exported[key] for key in ("path", "format", "rate", "rows")}
+            summary["export"]["checks"] = {"passed": export_check.passed, **{
+                f"max_{key}_ratio": value.ratio for key, value in export_check.peaks.items()}}
         extra = {**({"figures": figures} if figures else {}), **({"animation": animation} if animation else {})}
         print(json.dumps({**summary, **extra}))
     else:
@@ -511,6 +522,9 @@ def _plan(args: argparse.Namespace) -> int:
                 f"  trajectory exported to {args.export}: {exported['rows']} points at {exported['rate']:g} Hz; "
                 f"move the robot to q_start = [{q_start}] first"
             )
+            peaks = ", ".join(f"{key.replace('_', ' ')} {value.ratio:.6f}" for key, value in export_check.peaks.items())
+            print(f"  export checked as its controller would (differences at {exported['rate']:g} Hz from rest): "
+                  f"largest share of each limit: {peaks}")
         for path in figures:
             print(f"  figure {path}")
         if animation:

@@ -42,7 +42,7 @@ from .process import SpeedCapConstraint, bernstein_from_values
 #: for the second-order rows' degree (u linear, x quadratic, coefficients smooth).
 NODES = np.linspace(0.0, 1.0, 5)
 #: c = C y: Bernstein coefficients of the quartic through the five node values.
-BERNSTEIN = np.eye(NODES.size) if __import__("os").environ.get("TC_NOBERN") else bernstein_from_values(NODES.size - 1)
+BERNSTEIN = bernstein_from_values(NODES.size - 1)
 
 
 def _derivative_matrix(nodes: np.ndarray) -> np.ndarray:

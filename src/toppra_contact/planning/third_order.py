@@ -301,18 +301,17 @@ class PieceProgram:
         T = 0
         for Xq, wt in zip(self.Q, weights):
             T += ca.sum1(ca.DM(wt * self.step) / ca.sqrt(ca.mtimes(_dm(self._staged(Xq, every) * x_ref), Z)))
-        debug = __import__("os").environ
         if solver == "fatrop":
             ng = np.bincount(stage, minlength=n + 1) - np.concatenate([np.full(n, 2), [0]])
             options = {
                 "structure_detection": "manual", "N": n, "nx": [2] * (n + 1), "nu": [1] * n + [0],
-                "ng": ng.tolist(), "expand": bool(debug.get("TC_EXPAND")), "print_time": False,
-                "fatrop.print_level": int(debug.get("IPOPT_PRINT", "0")), "fatrop.tol": IPOPT_TOLERANCE,
+                "ng": ng.tolist(), "expand": False, "print_time": False,
+                "fatrop.print_level": 0, "fatrop.tol": IPOPT_TOLERANCE,
                 "fatrop.max_iter": MAX_ITERATIONS,
             }
         else:
             options = {
-                "print_time": False, "ipopt.print_level": int(debug.get("IPOPT_PRINT", "0")), "ipopt.sb": "yes",
+                "print_time": False, "ipopt.print_level": 0, "ipopt.sb": "yes",
                 "ipopt.tol": IPOPT_TOLERANCE, "ipopt.constr_viol_tol": 1e-10, "ipopt.max_iter": MAX_ITERATIONS,
                 "ipopt.mu_strategy": "adaptive",
             }
@@ -331,13 +330,8 @@ class PieceProgram:
         t_run = time.process_time() - t_run
         stats = nlp.stats()
         stats["cpu_build"], stats["cpu_run"] = t_build, t_run
-        if debug.get("TC_STATS"):
-            print(solver, "ng", lower.size, "it", stats.get("iter_count"), "build %.3f run %.3f" % (t_build, t_run),
-                  {k[7:]: round(v, 3) for k, v in stats.items() if k.startswith("t_proc") and v > 0.005})
         zs = np.asarray(result["x"]).ravel() * x_ref
         if solver == "fatrop":
-            if debug.get("TC_STATS"):
-                print({k: v for k, v in stats.items() if not k.startswith("t_") and not k.startswith("n_call")})
             stats["return_status"] = "Solve_Succeeded" if stats.get("success") else str(stats.get("return_status"))
         return np.concatenate([zs[0::3], zs[1::3]]), stats
 
@@ -373,6 +367,7 @@ def solve_piece(
     select: float = SELECT_FRACTION,
     shape: np.ndarray | None = None,
     x_cap: np.ndarray | None = None,
+    solver: str = "fatrop",
 ) -> PieceSolution:
     """The program on one piece, from (x_guess, u_guess), its rows added as they come near their bounds.
 
@@ -395,7 +390,7 @@ def solve_piece(
             lin_rows, cub_rows = lin_use >= select, cub_use >= select
         for _ in range(MAX_ROUNDS):
             started = time.perf_counter()
-            z_new, stats = program.solve(z, lin_rows, cub_rows, __import__('os').environ.get('TC_SOLVER', 'fatrop'))
+            z_new, stats = program.solve(z, lin_rows, cub_rows, solver)
             seconds += time.perf_counter() - started
             iterations += stats["iter_count"]
             status = stats["return_status"]
@@ -522,6 +517,45 @@ def _solve_grid(second, maps, grids, marks, breaks_s, constraints, jerk, torque_
     return out
 
 
+#: The static torque may jump by this fraction of a joint's torque-rate limit times 1 s (rounding) where
+#: a torque-rate limit holds: beyond it, the command would step.
+STEP_TOLERANCE = 1e-9
+
+
+def check_continuous_command(second, torque_rate: np.ndarray, gravity_compensated: bool) -> None:
+    """With a torque-rate limit the command must be continuous: refuse a force that steps on or off.
+
+    At every breakpoint (and at the path's ends, where the command before the first sample is
+    g(q)), the torque that holds the tool at rest there, :math:`c = g - J^T (n - \mu t) f`, must be
+    the same from both sides; a normal force that starts or stops without a ramp makes it jump.
+    """
+    from ..constraints.forces import law_values
+
+    joint = second.joint_path
+    cartesian = joint.cartesian
+    constraint = second.subproblems[0].constraints[0]
+    scale = np.asarray(torque_rate, dtype=float)
+    for k, (s_in, s_out) in enumerate(cartesian.contact_intervals):
+        for s, side, what in ((s_in, "right", "starts"), (s_out, "left", "stops")):
+            f = float(law_values(cartesian, second.laws, np.array([s]), side)[0][0])
+            if f > STEP_TOLERANCE * float(scale.min()):
+                label = "[contact]" if len(cartesian.contact_intervals) == 1 else f"contact piece {k + 1}"
+                raise DynamicsError(
+                    f"{label}: the normal force {what} at {f:.6g} N at s = {s:.6g} m, so the commanded torque would "
+                    "step there, and [limits] torque_rate asks for a continuous command: give the contact a force "
+                    "ramp ([contact] ramp = a length in m, over which the force rises from 0 and falls back to 0)"
+                )
+    for b in cartesian.breakpoints[1:-1]:
+        terms = [constraint.terms(joint, joint.evaluate([b], side), side) for side in ("left", "right")]
+        c = [t.g[0] * (0.0 if gravity_compensated else 1.0) - t.w[0] * t.f_lo[0] for t in terms]
+        if np.any(np.abs(c[1] - c[0]) > STEP_TOLERANCE * scale):
+            raise DynamicsError(
+                f"at s = {b:.6g} m the torque that holds the tool steps by {np.abs(c[1] - c[0]).max():.3g} N m "
+                "(the contact force or its friction changes direction there), and [limits] torque_rate asks for a "
+                "continuous command: ramp the force to 0 there, or round the corner"
+            )
+
+
 def _durations(piece: PieceSolution) -> np.ndarray:
     """Each interval's time in a solved piece (Gauss-Legendre on the quadratic x)."""
     from .third_order_plan import IntervalLaw
@@ -545,6 +579,8 @@ def plan_third_order(
     from .third_order_plan import IntervalLaw, ThirdOrderPlan
 
     started = time.perf_counter()
+    if torque_rate is not None:
+        check_continuous_command(second, torque_rate, gravity_compensated)
     joint = second.joint_path
     cartesian = joint.cartesian
     constraints = second.subproblems[0].constraints
