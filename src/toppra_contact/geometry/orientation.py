@@ -434,7 +434,7 @@ def _tilt_to(R0: np.ndarray, z_target: np.ndarray, where: str) -> np.ndarray:
 
 
 def _blend(s_a: float, s_b: float, R_a, w_a, R_b, w_b, smooth: bool = False) -> RotationPiece:
-    """C^1 rotation from (R_a, w_a) at s_a to (R_b, w_b) at s_b (rates in world axes).
+    r"""C^1 rotation from (R_a, w_a) at s_a to (R_b, w_b) at s_b (rates in world axes).
 
     With ``smooth`` the profiles are quintic, :math:`\sigma = 10\tau^3 - 15\tau^4 + 6\tau^5`,
     :math:`\gamma_a = L(\tau - 6\tau^3 + 8\tau^4 - 3\tau^5)`, :math:`\gamma_b = L(-4\tau^3 + 7\tau^4 - 3\tau^5)`:

@@ -1,19 +1,27 @@
-r"""A plan with bounded jerk: the path history of the third-order planner, and its state at any time.
+r"""A plan with bounded jerk: the third-order planner's law on each grid interval, and its state at any time.
 
-On each grid interval i of a rest-to-rest piece the planner (:mod:`.third_order`) holds
-:math:`u = \ddot\xi` linear in the reparameterized :math:`\xi` (:mod:`.rest_map`), so with
-:math:`\theta = (\xi - \xi_i)/\Delta_i`,
+On each grid interval i of a rest-to-rest piece the planner (:mod:`.third_order`) works in the
+reparameterized :math:`\xi` (:mod:`.rest_map`) with :math:`x = \dot\xi^2`, :math:`u = \ddot\xi`
+and, with :math:`\theta = (\xi - \xi_i)/\Delta_i \in [0, 1]`,
 
 .. math::
 
-    x(\theta) = \dot\xi^2 = x_i + \Delta_i \theta \left((2 - \theta) u_i + \theta u_{i+1}\right), \qquad
-    t(\theta) = t_i + \Delta_i \int_0^\theta x^{-1/2}\, d\theta' ,
+    u(\theta) = u_i + (u_{i+1} - u_i)\,\varphi(\theta) + m_i\,\beta(\theta), \qquad
+    \varphi = \theta + c_i\,\theta(1 - \theta), \quad \beta = \varphi (1 - \varphi),
 
-and :math:`\dddot\xi = w_i \dot\xi` with :math:`w_i = (u_{i+1} - u_i)/\Delta_i`. The time of a
-sample is inverted by Newton's method on t(θ) (quadrature of the smooth, positive x), and
-:math:`s = s(\xi)`, :math:`\dot s = s' \dot\xi`, :math:`\ddot s = s' \ddot\xi + s'' \dot\xi^2`,
-:math:`\dddot s = s' \dddot\xi + 3 s'' \dot\xi \ddot\xi + s''' \dot\xi^3`: all continuous but
-:math:`\dddot s`, which jumps at gridpoints (bounded), and :math:`\dot s = \ddot s = 0` at every rest point.
+    x(\theta) = x_i + 2\Delta_i \int_0^\theta u, \qquad t(\theta) = t_i + \Delta_i \int_0^\theta x^{-1/2},
+
+with :math:`\dddot\xi = \dot\xi\, u'(\xi)`. The shape :math:`c_i` makes :math:`\varphi` follow the
+interval's time fraction, and the bump :math:`m_i` (one more variable per interval) lets u bend
+in time: together they make :math:`\ddot\xi` close to a quadratic in time on each interval, so
+that a jerk that must vary along an arc (the joint's jerk at its limit while the path's
+:math:`\tilde Q', \tilde Q''` change) is followed to second order in the step. (With u linear in
+:math:`\xi` the jerk on a bound arc zig-zags by a first-order amount within each interval, and the
+plan loses that much time.) The time of a sample is inverted by Newton's method on t(θ)
+(quadrature of the smooth, positive x), and :math:`s = s(\xi)`, :math:`\dot s = s' \dot\xi`,
+:math:`\ddot s = s' \ddot\xi + s'' \dot\xi^2`, :math:`\dddot s = s' \dddot\xi + 3 s'' \dot\xi \ddot\xi
++ s''' \dot\xi^3`: all continuous but :math:`\dddot s`, which may jump at gridpoints (bounded), and
+:math:`\dot s = \ddot s = 0` at every rest point.
 """
 
 from __future__ import annotations
@@ -25,31 +33,36 @@ import numpy as np
 from .rest_map import RestMap
 from .trajectory import ContourPlan
 
-#: Gauss-Legendre nodes of the time integrals: x is quadratic and positive on each interval.
+#: Gauss-Legendre nodes of the time integrals: x is smooth and positive on each interval.
 TIME_NODES = 12
 _NODES, _WEIGHTS = np.polynomial.legendre.leggauss(TIME_NODES)
 _NODES, _WEIGHTS = 0.5 * (_NODES + 1.0), 0.5 * _WEIGHTS
 
 
-def shape_terms(theta: np.ndarray, c: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    r"""phi, phi' and Phi = the integral of phi from 0, for :math:`\varphi(\theta) = \theta + c\,\theta(1 - \theta)`."""
-    phi = theta + c * theta * (1.0 - theta)
-    dphi = 1.0 + c * (1.0 - 2.0 * theta)
-    Phi = 0.5 * theta**2 + c * (0.5 * theta**2 - theta**3 / 3.0)
-    return phi, dphi, Phi
-
-
 def model_coefficients(theta: np.ndarray, c: np.ndarray, step: np.ndarray):
-    r"""x, u and w at fraction theta of each interval as linear forms in (x_i, u_i, u_i+1).
+    r"""x, u and w = du/dxi at fraction theta of intervals as linear forms in (x_i, u_i, u_i+1, m_i).
 
-    Returns ((x: 1, cu0, cu1), (u: 0, cu0, cu1), (w: 0, cu0, cu1)) with
-    :math:`u = u_i + (u_{i+1} - u_i)\varphi`, :math:`x = x_i + 2\Delta(u_i \theta + (u_{i+1} - u_i)\Phi)`,
-    :math:`w = (u_{i+1} - u_i)\varphi' / \Delta`.
+    Returns three 4-tuples of coefficient arrays (broadcast of theta, c, step): x's, u's and w's.
+    With :math:`\varphi = \theta + c\theta(1-\theta)`, :math:`\beta = \varphi - \varphi^2`,
+    :math:`\Phi = \int_0^\theta \varphi`, :math:`B = \int_0^\theta \beta`:
+    :math:`x = x_i + 2\Delta((\theta - \Phi) u_i + \Phi u_{i+1} + B m_i)`,
+    :math:`u = (1 - \varphi) u_i + \varphi u_{i+1} + \beta m_i`,
+    :math:`w = (-\varphi' u_i + \varphi' u_{i+1} + \beta' m_i)/\Delta`.
     """
-    phi, dphi, Phi = shape_terms(theta, c)
-    x = (2.0 * step * (theta - Phi), 2.0 * step * Phi)
-    u = (1.0 - phi, phi)
-    w = (-dphi / step, dphi / step)
+    t = np.asarray(theta, dtype=float)
+    c = np.asarray(c, dtype=float)
+    d = np.asarray(step, dtype=float)
+    p, q = 1.0 + c, c + (1.0 + c) ** 2  # beta = p t - q t^2 + 2 c p t^3 - c^2 t^4
+    phi = t + c * t * (1.0 - t)
+    dphi = 1.0 + c * (1.0 - 2.0 * t)
+    Phi = 0.5 * t**2 + c * (0.5 * t**2 - t**3 / 3.0)
+    beta = p * t - q * t**2 + 2.0 * c * p * t**3 - c**2 * t**4
+    dbeta = p - 2.0 * q * t + 6.0 * c * p * t**2 - 4.0 * c**2 * t**3
+    B = 0.5 * p * t**2 - q * t**3 / 3.0 + 0.5 * c * p * t**4 - 0.2 * c**2 * t**5
+    one = np.ones(np.broadcast(t, c, d).shape)
+    x = (one, 2.0 * d * (t - Phi) * one, 2.0 * d * Phi * one, 2.0 * d * B * one)
+    u = (0.0 * one, (1.0 - phi) * one, phi * one, beta * one)
+    w = (0.0 * one, -dphi / d * one, dphi / d * one, dbeta / d * one)
     return x, u, w
 
 
@@ -57,10 +70,7 @@ def model_coefficients(theta: np.ndarray, c: np.ndarray, step: np.ndarray):
 class IntervalLaw:
     """The third-order law on every grid interval of a plan (all pieces, in order), shape (N,) each.
 
-    ``shape``: the coefficient c of :math:`\varphi` on each interval (:func:`shape_terms`): u is
-    :math:`u_i + (u_{i+1} - u_i)\varphi(\theta)`, with c set so that :math:`\varphi` follows the
-    interval's time fraction and the jerk is nearly constant in time on it (u linear in time:
-    the model of a jerk-limited arc).
+    ``shape`` (c) and ``bump`` (m) as in the module; ``maps``: each piece's s(xi).
     """
 
     piece: np.ndarray
@@ -69,34 +79,35 @@ class IntervalLaw:
     x0: np.ndarray
     u0: np.ndarray
     u1: np.ndarray
+    bump: np.ndarray
     shape: np.ndarray
     maps: list[RestMap] = field(default_factory=list)
 
+    def _form(self, which: int, i: np.ndarray, theta: np.ndarray) -> np.ndarray:
+        forms = model_coefficients(theta, self.shape[i], self.step[i])[which]
+        return forms[0] * self.x0[i] + forms[1] * self.u0[i] + forms[2] * self.u1[i] + forms[3] * self.bump[i]
+
     def x(self, i: np.ndarray, theta: np.ndarray) -> np.ndarray:
-        (a, b), _, _ = model_coefficients(theta, self.shape[i], self.step[i])
-        return self.x0[i] + a * self.u0[i] + b * self.u1[i]
+        return self._form(0, i, theta)
 
     def u(self, i: np.ndarray, theta: np.ndarray) -> np.ndarray:
-        _, (a, b), _ = model_coefficients(theta, self.shape[i], self.step[i])
-        return a * self.u0[i] + b * self.u1[i]
+        return self._form(1, i, theta)
 
     def w(self, i: np.ndarray, theta: np.ndarray) -> np.ndarray:
-        _, _, (a, b) = model_coefficients(theta, self.shape[i], self.step[i])
-        return a * self.u0[i] + b * self.u1[i]
+        return self._form(2, i, theta)
 
     def elapsed(self, i: np.ndarray, theta: np.ndarray) -> np.ndarray:
         """Time from the interval's start to fraction theta of it (in xi)."""
         nodes = theta[..., None] * _NODES
         ii = np.broadcast_to(i[..., None], nodes.shape)
-        x = self.x(ii, nodes)
-        return self.step[i] * theta * np.sum(_WEIGHTS / np.sqrt(x), axis=-1)
+        return self.step[i] * theta * np.sum(_WEIGHTS / np.sqrt(self.x(ii, nodes)), axis=-1)
 
     def durations(self) -> np.ndarray:
         i = np.arange(self.step.size)
         return self.elapsed(i, np.ones(i.size))
 
     def time_shape(self) -> np.ndarray:
-        """The c that makes phi(1/2) the time fraction at theta = 1/2 under this law (clipped to keep phi increasing)."""
+        """The c that makes phi(1/2) the time fraction at theta = 1/2 under this law (clipped: phi stays increasing)."""
         i = np.arange(self.step.size)
         half = self.elapsed(i, np.full(i.size, 0.5)) / self.elapsed(i, np.ones(i.size))
         return np.clip(4.0 * (half - 0.5), -0.9, 0.9)

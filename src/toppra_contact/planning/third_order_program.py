@@ -1,0 +1,391 @@
+r"""The third-order planner's program on one rest-to-rest piece, as an optimal-control problem for FATROP.
+
+Variables: at the gridpoints :math:`x_i = \dot\xi_i^2`, :math:`u_i = \ddot\xi_i`, and per interval
+the bump :math:`m_i` of :mod:`.third_order_plan`'s law. Staged as an optimal-control problem, each
+interval i has the state :math:`(x_i, u_i)`, the controls :math:`(v_i, m_i)` with :math:`v_i = u_{i+1}`,
+and the law's end point as its dynamics, :math:`x_{i+1} = x(1)`, :math:`u_{i+1} = v_i`; its path
+constraints are its own rows (:mod:`~toppra_contact.constraints.third_order`):
+
+- linear in (x, u, m): torque, joint acceleration and speed caps at five nodes, by the Bernstein
+  coefficients of the quartic through their values, and :math:`x_i + \Delta_i u_i \ge 0`;
+- :math:`\dot\xi (A x + B u + C w + E)` for jerk and torque rate, also by Bernstein coefficients.
+
+The cost is the time (4.17), :math:`\sum_i \Delta_i \int_0^1 x(\theta)^{-1/2} d\theta` by
+Gauss-Legendre quadrature. FATROP (Vanroye et al. 2023, an interior-point method that solves each
+step of such a staged problem by a Riccati recursion, through CasADi with exact derivatives)
+solves it in time linear in the grid; IPOPT takes the same program.
+
+Most rows never come near their limits, and the solver's work grows with the rows it is given:
+:func:`solve_piece` starts with those that reach :data:`SELECT_FRACTION` of their bound, solves,
+checks every row, and solves again from there with any that went beyond, until none does.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy import sparse
+
+from ..constraints.third_order import BERNSTEIN, NODES, CubicRows, LinearRows
+from ..exceptions import DynamicsError, SolverError
+from .rest_map import RestMap
+from .third_order_plan import IntervalLaw, model_coefficients
+
+#: Gauss-Legendre nodes for each interval's time in the program (x is smooth and bounded away from 0).
+TIME_NODES = 6
+#: The solver's tolerance, and how far beyond its bound a row may end (relative to each limit).
+SOLVER_TOLERANCE = 1e-10
+ROW_TOLERANCE = 1e-7
+MAX_ITERATIONS = 3000
+#: FATROP's iterations before the program goes to IPOPT instead (FATROP is fast on these programs but,
+#: without IPOPT's restoration phase, can stall where the start point is far off).
+FATROP_ITERATIONS = 200
+#: A row joins the program once its value reaches this fraction of its bound at the start point.
+SELECT_FRACTION = 0.3
+#: A row that comes this near its bound at a solution joins the next solve (it may bind there).
+NEAR_FRACTION = 1.0 - 1e-3
+MAX_ROUNDS = 8
+#: Variables of an interval: x_i, u_i, u_i+1, m_i.
+LOCAL = 4
+#: Weight of the bumps' cost, relative to the piece's time scale: it moves tf by about this fraction.
+BUMP_COST = 1e-9
+#: The solver first tried on each program ("fatrop", else "ipopt").
+SOLVER = "fatrop"
+#: The solvers' statuses of a solution.
+SUCCESS = ("Solve_Succeeded", "Solved_To_Acceptable_Level")
+
+
+@dataclass
+class PieceSolution:
+    """One rest-to-rest piece solved: the grid in xi and the law's variables.
+
+    Attributes:
+        rest_map: s(xi) on the piece.
+        xi: Gridpoints in xi, shape (N + 1,).
+        x, u: At the gridpoints, shape (N + 1,); bump: per interval, shape (N,); shape: the law's c.
+        iterations: The solver's iterations, all rounds; seconds: their wall time; setup_seconds: the
+            program's assembly.
+        rows: (linear rows given, linear rows in all, third-order rows given, in all).
+        worst_row: The largest row value relative to its bound (1 where a limit binds).
+    """
+
+    rest_map: RestMap
+    xi: np.ndarray
+    x: np.ndarray
+    u: np.ndarray
+    bump: np.ndarray
+    shape: np.ndarray
+    iterations: int = 0
+    seconds: float = 0.0
+    setup_seconds: float = 0.0
+    status: str = ""
+    rows: tuple[int, int, int, int] = (0, 0, 0, 0)
+    worst_row: float = 0.0
+    program: "PieceProgram | None" = field(default=None, repr=False)
+
+    def law(self, piece: int = 0) -> IntervalLaw:
+        n = self.xi.size - 1
+        return IntervalLaw(
+            np.full(n, piece), self.xi[:-1], np.diff(self.xi), self.x[:-1], self.u[:-1], self.u[1:], self.bump, self.shape
+        )
+
+
+def local_law(xi: np.ndarray, z: np.ndarray, shape: np.ndarray) -> IntervalLaw:
+    """The law of a piece's variables z = (x_0..x_N, u_0..u_N, m_0..m_N-1)."""
+    n = xi.size - 1
+    return IntervalLaw(np.zeros(n, int), xi[:-1], np.diff(xi), z[:n], z[n + 1 : 2 * n + 1], z[n + 2 : 2 * n + 2],
+                       z[2 * n + 2 :], shape)
+
+
+def _columns(n: int, interval: np.ndarray) -> tuple[np.ndarray, ...]:
+    """The columns of (x_i, u_i, u_i+1, m_i) of each interval in z = (x, u, m)."""
+    return interval, n + 1 + interval, n + 2 + interval, 2 * n + 2 + interval
+
+
+def _forms(n: int, interval: np.ndarray, coefficients: tuple[np.ndarray, ...]) -> sparse.csr_matrix:
+    """Rows r of z-forms: coefficients[k][r] on the k-th local variable of interval ``interval[r]``."""
+    r = np.arange(interval.size)
+    cols = _columns(n, interval)
+    data = np.concatenate([np.broadcast_to(c, interval.shape) for c in coefficients])
+    return sparse.csr_matrix((data, (np.tile(r, LOCAL), np.concatenate(cols))), shape=(interval.size, 3 * n + 2))
+
+
+def _node_maps(step: np.ndarray, shape: np.ndarray, thetas: np.ndarray = NODES):
+    """Sparse maps z -> x, u and w at each fraction theta of every interval (a list per quantity)."""
+    n = step.size
+    every = np.arange(n)
+    X, U, W = [], [], []
+    for th in thetas:
+        x, u, w = model_coefficients(np.full(n, th), shape, step)
+        X.append(_forms(n, every, x))
+        U.append(_forms(n, every, u))
+        W.append(_forms(n, every, w))
+    return X, U, W
+
+
+def _dm(matrix: sparse.spmatrix):
+    """A scipy sparse matrix as a CasADi DM of the same sparsity."""
+    import casadi as ca
+
+    m = sparse.csc_matrix(matrix)
+    m.sort_indices()
+    return ca.DM(ca.Sparsity(m.shape[0], m.shape[1], m.indptr.tolist(), m.indices.tolist()), m.data)
+
+
+def _linear_rows(rows: LinearRows, step: np.ndarray, shape: np.ndarray, breaks: np.ndarray):
+    r"""Every Bernstein row of a linear block: matrix (R, 3N + 2), constant, bounds, interval, column.
+
+    Row (i, j, col) is :math:`\sum_k C_{jk} (a_k u(\theta_k) + b_k x(\theta_k) + c_k)` over the nodes
+    of interval i. The coefficient j = 4 (the interval's end) is the next interval's j = 0 but at
+    breakpoints (``breaks``: intervals whose end is one) and at the last interval. Rows whose
+    coefficients all vanish (where s' = s'' = 0, at rest) are checked against their bounds and left out.
+    """
+    n, k, m = rows.a.shape
+    theta = np.broadcast_to(NODES, (n, k))
+    x, u, _ = model_coefficients(theta, shape[:, None], step[:, None])  # each 4 x (N, K)
+    per_node = np.stack([rows.a * u[v][..., None] + rows.b * x[v][..., None] for v in range(LOCAL)])
+    coef = np.einsum("jk,vnkm->vnjm", BERNSTEIN, per_node)
+    const = np.einsum("jk,nkm->njm", BERNSTEIN, rows.c)
+    keep = np.ones((n, k), dtype=bool)
+    keep[:, -1] = False
+    keep[breaks, -1] = True
+    keep[-1, -1] = True
+    keep = np.broadcast_to(keep[:, :, None], (n, k, m))
+    live = keep & (np.abs(coef).sum(axis=0) > 0.0)
+    dead = keep & ~live
+    lower, upper = rows.lower[None, None, :], rows.upper[None, None, :]
+    bad = dead & ((const > upper + ROW_TOLERANCE) | (const < lower - ROW_TOLERANCE))
+    if bad.any():
+        kind, joint = rows.names[int(np.argwhere(bad)[0][2])]
+        raise DynamicsError(
+            f"the {kind} limit{'' if joint is None else f' of joint {joint + 1}'} is broken at a rest point "
+            "of the path, where no motion can help: raise the limit or change the path"
+        )
+    interval, _, col = np.nonzero(live)
+    M = _forms(n, interval, tuple(coef[v][live] for v in range(LOCAL)))
+    return (M, const[live], np.broadcast_to(lower, live.shape)[live], np.broadcast_to(upper, live.shape)[live],
+            interval, col)
+
+
+class PieceProgram:
+    """The program of the module on one rest-to-rest piece, built once, solved with any selection of its rows."""
+
+    def __init__(
+        self, rest_map: RestMap, xi: np.ndarray, linear: list[LinearRows], cubic: list[CubicRows], breaks: np.ndarray,
+        shape: np.ndarray, x_cap: np.ndarray | None = None,
+    ) -> None:
+        self.rest_map, self.xi, self.shape, self.x_cap = rest_map, xi, shape, x_cap
+        n = self.n = xi.size - 1
+        self.step = np.diff(xi)
+        self.bump_scale = (self.step / (xi[-1] - xi[0])) ** 2  # m_i = bump_scale_i * b_i
+        self.X, self.U, self.W = _node_maps(self.step, shape)
+        parts = [_linear_rows(rows, self.step, shape, breaks) for rows in linear]
+        self.lin_M = sparse.vstack([p[0] for p in parts]).tocsr()
+        self.lin_c, self.lin_lo, self.lin_hi = (np.concatenate([p[i] for p in parts]) for i in (1, 2, 3))
+        self.lin_interval = np.concatenate([p[4] for p in parts])
+        self.lin_names = [rows.names[c] for rows, p in zip(linear, parts) for c in p[5]]
+        # third-order rows: one entry per (block, interval, column), with its five nodes' coefficients
+        self.cub = [(np.repeat(np.arange(n), r.A.shape[2]), np.tile(np.arange(r.A.shape[2]), n), r) for r in cubic]
+        self.cub_names = [r.names[c] for _, cols, r in self.cub for c in cols]
+        self.cub_interval = np.concatenate([i for i, _, _ in self.cub]) if self.cub else np.empty(0, int)
+        every = np.arange(n)
+        self.ends = _node_maps(self.step, shape, np.array([1.0]))[0][0]  # x(1) of each interval
+        self.Q = _node_maps(self.step, shape, 0.5 * (np.polynomial.legendre.leggauss(TIME_NODES)[0] + 1.0))[0]
+        self.P = _forms(n, every, (np.ones(n), self.step, np.zeros(n), np.zeros(n)))  # x_i + delta u_i >= 0
+
+    # --- values at a point (numpy) ---------------------------------------
+    def linear_values(self, z: np.ndarray) -> np.ndarray:
+        return self.lin_M @ z + self.lin_c
+
+    def cubic_values(self, z: np.ndarray) -> np.ndarray:
+        """The Bernstein coefficients of every third-order row, shape (rows, 5)."""
+        if not self.cub:
+            return np.zeros((0, NODES.size))
+        xk, uk, wk = (np.stack([A @ z for A in maps], axis=1) for maps in (self.X, self.U, self.W))  # (N, K)
+        out = []
+        for i, c, r in self.cub:
+            x, u, w = xk[i], uk[i], wk[i]
+            y = np.sqrt(np.maximum(x, 0.0)) * (r.A[i, :, c] * x + r.B[i, :, c] * u + r.C[i, :, c] * w + r.E[i, :, c])
+            out.append(y @ BERNSTEIN.T)
+        return np.vstack(out)
+
+    def violation(self, z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """How far each linear row and each third-order row (its worst coefficient) goes beyond its bounds."""
+        v = self.linear_values(z)
+        lin = np.maximum(v - self.lin_hi, self.lin_lo - v)
+        cub = np.abs(self.cubic_values(z)).max(axis=1, initial=0.0) - 1.0 if self.cub else np.zeros(0)
+        return lin, cub
+
+    def usage(self, z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Each row's value relative to its bound (1 at the bound): |v| for boxes, v for caps."""
+        v = self.linear_values(z)
+        lin = np.where(np.isfinite(self.lin_lo), np.abs(v), v)
+        cub = np.abs(self.cubic_values(z)).max(axis=1, initial=0.0) if self.cub else np.zeros(0)
+        return lin, cub
+
+    # --- the program ------------------------------------------------------
+    def _staged(self, A: sparse.spmatrix, interval: np.ndarray) -> sparse.csr_matrix:
+        """A map of z whose row r reads interval ``interval[r]``'s variables only, as a map of the stage
+        vector (x_0, u_0, v_0, b_0, x_1, ...): interval i's (x_i, u_i, u_i+1, m_i) are its stage's, with
+        the bump as b_i = m_i / (delta_i / length)^2 (m is of the order of u's bend over the interval,
+        delta^2 u'': scaled so, every variable is of the order of x)."""
+        n = self.n
+        A = sparse.coo_matrix(A)
+        i = interval[A.row]
+        is_m = A.col >= 2 * n + 2
+        col = np.select([A.col == i, A.col == n + 1 + i, A.col == n + 2 + i], [4 * i, 4 * i + 1, 4 * i + 2], 4 * i + 3)
+        data = np.where(is_m, A.data * self.bump_scale[i], A.data)
+        return sparse.csr_matrix((data, (A.row, col)), shape=(A.shape[0], 4 * n + 2))
+
+    def solve(self, z0: np.ndarray, lin_rows: np.ndarray, cub_rows: np.ndarray, solver: str = "fatrop") -> tuple[np.ndarray, dict]:
+        """The program on the rows selected (boolean masks), from z0; returns z and the solver's statistics."""
+        import casadi as ca
+
+        n = self.n
+        x_ref = float(np.median(z0[: n + 1]))
+        if not (np.isfinite(x_ref) and x_ref > 0.0):
+            x_ref = 1.0
+        every = np.arange(n)
+        Z = ca.MX.sym("z", 4 * n + 2)  # staged, scaled: x / x_ref, u / x_ref, m / x_ref
+        rows: list[tuple] = []  # (expression, lower, upper, stage of each row)
+
+        def add(expr, lower, upper, interval):
+            rows.append((expr, np.asarray(lower, float), np.asarray(upper, float), interval))
+
+        add(ca.mtimes(_dm(self._staged(self.P, every) * x_ref), Z), np.zeros(n), np.full(n, np.inf), every)
+        if lin_rows.any():
+            interval = self.lin_interval[lin_rows]
+            c = self.lin_c[lin_rows]
+            M = self._staged(self.lin_M[lin_rows], interval) * x_ref
+            add(ca.mtimes(_dm(M), Z), self.lin_lo[lin_rows] - c, self.lin_hi[lin_rows] - c, interval)
+        picked = np.flatnonzero(cub_rows)
+        if picked.size:
+            blocks = np.repeat(np.arange(len(self.cub)), [len(i) for i, _, _ in self.cub])
+            offsets = np.concatenate([[0], np.cumsum([len(i) for i, _, _ in self.cub])])
+            ivals = self.cub_interval[picked]
+            select = lambda A: self._staged(sparse.csr_matrix(A)[ivals], ivals) * x_ref  # noqa: E731
+            values = []
+            for t in range(NODES.size):
+                coef = {}
+                for name in "ABCE":
+                    parts = []
+                    for b, (i, cols, r) in enumerate(self.cub):
+                        mine = picked[blocks[picked] == b] - offsets[b]
+                        parts.append(getattr(r, name)[i[mine], t, cols[mine]])
+                    coef[name] = ca.DM(np.concatenate(parts))
+                xk, uk, wk = (ca.mtimes(_dm(select(maps[t])), Z) for maps in (self.X, self.U, self.W))
+                values.append(ca.sqrt(xk) * (coef["A"] * xk + coef["B"] * uk + coef["C"] * wk + coef["E"]))
+            for j in range(NODES.size):
+                beta = sum(BERNSTEIN[j, t] * values[t] for t in range(NODES.size) if BERNSTEIN[j, t] != 0.0)
+                add(beta, np.full(picked.size, -1.0), np.ones(picked.size), ivals)
+        # the dynamics, first in each stage: (x_i+1, u_i+1) = (x(1) of interval i, v_i)
+        nxt = sparse.csr_matrix((np.ones(2 * n), (np.arange(2 * n), np.concatenate([4 * every + 4, 4 * every + 5]))),
+                                shape=(2 * n, 4 * n + 2))
+        carry = sparse.csr_matrix((np.ones(n), (every, 4 * every + 2)), shape=(n, 4 * n + 2))
+        gap = ca.mtimes(_dm(nxt - sparse.vstack([self._staged(self.ends, every), carry]).tocsr()), Z)
+        expr = ca.vertcat(gap, *(r[0] for r in rows))
+        lower = np.concatenate([np.zeros(2 * n)] + [r[1] for r in rows])
+        upper = np.concatenate([np.zeros(2 * n)] + [r[2] for r in rows])
+        stage = np.concatenate([every, every] + [r[3] for r in rows])
+        path = np.concatenate([np.zeros(2 * n, dtype=int), np.ones(lower.size - 2 * n, dtype=int)])
+        which = np.concatenate([np.zeros(n), np.ones(n), np.zeros(lower.size - 2 * n)])  # the x gap, then u's
+        order = np.lexsort((which, path, stage))
+        expr, lower, upper = expr[order.tolist()], lower[order], upper[order]
+        weights = 0.5 * np.polynomial.legendre.leggauss(TIME_NODES)[1]
+        T = 0
+        for Xq, wt in zip(self.Q, weights):
+            T += ca.sum1(ca.DM(wt * self.step) / ca.sqrt(ca.mtimes(_dm(self._staged(Xq, every) * x_ref), Z)))
+        # the bumps are free where no row bends u: a tiny cost on them keeps the program's Hessian regular
+        bumps = Z[3::4]
+        cost = T + BUMP_COST * float(self.step.sum() / np.sqrt(x_ref)) * ca.sumsqr(bumps) / n
+        if solver == "fatrop":
+            ng = np.bincount(stage, minlength=n + 1) - np.concatenate([np.full(n, 2), [0]])
+            options = {
+                "structure_detection": "manual", "N": n, "nx": [2] * (n + 1), "nu": [2] * n + [0],
+                "ng": ng.tolist(), "expand": False, "print_time": False, "show_eval_warnings": False,
+                "fatrop.print_level": 0, "fatrop.tol": SOLVER_TOLERANCE, "fatrop.max_iter": FATROP_ITERATIONS,
+            }
+        else:
+            options = {
+                "print_time": False, "show_eval_warnings": False, "ipopt.print_level": 0, "ipopt.sb": "yes",
+                "ipopt.tol": SOLVER_TOLERANCE, "ipopt.constr_viol_tol": SOLVER_TOLERANCE,
+                "ipopt.max_iter": MAX_ITERATIONS, "ipopt.mu_strategy": "adaptive",
+            }
+        nlp = ca.nlpsol("third_order", solver, {"x": Z, "f": cost, "g": expr}, options)
+        staged = np.empty(4 * n + 2)
+        staged[0::4], staged[1::4] = z0[: n + 1], z0[n + 1 : 2 * n + 2]
+        staged[2::4], staged[3::4] = z0[n + 2 : 2 * n + 2], z0[2 * n + 2 :] / self.bump_scale
+        lbx, ubx = np.full(4 * n + 2, -np.inf), np.full(4 * n + 2, np.inf)
+        lbx[0::4] = 1e-12
+        if self.x_cap is not None:  # never binding: keeps a program with few rows bounded
+            ubx[0::4] = self.x_cap / x_ref
+        result = nlp(x0=staged / x_ref, lbx=lbx, ubx=ubx, lbg=lower, ubg=upper)
+        stats = nlp.stats()
+        zs = np.asarray(result["x"]).ravel() * x_ref
+        if solver == "fatrop":
+            stats["return_status"] = "Solve_Succeeded" if stats.get("success") else f"FATROP status {stats.get('return_status')}"
+        return np.concatenate([zs[0::4], zs[1::4], zs[3::4] * self.bump_scale]), stats
+
+
+def solve_piece(
+    rest_map: RestMap,
+    xi: np.ndarray,
+    linear: list[LinearRows],
+    cubic: list[CubicRows],
+    start: tuple[np.ndarray, np.ndarray | None, np.ndarray | None],
+    breaks: np.ndarray,
+    x_cap: np.ndarray | None = None,
+    select: float = SELECT_FRACTION,
+    solver: str | None = None,
+) -> PieceSolution:
+    """The program on one piece from ``start`` = (x, u or None, m or None), its rows added as they near their bounds.
+
+    The law's shape c follows the start point's time fractions (:meth:`IntervalLaw.time_shape`).
+    """
+    n = xi.size - 1
+    solver = SOLVER if solver is None else solver
+    x0, u0, m0 = start
+    z = np.concatenate([x0, np.zeros(n + 1) if u0 is None else u0, np.zeros(n) if m0 is None else m0])
+    shape = local_law(xi, z, np.zeros(n)).time_shape()
+    began = time.perf_counter()
+    program = PieceProgram(rest_map, xi, linear, cubic, breaks, shape, x_cap)
+    setup = time.perf_counter() - began
+    lin_use, cub_use = program.usage(z)
+    lin_rows, cub_rows = lin_use >= select, cub_use >= select
+    iterations, seconds, status = 0, 0.0, ""
+    z_start = z  # every round starts here: a solution that broke rows it was not given is no start
+    for _ in range(MAX_ROUNDS):
+        started = time.perf_counter()
+        z_new, stats = program.solve(z_start, lin_rows, cub_rows, solver)
+        if stats["return_status"] not in SUCCESS and solver == "fatrop":
+            iterations += stats["iter_count"]
+            z_new, stats = program.solve(z_start, lin_rows, cub_rows, "ipopt")
+        seconds += time.perf_counter() - started
+        iterations += stats["iter_count"]
+        status = stats["return_status"]
+        if status not in SUCCESS:
+            raise SolverError(
+                f"the third-order program on [{rest_map.s_a:.6g}, {rest_map.s_b:.6g}] m found no plan ({status} after "
+                f"{stats['iter_count']} iterations): check that the jerk and torque-rate limits are not far below "
+                "what the other limits allow, or try another gridpoint count"
+            )
+        z = z_new
+        lin_bad, cub_bad = program.violation(z)
+        lin_use, cub_use = program.usage(z)
+        broken = (lin_bad > ROW_TOLERANCE).any() or (cub_bad > ROW_TOLERANCE).any()
+        lin_rows |= (lin_bad > ROW_TOLERANCE) | (lin_use >= NEAR_FRACTION)
+        cub_rows |= (cub_bad > ROW_TOLERANCE) | (cub_use >= NEAR_FRACTION)
+        if not broken:
+            break
+    else:
+        raise SolverError(
+            f"the third-order program on [{rest_map.s_a:.6g}, {rest_map.s_b:.6g}] m kept breaking rows it was not "
+            f"given after {MAX_ROUNDS} rounds: try another gridpoint count"
+        )
+    worst = max(float(lin_use.max(initial=0.0)), float(cub_use.max(initial=0.0)))
+    return PieceSolution(
+        rest_map, xi, z[: n + 1], z[n + 1 : 2 * n + 2], z[2 * n + 2 :], shape, iterations, seconds, setup, status,
+        (int(lin_rows.sum()), int(lin_rows.size), int(cub_rows.sum()), int(cub_rows.size)), worst, program,
+    )
