@@ -4,7 +4,9 @@ On the plan's dense samples (:meth:`ContourPlan.sample`):
 
 - ``max_torque_ratio``: the largest :math:`T_i / T_i^{max}` (for :math:`T_i \ge 0`) or
   :math:`T_i / T_i^{min}` (for :math:`T_i < 0`), i.e. :math:`|T_i| / \text{limit}_i`
-  for a symmetric box (4.12); at most 1 for a plan within its limits;
+  for a symmetric box (4.12); at most 1 for a plan within its limits. T is the command
+  the limits hold for: :math:`\tau - g(q)` where the robot adds gravity itself
+  (``plan.gravity_compensated``, a Franka), else :math:`\tau`;
 - ``max_contact_error``: the largest :math:`|\phi(H(q))|` on contact samples (the
   surface's own units, m^2 for the cylinder's :math:`\phi`), with
   ``max_contact_distance`` the largest distance to the surface in m;
@@ -37,6 +39,7 @@ from ..constraints.limits import JointSpeedConstraint
 from ..constraints.process import ToolSpeedConstraint, TouchdownConstraint
 from ..geometry.path import ContourPath, Side
 from ..geometry.surfaces import Surface
+from ..planning.summary import third_order_limits
 from ..planning.trajectory import ContourPlan
 
 #: The force error is relative to the request, but to this fraction of the largest request, or this
@@ -58,6 +61,10 @@ PROCESS_TOLERANCES = {
     "max_tool_speed_ratio": 1.0 + 1e-6,  # with [limits] tool_speed
     "max_touchdown_ratio": 1.0 + 1e-6,  # with [limits] touchdown
     "max_velocity_ratio": 1.0 + 1e-6,  # with [limits] velocity: the same rows, one per joint
+    # with [limits] jerk, torque_rate: the third-order rows keep them between their nodes up to a
+    # fifth-order remainder (constraints/third_order.py)
+    "max_jerk_ratio": 1.0 + 1e-6,
+    "max_torque_rate_ratio": 1.0 + 1e-6,
 }
 
 
@@ -95,7 +102,7 @@ def check_plan(plan: ContourPlan, samples: dict[str, np.ndarray] | None = None) 
     robot = plan.joint_path.robot
     cartesian = plan.joint_path.cartesian
     lo, hi = plan.torque_limit[:, 0], plan.torque_limit[:, 1]
-    tau = out["tau"]
+    tau = plan.command_torques(out)
     ratio = np.where(tau >= 0.0, tau / hi, tau / lo)
     worst = np.unravel_index(int(np.argmax(ratio)), ratio.shape)
     contact = np.flatnonzero(out["in_contact"])
@@ -124,6 +131,8 @@ def check_plan(plan: ContourPlan, samples: dict[str, np.ndarray] | None = None) 
                 process[name] = float(peak.max(initial=0.0))
         if isinstance(c, JointSpeedConstraint) and "max_velocity_ratio" not in process:
             process["max_velocity_ratio"] = float(c.ratio(out["qd"]).max(initial=0.0))
+    for kind, limit, key in third_order_limits(plan):
+        process[f"max_{kind}_ratio"] = float((np.abs(out[key]) / limit).max(initial=0.0))
     return {
         "max_torque_ratio": float(ratio[worst]),
         "max_torque_ratio_at": {"t": float(out["t"][worst[0]]), "joint": int(worst[1])},

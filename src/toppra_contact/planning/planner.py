@@ -248,6 +248,9 @@ def plan_path(
     acceleration_limit: np.ndarray | None = None,
     tool_speed: ToolSpeed | None = None,
     touchdown: Touchdown | None = None,
+    jerk_limit: np.ndarray | None = None,
+    torque_rate_limit: np.ndarray | None = None,
+    gravity_compensated: bool = False,
 ) -> ContourPlan:
     """Time-optimal parameterization of a joint path with contact (Problems 2 and 3).
 
@@ -268,9 +271,32 @@ def plan_path(
     speed is free there as at a tangent entry. Such a plan violates Theorem 3.1
     (an impact xi of (3.2) at a non-tangent entry, a velocity jump no finite
     torque makes); it is for impact analysis, and an :class:`ImpactWarning` says so.
+
+    ``jerk_limit`` (rad/s^3, m/s^3) and ``torque_rate_limit`` (N m/s, N/s), shape (nq,): the
+    third-order limits of a real arm's controller (``[limits] jerk``, ``torque_rate``). With either
+    the plan is :func:`~toppra_contact.planning.third_order.plan_third_order`'s, on ``gridpoints``
+    of its own (default :data:`~toppra_contact.planning.third_order.DEFAULT_GRIDPOINTS`), after a
+    TOPP-RA plan with the same lower-order limits.
+    ``gravity_compensated``: the robot adds g(q) itself, so ``torque_limit`` bounds the command
+    tau - g(q) (:class:`ContactTorqueConstraint`), and the plan's checks measure that command.
     """
     if gridpoints is not None:
         check_gridpoints(gridpoints)
+    if jerk_limit is not None or torque_rate_limit is not None:
+        if not rest_at_kinks:
+            raise SolverError(
+                "a plan without rest at kinks is for impact analysis only: it cannot keep jerk or torque-rate "
+                "limits (the joint velocity jumps there); plan it without [limits] jerk and torque_rate"
+            )
+        from .third_order import INNER_GRIDPOINTS, plan_third_order  # the third-order stage, on first use
+
+        # TOPP-RA with the same lower-order limits first: its clear errors if the task cannot be planned at
+        # all, its speeds to start the program from, its tf a lower bound of the plan's
+        second = plan_path(
+            joint, torque_limit, force, INNER_GRIDPOINTS, discretization, rest_at_kinks, velocity_limit,
+            acceleration_limit, tool_speed, touchdown, gravity_compensated=gravity_compensated,
+        )
+        return plan_third_order(second, jerk_limit, torque_rate_limit, gravity_compensated, gridpoints)
     ik_before = joint.ik_seconds
     cartesian = joint.cartesian
     laws = contact_laws(force, cartesian)
@@ -282,7 +308,7 @@ def plan_path(
     if not rest_at_kinks:
         transitions = [Transition(tr.s, tr.tangent, False) for tr in transitions]
     check_entries(joint, transitions)
-    constraint = ContactTorqueConstraint(torque_limit, laws, discretization)
+    constraint = ContactTorqueConstraint(torque_limit, laws, discretization, gravity_compensated=gravity_compensated)
     others = limit_constraints(velocity_limit, acceleration_limit, discretization)
     others += process_constraints(tool_speed, touchdown, cartesian)
     timings = dict.fromkeys(("inverse_kinematics", "constraints", "solve", "checks"), 0.0)
@@ -343,6 +369,7 @@ def plan_path(
             )
     timings["inverse_kinematics"] = joint.ik_seconds - ik_before
     plan.timings = timings
+    plan.gravity_compensated = bool(gravity_compensated)
     return plan
 
 
@@ -376,7 +403,10 @@ def plan_contour(task: Task, gridpoints: int | None = None, rest_at_kinks: bool 
     """
     started = time.perf_counter()
     robot = task.load_robot()
-    limits = joint_limits(robot, task.torque_limit, task.velocity_limit, task.acceleration_limit)
+    limits = joint_limits(
+        robot, task.torque_limit, task.velocity_limit, task.acceleration_limit, task.jerk_limit,
+        task.torque_rate_limit, task.preset,
+    )
     q_guess = robot.q_reference if task.q0 is None else task.q0
     if q_guess.shape != (robot.nq,):
         locked = f" ({', '.join(robot.locked_joints)} locked)" if robot.locked_joints else ""
@@ -389,7 +419,9 @@ def plan_contour(task: Task, gridpoints: int | None = None, rest_at_kinks: bool 
     cartesian = multi_contour_path(task.start, curves, task.end, task.approach)
     orientation = None
     if task.orientation is not None:
-        orientation = orientation_path(cartesian, task.orientation, robot.frame_rotation(q_guess), task.tilt)
+        orientation = orientation_path(
+            cartesian, task.orientation, robot.frame_rotation(q_guess), task.tilt, smooth=task.approach == "cubic"
+        )
     # one law per contact piece; a curve split at corners keeps its contact's force from first entry to last exit
     intervals = cartesian.contact_intervals
     spans = {
@@ -413,6 +445,9 @@ def plan_contour(task: Task, gridpoints: int | None = None, rest_at_kinks: bool 
         acceleration_limit=limits.acceleration,
         tool_speed=task.tool_speed,
         touchdown=task.touchdown,
+        jerk_limit=limits.jerk,
+        torque_rate_limit=limits.torque_rate,
+        gravity_compensated=limits.gravity_compensated,
     )
     ik_path = joint.ik_seconds - plan.timings["inverse_kinematics"]  # the continuation nodes
     plan.timings = {

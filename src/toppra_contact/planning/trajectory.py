@@ -20,7 +20,7 @@ from ..geometry.path import Side
 from ..robot.impact import Transition
 from ..robot.kinematics import JointPath
 from .export import export_plan
-from .samples import dense_samples, plan_states, states_at
+from .samples import command_torques, constant_acceleration, dense_samples, plan_states, states_at
 from .summary import plan_summary
 
 
@@ -70,6 +70,10 @@ class ContourPlan:
             new sample of Q), ``constraints`` (coefficients on the grid, without
             their IK), ``solve`` (TOPP-RA's passes); from :func:`~toppra_contact.plan_contour`
             also ``path`` (robot, Cartesian path, orientation) and ``plan`` (all of it).
+        gravity_compensated: The robot adds g(q) itself: ``torque_limit`` holds for the
+            command tau - g(q) (:meth:`command_torques`), which the export also writes.
+        jerk_limit, torque_rate_limit: The third-order limits the plan keeps (shape (nq,)), if
+            any: such a plan is a :class:`~toppra_contact.planning.third_order_plan.ThirdOrderPlan`.
     """
 
     joint_path: JointPath
@@ -81,6 +85,9 @@ class ContourPlan:
     subproblems: list[SubProblem]
     solve_seconds: float = 0.0
     timings: dict[str, float] = field(default_factory=dict)
+    gravity_compensated: bool = False
+    jerk_limit: np.ndarray | None = None
+    torque_rate_limit: np.ndarray | None = None
 
     @property
     def sdd(self) -> np.ndarray:
@@ -120,6 +127,14 @@ class ContourPlan:
             "retract": self.tf - self.t_exit,
         }
 
+    def path_states(self, interval: np.ndarray, fraction: np.ndarray) -> tuple[np.ndarray, ...]:
+        """t, s, sd, sdd at fraction f of the time of grid interval i (arrays of the same shape).
+
+        TOPP-RA's law: the path acceleration is constant on each interval
+        (:func:`~toppra_contact.planning.samples.constant_acceleration`).
+        """
+        return constant_acceleration(self, interval, fraction)
+
     def states(self, interval: np.ndarray, fraction: np.ndarray) -> dict[str, np.ndarray]:
         """The planned motion at times t_i + f (t_i+1 - t_i), for interval i and fraction f in [0, 1].
 
@@ -136,6 +151,14 @@ class ContourPlan:
         (``side="left"``): see :func:`~toppra_contact.planning.samples.states_at`.
         """
         return states_at(self, t, side)
+
+    def command_torques(self, states: dict[str, np.ndarray]) -> np.ndarray:
+        """The torque the limits hold for at ``states`` (from :meth:`at` or :meth:`sample`), shape (N, nq).
+
+        tau itself, or tau - g(q) where the robot adds gravity (``gravity_compensated``):
+        see :func:`~toppra_contact.planning.samples.command_torques`.
+        """
+        return command_torques(self, states)
 
     def sample(self, inner: int = 3, two_sided: bool = False) -> dict[str, np.ndarray]:
         """:meth:`states` at every gridpoint and ``inner`` points evenly in time inside each interval.
