@@ -17,10 +17,7 @@ import warnings
 from typing import Sequence
 
 import numpy as np
-import toppra
-from toppra.algorithm.algorithm import ParameterizationAlgorithm
 from toppra.constraint import DiscretizationType
-from toppra.solverwrapper import seidelWrapper
 
 from ..constraints.contact_torque import ContactTorqueConstraint
 from ..constraints.rows import GridRows
@@ -34,6 +31,7 @@ from ..constraints.limits import joint_limits, limit_constraints
 from ..constraints.process import ToolSpeed, Touchdown, process_constraints
 from ..geometry.orientation import orientation_path
 from ..geometry.path import ContactCurve, ContourPath, multi_contour_path
+from .passes import SeidelTOPPRA, toppra_instance  # noqa: F401 (SeidelTOPPRA: toppra's own, the reference)
 from .placement import gridpoint_density
 from ..constraints.scaling import TimeScaled, speed_scale, zero_speed_error
 from ..task import ContactSegment, Task, check_gridpoints
@@ -176,23 +174,6 @@ def _diagnose(
     )
 
 
-class SeidelTOPPRA(toppra.algorithm.TOPPRA):
-    """toppra's TOPPRA with its seidel solver wrapper, as ``solver_wrapper="seidel"`` builds it.
-
-    toppra's constructor first probes the import system for its optional
-    solvers (qpOASES, cvxpy) on every instance, whichever solver is asked for:
-    0.1-0.3 ms, a tenth of a 100-gridpoint solve. Our constraints are all
-    canonical linear, so the seidel wrapper is the one toppra would pick;
-    nothing else differs (toppra's own set-up and checks run as they are).
-    """
-
-    def __init__(self, constraints: list, path, gridpoints: np.ndarray) -> None:
-        # as a list: toppra checks that the gridpoints increase one by one in Python, which on
-        # NumPy scalars costs 0.4 us each (4 ms at 10000 gridpoints); it keeps them as an array
-        ParameterizationAlgorithm.__init__(self, constraints, path, gridpoints=gridpoints.tolist())
-        self.solver_wrapper = seidelWrapper(self.constraints, self.path, self.gridpoints, solve_lp1d=True)
-
-
 def _solve(
     constraint: ContactTorqueConstraint, others: list, path: JointPath, grid: np.ndarray, timings: dict[str, float]
 ) -> SubProblem:
@@ -218,8 +199,9 @@ def _solve(
     failed = []
     for drop in (0.0, DROP_TINY_ROWS):  # the second try only if the first fails (see scaling._drop_tiny)
         scaled = [TimeScaled(c, x_ref, drop) for c in (constraint, *others)]
-        # toppra evaluates every constraint's coefficients on the grid here (the torque rows are kept)
-        instance = SeidelTOPPRA(scaled, path, grid)
+        # every constraint's coefficients on the grid, as toppra's seidel wrapper assembles them (the
+        # torque rows are kept); the passes run compiled when that pays (.passes), with toppra's results
+        instance = toppra_instance(scaled, path, grid)
         built = time.perf_counter()
         timings["constraints"] += built - start - (path.ik_seconds - ik) - checked  # new samples count as IK
         checked = 0.0
