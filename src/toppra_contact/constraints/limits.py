@@ -141,7 +141,7 @@ class JointSpeedConstraint(SpeedCapConstraint):
         return np.stack([-self.velocity_limit, self.velocity_limit], axis=1)
 
     def gains(self, path: JointPath, s: np.ndarray, side: Side) -> np.ndarray:
-        return np.abs(path.evaluate(s, side).B) / self.velocity_limit
+        return np.abs(path.tangents(s, side)) / self.velocity_limit
 
     def ratio(self, qd: np.ndarray) -> np.ndarray:
         r""":math:`|\dot q_i| / \dot q_i^{max}` at samples, shape (N, nq), from the plan's :math:`\dot q`."""

@@ -36,11 +36,14 @@ Targets = tuple
 
 
 class SampleTable:
-    """Solved samples (q, B, Bbar, J) of one side, sorted by s, looked up in one pass."""
+    """Solved samples of one side, sorted by s, looked up in one pass: (q, B, Bbar, J), or (q, B) with ``tangents``."""
 
-    def __init__(self, nv: int) -> None:
+    def __init__(self, nv: int, tangents: bool = False) -> None:
         self.s = np.empty(0)
-        self.values = (np.empty((0, nv)), np.empty((0, nv)), np.empty((0, nv)), np.empty((0, 3, nv)))
+        if tangents:
+            self.values = (np.empty((0, nv)), np.empty((0, nv)))
+        else:
+            self.values = (np.empty((0, nv)), np.empty((0, nv)), np.empty((0, nv)), np.empty((0, 3, nv)))
 
     def find(self, s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Index of each s in the table, and whether it is there."""

@@ -52,6 +52,30 @@ LIMIT_TOLERANCE = 1e-9
 REACH_MARGIN = 1e-6
 
 
+#: Rotations by less than this (rad) get their log from the batched formula of :func:`rotation_log`.
+SMALL_TURN = 1.0
+
+
+def rotation_log(D: np.ndarray) -> np.ndarray:
+    r"""log(D) as rotation vectors (n, 3) of rotations D (n, 3, 3): Pinocchio's ``log3``, batched where it is easy.
+
+    With :math:`\sin\theta\, a = \tfrac12 (D - D^T)^\vee` and :math:`\cos\theta = (\mathrm{tr} D - 1)/2`,
+    :math:`\log D = \theta a`, :math:`\theta = \operatorname{atan2}(\sin\theta, \cos\theta)`: accurate to
+    rounding for any angle up to :data:`SMALL_TURN` (a Newton iterate's error is far below it);
+    larger turns, where the skew part loses its digits towards :math:`\pi`, go to ``pin.log3``
+    one by one. Newton's method takes this on every sample, and ``pin.log3`` from Python costs
+    about 2 us a call.
+    """
+    skew = 0.5 * np.stack([D[:, 2, 1] - D[:, 1, 2], D[:, 0, 2] - D[:, 2, 0], D[:, 1, 0] - D[:, 0, 1]], axis=1)
+    sin = np.linalg.norm(skew, axis=1)
+    cos = 0.5 * (D[:, 0, 0] + D[:, 1, 1] + D[:, 2, 2] - 1.0)
+    theta = np.arctan2(sin, cos)
+    out = skew * np.divide(theta, sin, out=np.ones_like(theta), where=sin > 0.0)[:, None]
+    for i in np.flatnonzero(~(theta < SMALL_TURN)):
+        out[i] = pin.log3(D[i])
+    return out
+
+
 @dataclass(frozen=True)
 class Reach:
     r"""A ball that holds every position of the contact point: :math:`|H(q) - c| \le r` for all q.
@@ -140,7 +164,7 @@ class InverseKinematics:
         if R is not None:
             # world-axes rotation error: R = exp([e]x) R(q), matched by the angular rows of J
             turn = R @ placement[:, :3, :3].transpose(0, 2, 1)
-            error = np.hstack([error, [pin.log3(D) for D in turn]])
+            error = np.hstack([error, rotation_log(turn)])
         return error, J[:, : self.rows]
 
     def task_at(self, q: np.ndarray, p: np.ndarray, R: np.ndarray | None):
@@ -268,16 +292,10 @@ class InverseKinematics:
         return max(ranks)
 
     # --- derivatives -----------------------------------------------------
-    def derivatives(self, q: np.ndarray, K: np.ndarray, d1: np.ndarray, d2: np.ndarray):
-        """B and Bbar from K B = (X', 0), K Bbar = (X'' - drift, 0) for n points, or for one (4.5, 4.9).
-
-        ``q`` (n, nq) or (nq,), ``K``, ``d1``, ``d2`` stacked likewise. Also returns
-        each K's condition number (|K| |K^-1|, Frobenius; inf or nan if singular)
-        and, for an over-determined K, the residual of the two systems relative to
-        their right-hand sides (0 for a square K).
-        """
-        square = K.shape[-2] == K.shape[-1]
-        if square:
+    @staticmethod
+    def _inverse(K: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """K^-1 (or K^+ if not square) and the condition number |K| |K^-1| (Frobenius; inf or nan if singular)."""
+        if K.shape[-2] == K.shape[-1]:
             try:
                 inverse = np.linalg.inv(K)
             except np.linalg.LinAlgError:  # some K singular: those get nan (an infinite condition)
@@ -290,9 +308,30 @@ class InverseKinematics:
         else:
             inverse = np.linalg.pinv(K)
         frobenius = lambda X: np.sqrt(np.einsum("...ij,...ij->...", X, X))  # noqa: E731
-        condition = frobenius(K) * frobenius(inverse)
-        zeros = np.zeros(q.shape[:-1] + self.extra.shape[:1])
-        rhs1 = np.concatenate([d1, zeros], axis=-1) if zeros.size else d1
+        return inverse, frobenius(K) * frobenius(inverse)
+
+    def _padded(self, d: np.ndarray) -> np.ndarray:
+        """(d, 0): a task-space right-hand side with the redundant robot's extra rows."""
+        zeros = np.zeros(d.shape[:-1] + self.extra.shape[:1])
+        return np.concatenate([d, zeros], axis=-1) if zeros.size else d
+
+    @staticmethod
+    def _miss(K: np.ndarray, pairs) -> np.ndarray:
+        """For an over-determined K, the largest residual |K x - rhs| of the (x, rhs) pairs relative to the rhs."""
+        norm = lambda x: np.linalg.norm(x, axis=-1)  # noqa: E731
+        miss = np.max([norm(np.einsum("...ij,...j->...i", K, x) - rhs) for x, rhs in pairs], axis=0)
+        return miss / np.maximum(1.0, np.max([norm(rhs) for _, rhs in pairs], axis=0))
+
+    def derivatives(self, q: np.ndarray, K: np.ndarray, d1: np.ndarray, d2: np.ndarray):
+        """B and Bbar from K B = (X', 0), K Bbar = (X'' - drift, 0) for n points, or for one (4.5, 4.9).
+
+        ``q`` (n, nq) or (nq,), ``K``, ``d1``, ``d2`` stacked likewise. Also returns
+        each K's condition number (|K| |K^-1|, Frobenius; inf or nan if singular)
+        and, for an over-determined K, the residual of the two systems relative to
+        their right-hand sides (0 for a square K).
+        """
+        inverse, condition = self._inverse(K)
+        rhs1 = self._padded(d1)
         B = np.einsum("...ij,...j->...i", inverse, rhs1)
         drift = np.empty(d2.shape)
         acceleration = np.zeros(self.model.nv)
@@ -302,15 +341,10 @@ class InverseKinematics:
         for qi, Bi, out in zip(q.reshape(-1, model.nq), B.reshape(-1, model.nv), drift.reshape(-1, rows)):
             kinematics(model, data, qi, Bi, acceleration)
             out[:] = classical(model, data, fid, world).vector[:rows]
-        rhs2 = np.concatenate([d2 - drift, zeros], axis=-1) if zeros.size else d2 - drift
+        rhs2 = self._padded(d2 - drift)
         Bbar = np.einsum("...ij,...j->...i", inverse, rhs2)
-        miss = np.zeros(q.shape[:-1])
-        if not square:  # over-determined (fewer joints than rows): must be consistent
-            norm = lambda x: np.linalg.norm(x, axis=-1)  # noqa: E731
-            miss = np.maximum(
-                norm(np.einsum("...ij,...j->...i", K, B) - rhs1), norm(np.einsum("...ij,...j->...i", K, Bbar) - rhs2)
-            )
-            miss /= np.maximum(1.0, np.maximum(norm(rhs1), norm(rhs2)))
+        square = K.shape[-2] == K.shape[-1]
+        miss = np.zeros(q.shape[:-1]) if square else self._miss(K, ((B, rhs1), (Bbar, rhs2)))
         return B, Bbar, condition, miss
 
     # --- solved points -----------------------------------------------------
@@ -325,6 +359,25 @@ class InverseKinematics:
         for i in np.flatnonzero(bad)[:1]:  # the first failure
             self.check(float(s[i]), p[i], R is not None, q[i], residual[i], condition[i], miss[i])
         return q, B, Bbar, K[:, :3].copy()
+
+    def tangent_points(self, s: np.ndarray, guess: np.ndarray, p, R, d1):
+        """:meth:`points` for Q and B = Q' alone (no Bbar, so no drift term), with the same checks: (q, B).
+
+        The joint-speed caps sample B inside every grid interval (three points each): the
+        second-order kinematics of Bbar, which they never use, would be half of each sample's cost.
+        """
+        self.check_reach(s, p)
+        q, residual, K = self.newton(p, R, guess)
+        lo, hi = self.model.lowerPositionLimit, self.model.upperPositionLimit
+        outside = np.any((q < lo - LIMIT_TOLERANCE) | (q > hi + LIMIT_TOLERANCE), axis=1)
+        inverse, condition = self._inverse(K)
+        rhs1 = self._padded(d1)
+        B = np.einsum("...ij,...j->...i", inverse, rhs1)
+        miss = np.zeros(s.shape) if K.shape[-2] == K.shape[-1] else self._miss(K, ((B, rhs1),))
+        bad = ~(residual <= IK_ACCEPT) | outside | ~(condition < SINGULAR_CONDITION) | (miss > 1e-9)
+        for i in np.flatnonzero(bad)[:1]:  # the first failure
+            self.check(float(s[i]), p[i], R is not None, q[i], residual[i], condition[i], miss[i])
+        return q, B
 
     def point(self, s: float, guess: np.ndarray, p, R, d1, d2):
         """:meth:`points` for one point on plain vectors (the targets of that one s): (q, B, Bbar, J)."""

@@ -85,6 +85,8 @@ class _Solver:
         self.ik = InverseKinematics(robot, 3 if orientation is None else 6)
         # solved samples by side: they differ only at interior breakpoints
         self.tables = {side: SampleTable(robot.model.nv) for side in ("left", "right")}
+        # samples solved for Q and B alone (:meth:`tangents`), apart: they have no Bbar to predict from
+        self.tangent_tables = {side: SampleTable(robot.model.nv, tangents=True) for side in ("left", "right")}
         self.seconds = 0.0  # wall time spent solving (start, nodes, new samples), for benchmarks
         started = time.perf_counter()
         breakpoints = cartesian.breakpoints
@@ -103,13 +105,13 @@ class _Solver:
         self.predictor: BPoly | None = None  # built when first needed, from every solved sample
         self.seconds += time.perf_counter() - started
 
-    def _targets(self, s: np.ndarray, side: Sides):
-        """X(s) as (p, R or None) and X'(s), X''(s) as stacked rows, for arrays of s."""
-        p, dp, ddp = (self.cartesian.evaluate(s, order, side) for order in range(3))
+    def _targets(self, s: np.ndarray, side: Sides, orders: int = 3):
+        """X(s) as (p, R or None) and X'(s), X''(s) as stacked rows, for arrays of s (X'' None for ``orders=2``)."""
+        p, dp, ddp = (self.cartesian.evaluate(s, order, side) if order < orders else None for order in range(3))
         if self.orientation is None:
             return p, None, dp, ddp
         R, w, dw = self.orientation.evaluate(s, side)
-        return p, R, np.hstack([dp, w]), np.hstack([ddp, dw])
+        return p, R, np.hstack([dp, w]), None if ddp is None else np.hstack([ddp, dw])
 
     def _guess(self, s: np.ndarray) -> np.ndarray:
         """Predictions of Q at s (off the solved samples), shape (N, nq): the quintic guesses."""
@@ -139,12 +141,41 @@ class _Solver:
             return table.values[order][index]
         return JointSamples(s, *table.take(index))
 
-    def _add(self, s: np.ndarray, side: Side, solved: tuple[np.ndarray, ...]) -> None:
+    def tangents(self, s: np.ndarray, side: Side) -> np.ndarray:
+        """B = Q'(s), shape (N, nq): the solved samples' where there are, else Q and B solved alone.
+
+        The samples the joint-speed caps take inside the grid intervals need B only; solving
+        them without Bbar (:meth:`~.ik.InverseKinematics.tangent_points`) spares the
+        second-order kinematics, and they start from the quintic through the full samples
+        (the gridpoints, solved before), in one batch. They are kept apart and do not enter
+        that quintic.
+        """
+        table, tangent_table = self.tables[side], self.tangent_tables[side]
+        index, found = table.find(s)
+        out = np.empty((s.size, self.model.nv))
+        out[found] = table.values[1][index[found]]
+        rest = s[~found]
+        if rest.size:
+            where, known = tangent_table.find(rest)
+            if not known.all():
+                started = time.perf_counter()
+                new = np.unique(rest[~known])
+                p, R, d1, _ = self._targets(new, side, orders=2)
+                solved = self.ik.tangent_points(new, self._guess(new), p, R, d1)
+                self._add(new, side, solved, self.tangent_tables)
+                self.seconds += time.perf_counter() - started
+                where, _ = tangent_table.find(rest)
+            out[~found] = tangent_table.values[1][where]
+        return out
+
+    def _add(self, s: np.ndarray, side: Side, solved: tuple[np.ndarray, ...], tables: dict | None = None) -> None:
         """Keep new samples: in the table of their side, and in the other one off breakpoints."""
         inner = ~np.isin(s, self.cartesian.breakpoints[1:-1])  # one-sided values differ only there
-        self.tables[side].add(s, solved)
-        self.tables["left" if side == "right" else "right"].add(s[inner], tuple(x[inner] for x in solved))
-        self.predictor = None
+        tables = self.tables if tables is None else tables
+        tables[side].add(s, solved)
+        tables["left" if side == "right" else "right"].add(s[inner], tuple(x[inner] for x in solved))
+        if tables is self.tables:
+            self.predictor = None
 
 
 class JointPath(AbstractGeometricPath):
@@ -223,3 +254,7 @@ class JointPath(AbstractGeometricPath):
     def evaluate(self, s: np.ndarray, side: Side = "right") -> JointSamples:
         """Q, B, Bbar at parameters s, one-sided (``side``) at breakpoints of P."""
         return self._solver.evaluate(np.asarray(s, dtype=float).reshape(-1), side)
+
+    def tangents(self, s: np.ndarray, side: Side = "right") -> np.ndarray:
+        """B = Q' alone at parameters s, shape (N, nq), one-sided (``side``) at breakpoints: as :meth:`evaluate`'s B."""
+        return self._solver.tangents(np.asarray(s, dtype=float).reshape(-1), side)
