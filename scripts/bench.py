@@ -2,7 +2,8 @@
 """Benchmark: stage timings of toppra-contact beside stock toppra, on the same joint path and grid.
 
     python scripts/bench.py [--cases sigma_case2 ur5_wipe] [--gridpoints 100 1000 10000]
-                            [--repeat 9] [--fine 20000] [--json] [--no-memory]
+                            [--repeat 9] [--fine 20000] [--large 50000] [--startup 5]
+                            [--json] [--no-memory]
 
 For each case and gridpoint count, ``--repeat`` fresh plans from the task file
 (after one warm-up run), each timed by stage (medians printed); below
@@ -31,6 +32,19 @@ velocity limits, ``JointVelocityConstraint``, the same interpolation scheme and
 seidel solver; the path is an object that returns the precomputed samples at the
 gridpoints, so stock toppra pays nothing for path evaluation. ``constraints`` is
 its instance set-up, ``solve`` its passes, ``total`` both.
+
+``stock_compiled``: stock toppra's very constraints and samples through the compiled pass
+(:class:`~toppra_contact.planning.passes.CompiledTOPPRA`: the rows assembled as toppra's seidel
+wrapper does, then the compiled passes), the pass's speed-up on identical rows. Ours runs the
+compiled pass throughout: the kernels are loaded once before any timing, as a batch worker does
+(a single plan in a fresh process runs toppra's pass, see ``startup``).
+
+``large``: one plan of the UR5 wipe on ``--large`` gridpoints (50000, the most a task accepts)
+and stock toppra on its samples, with the plan's peak memory. ``startup``: medians over
+``--startup`` fresh interpreters of what a process pays before its first plan (importing
+Pinocchio and toppra, each alone and both, numba, loading the compiled kernels from numba's
+cache) and of a first UR5 plan with the default placement, by toppra's pass (the default) and
+compiled (numba's load included); ``compile_kernels`` is one compile into an empty cache.
 
 ``ratio_solve`` = (ours constraints + solve) / (stock total), what issue 7 asks;
 ``ratio_checked`` the same with our checks added; ``ratio_total`` = (ours plan) /
@@ -77,6 +91,7 @@ from toppra.interpolator import AbstractGeometricPath
 
 from toppra_contact import load_task, plan_contour
 from toppra_contact.constraints.limits import joint_limits
+from toppra_contact.planning import passes
 from toppra_contact.planning.trajectory import ContourPlan
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -88,6 +103,8 @@ CASES = {
 FULL_RUN_POINTS = 10000
 STAGES = ("path", "inverse_kinematics", "constraints", "solve", "checks", "plan", "sampling", "total")
 STOCK_STAGES = ("constraints", "solve", "total")
+#: The large plan of issue 24: the UR5 wipe on this many gridpoints, one run, its time and peak memory.
+LARGE = ("ur5_wipe", 50000)
 
 
 class SampledPath(AbstractGeometricPath):
@@ -137,12 +154,19 @@ def stock_inputs(plan: ContourPlan, task) -> list[tuple[SampledPath, list]]:
     return out
 
 
-def run_stock(inputs: list[tuple[SampledPath, list]]) -> dict[str, float]:
-    """Stock toppra on each sub-problem: instance set-up (constraint evaluation), then its passes."""
+def run_stock(inputs: list[tuple[SampledPath, list]], compiled: bool = False) -> dict[str, float]:
+    """Stock toppra on each sub-problem: instance set-up (constraint evaluation), then its passes.
+
+    With ``compiled``, the same constraints through :class:`~toppra_contact.planning.passes.CompiledTOPPRA`:
+    the rows assembled as toppra's seidel wrapper assembles them, then the compiled passes.
+    """
     times = dict.fromkeys(("constraints", "solve"), 0.0)
     for path, constraints in inputs:
         start = time.perf_counter()
-        instance = toppra.algorithm.TOPPRA(constraints, path, gridpoints=path.gridpoints, solver_wrapper="seidel")
+        if compiled:
+            instance = passes.CompiledTOPPRA(constraints, path, path.gridpoints)
+        else:
+            instance = toppra.algorithm.TOPPRA(constraints, path, gridpoints=path.gridpoints, solver_wrapper="seidel")
         built = time.perf_counter()
         sd = instance.compute_parameterization(0.0, 0.0)[1]
         times["solve"] += time.perf_counter() - built
@@ -209,7 +233,7 @@ def bench_case(name: str, task_file: Path, counts: list[int], repeat: int, fine:
     result: dict = {}
     run_ours(task_file, counts[0])  # warm-up: imports, file caches, first calls
     for n in counts:
-        ours_runs, stock_runs, ratios = [], [], []
+        ours_runs, stock_runs, compiled_runs, ratios = [], [], [], []
         runs = repeat * max(1, round((FULL_RUN_POINTS / n) ** 0.5))
         for k in range(runs):
             # in turns, so that a drift of the machine's speed within a pair favours neither side;
@@ -222,6 +246,7 @@ def bench_case(name: str, task_file: Path, counts: list[int], repeat: int, fine:
                 ours, plan, task = untimed_gc(run_ours, task_file, n)
             ours_runs.append(ours)
             stock_runs.append(stock)
+            compiled_runs.append(untimed_gc(run_stock, stock_inputs(plan, task), True))
             ratios.append(
                 (
                     (ours["constraints"] + ours["solve"]) / stock["total"],
@@ -232,6 +257,7 @@ def bench_case(name: str, task_file: Path, counts: list[int], repeat: int, fine:
         entry = {
             "ours": median_of(ours_runs, STAGES),
             "stock": median_of(stock_runs, STOCK_STAGES),
+            "stock_compiled": median_of(compiled_runs, STOCK_STAGES),
             "ratio_solve": statistics.median(r[0] for r in ratios),
             "ratio_total": statistics.median(r[1] for r in ratios),
             "ratio_checked": statistics.median(r[2] for r in ratios),
@@ -265,6 +291,64 @@ def bench_case(name: str, task_file: Path, counts: list[int], repeat: int, fine:
     return result
 
 
+def bench_large(name: str, task_file: Path, n: int, memory: bool, log) -> dict:
+    """One plan of ``task_file`` on ``n`` gridpoints (after a warm-up at 1000) and stock toppra on its samples, with peak memory."""
+    run_ours(task_file, 1000)
+    ours, plan, task = untimed_gc(run_ours, task_file, n)
+    stock = untimed_gc(run_stock, stock_inputs(plan, task))
+    entry = {"case": name, "gridpoints": n, "ours": ours, "stock": stock, "tf": plan.tf, "ratio_total": ours["plan"] / stock["total"]}
+    del plan
+    if memory:
+        entry["peak_mb"] = {"ours": peak_mb(lambda: run_ours(task_file, n))}
+    log(f"  {name} {n}: done")
+    return entry
+
+
+#: What a fresh process pays before and for its first plan: each snippet runs in a new interpreter
+#: and prints the seconds it measured itself (imports before ``T = ...`` are not in it).
+STARTUP = {
+    "import_pinocchio_toppra": "import time; T = time.perf_counter(); import pinocchio, toppra",
+    "import_pinocchio": "import time; T = time.perf_counter(); import pinocchio",
+    "import_toppra": "import time; T = time.perf_counter(); import toppra",
+    "import_numba": "import pinocchio, toppra, time; T = time.perf_counter(); import numba",
+    "load_kernels_cached": (
+        "import pinocchio, toppra, time; from toppra_contact.planning import passes; T = time.perf_counter(); "
+        "passes.load_kernels()"
+    ),
+    "first_plan": (
+        "import time; from toppra_contact import load_task, plan_contour; T = time.perf_counter(); "
+        "plan_contour(load_task({task!r}))"
+    ),
+    "first_plan_compiled": (
+        "import time; from toppra_contact import load_task, plan_contour; from toppra_contact.planning import passes; "
+        "T = time.perf_counter(); passes.use_compiled(True); plan_contour(load_task({task!r}))"
+    ),
+}
+
+
+def bench_startup(task_file: Path, repeat: int, log) -> dict:
+    """Medians over ``repeat`` fresh processes of each :data:`STARTUP` snippet (in turns), and one compile from an empty cache."""
+    import subprocess
+    import tempfile
+
+    def once(code: str, env=None) -> float:
+        out = subprocess.run(
+            [sys.executable, "-c", code.format(task=str(task_file)) + "; print(time.perf_counter() - T)"],
+            capture_output=True, text=True, check=True, env=env,
+        )
+        return float(out.stdout.strip().splitlines()[-1])
+
+    times: dict[str, list[float]] = {name: [] for name in STARTUP}
+    for _ in range(repeat):
+        for name, code in STARTUP.items():
+            times[name].append(once(code))
+    result = {name: statistics.median(values) for name, values in times.items()}
+    with tempfile.TemporaryDirectory() as cache:  # numba compiles into an empty cache
+        result["compile_kernels"] = once(STARTUP["load_kernels_cached"], {**os.environ, "NUMBA_CACHE_DIR": cache})
+    log("  start-up: done")
+    return result
+
+
 def machine() -> dict[str, str]:
     cpu = platform.processor() or "unknown"
     try:
@@ -275,7 +359,7 @@ def machine() -> dict[str, str]:
     except OSError:
         pass
     versions = {}
-    for package in ("toppra", "pin", "numpy", "example-robot-data"):
+    for package in ("toppra", "pin", "numpy", "numba", "example-robot-data"):
         try:
             versions[package] = metadata.version(package)
         except metadata.PackageNotFoundError:
@@ -294,7 +378,8 @@ def table(results: dict, counts: list[int]) -> str:
         lines.append(f"\n{name}  (milliseconds, medians of runs: {runs} gridpoints)")
         lines.append(
             f"{'gridpoints':>10} {'path':>7} {'IK':>7} {'constr':>7} {'solve':>7} {'checks':>7} {'plan':>7}"
-            f" {'sampling':>8} | {'stock c.':>8} {'stock s.':>8} | {'r_solve':>7} {'r_check':>7} {'r_total':>7}"
+            f" {'sampling':>8} | {'stock c.':>8} {'stock s.':>8} | {'comp. c.':>8} {'comp. s.':>8} |"
+            f" {'r_solve':>7} {'r_check':>7} {'r_total':>7}"
             f" {'MB ours':>8} {'MB stock':>8}"
         )
         for n in counts:
@@ -304,7 +389,8 @@ def table(results: dict, counts: list[int]) -> str:
             lines.append(
                 f"{n:>10} {ms(o['path'])} {ms(o['inverse_kinematics'])} {ms(o['constraints'])} {ms(o['solve'])}"
                 f" {ms(o['checks'])} {ms(o['plan'])} {ms(o['sampling'], 8)} | {ms(s['constraints'], 8)}"
-                f" {ms(s['solve'], 8)} | {e['ratio_solve']:7.2f} {e['ratio_checked']:7.2f} {e['ratio_total']:7.2f}"
+                f" {ms(s['solve'], 8)} | {ms(e['stock_compiled']['constraints'], 8)} {ms(e['stock_compiled']['solve'], 8)} |"
+                f" {e['ratio_solve']:7.2f} {e['ratio_checked']:7.2f} {e['ratio_total']:7.2f}"
                 f" {mem.get('ours', float('nan')):8.1f} {mem.get('stock', float('nan')):8.1f}"
             )
         if "exponent" in res:
@@ -328,14 +414,22 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--fine", type=int, default=20000, help="even gridpoints of the converged reference")
     parser.add_argument("--json", action="store_true", help="print one JSON object (case -> gridpoints -> ...)")
     parser.add_argument("--no-memory", action="store_true", help="skip the peak-memory runs")
+    parser.add_argument("--large", type=int, default=LARGE[1], help=f"gridpoints of the one large {LARGE[0]} plan (0: none)")
+    parser.add_argument("--startup", type=int, default=5, help="fresh processes per start-up figure (0: none)")
     args = parser.parse_args(argv)
     logging.getLogger("toppra").setLevel(logging.ERROR)
     counts = sorted(args.gridpoints)
     log = lambda text: print(text, file=sys.stderr, flush=True)  # noqa: E731
+    # a process that plans many: the compiled kernels loaded once (what a batch worker does), before any timing
+    passes.load_kernels()
     results = {
         name: bench_case(name, CASES[name], counts, args.repeat, args.fine, not args.no_memory, log)
         for name in args.cases
     }
+    if args.large:
+        results["large"] = bench_large(LARGE[0], CASES[LARGE[0]], args.large, not args.no_memory, log)
+    if args.startup:
+        results["startup"] = bench_startup(CASES[LARGE[0]], args.startup, log)
     if args.json:
         print(json.dumps(results, indent=2))
     else:
@@ -346,7 +440,19 @@ def main(argv: list[str] | None = None) -> int:
             f"BLAS threads {info['blas_threads']}; "
             f"peak RSS {resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024:.0f} MB"
         )
-        print(table(results, counts))
+        print(table({k: v for k, v in results.items() if k in CASES}, counts))
+        if "large" in results:
+            e = results["large"]
+            o = e["ours"]
+            print(
+                f"\n{e['case']} on {e['gridpoints']} gridpoints, one run (s): path {o['path']:.3f}, IK "
+                f"{o['inverse_kinematics']:.3f}, constraints {o['constraints']:.3f}, solve {o['solve']:.3f}, checks "
+                f"{o['checks']:.3f}, plan {o['plan']:.3f}, sampling {o['sampling']:.3f}; stock toppra "
+                f"{e['stock']['total']:.3f} (solve {e['stock']['solve']:.3f}); peak "
+                f"{e.get('peak_mb', {}).get('ours', float('nan')):.0f} MB (tracemalloc)"
+            )
+        if "startup" in results:
+            print("\nfresh process, medians (s): " + ", ".join(f"{k} {v:.3f}" for k, v in results["startup"].items()))
     return 0
 
 

@@ -24,7 +24,7 @@ def result():
     out = io.StringIO()
     with redirect_stdout(out):
         args = ["--cases", "sigma_case2", "--gridpoints", "10000", "12000", "--repeat", "1", "--fine", "400"]
-        assert bench.main(args + ["--json", "--no-memory"]) == 0
+        assert bench.main(args + ["--json", "--no-memory", "--large", "0", "--startup", "0"]) == 0
     return json.loads(out.getvalue())
 
 
@@ -43,6 +43,9 @@ def test_json_is_keyed_by_case_then_gridpoints(result):
         assert entry["ratio_checked"] == pytest.approx(checked / stock["total"])
         assert ours["checks"] > 0.0
         assert stock["total"] == pytest.approx(stock["constraints"] + stock["solve"])
+        compiled = entry["stock_compiled"]  # the same rows through the compiled pass
+        assert set(compiled) == {"constraints", "solve", "total"}
+        assert compiled["total"] == pytest.approx(compiled["constraints"] + compiled["solve"])
         assert 0.0 < checked < ours["plan"] <= ours["total"]
     assert {"exponent", "exponent_solve", "exponent_tail", "tf_error_default"} <= set(case)
 
