@@ -181,3 +181,24 @@ def test_unknown_public_name_is_an_attribute_error():
     with pytest.raises(AttributeError, match="no attribute 'plan_everything'"):
         toppra_contact.plan_everything
     assert not hasattr(toppra_contact, "plan_everything")
+
+
+def test_a_plan_imports_only_what_it_needs():
+    """``plan --json`` (plan, dense samples, checks, summary) imports no figure, animation, mesh, YAML,
+    MuJoCo or compiler module, and none of SciPy's submodules that toppra does not import itself."""
+    code = (
+        "import sys, io, contextlib, pinocchio, toppra\n"
+        "before = set(sys.modules)\n"
+        "from toppra_contact.cli import main\n"
+        "with contextlib.redirect_stdout(io.StringIO()):\n"
+        "    assert main(['plan', 'robots/sigma/case2.toml', '--json', '--gridpoints', '200']) == 0\n"
+        "new = sorted(m for m in set(sys.modules) - before)\n"
+        "print(json.dumps(new), file=sys.stderr)"
+    )
+    res = subprocess.run([sys.executable, "-c", "import json\n" + code], capture_output=True, text=True, cwd=ROOT)
+    assert res.returncode == 0, res.stderr
+    new = json.loads(res.stderr.strip().splitlines()[-1])
+    unwanted = ("matplotlib", "meshcat", "trimesh", "yaml", "mujoco", "numba", "scipy", "dask", "PIL")
+    assert not [m for m in new if m.split(".")[0] in unwanted], new
+    late = ("animation", "figures", "simulate", "mujoco_engine", "perturbation", "phaseplane")
+    assert not [m for m in new if m.startswith("toppra_contact.analysis.") and m.split(".")[-1] in late], new

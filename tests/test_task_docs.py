@@ -21,7 +21,7 @@ from toppra_contact.constraints.forces import MAX_FRICTION
 from toppra_contact.constraints.limits import URDF, joint_limits
 from toppra_contact.geometry.orientation import MAX_TILT, ORIENTATIONS
 from toppra_contact.geometry.path import PROJECTION_TOLERANCE, ContactCurve, multi_contour_path
-from toppra_contact.geometry.surfaces import SURFACES
+from toppra_contact.task import SURFACES
 from toppra_contact.planning.planner import COARSE_GRIDPOINTS, DEFAULT_GRIDPOINTS
 from toppra_contact.task import (
     APPROACHES,

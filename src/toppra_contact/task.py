@@ -22,7 +22,11 @@ from .constraints.limits import URDF
 from .constraints.process import ToolSpeed, Touchdown
 from .geometry.fitted import check_points
 from .geometry.orientation import MAX_TILT, ORIENTATIONS
-from .geometry.surfaces import SURFACES, Surface
+from .geometry.mesh import MeshSurface
+from .geometry.surfaces import Cylinder, Plane, Sphere, Surface
+
+#: Surface kinds of the task file: kind -> class.
+SURFACES: dict[str, type[Surface]] = {"cylinder": Cylinder, "plane": Plane, "sphere": Sphere, "mesh": MeshSurface}
 
 #: Gridpoint counts accepted by the planner: every count in between is tested on both
 #: paper cases (tests/test_gridpoints.py). Beyond 50000, toppra's fixed margin of 1e-8 on

@@ -2,12 +2,36 @@
 
 Everything here reads a finished :class:`~toppra_contact.planning.trajectory.ContourPlan`;
 nothing feeds back into planning.
+
+The names below are imported on first use (PEP 562): importing one module of the stage does not
+import the others (a plan needs neither matplotlib nor meshcat nor MuJoCo).
 """
 
-from .animation import animate_plan
-from .checks import check_plan
-from .figures import plot_plan
-from .mujoco_engine import MujocoSimulation, simulate_mujoco
-from .simulate import Simulation, simulate_plan
+from __future__ import annotations
 
-__all__ = ["MujocoSimulation", "Simulation", "animate_plan", "check_plan", "plot_plan", "simulate_mujoco", "simulate_plan"]
+from importlib import import_module
+from typing import TYPE_CHECKING, Any
+
+if TYPE_CHECKING:  # the real imports, for type checkers and IDEs
+    from .animation import animate_plan
+    from .checks import check_plan
+    from .figures import plot_plan
+    from .mujoco_engine import MujocoSimulation, simulate_mujoco
+    from .simulate import Simulation, simulate_plan
+
+_SOURCES = {
+    "animate_plan": ".animation",
+    "check_plan": ".checks",
+    "plot_plan": ".figures",
+    "MujocoSimulation": ".mujoco_engine",
+    "simulate_mujoco": ".mujoco_engine",
+    "Simulation": ".simulate",
+    "simulate_plan": ".simulate",
+}
+__all__ = sorted(_SOURCES)
+
+
+def __getattr__(name: str) -> Any:
+    if name not in _SOURCES:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    return getattr(import_module(_SOURCES[name], __name__), name)

@@ -71,13 +71,21 @@ def held_normal_force(plan: ContourPlan, samples: dict[str, np.ndarray]) -> np.n
     robot = plan.joint_path.robot
     cartesian = plan.joint_path.cartesian
     out = np.zeros(samples["t"].size)
-    for k in np.flatnonzero(samples["in_contact"]):
-        s = float(samples["s"][k])
-        surface, side = _contact_piece(cartesian, s)
-        mu = float(friction_at(cartesian, plan.laws, [s], side)[0])
-        heading = cartesian.evaluate([s], 1, side)[0] if mu > 0.0 else None
+    contact = np.flatnonzero(samples["in_contact"])
+    s = samples["s"][contact]
+    # each sample's contact piece, friction and heading, in one pass (the piece holding s from the
+    # right, else from the left: an exit's last sample), so that the loop calls Pinocchio only
+    right = np.array([cartesian.surfaces[k] is not None for k in cartesian.segment_index(s, "right")], dtype=bool)
+    pieces = np.where(right, cartesian.segment_index(s, "right"), cartesian.segment_index(s, "left"))
+    mu, heading = np.zeros(s.size), np.zeros((s.size, 3))
+    for side, on in (("right", right), ("left", ~right)):
+        if on.any():
+            mu[on] = friction_at(cartesian, plan.laws, s[on], side)
+            heading[on] = cartesian.evaluate(s[on], 1, side)
+    for j, k in enumerate(contact):
         _, lam, row = constrained_acceleration(
-            robot, surface, samples["q"][k], samples["qd"][k], samples["tau"][k], friction=mu, at_rest=heading
+            robot, cartesian.surfaces[pieces[j]], samples["q"][k], samples["qd"][k], samples["tau"][k],
+            friction=float(mu[j]), at_rest=heading[j] if mu[j] > 0.0 else None,
         )
         out[k] = lam * row.gradient_norm
     return out

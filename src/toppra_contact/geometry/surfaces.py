@@ -395,11 +395,3 @@ class Sphere(Surface):
             raise _not_own_arc("sphere")
         return curve.omega * curve.axis
 
-
-#: Surface kinds of the task file: kind -> class.
-SURFACES: dict[str, type[Surface]] = {"cylinder": Cylinder, "plane": Plane, "sphere": Sphere}
-
-# the mesh kind's module builds on this one: imported last, so that it finds Surface defined
-from .mesh import MeshSurface  # noqa: E402
-
-SURFACES["mesh"] = MeshSurface

@@ -23,7 +23,6 @@ from __future__ import annotations
 
 import numpy as np
 import pinocchio as pin
-from scipy.ndimage import maximum_filter1d
 from scipy.optimize import linprog, minimize_scalar
 
 from ..constraints.contact_torque import ContactTorqueConstraint
@@ -100,7 +99,11 @@ def check_holdable(constraint: ContactTorqueConstraint, path: JointPath, rows: G
         # steepest nearby stretch, refine every stretch where that bound reaches zero
         ds = np.diff(s)
         slope = np.where(ds > 0.0, np.abs(np.diff(m)) / np.where(ds > 0.0, ds, 1.0), 0.0)
-        steepest = 2.0 * maximum_filter1d(slope, size=7, mode="nearest")
+        # the largest slope within 3 stretches either side (edges repeated): scipy.ndimage's
+        # maximum_filter1d(size=7, mode="nearest"), by NumPy, as importing scipy.ndimage costs 0.1 s
+        steepest = slope.copy()
+        if slope.size:
+            steepest = 2.0 * np.lib.stride_tricks.sliding_window_view(np.pad(slope, 3, mode="edge"), 7).max(axis=1)
         bound = 0.5 * (m[:-1] + m[1:] - steepest * ds)
         for k in np.flatnonzero((ds > 0.0) & (bound <= ZERO_MARGIN)):
             # in the offset from s[k], so that the search resolves far below sqrt(eps) * s
