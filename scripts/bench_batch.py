@@ -6,12 +6,14 @@
 The work is ``--variants`` variants of the UR5 wipe (``robots/ur5/wipe_table.toml``): normal
 forces from 5 to 40 N times torque limits of 85 to 100 % of the URDF's, each planned as
 ``toppra-contact plan --json`` plans it (plan, dense samples, dense checks, summary:
-:func:`~toppra_contact.batch.worker.run_job`). Four ways, one after the other in one run:
+:func:`~toppra_contact.batch.worker.run_job`). Five ways, one after the other in one run:
 
 - ``sequential``: a loop in this process (after one warm-up plan);
 - ``jobs 1`` / ``jobs 2``: a pool of 1 / 2 spawned worker processes (``toppra-contact batch --jobs N``);
 - ``cluster``: a Dask LocalCluster of 2 worker processes (one thread each) on 127.0.0.1, the jobs
-  shipped as for a remote cluster (``--cluster ADDRESS``).
+  shipped as for a remote cluster (``--cluster ADDRESS``), its workers configured as
+  docs/batch.md recommends (:data:`CLUSTER_CONFIG`); ``cluster, Dask's defaults`` the same with
+  Dask's own worker settings.
 
 Start-up (spawning the workers, importing the planner, one warm-up plan per worker) is timed
 apart and excluded from the throughput; ``overhead`` is a batch's time per plan against the
@@ -20,7 +22,7 @@ time of a plan in its own process (``time.process_time``): on a machine shared w
 wall-clock ratios show what the others left over, this column whether workers slow each other,
 and ``cores used`` (processor time of the plans over their wall time) how much of the machine the
 run got. Every variant's tf is compared
-across the four ways: they must agree bit for bit. No figure is asserted: the machine may be
+across the five ways: they must agree bit for bit. No figure is asserted: the machine may be
 shared (the load average before and after is printed).
 """
 
@@ -41,6 +43,14 @@ ROOT = Path(__file__).resolve().parents[1]
 TASK = ROOT / "robots" / "ur5" / "wipe_table.toml"
 FORCES = (5.0, 10.0, 15.0, 20.0, 25.0, 30.0, 35.0, 40.0)
 TORQUE_SCALES = (1.0, 0.95, 0.9, 0.85)
+#: The cluster's workers as docs/batch.md recommends them for planning: without Dask's statistical
+#: profiler (it samples the plan's stack every 10 ms, under the GIL the plan needs) and without
+#: its MALLOC_TRIM_THRESHOLD_ of 64 kB (the allocator would give every freed array back to the
+#: system, and each new one would fault its pages in again); one BLAS thread, as Dask sets it.
+CLUSTER_CONFIG = {
+    "distributed.worker.profile.enabled": False,
+    "distributed.nanny.pre-spawn-environ.MALLOC_TRIM_THRESHOLD_": None,  # None: not set (Dask's convention)
+}
 
 
 def variants(count: int):
@@ -82,6 +92,7 @@ def main(argv: list[str] | None = None) -> int:
 
     from concurrent.futures import wait
 
+    import dask
     from dask.distributed import Client, LocalCluster
 
     from toppra_contact.batch.runner import worker_pool
@@ -115,14 +126,17 @@ def main(argv: list[str] | None = None) -> int:
                 lambda js: [f.result() for f in [pool.submit(cpu_run, j, options) for j in js]], jobs
             )
 
-    start = time.perf_counter()
-    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1", dashboard_address=None) as cluster, Client(cluster) as client:
-        client.run(start_worker)
-        client.gather(client.map(run_job, jobs[:2], options=options, pure=False))  # one warm-up plan per worker
-        rows["cluster"] = {"processes": 2, "startup": time.perf_counter() - start}
-        rows["cluster"]["seconds"], tfs["cluster"], rows["cluster"]["cpu_per_plan"] = timed(
-            lambda js: client.gather(client.map(cpu_run, js, options=options, pure=False)), jobs
-        )
+    for name, config in (("cluster, Dask's defaults", {}), ("cluster", CLUSTER_CONFIG)):
+        start = time.perf_counter()
+        with dask.config.set(config), LocalCluster(
+            n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1", dashboard_address=None
+        ) as cluster, Client(cluster) as client:
+            client.run(start_worker)
+            client.gather(client.map(run_job, jobs[:2], options=options, pure=False))  # one warm-up plan per worker
+            rows[name] = {"processes": 2, "startup": time.perf_counter() - start}
+            rows[name]["seconds"], tfs[name], rows[name]["cpu_per_plan"] = timed(
+                lambda js: client.gather(client.map(cpu_run, js, options=options, pure=False)), jobs
+            )
 
     base = rows["sequential"]["seconds"]
     for row in rows.values():
@@ -130,7 +144,8 @@ def main(argv: list[str] | None = None) -> int:
         row["speedup"] = base / row["seconds"]
         row["cores_used"] = row["cpu_per_plan"] * len(jobs) / row["seconds"]  # what the machine gave
     rows["jobs 2"]["versus_jobs_1"] = rows["jobs 1"]["seconds"] / rows["jobs 2"]["seconds"]
-    rows["cluster"]["versus_jobs_1"] = rows["jobs 1"]["seconds"] / rows["cluster"]["seconds"]
+    for name in ("cluster, Dask's defaults", "cluster"):
+        rows[name]["versus_jobs_1"] = rows["jobs 1"]["seconds"] / rows[name]["seconds"]
     overhead = rows["jobs 1"]["seconds"] / base - 1.0
     identical = all(t == tfs["sequential"] for t in tfs.values())
     report = {
@@ -150,7 +165,7 @@ def main(argv: list[str] | None = None) -> int:
             print(f"| {name} | {row['processes']} | {row['startup']:.2f} | {row['seconds']:.2f} | "
                   f"{row['plans_per_second']:.2f} | {row['speedup']:.2f} | {versus} | {row['cpu_per_plan']:.3f} | {row['cores_used']:.2f} |")
         print(f"per-plan overhead of a batch (jobs 1 against sequential): {100 * overhead:+.1f} %")
-        print(f"tf identical across the four runs: {'yes' if identical else 'NO'}")
+        print(f"tf identical across the five runs: {'yes' if identical else 'NO'}")
     return 0 if identical else 1
 
 

@@ -42,6 +42,8 @@ EXIT_PIPE = 141
 SUBSTEPS = 4
 BAUMGARTE = 5.0
 RATE = 1000.0  # planning.export.DEFAULT_RATE, Hz
+#: A plan's progress bar shows once the plan has taken this long (s): shorter ones print nothing.
+PROGRESS_DELAY = 2.0
 # analysis.verdict.VERIFY_TOLERANCES, for --help (checked in tests/test_cli_startup.py too)
 TOLERANCES = {"path_deviation": 1e-3, "force_error": 0.01, "penetration": 1e-4, "touchdown_speed": 0.01}
 #: verify --robustness: the model errors of its grid, each run feed-forward and with a joint PD.
@@ -385,7 +387,47 @@ def format_simulation(report: dict, name: str) -> str:
     return "\n".join(lines)
 
 
-def _plan_task(args: argparse.Namespace, task=None) -> ContourPlan:
+class _ProgressBar:
+    """A tqdm bar on stderr for a plan, its dense samples and checks, shown once they have taken
+    PROGRESS_DELAY seconds; none with --json or when stderr is not a terminal (tqdm not even imported).
+
+    In percent: the planner's reports (:data:`~toppra_contact.planning.planner.Progress`) fill
+    PLANNING_SHARE of it, the dense samples and the checks half the rest each.
+    """
+
+    PLANNING_SHARE = 60.0
+    #: tqdm's least time (s) between two refreshes of the bar.
+    REFRESH = 0.1
+
+    def __init__(self, args: argparse.Namespace) -> None:
+        self.bar = None
+        if not getattr(args, "json", False) and sys.stderr.isatty():
+            from tqdm import tqdm
+
+            self.bar = tqdm(total=100, desc="planning", unit="%", file=sys.stderr, delay=PROGRESS_DELAY, leave=False,
+                            mininterval=self.REFRESH, dynamic_ncols=True,
+                            bar_format="{desc}: {percentage:3.0f}%|{bar}| {elapsed}<{remaining}")
+
+    def _to(self, percent: float, description: str | None = None) -> None:
+        if self.bar is not None:
+            if description is not None:
+                self.bar.set_description_str(description)
+            self.bar.update(max(0.0, percent - self.bar.n))
+
+    def planning(self, done: float, total: float) -> None:
+        """The planner's report (the ``progress`` of plan_contour)."""
+        self._to(self.PLANNING_SHARE * done / total)
+
+    def sampled(self) -> None:
+        self._to(self.PLANNING_SHARE + 0.5 * (100.0 - self.PLANNING_SHARE), "checks")
+
+    def close(self) -> None:
+        if self.bar is not None:
+            self._to(100.0)
+            self.bar.close()
+
+
+def _plan_task(args: argparse.Namespace, task=None, bar: _ProgressBar | None = None) -> ContourPlan:
     """Load (unless ``task`` is given) and plan, printing the planner's warnings (e.g. --no-rest) on stderr."""
     import logging
     import warnings
@@ -397,7 +439,9 @@ def _plan_task(args: argparse.Namespace, task=None) -> ContourPlan:
     task = load_task(args.task) if task is None else task
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
-        plan = plan_contour(task, args.gridpoints, rest_at_kinks=not args.no_rest)
+        plan = plan_contour(
+            task, args.gridpoints, rest_at_kinks=not args.no_rest, progress=None if bar is None else bar.planning
+        )
     for warning in caught:
         print(f"{PROG}: warning: {warning.message}", file=sys.stderr)
     return plan
@@ -432,12 +476,18 @@ def _plan(args: argparse.Namespace) -> int:
         export.check_rate(RATE if args.rate is None else args.rate, 0.0)
     elif args.rate is not None:
         raise ExportError(f"--rate {args.rate:g} is given without --export: add --export FILE, or drop --rate")
-    plan = _plan_task(args)
-    samples = plan.sample()
-    if args.out is not None:
-        export.write_samples(plan, args.out)
-    exported = None if args.export is None else plan.export(args.export, RATE if args.rate is None else args.rate)
-    checks = check_plan(plan, samples)
+    bar = _ProgressBar(args)
+    try:
+        plan = _plan_task(args, bar=bar)
+        bar._to(bar.PLANNING_SHARE, "dense samples")
+        samples = plan.sample()
+        bar.sampled()
+        if args.out is not None:
+            export.write_samples(plan, args.out)
+        exported = None if args.export is None else plan.export(args.export, RATE if args.rate is None else args.rate)
+        checks = check_plan(plan, samples)
+    finally:
+        bar.close()
     failed = failed_checks(checks)
     figures = _figures(plan, args.plot)
     animation = _animation(plan, args)

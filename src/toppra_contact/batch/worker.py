@@ -108,12 +108,19 @@ class PlanResult:
 
 
 def start_worker() -> None:
-    """A worker process's initializer: one BLAS thread, toppra quiet, the planner imported once."""
+    """A worker process's initializer: one BLAS thread, toppra quiet, the planner imported once.
+
+    It also loads the compiled TOPP-RA passes (:func:`~toppra_contact.planning.passes.load_kernels`,
+    about 0.5 s, paid once per worker in its start-up): a worker plans many tasks, and each plan's
+    passes then run compiled (the same results as toppra's, bit for bit).
+    """
     for name in BLAS_THREADS:
         os.environ.setdefault(name, "1")  # before NumPy is first imported in this process
     logging.getLogger("toppra").setLevel(logging.ERROR)  # its retries are not the user's business
     from ..analysis import checks  # noqa: F401
-    from ..planning import planner  # noqa: F401
+    from ..planning import passes, planner  # noqa: F401
+
+    passes.load_kernels()
 
 
 def run_job(job: TaskJob, options: PlanOptions = PlanOptions()) -> PlanResult:

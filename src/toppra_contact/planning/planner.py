@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import time
 import warnings
-from typing import Sequence
+from typing import Callable, Sequence
 
 import numpy as np
 from toppra.constraint import DiscretizationType
@@ -174,8 +174,16 @@ def _diagnose(
     )
 
 
+#: What a plan's progress reports count: each gridpoint of each grid planned once, split between
+#: the torque rows (their IK), the other constraints' rows (the speed caps' IK) and the solve.
+PROGRESS_SHARES = (0.5, 0.4, 0.1)
+#: ``progress(done, total)``: called as a plan proceeds, ``done`` of ``total`` (gridpoints planned).
+Progress = Callable[[float, float], None]
+
+
 def _solve(
-    constraint: ContactTorqueConstraint, others: list, path: JointPath, grid: np.ndarray, timings: dict[str, float]
+    constraint: ContactTorqueConstraint, others: list, path: JointPath, grid: np.ndarray, timings: dict[str, float],
+    progress: Callable[[float], None] | None = None,
 ) -> SubProblem:
     """One rest-to-rest TOPP-RA instance: checked before, solved in scaled time, checked after.
 
@@ -183,8 +191,10 @@ def _solve(
     (:mod:`.feasibility`); every constraint is handed to toppra time-scaled
     (:mod:`.scaling`), and the solution is checked against the torque rows.
     ``timings`` gets the constraints' evaluation (without new IK samples), the solves,
-    and the two checks (before and after) apart.
+    and the two checks (before and after) apart; ``progress(n)`` is told of each share of
+    :data:`PROGRESS_SHARES` of the grid's n gridpoints as it is done.
     """
+    report = (lambda share: progress(share * grid.size)) if progress is not None else (lambda share: None)
     ik, start = path.ik_seconds, time.perf_counter()
     checked = 0.0  # the rest-margin check's time, without its IK samples
     rows = constraint.grid_rows(path, grid) if constraint.box_rows(path, grid) else None
@@ -196,6 +206,7 @@ def _solve(
     else:
         x_ref = speed_scale(constraint.box(constraint.grid_terms(path, grid).start).a)
     timings["checks"] += checked
+    report(PROGRESS_SHARES[0])
     failed = []
     for drop in (0.0, DROP_TINY_ROWS):  # the second try only if the first fails (see scaling._drop_tiny)
         scaled = [TimeScaled(c, x_ref, drop) for c in (constraint, *others)]
@@ -203,6 +214,8 @@ def _solve(
         # torque rows are kept); the passes run compiled when that pays (.passes), with toppra's results
         instance = toppra_instance(scaled, path, grid)
         built = time.perf_counter()
+        if not failed:
+            report(PROGRESS_SHARES[1])
         timings["constraints"] += built - start - (path.ik_seconds - ik) - checked  # new samples count as IK
         checked = 0.0
         _, sd, _, K = instance.compute_parameterization(0.0, 0.0, return_data=True)
@@ -216,6 +229,7 @@ def _solve(
         raise _diagnose(failed[0], path, constraint, rows)
     check_solution(constraint.compute_constraint_params(path, grid), grid, sub.sd)  # the rows are kept
     timings["checks"] += time.perf_counter() - start
+    report(PROGRESS_SHARES[2])
     return sub
 
 
@@ -230,6 +244,7 @@ def plan_path(
     acceleration_limit: np.ndarray | None = None,
     tool_speed: ToolSpeed | None = None,
     touchdown: Touchdown | None = None,
+    progress: Progress | None = None,
 ) -> ContourPlan:
     """Time-optimal parameterization of a joint path with contact (Problems 2 and 3).
 
@@ -250,6 +265,8 @@ def plan_path(
     speed is free there as at a tangent entry. Such a plan violates Theorem 3.1
     (an impact xi of (3.2) at a non-tangent entry, a velocity jump no finite
     torque makes); it is for impact analysis, and an :class:`ImpactWarning` says so.
+
+    ``progress(done, total)`` is called as the plan proceeds (:data:`Progress`; a progress bar).
     """
     if gridpoints is not None:
         check_gridpoints(gridpoints)
@@ -268,13 +285,20 @@ def plan_path(
     others = limit_constraints(velocity_limit, acceleration_limit, discretization)
     others += process_constraints(tool_speed, touchdown, cartesian)
     timings = dict.fromkeys(("inverse_kinematics", "constraints", "solve", "checks"), 0.0)
+    total = float(gridpoints if gridpoints is not None else COARSE_GRIDPOINTS + DEFAULT_GRIDPOINTS)
+    done = [0.0]
+
+    def advance(amount: float) -> None:
+        done[0] += amount
+        progress(min(done[0], total), total)
 
     def solve(grid: np.ndarray) -> ContourPlan:
         """One TOPP-RA instance per piece between rest points (Theorem 4.1), on ``grid``."""
         # a corner between two contact pieces is one rest point, the exit of one and the entry of the next
         cuts = [grid[0]] + sorted({tr.s for tr in transitions if tr.rest}) + [grid[-1]]
         subproblems = [
-            _solve(constraint, others, joint.restrict(a, b), grid[(grid >= a) & (grid <= b)], timings)
+            _solve(constraint, others, joint.restrict(a, b), grid[(grid >= a) & (grid <= b)], timings,
+                   None if progress is None else advance)
             for a, b in zip(cuts[:-1], cuts[1:])
         ]
         sd_all = np.concatenate([subproblems[0].sd] + [sub.sd[1:] for sub in subproblems[1:]])
@@ -298,6 +322,7 @@ def plan_path(
             density = gridpoint_density(solve(make_gridpoints(breakpoints, COARSE_GRIDPOINTS)))
         except ToppraContactError:  # too coarse to plan: even spacing, and its error if any
             density = None
+        done[0] = float(COARSE_GRIDPOINTS)  # a failed first plan counts as done
         plan = solve(make_gridpoints(breakpoints, DEFAULT_GRIDPOINTS, density))
     else:
         plan = solve(make_gridpoints(breakpoints, gridpoints))
@@ -349,12 +374,15 @@ def _ramped(task: Task, k: int, contact: ContactSegment, length: float) -> Norma
         raise TaskError(f"{where} ramp = {contact.ramp:g} m: {exc}") from None
 
 
-def plan_contour(task: Task, gridpoints: int | None = None, rest_at_kinks: bool = True) -> ContourPlan:
+def plan_contour(
+    task: Task, gridpoints: int | None = None, rest_at_kinks: bool = True, progress: Progress | None = None
+) -> ContourPlan:
     """Plan a task end to end: the paper's Problems 1-3 for any robot and surface.
 
     ``gridpoints``: as in :func:`plan_path`; None takes the task's ``[solver]
     gridpoints``, and a task without one gets the default placement.
     ``rest_at_kinks=False``: see :func:`plan_path` (impact analysis only).
+    ``progress``: see :func:`plan_path`.
     """
     started = time.perf_counter()
     robot = task.load_robot()
@@ -395,6 +423,7 @@ def plan_contour(task: Task, gridpoints: int | None = None, rest_at_kinks: bool 
         acceleration_limit=limits.acceleration,
         tool_speed=task.tool_speed,
         touchdown=task.touchdown,
+        progress=progress,
     )
     ik_path = joint.ik_seconds - plan.timings["inverse_kinematics"]  # the continuation nodes
     plan.timings = {
