@@ -69,6 +69,10 @@ class JointSamples:
     J: np.ndarray | None = None
 
 
+#: Newton's method solves at most this many samples in one batch (its arrays: some 2 kB a sample).
+IK_CHUNK = 8192
+
+
 class _Solver:
     """Inverse kinematics along one Cartesian path, shared by all restrictions of a JointPath.
 
@@ -131,10 +135,9 @@ class _Solver:
             level = levels(new.size)
             targets = self._targets(new, side)  # all levels' in one pass
             for k in range(len(LEVEL_STRIDES)):
-                batch = level == k
-                if batch.any():
-                    at = tuple(None if x is None else x[batch] for x in targets)
-                    self._add(new[batch], side, self.ik.points(new[batch], self._guess(new[batch]), *at))
+                batch = np.flatnonzero(level == k)
+                if batch.size:
+                    self._add(new[batch], side, self._chunked(self.ik.points, new, batch, targets))
             self.seconds += time.perf_counter() - started
             index, _ = table.find(s)
         if order is not None:
@@ -161,12 +164,25 @@ class _Solver:
                 started = time.perf_counter()
                 new = np.unique(rest[~known])
                 p, R, d1, _ = self._targets(new, side, orders=2)
-                solved = self.ik.tangent_points(new, self._guess(new), p, R, d1)
+                solved = self._chunked(self.ik.tangent_points, new, np.arange(new.size), (p, R, d1))
                 self._add(new, side, solved, self.tangent_tables)
                 self.seconds += time.perf_counter() - started
                 where, _ = tangent_table.find(rest)
             out[~found] = tangent_table.values[1][where]
         return out
+
+    def _chunked(self, solve, s: np.ndarray, index: np.ndarray, targets: tuple) -> tuple[np.ndarray, ...]:
+        """``solve(s, guesses, *targets)`` on s[index], at most IK_CHUNK samples at a time (results stacked).
+
+        Each sample is solved on its own, in lockstep with the others: chunks change nothing but
+        the size of Newton's work arrays (a 50000-gridpoint plan solves 200000 samples).
+        """
+        parts = []
+        for start in range(0, index.size, IK_CHUNK):
+            part = index[start : start + IK_CHUNK]
+            at = tuple(None if x is None else x[part] for x in targets)
+            parts.append(solve(s[part], self._guess(s[part]), *at))
+        return tuple(np.concatenate(x) for x in zip(*parts))
 
     def _add(self, s: np.ndarray, side: Side, solved: tuple[np.ndarray, ...], tables: dict | None = None) -> None:
         """Keep new samples: in the table of their side, and in the other one off breakpoints."""
