@@ -30,6 +30,8 @@ from .conftest import ARM_GRIDPOINTS, PANDA_TASK, ROOT, UR5_TASK
 
 CLI = [sys.executable, "-m", "toppra_contact.cli"]
 TASKS = {"ur5": (UR5_TASK, 20.0), "panda": (PANDA_TASK, 10.0)}
+#: phi = |p - c|^2 - r^2 and the like at |p| < 2 m: far above its rounding (1e-16), far below any real dip.
+PHI_ROUNDING = 1e-12
 
 
 def reference_model(name, task):
@@ -106,7 +108,9 @@ def test_tool_on_the_surface_into_it_and_the_force_as_asked(planned):
     for q in d["q"][~contact]:
         pin.framesForwardKinematics(model, data, q)
         p = data.oMf[fid].translation + data.oMf[fid].rotation @ task.tool_offset
-        assert task.surface.phi(p) > 0.0
+        # outside, but for rounding: a free sample at a tangent entry's s1 less one ulp (s(t) at an
+        # interval's last inner time) is on the surface, where phi's rounding (1e-17) decides its sign
+        assert task.surface.phi(p) > -PHI_ROUNDING
 
 
 def test_tangent_touch_down_without_stopping(planned):
