@@ -224,3 +224,11 @@ def test_compiled_forward_pass_retries_as_toppras(problem, widen, seed):
         np.testing.assert_allclose(np.sqrt(x), sd, rtol=0.0, atol=TOLERANCE * max(1.0, np.nanmax(sd)))
     if ok:
         np.testing.assert_allclose(u, sdd, rtol=0.0, atol=TOLERANCE * max(1.0, np.abs(sdd).max()))
+
+
+def test_the_outcome_codes_are_the_kernels():
+    """passes.py names the kernels' outcome codes without importing numba: the two must agree."""
+    kernels = passes.load_kernels()
+    assert (passes.OK, passes.UNCONTROLLABLE, passes.START_UNCONTROLLABLE, passes.FORWARD_FAILED) == (
+        kernels.OK, kernels.UNCONTROLLABLE, kernels.START_UNCONTROLLABLE, kernels.FORWARD_FAILED
+    )

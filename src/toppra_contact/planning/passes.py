@@ -45,16 +45,10 @@ from toppra.solverwrapper import seidelWrapper
 
 from ..exceptions import SolverError
 
-#: seidelWrapper's constants (toppra/solverwrapper/cy_seidel_solverwrapper.pyx): a row holds below
-#: LP_TINY, parallel rows further apart than LP_SMALL are infeasible, u and x stay within
-#: +-VARIABLE_BOUND, the one-dimensional sub-problems within +-LP_INFINITY.
-LP_TINY = 1e-10
-LP_SMALL = 1e-8
+#: seidelWrapper's box on u and x (toppra/solverwrapper/cy_seidel_solverwrapper.pyx); the LP's own
+#: tolerances are in :mod:`._seidel`, which numba compiles (its cache follows that file only).
 VARIABLE_BOUND = 1e8
-LP_INFINITY = 1e10
-#: The objective's u weight in the backward pass (toppra's ``_one_step``: g = (1e-9, -1)).
-U_WEIGHT = 1e-9
-#: compute_parameterization's outcomes, as toppra's return codes.
+#: compute_parameterization's outcomes, as :mod:`._seidel` returns them (tests/test_passes.py checks they agree).
 OK, UNCONTROLLABLE, START_UNCONTROLLABLE, FORWARD_FAILED = 0, 1, 2, 3
 
 
