@@ -14,13 +14,10 @@ from __future__ import annotations
 
 import time
 import warnings
-from typing import Sequence
+from typing import Callable, Sequence
 
 import numpy as np
-import toppra
-from toppra.algorithm.algorithm import ParameterizationAlgorithm
 from toppra.constraint import DiscretizationType
-from toppra.solverwrapper import seidelWrapper
 
 from ..constraints.contact_torque import ContactTorqueConstraint
 from ..constraints.rows import GridRows
@@ -34,6 +31,7 @@ from ..constraints.limits import joint_limits, limit_constraints
 from ..constraints.process import ToolSpeed, Touchdown, process_constraints
 from ..geometry.orientation import orientation_path
 from ..geometry.path import ContactCurve, ContourPath, multi_contour_path
+from .passes import SeidelTOPPRA, toppra_instance  # noqa: F401 (SeidelTOPPRA: toppra's own, the reference)
 from .placement import gridpoint_density
 from ..constraints.scaling import TimeScaled, speed_scale, zero_speed_error
 from ..task import ContactSegment, Task, check_gridpoints
@@ -176,25 +174,16 @@ def _diagnose(
     )
 
 
-class SeidelTOPPRA(toppra.algorithm.TOPPRA):
-    """toppra's TOPPRA with its seidel solver wrapper, as ``solver_wrapper="seidel"`` builds it.
-
-    toppra's constructor first probes the import system for its optional
-    solvers (qpOASES, cvxpy) on every instance, whichever solver is asked for:
-    0.1-0.3 ms, a tenth of a 100-gridpoint solve. Our constraints are all
-    canonical linear, so the seidel wrapper is the one toppra would pick;
-    nothing else differs (toppra's own set-up and checks run as they are).
-    """
-
-    def __init__(self, constraints: list, path, gridpoints: np.ndarray) -> None:
-        # as a list: toppra checks that the gridpoints increase one by one in Python, which on
-        # NumPy scalars costs 0.4 us each (4 ms at 10000 gridpoints); it keeps them as an array
-        ParameterizationAlgorithm.__init__(self, constraints, path, gridpoints=gridpoints.tolist())
-        self.solver_wrapper = seidelWrapper(self.constraints, self.path, self.gridpoints, solve_lp1d=True)
+#: What a plan's progress reports count: each gridpoint of each grid planned once, split between
+#: the torque rows (their IK), the other constraints' rows (the speed caps' IK) and the solve.
+PROGRESS_SHARES = (0.5, 0.4, 0.1)
+#: ``progress(done, total)``: called as a plan proceeds, ``done`` of ``total`` (gridpoints planned).
+Progress = Callable[[float, float], None]
 
 
 def _solve(
-    constraint: ContactTorqueConstraint, others: list, path: JointPath, grid: np.ndarray, timings: dict[str, float]
+    constraint: ContactTorqueConstraint, others: list, path: JointPath, grid: np.ndarray, timings: dict[str, float],
+    progress: Callable[[float], None] | None = None,
 ) -> SubProblem:
     """One rest-to-rest TOPP-RA instance: checked before, solved in scaled time, checked after.
 
@@ -202,8 +191,10 @@ def _solve(
     (:mod:`.feasibility`); every constraint is handed to toppra time-scaled
     (:mod:`.scaling`), and the solution is checked against the torque rows.
     ``timings`` gets the constraints' evaluation (without new IK samples), the solves,
-    and the two checks (before and after) apart.
+    and the two checks (before and after) apart; ``progress(n)`` is told of each share of
+    :data:`PROGRESS_SHARES` of the grid's n gridpoints as it is done.
     """
+    report = (lambda share: progress(share * grid.size)) if progress is not None else (lambda share: None)
     ik, start = path.ik_seconds, time.perf_counter()
     checked = 0.0  # the rest-margin check's time, without its IK samples
     rows = constraint.grid_rows(path, grid) if constraint.box_rows(path, grid) else None
@@ -215,12 +206,16 @@ def _solve(
     else:
         x_ref = speed_scale(constraint.box(constraint.grid_terms(path, grid).start).a)
     timings["checks"] += checked
+    report(PROGRESS_SHARES[0])
     failed = []
     for drop in (0.0, DROP_TINY_ROWS):  # the second try only if the first fails (see scaling._drop_tiny)
         scaled = [TimeScaled(c, x_ref, drop) for c in (constraint, *others)]
-        # toppra evaluates every constraint's coefficients on the grid here (the torque rows are kept)
-        instance = SeidelTOPPRA(scaled, path, grid)
+        # every constraint's coefficients on the grid, as toppra's seidel wrapper assembles them (the
+        # torque rows are kept); the passes run compiled when that pays (.passes), with toppra's results
+        instance = toppra_instance(scaled, path, grid)
         built = time.perf_counter()
+        if not failed:
+            report(PROGRESS_SHARES[1])
         timings["constraints"] += built - start - (path.ik_seconds - ik) - checked  # new samples count as IK
         checked = 0.0
         _, sd, _, K = instance.compute_parameterization(0.0, 0.0, return_data=True)
@@ -234,6 +229,7 @@ def _solve(
         raise _diagnose(failed[0], path, constraint, rows)
     check_solution(constraint.compute_constraint_params(path, grid), grid, sub.sd)  # the rows are kept
     timings["checks"] += time.perf_counter() - start
+    report(PROGRESS_SHARES[2])
     return sub
 
 
@@ -251,6 +247,7 @@ def plan_path(
     jerk_limit: np.ndarray | None = None,
     torque_rate_limit: np.ndarray | None = None,
     gravity_compensated: bool = False,
+    progress: Progress | None = None,
 ) -> ContourPlan:
     """Time-optimal parameterization of a joint path with contact (Problems 2 and 3).
 
@@ -279,6 +276,7 @@ def plan_path(
     TOPP-RA plan with the same lower-order limits.
     ``gravity_compensated``: the robot adds g(q) itself, so ``torque_limit`` bounds the command
     tau - g(q) (:class:`ContactTorqueConstraint`), and the plan's checks measure that command.
+    ``progress(done, total)`` is called as the plan proceeds (:data:`Progress`; a progress bar).
     """
     if gridpoints is not None:
         check_gridpoints(gridpoints)
@@ -294,7 +292,7 @@ def plan_path(
         # all, its speeds to start the program from, its tf a lower bound of the plan's
         second = plan_path(
             joint, torque_limit, force, INNER_GRIDPOINTS, discretization, rest_at_kinks, velocity_limit,
-            acceleration_limit, tool_speed, touchdown, gravity_compensated=gravity_compensated,
+            acceleration_limit, tool_speed, touchdown, gravity_compensated=gravity_compensated, progress=progress,
         )
         return plan_third_order(second, jerk_limit, torque_rate_limit, gravity_compensated, gridpoints)
     ik_before = joint.ik_seconds
@@ -312,13 +310,20 @@ def plan_path(
     others = limit_constraints(velocity_limit, acceleration_limit, discretization)
     others += process_constraints(tool_speed, touchdown, cartesian)
     timings = dict.fromkeys(("inverse_kinematics", "constraints", "solve", "checks"), 0.0)
+    total = float(gridpoints if gridpoints is not None else COARSE_GRIDPOINTS + DEFAULT_GRIDPOINTS)
+    done = [0.0]
+
+    def advance(amount: float) -> None:
+        done[0] += amount
+        progress(min(done[0], total), total)
 
     def solve(grid: np.ndarray) -> ContourPlan:
         """One TOPP-RA instance per piece between rest points (Theorem 4.1), on ``grid``."""
         # a corner between two contact pieces is one rest point, the exit of one and the entry of the next
         cuts = [grid[0]] + sorted({tr.s for tr in transitions if tr.rest}) + [grid[-1]]
         subproblems = [
-            _solve(constraint, others, joint.restrict(a, b), grid[(grid >= a) & (grid <= b)], timings)
+            _solve(constraint, others, joint.restrict(a, b), grid[(grid >= a) & (grid <= b)], timings,
+                   None if progress is None else advance)
             for a, b in zip(cuts[:-1], cuts[1:])
         ]
         sd_all = np.concatenate([subproblems[0].sd] + [sub.sd[1:] for sub in subproblems[1:]])
@@ -342,6 +347,7 @@ def plan_path(
             density = gridpoint_density(solve(make_gridpoints(breakpoints, COARSE_GRIDPOINTS)))
         except ToppraContactError:  # too coarse to plan: even spacing, and its error if any
             density = None
+        done[0] = float(COARSE_GRIDPOINTS)  # a failed first plan counts as done
         plan = solve(make_gridpoints(breakpoints, DEFAULT_GRIDPOINTS, density))
     else:
         plan = solve(make_gridpoints(breakpoints, gridpoints))
@@ -394,12 +400,15 @@ def _ramped(task: Task, k: int, contact: ContactSegment, length: float) -> Norma
         raise TaskError(f"{where} ramp = {contact.ramp:g} m: {exc}") from None
 
 
-def plan_contour(task: Task, gridpoints: int | None = None, rest_at_kinks: bool = True) -> ContourPlan:
+def plan_contour(
+    task: Task, gridpoints: int | None = None, rest_at_kinks: bool = True, progress: Progress | None = None
+) -> ContourPlan:
     """Plan a task end to end: the paper's Problems 1-3 for any robot and surface.
 
     ``gridpoints``: as in :func:`plan_path`; None takes the task's ``[solver]
     gridpoints``, and a task without one gets the default placement.
     ``rest_at_kinks=False``: see :func:`plan_path` (impact analysis only).
+    ``progress``: see :func:`plan_path`.
     """
     started = time.perf_counter()
     robot = task.load_robot()
@@ -448,6 +457,7 @@ def plan_contour(task: Task, gridpoints: int | None = None, rest_at_kinks: bool 
         jerk_limit=limits.jerk,
         torque_rate_limit=limits.torque_rate,
         gravity_compensated=limits.gravity_compensated,
+        progress=progress,
     )
     ik_path = joint.ik_seconds - plan.timings["inverse_kinematics"]  # the continuation nodes
     plan.timings = {
