@@ -182,12 +182,17 @@ def test_browser_draws_the_robot_and_it_moves(browser, pages, name, request):
 
 
 def test_unwritable_page_is_one_error_line(tmp_path):
-    """``--animate`` naming a directory: status 2, one line that names it and says what to do."""
-    res = subprocess.run([sys.executable, "-m", "toppra_contact.cli", "plan", str(ROOT / "robots/sigma/case2.toml"),
-                          "--gridpoints", "50", "--animate", str(tmp_path)], capture_output=True, text=True)
-    assert res.returncode == 2
-    (line,) = res.stderr.splitlines()
-    assert f"cannot write {tmp_path}" in line and "--animate file" in line
+    """``--animate`` naming a directory: status 2, one line that names it and says what to do; a name
+    without ``.html`` is refused before planning (issue 26)."""
+    (tmp_path / "page.html").mkdir()
+    for target, fix in ((tmp_path / "page.html", "it is a folder; give a file name"),
+                        (tmp_path, "no suffix names its format; end the file name in .html")):
+        res = subprocess.run([sys.executable, "-m", "toppra_contact.cli", "plan", str(ROOT / "robots/sigma/case2.toml"),
+                              "--gridpoints", "50", "--animate", str(target)], capture_output=True, text=True)
+        assert res.returncode == 2
+        (line,) = res.stderr.splitlines()
+        assert f"--animate {target}" in line or f"cannot write {target}" in line, line
+        assert fix in line, line
 
 
 def test_plan_animate_is_animate_plan(case2_plan, tmp_path, monkeypatch):

@@ -448,13 +448,20 @@ def test_real_executable_exit_status_and_one_line(tmp_path):
         assert res.returncode == 2 and len(lines) == 1 and fragment in lines[0] and res.stdout == ""
 
 
-@pytest.mark.parametrize("option, target", [("--out", "missing/plan.npz"), ("--plot", "a_file")], ids=["out", "plot"])
-def test_output_that_cannot_be_written(tmp_path, capsys, option, target):
-    """An --out file in a missing directory, a --plot directory that is a file: one line naming that path."""
-    (tmp_path / "a_file").write_text("")
+@pytest.mark.parametrize(
+    "option, target, fix",
+    [("--out", "missing/plan.npz", "give a writable --out file, --plot directory, --animate file or --export file"),
+     ("--plot", "a_file", "it is a file, not a folder; give a folder for the outputs")],
+    ids=["out", "plot"],
+)
+def test_output_that_cannot_be_written(tmp_path, capsys, option, target, fix):
+    """An --out file in a missing directory, a --plot directory that is a file (found before planning):
+    one line naming that path; the file is left as it was."""
+    (tmp_path / "a_file").write_text("kept")
     task = write_task(tmp_path, {("solver", "gridpoints"): 50})
     code, lines = run_main(capsys, "plan", task, option, tmp_path / target)
-    assert_one_line(code, lines, task, f"cannot write {tmp_path / target}", "give a writable --out file, --plot directory, --animate file or --export file")
+    assert_one_line(code, lines, task, f"cannot write {tmp_path / target}", fix)
+    assert (tmp_path / "a_file").read_text() == "kept" and not (tmp_path / "missing").exists()
 
 
 # --- contact curves from points and meshes (docs/parts.md) -------------------------------------

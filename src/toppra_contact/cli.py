@@ -37,6 +37,10 @@ EXIT_INPUT = 2
 EXIT_CHECKS = 3
 #: stdout closed before the output was written (piped into ``head``): as a shell reports SIGPIPE.
 EXIT_PIPE = 141
+#: Stopped by Ctrl-C (SIGINT), as a shell reports it: 128 + 2.
+EXIT_INTERRUPTED = 130
+#: ``--animate``'s suffix (``--out``'s and ``--export``'s: planning.export.SAMPLE_FORMATS, EXPORT_FORMATS).
+PAGE_SUFFIXES = (".html",)
 # The simulator's defaults (DEFAULT_SUBSTEPS, DEFAULT_BAUMGARTE of analysis.simulate), repeated
 # here so that --help needs no NumPy; tests/test_cli_startup.py checks that they agree.
 SUBSTEPS = 4
@@ -178,6 +182,10 @@ def _parser() -> argparse.ArgumentParser:
     plan.add_argument(
         "--rate", type=float, metavar="HZ",
         help=f"the --export rate in Hz: samples at t = k / HZ, and tf (default {RATE:g})",
+    )
+    plan.add_argument(
+        "--export-failed", action="store_true",
+        help="write --export even when the plan fails its dense checks (exit 3; by default nothing a robot would run is written then)",
     )
     verify = commands.add_parser(
         "verify", help="plan, then simulate the plan's torques on the constrained robot", formatter_class=raw,
@@ -419,26 +427,52 @@ def _animation(plan: ContourPlan, args: argparse.Namespace, simulation: Simulati
     return str(animate_plan(plan, args.animate, simulation, f"{args.task}: tf = {_seconds(plan.tf)} s"))
 
 
+def _read_checked(args: argparse.Namespace, outputs: dict[str, Path]):
+    """The task, read once, after every output path is checked against every file it reads (before any work)."""
+    from .files import check_folder, check_outputs, output_suffix
+    from .inputs import task_inputs
+    from .task import parse_task, read_document
+
+    if args.animate is not None:
+        output_suffix(args.animate, PAGE_SUFFIXES, "--animate")
+        outputs["--animate"] = args.animate
+    if args.plot is not None:
+        check_folder(args.plot, "--plot")
+        from .analysis.figures import FIGURES  # matplotlib: only when figures are asked for
+
+        outputs.update({f"--plot {args.plot} ({name}.png)": args.plot / f"{name}.png" for name in FIGURES})
+    document = read_document(args.task)
+    check_outputs(outputs, task_inputs(document, args.task))
+    return parse_task(document, args.task)
+
+
 def _plan(args: argparse.Namespace) -> int:
     from .analysis.checks import check_plan, failed_checks
     from .exceptions import ExportError
     from .planning import export
 
     # the output options are checked before the planning, which takes seconds
+    outputs: dict[str, Path] = {}
     if args.out is not None:
         export.output_format(args.out, export.SAMPLE_FORMATS, "--out")
+        outputs["--out"] = args.out
     if args.export is not None:
         export.output_format(args.export, export.EXPORT_FORMATS, "--export")
         export.check_rate(RATE if args.rate is None else args.rate, 0.0)
+        outputs["--export"] = args.export
     elif args.rate is not None:
         raise ExportError(f"--rate {args.rate:g} is given without --export: add --export FILE, or drop --rate")
-    plan = _plan_task(args)
+    elif args.export_failed:
+        raise UsageError("--export-failed is given without --export: add --export FILE, or drop --export-failed")
+    plan = _plan_task(args, _read_checked(args, outputs))
     samples = plan.sample()
-    if args.out is not None:
-        export.write_samples(plan, args.out)
-    exported = None if args.export is None else plan.export(args.export, RATE if args.rate is None else args.rate)
     checks = check_plan(plan, samples)
     failed = failed_checks(checks)
+    if args.out is not None:
+        export.write_samples(plan, args.out)
+    # a plan that fails its checks gets no file a robot would run, unless asked for (and then said so)
+    exports = args.export is not None and (not failed or args.export_failed)
+    exported = plan.export(args.export, RATE if args.rate is None else args.rate) if exports else None
     figures = _figures(plan, args.plot)
     animation = _animation(plan, args)
     if args.json:
@@ -463,9 +497,15 @@ def _plan(args: argparse.Namespace) -> int:
         if animation:
             print(f"  animation {animation}")
     if failed:
+        if args.export is None:
+            export_note = ""
+        elif exported is None:
+            export_note = f"; --export {args.export} was not written (--export-failed writes it anyway)"
+        else:
+            export_note = f"; --export {args.export} was written anyway (--export-failed): do not send it to a robot"
         print(
             f"{PROG}: warning: {args.task}: the plan fails its dense checks ({'; '.join(failed)}): "
-            "do not run it; try more gridpoints, or limits and forces of less extreme scale",
+            f"do not run it; try more gridpoints, or limits and forces of less extreme scale{export_note}",
             file=sys.stderr,
         )
         return EXIT_CHECKS
@@ -486,9 +526,7 @@ def _verify(args: argparse.Namespace) -> int:
         raise UsageError("--robustness prints a table only: drop --plot and --animate, or run without --robustness")
     tolerances = {"path_deviation": args.max_deviation, "force_error": args.max_force_error,
                   "penetration": args.max_penetration, "touchdown_speed": args.max_touchdown_speed}
-    from .task import load_task
-
-    task = load_task(args.task)
+    task = _read_checked(args, {})
     simulate = _engine(args, task)
     plan = _plan_task(args, task)
     if args.robustness:
@@ -590,6 +628,20 @@ def _error(message: str, exc: Exception, as_json: bool) -> int:
     return EXIT_INPUT
 
 
+def interrupted(what: str) -> int:
+    """After a Ctrl-C: a second one exits at once; one line on stderr; status 130 (128 + SIGINT)."""
+    exit_at_once()
+    print(f"{PROG}: interrupted: {what}", file=sys.stderr)
+    return EXIT_INTERRUPTED
+
+
+def exit_at_once() -> None:
+    """From now on a Ctrl-C ends the process at once, status 130 (while a first one is being answered)."""
+    import signal
+
+    signal.signal(signal.SIGINT, lambda *_: os._exit(EXIT_INTERRUPTED))
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the command line on ``argv`` (default ``sys.argv[1:]``) and return the exit status.
 
@@ -606,6 +658,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         return run(args)
     try:
         return _verify(args) if args.command == "verify" else _plan(args)
+    except KeyboardInterrupt:
+        return interrupted(f"{args.task}: stopped before it finished; no file is left half-written")
     except BrokenPipeError:
         # the reader went away (`... | head`): not an output file's fault, and nothing left to say.
         # Point stdout at devnull so that the interpreter's final flush does not raise again.

@@ -40,3 +40,8 @@ class ExportError(ToppraContactError):
 
 class BatchError(ToppraContactError):
     """Many plans cannot be run: Dask missing or its scheduler unreachable, the worker processes broken."""
+
+
+class OutputError(ExportError):
+    """An output cannot be written as asked: it would replace a file the run reads, two outputs name one
+    file, a suffix the option does not write, an output folder that is a file, a folder another run holds."""

@@ -30,6 +30,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 import pinocchio as pin
 
+from ..files import write_text
 from ..geometry.surfaces import Cylinder, Plane, Sphere, Surface
 from ..planning.trajectory import ContourPlan
 from ..robot.model import Robot
@@ -398,7 +399,7 @@ def animate_plan(
     path = Path(path)
     if path.parent != Path(""):
         path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_text(animation_html(plan, simulation, title), encoding="utf-8")
+    write_text(path, animation_html(plan, simulation, title))  # whole or not at all
     return path
 
 

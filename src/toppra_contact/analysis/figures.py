@@ -34,6 +34,7 @@ from matplotlib.patches import Patch
 from matplotlib.ticker import MaxNLocator
 
 from .checks import held_normal_force
+from ..files import atomic_path
 from ..geometry.path import ContourPath
 from .phaseplane import max_velocity_curve, switching_points
 from ..planning.export import joint_units as robot_joint_units
@@ -77,7 +78,8 @@ def _new(projection: str | None = None, size: tuple[float, float] = FIGSIZE, lay
 def _save(fig, path: Path | str, data: dict[str, object]) -> Figure:
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path)
+    with atomic_path(path) as temporary:  # whole or not at all (the format from the suffix, kept)
+        fig.savefig(temporary)
     return Figure(path, data, fig)
 
 

@@ -10,6 +10,7 @@ import json
 from pathlib import Path
 from typing import Any, Sequence
 
+from ..files import atomic_open, atomic_path, write_bytes, write_text
 from .sweep import toml_text
 from .worker import PlanResult
 
@@ -23,7 +24,7 @@ def write_result(result: PlanResult, directory: Path) -> dict[str, Any]:
     for relative, content in result.files.items():
         target = directory / relative
         target.parent.mkdir(parents=True, exist_ok=True)
-        target.write_bytes(content)
+        write_bytes(target, content)
     summary = dict(result.summary)
     if "export" in summary:
         summary["export"] = {**summary["export"], "path": str(directory / summary["export"]["path"])}
@@ -32,7 +33,7 @@ def write_result(result: PlanResult, directory: Path) -> dict[str, Any]:
         summary["figures"] = figures
     target = directory / f"{result.name}.json"
     target.parent.mkdir(parents=True, exist_ok=True)
-    target.write_text(json.dumps(summary) + "\n", encoding="utf-8")
+    write_text(target, json.dumps(summary) + "\n")  # last: a NAME.json means its files are all there
     return summary
 
 
@@ -76,7 +77,7 @@ def row(result: PlanResult) -> dict[str, Any]:
 
 def write_summary(results: Sequence[PlanResult], path: Path, keys: Sequence[str] = ()) -> None:
     """``summary.csv``: one row per result, in order, the swept ``keys`` as more columns."""
-    with open(path, "w", newline="", encoding="utf-8") as stream:
+    with atomic_open(path, "w", newline="", encoding="utf-8") as stream:
         writer = csv.DictWriter(stream, [*COLUMNS, *keys])
         writer.writeheader()
         writer.writerows(row(r) for r in results)
@@ -134,5 +135,6 @@ def plot_sweep(results: Sequence[PlanResult], settings: dict[str, list[Any]], pa
             ax.grid(True, alpha=0.3)
     fig.suptitle(f"{results[0].source}: cycle time against the swept values" if results else "sweep")
     path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=100)
+    with atomic_path(path) as temporary:
+        fig.savefig(temporary, dpi=100)
     return path

@@ -28,6 +28,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from ..exceptions import ExportError
+from ..files import atomic_open, write_text
 
 if TYPE_CHECKING:  # the plan's module delegates here: no import at run time
     from ..robot.model import Robot
@@ -105,7 +106,7 @@ def _columns(samples: dict[str, np.ndarray], names: list[str], scalars_before: t
 
 def _write_csv(path: Path, header: list[str], table: np.ndarray) -> None:
     """One header row, then the rows; floats as Python's repr (shortest exact), in_contact as 0 or 1."""
-    with open(path, "w", newline="", encoding="utf-8") as stream:
+    with atomic_open(path, "w", newline="", encoding="utf-8") as stream:  # whole or not at all
         writer = csv.writer(stream)
         writer.writerow(header)
         for row in table.tolist():
@@ -136,7 +137,7 @@ def write_samples(plan: ContourPlan, path: str | Path, inner: int = OUT_INNER) -
     names = joint_units(robot)[0]
     if suffix == ".npz":
         units = np.array(list(sample_units(robot).items()))
-        with open(path, "wb") as stream:  # a file object: np.savez would add ".npz" to a bare name
+        with atomic_open(path, "wb") as stream:  # a file object: np.savez would add ".npz" to a bare name
             np.savez(stream, **samples, joint_names=np.array(names), units=units)
     else:
         _write_csv(path, *_columns(samples, names, ("t", "s", "sd", "sdd")))
@@ -233,13 +234,13 @@ def export_plan(plan: ContourPlan, path: str | Path, rate: float = DEFAULT_RATE)
     else:
         message = joint_trajectory(names, states, ns)
         if suffix == ".json":
-            path.write_text(json.dumps(message) + "\n", encoding="utf-8")
+            write_text(path, json.dumps(message) + "\n")
         else:
             import yaml  # PyYAML, a dependency: only this format needs it
 
             # lists of numbers in flow style, one line each ([a, b, ...]), as `ros2 topic pub` shows them
             text = yaml.safe_dump(message, sort_keys=False, default_flow_style=None, width=1 << 16)
-            path.write_text(text, encoding="utf-8")
+            write_text(path, text)
     return {
         "path": str(path),
         "format": suffix.lstrip("."),
