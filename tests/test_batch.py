@@ -69,6 +69,7 @@ def test_batch_json_is_plan_json_bit_for_bit(batch_run, capsys):
         for key in TIMES:
             single.pop(key, None), batch.pop(key, None)
         batch.pop("export", None)  # the single plan here writes no export (compared in the next test)
+        assert set(batch.pop("provenance")) == {"task_sha256", "options", "version", "status", "files"}
         assert batch == single, task.name  # floats compared exactly: JSON keeps all 17 digits
 
 
@@ -83,9 +84,9 @@ def test_batch_samples_and_export_equal_a_single_plans(batch_run, tmp_path, caps
     assert sorted(stored.files) == sorted(reference.files) and "tau" in stored.files
     for key in reference.files:
         np.testing.assert_array_equal(stored[key], reference[key], err_msg=key)
-    assert (out / "case2.yaml").read_bytes() == (tmp_path / "single.yaml").read_bytes()
+    assert (out / "case2.traj.yaml").read_bytes() == (tmp_path / "single.yaml").read_bytes()
     summary = json.loads((out / "case2.json").read_text())
-    assert summary["export"] == {"path": str(out / "case2.yaml"), "format": "yaml", "rate": 250.0,
+    assert summary["export"] == {"path": str(out / "case2.traj.yaml"), "format": "yaml", "rate": 250.0,
                                  "rows": summary["export"]["rows"]} and summary["export"]["rows"] > 2
 
 
@@ -99,9 +100,10 @@ def test_summary_csv_rows_in_order_bad_tasks_in_their_rows(batch_run):
     code, out, given = batch_run
     table = rows(out / "summary.csv")
     assert list(table[0]) == [
-        "task", "status", "tf", "approach", "contact", "retract", "binding", "max_torque_ratio", "error"
+        "task", "name", "status", "tf", "approach", "contact", "retract", "binding", "max_torque_ratio", "error"
     ]
     assert [r["task"] for r in table] == [str(t) for t in given]
+    assert [r["name"] for r in table] == [t.stem for t in given]
     assert [r["status"] for r in table] == ["0", "2", "0", "2"]
     assert code == 2  # the largest of the tasks'
     for r, task in zip(table, given):

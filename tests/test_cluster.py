@@ -51,7 +51,7 @@ def test_cluster_results_equal_the_local_ones_without_shared_files(cluster, task
     shutil.copytree(tasks[0].parent, moved)
     shipped = [moved / "case2.toml", UR5_TASK, moved / "heavy.toml"]
     jobs = as_jobs(shipped, ship=True)
-    assert set(jobs[0].files) == {"sigma.urdf"} and jobs[1].files == {}  # the UR5 comes from example-robot-data
+    assert set(jobs[0].files) == {"robot/sigma.urdf"} and jobs[1].files == {}  # the UR5 comes from example-robot-data
     shutil.rmtree(moved)  # nothing left on disk for the workers to read
     with Client(cluster) as client:
         remote = dict(run_jobs(jobs, OPTIONS, client=client))
@@ -86,29 +86,37 @@ def test_without_dask_the_cluster_option_is_a_clear_error(tasks, tmp_path, monke
     assert "Dask is not installed" in lines[0] and 'pip install -e ".[cluster]"' in lines[0]
 
 
-def test_shipped_files_include_package_dirs_and_land_where_the_task_points(tmp_path):
-    """The URDF (relative or absolute) and every file under package_dirs, rewritten to the worker's copies."""
+def test_shipped_files_are_what_the_task_reads_and_land_inside_the_job_folder(tmp_path):
+    """The URDF (relative or absolute) and the meshes it names in package_dirs, not the rest of those
+    folders; on the worker every path is inside the job's folder, whatever ``../`` the task has (issue 26)."""
     from toppra_contact.batch.jobs import read_job
 
     (tmp_path / "meshes" / "ur" / "visual").mkdir(parents=True)
     (tmp_path / "meshes" / "ur" / "visual" / "base.stl").write_bytes(b"solid base")
+    (tmp_path / "meshes" / "ur" / "visual" / "unused.stl").write_bytes(b"solid unused")
     (tmp_path / "meshes" / "package.xml").write_text("<package/>")
     elsewhere = tmp_path / "elsewhere"
     elsewhere.mkdir()
-    shutil.copy(SIGMA / "sigma.urdf", elsewhere / "arm.urdf")
-    (tmp_path / "task.toml").write_text(
-        (SIGMA / "case2.toml").read_text().replace('urdf = "sigma.urdf"', f'urdf = "{elsewhere / "arm.urdf"}"\npackage_dirs = ["meshes"]')
-    )
-    job = read_job(tmp_path / "task.toml", ship=True)
-    absolute = "abs" + str(elsewhere / "arm.urdf")
-    assert job.files == {
-        absolute: (SIGMA / "sigma.urdf").read_bytes(),
-        "meshes/package.xml": b"<package/>",
-        "meshes/ur/visual/base.stl": b"solid base",
-    }
+    urdf = (SIGMA / "sigma.urdf").read_text().replace(
+        '<link name="base"/>',
+        '<link name="base"><visual><geometry><mesh filename="package://ur/visual/base.stl"/></geometry></visual></link>', 1)
+    assert "base.stl" in urdf
+    (elsewhere / "arm.urdf").write_text(urdf)
+    task = tmp_path / "tasks" / "task.toml"
+    task.parent.mkdir()
+    task.write_text((SIGMA / "case2.toml").read_text().replace(
+        'urdf = "sigma.urdf"', 'urdf = "../elsewhere/arm.urdf"\npackage_dirs = ["../meshes"]'))
+    job = read_job(task, ship=True)
+    assert job.files == {"robot/arm.urdf": urdf.encode(), "packages/0/ur/visual/base.stl": b"solid base"}
     worker = tmp_path / "worker"
     data = job.materialize(worker)
-    assert data["robot"]["urdf"] == str(worker / "files" / absolute)
-    assert data["robot"]["package_dirs"] == [str(worker / "files" / "meshes")]
-    assert (worker / "files" / "meshes" / "ur" / "visual" / "base.stl").read_bytes() == b"solid base"
-    assert job.data["robot"]["package_dirs"] == ["meshes"]  # the client's document is left as it was
+    root = (worker / "files").resolve()
+    assert data["robot"]["urdf"] == str(root / "robot" / "arm.urdf")
+    assert data["robot"]["package_dirs"] == [str(root / "packages" / "0")]
+    assert (root / "packages" / "0" / "ur" / "visual" / "base.stl").read_bytes() == b"solid base"
+    made = sorted(str(p.relative_to(tmp_path)) for p in tmp_path.rglob("*") if p.is_file())
+    assert made == sorted(["meshes/ur/visual/base.stl", "meshes/ur/visual/unused.stl", "meshes/package.xml",
+                           "elsewhere/arm.urdf", "tasks/task.toml", "worker/files/robot/arm.urdf",
+                           "worker/files/packages/0/ur/visual/base.stl"])  # nothing outside worker/
+    assert job.data["robot"]["package_dirs"] == ["../meshes"]  # the client's document is left as it was
+    assert job.shipped_names(worker)[str(root / "robot" / "arm.urdf")] == str(tmp_path / "tasks" / "../elsewhere/arm.urdf")

@@ -37,8 +37,6 @@ EXIT_INPUT = 2
 EXIT_CHECKS = 3
 #: stdout closed before the output was written (piped into ``head``): as a shell reports SIGPIPE.
 EXIT_PIPE = 141
-#: Stopped by Ctrl-C (SIGINT), as a shell reports it: 128 + 2.
-EXIT_INTERRUPTED = 130
 #: ``--animate``'s suffix (``--out``'s and ``--export``'s: planning.export.SAMPLE_FORMATS, EXPORT_FORMATS).
 PAGE_SUFFIXES = (".html",)
 # The simulator's defaults (DEFAULT_SUBSTEPS, DEFAULT_BAUMGARTE of analysis.simulate), repeated
@@ -628,20 +626,6 @@ def _error(message: str, exc: Exception, as_json: bool) -> int:
     return EXIT_INPUT
 
 
-def interrupted(what: str) -> int:
-    """After a Ctrl-C: a second one exits at once; one line on stderr; status 130 (128 + SIGINT)."""
-    exit_at_once()
-    print(f"{PROG}: interrupted: {what}", file=sys.stderr)
-    return EXIT_INTERRUPTED
-
-
-def exit_at_once() -> None:
-    """From now on a Ctrl-C ends the process at once, status 130 (while a first one is being answered)."""
-    import signal
-
-    signal.signal(signal.SIGINT, lambda *_: os._exit(EXIT_INTERRUPTED))
-
-
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the command line on ``argv`` (default ``sys.argv[1:]``) and return the exit status.
 
@@ -659,6 +643,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         return _verify(args) if args.command == "verify" else _plan(args)
     except KeyboardInterrupt:
+        from .interrupts import interrupted
+
         return interrupted(f"{args.task}: stopped before it finished; no file is left half-written")
     except BrokenPipeError:
         # the reader went away (`... | head`): not an output file's fault, and nothing left to say.

@@ -136,41 +136,51 @@ def output_suffix(path: Path, suffixes: tuple[str, ...], option: str) -> str:
     return suffix
 
 
-def _same(a: Path, b: Path) -> bool:
-    """Whether two paths name one file: the same resolved path, or one file by two names (a hard link)."""
-    if a.resolve() == b.resolve():
-        return True
+def _identity(path: Path) -> tuple[int, int] | None:
+    """The file's (device, inode), one file by any of its names (hard links, symbolic links), or None if missing."""
     try:
-        return os.path.samefile(a, b)
-    except OSError:  # either does not exist (yet): only a resolved path could have named it
-        return False
+        info = path.stat()
+    except OSError:
+        return None
+    return info.st_dev, info.st_ino
 
 
 def check_outputs(outputs: Mapping[str, Path], inputs: Iterable[Input]) -> None:
     """An :class:`OutputError` if an output would replace a file the run reads, two outputs name one file, or one is a folder.
 
     Args:
-        outputs: What writes it (``"--export"``, ``"batch's summary"``) -> the file it writes.
+        outputs: What writes it (``"--export"``, ``"the summary of batch"``) -> the file it writes.
         inputs: Every file the run reads.
 
-    The message names both: ``--out robots/panda/ring.csv is the curve robots/panda/ring.toml
-    reads ([path] curve): give another file name; nothing was written``.
+    A file is the same by its resolved path, or by its device and inode where it exists (a
+    hard link, a case-insensitive file system). The message names both: ``--out
+    robots/panda/ring.csv is the curve robots/panda/ring.toml reads ([path] curve): ...``.
+    Linear in the number of paths, so that a batch of thousands of tasks checks at once.
     """
-    inputs = list(inputs)
-    seen: list[tuple[str, Path]] = []
+    by_path: dict[Path, Input] = {}
+    by_identity: dict[tuple[int, int], Input] = {}
+    for given in inputs:
+        by_path.setdefault(given.path.resolve(), given)
+        identity = _identity(given.path)
+        if identity is not None:
+            by_identity.setdefault(identity, given)
+    written: dict[Path, str] = {}
     for label, path in outputs.items():
+        resolved = path.resolve()
+        identity = _identity(path)
         if path.is_dir():
             raise OutputError(f"{label} {path}: cannot write {path}: it is a folder; give a file name (nothing was written)")
-        for given in inputs:
-            if _same(path, given.path):
-                raise OutputError(
-                    f"{label} {path} is {given.what}: writing it would destroy that input; "
-                    "give another file name (nothing was written)"
-                )
-        for other, earlier in seen:
-            if _same(path, earlier):
-                raise OutputError(f"{other} and {label} both write {path}: give each its own file (nothing was written)")
-        seen.append((label, path))
+        given = by_path.get(resolved) or (by_identity.get(identity) if identity is not None else None)
+        if given is not None:
+            raise OutputError(
+                f"{label} {path} is {given.what}: writing it would destroy that input; "
+                "give another file name (nothing was written)"
+            )
+        if resolved in written:
+            raise OutputError(
+                f"{written[resolved]} and {label} both write {path}: give each its own file (nothing was written)"
+            )
+        written[resolved] = label
 
 
 def check_folder(folder: Path, option: str) -> None:

@@ -19,8 +19,6 @@ from ..exceptions import BatchError, TaskError, ToppraContactError
 
 PROG = "toppra-contact"
 EXIT_INPUT = 2
-SUMMARY = "summary.csv"
-SWEEP_FIGURE = "sweep.png"
 
 BATCH_EPILOG = """\
 examples (from the repository's root):
@@ -78,9 +76,13 @@ def add_commands(commands: Any, parser_class: type, formatter: type) -> None:
         sub.add_argument("--plot", action="store_true", help="also write each task's figures, NAME/*.png")
         sub.add_argument(
             "--export", choices=("csv", "json", "yaml"), metavar="FORMAT",
-            help="also write each task's motion at the controller's rate, NAME.csv|json|yaml (as plan --export)",
+            help="also write each task's motion at the controller's rate, NAME.traj.csv|json|yaml (as plan --export)",
         )
         sub.add_argument("--rate", type=float, metavar="HZ", help="the --export rate in Hz (default 1000)")
+        sub.add_argument("--export-failed", action="store_true",
+                         help="write --export also for plans that fail their dense checks (status 3)")
+        sub.add_argument("--resume", action="store_true",
+                         help="keep the results already in DIR from the same task content, options and version; plan the rest")
 
 
 def expand(patterns: list[str]) -> list[Path]:
@@ -98,21 +100,22 @@ def expand(patterns: list[str]) -> list[Path]:
 
 
 def run(args: argparse.Namespace) -> int:
-    """Run ``batch`` or ``sweep``; the largest status of the tasks, or 2 for a bad command line."""
+    """Run ``batch`` or ``sweep``; the largest status of the tasks, 2 for a bad command line, 130 for a Ctrl-C."""
     try:
         return _run(args)
     except ToppraContactError as exc:
         print(f"{PROG}: error: {' '.join(str(exc).split())}", file=sys.stderr)
         return EXIT_INPUT
+    except KeyboardInterrupt:  # before any task was planned (reading the tasks, starting the workers)
+        from ..interrupts import interrupted
+
+        return interrupted(f"no task planned; nothing written in {args.out_dir}")
 
 
-def _run(args: argparse.Namespace) -> int:
+def _options(args: argparse.Namespace):
+    """The plan options of every task, from the command line, checked."""
     from ..planning.export import check_rate
     from ..task import check_gridpoints
-    from .jobs import read_job
-    from .report import plot_sweep, write_result, write_summary
-    from .runner import as_jobs, connect, run_jobs
-    from .sweep import parse_settings, sweep_jobs
     from .worker import PlanOptions
 
     if args.gridpoints is not None:
@@ -125,38 +128,128 @@ def _run(args: argparse.Namespace) -> int:
         if args.export is None:
             raise BatchError(f"--rate {args.rate:g} is given without --export: add --export FORMAT, or drop --rate")
         check_rate(args.rate, 0.0)
-    options = PlanOptions(args.gridpoints, not args.no_rest, args.out, args.plot)
+    if args.export_failed and args.export is None:
+        raise BatchError("--export-failed is given without --export: add --export FORMAT, or drop --export-failed")
+    options = PlanOptions(args.gridpoints, not args.no_rest, args.out, args.plot, export_failed=args.export_failed)
     if args.export is not None:
         options = replace(options, export=f".{args.export}", **({"rate": args.rate} if args.rate is not None else {}))
+    return options
+
+
+def _check_outputs(jobs: list, options: Any, folder: Path, sweep: bool) -> None:
+    """Every file the run will write into ``folder`` against every file its tasks read (exit 2 on a clash)."""
+    from ..files import check_outputs
+    from ..inputs import task_inputs
+    from .folder import SUMMARY, SWEEP_FIGURE, task_outputs
+
+    figures: tuple[str, ...] = ()
+    if options.figures:
+        from ..analysis.figures import FIGURES  # matplotlib: only when figures are asked for
+
+        figures = tuple(FIGURES)
+    outputs = {"the run's summary:": folder / SUMMARY}
+    if sweep:
+        outputs["the sweep's figure:"] = folder / SWEEP_FIGURE
+    inputs = []
+    for job in jobs:
+        for what, relative in task_outputs(job.name, options.samples, options.export, figures).items():
+            outputs[f"the {what} of {job.source}" + (f" ({job.name})" if sweep else "") + ":"] = folder / relative
+        if job.data is not None:
+            inputs += task_inputs(job.data, job.source)
+        else:
+            inputs += task_inputs({}, job.source)
+    check_outputs(outputs, inputs)
+
+
+def _run(args: argparse.Namespace) -> int:
+    from ..files import check_folder
+    from ..interrupts import EXIT_INTERRUPTED, exit_at_once
+    from .folder import SUMMARY, SWEEP_FIGURE, earlier_names, folder_lock
+    from .jobs import read_job
+    from .report import plot_sweep, write_result, write_summary
+    from .resume import earlier_result, provenance, task_digest, toolkit_version
+    from .runner import as_jobs, connect, run_jobs
+    from .sweep import parse_settings, sweep_jobs
+
+    options = _options(args)
+    check_folder(args.out_dir, "--out-dir")
     ship = args.cluster is not None  # a cluster's workers may not see this disk
+    sweep = args.command == "sweep"
     settings: dict[str, list[Any]] = {}
-    if args.command == "sweep":
+    if sweep:
         settings = parse_settings(args.settings)
         jobs = sweep_jobs(read_job(args.task, ship=ship), settings)
     else:
         jobs = as_jobs(expand(args.tasks), ship=ship)
+    _check_outputs(jobs, options, args.out_dir, sweep)  # before anything is written or planned
     args.out_dir.mkdir(parents=True, exist_ok=True)
-    client = connect(args.cluster) if ship else None
-    results: list[Any] = [None] * len(jobs)
-    bar = _progress(len(jobs), args.quiet)
-    try:
-        for k, result in run_jobs(jobs, options, args.jobs, client):
-            results[k] = result
-            write_result(result, args.out_dir)
-            for line in result.warnings:
-                bar.write(f"{PROG}: warning: {result.source}: {line}", file=sys.stderr)
-            bar.update()
-    finally:
-        bar.close()
-        if client is not None:
-            client.close()
-    write_summary(results, args.out_dir / SUMMARY, list(settings))
+    with folder_lock(args.out_dir, f"{PROG} {args.command}"):
+        cache: dict[Path, str] = {}
+        toolkit = toolkit_version()
+        made = [provenance(task_digest(job, cache), options, toolkit) for job in jobs]
+        results: list[Any] = [None] * len(jobs)
+        if args.resume:
+            for k, job in enumerate(jobs):
+                results[k] = earlier_result(job, args.out_dir, made[k])
+        kept = sum(r is not None for r in results)
+        if args.resume:
+            print(f"{PROG}: resuming: {kept} of {len(jobs)} tasks already done in {args.out_dir} "
+                  "(same task content, options and version), planning the rest", file=sys.stderr)
+        names = {job.name for job in jobs}
+        others = [n for n in earlier_names(args.out_dir) if n not in names and (args.out_dir / f"{n}.json").exists()]
+        if others:
+            shown = ", ".join(f"{n}.json" for n in others[:8]) + (f" and {len(others) - 8} more" if len(others) > 8 else "")
+            print(f"{PROG}: note: {args.out_dir} also holds an earlier run's results that are not part of this "
+                  f"one, left as they are: {shown}", file=sys.stderr)
+        todo = [k for k, r in enumerate(results) if r is None]
+        bar = _progress(len(jobs), args.quiet, kept)
+        client = figure = None
+        try:
+            client = connect(args.cluster) if ship and todo else None
+            for j, result in run_jobs([jobs[k] for k in todo], options, args.jobs, client):
+                k = todo[j]
+                results[k] = result
+                write_result(result, args.out_dir, {**made[k], "status": result.status, "files": list(result.files)})
+                for line in _stderr_lines(result, sweep):
+                    bar.write(line, file=sys.stderr)
+                bar.update()
+            bar.close()
+            write_summary(results, args.out_dir / SUMMARY, list(settings))
+            if settings:
+                figure = plot_sweep(results, settings, args.out_dir / SWEEP_FIGURE)
+        except KeyboardInterrupt:
+            exit_at_once()  # a second Ctrl-C ends the process at once, summary or not
+            bar.close()
+            done = [r for r in results if r is not None]
+            write_summary(done, args.out_dir / SUMMARY, list(settings))
+            print(f"{PROG}: interrupted: {len(done)} of {len(jobs)} tasks done; results in {args.out_dir} "
+                  "(summary.csv lists them; --resume plans the rest)", file=sys.stderr)
+            return EXIT_INTERRUPTED
+        finally:
+            bar.close()
+            if client is not None:
+                client.close()
     for result in results:
-        print(result_line(result, args.command == "sweep"))
+        print(result_line(result, sweep))
     print(f"summary in {args.out_dir / SUMMARY}")
-    if settings:
-        print(f"figure {plot_sweep(results, settings, args.out_dir / SWEEP_FIGURE)}")
+    if figure is not None:
+        print(f"figure {figure}")
     return max(r.status for r in results)
+
+
+def _stderr_lines(result: Any, sweep: bool) -> list[str]:
+    """A task's warnings, and its error or failed checks, one line each naming the task file (and a sweep's variant)."""
+    from .sweep import toml_text
+
+    variant = f" ({result.name}: " + ", ".join(f"{k} = {toml_text(v)}" for k, v in result.values.items()) + ")" if sweep else ""
+    lines = [f"{PROG}: warning: {result.source}{variant}: {w}" for w in result.warnings]
+    if result.status == 3:
+        lines.append(f"{PROG}: warning: {result.source}{variant}: the plan {result.error}: do not run it")
+    elif result.status:
+        message = result.error.splitlines()[0]
+        lines.append(f"{PROG}: error: {message}{variant}" if message.startswith(result.source) else
+                     f"{PROG}: error: {result.source}{variant}: {message}")
+    return lines
 
 
 def result_line(result: Any, sweep: bool) -> str:
@@ -172,8 +265,9 @@ def result_line(result: Any, sweep: bool) -> str:
     return f"{name}: tf = {result.tf:.4f} s | {times}{failed}"
 
 
-def _progress(total: int, quiet: bool):
+def _progress(total: int, quiet: bool, done: int = 0):
     """A progress bar on stderr (tqdm), off with --quiet or when stderr is not a terminal."""
     from tqdm import tqdm
 
-    return tqdm(total=total, unit="plan", file=sys.stderr, disable=quiet or not sys.stderr.isatty(), dynamic_ncols=True)
+    return tqdm(total=total, initial=done, unit="plan", file=sys.stderr, disable=quiet or not sys.stderr.isatty(),
+                dynamic_ncols=True)

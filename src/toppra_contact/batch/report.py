@@ -15,12 +15,16 @@ from .sweep import toml_text
 from .worker import PlanResult
 
 #: summary.csv's columns; a sweep adds one per swept key, named by its dotted key.
-COLUMNS = ("task", "status", "tf", "approach", "contact", "retract", "binding", "max_torque_ratio", "error")
+COLUMNS = ("task", "name", "status", "tf", "approach", "contact", "retract", "binding", "max_torque_ratio", "error")
 SEGMENTS = ("approach", "contact", "retract")
 
 
-def write_result(result: PlanResult, directory: Path) -> dict[str, Any]:
-    """Write a result's files and its ``NAME.json`` (the ``plan --json`` object) under ``directory``."""
+def write_result(result: PlanResult, directory: Path, provenance: dict[str, Any] | None = None) -> dict[str, Any]:
+    """Write a result's files and its ``NAME.json`` (the ``plan --json`` object) under ``directory``.
+
+    ``provenance`` (what made it: :mod:`.resume`) goes into ``NAME.json`` under that key. Each
+    file is written whole or not at all, ``NAME.json`` last: where it is, the others are.
+    """
     for relative, content in result.files.items():
         target = directory / relative
         target.parent.mkdir(parents=True, exist_ok=True)
@@ -31,6 +35,8 @@ def write_result(result: PlanResult, directory: Path) -> dict[str, Any]:
     figures = [str(directory / f) for f in result.files if f.endswith(".png")]
     if figures:
         summary["figures"] = figures
+    if provenance is not None:
+        summary["provenance"] = provenance
     target = directory / f"{result.name}.json"
     target.parent.mkdir(parents=True, exist_ok=True)
     write_text(target, json.dumps(summary) + "\n")  # last: a NAME.json means its files are all there
@@ -64,6 +70,7 @@ def row(result: PlanResult) -> dict[str, Any]:
     durations = s.get("durations", {})
     cells = {
         "task": result.source,
+        "name": result.name,
         "status": result.status,
         "tf": repr(s["tf"]) if "tf" in s else "",
         **{k: repr(durations[k]) if k in durations else "" for k in SEGMENTS},

@@ -5,12 +5,18 @@ already runs Pinocchio's or OpenBLAS's threads) and import the planner once, in
 :func:`~toppra_contact.batch.worker.start_worker`. Each job is planned by
 :func:`~toppra_contact.batch.worker.run_job`, the same code path on every backend, so a result
 does not depend on where or beside what it ran.
+
+A Ctrl-C (or any exception) while the results come in stops the work at once: queued jobs are
+cancelled, the worker processes are terminated (they ignore SIGINT themselves, so that a
+terminal's Ctrl-C to the whole process group reaches only the batch's own process, which stops
+them), and on a Dask cluster the jobs are cancelled on the scheduler.
 """
 
 from __future__ import annotations
 
 import multiprocessing
 import os
+import signal
 from collections.abc import Callable, Iterable, Iterator
 from concurrent.futures import Executor, ProcessPoolExecutor, as_completed
 from concurrent.futures.process import BrokenProcessPool
@@ -18,7 +24,7 @@ from pathlib import Path
 from typing import Any
 
 from ..exceptions import BatchError
-from .jobs import TaskJob, output_names, read_job
+from .jobs import TaskJob, output_names, read_job, ship_files
 from .worker import PlanOptions, PlanResult, run_job, start_worker
 
 
@@ -35,7 +41,25 @@ def worker_pool(jobs: int | None = None) -> ProcessPoolExecutor:
     jobs = default_jobs() if jobs is None else jobs
     if jobs < 1:
         raise BatchError(f"--jobs {jobs}: give at least 1 worker process")
-    return ProcessPoolExecutor(jobs, multiprocessing.get_context("spawn"), initializer=start_worker)
+    return ProcessPoolExecutor(jobs, multiprocessing.get_context("spawn"), initializer=start_pool_worker)
+
+
+def start_pool_worker() -> None:
+    """A pool worker's initializer: :func:`start_worker`, with Ctrl-C left to the batch's process (which stops it)."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    start_worker()
+
+
+def stop_pool(pool: ProcessPoolExecutor) -> None:
+    """Cancel the queued jobs and end the worker processes now, without waiting for the running jobs."""
+    processes = list((getattr(pool, "_processes", None) or {}).values())  # the executor has no public handle on them
+    for process in processes:
+        process.terminate()
+    pool.shutdown(wait=False, cancel_futures=True)
+    for process in processes:
+        process.join(1.0)
+        if process.is_alive():
+            process.kill()
 
 
 def connect(address: str) -> Any:
@@ -62,7 +86,7 @@ def as_jobs(tasks: Iterable[str | Path | TaskJob], ship: bool) -> list[TaskJob]:
     if ship:
         for job in jobs:
             if job.files is None and job.data is not None:
-                job.files = read_job(job.source, job.name, ship=True).files
+                ship_files(job)
     return jobs
 
 
@@ -83,8 +107,13 @@ def run_jobs(
             yield k, run_job(job, options)
         return
     if client is None:
-        with worker_pool(workers) as pool:
+        pool = worker_pool(workers)
+        try:
             yield from _executor(pool, jobs, options)
+        except BaseException:  # Ctrl-C, or the caller stopped early: the running jobs are not waited for
+            stop_pool(pool)
+            raise
+        pool.shutdown()
         return
     if isinstance(client, Executor):
         yield from _executor(client, jobs, options)
@@ -94,8 +123,12 @@ def run_jobs(
     client.run(start_worker)  # on every worker, once: as a process pool's initializer
     futures = client.map(run_job, jobs, options=options, pure=False)
     index = {f.key: k for k, f in enumerate(futures)}
-    for future in dask_completed(futures):
-        yield index[future.key], future.result()
+    try:
+        for future in dask_completed(futures):
+            yield index[future.key], future.result()
+    except BaseException:
+        client.cancel(futures)  # on the scheduler: the queued jobs are dropped, the running ones' results too
+        raise
 
 
 #: Why a pool of spawned workers breaks, most often: they import the caller's script, which plans again.
@@ -115,6 +148,10 @@ def _executor(pool: Executor, jobs: list[TaskJob], options: PlanOptions) -> Iter
             yield futures[future], future.result()
     except BrokenProcessPool:
         raise BatchError(SCRIPT_GUARD) from None
+    except BaseException:
+        for future in futures:
+            future.cancel()
+        raise
 
 
 def plan_many(

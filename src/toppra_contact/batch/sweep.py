@@ -17,7 +17,7 @@ import tomllib
 from typing import Any
 
 from ..exceptions import TaskError
-from .jobs import TaskJob
+from .jobs import TaskJob, ship_files
 
 OPENING, CLOSING = "[{", "]}"
 
@@ -111,7 +111,7 @@ def sweep_jobs(job: TaskJob, settings: dict[str, list[Any]]) -> list[TaskJob]:
     jobs = []
     for k, combo in enumerate(combos, 1):
         values = dict(zip(keys, combo))
-        variant = TaskJob(job.source, f"{job.name}-{k:0{width}d}", None, job.error, job.files, values)
+        variant = TaskJob(job.source, f"{job.name}-{k:0{width}d}", None, job.error, None, values)
         if job.data is not None:
             variant.data = copy.deepcopy(job.data)
             try:
@@ -119,6 +119,8 @@ def sweep_jobs(job: TaskJob, settings: dict[str, list[Any]]) -> list[TaskJob]:
                     set_key(variant.data, key, value, job.source)
             except TaskError as exc:
                 variant.data, variant.error = None, str(exc)
+        if job.files is not None:  # shipped: the files of the variant (a --set may name other ones)
+            ship_files(variant)
         jobs.append(variant)
     return jobs
 

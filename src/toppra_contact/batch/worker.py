@@ -19,7 +19,8 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from ..exceptions import BatchError, ToppraContactError
-from .jobs import SHIPPED, TaskJob
+from .folder import export_name, figure_name, samples_name
+from .jobs import TaskJob
 
 if TYPE_CHECKING:
     from ..planning.trajectory import ContourPlan
@@ -39,8 +40,9 @@ class PlanOptions:
         rest_at_kinks: False for ``--no-rest``.
         samples: ``--out``: return the dense samples as ``NAME.npz`` (``plan --out NAME.npz``).
         figures: ``--plot``: return the figures as ``NAME/*.png``.
-        export: ``--export``: the suffix (``.csv``, ``.json``, ``.yaml``) of ``NAME.SUFFIX``, the
-            motion at the controller's ``rate`` (Hz) as ``plan --export`` writes it.
+        export: ``--export``: the suffix (``.csv``, ``.json``, ``.yaml``) of ``NAME.traj.SUFFIX``, the
+            motion at the controller's ``rate`` (Hz) as ``plan --export`` writes it; not written for a
+            plan that fails its dense checks, unless ``export_failed``.
     """
 
     gridpoints: int | None = None
@@ -49,6 +51,7 @@ class PlanOptions:
     figures: bool = False
     export: str | None = None
     rate: float = 1000.0  # planning.export.DEFAULT_RATE (checked by tests/test_batch.py)
+    export_failed: bool = False
 
 
 @dataclass
@@ -125,12 +128,22 @@ def run_job(job: TaskJob, options: PlanOptions = PlanOptions()) -> PlanResult:
     if job.files is None:
         return _plan(job, job.data, options, result)
     with tempfile.TemporaryDirectory(prefix="toppra-contact-") as tmp:
-        result = _plan(job, job.materialize(tmp), options, result)
+        try:
+            data = job.materialize(tmp)
+        except (ToppraContactError, OSError) as exc:
+            return _failed(result, f"{job.source}: cannot place its files on the worker: {exc}", type(exc).__name__, EXIT_INPUT)
+        result = _plan(job, data, options, result)
         # messages about shipped files name them as the client knows them
-        shipped, here = str(Path(tmp) / SHIPPED) + os.sep, str(Path(job.source).parent) + os.sep
+        names = job.shipped_names(tmp)
+
+        def here(text: str) -> str:
+            for shipped, origin in names.items():
+                text = text.replace(shipped, origin)
+            return text
+
         if "error" in result.summary:
-            result.summary["error"] = result.summary["error"].replace(shipped, here)
-        result.warnings = [w.replace(shipped, here) for w in result.warnings]
+            result.summary["error"] = here(result.summary["error"])
+        result.warnings = [here(w) for w in result.warnings]
         return result
 
 
@@ -153,9 +166,11 @@ def _plan(job: TaskJob, data: dict[str, Any], options: PlanOptions, result: Plan
         result.status = EXIT_CHECKS if failed else EXIT_OK
         with tempfile.TemporaryDirectory(prefix="toppra-contact-") as tmp:
             if options.samples:
-                result.files[f"{job.name}.npz"] = _written(tmp, f"{job.name}.npz", lambda p: write_samples(plan, p))
-            if options.export is not None:
-                name = f"{job.name}{options.export}"
+                name = samples_name(job.name)
+                result.files[name] = _written(tmp, name, lambda p: write_samples(plan, p))
+            # as plan does: a plan that fails its checks gets no file a robot would run, unless asked for
+            if options.export is not None and (not failed or options.export_failed):
+                name = export_name(job.name, options.export)
                 written: dict[str, Any] = {}
                 result.files[name] = _written(tmp, name, lambda p: written.update(plan.export(p, options.rate)))
                 # as plan --json gives it; the path is made the client's by report.write_result
@@ -183,7 +198,7 @@ def _figures(plan, name: str) -> dict[str, bytes]:
     from ..analysis.figures import plot_plan  # matplotlib: only when figures are asked for
 
     with tempfile.TemporaryDirectory(prefix="toppra-contact-") as tmp:
-        return {f"{name}/{fig.path.name}": fig.path.read_bytes() for fig in plot_plan(plan, tmp).values()}
+        return {figure_name(name, fig.path.stem): fig.path.read_bytes() for fig in plot_plan(plan, tmp).values()}
 
 
 def _failed(result: PlanResult, message: str, kind: str, status: int) -> PlanResult:
