@@ -315,6 +315,14 @@ def format_summary(plan: ContourPlan, name: str) -> str:
                 f"{force['min']:.4g} to {force['max']:.4g} N{' (chosen)' if c['force_chosen'] else ''}"
                 f", friction {c['friction']:g}"
             )
+    dense = any(getattr(seg, "resampling", None) for seg in plan.joint_path.cartesian.segments)
+    for k, c in enumerate(plan.summary()["contacts"] if dense else [], 1):
+        if "curve" in c:  # a dense CAM stroke: say how far the fit strays from its points
+            curve = c["curve"]
+            lines.append(
+                f"  contact {k} curve: {curve['points']} points fitted by least squares on {curve['intervals']} "
+                f"knot intervals, each point within {curve['max_deviation']:.2g} m (tolerance {curve['tolerance']:g} m)"
+            )
     lines += format_binding(plan)
     lines.append(f"  {plan.gridpoints.size} gridpoints, TOPP-RA in {plan.solve_seconds:.3f} s")
     return "\n".join(lines)

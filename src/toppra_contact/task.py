@@ -9,10 +9,13 @@ file and key.
 from __future__ import annotations
 
 import math
+import re
+import sys
 import tomllib
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, Sequence
 
 import numpy as np
 
@@ -358,43 +361,103 @@ def _direction(where: str, table: dict[str, Any], surface: Surface) -> str | Non
     return direction
 
 
-def read_curve(path: Path) -> tuple[np.ndarray, np.ndarray | None, list[str]]:
+#: Lines parsed at once by NumPy (a curve file's progress bar moves by this much).
+CURVE_CHUNK = 50_000
+#: A progress bar on stderr (a terminal only) when reading a curve file takes longer than this (s).
+READ_PROGRESS_DELAY = 2.0
+
+
+class CurveRows:
+    """The names of a curve file's rows for messages, ``"stroke.csv line 4"``, made when asked (a file may have millions)."""
+
+    def __init__(self, name: str, numbers: Sequence[int]) -> None:
+        self.name, self.numbers = name, numbers
+
+    def __len__(self) -> int:
+        return len(self.numbers)
+
+    def __getitem__(self, k: int) -> str:
+        return f"{self.name} line {self.numbers[k]}"
+
+
+def read_curve(path: Path) -> tuple[np.ndarray, np.ndarray | None, CurveRows]:
     """Points (N, 3), normals (N, 3) or None, and each row's name, from a CAM curve file.
 
     One point a line, ``x, y, z`` or ``x, y, z, nx, ny, nz`` separated by commas
     (metres; normals unit, into free space); a first line ``x,y,z`` or
-    ``x,y,z,nx,ny,nz`` is a header; blank lines are skipped.
+    ``x,y,z,nx,ny,nz`` is a header; blank lines are skipped. Parsed by NumPy in
+    chunks of :data:`CURVE_CHUNK` lines (a chunk it refuses is read line by line, for
+    the message), with a progress bar on a terminal's stderr after
+    :data:`READ_PROGRESS_DELAY` s: time and memory linear in the rows.
     """
     try:
-        lines = path.read_text(encoding="utf-8").splitlines()
+        text = path.read_text(encoding="utf-8")
     except (OSError, UnicodeDecodeError) as exc:
         raise TaskError(f"cannot read the curve file {path.name}: {getattr(exc, 'strerror', None) or exc}") from None
-    rows, names, width = [], [], None
-    for number, line in enumerate(lines, start=1):
+    lines = text.splitlines()
+    width = None
+    first = [c.strip().lower() for c in lines[0].split(",")] if lines else []
+    start = 1 if first in (CURVE_HEADERS[3], CURVE_HEADERS[6]) else 0
+    if start:
+        width = len(first)
+    body, numbers = lines[start:], range(start + 1, len(lines) + 1)  # without blank lines, row k is on line start + 1 + k
+    if re.search(r"^\s*$", text.rstrip(), re.MULTILINE):  # a blank line (found at C speed): the rows' own numbers
+        numbers = [k for k, line in enumerate(lines[start:], start + 1) if line.strip()]
+        body = [lines[k - 1] for k in numbers]
+    rows = CurveRows(path.name, numbers)
+    blocks = []
+    with _reading(path, len(body)) as progress:
+        for at in range(0, len(body), CURVE_CHUNK):
+            block = _parse_rows(body[at : at + CURVE_CHUNK], numbers[at : at + CURVE_CHUNK], path.name, width)
+            width = block.shape[1]
+            blocks.append(block)
+            progress(len(block))
+    data = np.concatenate(blocks) if blocks else np.zeros((0, width or 3))
+    bad = ~np.isfinite(data).all(axis=1)
+    far = np.zeros(len(data), bool)
+    far[~bad] = np.max(np.abs(data[~bad, :3]), axis=1) > MAX_COORDINATE
+    for k in np.flatnonzero(bad | far)[:1]:
+        if bad[k]:
+            raise TaskError(f"{rows[k]}: {body[k].strip()!r} has a value that is not a finite number")
+        raise TaskError(f"{rows[k]}: a coordinate is beyond {MAX_COORDINATE:g} m: give metres")
+    return data[:, :3], (data[:, 3:] if width == 6 else None), rows
+
+
+def _parse_rows(lines: list[str], numbers: Sequence[int], name: str, width: int | None) -> np.ndarray:
+    """Rows of numbers (M, 3 or 6) from non-blank lines: NumPy's parser, or line by line where it refuses them."""
+    try:
+        block = np.loadtxt(lines, delimiter=",", comments=None, dtype=float, ndmin=2)
+        if block.shape[1] in (3, 6) and (width is None or block.shape[1] == width):
+            return block
+    except ValueError:
+        pass
+    out = []
+    for number, line in zip(numbers, lines):  # the first line it refuses, in plan's own words
         cells = [c.strip() for c in line.split(",")]
-        if not line.strip():
-            continue
-        if not rows and number == 1 and [c.lower() for c in cells] in (CURVE_HEADERS[3], CURVE_HEADERS[6]):
-            width = len(cells)
-            continue
-        where = f"{path.name} line {number}"
+        where = f"{name} line {number}"
         if len(cells) not in (3, 6) or (width is not None and len(cells) != width):
             raise TaskError(
                 f"{where}: {len(cells)} columns; a curve file has x, y, z or x, y, z, nx, ny, nz on every line"
             )
         width = len(cells)
         try:
-            values = [float(c) for c in cells]
+            out.append([float(c) for c in cells])
         except ValueError:
             raise TaskError(f"{where}: {line.strip()!r} is not {width} numbers separated by commas") from None
-        if not all(math.isfinite(v) for v in values):
-            raise TaskError(f"{where}: {line.strip()!r} has a value that is not a finite number")
-        if max(abs(v) for v in values[:3]) > MAX_COORDINATE:
-            raise TaskError(f"{where}: a coordinate is beyond {MAX_COORDINATE:g} m: give metres")
-        rows.append(values)
-        names.append(where)
-    data = np.array(rows, dtype=float).reshape(-1, width or 3)
-    return data[:, :3], (data[:, 3:] if width == 6 else None), names
+    return np.array(out, dtype=float).reshape(-1, width)
+
+
+@contextmanager
+def _reading(path: Path, total: int):
+    """A progress callback (rows read); a bar on stderr if reading takes over READ_PROGRESS_DELAY s on a terminal."""
+    if total <= CURVE_CHUNK:  # a single chunk: no bar to move
+        yield lambda n: None
+        return
+    from tqdm import tqdm
+
+    with tqdm(total=total, unit=" rows", desc=f"reading {path.name}", delay=READ_PROGRESS_DELAY, leave=False,
+              file=sys.stderr, disable=not sys.stderr.isatty()) as bar:
+        yield bar.update
 
 
 def _points(where: str, values: dict[str, Any], surface: Surface, base: Path):
@@ -417,7 +480,13 @@ def _points(where: str, values: dict[str, Any], surface: Surface, base: Path):
             "exit, and the fit fixes the way between): remove them"
         )
     if given[0] == "curve":
-        points, normals, rows = read_curve(base / values["curve"])
+        curve = base / values["curve"]
+        if curve.is_dir():
+            raise TaskError(
+                f"{where} curve = {values['curve']!r}: {curve} is a folder, not a curve file: give the path of the CSV "
+                "file (x, y, z[, nx, ny, nz] a line) relative to the task file"
+            )
+        points, normals, rows = read_curve(curve)
         where = f"{where} curve"
     else:
         points, normals = values["waypoints"], None

@@ -47,6 +47,7 @@ import numpy as np
 from scipy.interpolate import BPoly, make_interp_spline
 
 from ..exceptions import GeometryError
+from .resample import Resampling, least_squares_stroke, needs_resampling
 from .ribbon import RibbonSurface
 from .segments import Segment
 from .surfaces import Surface
@@ -100,53 +101,57 @@ def check_points(
         if not faceted:
             on = projected
     if normals is not None:
-        normals = np.asarray(normals, dtype=float)
-        lengths = np.linalg.norm(normals, axis=1)
-        for k, n in enumerate(normals):
-            if abs(lengths[k] - 1.0) > UNIT_TOLERANCE:
-                raise GeometryError(
-                    f"{rows[k]}: normal {np.round(n, 6).tolist()} has length {lengths[k]:.6g}, not 1: give unit normals"
-                )
-            if surface is not None:
-                m = surface.normal(on[k])
-                if faceted:  # the facets' normals only tell the part's side
-                    if n @ m < 0.0:
-                        raise GeometryError(
-                            f"{rows[k]}: normal {np.round(n, 6).tolist()} points into the part (the nearest facet's "
-                            f"is {np.round(m, 6).tolist()}): give normals pointing into free space"
-                        )
-                    continue
-                angle = np.degrees(np.arctan2(np.linalg.norm(np.cross(n, m)), n @ m))
-                if n @ m < 0.0:
-                    raise GeometryError(
-                        f"{rows[k]}: normal {np.round(n, 6).tolist()} points into the part (the surface's is "
-                        f"{np.round(m, 6).tolist()}): give normals pointing into free space"
-                    )
-                if angle > NORMAL_ANGLE_TOLERANCE:
-                    raise GeometryError(
-                        f"{rows[k]}: normal {np.round(n, 6).tolist()} is {angle:.3g} degrees from the surface's "
-                        f"{np.round(m, 6).tolist()} (at most {NORMAL_ANGLE_TOLERANCE:g}): check the CAM export"
-                    )
+        _check_normals(np.asarray(normals, dtype=float), on, rows, surface, faceted)
     chords = np.diff(on, axis=0)
     spacing = np.linalg.norm(chords, axis=1)
-    for k in np.flatnonzero(spacing < MIN_POINT_SPACING):
+    for k in np.flatnonzero(spacing < MIN_POINT_SPACING)[:1]:
         raise GeometryError(
             f"{rows[k + 1]} repeats {rows[k]} (the points are {spacing[k]:.3g} m apart, less than "
             f"{MIN_POINT_SPACING:g} m): remove the repeated point"
         )
-    for k, angle in enumerate(turn_angles(on)):
-        if angle > DOUBLE_BACK_ANGLE:
+    angles = turn_angles(on)
+    for k in np.flatnonzero((angles > DOUBLE_BACK_ANGLE) | ((angles > CORNER_ANGLE) & (not corners)))[:1]:
+        if angles[k] > DOUBLE_BACK_ANGLE:
             raise GeometryError(
-                f"{rows[k + 1]}: the curve doubles back, turning by {angle:.1f} degrees there (more than "
+                f"{rows[k + 1]}: the curve doubles back, turning by {angles[k]:.1f} degrees there (more than "
                 f"{DOUBLE_BACK_ANGLE:g}): split it into two contact curves, or reorder the points"
             )
-        if angle > CORNER_ANGLE and not corners:
-            raise GeometryError(
-                f"{rows[k + 1]}: the curve turns by {angle:.1f} degrees there (more than {CORNER_ANGLE:g}), a corner "
-                "the fit cannot pass smoothly: split the curve there into two contact segments, or add points "
-                "that round the corner"
-            )
+        raise GeometryError(
+            f"{rows[k + 1]}: the curve turns by {angles[k]:.1f} degrees there (more than {CORNER_ANGLE:g}), a corner "
+            "the fit cannot pass smoothly: split the curve there into two contact segments, or add points "
+            "that round the corner"
+        )
     return on
+
+
+def _check_normals(normals: np.ndarray, on: np.ndarray, rows: Sequence[str], surface: Surface | None, faceted: bool) -> None:
+    """The first normal (in row order) that is not unit, points into the part or leaves the surface's by more
+    than :data:`NORMAL_ANGLE_TOLERANCE`, as a GeometryError naming its row; all rows at once."""
+    lengths = np.linalg.norm(normals, axis=1)
+    bad_length = np.abs(lengths - 1.0) > UNIT_TOLERANCE
+    inward = np.zeros(len(normals), bool)
+    angle = np.zeros(len(normals))
+    m = None
+    if surface is not None:
+        m = np.asarray(surface.normal(on), dtype=float).reshape(-1, 3)
+        dots = np.sum(normals * m, axis=1)
+        inward = dots < 0.0
+        if not faceted:  # the facets' normals only tell the part's side
+            angle = np.degrees(np.arctan2(np.linalg.norm(np.cross(normals, m), axis=1), dots))
+    for k in np.flatnonzero(bad_length | inward | (angle > NORMAL_ANGLE_TOLERANCE))[:1]:
+        n = np.round(normals[k], 6).tolist()
+        if bad_length[k]:
+            raise GeometryError(f"{rows[k]}: normal {n} has length {lengths[k]:.6g}, not 1: give unit normals")
+        if inward[k]:
+            whose = "the nearest facet's" if faceted else "the surface's"
+            raise GeometryError(
+                f"{rows[k]}: normal {n} points into the part ({whose} is {np.round(m[k], 6).tolist()}): "
+                "give normals pointing into free space"
+            )
+        raise GeometryError(
+            f"{rows[k]}: normal {n} is {angle[k]:.3g} degrees from the surface's "
+            f"{np.round(m[k], 6).tolist()} (at most {NORMAL_ANGLE_TOLERANCE:g}): check the CAM export"
+        )
 
 
 def turn_angles(points: np.ndarray) -> np.ndarray:
@@ -177,12 +182,18 @@ class FittedSegment(Segment):
         self.points = np.asarray(points, dtype=float)
         self.surface = surface
         self.radius = None if curve is None else curve.r  # a fillet's radius, None on a stroke
+        #: How a dense stroke was fitted in the least-squares sense (:mod:`.resample`), None if interpolated.
+        self.resampling: Resampling | None = None
         sigma = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(self.points, axis=0), axis=1))])
         if curve is not None:  # a fillet: its own smooth curve between the two end points
             sigma = np.linspace(0.0, curve.length, FILLET_INTERVALS + 1)
             self.points = curve(sigma)
-        self._q = _spline(sigma, self.points) if curve is None else curve
-        self._d = _spline(sigma, np.asarray(normals, dtype=float) if curve is None else _blend(normals, sigma))
+            self._q, self._d = curve, _spline(sigma, _blend(normals, sigma))
+        elif needs_resampling(self.points):  # a dense stroke: its least-squares fit, within a stated tolerance
+            self._q, self._d, sigma, self.resampling = least_squares_stroke(self.points, normals)
+            self.points = self._q(sigma)
+        else:
+            self._q, self._d = _spline(sigma, self.points), _spline(sigma, np.asarray(normals, dtype=float))
         # arc length at sub-nodes of every spline interval, by Gauss-Legendre quadrature
         nodes = np.concatenate(
             [np.linspace(a, b, NODES_PER_INTERVAL + 1)[:-1] for a, b in zip(sigma[:-1], sigma[1:])] + [sigma[-1:]]
@@ -195,7 +206,7 @@ class FittedSegment(Segment):
         _, d1, d2 = self._sigma_derivatives(nodes)
         v = np.linalg.norm(d1, axis=1)
         table = np.column_stack([nodes, 1.0 / v, -np.sum(d1 * d2, axis=1) / v**4])
-        self._sigma_of_s = BPoly.from_derivatives(s_nodes, table)  # quintic Hermite: sigma, sigma_s, sigma_ss
+        self._sigma_of_s = quintic_hermite(s_nodes, table)  # sigma, sigma_s, sigma_ss at the nodes
         self._offset = 0.0  # the arc length of the spline before s_start (a trimmed stroke's)
         self.s_start = float(s_start)
         self.s_end = float(s_start) + float(s_nodes[-1])
@@ -309,6 +320,27 @@ class FittedSegment(Segment):
         m2 = self._d(sigma, 2) / speed**2 + self._d(sigma, 1) * sigma_ss
         mt2 = _dot(m2, t) + 2.0 * _dot(m1, t1) + _dot(m, t2[0])
         return unit_jet(u, u1, m2 - mt2 * t - 2.0 * mt1 * t1 - mt * t2[0])
+
+
+def quintic_hermite(x: np.ndarray, table: np.ndarray) -> BPoly:
+    r"""The quintic Hermite interpolant of values, first and second derivatives ``table`` (N, 3) at ``x`` (N,).
+
+    ``BPoly.from_derivatives(x, table)`` built at once: on an interval of length h, the Bernstein
+    coefficients are :math:`y_0`, :math:`y_0 + h y_0'/5`, :math:`y_0 + 2h y_0'/5 + h^2 y_0''/20` and
+    their mirror images from :math:`y_1` (the same to rounding; scipy's loops over the intervals
+    in Python, 0.35 ms each).
+    """
+    h = np.diff(x)
+    y0, y1 = table[:-1], table[1:]
+    coefficients = np.stack([
+        y0[:, 0],
+        y0[:, 0] + h * y0[:, 1] / 5.0,
+        y0[:, 0] + 2.0 * h * y0[:, 1] / 5.0 + h**2 * y0[:, 2] / 20.0,
+        y1[:, 0] - 2.0 * h * y1[:, 1] / 5.0 + h**2 * y1[:, 2] / 20.0,
+        y1[:, 0] - h * y1[:, 1] / 5.0,
+        y1[:, 0],
+    ])
+    return BPoly(coefficients, x)
 
 
 def _dot(a: np.ndarray, b: np.ndarray) -> np.ndarray:

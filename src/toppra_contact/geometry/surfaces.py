@@ -212,6 +212,15 @@ class Cylinder(Surface):
             raise GeometryError(f"point {np.asarray(p).tolist()} m lies on the cylinder axis")
         return np.asarray(p, dtype=float) + (self.radius / norm - 1.0) * rho
 
+    def project_many(self, p: np.ndarray) -> np.ndarray:
+        """:meth:`project` of each point (N, 3) at once (a CAM curve's many points)."""
+        p = np.asarray(p, dtype=float).reshape(-1, 3)
+        rho = self._radial(p)
+        norm = np.linalg.norm(rho, axis=1)
+        for k in np.flatnonzero(norm == 0.0)[:1]:
+            raise GeometryError(f"point {p[k].tolist()} m lies on the cylinder axis")
+        return p + (self.radius / norm - 1.0)[:, None] * rho
+
     def frame(self) -> tuple[np.ndarray, np.ndarray]:
         """Two unit vectors (e1, e2) with (e1, e2, axis) right-handed."""
         helper = np.eye(3)[int(np.argmin(np.abs(self.axis)))]
@@ -300,6 +309,11 @@ class Plane(Surface):
         p = np.asarray(p, dtype=float)
         return p - self.phi(p) * self.normal_vector
 
+    def project_many(self, p: np.ndarray) -> np.ndarray:
+        """:meth:`project` of each point (N, 3) at once."""
+        p = np.asarray(p, dtype=float).reshape(-1, 3)
+        return p - self.phi(p)[:, None] * self.normal_vector
+
     def contact_curve(
         self, entry: np.ndarray, exit: np.ndarray, direction: str | None, s_start: float
     ) -> Segment:
@@ -367,6 +381,14 @@ class Sphere(Surface):
         if norm == 0.0:
             raise GeometryError(f"point {np.asarray(p).tolist()} m is the sphere's center")
         return self.center + self.radius * rel / norm
+
+    def project_many(self, p: np.ndarray) -> np.ndarray:
+        """:meth:`project` of each point (N, 3) at once."""
+        rel = np.asarray(p, dtype=float).reshape(-1, 3) - self.center
+        norm = np.linalg.norm(rel, axis=1)
+        for k in np.flatnonzero(norm == 0.0)[:1]:
+            raise GeometryError(f"point {(rel[k] + self.center).tolist()} m is the sphere's center")
+        return self.center + self.radius * rel / norm[:, None]
 
     def contact_curve(
         self, entry: np.ndarray, exit: np.ndarray, direction: str | None, s_start: float

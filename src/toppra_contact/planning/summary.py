@@ -24,14 +24,17 @@ def plan_summary(plan: ContourPlan) -> dict[str, Any]:
 
     ``entry`` and ``exit`` are the first entry and the last exit; ``contacts``
     lists every contact piece in order with its times and the normal force
-    planned at its gridpoints; ``q_start`` and ``q_end`` are the joint positions
+    planned at its gridpoints (and, for a dense CAM stroke, ``curve``: how it was
+    resampled, :class:`~toppra_contact.geometry.resample.Resampling`); ``q_start`` and ``q_end`` are the joint positions
     Q(0) and Q(s_f) (rad, m for a prismatic joint): the robot must be moved to
     ``q_start`` before the motion starts.
     """
     entry, exit = plan.transitions[0], plan.transitions[-1]
     grid = plan.sample(0)
     contacts = []
-    for k, (s_in, s_out) in enumerate(plan.joint_path.cartesian.contact_intervals):
+    path = plan.joint_path.cartesian
+    pieces = [seg for seg, surface in zip(path.segments, path.surfaces) if surface is not None]
+    for k, (s_in, s_out) in enumerate(path.contact_intervals):
         enter, leave = plan.transitions[2 * k], plan.transitions[2 * k + 1]
         inside = (grid["s"] >= s_in) & (grid["s"] < s_out)
         force = grid["normal_force"][inside]
@@ -48,6 +51,9 @@ def plan_summary(plan: ContourPlan) -> dict[str, Any]:
                 "normal_force": {"min": float(force.min()), "max": float(force.max())},
             }
         )
+        resampling = getattr(pieces[k], "resampling", None)
+        if resampling is not None:  # a dense CAM stroke, fitted in the least-squares sense (geometry.resample)
+            contacts[-1]["curve"] = resampling.summary()
     return {
         "tf": plan.tf,
         "t_entry": plan.t_entry,
