@@ -53,27 +53,36 @@ class MeshSurface(Surface):
         if not tolerance > 0.0:
             raise GeometryError(f"mesh_tolerance must be positive, got {tolerance}")
         self.mesh = mesh
-        self._last: dict[bytes, tuple] = {}
+        self._last: dict = {}  # the last points asked: their closest points (and signed distances, once asked)
         self.depth_tolerance = float(tolerance)
 
     def _closest(self, p: np.ndarray):
-        """The points (N, 3), their closest points on the mesh, signed distances and closest faces."""
+        """The points (N, 3), their closest points on the mesh, distances (unsigned) and closest faces."""
         import trimesh
 
         flat = np.asarray(p, dtype=float).reshape(-1, 3)
         key = flat.tobytes()
         if key not in self._last:  # phi, D and the normal are asked of the same points in turn
             closest, distance, face = trimesh.proximity.closest_point(self.mesh, flat)
-            inside = self.mesh.contains(flat) if flat.size else np.zeros(0, bool)
-            self._last = {key: (flat, closest, np.where(inside, -distance, distance), face)}
+            self._last = {key: (flat, closest, distance, face)}
         return self._last[key]
+
+    def _signed(self, p: np.ndarray):
+        """As :meth:`_closest`, the distance signed (negative inside): the inside test only where it is asked
+        (it casts rays, four times the cost of the closest points; a CAM curve's checks need none)."""
+        flat, closest, distance, face = self._closest(p)
+        key = (flat.tobytes(), "signed")
+        if key not in self._last:
+            inside = self.mesh.contains(flat) if flat.size else np.zeros(0, bool)
+            self._last[key] = np.where(inside, -distance, distance)
+        return flat, closest, self._last[key], face
 
     def phi(self, p: np.ndarray) -> np.ndarray:
         shape = np.shape(p)[:-1]
-        return self._closest(p)[2].reshape(shape)
+        return self._signed(p)[2].reshape(shape)
 
     def gradient(self, p: np.ndarray) -> np.ndarray:
-        flat, closest, signed, face = self._closest(p)
+        flat, closest, signed, face = self._signed(p)
         rel = flat - closest
         norm = np.linalg.norm(rel, axis=1, keepdims=True)
         facet = self.mesh.face_normals[face]
@@ -88,7 +97,7 @@ class MeshSurface(Surface):
         return self._closest(p)[1]
 
     def distance(self, p: np.ndarray) -> float:
-        return float(abs(self._closest(p)[2][0]))
+        return float(self._closest(p)[2][0])
 
     def normal(self, p: np.ndarray) -> np.ndarray:
         """The outward normal of the facet closest to p: on the mesh the signed distance has no gradient."""
