@@ -33,6 +33,11 @@ from .geometry.surfaces import SURFACES, Surface
 MIN_GRIDPOINTS = 10
 MAX_GRIDPOINTS = 50_000
 
+#: Slowest process speed (m/s) a task may give, ``tool_speed`` and ``touchdown.speed``: 1 µm/s. At 1e-8 m/s
+#: the UR5 wipe's plan fails (toppra's fixed tolerances on sd^2 no longer resolve it) and the failure
+#: reads as the torque limits'; 1e-7 m/s still plans (1.2e7 s); feed rates of real tools are 1e-4 m/s and up.
+MIN_PROCESS_SPEED = 1e-6
+
 #: Largest coordinate or length (m) a task may give. The free-space check allows
 #: FREE_DEPTH_TOLERANCE = 1e-12 m of depth for rounding, which is about 1e-16 of the
 #: coordinates: beyond a kilometre it would no longer cover it (and near 1e154 m the
@@ -339,8 +344,14 @@ def _surface(where: str, surf: dict[str, Any], base: Path) -> Surface:
         raise TaskError(f"{where}: key(s) {sorted(unused)} do not apply to kind = '{kind}'")
     optional = {key: surf[key] for key in SURFACE_OPTIONAL[kind] if key in surf}
     if kind == "mesh":
-        surf = surf | {"file": base / surf["file"]}
+        given = surf["file"]
+        surf = surf | {"file": base / given}
         optional = {"tolerance": optional["mesh_tolerance"]} if optional else {}
+        if surf["file"].is_dir():
+            raise TaskError(
+                f"{where} file = {given!r}: {surf['file']} is a folder, not a mesh file: give an STL, OBJ or PLY path "
+                "relative to the task file"
+            )
         if not surf["file"].is_file():
             raise TaskError(f"{where} file: no mesh file {surf['file'].name} next to the task: give an STL, OBJ or PLY path relative to the task file")
     try:
@@ -631,9 +642,10 @@ def _tool_speed(where: str, value: float | dict[str, float] | None) -> ToolSpeed
         return None
     caps = value if isinstance(value, dict) else {"contact": value, "free": value}
     for key, cap in caps.items():
+        part = f".{key}" if isinstance(value, dict) else ""
         if not cap > 0.0:
-            part = f".{key}" if isinstance(value, dict) else ""
             raise TaskError(f"{where}{part} = {cap:g} m/s must be positive: give the contact point's top speed in m/s")
+        _check_slowest(f"{where}{part}", cap, "the contact point's top speed (feed rate)")
     return ToolSpeed(caps.get("contact"), caps.get("free"))
 
 
@@ -647,9 +659,20 @@ def _touchdown(where: str, value: dict[str, Any] | None) -> Touchdown | None:
     distance = _value(f"{where}.distance", value["distance"], "length")
     if not speed > 0.0:
         raise TaskError(f"{where}.speed = {speed:g} m/s must be positive: give the largest normal speed in m/s near the surface")
+    _check_slowest(f"{where}.speed", speed, "the largest normal speed near the surface")
     if not distance > 0.0:
         raise TaskError(f"{where}.distance = {distance:g} m must be positive: give the guarded zone's depth in m")
     return Touchdown(speed, distance)
+
+
+def _check_slowest(where: str, speed: float, what: str) -> None:
+    """A process speed below :data:`MIN_PROCESS_SPEED` is a TaskError (it would be blamed on the torques later)."""
+    if speed < MIN_PROCESS_SPEED:
+        raise TaskError(
+            f"{where} = {speed:g} m/s is below {MIN_PROCESS_SPEED:g} m/s, the slowest speed this planner takes (a 1 m "
+            f"stroke would take 12 days, and below 1e-7 m/s toppra's tolerances no longer resolve the plan): give "
+            f"{what} in m/s, e.g. 0.05"
+        )
 
 
 def _tilt(where: str, path: dict[str, Any]) -> tuple[float, float] | None:

@@ -35,7 +35,11 @@ class MeshSurface(Surface):
             try:
                 mesh = trimesh.load_mesh(str(mesh), process=True)
             except Exception as exc:  # trimesh raises many kinds on a bad file
-                raise GeometryError(f"cannot read the mesh {Path(mesh).name}: {exc}; give an STL, OBJ or PLY file") from None
+                # the reader's own words, with its kind: a bare KeyError says only 'x'
+                raise GeometryError(
+                    f"cannot read the mesh {Path(mesh).name} (trimesh: {type(exc).__name__}: {exc}): it is not a valid "
+                    "STL, OBJ or PLY file; give the part's closed triangle mesh in one of those formats"
+                ) from None
             if isinstance(mesh, trimesh.Scene):
                 mesh = mesh.to_geometry() if hasattr(mesh, "to_geometry") else mesh.dump(concatenate=True)
         if not isinstance(mesh, trimesh.Trimesh) or len(mesh.faces) == 0:

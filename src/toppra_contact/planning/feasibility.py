@@ -166,7 +166,7 @@ def _raise_not_holdable(
     if path.cartesian.in_contact([s_worst], side_worst)[0]:
         held = largest_force(constraint, path, s_worst, side_worst)
         what = asked(constraint.terms(path, path.evaluate([s_worst], side_worst), side_worst)) + ", " + (
-            f"at most {held:.6g} N can be held there at rest"
+            f"at most {held + 0.0:.6g} N can be held there at rest"  # + 0.0: never "-0 N"
             if held >= 0.0
             else "and not even 0 N can be held there (the robot's weight alone exceeds the limits)"
         )

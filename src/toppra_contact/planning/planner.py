@@ -133,7 +133,7 @@ def _diagnose(
             return DynamicsError(
                 f"the torque limits cannot hold the path at s = {s:.6g} m, p = {(np.round(p, 6) + 0.0).tolist()} m, "
                 f"even at rest: {asked(constraint.terms(path, path.evaluate([s], 'right'), 'right'))}, "
-                f"at most {max(held, 0.0):.6g} N can be held there; lower the normal force or raise the torque limits"
+                f"at most {max(held, 0.0) + 0.0:.6g} N can be held there; lower the normal force or raise the torque limits"
             )
         # every sub-problem starts and ends at rest: the tool must be able to set off
         # forwards (sdd > 0) at its start and to brake (sdd < 0) at its end
