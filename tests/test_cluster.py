@@ -10,6 +10,7 @@ import csv
 import json
 import shutil
 import sys
+from pathlib import Path
 
 import pytest
 
@@ -120,3 +121,95 @@ def test_shipped_files_are_what_the_task_reads_and_land_inside_the_job_folder(tm
                            "worker/files/packages/0/ur/visual/base.stl"])  # nothing outside worker/
     assert job.data["robot"]["package_dirs"] == ["../meshes"]  # the client's document is left as it was
     assert job.shipped_names(worker)[str(root / "robot" / "arm.urdf")] == str(tmp_path / "tasks" / "../elsewhere/arm.urdf")
+
+
+def _climbing_task(tmp_path, unique: str):
+    """A task two folders down whose URDF, package folder and mesh are reached by ../../UNIQUE/..."""
+    import trimesh
+
+    shared = tmp_path / unique
+    (shared / "pkg" / "arm").mkdir(parents=True)
+    trimesh.creation.box(extents=(0.05, 0.05, 0.05)).export(shared / "pkg" / "arm" / "base.stl")
+    urdf = (SIGMA / "sigma.urdf").read_text().replace(
+        '<link name="base"/>',
+        '<link name="base"><visual><geometry><mesh filename="package://arm/base.stl"/></geometry></visual></link>', 1)
+    (shared / "sigma.urdf").write_text(urdf)
+    task = tmp_path / "parts" / "a" / "task.toml"
+    task.parent.mkdir(parents=True)
+    task.write_text((SIGMA / "case2.toml").read_text().replace(
+        'urdf = "sigma.urdf"', f'urdf = "../../{unique}/sigma.urdf"\npackage_dirs = ["../../{unique}/pkg"]'))
+    return task
+
+
+def test_a_cluster_job_whose_paths_climb_out_stays_in_its_folder(cluster, tmp_path):
+    """``urdf`` and ``package_dirs`` with ``../`` used to make the worker write outside its job's folder
+    (two levels up from its temporary folder: into the system's temporary folder itself). Now only the
+    URDF and the one mesh it names are shipped, inside the job's folder, and the plan is the local one."""
+    import tempfile
+    import uuid
+
+    from dask.distributed import Client
+
+    unique = f"climb-{uuid.uuid4().hex}"
+    task = _climbing_task(tmp_path, unique)
+    (job,) = as_jobs([task], ship=True)
+    assert sorted(job.files) == ["packages/0/arm/base.stl", "robot/sigma.urdf"]
+    local = plan_many([task], jobs=0, options=OPTIONS)[0]
+    with Client(cluster) as client:
+        (_, remote), = run_jobs([job], OPTIONS, client=client)
+    assert remote.status == 0 == local.status, remote.error
+    assert remote.tf == local.tf
+    assert not (Path(tempfile.gettempdir()) / unique).exists()
+
+
+def test_a_job_too_large_to_ship_is_refused_in_its_row(cluster, tmp_path, monkeypatch, capsys):
+    """More than MAX_SHIPPED_BYTES of files: the task's row and stderr say so; the other task is planned."""
+    from toppra_contact.batch import jobs
+
+    monkeypatch.setattr(jobs, "MAX_SHIPPED_BYTES", 1000)  # sigma.urdf is 1.6 kB
+    task = tmp_path / "big.toml"
+    task.write_text((SIGMA / "case2.toml").read_text().replace('urdf = "sigma.urdf"', f'urdf = "{SIGMA / "sigma.urdf"}"'))
+    code = main(["batch", str(task), str(UR5_TASK), "--cluster", cluster.scheduler_address, "--gridpoints", str(GRID),
+                 "--out-dir", str(tmp_path / "out")])
+    assert code == 2
+    with open(tmp_path / "out" / "summary.csv", newline="") as stream:
+        table = list(csv.DictReader(stream))
+    assert [r["status"] for r in table] == ["2", "0"]
+    assert "its files come to more than 0.001 MB" in table[0]["error"] and "than a cluster job ships" in table[0]["error"]
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith(f"toppra-contact: error: {task}: its files come to more than")
+
+
+def test_ctrl_c_cancels_the_jobs_on_the_scheduler(cluster, tmp_path):
+    """A batch on the cluster sent SIGINT once its first result exists: status 130, and the scheduler drops its jobs."""
+    import signal
+    import subprocess
+    import time
+
+    from dask.distributed import Client
+
+    text = (SIGMA / "case2.toml").read_text().replace('urdf = "sigma.urdf"', f'urdf = "{SIGMA / "sigma.urdf"}"')
+    tasks = []
+    for k, grid in enumerate([50] + [6000] * 5):
+        tasks.append(tmp_path / f"t{k}.toml")
+        tasks[-1].write_text(text + f"\n[solver]\ngridpoints = {grid}\n")
+    out = tmp_path / "out"
+    batch = subprocess.Popen([sys.executable, "-m", "toppra_contact.cli", "batch", *map(str, tasks), "--cluster",
+                              cluster.scheduler_address, "--out-dir", str(out)],
+                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    deadline = time.monotonic() + 300
+    while not (out / "t0.json").exists():
+        assert batch.poll() is None and time.monotonic() < deadline, batch.communicate()
+        time.sleep(0.02)
+    batch.send_signal(signal.SIGINT)
+    _, stderr = batch.communicate(timeout=30)
+    assert batch.returncode == 130 and "Traceback" not in stderr, stderr
+    assert "interrupted:" in stderr and "of 6 tasks done" in stderr
+    with Client(cluster) as client:
+        left = None
+        for _ in range(500):  # the scheduler forgets the cancelled jobs within moments
+            left = client.run_on_scheduler(lambda dask_scheduler: len(dask_scheduler.tasks))
+            if left == 0:
+                break
+            time.sleep(0.02)
+    assert left == 0
