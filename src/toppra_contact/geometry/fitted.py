@@ -435,7 +435,7 @@ def fit_contact(
         normals = surface.normal(points)
     on = None if faceted else surface
     cuts = [0, *corner_indices(points), len(points) - 1]
-    strokes = [FittedSegment(points[a : b + 1], normals[a : b + 1], on, 0.0) for a, b in zip(cuts[:-1], cuts[1:])]
+    strokes = [_stroke(points, normals, on, a, b) for a, b in zip(cuts[:-1], cuts[1:])]
     pieces: list[FittedSegment] = []
     s = s_start
     if corner_radius is None:
@@ -467,6 +467,14 @@ def fit_contact(
                 s = pieces[-1].s_end
             head = tail
     return [(piece, surface if on is not None else RibbonSurface(piece)) for piece in pieces]
+
+
+def _stroke(points: np.ndarray, normals: np.ndarray, surface: Surface | None, a: int, b: int) -> FittedSegment:
+    """The stroke through points a..b; its errors say which points (1-based, as the curve's rows count)."""
+    try:
+        return FittedSegment(points[a : b + 1], normals[a : b + 1], surface, 0.0)
+    except GeometryError as exc:
+        raise GeometryError(f"the contact curve's points {a + 1} to {b + 1} (of {len(points)}): {exc}") from None
 
 
 #: Arc-length intervals of a fillet (it has no points of its own between its ends).

@@ -97,7 +97,7 @@ def least_squares_stroke(points: np.ndarray, normals: np.ndarray) -> tuple[BSpli
             break
         if len(points) < MIN_POINTS_PER_INTERVAL * 2 * intervals:
             raise GeometryError(
-                f"its {len(points)} points scatter by up to {deviation:.3g} m about every smooth (C4) curve "
+                f"they scatter by up to {deviation:.3g} m about every smooth (C4) curve "
                 f"through them with knots {sigma[-1] / intervals:.3g} m apart, more than the {RESAMPLE_TOLERANCE:g} m "
                 "a dense stroke is fitted to: export the CAM points with more decimals, or smooth them"
             )
