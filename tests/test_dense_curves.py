@@ -112,7 +112,8 @@ def test_noise_beyond_the_tolerance_is_an_error_naming_it(tmp_path):
         np.savetxt(stream, data, fmt="%.9f", delimiter=",")
     res = subprocess.run(CLI + ["plan", str(task)], capture_output=True, text=True)
     (line,) = res.stderr.strip().splitlines()
-    assert res.returncode == 2 and "points scatter by up to" in line and "more than the 1e-06 m" in line, line
+    assert res.returncode == 2 and "the contact curve's points " in line and "they scatter by up to" in line, line
+    assert "more than the 1e-06 m a dense stroke is fitted to" in line, line
 
 
 class Terminal(io.StringIO):
