@@ -3,6 +3,7 @@
 
     python scripts/bench.py [--cases sigma_case2 ur5_wipe] [--gridpoints 100 1000 10000]
                             [--repeat 9] [--fine 20000] [--json] [--no-memory]
+    python scripts/bench.py --cam-rows 2000 200000 [--repeat 3] [--json]
 
 For each case and gridpoint count, ``--repeat`` fresh plans from the task file
 (after one warm-up run), each timed by stage (medians printed); below
@@ -320,6 +321,88 @@ def table(results: dict, counts: list[int]) -> str:
     return "\n".join(lines)
 
 
+# --- CAM input at any size (issue 26): one arc in more and more rows, planned as a process ----------------
+
+#: The arc of ``--cam-rows``: the circle 0.6 rad from the top of the Panda's ball (robots/panda/polish_ring.toml's
+#: ball, centre and radius), 2.8 rad of it (0.237 m), rows of x, y, z, nx, ny, nz to 1e-9 m as CAM writes them.
+CAM_ARC = {"centre": (0.55, 0.0, 0.10), "radius": 0.15, "polar": 0.6, "half_span": 1.4}
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def write_cam_arc(folder: Path, rows: int) -> Path:
+    """The ring task with its curve replaced by the arc in ``rows`` rows; returns the task file."""
+    centre, radius = np.array(CAM_ARC["centre"]), CAM_ARC["radius"]
+    psi = np.linspace(-CAM_ARC["half_span"], CAM_ARC["half_span"], rows)
+    polar = CAM_ARC["polar"]
+    normals = np.column_stack([np.sin(polar) * np.cos(psi), np.sin(polar) * np.sin(psi), np.full(rows, np.cos(polar))])
+    with open(folder / f"arc{rows}.csv", "w") as stream:
+        stream.write("x,y,z,nx,ny,nz\n")
+        np.savetxt(stream, np.column_stack([centre + radius * normals, normals]), fmt="%.9f", delimiter=",")
+    text = (ROOT / "robots" / "panda" / "polish_ring.toml").read_text().replace("polish_ring.csv", f"arc{rows}.csv")
+    (folder / f"arc{rows}.toml").write_text(text)
+    return folder / f"arc{rows}.toml"
+
+
+def plan_process(task: Path) -> tuple[float, float, dict]:
+    """``toppra-contact plan TASK --json`` as a process: wall time (s), its own peak resident set (MB), its JSON."""
+    import subprocess
+    import tempfile
+
+    with tempfile.TemporaryFile("w+") as out:
+        start = time.perf_counter()  # the console script's own code path: python -m toppra_contact.cli
+        child = subprocess.Popen([sys.executable, "-m", "toppra_contact.cli", "plan", str(task), "--json"], stdout=out,
+                                 stderr=subprocess.DEVNULL)
+        _, status, usage = os.wait4(child.pid, 0)  # this child's own rusage, not the maximum over all of them
+        wall = time.perf_counter() - start
+        child.returncode = os.waitstatus_to_exitcode(status)
+        out.seek(0)
+        summary = json.loads(out.read())
+    return wall, usage.ru_maxrss / 1024, summary
+
+
+def bench_cam_rows(rows: list[int], repeat: int, log) -> dict:
+    """For each row count, ``repeat`` plans of the arc as processes (the counts taking turns): medians."""
+    import tempfile
+
+    runs: dict[int, list[tuple[float, float, dict]]] = {n: [] for n in rows}
+    with tempfile.TemporaryDirectory() as folder:
+        tasks = {n: write_cam_arc(Path(folder), n) for n in rows}
+        for k in range(repeat):
+            for n in rows if k % 2 == 0 else rows[::-1]:
+                runs[n].append(plan_process(tasks[n]))
+                log(f"cam rows {n}: run {k + 1}: {runs[n][-1][0]:.2f} s, {runs[n][-1][1]:.0f} MB")
+    out = {}
+    for n in rows:
+        summary = runs[n][0][2]
+        curve = summary["contacts"][0].get("curve", {})
+        out[str(n)] = {
+            "wall_s": statistics.median(r[0] for r in runs[n]),
+            "peak_rss_mb": max(r[1] for r in runs[n]),
+            "tf": summary["tf"],
+            "failed_checks": summary["failed_checks"],
+            "curve": curve,
+        }
+    first = out[str(rows[0])]
+    for entry in out.values():
+        entry["wall_ratio"] = entry["wall_s"] / first["wall_s"]
+        entry["tf_relative_difference"] = abs(entry["tf"] - first["tf"]) / first["tf"]
+    return out
+
+
+def cam_table(result: dict) -> str:
+    lines = [
+        "CAM curve of one arc in more rows: toppra-contact plan --json as a process (medians; peak RSS the largest)",
+        f"{'rows':>8} {'wall s':>8} {'x first':>8} {'peak MB':>8} {'tf':>20} {'|dtf|/tf':>9} {'intervals':>9} {'max dev m':>9}",
+    ]
+    for n, e in result.items():
+        curve = e["curve"]
+        lines.append(
+            f"{n:>8} {e['wall_s']:>8.2f} {e['wall_ratio']:>8.2f} {e['peak_rss_mb']:>8.0f} {e['tf']:>20.16g} "
+            f"{e['tf_relative_difference']:>9.2g} {curve.get('intervals', '-'):>9} {curve.get('max_deviation', float('nan')):>9.2g}"
+        )
+    return "\n".join(lines)
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--cases", nargs="+", choices=sorted(CASES), default=list(CASES))
@@ -328,10 +411,16 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--fine", type=int, default=20000, help="even gridpoints of the converged reference")
     parser.add_argument("--json", action="store_true", help="print one JSON object (case -> gridpoints -> ...)")
     parser.add_argument("--no-memory", action="store_true", help="skip the peak-memory runs")
+    parser.add_argument("--cam-rows", nargs="+", type=int, metavar="N",
+                        help="instead: plan one arc given in N rows (e.g. 2000 200000) as processes, --repeat times each")
     args = parser.parse_args(argv)
     logging.getLogger("toppra").setLevel(logging.ERROR)
     counts = sorted(args.gridpoints)
     log = lambda text: print(text, file=sys.stderr, flush=True)  # noqa: E731
+    if args.cam_rows:
+        cam = bench_cam_rows(args.cam_rows, args.repeat, log)
+        print(json.dumps(cam, indent=2) if args.json else cam_table(cam))
+        return 0
     results = {
         name: bench_case(name, CASES[name], counts, args.repeat, args.fine, not args.no_memory, log)
         for name in args.cases
