@@ -30,6 +30,7 @@ from toppra_contact.task import (
     MAX_COORDINATE,
     MAX_GRIDPOINTS,
     MIN_GRIDPOINTS,
+    MIN_PROCESS_SPEED,
     SCHEMA,
     SINGLE_CONTACT_PATH_KEYS,
     SINGLE_CONTACT_SECTIONS,
@@ -380,7 +381,8 @@ def expected_bounds(section: str, key: str) -> list[float]:
         return [0.0, 0.0, 1.0]  # >= 0 (2.5); ForceTable's fractions run from 0 to 1
     if key == "tilt":
         return [MAX_TILT]  # |lead|, |side| < MAX_TILT degrees
-    return {"friction": [0.0, MAX_FRICTION], "gridpoints": [MIN_GRIDPOINTS, MAX_GRIDPOINTS]}.get(key, [])
+    return {"friction": [0.0, MAX_FRICTION], "gridpoints": [MIN_GRIDPOINTS, MAX_GRIDPOINTS],
+            "tool_speed": [MIN_PROCESS_SPEED], "touchdown": [MIN_PROCESS_SPEED]}.get(key, [])
 
 
 def test_numeric_bounds():
