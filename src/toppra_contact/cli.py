@@ -94,6 +94,7 @@ exit status:
      (with --json, "failed_checks" names them) and a warning goes to stderr;
      verify: the simulated run leaves verify's tolerances ("failed" in the JSON)
      (batch, sweep: the largest status of their tasks)
+  130  interrupted (Ctrl-C): one line; no file is left half-written
 
 Run '{PROG} COMMAND --help' (plan, verify, batch, sweep) for its options."""
 
@@ -105,7 +106,9 @@ exit status:
   0  the plan is made and passes its dense checks
 {BAD_INPUT}
   3  the plan is made but fails its dense checks: it is printed (with
-     --json, "failed_checks" names them) and a warning goes to stderr"""
+     --json, "failed_checks" names them) and a warning goes to stderr;
+     --export is then not written (unless --export-failed)
+  130  interrupted (Ctrl-C): one line; no file is left half-written"""
 
 VERIFY_EPILOG = f"""\
 examples (from the repository's root):
@@ -117,7 +120,8 @@ exit status:
   3  the simulated run leaves a tolerance (path deviation, force error,
      penetration, touch-down speed, contact lost or never made): one warning
      line on stderr names what failed (with --json, "failed" does); with
-     --robustness, the run as planned decides"""
+     --robustness, the run as planned decides
+  130  interrupted (Ctrl-C): one line; no file is left half-written"""
 
 
 class UsageError(ToppraContactError):

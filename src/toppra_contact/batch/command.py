@@ -26,10 +26,13 @@ examples (from the repository's root):
   toppra-contact batch 'robots/**/*.toml' --jobs 2 --out-dir results/ --out --plot
 
 outputs in DIR: NAME.json (the plan --json object) for each task, NAME.npz with
---out, NAME/*.png with --plot, and summary.csv with one row per task.
+--out, NAME.traj.csv|json|yaml with --export, NAME/*.png with --plot, and
+summary.csv with one row per task; one run into DIR at a time. No output may
+be a file the tasks read. Ctrl-C stops the run (summary.csv of the finished
+tasks, status 130); --resume then plans the rest.
 
 exit status: the largest of the tasks' (0 planned, 2 bad input, 3 failed
-dense checks); 2 also for a bad command line"""
+dense checks); 2 also for a bad command line; 130 interrupted"""
 
 SWEEP_EPILOG = """\
 examples (from the repository's root):
