@@ -93,7 +93,9 @@ def test_ctrl_c_on_a_two_worker_batch_stops_it_and_resume_completes_it(tasks, tm
     assert 1 <= len(done) < len(tasks) and done[0] == "quick"  # the queue was not finished behind its back
     assert all((out / f"{name}.json").exists() for name in done)
     assert sorted(p.name for p in out.glob("*.json")) == sorted(f"{name}.json" for name in done)
-    (line,) = stderr.strip().splitlines()
+    lines = stderr.strip().splitlines()
+    assert len(lines) == 1, stderr
+    (line,) = lines
     assert line == (f"toppra-contact: interrupted: {len(done)} of {len(tasks)} tasks done; results in {out} "
                     "(summary.csv lists them; --resume plans the rest)")
     kept = {name: (out / f"{name}.json").stat() for name in done}

@@ -638,11 +638,28 @@ def _error(message: str, exc: Exception, as_json: bool) -> int:
     return EXIT_INPUT
 
 
+def _ended(status: int, at_once: bool) -> int:
+    """``status``; after a Ctrl-C, with ``at_once``, the process ends now (what was to be written is).
+
+    After a batch on a Dask cluster was stopped, the interpreter's own teardown (Dask's exit
+    handlers, the modules' finalizers) took 3 to 5 s on a loaded machine, with nothing left for it
+    to do. (Not after a worker pool: its exit handlers release the pool's semaphores.)
+    """
+    from .interrupts import EXIT_INTERRUPTED
+
+    if status == EXIT_INTERRUPTED and at_once:
+        sys.stdout.flush()
+        sys.stderr.flush()
+        os._exit(status)
+    return status
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the command line on ``argv`` (default ``sys.argv[1:]``) and return the exit status.
 
     A command line argparse rejects exits with status 2 (``SystemExit``), as ``--help`` exits with 0.
     """
+    own_process = argv is None  # the console script (or python -m): the process ends with the command
     argv = sys.argv[1:] if argv is None else list(argv)
     try:
         args = _parser().parse_args(argv)
@@ -651,7 +668,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     if args.command in ("batch", "sweep"):
         from .batch.command import run
 
-        return run(args)
+        return _ended(run(args), own_process and args.cluster is not None)
     try:
         return _verify(args) if args.command == "verify" else _plan(args)
     except KeyboardInterrupt:

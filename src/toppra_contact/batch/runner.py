@@ -17,7 +17,9 @@ from __future__ import annotations
 import multiprocessing
 import os
 import signal
+import threading
 from collections.abc import Callable, Iterable, Iterator
+from contextlib import contextmanager
 from concurrent.futures import Executor, ProcessPoolExecutor, as_completed
 from concurrent.futures.process import BrokenProcessPool
 from pathlib import Path
@@ -139,10 +141,33 @@ SCRIPT_GUARD = (
 )
 
 
+@contextmanager
+def _children_ignore_sigint() -> Iterator[None]:
+    """Processes started in the block ignore SIGINT from their first instruction; this one loses none.
+
+    A pool's workers are spawned by its ``submit`` calls. An ignored signal stays ignored across
+    ``exec`` (and Python keeps it so), so a terminal's Ctrl-C to the process group cannot raise in a
+    worker that is still importing, before its initializer. SIGINT is blocked meanwhile: one that
+    arrives is held, and raised here when the block ends (Linux keeps a blocked signal pending even
+    while it is ignored).
+    """
+    if threading.current_thread() is not threading.main_thread() or not hasattr(signal, "pthread_sigmask"):
+        yield
+        return
+    signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
+    handler = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, handler)
+        signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT})
+
+
 def _executor(pool: Executor, jobs: list[TaskJob], options: PlanOptions) -> Iterator[tuple[int, PlanResult]]:
     if getattr(multiprocessing.current_process(), "_inheriting", False):
         raise BatchError(SCRIPT_GUARD)  # this process is such a worker, importing the script
-    futures = {pool.submit(run_job, job, options): k for k, job in enumerate(jobs)}
+    with _children_ignore_sigint():  # the pool spawns its workers here
+        futures = {pool.submit(run_job, job, options): k for k, job in enumerate(jobs)}
     try:
         for future in as_completed(futures):
             yield futures[future], future.result()
