@@ -42,10 +42,11 @@ def sigma_task(folder: Path, name: str, gridpoints: int) -> Path:
 
 @pytest.fixture()
 def tasks(tmp_path):
-    """A quick task first (its result comes first), then five that take seconds each."""
+    """A quick task first (its result comes first), then three that take seconds each (two workers:
+    one of them is still queued when the first result is written)."""
     folder = tmp_path / "tasks"
     folder.mkdir()
-    return [sigma_task(folder, "quick", 50)] + [sigma_task(folder, f"slow{k}", 6000) for k in range(5)]
+    return [sigma_task(folder, "quick", 50)] + [sigma_task(folder, f"slow{k}", 4000) for k in range(3)]
 
 
 def wait_for(path: Path, process: subprocess.Popen) -> None:
