@@ -167,7 +167,7 @@ def _check_outputs(jobs: list, options: Any, folder: Path, sweep: bool) -> None:
 def _run(args: argparse.Namespace) -> int:
     from ..files import check_folder
     from ..interrupts import EXIT_INTERRUPTED, exit_at_once
-    from .folder import SUMMARY, SWEEP_FIGURE, earlier_names, folder_lock
+    from .folder import SUMMARY, SWEEP_FIGURE, folder_lock
     from .jobs import read_job
     from .report import plot_sweep, write_result, write_summary
     from .resume import earlier_result, provenance, task_digest, toolkit_version
@@ -192,18 +192,11 @@ def _run(args: argparse.Namespace) -> int:
         made = [provenance(task_digest(job, cache), options, toolkit) for job in jobs]
         results: list[Any] = [None] * len(jobs)
         if args.resume:
-            for k, job in enumerate(jobs):
-                results[k] = earlier_result(job, args.out_dir, made[k])
+            results = [earlier_result(job, args.out_dir, wanted) for job, wanted in zip(jobs, made)]
+            print(f"{PROG}: resuming: {sum(r is not None for r in results)} of {len(jobs)} tasks already done in "
+                  f"{args.out_dir} (same task content, options and version), planning the rest", file=sys.stderr)
         kept = sum(r is not None for r in results)
-        if args.resume:
-            print(f"{PROG}: resuming: {kept} of {len(jobs)} tasks already done in {args.out_dir} "
-                  "(same task content, options and version), planning the rest", file=sys.stderr)
-        names = {job.name for job in jobs}
-        others = [n for n in earlier_names(args.out_dir) if n not in names and (args.out_dir / f"{n}.json").exists()]
-        if others:
-            shown = ", ".join(f"{n}.json" for n in others[:8]) + (f" and {len(others) - 8} more" if len(others) > 8 else "")
-            print(f"{PROG}: note: {args.out_dir} also holds an earlier run's results that are not part of this "
-                  f"one, left as they are: {shown}", file=sys.stderr)
+        _note_earlier_results(args.out_dir, {job.name for job in jobs})
         todo = [k for k, r in enumerate(results) if r is None]
         bar = _progress(len(jobs), args.quiet, kept)
         client = figure = None
@@ -238,6 +231,17 @@ def _run(args: argparse.Namespace) -> int:
     if figure is not None:
         print(f"figure {figure}")
     return max(r.status for r in results)
+
+
+def _note_earlier_results(folder: Path, names: set[str]) -> None:
+    """One line on stderr naming an earlier run's results in ``folder`` that this run does not make (left alone)."""
+    from .folder import earlier_names
+
+    others = [n for n in earlier_names(folder) if n not in names and (folder / f"{n}.json").exists()]
+    if others:
+        shown = ", ".join(f"{n}.json" for n in others[:8]) + (f" and {len(others) - 8} more" if len(others) > 8 else "")
+        print(f"{PROG}: note: {folder} also holds an earlier run's results that are not part of this one, left as "
+              f"they are: {shown}", file=sys.stderr)
 
 
 def _stderr_lines(result: Any, sweep: bool) -> list[str]:
