@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import io
 import json
-import resource
+import os
 import subprocess
 import sys
 from pathlib import Path
@@ -43,16 +43,20 @@ def write_arc(folder: Path, rows: int) -> Path:
 
 @pytest.fixture(scope="module")
 def plans(tmp_path_factory):
-    """plan --json and --out of the arc at 2 000 and at 200 000 rows, and the children's peak memory."""
+    """plan --json and --out of the arc at 2 000 and at 200 000 rows, and the 200 000-row process's peak memory."""
     folder = tmp_path_factory.mktemp("arc")
-    out = {}
+    out, peak = {}, 0.0
     for rows in (2000, 200_000):
         task = write_arc(folder, rows)
-        res = subprocess.run(CLI + ["plan", str(task), "--json", "--out", str(folder / f"arc{rows}.npz")],
-                             capture_output=True, text=True)
-        assert res.returncode == 0, res.stderr
-        out[rows] = (json.loads(res.stdout), np.load(folder / f"arc{rows}.npz"))
-    peak = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss * 1024  # Linux: kB; the largest child so far
+        with open(folder / f"arc{rows}.json", "w") as stdout:
+            child = subprocess.Popen(CLI + ["plan", str(task), "--json", "--out", str(folder / f"arc{rows}.npz")],
+                                     stdout=stdout, stderr=subprocess.PIPE)
+            _, status, usage = os.wait4(child.pid, 0)  # this child's own resource use, not the largest child's
+        child.returncode = os.waitstatus_to_exitcode(status)
+        assert child.returncode == 0, child.stderr.read()
+        child.stderr.close()
+        out[rows] = (json.loads((folder / f"arc{rows}.json").read_text()), np.load(folder / f"arc{rows}.npz"))
+        peak = usage.ru_maxrss * 1024.0  # Linux: kB
     return out, peak
 
 
