@@ -343,40 +343,49 @@ def write_cam_arc(folder: Path, rows: int) -> Path:
     return folder / f"arc{rows}.toml"
 
 
-def plan_process(task: Path) -> tuple[float, float, dict]:
-    """``toppra-contact plan TASK --json`` as a process: wall time (s), its own peak resident set (MB), its JSON."""
-    import subprocess
-    import tempfile
+#: The command line's main(), then the process's own peak resident set (VmHWM) on stderr: ru_maxrss of a
+#: child counts the parent's pages at the fork (this benchmark has Pinocchio and toppra loaded).
+#: Its processor time (user + system) too: on a shared machine far steadier than the wall time.
+PEAK_WRAPPER = (
+    "import resource, sys\nfrom toppra_contact.cli import main\ncode = main(sys.argv[1:])\n"
+    "use = resource.getrusage(resource.RUSAGE_SELF)\n"
+    "print(use.ru_utime + use.ru_stime, next(l for l in open('/proc/self/status') if l.startswith('VmHWM')),"
+    " file=sys.stderr)\nsys.exit(code)"
+)
 
-    with tempfile.TemporaryFile("w+") as out:
-        start = time.perf_counter()  # the console script's own code path: python -m toppra_contact.cli
-        child = subprocess.Popen([sys.executable, "-m", "toppra_contact.cli", "plan", str(task), "--json"], stdout=out,
-                                 stderr=subprocess.DEVNULL)
-        _, status, usage = os.wait4(child.pid, 0)  # this child's own rusage, not the maximum over all of them
-        wall = time.perf_counter() - start
-        child.returncode = os.waitstatus_to_exitcode(status)
-        out.seek(0)
-        summary = json.loads(out.read())
-    return wall, usage.ru_maxrss / 1024, summary
+
+def plan_process(task: Path) -> tuple[float, float, dict, float]:
+    """``toppra-contact plan TASK --json`` as a process: wall time (s), its own peak resident set (MB), its JSON,
+    its processor time (s)."""
+    import subprocess
+
+    start = time.perf_counter()
+    res = subprocess.run([sys.executable, "-c", PEAK_WRAPPER, "plan", str(task), "--json"], capture_output=True, text=True)
+    wall = time.perf_counter() - start
+    if res.returncode != 0:
+        raise RuntimeError(f"plan {task} failed: {res.stderr}")
+    cpu, _, peak, _ = res.stderr.split()[-4:]  # "CPU VmHWM: N kB"
+    return wall, float(peak) / 1024, json.loads(res.stdout), float(cpu)
 
 
 def bench_cam_rows(rows: list[int], repeat: int, log) -> dict:
     """For each row count, ``repeat`` plans of the arc as processes (the counts taking turns): medians."""
     import tempfile
 
-    runs: dict[int, list[tuple[float, float, dict]]] = {n: [] for n in rows}
+    runs: dict[int, list[tuple[float, float, dict, float]]] = {n: [] for n in rows}
     with tempfile.TemporaryDirectory() as folder:
         tasks = {n: write_cam_arc(Path(folder), n) for n in rows}
         for k in range(repeat):
             for n in rows if k % 2 == 0 else rows[::-1]:
                 runs[n].append(plan_process(tasks[n]))
-                log(f"cam rows {n}: run {k + 1}: {runs[n][-1][0]:.2f} s, {runs[n][-1][1]:.0f} MB")
+                log(f"cam rows {n}: run {k + 1}: {runs[n][-1][0]:.2f} s, CPU {runs[n][-1][3]:.2f} s, {runs[n][-1][1]:.0f} MB")
     out = {}
     for n in rows:
         summary = runs[n][0][2]
         curve = summary["contacts"][0].get("curve", {})
         out[str(n)] = {
             "wall_s": statistics.median(r[0] for r in runs[n]),
+            "cpu_s": statistics.median(r[3] for r in runs[n]),
             "peak_rss_mb": max(r[1] for r in runs[n]),
             "tf": summary["tf"],
             "failed_checks": summary["failed_checks"],
@@ -385,6 +394,7 @@ def bench_cam_rows(rows: list[int], repeat: int, log) -> dict:
     first = out[str(rows[0])]
     for entry in out.values():
         entry["wall_ratio"] = entry["wall_s"] / first["wall_s"]
+        entry["cpu_ratio"] = entry["cpu_s"] / first["cpu_s"]
         entry["tf_relative_difference"] = abs(entry["tf"] - first["tf"]) / first["tf"]
     return out
 
@@ -392,12 +402,14 @@ def bench_cam_rows(rows: list[int], repeat: int, log) -> dict:
 def cam_table(result: dict) -> str:
     lines = [
         "CAM curve of one arc in more rows: toppra-contact plan --json as a process (medians; peak RSS the largest)",
-        f"{'rows':>8} {'wall s':>8} {'x first':>8} {'peak MB':>8} {'tf':>20} {'|dtf|/tf':>9} {'intervals':>9} {'max dev m':>9}",
+        f"{'rows':>8} {'wall s':>8} {'x first':>8} {'CPU s':>8} {'x first':>8} {'peak MB':>8} {'tf':>20} "
+        f"{'|dtf|/tf':>9} {'intervals':>9} {'max dev m':>9}",
     ]
     for n, e in result.items():
         curve = e["curve"]
         lines.append(
-            f"{n:>8} {e['wall_s']:>8.2f} {e['wall_ratio']:>8.2f} {e['peak_rss_mb']:>8.0f} {e['tf']:>20.16g} "
+            f"{n:>8} {e['wall_s']:>8.2f} {e['wall_ratio']:>8.2f} {e['cpu_s']:>8.2f} {e['cpu_ratio']:>8.2f} "
+            f"{e['peak_rss_mb']:>8.0f} {e['tf']:>20.16g} "
             f"{e['tf_relative_difference']:>9.2g} {curve.get('intervals', '-'):>9} {curve.get('max_deviation', float('nan')):>9.2g}"
         )
     return "\n".join(lines)

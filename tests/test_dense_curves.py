@@ -12,7 +12,6 @@ from __future__ import annotations
 
 import io
 import json
-import os
 import subprocess
 import sys
 from pathlib import Path
@@ -41,6 +40,14 @@ def write_arc(folder: Path, rows: int) -> Path:
     return folder / f"arc{rows}.toml"
 
 
+#: The command line as a process that reports its own peak resident set (VmHWM, kB) on stderr at the end:
+#: the process's own memory, where ru_maxrss would count the parent's pages at the fork.
+PEAK = (
+    "import sys\nfrom toppra_contact.cli import main\ncode = main(sys.argv[1:])\n"
+    "print(next(l for l in open('/proc/self/status') if l.startswith('VmHWM')), file=sys.stderr)\nsys.exit(code)"
+)
+
+
 @pytest.fixture(scope="module")
 def plans(tmp_path_factory):
     """plan --json and --out of the arc at 2 000 and at 200 000 rows, and the 200 000-row process's peak memory."""
@@ -48,15 +55,11 @@ def plans(tmp_path_factory):
     out, peak = {}, 0.0
     for rows in (2000, 200_000):
         task = write_arc(folder, rows)
-        with open(folder / f"arc{rows}.json", "w") as stdout:
-            child = subprocess.Popen(CLI + ["plan", str(task), "--json", "--out", str(folder / f"arc{rows}.npz")],
-                                     stdout=stdout, stderr=subprocess.PIPE)
-            _, status, usage = os.wait4(child.pid, 0)  # this child's own resource use, not the largest child's
-        child.returncode = os.waitstatus_to_exitcode(status)
-        assert child.returncode == 0, child.stderr.read()
-        child.stderr.close()
-        out[rows] = (json.loads((folder / f"arc{rows}.json").read_text()), np.load(folder / f"arc{rows}.npz"))
-        peak = usage.ru_maxrss * 1024.0  # Linux: kB
+        res = subprocess.run([sys.executable, "-c", PEAK, "plan", str(task), "--json", "--out",
+                              str(folder / f"arc{rows}.npz")], capture_output=True, text=True)
+        assert res.returncode == 0, res.stderr
+        out[rows] = (json.loads(res.stdout), np.load(folder / f"arc{rows}.npz"))
+        peak = float(res.stderr.split()[-2]) * 1024.0  # "VmHWM:  237000 kB"
     return out, peak
 
 
