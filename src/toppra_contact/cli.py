@@ -37,6 +37,8 @@ EXIT_INPUT = 2
 EXIT_CHECKS = 3
 #: stdout closed before the output was written (piped into ``head``): as a shell reports SIGPIPE.
 EXIT_PIPE = 141
+#: ``--animate``'s suffix (``--out``'s and ``--export``'s: planning.export.SAMPLE_FORMATS, EXPORT_FORMATS).
+PAGE_SUFFIXES = (".html",)
 # The simulator's defaults (DEFAULT_SUBSTEPS, DEFAULT_BAUMGARTE of analysis.simulate), repeated
 # here so that --help needs no NumPy; tests/test_cli_startup.py checks that they agree.
 SUBSTEPS = 4
@@ -94,6 +96,7 @@ exit status:
      (with --json, "failed_checks" names them) and a warning goes to stderr;
      verify: the simulated run leaves verify's tolerances ("failed" in the JSON)
      (batch, sweep: the largest status of their tasks)
+  130  interrupted (Ctrl-C): one line; no file is left half-written
 
 Run '{PROG} COMMAND --help' (plan, verify, check, batch, sweep) for its options."""
 
@@ -105,7 +108,9 @@ exit status:
   0  the plan is made and passes its dense checks
 {BAD_INPUT}
   3  the plan is made but fails its dense checks: it is printed (with
-     --json, "failed_checks" names them) and a warning goes to stderr"""
+     --json, "failed_checks" names them) and a warning goes to stderr;
+     --export is then not written (unless --export-failed)
+  130  interrupted (Ctrl-C): one line; no file is left half-written"""
 
 VERIFY_EPILOG = f"""\
 examples (from the repository's root):
@@ -117,7 +122,8 @@ exit status:
   3  the simulated run leaves a tolerance (path deviation, force error,
      penetration, touch-down speed, contact lost or never made): one warning
      line on stderr names what failed (with --json, "failed" does); with
-     --robustness, the run as planned decides"""
+     --robustness, the run as planned decides
+  130  interrupted (Ctrl-C): one line; no file is left half-written"""
 
 
 CHECK_EXAMPLES = """\
@@ -205,6 +211,10 @@ def _parser() -> argparse.ArgumentParser:
     plan.add_argument(
         "--rate", type=float, metavar="HZ",
         help=f"the --export rate in Hz: samples at t = k / HZ, and tf (default {RATE:g})",
+    )
+    plan.add_argument(
+        "--export-failed", action="store_true",
+        help="write --export even when the plan fails its dense checks (exit 3; by default nothing a robot would run is written then)",
     )
     verify = commands.add_parser(
         "verify", help="plan, then simulate the plan's torques on the constrained robot", formatter_class=raw,
@@ -352,6 +362,14 @@ def format_summary(plan: ContourPlan, name: str) -> str:
             )
     if plan.gravity_compensated:
         lines.append("  torque limits on the command T - g(q): the robot adds gravity itself")
+    dense = any(getattr(seg, "resampling", None) for seg in plan.joint_path.cartesian.segments)
+    for k, c in enumerate(plan.summary()["contacts"] if dense else [], 1):
+        if "curve" in c:  # a dense CAM stroke: say how far the fit strays from its points
+            curve = c["curve"]
+            lines.append(
+                f"  contact {k} curve: {curve['points']} points fitted by least squares on {curve['intervals']} "
+                f"knot intervals, each point within {curve['max_deviation']:.2g} m (tolerance {curve['tolerance']:g} m)"
+            )
     lines += format_binding(plan)
     solver = getattr(plan, "solver", None)
     if solver is not None:  # a third-order plan: its program's work
@@ -516,41 +534,70 @@ def _animation(plan: ContourPlan, args: argparse.Namespace, simulation: Simulati
     return str(animate_plan(plan, args.animate, simulation, f"{args.task}: tf = {_seconds(plan.tf)} s"))
 
 
+def _read_checked(args: argparse.Namespace, outputs: dict[str, Path]):
+    """The task, read once, after every output path is checked against every file it reads (before any work)."""
+    from .files import check_folder, check_outputs, output_suffix
+    from .inputs import task_inputs
+    from .task import parse_task, read_document
+
+    if args.animate is not None:
+        output_suffix(args.animate, PAGE_SUFFIXES, "--animate")
+        outputs["--animate"] = args.animate
+    if args.plot is not None:
+        check_folder(args.plot, "--plot")
+        from .analysis.figures import FIGURES  # matplotlib: only when figures are asked for
+
+        outputs.update({f"--plot {args.plot} ({name}.png)": args.plot / f"{name}.png" for name in FIGURES})
+    document = read_document(args.task)
+    check_outputs(outputs, task_inputs(document, args.task))
+    return parse_task(document, args.task)
+
+
 def _plan(args: argparse.Namespace) -> int:
     from .analysis.checks import check_plan, failed_checks
     from .exceptions import ExportError
     from .planning import export
 
     # the output options are checked before the planning, which takes seconds
+    outputs: dict[str, Path] = {}
     if args.out is not None:
         export.output_format(args.out, export.SAMPLE_FORMATS, "--out")
+        outputs["--out"] = args.out
     if args.export is not None:
         export.output_format(args.export, export.EXPORT_FORMATS, "--export")
         export.check_rate(RATE if args.rate is None else args.rate, 0.0)
+        outputs["--export"] = args.export
     elif args.rate is not None:
         raise ExportError(f"--rate {args.rate:g} is given without --export: add --export FILE, or drop --rate")
+    elif args.export_failed:
+        raise UsageError("--export-failed is given without --export: add --export FILE, or drop --export-failed")
+    task = _read_checked(args, outputs)
     bar = _ProgressBar(args)
     try:
-        plan = _plan_task(args, bar=bar)
+        plan = _plan_task(args, task, bar=bar)
         bar._to(bar.PLANNING_SHARE, "dense samples")
         samples = plan.sample()
         bar.sampled()
+        checks = check_plan(plan, samples)
+        failed = failed_checks(checks)
         if args.out is not None:
             export.write_samples(plan, args.out)
-        exported = None if args.export is None else plan.export(args.export, RATE if args.rate is None else args.rate)
-        checks = check_plan(plan, samples)
+        # a plan that fails its checks gets no file a robot would run, unless asked for (and then said so)
+        exports = args.export is not None and (not failed or args.export_failed)
+        exported = plan.export(args.export, RATE if args.rate is None else args.rate) if exports else None
     finally:
         bar.close()
-    failed = failed_checks(checks)
     export_check = None
     if exported is not None:
         # the file as the robot's controller reads it: backward differences at its rate, from rest
         from .analysis.command_check import check_trajectory
-        from .task import load_task
 
-        export_check = check_trajectory(args.export, load_task(args.task), plan.joint_path.robot)
+        export_check = check_trajectory(args.export, task, plan.joint_path.robot)
         if not export_check.passed:
             failed.append(f"the export at {exported['rate']:g} Hz: {export_check.first_violation.describe()}")
+            if not args.export_failed:  # the file a controller would refuse is not left behind
+                Path(args.export).unlink()
+                exported = None
     figures = _figures(plan, args.plot)
     animation = _animation(plan, args)
     if args.json:
@@ -580,9 +627,15 @@ def _plan(args: argparse.Namespace) -> int:
         if animation:
             print(f"  animation {animation}")
     if failed:
+        if args.export is None:
+            export_note = ""
+        elif exported is None:
+            export_note = f"; --export {args.export} was not written (--export-failed writes it anyway)"
+        else:
+            export_note = f"; --export {args.export} was written anyway (--export-failed): do not send it to a robot"
         print(
             f"{PROG}: warning: {args.task}: the plan fails its dense checks ({'; '.join(failed)}): "
-            "do not run it; try more gridpoints, or limits and forces of less extreme scale",
+            f"do not run it; try more gridpoints, or limits and forces of less extreme scale{export_note}",
             file=sys.stderr,
         )
         return EXIT_CHECKS
@@ -603,9 +656,7 @@ def _verify(args: argparse.Namespace) -> int:
         raise UsageError("--robustness prints a table only: drop --plot and --animate, or run without --robustness")
     tolerances = {"path_deviation": args.max_deviation, "force_error": args.max_force_error,
                   "penetration": args.max_penetration, "touchdown_speed": args.max_touchdown_speed}
-    from .task import load_task
-
-    task = load_task(args.task)
+    task = _read_checked(args, {})
     simulate = _engine(args, task)
     plan = _plan_task(args, task)
     if args.robustness:
@@ -744,11 +795,28 @@ def _error(message: str, exc: Exception, as_json: bool) -> int:
     return EXIT_INPUT
 
 
+def _ended(status: int, at_once: bool) -> int:
+    """``status``; after a Ctrl-C, with ``at_once``, the process ends now (what was to be written is).
+
+    After a batch on a Dask cluster was stopped, the interpreter's own teardown (Dask's exit
+    handlers, the modules' finalizers) took 3 to 5 s on a loaded machine, with nothing left for it
+    to do. (Not after a worker pool: its exit handlers release the pool's semaphores.)
+    """
+    from .interrupts import EXIT_INTERRUPTED
+
+    if status == EXIT_INTERRUPTED and at_once:
+        sys.stdout.flush()
+        sys.stderr.flush()
+        os._exit(status)
+    return status
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the command line on ``argv`` (default ``sys.argv[1:]``) and return the exit status.
 
     A command line argparse rejects exits with status 2 (``SystemExit``), as ``--help`` exits with 0.
     """
+    own_process = argv is None  # the console script (or python -m): the process ends with the command
     argv = sys.argv[1:] if argv is None else list(argv)
     try:
         args = _parser().parse_args(argv)
@@ -757,11 +825,15 @@ def main(argv: Sequence[str] | None = None) -> int:
     if args.command in ("batch", "sweep"):
         from .batch.command import run
 
-        return run(args)
+        return _ended(run(args), own_process and args.cluster is not None)
     try:
         if args.command == "check":
             return _check(args)
         return _verify(args) if args.command == "verify" else _plan(args)
+    except KeyboardInterrupt:
+        from .interrupts import interrupted
+
+        return interrupted(f"{args.task}: stopped before it finished; no file is left half-written")
     except BrokenPipeError:
         # the reader went away (`... | head`): not an output file's fault, and nothing left to say.
         # Point stdout at devnull so that the interpreter's final flush does not raise again.

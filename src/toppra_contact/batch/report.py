@@ -10,6 +10,7 @@ import json
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, Sequence
 
+from ..files import atomic_open, atomic_path, write_bytes, write_text
 from .sweep import toml_text
 from .worker import PlanResult
 
@@ -17,25 +18,31 @@ if TYPE_CHECKING:
     from ..analysis.figures import Figure
 
 #: summary.csv's columns; a sweep adds one per swept key, named by its dotted key.
-COLUMNS = ("task", "status", "tf", "approach", "contact", "retract", "binding", "max_torque_ratio", "error")
+COLUMNS = ("task", "name", "status", "tf", "approach", "contact", "retract", "binding", "max_torque_ratio", "error")
 SEGMENTS = ("approach", "contact", "retract")
 
 
-def write_result(result: PlanResult, directory: Path) -> dict[str, Any]:
-    """Write a result's files and its ``NAME.json`` (the ``plan --json`` object) under ``directory``."""
+def write_result(result: PlanResult, directory: Path, provenance: dict[str, Any] | None = None) -> dict[str, Any]:
+    """Write a result's files and its ``NAME.json`` (the ``plan --json`` object) under ``directory``.
+
+    ``provenance`` (what made it: :mod:`.resume`) goes into ``NAME.json`` under that key. Each
+    file is written whole or not at all, ``NAME.json`` last: where it is, the others are.
+    """
     for relative, content in result.files.items():
         target = directory / relative
         target.parent.mkdir(parents=True, exist_ok=True)
-        target.write_bytes(content)
+        write_bytes(target, content)
     summary = dict(result.summary)
     if "export" in summary:
         summary["export"] = {**summary["export"], "path": str(directory / summary["export"]["path"])}
     figures = [str(directory / f) for f in result.files if f.endswith(".png")]
     if figures:
         summary["figures"] = figures
+    if provenance is not None:
+        summary["provenance"] = provenance
     target = directory / f"{result.name}.json"
     target.parent.mkdir(parents=True, exist_ok=True)
-    target.write_text(json.dumps(summary) + "\n", encoding="utf-8")
+    write_text(target, json.dumps(summary) + "\n")  # last: a NAME.json means its files are all there
     return summary
 
 
@@ -66,6 +73,7 @@ def row(result: PlanResult) -> dict[str, Any]:
     durations = s.get("durations", {})
     cells = {
         "task": result.source,
+        "name": result.name,
         "status": result.status,
         "tf": repr(s["tf"]) if "tf" in s else "",
         **{k: repr(durations[k]) if k in durations else "" for k in SEGMENTS},
@@ -79,7 +87,7 @@ def row(result: PlanResult) -> dict[str, Any]:
 
 def write_summary(results: Sequence[PlanResult], path: Path, keys: Sequence[str] = ()) -> None:
     """``summary.csv``: one row per result, in order, the swept ``keys`` as more columns."""
-    with open(path, "w", newline="", encoding="utf-8") as stream:
+    with atomic_open(path, "w", newline="", encoding="utf-8") as stream:
         writer = csv.DictWriter(stream, [*COLUMNS, *keys])
         writer.writeheader()
         writer.writerows(row(r) for r in results)
@@ -145,5 +153,6 @@ def plot_sweep(results: Sequence[PlanResult], settings: dict[str, list[Any]], pa
             ax.grid(True, alpha=0.3)
     fig.suptitle(f"{results[0].source}: cycle time against the swept values" if results else "sweep")
     path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=100)
+    with atomic_path(path) as temporary:
+        fig.savefig(temporary, dpi=100)
     return Figure(path, data, fig)

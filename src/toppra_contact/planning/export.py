@@ -34,6 +34,7 @@ import numpy as np
 from ..exceptions import ExportError
 from ..robot.dynamics import free_torques
 from .samples import gravity_torques
+from ..files import atomic_open, write_text
 
 if TYPE_CHECKING:  # the plan's module delegates here: no import at run time
     from ..robot.model import Robot
@@ -115,7 +116,7 @@ def _columns(samples: dict[str, np.ndarray], names: list[str], scalars_before: t
 
 def _write_csv(path: Path, header: list[str], table: np.ndarray) -> None:
     """One header row, then the rows; floats as Python's repr (shortest exact), in_contact as 0 or 1."""
-    with open(path, "w", newline="", encoding="utf-8") as stream:
+    with atomic_open(path, "w", newline="", encoding="utf-8") as stream:  # whole or not at all
         writer = csv.writer(stream)
         writer.writerow(header)
         for row in table.tolist():
@@ -146,7 +147,7 @@ def write_samples(plan: ContourPlan, path: str | Path, inner: int = OUT_INNER) -
     names = joint_units(robot)[0]
     if suffix == ".npz":
         units = np.array(list(sample_units(robot).items()))
-        with open(path, "wb") as stream:  # a file object: np.savez would add ".npz" to a bare name
+        with atomic_open(path, "wb") as stream:  # a file object: np.savez would add ".npz" to a bare name
             np.savez(stream, **samples, joint_names=np.array(names), units=units)
     else:
         _write_csv(path, *_columns(samples, names, ("t", "s", "sd", "sdd")))
@@ -265,7 +266,7 @@ def export_plan(plan: ContourPlan, path: str | Path, rate: float = DEFAULT_RATE)
     else:
         message = joint_trajectory(names, states, ns)
         if suffix == ".json":
-            path.write_text(json.dumps(message) + "\n", encoding="utf-8")
+            write_text(path, json.dumps(message) + "\n")
         else:
             import yaml  # PyYAML, a dependency: only this format needs it
 
@@ -274,7 +275,7 @@ def export_plan(plan: ContourPlan, path: str | Path, rate: float = DEFAULT_RATE)
             # (15 s for the Panda's 1506 points)
             dumper = getattr(yaml, "CSafeDumper", yaml.SafeDumper)
             text = yaml.dump(message, Dumper=dumper, sort_keys=False, default_flow_style=None, width=1 << 16)
-            path.write_text(text, encoding="utf-8")
+            write_text(path, text)
     return {
         "path": str(path),
         "format": suffix.lstrip("."),
