@@ -2,7 +2,7 @@
 
 ``toppra-contact plan TASK.toml [--gridpoints N] [--json] [--out FILE.npz|.csv] [--export FILE.csv|.json|.yaml [--rate HZ]] [--plot DIR] [--animate FILE.html] [--no-rest]``
 
-``toppra-contact verify TASK.toml [--gridpoints N] [--json] [--plot DIR] [--animate FILE.html] [--no-rest] [--engine rigid|mujoco] [--substeps M] [--baumgarte W] [--kp KP --kd KD] [--payload KG] [--mass-scale K] [--approach-error M] [--robustness] [--max-deviation M] [--max-force-error R] [--max-penetration M] [--max-touchdown-speed V]``
+``toppra-contact verify TASK.toml [--gridpoints N] [--json] [--plot DIR] [--animate FILE.html] [--no-rest] [--engine rigid|mujoco] [--substeps M] [--baumgarte W] [--controller pd|impedance|force] [--kp KP --kd KD] [--stiffness KT[,KR]] [--damping DT[,DR]] [--force-kp KP] [--force-ki KI] [--force-noise N] [--force-lag S] [--payload KG] [--mass-scale K] [--approach-error M] [--tilt RAD] [--friction MU] [--robustness [--jobs N]] [--max-deviation M] [--max-force-error R] [--max-penetration M] [--max-touchdown-speed V]``
 
 Bad input prints one line on stderr and exits with status 2 (with ``--json``,
 also an object ``{"error", "type", "status"}`` on stdout); only a bug gives a
@@ -44,17 +44,14 @@ BAUMGARTE = 5.0
 RATE = 1000.0  # planning.export.DEFAULT_RATE, Hz
 # analysis.verdict.VERIFY_TOLERANCES, for --help (checked in tests/test_cli_startup.py too)
 TOLERANCES = {"path_deviation": 1e-3, "force_error": 0.01, "penetration": 1e-4, "touchdown_speed": 0.01}
-#: verify --robustness: the model errors of its grid, each run feed-forward and with a joint PD.
-ROBUSTNESS_CASES = (
-    ("as planned", {}),
-    ("payload 0.5 kg", {"payload": 0.5}),
-    ("masses x 1.1", {"mass_scale": 1.1}),
-    ("masses x 0.9", {"mass_scale": 0.9}),
-    ("surface +1 mm", {"approach_error": 1e-3}),
-    ("surface -1 mm", {"approach_error": -1e-3}),
-)
+# analysis.robustness.PROCESS_CRITERIA, for --help (checked in tests/test_cli_startup.py too)
+CRITERIA = {"force_error": 0.05, "touchdown_speed": 0.01, "tangential_deviation": 1e-3, "torque_ratio": 1.0 + 1e-6}
 #: The PD of --robustness's second column when --kp/--kd are not given (N m/rad, N m s/rad).
 ROBUSTNESS_PD = (100.0, 5.0)
+#: verify --controller: the joint PD (--kp/--kd), the Cartesian impedance, the hybrid force/impedance control.
+CONTROLLERS = ("pd", "impedance", "force")
+# analysis.force_control's FORCE_KP, FORCE_KI, for --help (checked in tests/test_cli_startup.py too)
+FORCE_GAINS = (1.0, 100.0)
 GRIDPOINTS_HELP = (
     "plan on N even gridpoints (default: the task's [solver] gridpoints, else 2000 placed by a first plan)"
 )
@@ -73,7 +70,8 @@ PLAN_EXAMPLES = """\
 VERIFY_EXAMPLES = """\
   toppra-contact verify robots/sigma/case1.toml
   toppra-contact verify robots/ur5/wipe_table.toml --kp 100 --kd 5 --payload 0.5 --json
-  toppra-contact verify robots/ur5/wipe_table.toml --robustness
+  toppra-contact verify robots/ur5/wipe_table.toml --controller force --approach-error -0.001
+  toppra-contact verify robots/ur5/wipe_table.toml --robustness --controller impedance --jobs 2
   toppra-contact verify robots/panda/polish_sphere.toml --engine mujoco --kp 100 --kd 5"""
 
 BAD_INPUT = """\
@@ -115,7 +113,7 @@ exit status:
   3  the simulated run leaves a tolerance (path deviation, force error,
      penetration, touch-down speed, contact lost or never made): one warning
      line on stderr names what failed (with --json, "failed" does); with
-     --robustness, the run as planned decides"""
+     --robustness, a run of the grid that breaks the process criteria"""
 
 
 class UsageError(ToppraContactError):
@@ -205,11 +203,30 @@ def _parser() -> argparse.ArgumentParser:
         help="rigid: the constrained model (2.1)-(2.7) from the plan's Pinocchio model (default); mujoco: "
         "MuJoCo's compliant contact from the same URDF (pip install -e \".[mujoco]\")",
     )
-    feedback = verify.add_argument_group("feedback and model error (none by default: feed-forward on the planned model)")
-    feedback.add_argument("--kp", type=_non_negative, default=0.0, metavar="KP",
-                          help="joint PD stiffness on the planned q, N m/rad (N/m on prismatic joints)")
-    feedback.add_argument("--kd", type=_non_negative, default=0.0, metavar="KD",
-                          help="joint PD damping on the planned qdot, N m s/rad (N s/m)")
+    control = verify.add_argument_group(
+        "controller (default: the plan's torques fed forward, with a joint PD where --kp/--kd are given)")
+    control.add_argument("--controller", choices=CONTROLLERS, metavar="{pd,impedance,force}",
+                         help="pd: the joint PD of --kp/--kd; impedance: a Cartesian impedance on the tool around "
+                         "the planned pose; force: that impedance in the tangent plane and a PI force loop along the "
+                         "surface normal (docs/verification.md)")
+    control.add_argument("--kp", type=_non_negative, default=0.0, metavar="KP",
+                         help="joint PD stiffness on the planned q, N m/rad (N/m on prismatic joints)")
+    control.add_argument("--kd", type=_non_negative, default=0.0, metavar="KD",
+                         help="joint PD damping on the planned qdot, N m s/rad (N s/m)")
+    control.add_argument("--stiffness", type=_gains, metavar="KT[,KR]",
+                         help="impedance stiffness: translation N/m[, rotation N m/rad] (default: the robot's, "
+                         "docs/verification.md)")
+    control.add_argument("--damping", type=_gains, metavar="DT[,DR]",
+                         help="impedance damping: translation N s/m[, rotation N m s/rad]")
+    control.add_argument("--force-kp", type=_non_negative, metavar="KP",
+                         help=f"force loop's proportional gain, N/N (default {FORCE_GAINS[0]:g})")
+    control.add_argument("--force-ki", type=_non_negative, metavar="KI",
+                         help=f"force loop's integral gain, 1/s (default {FORCE_GAINS[1]:g})")
+    control.add_argument("--force-noise", type=_non_negative, metavar="N",
+                         help="force sensor noise, standard deviation in N, drawn at 1 kHz (default 0)")
+    control.add_argument("--force-lag", type=_non_negative, metavar="S",
+                         help="force sensor low-pass filter time constant, s (default 0: read at once)")
+    feedback = verify.add_argument_group("model error (none by default: the planned model)")
     feedback.add_argument("--payload", type=_non_negative, default=0.0, metavar="KG",
                           help="an unmodelled point mass at the tool point, kg")
     feedback.add_argument("--mass-scale", type=_positive, default=1.0, metavar="K",
@@ -217,17 +234,27 @@ def _parser() -> argparse.ArgumentParser:
     feedback.add_argument("--approach-error", type=_finite, default=0.0, metavar="M",
                           help="each contact surface moved by M metres along its normal at the entry "
                           "(> 0 towards the tool: it touches early; < 0 away: it flies on until it touches)")
+    feedback.add_argument("--tilt", type=_finite, default=0.0, metavar="RAD",
+                          help="each contact surface turned by RAD about the line through the entry across the path "
+                          "(> 0: it rises towards the tool ahead of the entry)")
+    feedback.add_argument("--friction", type=_non_negative, metavar="MU",
+                          help="the real Coulomb coefficient of every contact, where the plan assumed its own")
     feedback.add_argument("--robustness", action="store_true",
-                          help="run a stated grid (payload 0.5 kg, masses x1.1 and x0.9, surface +-1 mm; each "
-                          "feed-forward and with the PD of --kp/--kd, else 100/5) and print a table")
+                          help="run a stated grid (payload 0.5 kg, masses x1.1 and x0.9, surface +-1 mm and tilted "
+                          "1 degree, friction 0.1 and 0.3) under --controller (default: feed-forward and the PD of "
+                          "--kp/--kd, else 100/5) and print a table; exit 3 if a run breaks the process criteria")
+    feedback.add_argument("--jobs", type=_positive_int, metavar="N",
+                          help="--robustness: worker processes (default: one per core)")
     limits = verify.add_argument_group("tolerances (beyond any: exit status 3)")
-    limits.add_argument("--max-deviation", type=_positive, default=TOLERANCES["path_deviation"], metavar="M",
-                        help=f"largest distance of the tool from the planned path, m (default {TOLERANCES['path_deviation']:g})")
-    limits.add_argument("--max-force-error", type=_positive, default=TOLERANCES["force_error"], metavar="R",
-                        help=f"largest relative normal-force error in contact (default {TOLERANCES['force_error']:g})")
-    limits.add_argument("--max-penetration", type=_positive, default=TOLERANCES["penetration"], metavar="M",
+    limits.add_argument("--max-deviation", type=_positive, metavar="M",
+                        help=f"largest distance of the tool from the planned path, m (default {TOLERANCES['path_deviation']:g}; "
+                        f"--robustness: sideways, in the surface's tangent plane, {CRITERIA['tangential_deviation']:g})")
+    limits.add_argument("--max-force-error", type=_positive, metavar="R",
+                        help=f"largest relative normal-force error in contact (default {TOLERANCES['force_error']:g}; "
+                        f"--robustness: from 50 ms after each planned entry, {CRITERIA['force_error']:g})")
+    limits.add_argument("--max-penetration", type=_positive, metavar="M",
                         help=f"deepest penetration of a surface, m (default {TOLERANCES['penetration']:g})")
-    limits.add_argument("--max-touchdown-speed", type=_positive, default=TOLERANCES["touchdown_speed"], metavar="V",
+    limits.add_argument("--max-touchdown-speed", type=_positive, metavar="V",
                         help=f"largest normal speed at a touch-down, m/s (default {TOLERANCES['touchdown_speed']:g})")
     from .batch.command import add_commands  # no NumPy: the batch's commands import it when run
 
@@ -264,6 +291,13 @@ def _positive(text: str) -> float:
     if not (value > 0.0 and value < float("inf")):
         raise argparse.ArgumentTypeError(f"must be a finite number > 0, got {text}")
     return value
+
+
+def _gains(text: str) -> tuple[float, ...]:
+    values = tuple(float(x) for x in text.split(","))
+    if not 1 <= len(values) <= 2 or not all(0.0 <= v < float("inf") for v in values):
+        raise argparse.ArgumentTypeError(f"must be one or two finite numbers >= 0, comma-separated, got {text}")
+    return values
 
 
 def _finite(text: str) -> float:
@@ -341,10 +375,10 @@ def format_checks(checks: dict) -> str:
 def format_simulation(report: dict, name: str) -> str:
     """A short human-readable account of a simulation against its plan (either engine)."""
     perturbation = report.get("perturbation", {})
-    kp, kd = perturbation.get("kp", 0.0), perturbation.get("kd", 0.0)
-    feedback = f"feed-forward torques and a joint PD ({kp:g} / {kd:g})" if kp or kd else "feed-forward torques only"
+    feedback = _describe_controller(report.get("controller", {}))
     errors = [text.format(perturbation[key]) for key, text in
-              (("payload", "payload {:g} kg"), ("approach_error", "surface moved {:g} m along its normal"))
+              (("payload", "payload {:g} kg"), ("approach_error", "surface moved {:g} m along its normal"),
+               ("tilt", "surface tilted {:g} rad"), ("friction", "friction {:g}"))
               if perturbation.get(key)]
     if perturbation.get("mass_scale", 1.0) != 1.0:
         errors.append(f"masses x {perturbation['mass_scale']:g}")
@@ -375,7 +409,15 @@ def format_simulation(report: dict, name: str) -> str:
         f"  contact lost (lambda < 0)            {lost}",
         f"  touch-down speed (normal)            {report['touchdown_speed']:.3g} m/s",
         f"  deepest penetration                  {report['max_penetration']:.3g} m",
+        f"  sideways from the path in contact    {report['max_tangential_deviation']:.3g} m",
+        f"  force error from 50 ms after entry   {report['process_force_error']:.3g}",
+        f"  largest |T|/limit applied            {report['max_torque_ratio']:.4g}",
     ]
+    for event in report.get("controller", {}).get("events", []):
+        engaged = "never" if event["engaged"] is None else f"t = {event['engaged']:.4f} s"
+        released = "" if event.get("released") is None else f", released at t = {event['released']:.4f} s"
+        lines.append(f"  force loop on contact {event['window'] + 1}    engaged {engaged} (planned entry "
+                     f"{event['t_entry']:.4f} s){released}")
     if "entries" in report:
         entries = "; ".join(
             f"t = {e['t']:.4f} s: xi = {e['impulse']:.4g} ((3.2) gives {e['impulse_formula']:.4g})"
@@ -383,6 +425,23 @@ def format_simulation(report: dict, name: str) -> str:
         ) or "none"
         lines.append(f"  impacts at entry                     {entries}")
     return "\n".join(lines)
+
+
+def _describe_controller(controller: dict) -> str:
+    """The controller of a simulation report, in words."""
+    name = controller.get("name", "pd")
+    if name == "pd":
+        kp, kd = controller.get("kp", 0.0), controller.get("kd", 0.0)
+        return f"feed-forward torques and a joint PD ({kp:g} / {kd:g})" if kp or kd else "feed-forward torques only"
+    g = controller.get("gains") or {}
+    impedance = (f"a Cartesian impedance ({g.get('translation', 0):g} N/m, {g.get('rotation', 0):g} N m/rad; "
+                 f"{g.get('translation_damping', 0):g} N s/m, {g.get('rotation_damping', 0):g} N m s/rad)")
+    if name == "impedance":
+        return f"feed-forward torques and {impedance}"
+    sensor = controller.get("sensor", {})
+    return (f"feed-forward torques, {impedance} in the tangent plane and a force loop along the normal (PI "
+            f"{controller['kp']:g} / {controller['ki']:g} 1/s; sensor noise {sensor.get('noise', 0):g} N, "
+            f"lag {sensor.get('lag', 0):g} s)")
 
 
 def _plan_task(args: argparse.Namespace, task=None) -> ContourPlan:
@@ -476,25 +535,31 @@ def _verify(args: argparse.Namespace) -> int:
     from .analysis.perturbation import Perturbation
     from .analysis.verdict import failed_verification
 
-    model_error = {"payload": args.payload, "mass_scale": args.mass_scale, "approach_error": args.approach_error}
-    if args.robustness and model_error != {"payload": 0.0, "mass_scale": 1.0, "approach_error": 0.0}:
+    model_error = {"payload": args.payload, "mass_scale": args.mass_scale, "approach_error": args.approach_error,
+                   "tilt": args.tilt, "friction": args.friction}
+    if args.robustness and model_error != {"payload": 0.0, "mass_scale": 1.0, "approach_error": 0.0, "tilt": 0.0,
+                                           "friction": None}:
         raise UsageError(
-            "--robustness runs its own grid of model errors: drop --payload, --mass-scale and --approach-error "
-            "(--kp/--kd set its PD column)"
+            "--robustness runs its own grid of model errors: drop --payload, --mass-scale, --approach-error, --tilt "
+            "and --friction (--controller and its gains set the controller it runs)"
         )
     if args.robustness and (args.plot is not None or args.animate is not None):
         raise UsageError("--robustness prints a table only: drop --plot and --animate, or run without --robustness")
-    tolerances = {"path_deviation": args.max_deviation, "force_error": args.max_force_error,
-                  "penetration": args.max_penetration, "touchdown_speed": args.max_touchdown_speed}
+    if args.jobs is not None and not args.robustness:
+        raise UsageError("--jobs runs --robustness's grid in worker processes: add --robustness, or drop --jobs")
+    _check_controller_options(args)
     from .task import load_task
 
     task = load_task(args.task)
     simulate = _engine(args, task)
     plan = _plan_task(args, task)
     if args.robustness:
-        return _robustness(args, plan, simulate, tolerances)
-    perturbation = Perturbation(args.kp, args.kd, **model_error)
-    simulation = simulate(plan, perturbation)
+        return _robustness(args, plan)
+    tolerances = {key: TOLERANCES[key] if value is None else value for key, value in (
+        ("path_deviation", args.max_deviation), ("force_error", args.max_force_error),
+        ("penetration", args.max_penetration), ("touchdown_speed", args.max_touchdown_speed))}
+    perturbation = Perturbation(**model_error)
+    simulation = simulate(plan, perturbation, _controller(args, plan))
     report = simulation.report()
     failed = failed_verification(report, tolerances)
     rigid = args.engine == "rigid"
@@ -515,6 +580,42 @@ def _verify(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+def _check_controller_options(args: argparse.Namespace) -> None:
+    """Each controller's options only with it: --kp/--kd with pd, the impedance's with impedance or force."""
+    name = args.controller or "pd"
+    if name != "pd" and (args.kp or args.kd):
+        raise UsageError(f"--kp/--kd are the joint PD's gains: drop them, or use --controller pd (not {name})")
+    if name == "pd" and (args.stiffness or args.damping):
+        raise UsageError("--stiffness/--damping are the impedance's: add --controller impedance or force")
+    force_options = {"--force-kp": args.force_kp, "--force-ki": args.force_ki, "--force-noise": args.force_noise,
+                     "--force-lag": args.force_lag}
+    given = [option for option, value in force_options.items() if value is not None]
+    if given and name != "force":
+        raise UsageError(f"{', '.join(given)} set the force loop: add --controller force")
+
+
+def _controller(args: argparse.Namespace, plan: ContourPlan):
+    """The controller the options ask for (None: the perturbation-free default, feed-forward or the PD)."""
+    from .analysis.controller import JointPD
+
+    name = args.controller or "pd"
+    if name == "pd":
+        return JointPD(args.kp, args.kd)
+    from .analysis.gains import impedance_gains
+
+    gains = impedance_gains(plan.joint_path.robot).overridden(args.stiffness, args.damping)
+    if name == "impedance":
+        from .analysis.impedance import CartesianImpedance
+
+        return CartesianImpedance(gains)
+    from .analysis.force_control import FORCE_KI, FORCE_KP, ForceControl
+    from .analysis.force_sensor import ForceSensor
+
+    sensor = ForceSensor(args.force_noise or 0.0, args.force_lag or 0.0)
+    return ForceControl(gains, FORCE_KP if args.force_kp is None else args.force_kp,
+                        FORCE_KI if args.force_ki is None else args.force_ki, sensor=sensor)
+
+
 def _warn_failed(args: argparse.Namespace, failed: list[str]) -> None:
     print(
         f"{PROG}: warning: {args.task}: the simulated run leaves verify's tolerances ({'; '.join(failed)}): "
@@ -524,59 +625,67 @@ def _warn_failed(args: argparse.Namespace, failed: list[str]) -> None:
 
 
 def _engine(args: argparse.Namespace, task):
-    """The simulation the --engine option names, as a function (plan, perturbation) -> simulation."""
+    """The simulation the --engine option names, as a function (plan, perturbation, controller) -> simulation."""
     if args.engine == "mujoco":
         from .analysis.mujoco_engine import simulate_mujoco
 
-        return lambda plan, perturbation: simulate_mujoco(task, plan, perturbation)
+        return lambda plan, perturbation, controller=None: simulate_mujoco(task, plan, perturbation,
+                                                                             controller=controller)
     from .analysis.simulate import simulate_plan
 
-    return lambda plan, perturbation: simulate_plan(plan, args.substeps, args.baumgarte, perturbation)
+    return lambda plan, perturbation, controller=None: simulate_plan(plan, args.substeps, args.baumgarte,
+                                                                       perturbation, controller)
 
 
-def _robustness(args: argparse.Namespace, plan: ContourPlan, simulate, tolerances: dict) -> int:
-    """verify --robustness: the grid of ROBUSTNESS_CASES, each feed-forward and with a PD; the first decides."""
-    from .analysis.perturbation import Perturbation
-    from .analysis.verdict import failed_verification
+def _robustness(args: argparse.Namespace, plan: ContourPlan) -> int:
+    """verify --robustness: the grid of ROBUSTNESS_CASES under the controller(s) asked for; any failed run fails."""
+    from .analysis.controller import JointPD
+    from .batch.robustness import RobustnessJob, run_grid
 
-    pd = (args.kp, args.kd) if args.kp > 0.0 or args.kd > 0.0 else ROBUSTNESS_PD
-    runs = []
-    for case, error in ROBUSTNESS_CASES:
-        for gains in ((0.0, 0.0), pd):
-            report = simulate(plan, Perturbation(*gains, **error)).report()
-            runs.append({
-                "case": case, "kp": gains[0], "kd": gains[1],
-                **{key: report.get(key) for key in ("max_path_deviation", "contact_force_error", "touchdown_speed",
-                                                    "max_penetration", "contact_lost", "contact_missed_at")},
-                "failed": failed_verification(report, tolerances),
-            })
-    first = runs[0]["failed"]
+    criteria = {key: CRITERIA[key] if value is None else value for key, value in (
+        ("force_error", args.max_force_error), ("touchdown_speed", args.max_touchdown_speed),
+        ("tangential_deviation", args.max_deviation), ("torque_ratio", None))}
+    if args.controller is None:  # the plan's torques alone, and with a joint PD
+        pd = (args.kp, args.kd) if args.kp > 0.0 or args.kd > 0.0 else ROBUSTNESS_PD
+        controllers = [JointPD(), JointPD(*pd)]
+    else:
+        controllers = [_controller(args, plan)]
+    options = {"gridpoints": args.gridpoints, "rest_at_kinks": not args.no_rest, "engine": args.engine,
+               "substeps": args.substeps, "baumgarte": args.baumgarte}
+    jobs = RobustnessJob.grid(str(args.task), options, controllers, criteria)
+    runs = run_grid(jobs, args.jobs, plan)
+    failed = [f"{run['case']}, {run['controller']}: {'; '.join(run['failed'])}" for run in runs if run["failed"]]
     if args.json:
-        print(json.dumps({"engine": args.engine, "robustness": runs, "tolerances": tolerances, "failed": first,
+        print(json.dumps({"engine": args.engine, "robustness": runs, "criteria": criteria, "failed": failed,
                           "plan": plan.summary()}))
     else:
-        print(format_robustness(runs, str(args.task), args.engine, tolerances))
-    if first:
-        _warn_failed(args, first)
+        print(format_robustness(runs, str(args.task), args.engine, criteria))
+    if failed:
+        print(
+            f"{PROG}: warning: {args.task}: {len(failed)} of {len(runs)} runs of the robustness grid break the process "
+            f"criteria (first: {failed[0]}); see docs/verification.md",
+            file=sys.stderr,
+        )
         return EXIT_CHECKS
     return EXIT_OK
 
 
-def format_robustness(runs: list[dict], name: str, engine: str, tolerances: dict) -> str:
+def format_robustness(runs: list[dict], name: str, engine: str, criteria: dict) -> str:
     """The --robustness table: one row per run."""
     lines = [
-        f"{name}: robustness ({engine} engine); tolerances: deviation {tolerances['path_deviation']:g} m, "
-        f"force {tolerances['force_error']:g}, penetration {tolerances['penetration']:g} m, "
-        f"touch-down {tolerances['touchdown_speed']:g} m/s",
-        f"  {'model':<16} {'feedback':<14} {'deviation m':>11} {'force err':>10} {'touch-down':>10} "
-        f"{'contact':<8} verdict",
+        f"{name}: robustness ({engine} engine); criteria: force within {criteria['force_error']:g} from 50 ms after "
+        f"entry, contact held, touch-down <= {criteria['touchdown_speed']:g} m/s, sideways <= "
+        f"{criteria['tangential_deviation']:g} m, torques within the limits",
+        f"  {'model':<16} {'controller':<18} {'deviation m':>11} {'sideways m':>10} {'force err':>10} "
+        f"{'touch-down':>10} {'torque':>7} {'contact':<8} verdict",
     ]
     for run in runs:
-        feedback = f"PD {run['kp']:g}/{run['kd']:g}" if run["kp"] or run["kd"] else "feed-forward"
-        contact = "lost" if run["contact_lost"] else "missed" if run["contact_missed_at"] is not None else "held"
+        contact = "lost" if run["process_contact_lost"] else "missed" if run["contact_missed_at"] is not None else "held"
         lines.append(
-            f"  {run['case']:<16} {feedback:<14} {run['max_path_deviation']:>11.3g} {run['contact_force_error']:>10.3g} "
-            f"{run['touchdown_speed']:>10.3g} {contact:<8} {'fails' if run['failed'] else 'ok'}"
+            f"  {run['case']:<16} {run['controller']:<18} {run['max_path_deviation']:>11.3g} "
+            f"{run['max_tangential_deviation']:>10.3g} {run['process_force_error']:>10.3g} "
+            f"{run['touchdown_speed']:>10.3g} {run['max_torque_ratio']:>7.3g} {contact:<8} "
+            f"{'fails' if run['failed'] else 'ok'}"
         )
     return "\n".join(lines)
 

@@ -57,7 +57,10 @@ from ..planning.trajectory import ContourPlan
 from ..robot.dynamics import contact_directions
 from ..robot.model import Robot
 from .simulate import FORCE_ERROR_FLOOR
-from .perturbation import Perturbation
+from .controller import Controller, resolve_controller
+from .perturbation import Perturbation, Placement
+from .reference import control_reference
+from .tracking import tracking_figures
 
 if TYPE_CHECKING:  # mujoco is an optional extra: imported where it is used
     import mujoco
@@ -184,52 +187,69 @@ def _quaternion_z_to(direction: np.ndarray) -> np.ndarray:
 
 @dataclass(frozen=True)
 class ContactGeom:
-    """A task surface as MuJoCo sees it: the surface, its pair's Coulomb coefficient, its translation (m)."""
+    """A task surface as MuJoCo sees it: the surface, its pair's Coulomb coefficient, where the part really is."""
 
     surface: Any
     friction: float = 0.0
     offset: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    placement: Placement | None = None
+
+    def place(self, p: np.ndarray) -> np.ndarray:
+        """A point of the part (or (N, 3)) where the part really is: its placement, else the offset."""
+        if self.placement is not None:
+            return self.placement.apply(p)
+        return np.asarray(p, dtype=float) + self.offset
+
+    @property
+    def rotation(self) -> np.ndarray:
+        return np.eye(3) if self.placement is None else self.placement.rotation
 
 
-def contact_geoms(task: Task, perturbation: Perturbation = Perturbation()) -> list[ContactGeom]:
+def contact_geoms(
+    task: Task, perturbation: Perturbation = Perturbation(), tangents: list[np.ndarray] | None = None,
+) -> list[ContactGeom]:
     """One :class:`ContactGeom` per distinct surface of the task's contact segments, in order.
 
-    Each is moved by ``perturbation.offset`` at the task's entry point onto it (its first).
-    Two segments on one surface share its geom and pair, so they must share its μ too.
+    Each is placed by ``perturbation.placement`` at the task's entry point onto it (its first),
+    ``tangents`` the path's tangent at each contact segment's entry (needed for a tilt). Two
+    segments on one surface share its geom and pair, so they must share its μ too; the
+    perturbation's ``friction`` replaces every μ.
     """
     geoms: dict[int, ContactGeom] = {}
     for k, contact in enumerate(task.contacts):
         key = id(contact.surface)
         if key in geoms:
-            if geoms[key].friction != contact.friction:
+            if geoms[key].friction != contact.friction and perturbation.friction is None:
                 raise SolverError(
                     f"contact segments on one surface with different friction ({geoms[key].friction:g} and "
                     f"{contact.friction:g}, segment {k + 1}): MuJoCo's pair has one μ; give each its own surface"
                 )
             continue
-        geoms[key] = ContactGeom(contact.surface, float(contact.friction), perturbation.offset(contact.surface, contact.entry))
+        mu = float(contact.friction if perturbation.friction is None else perturbation.friction)
+        placement = perturbation.placement(contact.surface, contact.entry, None if tangents is None else tangents[k])
+        geoms[key] = ContactGeom(contact.surface, mu, placement.offset, placement)
     return list(geoms.values())
 
 
 def _add_surface(spec: mujoco.MjSpec, name: str, geom: ContactGeom) -> None:
     """``geom``'s surface as a world geom, moved in by :data:`BALL_RADIUS` and by its offset."""
     mujoco = _mujoco()
-    surface, offset = geom.surface, geom.offset
+    surface, turn = geom.surface, geom.rotation
     kind = type(surface).__name__
     common = {"name": name, "contype": 0, "conaffinity": 0}
     if isinstance(surface, Plane):
-        n = surface.normal_vector
+        n = turn @ surface.normal_vector
         spec.worldbody.add_geom(type=mujoco.mjtGeom.mjGEOM_PLANE, size=[0.0, 0.0, 1.0],
-                                pos=surface.point - BALL_RADIUS * n + offset, quat=_quaternion_z_to(n), **common)
+                                pos=geom.place(surface.point) - BALL_RADIUS * n, quat=_quaternion_z_to(n), **common)
     elif isinstance(surface, Sphere) and not surface.inside:
         _check_radius(surface.radius, "sphere")
         spec.worldbody.add_geom(type=mujoco.mjtGeom.mjGEOM_SPHERE, size=[surface.radius - BALL_RADIUS, 0.0, 0.0],
-                                pos=surface.center + offset, **common)
+                                pos=geom.place(surface.center), **common)
     elif isinstance(surface, Cylinder):
         _check_radius(surface.radius, "cylinder")
         spec.worldbody.add_geom(type=mujoco.mjtGeom.mjGEOM_CYLINDER,
                                 size=[surface.radius - BALL_RADIUS, CYLINDER_HALF_LENGTH, 0.0],
-                                pos=surface.center + offset, quat=_quaternion_z_to(surface.axis), **common)
+                                pos=geom.place(surface.center), quat=_quaternion_z_to(turn @ surface.axis), **common)
     elif isinstance(surface, MeshSurface):
         mesh = surface.mesh
         if not mesh.is_convex:
@@ -237,7 +257,7 @@ def _add_surface(spec: mujoco.MjSpec, name: str, geom: ContactGeom) -> None:
                 "the mesh surface is not convex: MuJoCo collides a mesh by its convex hull, so the tool would "
                 "press on the hull, not on the part; use the rigid engine, or split the part into convex meshes"
             )
-        vertices = _eroded(mesh, BALL_RADIUS) + offset
+        vertices = geom.place(_eroded(mesh, BALL_RADIUS))
         spec.add_mesh(name=name + "_mesh", uservert=vertices.ravel().tolist(), userface=[])  # MuJoCo takes the hull
         spec.worldbody.add_geom(type=mujoco.mjtGeom.mjGEOM_MESH, meshname=name + "_mesh", **common)
     else:
@@ -398,7 +418,11 @@ class MujocoSimulation:
         q_planned: The plan's joint positions.
         inverse_dynamics: max |T_plan - (mj_inverse - J^T (n - mu t) f)| / limit on the plan's dense samples.
         settle: s after each touch-down before the force is compared.
-        engine: MuJoCo's settings; perturbation: the run's feedback and model error.
+        engine: MuJoCo's settings; perturbation: the run's model error.
+        torque: The joint torque applied over each step (feed-forward and feedback), (N, nv).
+        planned_normal: The plan's unit normal at the planned point (:mod:`.reference`), (N, 3).
+        torque_limit: The plan's torque limits (nv, 2).
+        controller, controller_events: The controller's settings and what it decided (:mod:`.controller`).
     """
 
     t: np.ndarray
@@ -417,6 +441,11 @@ class MujocoSimulation:
     settle: float
     engine: dict[str, Any]
     perturbation: Perturbation
+    torque: np.ndarray | None = None
+    planned_normal: np.ndarray | None = None
+    torque_limit: np.ndarray | None = None
+    controller: dict[str, Any] = field(default_factory=dict)
+    controller_events: list[dict[str, Any]] = field(default_factory=list)
 
     def windows(self) -> list[dict[str, Any]]:
         """Each planned contact piece: its step indices and its touch-down.
@@ -517,6 +546,9 @@ class MujocoSimulation:
             "settle": self.settle,
             "engine": dict(self.engine),
             "perturbation": dataclasses.asdict(self.perturbation),
+            **tracking_figures(self.t, self.tool, self.tool_planned, self.planned_normal, self.in_contact,
+                               self.force, self.requested_force, self.torque, self.torque_limit),
+            "controller": {**self.controller, "events": self.controller_events},
         }
 
 
@@ -527,12 +559,16 @@ def simulate_mujoco(
     settle: float = SETTLE,
     max_step: float = MAX_STEP,
     friction: str = "coulomb",
+    controller: Controller | None = None,
+    until: float | None = None,
 ) -> MujocoSimulation:
-    """Simulate ``plan`` (made for ``task``) in MuJoCo with the perturbation's feedback and model error.
+    """Simulate ``plan`` (made for ``task``) in MuJoCo with a controller and the perturbation's model error.
 
     See the module docstring. The inverse dynamics reported are those of the
     unperturbed model: whether MuJoCo and the planner agree on the robot.
-    ``friction``: :data:`FRICTION_MODELS` (the module docstring).
+    ``friction``: :data:`FRICTION_MODELS` (the module docstring). ``controller``
+    (:mod:`.controller`): the feedback beside the plan's torques, by default the
+    perturbation's joint PD. ``until``: only the steps that start before this time (s).
     """
     mujoco = _mujoco()
     _check_friction(friction)
@@ -544,8 +580,9 @@ def simulate_mujoco(
     names = [str(robot.model.names[j]) for j in range(1, robot.model.njoints)]
     nominal = mujoco_model(task, robot, friction=friction)
     inverse = _plan_inverse_dynamics(nominal, names, plan)
-    geoms = contact_geoms(task, perturbation)
-    moved = perturbation.model_error or perturbation.approach_error != 0.0
+    controller = resolve_controller(controller, perturbation).resolved(robot)
+    geoms = contact_geoms(task, perturbation, _entry_tangents(plan))
+    moved = perturbation.model_error or perturbation.moves_parts or perturbation.friction is not None
     model = mujoco_model(task, robot, geoms, perturbation, friction) if moved else nominal
     data = mujoco.MjData(model)
     qpos, dof = joint_addresses(model, names)
@@ -561,7 +598,16 @@ def simulate_mujoco(
     interval = np.repeat(np.arange(n), count)
     m = np.concatenate([np.arange(c) for c in count])
     per = count[interval].astype(float)
-    middle = plan.states(interval, (m + 0.5) / per)  # each step's feed-forward, inside its own interval
+    if until is not None:  # the steps that start before it
+        keep = plan.t_grid[interval] + m / per * span[interval] < until
+        interval, m, per = interval[keep], m[keep], per[keep]
+    law = controller.law(robot)
+    # the controller's reference at each step's start (where it reads the state), its feed-forward at the
+    # step's midpoint, exact in its own interval: the plan's torque held over the step
+    reference = control_reference(plan, interval, m / per, law.needs_tool)
+    middle = control_reference(plan, interval, (m + 0.5) / per, law.needs_tool)
+    reference = dataclasses.replace(reference, tau=middle.tau, push=middle.push, force=middle.force)
+    law = controller.law(robot, reference)
     end = plan.states(interval, (m + 1.0) / per)  # the plan at each step's end (a left-hand limit)
     start = plan.states(np.arange(n), np.zeros(n))  # at each interval's start (right-hand: q' may jump)
     h = span[interval] / per
@@ -576,6 +622,7 @@ def simulate_mujoco(
     q_out, v_out = np.empty((size, len(names))), np.empty((size, len(names)))
     tool, velocity, normal = np.empty((size, 3)), np.empty((size, 3)), np.zeros((size, 3))
     force, distance = np.zeros(size), np.full(size, np.inf)
+    applied = np.zeros((size, len(names)))
     jacp = np.zeros((3, model.nv))
     frame = np.zeros(6)
     rubbing = np.zeros(3)  # N, the Coulomb force on the tool point at the last state recorded
@@ -609,18 +656,28 @@ def simulate_mujoco(
     data.qpos[qpos], data.qvel[dof] = start["q"][0], start["qd"][0]
     mujoco.mj_forward(model, data)
     record(0)
+    x = law.initial()
+    last = interval.size - 1
     for k in range(interval.size):
         if m[k] == 0:
-            q_ref, v_ref = start["q"][interval[k]], start["qd"][interval[k]]
             model.opt.timestep = h[k]
-        else:
-            q_ref, v_ref = end["q"][k - 1], end["qd"][k - 1]
-        data.qfrc_applied[dof] = perturbation.torque(middle["tau"][k], data.qpos[qpos], data.qvel[dof], q_ref, v_ref)
+        q_now, v_now = data.qpos[qpos].copy(), data.qvel[dof].copy()
+        command = law.command(reference, k, q_now, v_now, x)
+        push = command.push(force[k])  # the force measured at the step's start
+        applied[k] = command.torque(force[k])
+        data.qfrc_applied[dof] = applied[k]
         if rubbing.any():  # Coulomb friction, held over the step (jacp is the state's, from record)
             data.qfrc_applied[dof] += jacp[:, dof].T @ rubbing
+        if law.size:  # the controller's own state, by Euler's method beside the step
+            x = x + h[k] * law.rate(reference, k, q_now, v_now, x, float(force[k]), push)
         mujoco.mj_step(model, data)
         mujoco.mj_forward(model, data)  # the new state's own contacts and forces, with this step's torque
         record(k + 1)
+        x = law.update(reference, min(k + 1, last), data.qpos[qpos].copy(), data.qvel[dof].copy(), x,
+                       float(force[k + 1]))
+    applied[-1] = applied[-2] if size > 1 else applied[-1]
+    planned_normal = np.concatenate([reference.normal[:1], reference.normal[1:], reference.normal[-1:]]) \
+        if interval.size else np.zeros((1, 3))
 
     contact = np.concatenate([[bool(start["in_contact"][0])], end["in_contact"]])
     requested = np.concatenate([[start["normal_force"][0]], end["normal_force"]]) * contact
@@ -647,4 +704,17 @@ def simulate_mujoco(
         t, q_out, v_out, tool, np.concatenate([cartesian.evaluate(start["s"][:1], 0, "right"), planned_tool]),
         velocity, force, distance, normal, requested, contact,
         np.concatenate([start["q"][:1], end["q"]]), inverse, float(settle), engine, perturbation,
+        applied, planned_normal, plan.torque_limit, controller.describe(), law.events(),
     )
+
+
+def _entry_tangents(plan: ContourPlan) -> list[np.ndarray]:
+    """The path's unit tangent at each contact curve's first entry (in the task's contact order)."""
+    cartesian = plan.joint_path.cartesian
+    out: dict[int, np.ndarray] = {}
+    pieces = [j for j, surf in enumerate(cartesian.surfaces) if surf is not None]
+    for j, group in zip(pieces, cartesian.groups):
+        if group not in out:
+            d = cartesian.evaluate([cartesian.segments[j].s_start], 1, "right")[0]
+            out[group] = d / np.linalg.norm(d)
+    return [out[k] for k in sorted(out)]

@@ -14,10 +14,17 @@ torques :math:`T_{ff}(t)`:
 - ``approach_error``: each contact surface moved rigidly by M (m) along its unit
   normal at the plan's first entry onto it (into free space for M > 0, so the
   tool meets it early; for M < 0 it arrives M above it and flies on until it
-  touches), as a misplaced part is.
+  touches), as a misplaced part is;
+- ``tilt``: each contact surface turned by this angle (rad) about the line through
+  the plan's first entry onto it along :math:`t \times n` (t the path's unit
+  tangent there, n the normal): for tilt > 0 the part rises towards the tool
+  ahead of the entry, by :math:`L \sin` (tilt) at a distance L along the path;
+- ``friction``: the real Coulomb coefficient of every contact, where the plan
+  assumed its own (None: the plan's).
 
 Each simulation engine applies these itself (the rigid model here, MuJoCo's from
-its own model); the feedback law is the same function for both.
+its own model). The feedback (``kp``, ``kd``: the joint PD of ``verify --controller
+pd``) is a :class:`~.controller.JointPD` in both engines (:mod:`.controller`).
 """
 
 from __future__ import annotations
@@ -41,6 +48,8 @@ class Perturbation:
     payload: float = 0.0
     mass_scale: float = 1.0
     approach_error: float = 0.0
+    tilt: float = 0.0
+    friction: float | None = None
 
     def __post_init__(self) -> None:
         for name in ("kp", "kd", "payload"):
@@ -51,6 +60,10 @@ class Perturbation:
             raise SolverError(f"mass_scale must be a finite number > 0, got {self.mass_scale}")
         if not np.isfinite(self.approach_error):
             raise SolverError(f"approach_error must be a finite length in m, got {self.approach_error}")
+        if not (np.isfinite(self.tilt) and abs(self.tilt) < 0.5 * np.pi):
+            raise SolverError(f"tilt must be an angle in rad below pi/2 in size, got {self.tilt}")
+        if self.friction is not None and not (np.isfinite(self.friction) and self.friction >= 0.0):
+            raise SolverError(f"friction must be a finite Coulomb coefficient >= 0, got {self.friction}")
 
     @property
     def feedback(self) -> bool:
@@ -90,39 +103,83 @@ class Perturbation:
         perturbed._pool = None
         return perturbed
 
+    @property
+    def moves_parts(self) -> bool:
+        """Whether the parts are not where the plan has them."""
+        return self.approach_error != 0.0 or self.tilt != 0.0
+
     def offset(self, surface, entry: np.ndarray) -> np.ndarray:
         """The translation (m) of ``surface`` for an entry at ``entry``: M n(entry)."""
         return self.approach_error * np.asarray(surface.normal(np.asarray(entry, dtype=float)), dtype=float)
 
-    def move(self, surface, offset: np.ndarray):
-        """``surface`` translated by ``offset`` (itself when there is no approach error).
+    def placement(self, surface, entry: np.ndarray, tangent: np.ndarray | None = None) -> Placement:
+        """Where the part of ``surface`` really is, for a contact curve entering it at ``entry`` with ``tangent``."""
+        entry = np.asarray(entry, dtype=float)
+        rotation = np.eye(3)
+        if self.tilt != 0.0:
+            if tangent is None:
+                raise SolverError("a tilted part needs the path's tangent at the entry")
+            n = np.asarray(surface.normal(entry), dtype=float)
+            t = np.asarray(tangent, dtype=float) - n * (n @ tangent)
+            axis = np.cross(t, n)
+            rotation = pin.exp3(self.tilt * axis / np.linalg.norm(axis))
+        return Placement(rotation, entry, self.offset(surface, entry))
+
+    def move(self, surface, placement: Placement | np.ndarray):
+        """``surface`` placed by ``placement`` (or translated by an offset; itself where the parts stay).
 
         A part's surfaces move together: its mesh and the ribbons its contact pieces lie on.
         """
-        if self.approach_error == 0.0:
+        if not self.moves_parts:
             return surface
-        return MovedSurface(surface, offset)
+        if not isinstance(placement, Placement):
+            placement = Placement(np.eye(3), np.zeros(3), np.asarray(placement, dtype=float))
+        return MovedSurface(surface, placement)
+
+
+@dataclass(frozen=True)
+class Placement:
+    r"""A rigid motion of a part: :math:`p \mapsto R (p - c) + c + o` (rotation R about the point c, then offset o)."""
+
+    rotation: np.ndarray
+    center: np.ndarray
+    offset: np.ndarray
+
+    def apply(self, p: np.ndarray) -> np.ndarray:
+        """The moved point(s) of ``p`` (shape (3,) or (N, 3))."""
+        p = np.asarray(p, dtype=float)
+        return (p - self.center) @ self.rotation.T + self.center + self.offset
+
+    def inverse(self, p: np.ndarray) -> np.ndarray:
+        """The part's own point(s) that move to ``p``."""
+        p = np.asarray(p, dtype=float)
+        return (p - self.center - self.offset) @ self.rotation + self.center
 
 
 class MovedSurface:
-    r"""A surface translated by ``offset``: :math:`\phi_m(p) = \phi(p - o)`, for the simulations only.
+    r"""A surface moved rigidly by a :class:`Placement`: :math:`\phi_m(p) = \phi(R^T (p - c - o) + c)`, for the simulations only.
 
     It has what the simulated contact needs (phi, its gradient and Hessian, the
     normal), not what planning on it would (a contact curve).
     """
 
-    def __init__(self, surface, offset: np.ndarray) -> None:
+    def __init__(self, surface, placement: Placement) -> None:
         self.base = surface
-        self.offset = np.asarray(offset, dtype=float)
+        self.placement = placement
+
+    @property
+    def offset(self) -> np.ndarray:
+        return self.placement.offset
 
     def phi(self, p: np.ndarray) -> np.ndarray:
-        return self.base.phi(np.asarray(p, dtype=float) - self.offset)
+        return self.base.phi(self.placement.inverse(p))
 
     def gradient(self, p: np.ndarray) -> np.ndarray:
-        return self.base.gradient(np.asarray(p, dtype=float) - self.offset)
+        return self.base.gradient(self.placement.inverse(p)) @ self.placement.rotation.T
 
     def hessian(self, p: np.ndarray) -> np.ndarray:
-        return self.base.hessian(np.asarray(p, dtype=float) - self.offset)
+        r = self.placement.rotation
+        return r @ self.base.hessian(self.placement.inverse(p)) @ r.T
 
     def normal(self, p: np.ndarray) -> np.ndarray:
-        return self.base.normal(np.asarray(p, dtype=float) - self.offset)
+        return self.base.normal(self.placement.inverse(p)) @ self.placement.rotation.T

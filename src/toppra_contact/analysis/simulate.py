@@ -48,12 +48,15 @@ from typing import Any
 import numpy as np
 import pinocchio as pin
 
-from ..robot.constrained import REST_SPEED, constrained_acceleration, free_acceleration, impact
+from ..robot.constrained import REST_SPEED, constrained_acceleration, contact_row, free_acceleration, impact
 from ..exceptions import SolverError
 from ..constraints.forces import friction_at
 from ..robot.impact import entry_impulse
 from ..planning.trajectory import ContourPlan
-from .perturbation import Perturbation
+from .controller import Controller, FeedbackLaw, JointPD, resolve_controller
+from .perturbation import Perturbation, Placement
+from .reference import control_reference
+from .tracking import tracking_figures
 
 #: RK4 steps per interval of the plan's time grid.
 DEFAULT_SUBSTEPS = 4
@@ -123,6 +126,10 @@ class Simulation:
         perturbation: The feedback and model error of the run.
         missed: Planned entry times of contact pieces the tool never touched down on.
         planned_contact: Whether the sample is on a contact piece of the plan.
+        torque: The joint torque applied (feed-forward and feedback), (N, nv).
+        planned_normal: The plan's unit normal at the planned point (:mod:`.reference`), (N, 3).
+        torque_limit: The plan's torque limits (nv, 2).
+        controller, controller_events: The controller's settings and what it decided (:mod:`.controller`).
     """
 
     t: np.ndarray
@@ -144,6 +151,11 @@ class Simulation:
     perturbation: Perturbation = field(default_factory=Perturbation)
     missed: list[float] = field(default_factory=list)
     planned_contact: np.ndarray | None = None
+    torque: np.ndarray | None = None
+    planned_normal: np.ndarray | None = None
+    torque_limit: np.ndarray | None = None
+    controller: dict[str, Any] = field(default_factory=dict)
+    controller_events: list[dict[str, Any]] = field(default_factory=list)
 
     @property
     def contact_force_error(self) -> float:
@@ -197,7 +209,15 @@ class Simulation:
             "friction": {"coefficients": list(self.friction), "rest_speed": REST_SPEED},
             "perturbation": asdict(self.perturbation),
             "engine": {"name": "rigid", "description": "the rigid constrained model (2.1)-(2.7)"},
+            **tracking_figures(self.t, self.p, self.p_planned, self.planned_normal, self._planned,
+                               self.normal_force * self.in_contact, self.requested_force, self.torque,
+                               self.torque_limit),
+            "controller": {**self.controller, "events": self.controller_events},
         }
+
+    @property
+    def _planned(self) -> np.ndarray:
+        return self.in_contact if self.planned_contact is None else self.planned_contact
 
 
 def simulate_plan(
@@ -205,25 +225,38 @@ def simulate_plan(
     substeps: int = DEFAULT_SUBSTEPS,
     baumgarte: float = DEFAULT_BAUMGARTE,
     perturbation: Perturbation | None = None,
+    controller: Controller | None = None,
+    until: float | None = None,
 ) -> Simulation:
     """Apply the plan's torques to the constrained robot and integrate (see the module docstring).
 
-    ``perturbation``: feedback and model error (:mod:`.perturbation`); none by default.
+    ``perturbation``: model error (:mod:`.perturbation`); none by default. ``controller``
+    (:mod:`.controller`): the feedback beside the planned feed-forward; by default the
+    perturbation's joint PD (none at zero gains). ``until``: stop after the step that
+    reaches this time (s), the whole plan by default.
     """
     if substeps < 1:
         raise SolverError(f"substeps must be at least 1, got {substeps}")
     if baumgarte < 0.0:
         raise SolverError(f"baumgarte omega must be >= 0, got {baumgarte}")
     perturbation = Perturbation() if perturbation is None else perturbation
-    robot = perturbation.robot(plan.joint_path.robot)
+    nominal = plan.joint_path.robot  # the controller's model: the plan's, whatever the real robot is
+    controller = resolve_controller(controller, perturbation).resolved(nominal)
+    robot = perturbation.robot(nominal)
     cartesian = plan.joint_path.cartesian
     n = plan.gridpoints.size - 1
     stages = 2 * substeps + 1  # step ends and midpoints
     frac = np.arange(stages) / (stages - 1)
-    ref = plan.states(np.repeat(np.arange(n), stages), np.tile(frac, n))
-    ref = {k: x.reshape((n, stages) + x.shape[1:]) for k, x in ref.items()}
+    law_probe = controller.law(nominal)
+    control = control_reference(plan, np.repeat(np.arange(n), stages), np.tile(frac, n), law_probe.needs_tool)
+    law = controller.law(nominal, control)
+    shape = (n, stages)
+    ref = {"t": control.t.reshape(shape), "q": control.q.reshape(shape + (-1,)),
+           "force": control.force.reshape(shape), "in_contact": control.in_contact.reshape(shape),
+           "s": plan.states(np.repeat(np.arange(n), stages), np.tile(frac, n))["s"].reshape(shape)}
     contact = ref["in_contact"][:, 0]
-    longest = float(np.max(ref["t"][:, -1] - ref["t"][:, 0], where=contact, initial=0.0))
+    span = ref["t"][:, -1] - ref["t"][:, 0]
+    longest = float(np.max(span, where=contact, initial=0.0))
     if baumgarte * longest / substeps > MAX_BAUMGARTE_STEP:
         need = int(np.ceil(baumgarte * longest / MAX_BAUMGARTE_STEP))
         raise SolverError(
@@ -231,52 +264,77 @@ def simulate_plan(
             f"in contact (omega h = {baumgarte * longest / substeps:.3g}) would diverge (omega h must be at most "
             f"{MAX_BAUMGARTE_STEP:g}): use at least {need} substeps (--substeps {need}) or a smaller omega (--baumgarte)"
         )
-    if perturbation.feedback:
-        _check_pd_step(robot, ref["q"][:, 0], (ref["t"][:, -1] - ref["t"][:, 0]) / substeps, substeps, perturbation)
+    _check_feedback_step(robot, ref["q"][:, 0], span / substeps, substeps, law, controller)
     surfaces, bodies = _moved_surfaces(plan, contact, perturbation)
     coming = _coming_surfaces(surfaces)
     mu = friction_at(cartesian, plan.laws, plan.gridpoints[:-1], "right")
+    if perturbation.friction is not None:  # the real friction differs from the plan's
+        mu = np.where(contact, perturbation.friction, 0.0)
     rough = mu > 0.0
     heading = _planned_headings(plan, ref["s"], rough)
     obstacles = bodies  # the parts themselves: a mesh, not the ribbons its contact pieces lie on
     k_gain, d_gain = baumgarte**2, 2.0 * baumgarte
 
-    def stage(i: int, j: int) -> tuple[np.ndarray, ...]:
-        """Planned torque, q, qd and sliding direction at stage j of interval i."""
-        return ref["tau"][i, j], ref["q"][i, j], ref["qd"][i, j], heading[i, j]
+    def stage(i: int, j: int) -> tuple:
+        """The reference, its index and the planned sliding direction at stage j of interval i."""
+        return control, i * stages + j, heading[i, j]
 
-    def stages_at(i: int, fractions: np.ndarray) -> list[tuple[np.ndarray, ...]]:
+    def stages_at(i: int, fractions: np.ndarray) -> list[tuple]:
         """The same at any fractions of interval i (the steps cut at a touch-down)."""
-        at = plan.states(np.full(fractions.size, i), fractions)
-        directions = _planned_headings(plan, at["s"][None, :], rough[i : i + 1])[0]  # the first a right-hand limit
-        return [(at["tau"][m], at["q"][m], at["qd"][m], directions[m]) for m in range(fractions.size)]
+        at = control_reference(plan, np.full(fractions.size, i), fractions, law.needs_tool)
+        s = plan.states(np.full(fractions.size, i), fractions)["s"]
+        directions = _planned_headings(plan, s[None, :], rough[i : i + 1])[0]  # the first a right-hand limit
+        return [(at, m, directions[m]) for m in range(fractions.size)]
 
-    def acceleration(i: int, surface, q: np.ndarray, v: np.ndarray, r: tuple) -> np.ndarray:
-        tau = perturbation.torque(r[0], q, v, r[1], r[2])
-        if surface is not None:
-            friction = mu[i] if contact[i] else 0.0  # a touch-down before the planned entry: frictionless
-            return constrained_acceleration(robot, surface, q, v, tau, k_gain, d_gain, friction, r[3])[0]
-        return free_acceleration(robot, q, v, tau)
+    def dynamics(i: int, surface, q: np.ndarray, v: np.ndarray, x: np.ndarray, r: tuple, exact: bool = False):
+        """qdd, the normal force (N), the torque applied and the force loop's push at one instant.
 
-    def rk4(i: int, surface, q: np.ndarray, v: np.ndarray, h: float, r0: tuple, rm: tuple, r1: tuple):
+        A force loop that reads the force at once is closed exactly: in contact the force is
+        affine in the torque (two constrained solves give f = f_0 + beta u), in free flight 0.
+        """
+        reference, k, direction = r
+        command = law.command(reference, k, q, v, x)
+        stiffness, damping = (0.0, 0.0) if exact else (k_gain, d_gain)
+        if surface is None:
+            push = command.push(0.0) if command.direction is not None else 0.0
+            tau = command.torque(0.0)
+            return free_acceleration(robot, q, v, tau), 0.0, tau, push
+        friction = mu[i] if contact[i] else 0.0  # a touch-down before the planned entry: frictionless
+        if command.direction is None or command.gain == 0.0:
+            tau = command.torque(0.0)
+            qdd, lam, c = constrained_acceleration(robot, surface, q, v, tau, stiffness, damping, friction, direction)
+            return qdd, lam * c.gradient_norm, tau, command.push(0.0) if command.direction is not None else 0.0
+        qdd0, lam0, c = constrained_acceleration(robot, surface, q, v, command.tau, stiffness, damping, friction, direction)
+        qdd1, lam1, _ = constrained_acceleration(robot, surface, q, v, command.tau + command.direction, stiffness,
+                                                 damping, friction, direction, c)
+        f0, response = lam0 * c.gradient_norm, (lam1 - lam0) * c.gradient_norm
+        push = command.solve(f0, response)
+        return qdd0 + push * (qdd1 - qdd0), f0 + response * push, command.tau + command.direction * push, push
+
+    def derivative(i: int, surface, q: np.ndarray, v: np.ndarray, x: np.ndarray, r: tuple):
+        qdd, force, _, push = dynamics(i, surface, q, v, x, r)
+        return qdd, law.rate(r[0], r[1], q, v, x, force, push)
+
+    def rk4(i: int, surface, q: np.ndarray, v: np.ndarray, x: np.ndarray, h: float, r0: tuple, rm: tuple, r1: tuple):
         # q + h v is pin.integrate since Robot has nq == nv
-        a1 = acceleration(i, surface, q, v, r0)
-        q2, v2 = q + 0.5 * h * v, v + 0.5 * h * a1
-        a2 = acceleration(i, surface, q2, v2, rm)
-        q3, v3 = q + 0.5 * h * v2, v + 0.5 * h * a2
-        a3 = acceleration(i, surface, q3, v3, rm)
-        q4, v4 = q + h * v3, v + h * a3
-        a4 = acceleration(i, surface, q4, v4, r1)
-        return q + h / 6.0 * (v + 2.0 * v2 + 2.0 * v3 + v4), v + h / 6.0 * (a1 + 2.0 * a2 + 2.0 * a3 + a4)
+        a1, y1 = derivative(i, surface, q, v, x, r0)
+        q2, v2, x2 = q + 0.5 * h * v, v + 0.5 * h * a1, x + 0.5 * h * y1
+        a2, y2 = derivative(i, surface, q2, v2, x2, rm)
+        q3, v3, x3 = q + 0.5 * h * v2, v + 0.5 * h * a2, x + 0.5 * h * y2
+        a3, y3 = derivative(i, surface, q3, v3, x3, rm)
+        q4, v4, x4 = q + h * v3, v + h * a3, x + h * y3
+        a4, y4 = derivative(i, surface, q4, v4, x4, r1)
+        return (q + h / 6.0 * (v + 2.0 * v2 + 2.0 * v3 + v4), v + h / 6.0 * (a1 + 2.0 * a2 + 2.0 * a3 + a4),
+                x + h / 6.0 * (y1 + 2.0 * y2 + 2.0 * y3 + y4))
 
-    def partial(i: int, surface, q: np.ndarray, v: np.ndarray, f0: float, f1: float):
+    def partial(i: int, surface, q: np.ndarray, v: np.ndarray, x: np.ndarray, f0: float, f1: float):
         """One RK4 step over the fractions [f0, f1] of interval i."""
         r0, rm, r1 = stages_at(i, np.array([f0, 0.5 * (f0 + f1), f1]))
-        return rk4(i, surface, q, v, (f1 - f0) * span[i], r0, rm, r1)
+        return rk4(i, surface, q, v, x, (f1 - f0) * span[i], r0, rm, r1)
 
-    span = ref["t"][:, -1] - ref["t"][:, 0]
-    q = ref["q"][0, 0].copy()
-    v = ref["qd"][0, 0].copy()
+    q = control.q[0].copy()
+    v = control.qd[0].copy()
+    x = law.initial()
     rows: list[tuple] = []
     entries: list[Entry] = []
     missed: list[float] = []
@@ -292,28 +350,29 @@ def simulate_plan(
         entries.append(Entry(float(t), float(s), xi, formula, float(surface.phi(p)), speed, float(t - entry_time[i])))
         return v_after
 
-    def record(i: int, j: int, surface, q: np.ndarray, v: np.ndarray) -> float:
+    def record(i: int, j: int, surface, q: np.ndarray, v: np.ndarray, x: np.ndarray) -> float:
         """Append the sample at stage j of interval i; return its normal force (0 in free flight)."""
         p = robot.frame_position(q)
         p_planned = cartesian.evaluate([ref["s"][i, j]], 0, "right" if j == 0 else "left")[0]
+        _, force, tau, _ = dynamics(i, surface, q, v, x, stage(i, j), exact=True)
         if surface is not None:
-            tau = perturbation.torque(ref["tau"][i, j], q, v, ref["q"][i, j], ref["qd"][i, j])
-            friction = mu[i] if contact[i] else 0.0
-            _, lam, c = constrained_acceleration(robot, surface, q, v, tau, friction=friction, at_rest=heading[i, j])
-            phi, force, free_phi = c.phi, lam * c.gradient_norm, np.inf
+            c = contact_row(robot, surface, q, v)
+            phi, free_phi = c.phi, np.inf
         else:
-            phi, force = 0.0, 0.0
+            phi = 0.0
             free_phi = min((_distance(surf, p) for surf in obstacles), default=np.inf)
         rows.append(
             (ref["t"][i, j], q.copy(), v.copy(), p, p_planned, ref["q"][i, j], surface is not None, phi, force,
-             ref["normal_force"][i, j] if contact[i] else 0.0, free_phi, bool(contact[i]))
+             ref["force"][i, j] if contact[i] else 0.0, free_phi, bool(contact[i]), tau, control.normal[i * stages + j])
         )
         return force
 
     touching = None  # the surface the tool is on, or None in free flight
-    record(0, 0, touching, q, v)
+    record(0, 0, touching, q, v, x)
     max_step = 0.0
     for i in range(n):
+        if until is not None and ref["t"][i, 0] >= until:
+            break
         entering = contact[i] and (i == 0 or not contact[i - 1])
         if entering and touching is None and _distance(surfaces[i], robot.frame_position(q)) <= TOUCH_DISTANCE:
             touching = surfaces[i]
@@ -327,8 +386,8 @@ def simulate_plan(
         h = span[i] / substeps
         max_step = max(max_step, float(h))
         for k in range(substeps):
-            q0, v0 = q, v
-            q, v = rk4(i, touching, q, v, h, stage(i, 2 * k), stage(i, 2 * k + 1), stage(i, 2 * k + 2))
+            q0, v0, x0 = q, v, x
+            q, v, x = rk4(i, touching, q, v, x, h, stage(i, 2 * k), stage(i, 2 * k + 1), stage(i, 2 * k + 2))
             target = coming[i]
             if touching is None and target is not None and _distance(target, robot.frame_position(q)) < -TOUCH_DISTANCE:
                 # the free tool went through the surface within this step: touch down where it met it
@@ -336,48 +395,64 @@ def simulate_plan(
                 lo, hi = 0.0, 1.0
                 for _ in range(BISECTIONS):
                     mid = 0.5 * (lo + hi)
-                    qm, _ = partial(i, None, q0, v0, f0, f0 + mid * (f1 - f0))
+                    qm, _, _ = partial(i, None, q0, v0, x0, f0, f0 + mid * (f1 - f0))
                     lo, hi = (mid, hi) if _distance(target, robot.frame_position(qm)) > 0.0 else (lo, mid)
                 fc = f0 + hi * (f1 - f0)
-                qc, vc = partial(i, None, q0, v0, f0, fc)
+                qc, vc, xc = partial(i, None, q0, v0, x0, f0, fc)
                 touching = target
                 vc = touch_down(i, touching, qc, vc, ref["t"][i, 0] + fc * span[i],
                                 float(plan.states(np.array([i]), np.array([fc]))["s"][0]))
-                q, v = partial(i, touching, qc, vc, fc, f1)
-            force = record(i, 2 * k + 2, touching, q, v)
+                q, v, x = partial(i, touching, qc, vc, xc, fc, f1)
+            force = record(i, 2 * k + 2, touching, q, v, x)
+            x = law.update(control, i * stages + 2 * k + 2, q, v, x, force)
             if touching is not None and not contact[i] and force < -CONTACT_LOSS_TOLERANCE:
                 touching = None  # an early touch-down the free motion pulls away from: the tool lifts off
-    if contact[-1] and touching is None:
-        missed.append(float(entry_time[-1]))
+    else:
+        if contact[-1] and touching is None:
+            missed.append(float(entry_time[-1]))
 
     cols = list(zip(*rows))
     t, qs, vs, ps, pps, qps = (np.array(c) for c in cols[:6])
-    flags, phis, forces, requested, free_phis, planned = (np.array(c) for c in cols[6:])
+    flags, phis, forces, requested, free_phis, planned, torques, normals = (np.array(c) for c in cols[6:])
     return Simulation(t, qs, vs, ps, pps, qps, flags.astype(bool), phis, forces, requested, free_phis,
-                      entries, substeps, baumgarte, max_step, [law.friction for law in plan.laws],
-                      perturbation, missed, planned.astype(bool))
+                      entries, substeps, baumgarte, max_step, [float(m) for m in _piece_friction(plan, perturbation)],
+                      perturbation, missed, planned.astype(bool), torques, normals, plan.torque_limit,
+                      controller.describe(), law.events())
 
 
-def _check_pd_step(robot, q: np.ndarray, h: np.ndarray, substeps: int, perturbation: Perturbation) -> None:
-    r"""Refuse RK4 steps the joint PD would make diverge, as for Baumgarte's term.
+def _check_feedback_step(robot, q: np.ndarray, h: np.ndarray, substeps: int, law: FeedbackLaw,
+                         controller: Controller) -> None:
+    r"""Refuse RK4 steps the controller's feedback would make diverge, as for Baumgarte's term.
 
-    Its linear part :math:`\ddot e = -M^{-1} (K_p e + K_d \dot e)` has the eigenvalues of
-    :math:`[[0, I], [-K_p M^{-1}, -K_d M^{-1}]]` (M at each interval's start); RK4 stays
-    stable for :math:`|\lambda| h` up to about 2.8, and :data:`MAX_BAUMGARTE_STEP` is kept.
+    The feedback's linear part :math:`\ddot e = -M^{-1} (K e + D \dot e)` (K, D its joint
+    stiffness and damping about the plan, :meth:`FeedbackLaw.joint_gains`) has the eigenvalues
+    of :math:`[[0, I], [-M^{-1} K, -M^{-1} D]]` (M at each interval's start); RK4 stays
+    stable for :math:`|\lambda| h` up to about 2.8, and :data:`MAX_BAUMGARTE_STEP` is kept. A
+    sensor filter's own mode (:meth:`FeedbackLaw.fastest_rate`) is held to the same bound.
     """
     n = robot.nq
-    worst = 0.0
+    worst = float(law.fastest_rate() * h.max()) if h.size else 0.0
     for qk, hk in zip(q, h):
+        stiffness, damping = law.joint_gains(qk)
+        if not (stiffness.any() or damping.any()):
+            break
         inverse = np.linalg.inv(pin.crba(robot.model, robot.data, qk))
-        system = np.block([[np.zeros((n, n)), np.eye(n)], [-perturbation.kp * inverse, -perturbation.kd * inverse]])
+        system = np.block([[np.zeros((n, n)), np.eye(n)], [-inverse @ stiffness, -inverse @ damping]])
         worst = max(worst, float(np.abs(np.linalg.eigvals(system)).max() * hk))
     if worst > MAX_BAUMGARTE_STEP:
         need = int(np.ceil(substeps * worst / MAX_BAUMGARTE_STEP))
+        what = f"the joint PD (kp = {controller.kp:g}, kd = {controller.kd:g})" if isinstance(controller, JointPD) \
+            else f"the {controller.name} controller"
         raise SolverError(
-            f"the joint PD (kp = {perturbation.kp:g}, kd = {perturbation.kd:g}) with RK4 steps of up to "
-            f"{h.max():.3g} s would diverge (its fastest mode times the step reaches {worst:.3g}, at most "
-            f"{MAX_BAUMGARTE_STEP:g}): use at least {need} substeps (--substeps {need}) or smaller gains"
+            f"{what} with RK4 steps of up to {h.max():.3g} s would diverge (its fastest mode times the step "
+            f"reaches {worst:.3g}, at most {MAX_BAUMGARTE_STEP:g}): use at least {need} substeps "
+            f"(--substeps {need}) or smaller gains"
         )
+
+
+def _piece_friction(plan: ContourPlan, perturbation: Perturbation) -> list[float]:
+    """The Coulomb coefficient of each contact piece in the simulated world: the plan's, or the perturbation's."""
+    return [law.friction if perturbation.friction is None else perturbation.friction for law in plan.laws]
 
 
 def _distance(surface, p: np.ndarray) -> float:
@@ -388,21 +463,26 @@ def _distance(surface, p: np.ndarray) -> float:
 def _moved_surfaces(plan: ContourPlan, contact: np.ndarray, perturbation: Perturbation) -> tuple[list, list]:
     """The contact surface of each interval (None on free ones), and the parts' surfaces (bodies), moved.
 
-    Each contact curve's part moves rigidly by the approach error along its normal at the curve's
-    first entry: its mesh and all its pieces' ribbons by the same offset.
+    Each contact curve's part moves rigidly by the perturbation's placement at the curve's first
+    entry (its offset along the normal there, its tilt about the line through it): its mesh and
+    all its pieces' ribbons alike.
     """
     cartesian = plan.joint_path.cartesian
     pieces = [j for j, surf in enumerate(cartesian.surfaces) if surf is not None]
     group = dict(zip(pieces, cartesian.groups))
-    offsets: dict[int, np.ndarray] = {}
+    placements: dict[int, Placement] = {}
     for j in pieces:  # in path order: a curve's first piece comes first
+        if group[j] in placements:
+            continue
         start = cartesian.segments[j].s_start
-        offsets.setdefault(group[j], perturbation.offset(cartesian.surfaces[j],
-                                                         cartesian.evaluate([start], 0, "right")[0]))
-    moved = {j: perturbation.move(cartesian.surfaces[j], offsets[group[j]]) for j in pieces}
+        entry = cartesian.evaluate([start], 0, "right")[0]
+        tangent = cartesian.evaluate([start], 1, "right")[0]
+        placements[group[j]] = perturbation.placement(cartesian.surfaces[j], entry, tangent)
+    moved = {j: perturbation.move(cartesian.surfaces[j], placements[group[j]]) for j in pieces}
     index = cartesian.segment_index(plan.gridpoints[:-1], "right")
     per_interval = [moved[int(j)] if c else None for j, c in zip(index, contact)]
-    bodies = [perturbation.move(body, offsets.get(k, np.zeros(3))) for k, body in enumerate(cartesian.bodies)]
+    bodies = [perturbation.move(body, placements[k]) if k in placements else body
+              for k, body in enumerate(cartesian.bodies)]
     return per_interval, bodies
 
 

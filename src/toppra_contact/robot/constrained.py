@@ -122,6 +122,7 @@ def constrained_acceleration(
     damping: float = 0.0,
     friction: float = 0.0,
     at_rest: np.ndarray | None = None,
+    row: ContactRow | None = None,
 ) -> tuple[np.ndarray, float, ContactRow]:
     r"""qdd and lambda of (2.1), (2.2) in contact, by ``pinocchio.forwardDynamics``.
 
@@ -131,9 +132,9 @@ def constrained_acceleration(
     ``friction`` :math:`\mu > 0` the surface also pushes with
     :math:`-\mu f_n t` (module docstring); ``at_rest`` is the direction the tool
     is about to slide in, used only at rest. At :math:`\mu = 0` it is one call,
-    as without friction.
+    as without friction. ``row``: the constraint at (q, v) if the caller has it (:func:`contact_row`).
     """
-    c = contact_row(robot, surface, q, v)
+    c = contact_row(robot, surface, q, v) if row is None else row
     gamma = np.array([c.drift + damping * c.phi_dot + stiffness * c.phi])
     model, data = robot.model, robot.data
     qdd = pin.forwardDynamics(model, data, q, v, tau, c.row, gamma).copy()
