@@ -36,6 +36,7 @@ class ControlReference:
 
     Attributes:
         t: Times (s).
+        s: Planned path parameters.
         q, qd: Planned joint positions and velocities, (N, nv).
         tau: Planned joint torques T (4.11), (N, nv).
         push: J(q_d)^T n f, the planned normal force's part of -T, (N, nv).
@@ -51,6 +52,7 @@ class ControlReference:
     """
 
     t: np.ndarray
+    s: np.ndarray
     q: np.ndarray
     qd: np.ndarray
     tau: np.ndarray
@@ -132,6 +134,6 @@ def control_reference(
     force = np.where(x["in_contact"], x["normal_force"], 0.0)
     push[:] = np.einsum("kji,kj->ki", jacobians[:, :3, :], normal * force[:, None])
     return ControlReference(
-        x["t"], x["q"], x["qd"], x["tau"], push, force, x["in_contact"].astype(bool), position, velocity,
+        x["t"], x["s"], x["q"], x["qd"], x["tau"], push, force, x["in_contact"].astype(bool), position, velocity,
         rotation, omega, normal, window, entry, exit_, float(np.max(force, initial=0.0)),
     )

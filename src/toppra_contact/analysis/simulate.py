@@ -79,6 +79,8 @@ MAX_BAUMGARTE_STEP = 2.0
 TOUCH_DISTANCE = 1e-6
 #: Bisections of a step to find where a free tool met a surface (the step's 2^-40).
 BISECTIONS = 40
+#: The most RK4 steps an interval may take where a stiff term asks for more than ``substeps``.
+MAX_STEPS = 2000
 
 
 @dataclass
@@ -121,7 +123,8 @@ class Simulation:
         free_phi: smallest distance phi / |D| (m) from the parts on free samples (inf
             elsewhere): negative means the tool went through a surface.
         entries: One per entry into contact.
-        substeps, baumgarte, max_step: Integrator settings.
+        substeps, baumgarte, max_step: Integrator settings (``substeps`` the fewest RK4 steps an interval takes).
+        most_steps: The most RK4 steps an interval took (more than ``substeps`` where a stiff term needs them).
         friction: Coulomb coefficient of each contact piece, in order.
         perturbation: The feedback and model error of the run.
         missed: Planned entry times of contact pieces the tool never touched down on.
@@ -156,6 +159,7 @@ class Simulation:
     torque_limit: np.ndarray | None = None
     controller: dict[str, Any] = field(default_factory=dict)
     controller_events: list[dict[str, Any]] = field(default_factory=list)
+    most_steps: int = 0
 
     @property
     def contact_force_error(self) -> float:
@@ -203,6 +207,7 @@ class Simulation:
             "integrator": {
                 "method": "RK4",
                 "steps_per_interval": self.substeps,
+                "most_steps_per_interval": max(self.most_steps, self.substeps),
                 "max_step": self.max_step,
                 "baumgarte_omega": self.baumgarte,
             },
@@ -245,46 +250,41 @@ def simulate_plan(
     robot = perturbation.robot(nominal)
     cartesian = plan.joint_path.cartesian
     n = plan.gridpoints.size - 1
-    stages = 2 * substeps + 1  # step ends and midpoints
-    frac = np.arange(stages) / (stages - 1)
+    starts = plan.states(np.arange(n), np.zeros(n))
+    contact = starts["in_contact"].astype(bool)
+    span = np.diff(plan.t_grid)
     law_probe = controller.law(nominal)
-    control = control_reference(plan, np.repeat(np.arange(n), stages), np.tile(frac, n), law_probe.needs_tool)
+    steps = _steps_per_interval(robot, starts["q"], span, contact, substeps, baumgarte, law_probe, controller)
+    counts = 2 * steps + 1  # step ends and midpoints
+    offset = np.concatenate([[0], np.cumsum(counts)])
+    interval_of = np.repeat(np.arange(n), counts)
+    fraction = np.concatenate([np.arange(c) / (c - 1) for c in counts])
+    control = control_reference(plan, interval_of, fraction, law_probe.needs_tool)
     law = controller.law(nominal, control)
-    shape = (n, stages)
-    ref = {"t": control.t.reshape(shape), "q": control.q.reshape(shape + (-1,)),
-           "force": control.force.reshape(shape), "in_contact": control.in_contact.reshape(shape),
-           "s": plan.states(np.repeat(np.arange(n), stages), np.tile(frac, n))["s"].reshape(shape)}
-    contact = ref["in_contact"][:, 0]
-    span = ref["t"][:, -1] - ref["t"][:, 0]
-    longest = float(np.max(span, where=contact, initial=0.0))
-    if baumgarte * longest / substeps > MAX_BAUMGARTE_STEP:
-        need = int(np.ceil(baumgarte * longest / MAX_BAUMGARTE_STEP))
-        raise SolverError(
-            f"the Baumgarte term (omega = {baumgarte:g} 1/s) with RK4 steps of up to {longest / substeps:.3g} s "
-            f"in contact (omega h = {baumgarte * longest / substeps:.3g}) would diverge (omega h must be at most "
-            f"{MAX_BAUMGARTE_STEP:g}): use at least {need} substeps (--substeps {need}) or a smaller omega (--baumgarte)"
-        )
-    _check_feedback_step(robot, ref["q"][:, 0], span / substeps, substeps, law, controller)
     surfaces, bodies = _moved_surfaces(plan, contact, perturbation)
     coming = _coming_surfaces(surfaces)
     mu = friction_at(cartesian, plan.laws, plan.gridpoints[:-1], "right")
     if perturbation.friction is not None:  # the real friction differs from the plan's
         mu = np.where(contact, perturbation.friction, 0.0)
     rough = mu > 0.0
-    heading = _planned_headings(plan, ref["s"], rough)
+    heading = _planned_headings(plan, control.s, fraction == 0.0, rough[interval_of])
     obstacles = bodies  # the parts themselves: a mesh, not the ribbons its contact pieces lie on
     k_gain, d_gain = baumgarte**2, 2.0 * baumgarte
 
+    def at(i: int, j: int) -> int:
+        """The reference's index of stage j of interval i."""
+        return int(offset[i] + j)
+
     def stage(i: int, j: int) -> tuple:
         """The reference, its index and the planned sliding direction at stage j of interval i."""
-        return control, i * stages + j, heading[i, j]
+        k = offset[i] + j
+        return control, int(k), heading[k]
 
     def stages_at(i: int, fractions: np.ndarray) -> list[tuple]:
         """The same at any fractions of interval i (the steps cut at a touch-down)."""
-        at = control_reference(plan, np.full(fractions.size, i), fractions, law.needs_tool)
-        s = plan.states(np.full(fractions.size, i), fractions)["s"]
-        directions = _planned_headings(plan, s[None, :], rough[i : i + 1])[0]  # the first a right-hand limit
-        return [(at, m, directions[m]) for m in range(fractions.size)]
+        cut = control_reference(plan, np.full(fractions.size, i), fractions, law.needs_tool)
+        directions = _planned_headings(plan, cut.s, fractions == 0.0, np.full(fractions.size, rough[i]))
+        return [(cut, m, directions[m]) for m in range(fractions.size)]
 
     def dynamics(i: int, surface, q: np.ndarray, v: np.ndarray, x: np.ndarray, r: tuple, exact: bool = False):
         """qdd, the normal force (N), the torque applied and the force loop's push at one instant.
@@ -338,7 +338,7 @@ def simulate_plan(
     rows: list[tuple] = []
     entries: list[Entry] = []
     missed: list[float] = []
-    entry_time = _entry_times(ref["t"][:, 0], contact)
+    entry_time = _entry_times(plan.t_grid[:-1], contact)
 
     def touch_down(i: int, surface, q: np.ndarray, v: np.ndarray, t: float, s: float) -> np.ndarray:
         """The impact (2.7) where the tool meets ``surface``; the entry recorded."""
@@ -353,7 +353,8 @@ def simulate_plan(
     def record(i: int, j: int, surface, q: np.ndarray, v: np.ndarray, x: np.ndarray) -> float:
         """Append the sample at stage j of interval i; return its normal force (0 in free flight)."""
         p = robot.frame_position(q)
-        p_planned = cartesian.evaluate([ref["s"][i, j]], 0, "right" if j == 0 else "left")[0]
+        k = at(i, j)
+        p_planned = cartesian.evaluate([control.s[k]], 0, "right" if j == 0 else "left")[0]
         _, force, tau, _ = dynamics(i, surface, q, v, x, stage(i, j), exact=True)
         if surface is not None:
             c = contact_row(robot, surface, q, v)
@@ -362,8 +363,8 @@ def simulate_plan(
             phi = 0.0
             free_phi = min((_distance(surf, p) for surf in obstacles), default=np.inf)
         rows.append(
-            (ref["t"][i, j], q.copy(), v.copy(), p, p_planned, ref["q"][i, j], surface is not None, phi, force,
-             ref["force"][i, j] if contact[i] else 0.0, free_phi, bool(contact[i]), tau, control.normal[i * stages + j])
+            (control.t[k], q.copy(), v.copy(), p, p_planned, control.q[k], surface is not None, phi, force,
+             control.force[k] if contact[i] else 0.0, free_phi, bool(contact[i]), tau, control.normal[k])
         )
         return force
 
@@ -371,21 +372,22 @@ def simulate_plan(
     record(0, 0, touching, q, v, x)
     max_step = 0.0
     for i in range(n):
-        if until is not None and ref["t"][i, 0] >= until:
+        if until is not None and plan.t_grid[i] >= until:
             break
         entering = contact[i] and (i == 0 or not contact[i - 1])
         if entering and touching is None and _distance(surfaces[i], robot.frame_position(q)) <= TOUCH_DISTANCE:
             touching = surfaces[i]
-            v = touch_down(i, touching, q, v, ref["t"][i, 0], plan.gridpoints[i])
+            v = touch_down(i, touching, q, v, plan.t_grid[i], plan.gridpoints[i])
         if touching is not None and contact[i]:
             touching = surfaces[i]  # contact pieces in a row (strokes, fillets) may each have a surface of their own
         if not contact[i] and i > 0 and contact[i - 1]:  # the planned exit: the schedule's
             if touching is None:
                 missed.append(float(entry_time[i - 1]))
             touching = None
-        h = span[i] / substeps
+        h = span[i] / steps[i]
+        frac = fraction[offset[i] : offset[i + 1]]
         max_step = max(max_step, float(h))
-        for k in range(substeps):
+        for k in range(steps[i]):
             q0, v0, x0 = q, v, x
             q, v, x = rk4(i, touching, q, v, x, h, stage(i, 2 * k), stage(i, 2 * k + 1), stage(i, 2 * k + 2))
             target = coming[i]
@@ -400,11 +402,11 @@ def simulate_plan(
                 fc = f0 + hi * (f1 - f0)
                 qc, vc, xc = partial(i, None, q0, v0, x0, f0, fc)
                 touching = target
-                vc = touch_down(i, touching, qc, vc, ref["t"][i, 0] + fc * span[i],
+                vc = touch_down(i, touching, qc, vc, plan.t_grid[i] + fc * span[i],
                                 float(plan.states(np.array([i]), np.array([fc]))["s"][0]))
                 q, v, x = partial(i, touching, qc, vc, xc, fc, f1)
             force = record(i, 2 * k + 2, touching, q, v, x)
-            x = law.update(control, i * stages + 2 * k + 2, q, v, x, force)
+            x = law.update(control, at(i, 2 * k + 2), q, v, x, force)
             if touching is not None and not contact[i] and force < -CONTACT_LOSS_TOLERANCE:
                 touching = None  # an early touch-down the free motion pulls away from: the tool lifts off
     else:
@@ -417,37 +419,43 @@ def simulate_plan(
     return Simulation(t, qs, vs, ps, pps, qps, flags.astype(bool), phis, forces, requested, free_phis,
                       entries, substeps, baumgarte, max_step, [float(m) for m in _piece_friction(plan, perturbation)],
                       perturbation, missed, planned.astype(bool), torques, normals, plan.torque_limit,
-                      controller.describe(), law.events())
+                      controller.describe(), law.events(), int(steps.max(initial=substeps)))
 
 
-def _check_feedback_step(robot, q: np.ndarray, h: np.ndarray, substeps: int, law: FeedbackLaw,
-                         controller: Controller) -> None:
-    r"""Refuse RK4 steps the controller's feedback would make diverge, as for Baumgarte's term.
+def _steps_per_interval(
+    robot, q: np.ndarray, span: np.ndarray, contact: np.ndarray, substeps: int, baumgarte: float,
+    law: FeedbackLaw, controller: Controller,
+) -> np.ndarray:
+    r"""RK4 steps for each interval of the plan: ``substeps``, or more where a stiff term needs them.
 
-    The feedback's linear part :math:`\ddot e = -M^{-1} (K e + D \dot e)` (K, D its joint
-    stiffness and damping about the plan, :meth:`FeedbackLaw.joint_gains`) has the eigenvalues
-    of :math:`[[0, I], [-M^{-1} K, -M^{-1} D]]` (M at each interval's start); RK4 stays
-    stable for :math:`|\lambda| h` up to about 2.8, and :data:`MAX_BAUMGARTE_STEP` is kept. A
-    sensor filter's own mode (:meth:`FeedbackLaw.fastest_rate`) is held to the same bound.
+    RK4 stays stable for :math:`|\lambda| h` up to about 2.8, and :data:`MAX_BAUMGARTE_STEP` is kept:
+    for Baumgarte's term in contact (:math:`\lambda = -\omega`, a double root), for the feedback's
+    linear part :math:`\ddot e = -M^{-1} (K e + D \dot e)` (K, D its joint stiffness and damping about
+    the plan, :meth:`FeedbackLaw.joint_gains`; the eigenvalues of :math:`[[0, I], [-M^{-1} K, -M^{-1} D]]`
+    with M at the interval's start), and for the controller's own state
+    (:meth:`FeedbackLaw.fastest_rate`: a sensor filter's pole). More than :data:`MAX_STEPS` a step is refused.
     """
+    fastest = np.where(contact, baumgarte, 0.0) + 0.0 * span
+    fastest = np.maximum(fastest, law.fastest_rate())
     n = robot.nq
-    worst = float(law.fastest_rate() * h.max()) if h.size else 0.0
-    for qk, hk in zip(q, h):
-        stiffness, damping = law.joint_gains(qk)
-        if not (stiffness.any() or damping.any()):
-            break
-        inverse = np.linalg.inv(pin.crba(robot.model, robot.data, qk))
-        system = np.block([[np.zeros((n, n)), np.eye(n)], [-inverse @ stiffness, -inverse @ damping]])
-        worst = max(worst, float(np.abs(np.linalg.eigvals(system)).max() * hk))
-    if worst > MAX_BAUMGARTE_STEP:
-        need = int(np.ceil(substeps * worst / MAX_BAUMGARTE_STEP))
+    stiffness, damping = law.joint_gains(q[0]) if q.size else (np.zeros((n, n)), np.zeros((n, n)))
+    if stiffness.any() or damping.any():
+        for i, qi in enumerate(q):
+            stiffness, damping = law.joint_gains(qi)
+            inverse = np.linalg.inv(pin.crba(robot.model, robot.data, qi))
+            system = np.block([[np.zeros((n, n)), np.eye(n)], [-inverse @ stiffness, -inverse @ damping]])
+            fastest[i] = max(fastest[i], float(np.abs(np.linalg.eigvals(system)).max()))
+    steps = np.maximum(substeps, np.ceil(fastest * span / MAX_BAUMGARTE_STEP)).astype(int)
+    if steps.max(initial=0) > MAX_STEPS:
+        i = int(np.argmax(steps))
         what = f"the joint PD (kp = {controller.kp:g}, kd = {controller.kd:g})" if isinstance(controller, JointPD) \
-            else f"the {controller.name} controller"
+            else f"the {controller.name} controller" if fastest[i] > baumgarte else f"the Baumgarte term (omega = {baumgarte:g} 1/s)"
         raise SolverError(
-            f"{what} with RK4 steps of up to {h.max():.3g} s would diverge (its fastest mode times the step "
-            f"reaches {worst:.3g}, at most {MAX_BAUMGARTE_STEP:g}): use at least {need} substeps "
-            f"(--substeps {need}) or smaller gains"
+            f"{what} is too stiff for this plan's intervals: its fastest mode, {fastest[i]:.3g} 1/s, would take "
+            f"{steps[i]} RK4 steps in an interval of {span[i]:.3g} s (at most {MAX_STEPS}); use smaller gains or a "
+            "finer grid (--gridpoints)"
         )
+    return steps
 
 
 def _piece_friction(plan: ContourPlan, perturbation: Perturbation) -> list[float]:
@@ -514,16 +522,15 @@ def _coming_surfaces(surfaces: list) -> list:
     return out
 
 
-def _planned_headings(plan: ContourPlan, s: np.ndarray, rough: np.ndarray) -> np.ndarray:
-    """Unit P'(s) at the RK stages' planned s, shape (n, stages, 3), on the intervals with friction (else 0).
+def _planned_headings(plan: ContourPlan, s: np.ndarray, start: np.ndarray, rough: np.ndarray) -> np.ndarray:
+    """Unit P'(s) at the RK stages' planned s, shape (N, 3), where there is friction (``rough``; else 0).
 
-    The direction the plan slides in, used only where the simulated tool is at rest.
-    Stage 0 is its interval's start (a right-hand limit), the others left-hand limits.
+    The direction the plan slides in, used only where the simulated tool is at rest. A stage at its
+    interval's start (``start``) is a right-hand limit, the others left-hand limits.
     """
     out = np.zeros(s.shape + (3,))
     if rough.any():
         cartesian = plan.joint_path.cartesian
-        out[rough, 0] = cartesian.evaluate(s[rough, 0], 1, "right")
-        out[rough, 1:] = cartesian.evaluate(s[rough, 1:].ravel(), 1, "left").reshape(-1, s.shape[1] - 1, 3)
+        out[rough] = cartesian.evaluate(s[rough], 1, ~start[rough])  # True: a left-hand limit
         out[rough] /= np.linalg.norm(out[rough], axis=-1, keepdims=True)
     return out
