@@ -106,11 +106,16 @@ def test_verify_defaults_in_the_help_are_the_simulators():
 
     from toppra_contact.analysis.verdict import VERIFY_TOLERANCES
 
+    from toppra_contact.analysis.force_control import FORCE_KI, FORCE_KP
+    from toppra_contact.analysis.robustness import PROCESS_CRITERIA
+
     args = cli._parser().parse_args(["verify", "task.toml"])
     assert (args.substeps, args.baumgarte) == (DEFAULT_SUBSTEPS, DEFAULT_BAUMGARTE)
     assert cli.TOLERANCES == VERIFY_TOLERANCES
-    assert (args.max_deviation, args.max_force_error, args.max_penetration, args.max_touchdown_speed) == tuple(
-        VERIFY_TOLERANCES[k] for k in ("path_deviation", "force_error", "penetration", "touchdown_speed"))
+    assert cli.CRITERIA == PROCESS_CRITERIA
+    assert cli.FORCE_GAINS == (FORCE_KP, FORCE_KI)
+    # not given: verify's tolerances for a run, the process criteria for --robustness (filled in by _verify)
+    assert (args.max_deviation, args.max_force_error, args.max_penetration, args.max_touchdown_speed) == (None,) * 4
 
 
 # lazy imports

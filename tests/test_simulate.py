@@ -113,7 +113,8 @@ def test_paper_cases_stay_on_the_circle_with_the_requested_force(simulations, ca
     assert not report["contact_lost"] and report["max_penetration"] <= 1e-12
     assert abs(report["entry_impulse"]) <= 1e-9
     assert report["integrator"] == {
-        "method": "RK4", "steps_per_interval": 4, "max_step": pytest.approx(sim.max_step), "baumgarte_omega": omega
+        "method": "RK4", "steps_per_interval": 4, "most_steps_per_interval": 4, "max_step": pytest.approx(sim.max_step),
+        "baumgarte_omega": omega,
     }
     # the simulation runs on the plan's own time grid, to its end
     plan = request.getfixturevalue(f"{case}_plan")
@@ -171,22 +172,20 @@ def test_bad_integrator_settings_are_clear_errors(case2_plan):
         simulate_plan(case2_plan, baumgarte=-1.0)
 
 
-def test_baumgarte_steps_beyond_rk4_stability_are_refused_with_the_substeps_needed(case2_task):
-    """A slow plan (limits and force times 1e-6: tf = 3992 s) has RK4 steps of seconds: omega h = 5 h > 2
-    would diverge (it gave a NaN deviation, exit 0); the error names the substeps that keep omega h <= 2,
-    and with them the simulation stays on the circle with the force as asked."""
-    import re
-
-    from toppra_contact import SolverError
-
+def test_intervals_too_long_for_the_baumgarte_term_take_more_steps(case2_task):
+    """A slow plan (limits and force times 1e-6: tf = 3992 s) has intervals of seconds: 4 RK4 steps each
+    would give omega h = 5 h > 2 and diverge (a NaN deviation, once); those intervals take the
+    ceil(omega span / 2) steps that keep omega h <= 2, and the simulation stays on the circle with the
+    force as asked."""
     from .conftest import replace_task
 
     slow = plan_contour(replace_task(case2_task, torque_limit=case2_task.torque_limit * 1e-6, normal_force=1e-6), 400)
-    with pytest.raises(SolverError, match=r"omega h = .* would diverge .* use at least \d+ substeps") as info:
-        simulate_plan(slow)
-    need = int(re.search(r"at least (\d+) substeps", str(info.value)).group(1))
-    sim = simulate_plan(slow, substeps=need)
+    sim = simulate_plan(slow)
     report = sim.report()
+    n = slow.gridpoints.size - 1
+    contact = slow.states(np.arange(n), np.zeros(n))["in_contact"]
+    longest = float(np.max(np.diff(slow.t_grid)[contact]))
+    assert report["integrator"]["most_steps_per_interval"] == int(np.ceil(DEFAULT_BAUMGARTE * longest / 2.0)) > 4
     assert np.isfinite(report["max_path_deviation"]) and report["max_path_deviation"] < 1e-3
     assert not report["contact_lost"]
 

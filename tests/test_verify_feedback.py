@@ -151,17 +151,27 @@ def test_verify_payload_on_the_ur5_deviates_more(capsys):
 
 
 def test_robustness_table_is_the_single_runs(capsys, case2_coarse):
+    from toppra_contact.analysis.controller import JointPD
+    from toppra_contact.analysis.robustness import ROBUSTNESS_CASES, process_verdict
+
     task = str(SIGMA / "case2.toml")
-    status, table, _ = _json(capsys, "verify", task, "--gridpoints", str(GRID), "--robustness")
+    status, table, err = _json(capsys, "verify", task, "--gridpoints", str(GRID), "--robustness", "--jobs", "1")
     runs = table["robustness"]
-    assert status == 0 and len(runs) == 12 and runs[0]["failed"] == [] and table["failed"] == []
-    assert [(r["kp"], r["kd"]) for r in runs[:2]] == [(0.0, 0.0), (100.0, 5.0)]
+    assert len(runs) == 2 * len(ROBUSTNESS_CASES) and runs[0]["failed"] == []
+    assert [r["controller"] for r in runs[:2]] == ["feed-forward", "PD 100/5"]
     single = simulate_plan(case2_coarse, perturbation=Perturbation(payload=0.5)).report()
     payload = runs[2]
     assert payload["case"].startswith("payload") and payload["max_path_deviation"] == single["max_path_deviation"]
-    text_status = main(["verify", task, "--gridpoints", str(GRID), "--robustness", "--kp", "50", "--kd", "2"])
+    assert payload["failed"] == process_verdict(single)
+    # a run that breaks the process criteria fails the grid: exit 3, one warning line
+    assert status == 3 and table["failed"] and len(err.strip().splitlines()) == 1
+    with_pd = simulate_plan(case2_coarse, perturbation=Perturbation(payload=0.5), controller=JointPD(100.0, 5.0))
+    assert runs[3]["max_path_deviation"] == with_pd.report()["max_path_deviation"]
+    text_status = main(["verify", task, "--gridpoints", str(GRID), "--robustness", "--kp", "50", "--kd", "2",
+                        "--jobs", "1"])
     out = capsys.readouterr().out
-    assert text_status == 0 and out.count("PD 50/2") == 6 and out.count("feed-forward") == 6
+    assert text_status == 3 and out.count("PD 50/2") == len(ROBUSTNESS_CASES)
+    assert out.count("feed-forward") == len(ROBUSTNESS_CASES)
 
 
 @pytest.mark.parametrize(
@@ -182,15 +192,18 @@ def test_verify_option_errors(capsys, argv, message):
     assert status == 2 and message in err and len(err.strip().splitlines()) == 1
 
 
-def test_a_pd_too_stiff_for_the_steps_is_refused_with_the_substeps_needed(capsys):
-    """The PD's fastest mode sqrt(kp / m) on SIGMA (M = I: 1e4 1/s at kp = 1e8) times a step of ~3 ms."""
+def test_a_stiff_pd_takes_the_steps_it_needs_and_an_absurd_one_is_refused(capsys):
+    """The PD's fastest mode sqrt(kp / m) on SIGMA (M = I: 1e4 1/s at kp = 1e8) times a step of ~3 ms would
+    diverge with 4 steps an interval: each interval takes ceil(1e4 span / 2) steps instead; at kp = 1e14
+    (1e7 1/s) that would be beyond MAX_STEPS, and verify says so."""
     task = str(SIGMA / "case2.toml")
-    status = main(["verify", task, "--gridpoints", str(GRID), "--kp", "1e8"])
+    status, report, _ = _json(capsys, "verify", task, "--gridpoints", str(GRID), "--kp", "1e8")
+    spans = np.diff(plan_contour(dataclasses.replace(load_task(SIGMA / "case2.toml"), gridpoints=GRID)).t_grid)
+    assert status in (0, 3) and np.isfinite(report["max_path_deviation"])
+    assert report["integrator"]["most_steps_per_interval"] == int(np.ceil(1e4 * spans.max() / 2.0))
+    status = main(["verify", task, "--gridpoints", str(GRID), "--kp", "1e14"])
     err = capsys.readouterr().err
-    assert status == 2 and "the joint PD (kp = 1e+08, kd = 0)" in err and "--substeps" in err
-    need = int(err.split("--substeps ")[1].split(")")[0])
-    assert main(["verify", task, "--gridpoints", str(GRID), "--kp", "1e8", "--substeps", str(need), "--json"]) in (0, 3)
-    assert "toppra-contact: error" not in capsys.readouterr().err
+    assert status == 2 and "the joint PD (kp = 1e+14, kd = 0) is too stiff" in err and len(err.strip().splitlines()) == 1
 
 
 def test_a_mesh_raster_verifies_across_its_pieces_and_its_part_moves_whole(tmp_path):

@@ -51,7 +51,7 @@ ROBUSTNESS_PD = (100.0, 5.0)
 #: verify --controller: the joint PD (--kp/--kd), the Cartesian impedance, the hybrid force/impedance control.
 CONTROLLERS = ("pd", "impedance", "force")
 # analysis.force_control's FORCE_KP, FORCE_KI, for --help (checked in tests/test_cli_startup.py too)
-FORCE_GAINS = (1.0, 100.0)
+FORCE_GAINS = (1.0, 400.0)
 GRIDPOINTS_HELP = (
     "plan on N even gridpoints (default: the task's [solver] gridpoints, else 2000 placed by a first plan)"
 )
@@ -69,8 +69,7 @@ PLAN_EXAMPLES = """\
 
 VERIFY_EXAMPLES = """\
   toppra-contact verify robots/sigma/case1.toml
-  toppra-contact verify robots/ur5/wipe_table.toml --kp 100 --kd 5 --payload 0.5 --json
-  toppra-contact verify robots/ur5/wipe_table.toml --controller force --approach-error -0.001
+  toppra-contact verify robots/ur5/wipe_table.toml --controller force --payload 0.5 --json
   toppra-contact verify robots/ur5/wipe_table.toml --robustness --controller impedance --jobs 2
   toppra-contact verify robots/panda/polish_sphere.toml --engine mujoco --kp 100 --kd 5"""
 
