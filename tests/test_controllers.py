@@ -229,3 +229,34 @@ def test_robustness_verdicts_one_perturbation_per_kind(guarded, case, controller
         (event,) = row["controller_settings"]["events"]
         assert event["engaged"] - plan.t_entry == pytest.approx(1e-3 / chosen.search, rel=0.05)
         assert row["touchdown_speed"] < 0.01
+
+
+def test_robustness_runs_on_worker_processes_as_in_this_one(capsys):
+    """verify --robustness as a batch: the runs on two spawned workers (each plans the task itself) give the
+    rows they give in this process, and the progress bar goes to stderr."""
+    from toppra_contact.analysis.robustness import ROBUSTNESS_CASES
+    from toppra_contact.batch.robustness import RobustnessJob, run_grid
+
+    jobs = RobustnessJob.grid(str(PRESS), {"engine": "rigid", "substeps": 4}, [ForceControl()], {})
+    jobs = [job for job in jobs if job.case in ROBUSTNESS_CASES[:2]]  # as planned, the payload
+    here = run_grid(jobs, 1, progress=True)
+    err = capsys.readouterr().err
+    assert "robustness" in err and "2/2" in err
+    pooled = run_grid(jobs, 2, progress=False)
+    # the same figures; to rounding only, since the workers run one BLAS thread (batch.worker) and this
+    # process perhaps more, which sums in another order
+    assert [_numbers(row) for row in pooled] == [pytest.approx(_numbers(row), rel=1e-9, abs=1e-15) for row in here]
+    assert [row["failed"] for row in pooled] == [row["failed"] for row in here]
+    assert [row["case"] for row in here] == ["as planned", "payload 0.5 kg"] and here[0]["failed"] == []
+
+
+def _numbers(row, prefix: str = "") -> dict:
+    """A row's numbers by their dotted key (events and settings included)."""
+    out = {}
+    items = row.items() if isinstance(row, dict) else enumerate(row)
+    for key, value in items:
+        if isinstance(value, (dict, list)):
+            out.update(_numbers(value, f"{prefix}{key}."))
+        elif isinstance(value, (int, float)) and not isinstance(value, bool):
+            out[f"{prefix}{key}"] = float(value)
+    return out

@@ -81,6 +81,8 @@ TOUCH_DISTANCE = 1e-6
 BISECTIONS = 40
 #: The most RK4 steps an interval may take where a stiff term asks for more than ``substeps``.
 MAX_STEPS = 2000
+#: Largest |lambda| h of the feedback's fastest mode: accurate, not only stable (see _steps_per_interval).
+FEEDBACK_STEP = 0.5
 
 
 @dataclass
@@ -428,15 +430,17 @@ def _steps_per_interval(
 ) -> np.ndarray:
     r"""RK4 steps for each interval of the plan: ``substeps``, or more where a stiff term needs them.
 
-    RK4 stays stable for :math:`|\lambda| h` up to about 2.8, and :data:`MAX_BAUMGARTE_STEP` is kept:
-    for Baumgarte's term in contact (:math:`\lambda = -\omega`, a double root), for the feedback's
+    RK4 stays stable for :math:`|\lambda| h` up to about 2.8: :data:`MAX_BAUMGARTE_STEP` is kept for
+    Baumgarte's term in contact (:math:`\lambda = -\omega`, a double root), which only holds the
+    tool on the constraint; the feedback, which shapes the motion, keeps :data:`FEEDBACK_STEP`, where
+    RK4's error in :math:`e^{\lambda h}` is 3e-4 of it (at 1.7 a SIGMA impedance run ended 0.18 mm off
+    the plan, at 0.42 2e-7 m): for the feedback's
     linear part :math:`\ddot e = -M^{-1} (K e + D \dot e)` (K, D its joint stiffness and damping about
     the plan, :meth:`FeedbackLaw.joint_gains`; the eigenvalues of :math:`[[0, I], [-M^{-1} K, -M^{-1} D]]`
     with M at the interval's start), and for the controller's own state
     (:meth:`FeedbackLaw.fastest_rate`: a sensor filter's pole). More than :data:`MAX_STEPS` a step is refused.
     """
-    fastest = np.where(contact, baumgarte, 0.0) + 0.0 * span
-    fastest = np.maximum(fastest, law.fastest_rate())
+    fastest = np.full(span.shape, law.fastest_rate())
     n = robot.nq
     stiffness, damping = law.joint_gains(q[0]) if q.size else (np.zeros((n, n)), np.zeros((n, n)))
     if stiffness.any() or damping.any():
@@ -445,11 +449,17 @@ def _steps_per_interval(
             inverse = np.linalg.inv(pin.crba(robot.model, robot.data, qi))
             system = np.block([[np.zeros((n, n)), np.eye(n)], [-inverse @ stiffness, -inverse @ damping]])
             fastest[i] = max(fastest[i], float(np.abs(np.linalg.eigvals(system)).max()))
-    steps = np.maximum(substeps, np.ceil(fastest * span / MAX_BAUMGARTE_STEP)).astype(int)
+    stabilised = np.where(contact, baumgarte, 0.0)
+    steps = np.maximum(substeps, np.ceil(np.maximum(stabilised * span / MAX_BAUMGARTE_STEP,
+                                                    fastest * span / FEEDBACK_STEP))).astype(int)
     if steps.max(initial=0) > MAX_STEPS:
         i = int(np.argmax(steps))
-        what = f"the joint PD (kp = {controller.kp:g}, kd = {controller.kd:g})" if isinstance(controller, JointPD) \
-            else f"the {controller.name} controller" if fastest[i] > baumgarte else f"the Baumgarte term (omega = {baumgarte:g} 1/s)"
+        if stabilised[i] / MAX_BAUMGARTE_STEP >= fastest[i] / FEEDBACK_STEP:
+            what, fastest[i] = f"the Baumgarte term (omega = {baumgarte:g} 1/s)", stabilised[i]
+        elif isinstance(controller, JointPD):
+            what = f"the joint PD (kp = {controller.kp:g}, kd = {controller.kd:g})"
+        else:
+            what = f"the {controller.name} controller"
         raise SolverError(
             f"{what} is too stiff for this plan's intervals: its fastest mode, {fastest[i]:.3g} 1/s, would take "
             f"{steps[i]} RK4 steps in an interval of {span[i]:.3g} s (at most {MAX_STEPS}); use smaller gains or a "
