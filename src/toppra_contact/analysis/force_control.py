@@ -28,8 +28,10 @@ four modes, switched after each step:
       \qquad \dot z = f_r - f_m,
 
   through :math:`-J(q)^T n`: the planned force :math:`f_r = f` fed forward, PI on
-  the measured error (``kp``, ``ki`` in 1/s); :math:`f_r` = ``touch`` before the
-  planned entry, and after an early touch-down until the plan asks for more. Anti-windup: :math:`z` stops while :math:`u` is clipped to
+  the measured error (``kp``, ``ki`` in 1/s; with a lagging sensor the error of the
+  reference and the measurement both through the sensor's filter); :math:`f_r` =
+  ``touch`` before the planned entry, and after an early touch-down until the plan
+  asks for more. Anti-windup: :math:`z` stops while :math:`u` is clipped to
   :math:`\pm u_{max}` and the error would drive it further; :math:`u_{max}` =
   ``windup`` times the plan's largest force;
 - **released** (from ``release`` before the planned exit): the whole impedance
@@ -137,10 +139,12 @@ class ForceControl(Controller):
 
 
 class ForceLaw(FeedbackLaw):
-    """One run of :class:`ForceControl`: x = [z, f_m, w] (the force integral in N s, the filtered force in N,
-    the approach's integral of its height error along n in m s)."""
+    """One run of :class:`ForceControl`: x = [z, f_m, w, f_r'] (the force integral in N s, the filtered force
+    in N, the approach's integral of its height error along n in m s, the reference through the sensor's
+    filter in N: against a lagging sensor the loop compares like with like, else on a ramp the integral
+    would hold the true force a ramp rate x lag off the plan)."""
 
-    size = 3
+    size = 4
     needs_tool = True
 
     def __init__(self, impedance: ImpedanceLaw, settings: ForceControl, largest: float) -> None:
@@ -216,8 +220,9 @@ class ForceLaw(FeedbackLaw):
         base = base + jacobian.T @ wrench
         f_ref = self._reference_force(ref, k)
         offset = f_ref * (1.0 + s.kp) + s.ki * float(x[0])
-        if self.sensor.lag > 0.0:
-            return Command(base, along, offset - s.kp * float(x[1]), 0.0, -self.upper, self.upper)
+        if self.sensor.lag > 0.0:  # the measurement against the reference through the same filter
+            offset = f_ref + s.kp * (float(x[3]) - float(x[1])) + s.ki * float(x[0])
+            return Command(base, along, offset, 0.0, -self.upper, self.upper)
         offset -= s.kp * self.sensor.noise_at(float(ref.t[k]))
         return Command(base, along, offset, s.kp, -self.upper, self.upper)
 
@@ -229,14 +234,17 @@ class ForceLaw(FeedbackLaw):
 
     def rate(self, ref: ControlReference, k: int, q: np.ndarray, v: np.ndarray, x: np.ndarray, force: float,
              push: float) -> np.ndarray:
-        out = np.zeros(3)
+        out = np.zeros(4)
         self._push = push
         if self.mode == "approach" and self.settings.learn > 0.0 and self.window >= 0:
             out[2] = self._height
+        f_ref = self._reference_force(ref, k)
         if self.sensor.lag > 0.0:
             out[1] = (force + self.sensor.noise_at(float(ref.t[k])) - x[1]) / self.sensor.lag
+            out[3] = (f_ref - x[3]) / self.sensor.lag
+            f_ref = float(x[3])
         if self.mode == "pressing":
-            error = self._reference_force(ref, k) - self._measured(ref, k, x, force)
+            error = f_ref - self._measured(ref, k, x, force)
             clipped = (push >= self.upper and error > 0.0) or (push <= -self.upper and error < 0.0)
             out[0] = 0.0 if clipped else error
         return out
@@ -266,6 +274,7 @@ class ForceLaw(FeedbackLaw):
             x[2] = 0.0
             # bumpless: the integral starts from the push kept since the last release, along this normal
             x[0] = (-(self.held @ n)) / s.ki if s.ki > 0.0 else 0.0
+            x[3] = x[1]  # the filtered reference starts at the filtered measurement: no kick
             self.held = np.zeros(3)
             self.offset = 0.0
             self.early = t < ref.entry[k]
