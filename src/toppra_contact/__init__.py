@@ -21,7 +21,12 @@ from typing import TYPE_CHECKING, Any
 if TYPE_CHECKING:  # the real imports, for type checkers and IDEs
     from .analysis.animation import animate_plan
     from .analysis.checks import check_plan
+    from .analysis.controller import JointPD
     from .analysis.figures import plot_plan
+    from .analysis.force_control import ForceControl
+    from .analysis.force_sensor import ForceSensor
+    from .analysis.impedance import CartesianImpedance
+    from .analysis.perturbation import Perturbation
     from .analysis.simulate import Simulation, simulate_plan
     from .batch.runner import plan_many
     from .constraints.contact_torque import ContactTorqueConstraint
@@ -53,6 +58,7 @@ if TYPE_CHECKING:  # the real imports, for type checkers and IDEs
 
 __all__ = [
     "BatchError",
+    "CartesianImpedance",
     "ContactCurve",
     "ContactLaw",
     "ContactSegment",
@@ -63,16 +69,20 @@ __all__ = [
     "DynamicsError",
     "ExportError",
     "ForceBand",
+    "ForceControl",
+    "ForceSensor",
     "ForceTable",
     "GeometryError",
     "ImpactWarning",
     "ImplicitSurface",
     "JointAccelerationConstraint",
     "JointLimits",
+    "JointPD",
     "JointPath",
     "KinematicsError",
     "MeshSurface",
     "OrientationPath",
+    "Perturbation",
     "Plane",
     "Robot",
     "RobotError",
@@ -103,7 +113,12 @@ __all__ = [
 _SOURCES: dict[str, str] = {
     "animate_plan": ".analysis.animation",
     "check_plan": ".analysis.checks",
+    "JointPD": ".analysis.controller",
     "plot_plan": ".analysis.figures",
+    "ForceControl": ".analysis.force_control",
+    "ForceSensor": ".analysis.force_sensor",
+    "CartesianImpedance": ".analysis.impedance",
+    "Perturbation": ".analysis.perturbation",
     "Simulation": ".analysis.simulate",
     "simulate_plan": ".analysis.simulate",
     "plan_many": ".batch.runner",

@@ -68,7 +68,10 @@ from .gains import ImpedanceGains, impedance_gains
 from .impedance import ImpedanceLaw, _holds_orientation, tool_state
 from .reference import ControlReference
 
-#: The force loop's proportional gain (N/N) and integral gain (1/s): e decays at ki / (1 + kp) = 200 1/s.
+#: The force loop's proportional gain (N/N) and integral gain (1/s): e decays at ki / (1 + kp) = 200 1/s. A
+#: smaller kp passes a sensor's noise on less (0.05 N at 1 kHz: 4.3 % force error on the guarded wipe with
+#: masses x 1.1 in MuJoCo at 0.5 / 300, 5.1 % here), but with that sensor's 1 ms lag it let the light hold
+#: of an early touch-down (a table 1 mm nearer) chatter on MuJoCo's stiff contact and bounce off.
 FORCE_KP = 1.0
 FORCE_KI = 400.0
 #: N: a push this large finds a part further than planned, and half of it measured is a touch-down.
