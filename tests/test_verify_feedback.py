@@ -193,16 +193,17 @@ def test_verify_option_errors(capsys, argv, message):
 
 
 def test_a_stiff_pd_takes_the_steps_it_needs_and_an_absurd_one_is_refused(capsys):
-    """The PD's fastest mode sqrt(kp / m) on SIGMA (M = I: 1e4 1/s at kp = 1e8) times a step of ~3 ms would
-    diverge with 4 steps an interval: each interval takes ceil(1e4 span / FEEDBACK_STEP) steps instead; at
-    kp = 1e14 (1e7 1/s) that would be beyond MAX_STEPS, and verify says so."""
+    """The PD's fastest mode sqrt(kp / m) on SIGMA (M = I: 1e3 1/s at kp = 1e6) times a step of up to 34 ms
+    (the intervals at rest) would diverge with 4 steps an interval: each interval takes
+    ceil(1e3 span / FEEDBACK_STEP) steps instead; at kp = 1e14 (1e7 1/s) that would be beyond MAX_STEPS,
+    and verify says so."""
     from toppra_contact.analysis.simulate import FEEDBACK_STEP
 
     task = str(SIGMA / "case2.toml")
-    status, report, _ = _json(capsys, "verify", task, "--gridpoints", str(GRID), "--kp", "1e8")
+    status, report, _ = _json(capsys, "verify", task, "--gridpoints", str(GRID), "--kp", "1e6")
     spans = np.diff(plan_contour(dataclasses.replace(load_task(SIGMA / "case2.toml"), gridpoints=GRID)).t_grid)
     assert status in (0, 3) and np.isfinite(report["max_path_deviation"])
-    assert report["integrator"]["most_steps_per_interval"] == int(np.ceil(1e4 * spans.max() / FEEDBACK_STEP))
+    assert report["integrator"]["most_steps_per_interval"] == int(np.ceil(1e3 * spans.max() / FEEDBACK_STEP)) > 4
     status = main(["verify", task, "--gridpoints", str(GRID), "--kp", "1e14"])
     err = capsys.readouterr().err
     assert status == 2 and "the joint PD (kp = 1e+14, kd = 0) is too stiff" in err and len(err.strip().splitlines()) == 1

@@ -9,10 +9,10 @@ filters the sum by a first-order low-pass of time constant ``lag`` (s),
 
 .. math:: \dot f_m = (f + b + \sigma \xi_{\lfloor t\, \mathrm{rate} \rfloor} - f_m) / T_f,
 
-or reads it at once with ``lag = 0``. Defaults: no noise and no lag, the ideal
-sensor the closed forms of the force loop are stated for (docs/verification.md);
-``verify --force-noise N --force-lag S`` sets them (``--robustness`` runs its grid with
-the sensor of :data:`CELL_SENSOR`).
+or reads it at once with ``lag = 0``. Defaults: no bias, no noise and no lag, the
+ideal sensor the closed forms of the force loop are stated for (docs/verification.md);
+``verify --force-noise N --force-lag S`` sets the last two, for single runs and
+``--robustness`` alike.
 """
 
 from __future__ import annotations
