@@ -22,7 +22,12 @@ if TYPE_CHECKING:  # the real imports, for type checkers and IDEs
     from .analysis.animation import animate_plan
     from .analysis.checks import check_plan
     from .analysis.command_check import TrajectoryCheck, check_trajectory
+    from .analysis.controller import JointPD
     from .analysis.figures import plot_plan
+    from .analysis.force_control import ForceControl
+    from .analysis.force_sensor import ForceSensor
+    from .analysis.impedance import CartesianImpedance
+    from .analysis.perturbation import Perturbation
     from .analysis.simulate import Simulation, simulate_plan
     from .batch.runner import plan_many
     from .constraints.contact_torque import ContactTorqueConstraint
@@ -56,6 +61,7 @@ if TYPE_CHECKING:  # the real imports, for type checkers and IDEs
 
 __all__ = [
     "BatchError",
+    "CartesianImpedance",
     "ContactCurve",
     "ContactLaw",
     "ContactSegment",
@@ -66,17 +72,21 @@ __all__ = [
     "DynamicsError",
     "ExportError",
     "ForceBand",
+    "ForceControl",
+    "ForceSensor",
     "ForceTable",
     "GeometryError",
     "ImpactWarning",
     "ImplicitSurface",
     "JointAccelerationConstraint",
     "JointLimits",
+    "JointPD",
     "JointPath",
     "KinematicsError",
     "MeshSurface",
     "OrientationPath",
     "OutputError",
+    "Perturbation",
     "Plane",
     "Robot",
     "RobotError",
@@ -112,7 +122,12 @@ _SOURCES: dict[str, str] = {
     "check_plan": ".analysis.checks",
     "TrajectoryCheck": ".analysis.command_check",
     "check_trajectory": ".analysis.command_check",
+    "JointPD": ".analysis.controller",
     "plot_plan": ".analysis.figures",
+    "ForceControl": ".analysis.force_control",
+    "ForceSensor": ".analysis.force_sensor",
+    "CartesianImpedance": ".analysis.impedance",
+    "Perturbation": ".analysis.perturbation",
     "Simulation": ".analysis.simulate",
     "simulate_plan": ".analysis.simulate",
     "plan_many": ".batch.runner",

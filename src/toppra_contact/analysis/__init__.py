@@ -1,4 +1,4 @@
-"""Analysis stage: dense checks of a plan, simulation on the constrained robot and in MuJoCo, phase plane, figures.
+"""Analysis stage: dense checks of a plan, simulation on the constrained robot and in MuJoCo under a controller, phase plane, figures.
 
 Everything here reads a finished :class:`~toppra_contact.planning.trajectory.ContourPlan`;
 nothing feeds back into planning.
@@ -15,16 +15,26 @@ from typing import TYPE_CHECKING, Any
 if TYPE_CHECKING:  # the real imports, for type checkers and IDEs
     from .animation import animate_plan
     from .checks import check_plan
+    from .controller import JointPD
     from .figures import plot_plan
+    from .force_control import ForceControl
+    from .force_sensor import ForceSensor
+    from .impedance import CartesianImpedance
     from .mujoco_engine import MujocoSimulation, simulate_mujoco
+    from .perturbation import Perturbation
     from .simulate import Simulation, simulate_plan
 
 _SOURCES = {
     "animate_plan": ".animation",
     "check_plan": ".checks",
+    "JointPD": ".controller",
     "plot_plan": ".figures",
+    "ForceControl": ".force_control",
+    "ForceSensor": ".force_sensor",
+    "CartesianImpedance": ".impedance",
     "MujocoSimulation": ".mujoco_engine",
     "simulate_mujoco": ".mujoco_engine",
+    "Perturbation": ".perturbation",
     "Simulation": ".simulate",
     "simulate_plan": ".simulate",
 }
