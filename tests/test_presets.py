@@ -15,7 +15,7 @@ import tomllib
 import numpy as np
 import pytest
 
-from toppra_contact import JointLimits, Robot, SolverError, TaskError, load_task, parse_task, plan_contour
+from toppra_contact import DynamicsError, JointLimits, Robot, SolverError, TaskError, load_task, parse_task, plan_contour
 from toppra_contact.cli import main
 from toppra_contact.constraints.limits import joint_limits
 from toppra_contact.constraints.presets import LIMIT_KEYS, preset, presets
@@ -161,13 +161,16 @@ def _ur5_with_panda_preset() -> dict:
 
 
 def test_the_planner_refuses_limits_it_cannot_keep_rather_than_ignore_them():
-    """Until the third-order planner lands: a jerk or torque-rate limit is a SolverError, never dropped."""
+    """A preset's jerk and torque rate are planned (tests/test_third_order.py), never dropped: where the
+    plan cannot keep them it is refused. The shipped Panda task presses 10 N from its touch-down on,
+    without a ramp: the command would step there, which the torque rate forbids; without rest at the
+    kinks the joint velocity jumps, which the jerk forbids."""
     task = parse_task(panda_data(preset="franka_panda"), PANDA_TASK)
-    with pytest.raises(SolverError, match=r"\[limits\] jerk and torque_rate: .*not third-order"):
+    with pytest.raises(DynamicsError, match=r"the normal force starts at 10 N .*\[limits\] torque_rate asks for a continuous"):
         plan_contour(task, 100)
-    only_rate = dataclasses.replace(task, jerk_limit=None)
-    with pytest.raises(SolverError, match=r"\[limits\] torque_rate: "):
-        plan_contour(only_rate, 100)
+    only_jerk = dataclasses.replace(task, torque_rate_limit=None)
+    with pytest.raises(SolverError, match=r"cannot keep jerk or torque-rate limits"):
+        plan_contour(only_jerk, 100, rest_at_kinks=False)
 
 
 # --- bad input through the command line: status 2, one line naming file, section and key ----------
@@ -204,10 +207,9 @@ def sigma_data(**limits) -> dict:
         ({"torque_rate": [math.inf, 1.0]}, ["[limits] torque_rate", "not a finite number"]),
         ({"preset": "kuka_iiwa"}, ['[limits] preset = "kuka_iiwa" is unknown; known presets: franka_panda, universal_robots_ur5']),
         ({"preset": "franka_panda"}, ['[limits] preset = "franka_panda" is for the Franka Emika Panda', "the model sigma.urdf has joints x, y"]),
-        ({"jerk": [1.0, 1.0]}, ["[limits] jerk: this planner keeps torque, velocity and acceleration limits only"]),
     ],
     ids=["zero jerk", "negative torque rate", "jerk length", "jerk urdf", "infinite torque rate", "unknown preset",
-         "preset of another robot", "jerk not planned yet"],
+         "preset of another robot"],
 )
 def test_bad_limits_through_the_command_line(tmp_path, capsys, limits, fragments):
     task = write(tmp_path, sigma_data(**limits))
