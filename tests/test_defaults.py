@@ -46,14 +46,17 @@ def test_plan_exits_0_for_a_plan_that_passes_its_checks(case1_defaults):
 
 
 def test_the_export_rate_is_1000_hz(case1_defaults):
-    """docs/usage.md: "The default rate is 1000 Hz": rows at t = k / 1000 s up to tf, and tf."""
+    """docs/usage.md: "The default rate is 1000 Hz": rows at t = k / 1000 s, the last at ceil(tf * 1000) / 1000
+    holding the final state at rest."""
     _, summary, export = case1_defaults
     with open(export, newline="") as stream:
-        t = np.array([float(row["t"]) for row in csv.DictReader(stream)])
+        rows = list(csv.DictReader(stream))
+    t = np.array([float(row["t"]) for row in rows])
     tf = summary["tf"]
-    k = np.arange(int(np.floor(tf * 1000.0)) + 1)
-    np.testing.assert_array_equal(t[: k.size], k / 1000.0)
-    assert t.size == k.size + 1 and t[-1] == tf  # tf (4.6954 s) is not a multiple of 1 ms
+    k = np.arange(int(np.ceil(tf * 1000.0)) + 1)
+    np.testing.assert_array_equal(t, k / 1000.0)
+    assert t[-2] < tf < t[-1]  # tf (4.6954 s) is not a multiple of 1 ms
+    assert all(float(rows[-1][f"{key}_{j}"]) == 0.0 for key in ("qd", "qdd") for j in ("x", "y"))
     assert summary["export"]["rate"] == 1000.0 and summary["export"]["rows"] == t.size
 
 
@@ -113,7 +116,9 @@ class _RecordingPool(ThreadPoolExecutor):
 
     def __init__(self, max_workers=None, mp_context=None, initializer=None, initargs=()):
         type(self).asked.append(max_workers)
-        super().__init__(max_workers, initializer=initializer, initargs=initargs)
+        # no initializer: the pool worker's ignores Ctrl-C, which a thread may not (only a main thread sets
+        # signal handlers); how the workers start is not what this test checks
+        super().__init__(max_workers)
 
 
 @pytest.mark.parametrize("command", ["batch", "sweep"])

@@ -17,8 +17,9 @@ Conventions in the Markdown files:
   so that the documented figures cannot drift from the code. Three kinds of figure are
   volatile and compared as such, explicitly:
 
-  - timings (``TOPP-RA in 0.063 s``): any non-negative number (speed is the
-    benchmarks' to report, never a test's);
+  - timings (``TOPP-RA in 0.063 s``, ``third-order program in 8.2 s``) and the third-order
+    program's iterations: any non-negative number (speed is the benchmarks' to report, never a
+    test's; where an interior-point method stops is its tolerance's);
   - rounding-level figures, shown below 1e-9 in magnitude (``impulse 5.55e-17``,
     ``max |phi| in contact 4.5e-13``): the run's must be below 1e-9 too, its digits and
     sign are the processor's;
@@ -52,7 +53,8 @@ TF = re.compile(r"\btf = ([0-9]+(?:\.[0-9]+)?) s\b")
 #: A number as the docs print it: not part of a word (``panda_joint2``, ``wipe_table-001``) or a path.
 NUMBER = re.compile(r"(?<![\w.\-/])[-+]?\d+(?:\.\d+)?(?:e[-+]?\d+)?(?![\w/]|\.\w)")
 #: Figures of timing: any value (see the module docstring).
-VOLATILE = [re.compile(r"TOPP-RA in ([0-9.]+) s")]
+VOLATILE = [re.compile(r"TOPP-RA in ([0-9.]+) s"), re.compile(r"third-order program in ([0-9.]+) s"),
+            re.compile(r"\((\d+) iterations, ")]  # the program's iterations: where its interior point stops
 #: Figures shown below this magnitude are rounding: the run's must be below it too.
 ROUNDING = 1e-9
 TIMEOUT = 300  # seconds per block: a hung example fails instead of stalling the suite

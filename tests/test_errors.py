@@ -108,7 +108,7 @@ TASK_FILE_CASES = [
     ("NaN coordinate", {("path", "exit"): [float("nan"), 1.0, 0.0]}, ["[path] exit", "not a finite number"]),
     ("infinite torque", {("limits", "torque"): [float("inf"), 1.0]}, ["[limits] torque", "not a finite number"]),
     ("unknown surface kind", {("surface", "kind"): "torus"}, ["kind 'torus' is unknown", "known: ['cylinder', 'mesh', 'plane', 'sphere']"]),
-    ("unknown approach", {("path", "approach"): "spline"}, ["[path] approach = 'spline' is unknown", "['line', 'quadratic']"]),
+    ("unknown approach", {("path", "approach"): "spline"}, ["[path] approach = 'spline' is unknown", "['line', 'quadratic', 'cubic']"]),
     ("unknown direction", {("path", "direction"): "up"}, ["[path] direction = 'up' is unknown", "['ccw', 'cw']"]),
     ("both robot sources", {("robot", "example_robot_data"): "ur5"}, ["exactly one of 'urdf' or 'example_robot_data'"]),
     ("no robot source", {("robot", "urdf"): DROP}, ["exactly one of 'urdf' or 'example_robot_data'"]),

@@ -307,7 +307,9 @@ def test_export_through_the_command_line(tmp_path, capsys):
     assert code == 0
     message = json.loads(out.read_text())
     assert message["joint_names"] == ["x", "y"]
+    checks = summary["export"].pop("checks")  # the file as its controller reads it (test_command_check.py)
     assert summary["export"] == {"path": str(out), "format": "json", "rate": 250.0, "rows": len(message["points"])}
+    assert checks["passed"] is True and 0.99 < checks["max_torque_ratio"] <= 1.0 + 1e-6
     assert summary["q_start"] == message["points"][0]["positions"] and summary["q_end"] == message["points"][-1]["positions"]
     nanos = [p["time_from_start"]["nanosec"] + 10**9 * p["time_from_start"]["sec"] for p in message["points"]]
     assert nanos == [4_000_000 * j for j in range(len(nanos))]

@@ -227,7 +227,7 @@ def _rows_then_stop(monkeypatch, module, after: int, exc=Stop):
 @pytest.mark.parametrize("exc", [Stop, KeyboardInterrupt])
 def test_an_export_stopped_mid_file_leaves_the_earlier_file(case2_small, tmp_path, monkeypatch, exc):
     """Stopped after 100 rows (an error, or Ctrl-C): the earlier export is intact and no part is left; written
-    to the end, the new one is complete (every row to tf). It used to leave 100 rows that looked valid."""
+    to the end, the new one is complete (every row, the last at rest after tf). It used to leave 100 rows that looked valid."""
     from toppra_contact.planning import export
 
     target = tmp_path / "motion.csv"
@@ -240,7 +240,7 @@ def test_an_export_stopped_mid_file_leaves_the_earlier_file(case2_small, tmp_pat
     assert os.listdir(tmp_path) == ["motion.csv"]  # the temporary file is gone
     written = case2_small.export(target, 1000.0)
     table = np.loadtxt(target, delimiter=",", skiprows=1)
-    assert len(table) == written["rows"] > 100 and table[-1, 0] == case2_small.tf
+    assert len(table) == written["rows"] > 100 and table[-2, 0] < case2_small.tf <= table[-1, 0]
     assert os.listdir(tmp_path) == ["motion.csv"]
 
 

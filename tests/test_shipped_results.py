@@ -34,7 +34,14 @@ SHIPPED_TF = {
     # issue 15: a raster on a mesh part, tilted 5 degrees, corners rounded (was 1.5955 s, "fixed", stopping at them;
     # 5.7574 s while the tilted orientation stopped at both ends of every fillet, before its smoothing there)
     "ur5/sand_raster.toml": 5.425569983825091,
+    # issue 22: the Panda's limits as Franka publishes them, jerk and torque rate too (the third-order plan)
+    "panda/polish_sphere_franka.toml": 2.426646083134107,
 }
+
+#: The third-order plans' relative tolerance: their program (FATROP, an interior-point method) stops at
+#: its own tolerance (1e-10) after a row selection whose rounds may differ with rounding, so the tf it stops
+#: at may move more than TOPP-RA's LP solutions do; 1e-5 of tf is still far below any change of the method.
+TOLERANCE = {"panda/polish_sphere_franka.toml": 1e-5}
 
 
 def test_every_shipped_task_is_listed():
@@ -44,4 +51,4 @@ def test_every_shipped_task_is_listed():
 @pytest.mark.parametrize("name", sorted(SHIPPED_TF))
 def test_regression_shipped_task_tf_unchanged(name, shipped_plan):
     plan = shipped_plan(name)  # shared with the other tests of the default plans (conftest.py)
-    assert plan.tf == pytest.approx(SHIPPED_TF[name], rel=1e-7)
+    assert plan.tf == pytest.approx(SHIPPED_TF[name], rel=TOLERANCE.get(name, 1e-7))
