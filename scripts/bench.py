@@ -5,6 +5,7 @@
                             [--repeat 9] [--fine 20000] [--large 50000] [--startup 5]
                             [--json] [--no-memory]
     python scripts/bench.py --cam-rows 2000 200000 [--repeat 3] [--json]
+    python scripts/bench.py --third-order 3 [--third-order-fine 3000] [--json]
 
 For each case and gridpoint count, ``--repeat`` fresh plans from the task file
 (after one warm-up run), each timed by stage (medians printed); below
@@ -57,6 +58,11 @@ the slope of the plan time between the two largest counts.
 (its own [solver] gridpoints, or the default) against a plan with ``--fine``
 gridpoints. Peak memory: tracemalloc's peak of Python and NumPy allocations in
 one extra (untimed) run of each, and the process's peak resident set.
+``--third-order N``: instead, the third-order plan of the shipped Franka task
+(:data:`THIRD_ORDER`, its default grid) and its second-order plan (the same task without
+its jerk and torque-rate limits, its default grid), N runs each taking turns: medians of the
+whole plan, the program's own time, FATROP's iterations and the time per iteration, and tf
+at the default grid against ``--third-order-fine`` gridpoints.
 BLAS runs on one thread (``OPENBLAS_NUM_THREADS`` etc. default to 1 here): the
 matrices are small, and threads on a shared machine only add waiting and noise.
 """
@@ -72,6 +78,7 @@ for _variable in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
     os.environ.setdefault(_variable, "1")
 
 import argparse
+import dataclasses
 import gc
 import json
 import logging
@@ -106,6 +113,8 @@ STAGES = ("path", "inverse_kinematics", "constraints", "solve", "checks", "plan"
 STOCK_STAGES = ("constraints", "solve", "total")
 #: The large plan of issue 24: the UR5 wipe on this many gridpoints, one run, its time and peak memory.
 LARGE = ("ur5_wipe", 50000)
+#: The third-order row of issue 22: the shipped Franka task (jerk and torque-rate limits, a preset).
+THIRD_ORDER = ROOT / "robots" / "panda" / "polish_sphere_franka.toml"
 
 
 class SampledPath(AbstractGeometricPath):
@@ -501,6 +510,60 @@ def cam_table(result: dict) -> str:
     return "\n".join(lines)
 
 
+def bench_third_order(task_file: Path, repeat: int, fine: int, log) -> dict:
+    """The third-order plan and the second-order one of the same task (without jerk and torque rate), at their
+    default grids, ``repeat`` runs each taking turns (after a warm-up of each): medians."""
+    task = load_task(task_file)
+    second_task = dataclasses.replace(task, jerk_limit=None, torque_rate_limit=None)
+    runs: dict[str, list[tuple[float, ContourPlan]]] = {"third_order": [], "second_order": []}
+    tasks = {"third_order": task, "second_order": second_task}
+    for name in tasks:
+        untimed_gc(plan_contour, tasks[name])  # warm-up: imports, CasADi's code generation, caches
+    for k in range(repeat):
+        for name in tasks if k % 2 == 0 else list(tasks)[::-1]:
+            gc.collect()
+            gc.disable()
+            try:
+                start = time.perf_counter()
+                plan = plan_contour(tasks[name])
+                runs[name].append((time.perf_counter() - start, plan))
+            finally:
+                gc.enable()
+            log(f"third order: {name} run {k + 1}: {runs[name][-1][0]:.2f} s, tf {plan.tf:.6f} s")
+    third = [plan for _, plan in runs["third_order"]]
+    iterations = [sum(p.iterations for p in plan.solver) for plan in third]
+    out = {
+        "task": str(task_file.relative_to(ROOT)),
+        "gridpoints": int(third[0].gridpoints.size),
+        "plan_s": statistics.median(t for t, _ in runs["third_order"]),
+        "second_order_plan_s": statistics.median(t for t, _ in runs["second_order"]),
+        "program_s": statistics.median(plan.solve_seconds for plan in third),
+        "iterations": statistics.median(iterations),
+        "per_iteration_ms": 1e3 * statistics.median(p.solve_seconds / n for p, n in zip(third, iterations)),
+        "tf": third[0].tf,
+        "tf_second_order": runs["second_order"][0][1].tf,
+    }
+    out["ratio"] = out["plan_s"] / out["second_order_plan_s"]
+    if fine:
+        reference = plan_contour(task, fine)
+        out["tf_fine"] = reference.tf
+        out["fine_gridpoints"] = fine
+        out["tf_error_default"] = abs(out["tf"] - reference.tf) / reference.tf
+    return out
+
+
+def third_order_table(e: dict) -> str:
+    line = (
+        f"third order, {e['task']} ({e['gridpoints']} gridpoints): plan {e['plan_s']:.2f} s (program {e['program_s']:.2f} s, "
+        f"{e['iterations']:.0f} iterations, {e['per_iteration_ms']:.1f} ms each); second-order plan "
+        f"{e['second_order_plan_s']:.2f} s; ratio {e['ratio']:.1f} (issue 22: under 10); tf {e['tf']:.6f} s "
+        f"(second order {e['tf_second_order']:.6f} s)"
+    )
+    if "tf_fine" in e:
+        line += f"; |tf - tf({e['fine_gridpoints']})| / tf {e['tf_error_default']:.2g}"
+    return line
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--cases", nargs="+", choices=sorted(CASES), default=list(CASES))
@@ -513,6 +576,10 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--startup", type=int, default=5, help="fresh processes per start-up figure (0: none)")
     parser.add_argument("--cam-rows", nargs="+", type=int, metavar="N",
                         help="instead: plan one arc given in N rows (e.g. 2000 200000) as processes, --repeat times each")
+    parser.add_argument("--third-order", type=int, metavar="N",
+                        help="instead: the shipped Franka task's third-order and second-order plans, N runs each")
+    parser.add_argument("--third-order-fine", type=int, default=3000, metavar="N",
+                        help="gridpoints of --third-order's converged reference (0: none)")
     args = parser.parse_args(argv)
     logging.getLogger("toppra").setLevel(logging.ERROR)
     counts = sorted(args.gridpoints)
@@ -520,6 +587,10 @@ def main(argv: list[str] | None = None) -> int:
     if args.cam_rows:
         cam = bench_cam_rows(args.cam_rows, args.repeat, log)
         print(json.dumps(cam, indent=2) if args.json else cam_table(cam))
+        return 0
+    if args.third_order:
+        third = bench_third_order(THIRD_ORDER, args.third_order, args.third_order_fine, log)
+        print(json.dumps(third, indent=2) if args.json else third_order_table(third))
         return 0
     # a process that plans many: the compiled kernels loaded once (what a batch worker does), before any timing
     passes.load_kernels()

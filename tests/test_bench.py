@@ -57,3 +57,25 @@ def test_default_error_is_against_the_fine_plan(result):
     # the default placement is within 3e-4 of the converged tf (planning/planner.py, DEFAULT_GRIDPOINTS), and
     # Case 2 converges to 3.99147 s (Richardson's extrapolation, tests/test_paper_cases.py)
     assert 3.99147 * (1 - 1e-5) <= case["tf_default"] <= 3.99147 * (1 + 3e-4)
+
+
+@pytest.mark.slow
+def test_third_order_row():
+    """--third-order: one run of each plan; its figures are the plans' own (tf, gridpoints, iterations) and
+    the quotients of its timings (none asserted)."""
+    spec = importlib.util.spec_from_file_location("bench", BENCH)
+    bench = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(bench)
+    from toppra_contact import load_task, plan_contour
+
+    out = io.StringIO()
+    with redirect_stdout(out):
+        assert bench.main(["--third-order", "1", "--third-order-fine", "0", "--json"]) == 0
+    row = json.loads(out.getvalue())
+    plan = plan_contour(load_task(bench.THIRD_ORDER))
+    assert row["gridpoints"] == plan.gridpoints.size == 1000
+    assert row["tf"] == pytest.approx(plan.tf, rel=1e-5) and row["tf_second_order"] < row["tf"]
+    assert row["iterations"] > 0  # where the interior point stops is its tolerance's: not compared
+    assert row["ratio"] == pytest.approx(row["plan_s"] / row["second_order_plan_s"])
+    assert row["per_iteration_ms"] == pytest.approx(1e3 * row["program_s"] / row["iterations"])
+    assert "tf_fine" not in row

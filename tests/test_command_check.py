@@ -122,6 +122,23 @@ def test_the_tolerance_is_a_ratio_of_one_plus_a_millionth():
     assert TOLERANCE == 1e-6 and inside.passed and not outside.passed
 
 
+def test_rounding_of_the_values_is_no_violation_but_a_real_excess_is():
+    """A small jerk limit (2 m/s^3, SIGMA's scale) at 1 kHz: 8 ulps of rounding in q, amplified by the third
+    difference (8 x 8 eps |q| / h^3 = 1.4e-5 m/s^3, 7e-6 of the limit, beyond 1 + TOLERANCE), pass within
+    the rounding floor; a jerk 1e-4 beyond the limit fails."""
+    robot, q0 = panda_rest()
+    small = 2.0
+    up = np.r_[0.0, np.full(N_RAMP, small), np.full(N_RAMP, -small)]
+    clean = integrate(np.r_[up, np.zeros(10), -up[1:]], q0=1.0)  # rest to rest, as s_curve()
+    rng = np.random.default_rng(0)
+    noisy = clean + rng.choice([-8.0, 8.0], clean.size) * np.spacing(clean)
+    ratio = np.abs(np.diff(np.r_[np.full(3, noisy[0]), noisy], n=3) / H**3).max() / small
+    assert ratio > 1.0 + TOLERANCE  # the noise alone is beyond the ratio's tolerance
+    assert check_trajectory({"rate": RATE, "q": on_joint(noisy, q0, 1)}, limits(jerk=np.full(7, small)), robot).passed
+    beyond = check_trajectory({"rate": RATE, "q": on_joint(clean, q0, 1)}, limits(jerk=np.full(7, small / (1 + 1e-4))), robot)
+    assert not beyond.passed and beyond.first_violation.quantity == "jerk"
+
+
 def test_torque_rate_from_the_holding_torque_before_the_first_row():
     """Not gravity compensated (UR5): the command before the first row is g(q0); holding still is no change."""
     p = preset("universal_robots_ur5")

@@ -138,7 +138,8 @@ what is checked, at the file's rate, as a controller checks its commands:
   the command (tau, or tau - g(q) where the robot adds gravity itself, the
   tau_cmd columns if the file has them), the command before the first row
   the robot holding itself; positions within the joint limits; a uniform
-  rate. A value fails beyond its limit by more than a ratio 1 + 1e-6.
+  rate. A value fails beyond its limit by more than a ratio 1 + 1e-6 (and,
+  for a difference, beyond what rounding of the values gives it).
 
 exit status:
   0  every row is within the limits

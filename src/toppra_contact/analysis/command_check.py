@@ -41,6 +41,11 @@ from .trajectory_file import Trajectory, read_trajectory, uniform_rate
 
 #: A ratio value / limit beyond 1 + TOLERANCE fails, as in the dense checks (analysis.checks).
 TOLERANCE = 1e-6
+#: Ulps of their own computation that a file's values may carry (a plan's time inversion, its IK):
+#: a difference of order k at step h turns them into 2^k ROUNDING_ULPS eps |q| / h^k, which a value
+#: may exceed its limit by too (the rounding floor: 3e-5 rad/s^3 for |q| ~ 1 at 1 kHz, nothing
+#: against the Panda's 3750 rad/s^3, but 1.5e-5 of a jerk limit of 2 m/s^3).
+ROUNDING_ULPS = 64
 #: The quantities checked, in the order a tie at one time is reported.
 QUANTITIES = ("position", "velocity", "acceleration", "jerk", "torque", "torque_rate")
 #: Rows of rest padded before the first row and after the last: the third difference reaches three back.
@@ -191,6 +196,12 @@ def _differences(q: np.ndarray, h: float) -> dict[str, np.ndarray]:
     return out
 
 
+def _rounding_floor(values: np.ndarray, h: float, order: int) -> np.ndarray:
+    """Per joint, what rounding alone gives a difference of ``order`` at step ``h`` (:data:`ROUNDING_ULPS`)."""
+    scale = np.maximum(np.abs(values).max(axis=0), 1.0)
+    return 2.0**order * ROUNDING_ULPS * np.finfo(float).eps * scale / h**order
+
+
 def check_trajectory(
     trajectory: str | Path | Trajectory | Mapping[str, Any],
     limits: str | Preset | Task | JointLimits,
@@ -227,11 +238,12 @@ def check_trajectory(
     def gravity(q: np.ndarray) -> np.ndarray:
         return np.zeros_like(q) if robot is None else gravity_torques(robot, q)
 
-    # (quantity, values (M, nq), limits: (nq,) symmetric or (nq, 2) a box, units per joint)
-    checks: list[tuple[str, np.ndarray, np.ndarray, list[str]]] = []
+    # (quantity, values (M, nq), limits: (nq,) symmetric or (nq, 2) a box, units per joint, rounding floor (nq,))
+    checks: list[tuple[str, np.ndarray, np.ndarray, list[str], np.ndarray]] = []
+    no_floor = np.zeros(len(joints))
     unchecked: dict[str, str] = {}
     if resolved.position is not None and np.isfinite(resolved.position).any():
-        checks.append(("position", data.q, resolved.position, position_units))
+        checks.append(("position", data.q, resolved.position, position_units, no_floor))
     else:
         unchecked["position"] = "no joint position limits"
     differences = _differences(data.q, h)
@@ -241,7 +253,7 @@ def check_trajectory(
         if limit is None:
             unchecked[quantity] = f"no {quantity} limit"
         else:
-            checks.append((quantity, differences[quantity], limit, units))
+            checks.append((quantity, differences[quantity], limit, units, _rounding_floor(data.q, h, order)))
     command = None
     if data.tau_cmd is not None and resolved.gravity_compensated:
         command = data.tau_cmd
@@ -251,16 +263,17 @@ def check_trajectory(
         why = "no torque columns in the file" if data.tau is None else "the robot does not add gravity: tau_cmd is not its command"
         unchecked.update(torque=why, torque_rate=why)
     else:
-        checks.append(("torque", command, resolved.torque, effort_units))
+        checks.append(("torque", command, resolved.torque, effort_units, no_floor))
         if resolved.torque_rate is None:
             unchecked["torque_rate"] = "no torque_rate limit"
         else:
             before = np.zeros_like(command[:1]) if resolved.gravity_compensated else gravity(data.q[:1])
             rate_of_change = np.diff(np.concatenate([before, command]), axis=0) / h
-            checks.append(("torque_rate", rate_of_change, resolved.torque_rate, [f"{u}/s" for u in effort_units]))
+            checks.append(("torque_rate", rate_of_change, resolved.torque_rate, [f"{u}/s" for u in effort_units],
+                           _rounding_floor(np.concatenate([before, command]), h, 1)))
 
     peaks, first, first_key = {}, None, None
-    for quantity, values, limit, units in checks:
+    for quantity, values, limit, units, floor in checks:
         if limit.ndim == 2:  # a box [lower, upper]: the distance from its middle over its half range
             middle, half = limit.mean(axis=1), 0.5 * (limit[:, 1] - limit[:, 0])
             with np.errstate(invalid="ignore"):
@@ -270,7 +283,8 @@ def check_trajectory(
         ratio = np.where(np.isnan(ratio), np.inf, ratio)
         k, j = np.unravel_index(int(np.argmax(ratio)), ratio.shape)
         peaks[quantity] = _sample(quantity, times[k], joints[j], values[k, j], limit[j], ratio[k, j], units[j])
-        beyond = np.argwhere(ratio > 1.0 + TOLERANCE)
+        allowed = 1.0 + TOLERANCE + (floor / limit if limit.ndim == 1 else 0.0)
+        beyond = np.argwhere(ratio > allowed)
         if beyond.size:
             k, j = beyond[0]  # row-major: the first row, and its first joint
             key = (times[k], QUANTITIES.index(quantity), j)

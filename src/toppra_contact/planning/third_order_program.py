@@ -17,7 +17,8 @@ solves it in time linear in the grid; IPOPT takes the same program.
 
 Most rows never come near their limits, and the solver's work grows with the rows it is given:
 :func:`solve_piece` starts with those that reach :data:`SELECT_FRACTION` of their bound, solves,
-checks every row, and solves again from there with any that went beyond, until none does.
+checks every row, and solves again with any that went beyond, until none does; after
+:data:`MAX_ROUNDS` rounds, with all of them.
 """
 
 from __future__ import annotations
@@ -356,7 +357,9 @@ def solve_piece(
     lin_rows, cub_rows = lin_use >= select, cub_use >= select
     iterations, seconds, status = 0, 0.0, ""
     z_start = z  # every round starts here: a solution that broke rows it was not given is no start
-    for _ in range(MAX_ROUNDS):
+    for round_ in range(MAX_ROUNDS + 1):
+        if round_ == MAX_ROUNDS:  # the selection did not settle: the whole program, slower but always right
+            lin_rows[:], cub_rows[:] = True, True
         started = time.perf_counter()
         z_new, stats = program.solve(z_start, lin_rows, cub_rows, solver)
         if stats["return_status"] not in SUCCESS and solver == "fatrop":
@@ -381,8 +384,9 @@ def solve_piece(
             break
     else:
         raise SolverError(
-            f"the third-order program on [{rest_map.s_a:.6g}, {rest_map.s_b:.6g}] m kept breaking rows it was not "
-            f"given after {MAX_ROUNDS} rounds: try another gridpoint count"
+            f"the third-order program on [{rest_map.s_a:.6g}, {rest_map.s_b:.6g}] m breaks its rows by "
+            f"{max(float(lin_bad.max(initial=0.0)), float(cub_bad.max(initial=0.0))):.3g} even with all of them: "
+            "try another gridpoint count"
         )
     worst = max(float(lin_use.max(initial=0.0)), float(cub_use.max(initial=0.0)))
     return PieceSolution(
