@@ -510,14 +510,14 @@ def cam_table(result: dict) -> str:
     return "\n".join(lines)
 
 
-def bench_third_order(task_file: Path, repeat: int, fine: int, log) -> dict:
+def bench_third_order(task_file: Path, repeat: int, fine: int, log, warmup: bool = True) -> dict:
     """The third-order plan and the second-order one of the same task (without jerk and torque rate), at their
-    default grids, ``repeat`` runs each taking turns (after a warm-up of each): medians."""
+    default grids, ``repeat`` runs each taking turns (after a warm-up of each, unless not ``warmup``): medians."""
     task = load_task(task_file)
     second_task = dataclasses.replace(task, jerk_limit=None, torque_rate_limit=None)
     runs: dict[str, list[tuple[float, ContourPlan]]] = {"third_order": [], "second_order": []}
     tasks = {"third_order": task, "second_order": second_task}
-    for name in tasks:
+    for name in tasks if warmup else ():
         untimed_gc(plan_contour, tasks[name])  # warm-up: imports, CasADi's code generation, caches
     for k in range(repeat):
         for name in tasks if k % 2 == 0 else list(tasks)[::-1]:
@@ -580,6 +580,7 @@ def main(argv: list[str] | None = None) -> int:
                         help="instead: the shipped Franka task's third-order and second-order plans, N runs each")
     parser.add_argument("--third-order-fine", type=int, default=3000, metavar="N",
                         help="gridpoints of --third-order's converged reference (0: none)")
+    parser.add_argument("--no-warmup", action="store_true", help="--third-order: no untimed first plan of each")
     args = parser.parse_args(argv)
     logging.getLogger("toppra").setLevel(logging.ERROR)
     counts = sorted(args.gridpoints)
@@ -589,7 +590,7 @@ def main(argv: list[str] | None = None) -> int:
         print(json.dumps(cam, indent=2) if args.json else cam_table(cam))
         return 0
     if args.third_order:
-        third = bench_third_order(THIRD_ORDER, args.third_order, args.third_order_fine, log)
+        third = bench_third_order(THIRD_ORDER, args.third_order, args.third_order_fine, log, not args.no_warmup)
         print(json.dumps(third, indent=2) if args.json else third_order_table(third))
         return 0
     # a process that plans many: the compiled kernels loaded once (what a batch worker does), before any timing

@@ -60,19 +60,17 @@ def test_default_error_is_against_the_fine_plan(result):
 
 
 @pytest.mark.slow
-def test_third_order_row():
+def test_third_order_row(shipped_plan):
     """--third-order: one run of each plan; its figures are the plans' own (tf, gridpoints, iterations) and
     the quotients of its timings (none asserted)."""
     spec = importlib.util.spec_from_file_location("bench", BENCH)
     bench = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(bench)
-    from toppra_contact import load_task, plan_contour
-
     out = io.StringIO()
     with redirect_stdout(out):
-        assert bench.main(["--third-order", "1", "--third-order-fine", "0", "--json"]) == 0
+        assert bench.main(["--third-order", "1", "--third-order-fine", "0", "--no-warmup", "--json"]) == 0
     row = json.loads(out.getvalue())
-    plan = plan_contour(load_task(bench.THIRD_ORDER))
+    plan = shipped_plan("panda/polish_sphere_franka.toml")
     assert row["gridpoints"] == plan.gridpoints.size == 1000
     assert row["tf"] == pytest.approx(plan.tf, rel=1e-5) and row["tf_second_order"] < row["tf"]
     assert row["iterations"] > 0  # where the interior point stops is its tolerance's: not compared

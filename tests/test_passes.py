@@ -18,6 +18,8 @@ What was seen: bit-for-bit equality everywhere (the assertion allows 1e-12).
 
 from __future__ import annotations
 
+import dataclasses
+
 from pathlib import Path
 
 import numpy as np
@@ -75,8 +77,12 @@ def compare_all(instances) -> None:
 
 @pytest.mark.parametrize("task_file", TASK_FILES, ids=lambda p: f"{p.parent.name}/{p.name}")
 def test_compiled_pass_is_toppras_on_every_shipped_task(task_file, recorded):
+    task = load_task(task_file)
+    # a third-order task's TOPP-RA instances are those of the same task without jerk and torque rate (its
+    # inner plan, planning/third_order.py): planned so, without the program, which builds none
+    task = dataclasses.replace(task, jerk_limit=None, torque_rate_limit=None)
     try:
-        plan_contour(load_task(task_file))
+        plan_contour(task)
     except ToppraContactError:
         pass  # a test task meant to fail: its instances are compared all the same
     compare_all(recorded)
