@@ -21,7 +21,7 @@ PACKAGE = ROOT / "src" / "toppra_contact"
 #: ``plan.export``; the page needs meshcat and the simulation's types, which belong to analysis.
 LATE_IMPORTS = {("planning/trajectory.py", "animate", "analysis")}
 #: Earlier stages first. exceptions.py is imported by all; cli.py and __init__.py by none.
-STAGES = ("exceptions", "geometry", "robot", "constraints", "task", "planning", "analysis", "batch", "cli", "__init__")
+STAGES = ("exceptions", "geometry", "robot", "constraints", "task", "planning", "analysis", "batch", "drivers", "cli", "__init__")
 
 
 def _modules() -> list[Path]:

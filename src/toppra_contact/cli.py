@@ -93,7 +93,7 @@ exit status:
      verify: the simulated run leaves verify's tolerances ("failed" in the JSON)
      (batch, sweep: the largest status of their tasks)
 
-Run '{PROG} COMMAND --help' (plan, verify, check, batch, sweep) for its options."""
+Run '{PROG} COMMAND --help' (plan, verify, check, batch, sweep, run) for its options."""
 
 PLAN_EPILOG = f"""\
 examples (from the repository's root):
@@ -271,6 +271,9 @@ def _parser() -> argparse.ArgumentParser:
     from .batch.command import add_commands  # no NumPy: the batch's commands import it when run
 
     add_commands(commands, _Parser, raw)
+    from .drivers.command import add_command  # no NumPy, no franky: run imports them when it runs
+
+    add_command(commands, _Parser, raw)
     for sub in (plan, verify):
         sub.add_argument("--plot", type=Path, metavar="DIR", help="write the plan's figures (PNG) into DIR")
         sub.add_argument(
@@ -706,6 +709,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         raise SystemExit(_error(str(exc), exc, _wants_json(argv))) from None
     if args.command in ("batch", "sweep"):
         from .batch.command import run
+
+        return run(args)
+    if args.command == "run":
+        from .drivers.command import run
 
         return run(args)
     try:

@@ -130,7 +130,7 @@ def _limits(limits: str | Preset | Task | JointLimits, robot: Robot | None) -> t
     if isinstance(limits, (str, Preset)):
         preset = preset_named(limits, "--limits") if isinstance(limits, str) else limits
         if robot is None:
-            robot = Robot.from_example_robot_data(preset.example_robot_data, preset.frame)
+            robot = preset.load_robot()
         return joint_limits(robot, **preset.limits, preset=preset), robot
     if isinstance(limits, Task):
         robot = limits.load_robot() if robot is None else robot

@@ -40,8 +40,9 @@ class Preset:
     Attributes:
         name: The preset's key, e.g. ``"franka_panda"``.
         robot: The arm's name as its maker gives it.
-        example_robot_data, frame: The model (example-robot-data's) and a frame on it, on which
-            ``check --limits`` computes g(q).
+        example_robot_data, urdf, frame: The model (example-robot-data's, or a URDF shipped beside
+            ``presets.toml``: exactly one of the two) and a frame on it, on which ``check --limits``
+            computes g(q) (:meth:`load_robot`).
         joints: The model's joint names, in the order of the limits.
         gravity_compensated: The robot adds g(q) itself: torque and torque rate hold for tau - g(q).
         limits: Of :data:`LIMIT_KEYS`, those published, shape (nq,) each (read-only).
@@ -51,13 +52,23 @@ class Preset:
 
     name: str
     robot: str
-    example_robot_data: str
+    example_robot_data: str | None
     frame: str
     joints: tuple[str, ...]
     gravity_compensated: bool
     limits: Mapping[str, np.ndarray]
     position: np.ndarray | None
     sources: Mapping[str, str]
+    urdf: str | None = None
+
+    def load_robot(self) -> "Robot":
+        """The preset's model, with its frame: example-robot-data's, or the URDF shipped beside this module."""
+        from ..robot.model import Robot
+
+        if self.urdf is None:
+            return Robot.from_example_robot_data(self.example_robot_data, self.frame)
+        with resources.as_file(resources.files(__package__).joinpath(self.urdf)) as path:
+            return Robot.from_urdf(path, self.frame)
 
     def check_joints(self, names: Sequence[str], model: str) -> None:
         """A :class:`TaskError` unless ``names`` are this preset's joints, in its order."""
@@ -79,6 +90,8 @@ def _vector(name: str, key: str, value: object, size: int) -> np.ndarray:
 
 def _preset(name: str, table: dict) -> Preset:
     joints = tuple(table["joints"])
+    if ("urdf" in table) == ("example_robot_data" in table):
+        raise ValueError(f"presets.toml [{name}]: give exactly one of example_robot_data and urdf")
     limits = {key: _vector(name, key, table[key], len(joints)) for key in LIMIT_KEYS if key in table}
     for key, vec in limits.items():
         if not np.all(vec > 0.0):
@@ -92,13 +105,14 @@ def _preset(name: str, table: dict) -> Preset:
     return Preset(
         name=name,
         robot=table["robot"],
-        example_robot_data=table["example_robot_data"],
+        example_robot_data=table.get("example_robot_data"),
         frame=table["frame"],
         joints=joints,
         gravity_compensated=bool(table["gravity_compensated"]),
         limits=limits,
         position=position,
         sources=dict(table["sources"]),
+        urdf=table.get("urdf"),
     )
 
 

@@ -1,0 +1,222 @@
+"""``toppra-contact run (TASK.toml | TRAJ.csv|.json|.yaml) --franka HOST``: a plan on a Franka arm (docs/robot.md).
+
+It plans the task (or reads the trajectory file), checks the reference against the arm's preset at
+its rate as the arm's controller would (exit 3 if it fails, before anything connects), then
+:func:`~.franka.run_on_franka`. ``--franka sim`` starts franky-sim with the task's table
+(:mod:`.franky_sim`) and runs there. ``--speed K`` re-plans the task with every kinematic limit
+scaled as a slower clock would scale it (velocity K, acceleration K², jerk K³, torque rate K, a tool
+speed K; the torque limit and the force kept): a plan that is exact at its speed, not a stretched one.
+
+Exit status: 0 done (or a dry run); 1 not confirmed; 2 bad input (a file, an option, no arm at the
+address, another arm, a start too far with ``--no-move``): one line, no motion; 3 the reference fails
+the arm's limits: one line naming the first violation, no motion; 4 the arm stopped during a motion
+(a franky or libfranka exception, a lost connection): one line, the log kept; 130 Ctrl-C (the arm
+stopped, the log kept).
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import sys
+from pathlib import Path
+from typing import Any
+
+from ..exceptions import ToppraContactError
+
+PROG = "toppra-contact"
+EXIT_INPUT = 2
+EXIT_CHECKS = 3
+EXIT_INTERRUPTED = 130
+SIM_HOST = "sim"
+#: Shown by --help without importing the driver (tests/test_franka_driver.py checks they agree).
+START_SPEED = 0.1
+RUN_EXAMPLES = """\
+  toppra-contact run robots/fr3/polish_table.toml --franka 172.16.0.2 --dry-run
+  toppra-contact run robots/fr3/polish_table.toml --franka 172.16.0.2 --speed 0.25 --log run.csv
+  toppra-contact plan robots/fr3/polish_table.toml --export polish.csv
+  toppra-contact run polish.csv --franka 172.16.0.2 --log run.csv
+  toppra-contact run robots/fr3/polish_table.toml --franka sim --yes --no-realtime --log run.csv"""
+RUN_EPILOG = f"""\
+examples (from the repository's root):
+{RUN_EXAMPLES}
+
+before any motion: the reference is checked against the arm's published
+limits at its rate (as `check` does); the arm's model must be the one the
+plan is for (FR3 or Panda, its joints); the arm must be at the first row
+within 1e-3 rad, else it is moved there (franky's JointMotion, slowly) after
+a confirmation on stdin (--yes skips it).
+
+exit status:
+  0  done (a dry run: checked and connected, nothing moved)
+  1  not confirmed: nothing moved
+  2  bad input (file, option, no arm at HOST, another arm, the start too far
+     with --no-move): one line on stderr, nothing moved
+  3  the reference breaks the arm's limits: one line names the first
+     violation, nothing moved
+  4  the arm stopped during the motion (franky/libfranka error, connection
+     lost): one line, the log so far kept
+  130  Ctrl-C: the arm stopped, the log so far kept"""
+
+
+def add_command(commands: Any, parser_class: type, formatter: type) -> None:
+    """Register ``run`` on the command line's subparsers (no NumPy, no franky: --help answers at once)."""
+    run = commands.add_parser(
+        "run", help="run a plan on a Franka arm (FR3, Panda) through franky, or on franky-sim", formatter_class=formatter,
+        description=(
+            "Plan the task (or read a trajectory file of the export's layout), check it against the\n"
+            "arm's published limits, move the arm to the start and stream the plan at 1 kHz under\n"
+            "franky's JointImpedanceTrackingMotion: q, qdot and tau - g(q) as feed-forward."
+        ),
+        epilog=RUN_EPILOG,
+    )
+    run.add_argument("input", type=Path, metavar="TASK_OR_TRAJECTORY", help="task file (.toml) or trajectory (.csv, .json, .yaml)")
+    run.add_argument("--franka", required=True, metavar="HOST",
+                     help=f"the arm's FCI address, or '{SIM_HOST}': franky-sim with the task's table (pip install -e \".[franka]\")")
+    run.add_argument("--yes", action="store_true", help="do not ask for confirmation before moving")
+    run.add_argument("--dry-run", action="store_true", help="plan, check, connect and report; move nothing")
+    run.add_argument("--log", type=Path, metavar="FILE.csv", help="write the measured state and the reference at every tick")
+    run.add_argument("--speed", type=_fraction, metavar="K",
+                     help="re-plan with velocity, acceleration, jerk and torque-rate limits scaled by K, K^2, K^3, K (0 < K <= 1)")
+    run.add_argument("--gridpoints", type=int, metavar="N", help="plan on N even gridpoints (a task only)")
+    run.add_argument("--stiffness", type=_seven, metavar="K1,...,K7", help="joint stiffness, N m/rad (default: libfranka's example's)")
+    run.add_argument("--damping", type=_seven, metavar="D1,...,D7", help="joint damping, N m s/rad (default: libfranka's example's)")
+    run.add_argument("--start-speed", type=_fraction, default=START_SPEED, metavar="F",
+                     help=f"the move to the start at F of franky's joint velocity, acceleration and jerk limits (default {START_SPEED:g})")
+    run.add_argument("--no-move", action="store_true", help="never move to the start: refuse if the arm is not there")
+    run.add_argument("--no-realtime", action="store_true",
+                     help="do not require a real-time kernel (franky's RealtimeConfig.Ignore): for franky-sim, never for an arm")
+
+
+def _fraction(text: str) -> float:
+    value = float(text)
+    if not 0.0 < value <= 1.0:
+        raise argparse.ArgumentTypeError(f"must be a number in (0, 1], got {text}")
+    return value
+
+
+def _seven(text: str) -> tuple[float, ...]:
+    try:
+        values = tuple(float(x) for x in text.split(","))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected 7 numbers separated by commas, got {text}") from None
+    if len(values) != 7 or not all(0.0 <= v < float("inf") for v in values):
+        raise argparse.ArgumentTypeError(f"expected 7 finite numbers >= 0 separated by commas, got {text}")
+    return values
+
+
+def scaled_task(task, speed: float):
+    """The task with its kinematic limits scaled as a clock slowed by ``speed`` scales them (t' = t / speed).
+
+    Velocity x speed, acceleration x speed², jerk x speed³, torque rate x speed (the force's and
+    gravity's torques do not scale with the clock: the rate of the inertial part would, by speed³,
+    the bound keeps the slower one), a tool speed (feed rate) x speed. The torque limit and the
+    contact force are kept: the plan is the time-optimal one under the scaled limits, exact at its speed.
+    """
+    from ..constraints.limits import resolve_limit
+
+    if speed == 1.0:
+        return task
+    robot = task.load_robot()
+    changes = {}
+    for key, power in (("velocity_limit", 1), ("acceleration_limit", 2), ("jerk_limit", 3), ("torque_rate_limit", 1)):
+        value = getattr(task, key)
+        if value is None:
+            continue
+        changes[key] = resolve_limit(value, robot, key.removesuffix("_limit")) * speed**power
+    if task.tool_speed is not None:
+        changes["tool_speed"] = _scaled_speed(task.tool_speed, speed)
+    return dataclasses.replace(task, **changes)
+
+
+def _scaled_speed(tool_speed, speed: float):
+    fields = {f.name: getattr(tool_speed, f.name) for f in dataclasses.fields(tool_speed)}
+    scaled = {name: (value * speed if isinstance(value, float) else value) for name, value in fields.items()}
+    return dataclasses.replace(tool_speed, **scaled)
+
+
+def _reference(args: argparse.Namespace):
+    """The task planned (``--speed`` applied) or the file read: (reference, task or None)."""
+    from .reference import reference_from_file, reference_from_plan
+
+    if args.input.suffix.lower() == ".toml":
+        import logging
+        import warnings
+
+        from ..planning.planner import plan_contour
+        from ..task import load_task
+
+        logging.getLogger("toppra").setLevel(logging.ERROR)
+        task = load_task(args.input)
+        task = scaled_task(task, args.speed or 1.0)
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            plan = plan_contour(task, args.gridpoints)
+        for warning in caught:
+            print(f"{PROG}: warning: {warning.message}", file=sys.stderr)
+        speed = "" if args.speed is None else f" (--speed {args.speed:g}: limits scaled and re-planned)"
+        print(f"{args.input}: planned, tf = {plan.tf:.4f} s{speed}")
+        return reference_from_plan(plan, task), task
+    if args.speed is not None or args.gridpoints is not None:
+        raise ToppraContactError(
+            f"{args.input}: --speed and --gridpoints re-plan a task: give the task file, not a trajectory")
+    return reference_from_file(args.input), None
+
+
+def check_reference(reference):
+    """The reference checked as the arm's controller checks its commands (``check``), against its preset."""
+    from ..analysis.command_check import check_trajectory
+
+    arrays = {"t": reference.t, "q": reference.q, "tau_cmd": reference.tau_cmd, "joint_names": list(reference.joints),
+              "rate": reference.rate}
+    return check_trajectory(arrays, reference.preset)
+
+
+def run(args: argparse.Namespace) -> int:
+    """``run``: one line and status 2 for bad input, 3 for a failed check, the run's status otherwise."""
+    try:
+        return _run(args)
+    except KeyboardInterrupt:
+        print(f"{PROG}: interrupted (Ctrl-C) before any motion", file=sys.stderr)
+        return EXIT_INTERRUPTED
+    except ToppraContactError as exc:
+        message = " ".join(str(exc).split())
+        if not message.startswith(str(args.input)) and not message.startswith("--"):
+            message = f"{args.input}: {message}"
+        print(f"{PROG}: error: {message}", file=sys.stderr)
+        return EXIT_INPUT
+
+
+def _run(args: argparse.Namespace) -> int:
+    from .franka import Gains, run_on_franka
+
+    if args.franka == SIM_HOST and args.input.suffix.lower() != ".toml":
+        raise ToppraContactError(f"--franka {SIM_HOST} builds franky-sim's scene from a task: give the task file")
+    reference, task = _reference(args)
+    check = check_reference(reference)
+    if not check.passed:
+        print(f"{PROG}: error: {reference.source}: breaks the {reference.preset.robot}'s limits ({reference.preset.name}) "
+              f"first at {check.first_violation.describe()}: not run, nothing moved", file=sys.stderr)
+        return EXIT_CHECKS
+    peaks = ", ".join(f"{key.replace('_', ' ')} {value.ratio:.3f}" for key, value in check.peaks.items())
+    print(f"  checked against {reference.preset.name} at {reference.rate:g} Hz: largest share of each limit: {peaks}")
+    gains = None
+    if args.stiffness is not None or args.damping is not None:
+        from .franka import DEFAULT_GAINS
+
+        default = DEFAULT_GAINS[reference.preset.name]
+        gains = Gains(args.stiffness or default.stiffness, args.damping or default.damping)
+    options = {"gains": gains, "log": args.log, "yes": args.yes, "dry_run": args.dry_run,
+               "move_to_start": not args.no_move, "start_speed": args.start_speed, "realtime": not args.no_realtime}
+    if args.franka != SIM_HOST:
+        result = run_on_franka(reference, args.franka, **options)
+    else:
+        from .franky_sim import SimulatedArm, task_scene
+
+        options["realtime"] = False
+        with SimulatedArm(task_scene(task, task.load_robot())) as arm:
+            print(f"  franky-sim with the task's table at {arm.host}")
+            result = run_on_franka(reference, arm.host, **options)
+    if result.status not in (0,):
+        print(f"{PROG}: error: {reference.source}: {result.message}", file=sys.stderr)
+    return result.status

@@ -1,0 +1,367 @@
+r"""A plan run on a Franka arm (FR3 or Panda) through franky: ``toppra-contact run --franka HOST``.
+
+The run, in order; nothing moves before step 5, and every refusal is one line and no motion:
+
+1. **Connect** (``franky.Robot``). An address with no arm behind it is refused. The arm's own model
+   (``Robot.model_urdf``) names it (``fr3`` or ``panda``); a reference for the other arm is refused,
+   as is one whose joints are not the preset's.
+2. **Checked before**, by the caller (:mod:`.command`): the reference passes ``check`` against the
+   arm's preset at its rate (:func:`~..analysis.command_check.check_trajectory`), else exit 3.
+3. **How far the start is**: the largest joint distance from the arm's q to the reference's first
+   row. Beyond :data:`START_TOLERANCE` the arm must be moved there first; with ``move_to_start``
+   off that is refused (and the move offered).
+4. **Confirmation** on stdin (``yes`` skips it), after the plan, the gains and the move are printed.
+5. **The move to the start**: franky's point-to-point ``JointMotion`` (Ruckig, time-optimal under
+   franky's joint velocity, acceleration and jerk limits) at ``start_speed`` of them (default
+   :data:`START_SPEED` = 10 %); then the arm must be within :data:`START_TOLERANCE` of q_start.
+6. **The stream**: a ``JointImpedanceTrackingMotion`` (torque control, libfranka's external
+   controller) whose command each tick is
+
+   .. math:: \tau_c = K (q_r - q) + D (\dot q_r - \dot q) + \tau_{ff}, \qquad \tau_{ff} = \tau - g(q)
+      \text{ of the plan (4.11)}
+
+   beside the robot's own gravity compensation; Coriolis compensation is off, since
+   :math:`\tau_{ff}` holds :math:`C(q,\dot q)\dot q` already; franky limits the command's change to
+   1 N m a tick (1000 N m/s, the arm's torque-rate limit). A callback on every tick sets the next
+   tick's reference (q, q̇, τ_ff of the row at the next tick's time) and logs the measured state.
+   After the last row the final state is held :data:`HOLD` s, then franky's ``TorqueStopMotion``
+   ends the torque control.
+
+Any franky or libfranka exception, a lost connection or Ctrl-C stops the robot (``Robot.stop``), and
+the log so far is written. franky runs Python callbacks on a thread of its own, after the tick they
+report (they never block the 1 kHz loop): the reference a callback sets is the next tick's, and one
+that comes late leaves the previous one in force one more tick. Each callback's Python time is
+logged (``python_time``), and its lag behind the robot's clock (``wall_time`` against ``t``).
+"""
+
+from __future__ import annotations
+
+import re
+import sys
+import threading
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Callable, TextIO
+
+import numpy as np
+
+from ..exceptions import ToppraContactError
+from .reference import Reference
+
+#: franky's relative dynamics factor for the move to the start: 10 % of its velocity, acceleration, jerk limits.
+START_SPEED = 0.1
+#: rad: the arm must be this close to the first row (every joint) before the stream starts.
+START_TOLERANCE = 1e-3
+#: s the final state is held after the last row before the torque control ends.
+HOLD = 0.5
+#: Rows of log beyond the reference and the hold, for the ticks before the stop takes hold.
+SPARE_ROWS = 2000
+#: Exit statuses of a run beyond the command line's 0, 2 (bad input) and 3 (the plan fails check).
+EXIT_DECLINED = 1
+EXIT_ROBOT = 4
+EXIT_INTERRUPTED = 130
+#: The arm's model name (``<robot name=...>`` of ``Robot.model_urdf``) -> its preset.
+ARM_PRESETS = {"fr3": "franka_fr3", "panda": "franka_panda", "fer": "franka_panda"}
+
+
+@dataclass(frozen=True)
+class Gains:
+    """Joint impedance: stiffness K (N m/rad) and damping D (N m s/rad), one per joint."""
+
+    stiffness: tuple[float, ...]
+    damping: tuple[float, ...]
+
+    def describe(self) -> str:
+        return f"stiffness {_numbers(self.stiffness)} N m/rad, damping {_numbers(self.damping)} N m s/rad"
+
+
+#: libfranka's joint impedance example (examples/joint_impedance_control.cpp, libfranka 0.15.0): the gains
+#: Franka gives for both arms.
+FRANKA_EXAMPLE_GAINS = Gains((600.0, 600.0, 600.0, 600.0, 250.0, 150.0, 50.0), (50.0, 50.0, 50.0, 50.0, 30.0, 25.0, 15.0))
+DEFAULT_GAINS = {"franka_fr3": FRANKA_EXAMPLE_GAINS, "franka_panda": FRANKA_EXAMPLE_GAINS}
+
+
+class ArmError(ToppraContactError):
+    """The arm cannot be run as asked, found before any motion: no arm at the address, another arm, far from the start."""
+
+
+class MotionError(ToppraContactError):
+    """The arm stopped during a motion: a franky or libfranka exception, a lost connection."""
+
+
+@dataclass
+class RunResult:
+    """What a run did.
+
+    Attributes:
+        status: 0 done; 1 not confirmed; 4 the arm stopped on an error; 130 Ctrl-C.
+        message: One line saying what happened.
+        moved: Whether the arm was moved (the move to start or the stream).
+        rows: Log rows written (ticks of the stream).
+        log: The log file, or None.
+        python_time: Seconds each callback took, per logged row.
+        start_distance: rad, the arm's largest joint distance from q_start when connected.
+    """
+
+    status: int
+    message: str
+    moved: bool = False
+    rows: int = 0
+    log: Path | None = None
+    python_time: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    start_distance: float = float("nan")
+
+    def timing(self) -> dict[str, float]:
+        """p50 and p99 of the callbacks' Python time (s)."""
+        if self.python_time.size == 0:
+            return {}
+        return {"p50": float(np.percentile(self.python_time, 50)), "p99": float(np.percentile(self.python_time, 99)),
+                "max": float(self.python_time.max())}
+
+
+def _numbers(values) -> str:
+    return "[" + ", ".join(f"{v:g}" for v in values) + "]"
+
+
+def _franky():
+    try:
+        import franky
+    except ImportError:
+        raise ArmError("running on a Franka needs franky, an optional extra: pip install -e \".[franka]\" "
+                       "(or pip install franky-control)") from None
+    return franky
+
+
+def arm_preset(model_urdf: str) -> str | None:
+    """The preset of the arm whose model libfranka reports, or None for a model of another name."""
+    match = re.search(r"<robot\s+name\s*=\s*\"([^\"]+)\"", model_urdf)
+    return None if match is None else ARM_PRESETS.get(match.group(1).lower())
+
+
+class LogTable:
+    """The stream's log, one row per tick, preallocated so that a callback only writes numbers."""
+
+    def __init__(self, joints: tuple[str, ...], capacity: int):
+        self.joints = joints
+        n = len(joints)
+        blocks = [("t", 1), ("ref_index", 1), ("q", n), ("dq", n), ("tau", n), ("tau_ext", n), ("f_ext", 6),
+                  ("q_ref", n), ("dq_ref", n), ("tau_ff", n), ("tau_command", n), ("python_time", 1), ("wall_time", 1)]
+        self.columns: list[str] = []
+        self.slices: dict[str, slice] = {}
+        for name, width in blocks:
+            start = len(self.columns)
+            if width == 1:
+                self.columns.append(name)
+            elif name == "f_ext":
+                self.columns += [f"f_ext_{axis}" for axis in ("x", "y", "z", "mx", "my", "mz")]
+            else:
+                self.columns += [f"{name}_{joint}" for joint in joints]
+            self.slices[name] = slice(start, len(self.columns))
+        self.data = np.full((capacity, len(self.columns)), np.nan)
+        self.rows = 0
+
+    def column(self, name: str) -> np.ndarray:
+        return self.data[: self.rows, self.slices[name]]
+
+    def write(self, path: Path) -> None:
+        """The rows so far as CSV (a header row, then one row per tick), written whole then renamed into place."""
+        path = Path(path)
+        partial = path.with_name(path.name + ".partial")
+        np.savetxt(partial, self.data[: self.rows], delimiter=",", header=",".join(self.columns), comments="", fmt="%.17g")
+        partial.replace(path)
+
+
+class _Stream:
+    """The per-tick callback: the next tick's reference, and the measured state into the log."""
+
+    def __init__(self, franky, motion, reference: Reference, log: LogTable, hold_rows: int):
+        self.franky = franky
+        self.motion = motion
+        self.reference = reference
+        self.log = log
+        self.last = reference.q.shape[0] - 1
+        self.end_row = self.last + hold_rows
+        self.done = threading.Event()
+        self.error: BaseException | None = None
+
+    def first_reference(self) -> None:
+        ref = self.reference
+        self.motion.set_reference(self.franky.JointReference(q=ref.q[0], dq=ref.qd[0], tau_ff=ref.tau_cmd[0]))
+
+    def __call__(self, state, time_step, rel_time, abs_time, signal) -> None:
+        started = time.perf_counter()
+        try:
+            ref = self.reference
+            k = int(round(rel_time.to_sec() * ref.rate))
+            j = min(k + 1, self.last)
+            self.motion.set_reference(self.franky.JointReference(q=ref.q[j], dq=ref.qd[j], tau_ff=ref.tau_cmd[j]))
+            log = self.log
+            if log.rows < log.data.shape[0]:
+                row = log.data[log.rows]
+                s = log.slices
+                i = min(k, self.last)
+                row[0] = k / ref.rate
+                row[1] = i
+                row[s["q"]] = state.q
+                row[s["dq"]] = state.dq
+                row[s["tau"]] = state.tau_J
+                row[s["tau_ext"]] = state.tau_ext_hat_filtered
+                row[s["f_ext"]] = state.O_F_ext_hat_K
+                row[s["q_ref"]] = ref.q[i]
+                row[s["dq_ref"]] = ref.qd[i]
+                row[s["tau_ff"]] = ref.tau_cmd[i]
+                row[s["tau_command"]] = signal.tau_J
+                row[-1] = time.time()
+                row[-2] = time.perf_counter() - started
+                log.rows += 1
+            if k >= self.end_row:
+                self.done.set()
+        except BaseException as exc:  # franky prints and swallows a callback's exception: keep it, stop the run
+            self.error = exc
+            self.done.set()
+
+
+def _wait(robot, stream: _Stream | None = None, poll: float = 0.01) -> None:
+    """Wait for the running motion (or for the stream's end), in short waits so that Ctrl-C is seen."""
+    while not robot.join_motion(timeout=poll):
+        if stream is not None and stream.done.is_set():
+            return
+
+
+def run_on_franka(
+    reference: Reference,
+    host: str,
+    *,
+    gains: Gains | None = None,
+    log: str | Path | None = None,
+    yes: bool = False,
+    dry_run: bool = False,
+    move_to_start: bool = True,
+    start_speed: float = START_SPEED,
+    realtime: bool = True,
+    out: TextIO | None = None,
+    ask: Callable[[str], str] = input,
+) -> RunResult:
+    """Run ``reference`` on the Franka at ``host`` (steps 1 and 3-6 of the module's docstring).
+
+    Raises :class:`ArmError` for what is found before any motion (exit status 2); returns a
+    :class:`RunResult` otherwise, a stopped run included (status 4 or 130, the log written).
+    """
+    out = sys.stdout if out is None else out
+    say = lambda text: print(text, file=out, flush=True)  # noqa: E731
+    franky = _franky()
+    gains = DEFAULT_GAINS[reference.preset.name] if gains is None else gains
+    log_path = None if log is None else Path(log)
+    config = franky.RealtimeConfig.Enforce if realtime else franky.RealtimeConfig.Ignore
+    try:
+        robot = franky.Robot(host, realtime_config=config)
+    except franky.Exception as exc:
+        raise ArmError(f"--franka {host}: no arm answers there ({' '.join(str(exc).split())}): give the arm's FCI "
+                       "address, with FCI enabled in Desk") from None
+    try:
+        model = robot.model_urdf
+        q = np.asarray(robot.current_joint_state.position, dtype=float)
+    except franky.Exception as exc:
+        raise ArmError(f"--franka {host}: cannot read the arm's model and state: {' '.join(str(exc).split())}") from None
+    arm = arm_preset(model)
+    if arm is None:
+        raise ArmError(f"--franka {host}: the arm's model is neither an FR3 nor a Panda: toppra-contact drives those two")
+    if arm != reference.preset.name:
+        raise ArmError(
+            f"{reference.source}: planned for the {reference.preset.robot} (joints {', '.join(reference.joints)}), but "
+            f"the arm at {host} is the {_robot_name(arm)}: plan the task for this arm (its preset is \"{arm}\")"
+        )
+    gap = np.abs(q - reference.q_start)
+    distance = float(gap.max())
+    far = int(np.argmax(gap))
+    needs_move = distance > START_TOLERANCE
+    say(f"{reference.source}: {reference.q.shape[0]} rows at {reference.rate:g} Hz, {reference.duration:.4f} s, on the "
+        f"{reference.preset.robot} at {host}")
+    say(f"  stream: JointImpedanceTrackingMotion, {gains.describe()}; feed-forward tau - g(q) of the plan")
+    if needs_move:
+        say(f"  the arm is {distance:.4g} rad from the first row ({reference.joints[far]}): move there first with "
+            f"franky's JointMotion at {start_speed:g} of its velocity, acceleration and jerk limits")
+    else:
+        say(f"  the arm is at the first row (within {distance:.2g} rad)")
+    result = RunResult(0, "", start_distance=distance, log=log_path)
+    if dry_run:
+        result.message = "dry run: checked and connected, nothing moved"
+        say(f"  {result.message}")
+        return result
+    if needs_move and not move_to_start:
+        raise ArmError(
+            f"{reference.source}: its first row is {distance:.4g} rad from the arm's q ({reference.joints[far]}), beyond "
+            f"{START_TOLERANCE:g} rad: run without --no-move to be offered the move to the start, or move the arm there"
+        )
+    if not yes:
+        what = "Move to the start and run" if needs_move else "Run"
+        try:
+            answer = ask(f"{what} on the arm at {host}? [y/N] ")
+        except EOFError:
+            raise ArmError("no answer on stdin to the confirmation: answer it, or give --yes") from None
+        if answer.strip().lower() not in ("y", "yes"):
+            result.status, result.message = EXIT_DECLINED, "not confirmed: nothing moved"
+            say(f"  {result.message}")
+            return result
+    table = LogTable(reference.joints, reference.q.shape[0] + int(round(HOLD * reference.rate)) + SPARE_ROWS)
+    stream = None
+    try:
+        if needs_move:
+            result.moved = True
+            robot.move(franky.JointMotion(reference.q_start.tolist(), relative_dynamics_factor=start_speed),
+                       asynchronous=True)
+            _wait(robot)
+            q = np.asarray(robot.current_joint_state.position, dtype=float)
+            if np.abs(q - reference.q_start).max() > START_TOLERANCE:
+                raise MotionError(f"the move to the start ended {np.abs(q - reference.q_start).max():.3g} rad from it")
+        motion = franky.JointImpedanceTrackingMotion(
+            stiffness=np.asarray(gains.stiffness), damping=np.asarray(gains.damping), compensate_coriolis=False,
+        )
+        stream = _Stream(franky, motion, reference, table, int(round(HOLD * reference.rate)))
+        stream.first_reference()
+        motion.register_callback(stream)
+        result.moved = True
+        robot.move(motion, asynchronous=True)
+        _wait(robot, stream)
+        if stream.error is not None:
+            raise MotionError(f"the stream's callback failed: {type(stream.error).__name__}: {stream.error}")
+        if not stream.done.is_set():
+            raise MotionError("the torque control ended before the last row")
+        robot.move(franky.TorqueStopMotion(), asynchronous=True)
+        _wait(robot)
+        result.message = f"done: {table.rows} ticks streamed and logged"
+    except KeyboardInterrupt:
+        _stop(robot, franky)
+        result.status, result.message = EXIT_INTERRUPTED, f"interrupted (Ctrl-C) after {table.rows} ticks: the arm was stopped"
+    except (franky.Exception, MotionError) as exc:
+        _stop(robot, franky)
+        why = " ".join(str(exc).split())
+        result.status, result.message = EXIT_ROBOT, f"the arm stopped after {table.rows} ticks: {why}"
+    finally:
+        result.rows = table.rows
+        result.python_time = table.column("python_time")[:, 0].copy()
+        if log_path is not None:
+            table.write(log_path)
+    timing = result.timing()
+    if timing:
+        say(f"  callbacks' Python time: p50 {timing['p50'] * 1e6:.0f} us, p99 {timing['p99'] * 1e6:.0f} us, "
+            f"max {timing['max'] * 1e6:.0f} us (the tick is {1e6 / reference.rate:.0f} us)")
+    if log_path is not None:
+        say(f"  log: {table.rows} rows written to {log_path}")
+    say(f"  {result.message}")
+    return result
+
+
+def _stop(robot, franky) -> None:
+    """Stop the robot's motion; a connection already lost has nothing left to stop."""
+    try:
+        robot.stop()
+    except franky.Exception:
+        pass
+
+
+def _robot_name(preset_name: str) -> str:
+    from ..constraints.presets import preset
+
+    return preset(preset_name).robot
