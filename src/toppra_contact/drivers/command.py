@@ -44,7 +44,7 @@ examples (from the repository's root):
 before any motion: the reference is checked against the arm's published
 limits at its rate (as `check` does); the arm's model must be the one the
 plan is for (FR3 or Panda, its joints); the arm must be at the first row
-within 1e-3 rad, else it is moved there (franky's JointMotion, slowly) after
+within 5e-3 rad, else it is moved there (franky's JointMotion, slowly) after
 a confirmation on stdin (--yes skips it).
 
 exit status:

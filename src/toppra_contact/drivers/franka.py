@@ -51,12 +51,21 @@ from .reference import Reference
 
 #: franky's relative dynamics factor for the move to the start: 10 % of its velocity, acceleration, jerk limits.
 START_SPEED = 0.1
-#: rad: the arm must be this close to the first row (every joint) before the stream starts.
-START_TOLERANCE = 1e-3
+#: rad: the arm must be this close to the first row (every joint) before the stream starts. The
+#: impedance then starts with a torque K e of at most 3 N m (K = 600 N m/rad), which franky brings in at
+#: 1 N m a tick; franky-sim's joint 7 rests 1.7e-3 rad off a JointMotion's target (its friction loss).
+START_TOLERANCE = 5e-3
+#: s the arm may take after the move to the start to settle within START_TOLERANCE of it.
+SETTLE = 2.0
 #: s the final state is held after the last row before the torque control ends.
 HOLD = 0.5
 #: Rows of log beyond the reference and the hold, for the ticks before the stop takes hold.
 SPARE_ROWS = 2000
+#: Hz: libfranka's low-pass filter on the torque command off (its kMaxCutoffFrequency). At its default
+#: 100 Hz it lags the command, and franky's rate limit (1 N m a tick from the last desired torque, which
+#: the filter holds back) then lets the torque rise at a quarter of the arm's 1000 N m/s: franky-sim measured
+#: a 13 mrad lag on joint 2 of the FR3 task 0.1 s in. The plan's command is continuous and rate limited already.
+CUTOFF_OFF = 1000.0
 #: Exit statuses of a run beyond the command line's 0, 2 (bad input) and 3 (the plan fails check).
 EXIT_DECLINED = 1
 EXIT_ROBOT = 4
@@ -312,9 +321,7 @@ def run_on_franka(
             robot.move(franky.JointMotion(reference.q_start.tolist(), relative_dynamics_factor=start_speed),
                        asynchronous=True)
             _wait(robot)
-            q = np.asarray(robot.current_joint_state.position, dtype=float)
-            if np.abs(q - reference.q_start).max() > START_TOLERANCE:
-                raise MotionError(f"the move to the start ended {np.abs(q - reference.q_start).max():.3g} rad from it")
+            _settle(robot, reference.q_start)
         motion = franky.JointImpedanceTrackingMotion(
             stiffness=np.asarray(gains.stiffness), damping=np.asarray(gains.damping), compensate_coriolis=False,
         )
@@ -322,7 +329,7 @@ def run_on_franka(
         stream.first_reference()
         motion.register_callback(stream)
         result.moved = True
-        robot.move(motion, asynchronous=True)
+        robot.move(motion, asynchronous=True, cutoff_frequency=CUTOFF_OFF)
         _wait(robot, stream)
         if stream.error is not None:
             raise MotionError(f"the stream's callback failed: {type(stream.error).__name__}: {stream.error}")
@@ -351,6 +358,20 @@ def run_on_franka(
         say(f"  log: {table.rows} rows written to {log_path}")
     say(f"  {result.message}")
     return result
+
+
+def _settle(robot, q_start: np.ndarray) -> None:
+    """Wait up to :data:`SETTLE` s for the arm, held by its own controller after the move, to come within
+    :data:`START_TOLERANCE` of q_start; a MotionError if it does not."""
+    deadline = time.monotonic() + SETTLE
+    while True:
+        gap = np.abs(np.asarray(robot.current_joint_state.position, dtype=float) - q_start)
+        if gap.max() <= START_TOLERANCE:
+            return
+        if time.monotonic() > deadline:
+            raise MotionError(f"the move to the start ended {gap.max():.3g} rad from it (joint {int(np.argmax(gap)) + 1}), "
+                              f"beyond {START_TOLERANCE:g} rad after {SETTLE:g} s")
+        time.sleep(0.01)
 
 
 def _stop(robot, franky) -> None:

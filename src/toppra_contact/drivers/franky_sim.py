@@ -247,10 +247,11 @@ class SimulatedArm:
 def forces_at(record: dict, q: np.ndarray) -> np.ndarray:
     """The simulator's normal force at each row of logged joint positions ``q`` (N, 7), NaN where no step matches.
 
-    The server sends each step's positions bit for bit, so a logged row equals one recorded step exactly.
+    The server sends each step's positions as 32-bit floats, so a logged row equals one recorded step
+    rounded to float32 exactly.
     """
-    steps = {row.tobytes(): k for k, row in enumerate(np.ascontiguousarray(record["q"], dtype=float))}
-    index = np.array([steps.get(np.ascontiguousarray(row, dtype=float).tobytes(), -1) for row in q])
+    steps = {row.tobytes(): k for k, row in enumerate(np.ascontiguousarray(record["q"], dtype=np.float32))}
+    index = np.array([steps.get(np.ascontiguousarray(row, dtype=np.float32).tobytes(), -1) for row in q])
     force = np.where(index >= 0, record["normal_force"][np.maximum(index, 0)], np.nan)
     return force
 
