@@ -24,7 +24,7 @@ def result():
     out = io.StringIO()
     with redirect_stdout(out):
         args = ["--cases", "sigma_case2", "--gridpoints", "10000", "12000", "--repeat", "1", "--fine", "400"]
-        assert bench.main(args + ["--json", "--no-memory"]) == 0
+        assert bench.main(args + ["--json", "--no-memory", "--large", "0", "--startup", "0"]) == 0
     return json.loads(out.getvalue())
 
 
@@ -43,6 +43,9 @@ def test_json_is_keyed_by_case_then_gridpoints(result):
         assert entry["ratio_checked"] == pytest.approx(checked / stock["total"])
         assert ours["checks"] > 0.0
         assert stock["total"] == pytest.approx(stock["constraints"] + stock["solve"])
+        compiled = entry["stock_compiled"]  # the same rows through the compiled pass
+        assert set(compiled) == {"constraints", "solve", "total"}
+        assert compiled["total"] == pytest.approx(compiled["constraints"] + compiled["solve"])
         assert 0.0 < checked < ours["plan"] <= ours["total"]
     assert {"exponent", "exponent_solve", "exponent_tail", "tf_error_default"} <= set(case)
 
@@ -51,4 +54,6 @@ def test_default_error_is_against_the_fine_plan(result):
     case = result["sigma_case2"]
     assert case["gridpoints_converged"] == 400 and case["gridpoints_default"] == 2000
     assert case["tf_error_default"] == pytest.approx(abs(case["tf_default"] - case["tf_converged"]) / case["tf_converged"])
-    assert case["tf_default"] == pytest.approx(3.99252, abs=1e-4)  # the paper's 3.992 s, default placement
+    # the default placement is within 3e-4 of the converged tf (planning/planner.py, DEFAULT_GRIDPOINTS), and
+    # Case 2 converges to 3.99147 s (Richardson's extrapolation, tests/test_paper_cases.py)
+    assert 3.99147 * (1 - 1e-5) <= case["tf_default"] <= 3.99147 * (1 + 3e-4)

@@ -1,7 +1,9 @@
-"""The shipped tasks' minimum times, as the planner gives them by default: a guard against refactors.
+"""Regression tests: the shipped tasks' minimum times, as the planner gave them by default.
 
-These are the planner's own figures (default gridpoint placement), not independent references: the
-paper's figures and the closed forms are checked in test_paper_cases.py and test_placement.py. A
+They notice a change, not an error (``pytest -m regression`` runs them alone): these are the
+planner's own figures (default gridpoint placement), not independent references. The paper's
+figures, the closed forms and the independent reference are checked in test_paper_cases.py,
+test_independent_reference.py and test_placement.py. A
 change of the method or its defaults changes them beyond 1e-7 relative and must update them here,
 saying why in its commit; a refactor (modules moved or split, the same arithmetic) must not. The
 tolerance is far above what rounding between processors should move them by (toppra's LPs are
@@ -13,7 +15,8 @@ from pathlib import Path
 
 import pytest
 
-from toppra_contact import load_task, plan_contour
+
+pytestmark = pytest.mark.regression
 
 ROBOTS = Path(__file__).resolve().parents[1] / "robots"
 
@@ -31,7 +34,14 @@ SHIPPED_TF = {
     # issue 15: a raster on a mesh part, tilted 5 degrees, corners rounded (was 1.5955 s, "fixed", stopping at them;
     # 5.7574 s while the tilted orientation stopped at both ends of every fillet, before its smoothing there)
     "ur5/sand_raster.toml": 5.425569983825091,
+    # issue 22: the Panda's limits as Franka publishes them, jerk and torque rate too (the third-order plan)
+    "panda/polish_sphere_franka.toml": 2.426646083134107,
 }
+
+#: The third-order plans' relative tolerance: their program (FATROP, an interior-point method) stops at
+#: its own tolerance (1e-10) after a row selection whose rounds may differ with rounding, so the tf it stops
+#: at may move more than TOPP-RA's LP solutions do; 1e-5 of tf is still far below any change of the method.
+TOLERANCE = {"panda/polish_sphere_franka.toml": 1e-5}
 
 
 def test_every_shipped_task_is_listed():
@@ -39,6 +49,6 @@ def test_every_shipped_task_is_listed():
 
 
 @pytest.mark.parametrize("name", sorted(SHIPPED_TF))
-def test_shipped_task_tf_unchanged(name):
-    plan = plan_contour(load_task(ROBOTS / name))
-    assert plan.tf == pytest.approx(SHIPPED_TF[name], rel=1e-7)
+def test_regression_shipped_task_tf_unchanged(name, shipped_plan):
+    plan = shipped_plan(name)  # shared with the other tests of the default plans (conftest.py)
+    assert plan.tf == pytest.approx(SHIPPED_TF[name], rel=TOLERANCE.get(name, 1e-7))

@@ -22,7 +22,7 @@ from toppra_contact.constraints.limits import URDF, joint_limits
 from toppra_contact.constraints.presets import presets
 from toppra_contact.geometry.orientation import MAX_TILT, ORIENTATIONS
 from toppra_contact.geometry.path import PROJECTION_TOLERANCE, ContactCurve, multi_contour_path
-from toppra_contact.geometry.surfaces import SURFACES
+from toppra_contact.task import SURFACES
 from toppra_contact.planning.planner import COARSE_GRIDPOINTS, DEFAULT_GRIDPOINTS
 from toppra_contact.task import (
     APPROACHES,
@@ -32,6 +32,7 @@ from toppra_contact.task import (
     MAX_GRIDPOINTS,
     MIN_GRIDPOINTS,
     REQUIRED_WITHOUT,
+    MIN_PROCESS_SPEED,
     SCHEMA,
     SINGLE_CONTACT_PATH_KEYS,
     SINGLE_CONTACT_SECTIONS,
@@ -400,7 +401,8 @@ def expected_bounds(section: str, key: str) -> list[float]:
         return [0.0, 0.0, 1.0]  # >= 0 (2.5); ForceTable's fractions run from 0 to 1
     if key == "tilt":
         return [MAX_TILT]  # |lead|, |side| < MAX_TILT degrees
-    return {"friction": [0.0, MAX_FRICTION], "gridpoints": [MIN_GRIDPOINTS, MAX_GRIDPOINTS]}.get(key, [])
+    return {"friction": [0.0, MAX_FRICTION], "gridpoints": [MIN_GRIDPOINTS, MAX_GRIDPOINTS],
+            "tool_speed": [MIN_PROCESS_SPEED], "touchdown": [MIN_PROCESS_SPEED]}.get(key, [])
 
 
 def test_numeric_bounds():

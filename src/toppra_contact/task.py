@@ -9,10 +9,13 @@ file and key.
 from __future__ import annotations
 
 import math
+import re
+import sys
 import tomllib
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, Sequence
 
 import numpy as np
 
@@ -25,13 +28,22 @@ from .constraints.process import ToolSpeed, Touchdown
 from .geometry.fitted import check_points
 from .geometry.orientation import MAX_TILT, ORIENTATIONS
 from .geometry.path import APPROACHES
-from .geometry.surfaces import SURFACES, Surface
+from .geometry.mesh import MeshSurface
+from .geometry.surfaces import Cylinder, Plane, Sphere, Surface
+
+#: Surface kinds of the task file: kind -> class.
+SURFACES: dict[str, type[Surface]] = {"cylinder": Cylinder, "plane": Plane, "sphere": Sphere, "mesh": MeshSurface}
 
 #: Gridpoint counts accepted by the planner: every count in between is tested on both
 #: paper cases (tests/test_gridpoints.py). Beyond 50000, toppra's fixed margin of 1e-8 on
 #: sd^2 per grid step costs more time than the finer grid gains.
 MIN_GRIDPOINTS = 10
 MAX_GRIDPOINTS = 50_000
+
+#: Slowest process speed (m/s) a task may give, ``tool_speed`` and ``touchdown.speed``: 1 µm/s. At 1e-8 m/s
+#: the UR5 wipe's plan fails (toppra's fixed tolerances on sd^2 no longer resolve it) and the failure
+#: reads as the torque limits'; 1e-7 m/s still plans (1.2e7 s); feed rates of real tools are 1e-4 m/s and up.
+MIN_PROCESS_SPEED = 1e-6
 
 #: Largest coordinate or length (m) a task may give. The free-space check allows
 #: FREE_DEPTH_TOLERANCE = 1e-12 m of depth for rounding, which is about 1e-16 of the
@@ -348,8 +360,14 @@ def _surface(where: str, surf: dict[str, Any], base: Path) -> Surface:
         raise TaskError(f"{where}: key(s) {sorted(unused)} do not apply to kind = '{kind}'")
     optional = {key: surf[key] for key in SURFACE_OPTIONAL[kind] if key in surf}
     if kind == "mesh":
-        surf = surf | {"file": base / surf["file"]}
+        given = surf["file"]
+        surf = surf | {"file": base / given}
         optional = {"tolerance": optional["mesh_tolerance"]} if optional else {}
+        if surf["file"].is_dir():
+            raise TaskError(
+                f"{where} file = {given!r}: {surf['file']} is a folder, not a mesh file: give an STL, OBJ or PLY path "
+                "relative to the task file"
+            )
         if not surf["file"].is_file():
             raise TaskError(f"{where} file: no mesh file {surf['file'].name} next to the task: give an STL, OBJ or PLY path relative to the task file")
     try:
@@ -370,43 +388,103 @@ def _direction(where: str, table: dict[str, Any], surface: Surface) -> str | Non
     return direction
 
 
-def read_curve(path: Path) -> tuple[np.ndarray, np.ndarray | None, list[str]]:
+#: Lines parsed at once by NumPy (a curve file's progress bar moves by this much).
+CURVE_CHUNK = 50_000
+#: A progress bar on stderr (a terminal only) when reading a curve file takes longer than this (s).
+READ_PROGRESS_DELAY = 2.0
+
+
+class CurveRows:
+    """The names of a curve file's rows for messages, ``"stroke.csv line 4"``, made when asked (a file may have millions)."""
+
+    def __init__(self, name: str, numbers: Sequence[int]) -> None:
+        self.name, self.numbers = name, numbers
+
+    def __len__(self) -> int:
+        return len(self.numbers)
+
+    def __getitem__(self, k: int) -> str:
+        return f"{self.name} line {self.numbers[k]}"
+
+
+def read_curve(path: Path) -> tuple[np.ndarray, np.ndarray | None, CurveRows]:
     """Points (N, 3), normals (N, 3) or None, and each row's name, from a CAM curve file.
 
     One point a line, ``x, y, z`` or ``x, y, z, nx, ny, nz`` separated by commas
     (metres; normals unit, into free space); a first line ``x,y,z`` or
-    ``x,y,z,nx,ny,nz`` is a header; blank lines are skipped.
+    ``x,y,z,nx,ny,nz`` is a header; blank lines are skipped. Parsed by NumPy in
+    chunks of :data:`CURVE_CHUNK` lines (a chunk it refuses is read line by line, for
+    the message), with a progress bar on a terminal's stderr after
+    :data:`READ_PROGRESS_DELAY` s: time and memory linear in the rows.
     """
     try:
-        lines = path.read_text(encoding="utf-8").splitlines()
+        text = path.read_text(encoding="utf-8")
     except (OSError, UnicodeDecodeError) as exc:
         raise TaskError(f"cannot read the curve file {path.name}: {getattr(exc, 'strerror', None) or exc}") from None
-    rows, names, width = [], [], None
-    for number, line in enumerate(lines, start=1):
+    lines = text.splitlines()
+    width = None
+    first = [c.strip().lower() for c in lines[0].split(",")] if lines else []
+    start = 1 if first in (CURVE_HEADERS[3], CURVE_HEADERS[6]) else 0
+    if start:
+        width = len(first)
+    body, numbers = lines[start:], range(start + 1, len(lines) + 1)  # without blank lines, row k is on line start + 1 + k
+    if re.search(r"^\s*$", text.rstrip(), re.MULTILINE):  # a blank line (found at C speed): the rows' own numbers
+        numbers = [k for k, line in enumerate(lines[start:], start + 1) if line.strip()]
+        body = [lines[k - 1] for k in numbers]
+    rows = CurveRows(path.name, numbers)
+    blocks = []
+    with _reading(path, len(body)) as progress:
+        for at in range(0, len(body), CURVE_CHUNK):
+            block = _parse_rows(body[at : at + CURVE_CHUNK], numbers[at : at + CURVE_CHUNK], path.name, width)
+            width = block.shape[1]
+            blocks.append(block)
+            progress(len(block))
+    data = np.concatenate(blocks) if blocks else np.zeros((0, width or 3))
+    bad = ~np.isfinite(data).all(axis=1)
+    far = np.zeros(len(data), bool)
+    far[~bad] = np.max(np.abs(data[~bad, :3]), axis=1) > MAX_COORDINATE
+    for k in np.flatnonzero(bad | far)[:1]:
+        if bad[k]:
+            raise TaskError(f"{rows[k]}: {body[k].strip()!r} has a value that is not a finite number")
+        raise TaskError(f"{rows[k]}: a coordinate is beyond {MAX_COORDINATE:g} m: give metres")
+    return data[:, :3], (data[:, 3:] if width == 6 else None), rows
+
+
+def _parse_rows(lines: list[str], numbers: Sequence[int], name: str, width: int | None) -> np.ndarray:
+    """Rows of numbers (M, 3 or 6) from non-blank lines: NumPy's parser, or line by line where it refuses them."""
+    try:
+        block = np.loadtxt(lines, delimiter=",", comments=None, dtype=float, ndmin=2)
+        if block.shape[1] in (3, 6) and (width is None or block.shape[1] == width):
+            return block
+    except ValueError:
+        pass
+    out = []
+    for number, line in zip(numbers, lines):  # the first line it refuses, in plan's own words
         cells = [c.strip() for c in line.split(",")]
-        if not line.strip():
-            continue
-        if not rows and number == 1 and [c.lower() for c in cells] in (CURVE_HEADERS[3], CURVE_HEADERS[6]):
-            width = len(cells)
-            continue
-        where = f"{path.name} line {number}"
+        where = f"{name} line {number}"
         if len(cells) not in (3, 6) or (width is not None and len(cells) != width):
             raise TaskError(
                 f"{where}: {len(cells)} columns; a curve file has x, y, z or x, y, z, nx, ny, nz on every line"
             )
         width = len(cells)
         try:
-            values = [float(c) for c in cells]
+            out.append([float(c) for c in cells])
         except ValueError:
             raise TaskError(f"{where}: {line.strip()!r} is not {width} numbers separated by commas") from None
-        if not all(math.isfinite(v) for v in values):
-            raise TaskError(f"{where}: {line.strip()!r} has a value that is not a finite number")
-        if max(abs(v) for v in values[:3]) > MAX_COORDINATE:
-            raise TaskError(f"{where}: a coordinate is beyond {MAX_COORDINATE:g} m: give metres")
-        rows.append(values)
-        names.append(where)
-    data = np.array(rows, dtype=float).reshape(-1, width or 3)
-    return data[:, :3], (data[:, 3:] if width == 6 else None), names
+    return np.array(out, dtype=float).reshape(-1, width)
+
+
+@contextmanager
+def _reading(path: Path, total: int):
+    """A progress callback (rows read); a bar on stderr if reading takes over READ_PROGRESS_DELAY s on a terminal."""
+    if total <= CURVE_CHUNK:  # a single chunk: no bar to move
+        yield lambda n: None
+        return
+    from tqdm import tqdm
+
+    with tqdm(total=total, unit=" rows", desc=f"reading {path.name}", delay=READ_PROGRESS_DELAY, leave=False,
+              file=sys.stderr, disable=not sys.stderr.isatty()) as bar:
+        yield bar.update
 
 
 def _points(where: str, values: dict[str, Any], surface: Surface, base: Path):
@@ -429,7 +507,13 @@ def _points(where: str, values: dict[str, Any], surface: Surface, base: Path):
             "exit, and the fit fixes the way between): remove them"
         )
     if given[0] == "curve":
-        points, normals, rows = read_curve(base / values["curve"])
+        curve = base / values["curve"]
+        if curve.is_dir():
+            raise TaskError(
+                f"{where} curve = {values['curve']!r}: {curve} is a folder, not a curve file: give the path of the CSV "
+                "file (x, y, z[, nx, ny, nz] a line) relative to the task file"
+            )
+        points, normals, rows = read_curve(curve)
         where = f"{where} curve"
     else:
         points, normals = values["waypoints"], None
@@ -585,9 +669,10 @@ def _tool_speed(where: str, value: float | dict[str, float] | None) -> ToolSpeed
         return None
     caps = value if isinstance(value, dict) else {"contact": value, "free": value}
     for key, cap in caps.items():
+        part = f".{key}" if isinstance(value, dict) else ""
         if not cap > 0.0:
-            part = f".{key}" if isinstance(value, dict) else ""
             raise TaskError(f"{where}{part} = {cap:g} m/s must be positive: give the contact point's top speed in m/s")
+        _check_slowest(f"{where}{part}", cap, "the contact point's top speed (feed rate)")
     return ToolSpeed(caps.get("contact"), caps.get("free"))
 
 
@@ -601,9 +686,20 @@ def _touchdown(where: str, value: dict[str, Any] | None) -> Touchdown | None:
     distance = _value(f"{where}.distance", value["distance"], "length")
     if not speed > 0.0:
         raise TaskError(f"{where}.speed = {speed:g} m/s must be positive: give the largest normal speed in m/s near the surface")
+    _check_slowest(f"{where}.speed", speed, "the largest normal speed near the surface")
     if not distance > 0.0:
         raise TaskError(f"{where}.distance = {distance:g} m must be positive: give the guarded zone's depth in m")
     return Touchdown(speed, distance)
+
+
+def _check_slowest(where: str, speed: float, what: str) -> None:
+    """A process speed below :data:`MIN_PROCESS_SPEED` is a TaskError (it would be blamed on the torques later)."""
+    if speed < MIN_PROCESS_SPEED:
+        raise TaskError(
+            f"{where} = {speed:g} m/s is below {MIN_PROCESS_SPEED:g} m/s, the slowest speed this planner takes (a 1 m "
+            f"stroke would take 12 days, and below 1e-7 m/s toppra's tolerances no longer resolve the plan): give "
+            f"{what} in m/s, e.g. 0.05"
+        )
 
 
 def _tilt(where: str, path: dict[str, Any]) -> tuple[float, float] | None:
