@@ -213,10 +213,14 @@ def _run(args: argparse.Namespace) -> int:
     else:
         from .franky_sim import SimulatedArm, task_scene
 
+        from .drive import franky_sim_drive
+
         options["realtime"] = False
+        drive = franky_sim_drive(reference.joints)
+        print(f"  franky-sim's joint drives fed forward (the arm's torque control does this itself): {drive.describe()}")
         with SimulatedArm(task_scene(task, task.load_robot())) as arm:
             print(f"  franky-sim with the task's table at {arm.host}")
-            result = run_on_franka(reference, arm.host, **options)
+            result = run_on_franka(drive.applied(reference), arm.host, **options)
     if result.status not in (0,):
         print(f"{PROG}: error: {reference.source}: {result.message}", file=sys.stderr)
     return result.status

@@ -64,6 +64,8 @@ class Scene:
     tool: tuple[float, float, float]
     friction: float = 0.0
     initial_q: tuple[float, ...] | None = None
+    solref: tuple[float, ...] = (0.005, 1.0)
+    solimp: tuple[float, ...] = (0.9, 0.95, 0.001, 0.5, 2.0)
 
     def to_json(self) -> str:
         return json.dumps(self.__dict__)
@@ -108,7 +110,7 @@ def task_scene(task, robot, initial_q=None) -> Scene:
 
 def _add_scene(sim, scene: Scene) -> None:
     """The table and the tool's ball into franky-sim's MJCF, before it starts."""
-    from ..analysis.mujoco_engine import BALL_RADIUS, SOLIMP, SOLREF, _quaternion_z_to
+    from ..analysis.mujoco_engine import BALL_RADIUS, _quaternion_z_to
 
     n = np.asarray(scene.normal, dtype=float)
     n /= np.linalg.norm(n)
@@ -127,7 +129,7 @@ def _add_scene(sim, scene: Scene) -> None:
     condim = "3" if scene.friction > 0.0 else "1"
     mu = f"{scene.friction:.17g} {scene.friction:.17g} 0.005 0.0001 0.0001"
     ET.SubElement(contact, "pair", geom1="tool_ball", geom2="table", condim=condim, friction=mu,
-                  solref=fmt(SOLREF), solimp=fmt(SOLIMP))
+                  solref=fmt(scene.solref), solimp=fmt(scene.solimp))
 
 
 class _Recorder:
