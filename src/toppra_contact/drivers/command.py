@@ -84,6 +84,10 @@ def add_command(commands: Any, parser_class: type, formatter: type) -> None:
     run.add_argument("--start-speed", type=_fraction, default=START_SPEED, metavar="F",
                      help=f"the move to the start at F of franky's joint velocity, acceleration and jerk limits (default {START_SPEED:g})")
     run.add_argument("--no-move", action="store_true", help="never move to the start: refuse if the arm is not there")
+    run.add_argument("--drive", choices=("arm", "franky-sim"),
+                     help="whose joint drives: 'arm' (the arm's torque control compensates its rotors and "
+                          "friction: nothing added) or 'franky-sim' (its MuJoCo joints' armature, damping and "
+                          "friction fed forward); default franky-sim with --franka sim, else arm")
     run.add_argument("--no-realtime", action="store_true",
                      help="do not require a real-time kernel (franky's RealtimeConfig.Ignore): for franky-sim, never for an arm")
 
@@ -208,19 +212,22 @@ def _run(args: argparse.Namespace) -> int:
         gains = Gains(args.stiffness or default.stiffness, args.damping or default.damping)
     options = {"gains": gains, "log": args.log, "yes": args.yes, "dry_run": args.dry_run,
                "move_to_start": not args.no_move, "start_speed": args.start_speed, "realtime": not args.no_realtime}
+    drive_kind = args.drive or ("franky-sim" if args.franka == SIM_HOST else "arm")
+    if drive_kind == "franky-sim":
+        from .drive import franky_sim_drive
+
+        drive = franky_sim_drive(reference.joints)
+        print(f"  franky-sim's joint drives fed forward (an arm's torque control does this itself): {drive.describe()}")
+        reference = drive.applied(reference)
     if args.franka != SIM_HOST:
         result = run_on_franka(reference, args.franka, **options)
     else:
         from .franky_sim import SimulatedArm, task_scene
 
-        from .drive import franky_sim_drive
-
         options["realtime"] = False
-        drive = franky_sim_drive(reference.joints)
-        print(f"  franky-sim's joint drives fed forward (the arm's torque control does this itself): {drive.describe()}")
         with SimulatedArm(task_scene(task, task.load_robot())) as arm:
             print(f"  franky-sim with the task's table at {arm.host}")
-            result = run_on_franka(drive.applied(reference), arm.host, **options)
+            result = run_on_franka(reference, arm.host, **options)
     if result.status not in (0,):
         print(f"{PROG}: error: {reference.source}: {result.message}", file=sys.stderr)
     return result.status

@@ -8,8 +8,11 @@ extra geoms before it starts; here it gets:
 - the task's plane as a box ("the table"), its top :data:`~..analysis.mujoco_engine.BALL_RADIUS`
   below the surface, and a ball of that radius on the hand at the task's tool point, so that the
   contact's distance is the tool point's distance to the surface, as in ``verify --engine mujoco``;
-- one explicit contact pair between the two (``solref``/``solimp`` of that engine), frictionless
-  unless the task gives μ: no other part of the arm touches the table.
+- one explicit contact pair between the two, frictionless unless the task gives μ: no other part of
+  the arm touches the table. franky-sim steps 1 ms, so the pair has MuJoCo's default ``solref``
+  (0.02 s, 1) and ``solimp``, not the stiff 1 ms time constant ``verify --engine mujoco`` uses with
+  0.1 ms steps: with that one, on 1 ms steps, the early touch-down bounced (337 N for one step) and
+  the force chattered between 0 and 14 N.
 
 The server runs in a process of its own (:class:`SimulatedArm`), so that its 1 kHz loop does not share
 the interpreter lock with the driver's callbacks, and records each physics step's joint positions,
@@ -64,7 +67,7 @@ class Scene:
     tool: tuple[float, float, float]
     friction: float = 0.0
     initial_q: tuple[float, ...] | None = None
-    solref: tuple[float, ...] = (0.005, 1.0)
+    solref: tuple[float, ...] = (0.02, 1.0)
     solimp: tuple[float, ...] = (0.9, 0.95, 0.001, 0.5, 2.0)
 
     def to_json(self) -> str:

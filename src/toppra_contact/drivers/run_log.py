@@ -21,8 +21,9 @@ import numpy as np
 
 from ..exceptions import TrajectoryError
 
-#: Samples a second of the plan's dense tool path (its spacing at 1 m/s: 0.01 mm).
-PATH_RATE = 100_000.0
+#: Samples a second of the plan's dense tool path (its spacing at 1 m/s: 0.05 mm, so the nearest sample
+#: is at most 0.025 mm farther than the path).
+PATH_RATE = 20_000.0
 
 
 def read_run_log(path: str | Path) -> dict[str, np.ndarray]:
