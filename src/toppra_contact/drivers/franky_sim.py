@@ -9,10 +9,13 @@ extra geoms before it starts; here it gets:
   below the surface, and a ball of that radius on the hand at the task's tool point, so that the
   contact's distance is the tool point's distance to the surface, as in ``verify --engine mujoco``;
 - one explicit contact pair between the two, frictionless unless the task gives μ: no other part of
-  the arm touches the table. franky-sim steps 1 ms, so the pair has MuJoCo's default ``solref``
-  (0.02 s, 1) and ``solimp``, not the stiff 1 ms time constant ``verify --engine mujoco`` uses with
-  0.1 ms steps: with that one, on 1 ms steps, the early touch-down bounced (337 N for one step) and
-  the force chattered between 0 and 14 N.
+  the arm touches the table. franky-sim steps 1 ms, so the pair has MuJoCo's default time constant
+  (``solref`` 0.02 s, damping ratio 1) and a constant impedance 0.6 (``solimp``), not the stiff
+  1 ms time constant ``verify --engine mujoco`` uses with 0.1 ms steps. Tried on the FR3 task: at
+  (0.001 s; 0.3) an early touch-down bounced (337 N for one step) and the force chattered between 0
+  and 14 N; at (0.02 s; MuJoCo's 0.9-0.95) the tool left the table for one step every 20-30 ms; at
+  (0.02 s; 0.3) and (0.02 s; 0.6) the contact held between the ramps, the force within 23 % and
+  17 % of the plan on every step.
 
 The server runs in a process of its own (:class:`SimulatedArm`), so that its 1 kHz loop does not share
 the interpreter lock with the driver's callbacks, and records each physics step's joint positions,
@@ -68,7 +71,7 @@ class Scene:
     friction: float = 0.0
     initial_q: tuple[float, ...] | None = None
     solref: tuple[float, ...] = (0.02, 1.0)
-    solimp: tuple[float, ...] = (0.9, 0.95, 0.001, 0.5, 2.0)
+    solimp: tuple[float, ...] = (0.6, 0.6, 0.001, 0.5, 2.0)
 
     def to_json(self) -> str:
         return json.dumps(self.__dict__)

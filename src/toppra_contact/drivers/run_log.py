@@ -24,6 +24,8 @@ from ..exceptions import TrajectoryError
 #: Samples a second of the plan's dense tool path (its spacing at 1 m/s: 0.05 mm, so the nearest sample
 #: is at most 0.025 mm farther than the path).
 PATH_RATE = 20_000.0
+#: Hz at which the plan itself is evaluated for the dense path (interpolated between, see :func:`tracking`).
+COARSE_RATE = 1000.0
 
 
 def read_run_log(path: str | Path) -> dict[str, np.ndarray]:
@@ -70,8 +72,13 @@ def tracking(plan, log: dict[str, np.ndarray]) -> Tracking:
     tool = np.array([robot.frame_position(q) for q in log["q"]])
     inside = np.clip(t, 0.0, plan.tf)
     planned = np.array([robot.frame_position(q) for q in plan.at(inside, side="right")["q"]])
+    # the plan's q at 1 kHz, linearly interpolated between its rows: off the plan's q by at most
+    # |q''| (1 ms)^2 / 8, about 1e-6 rad at the FR3's 10 rad/s^2 (a micrometre at the tool)
+    coarse_t = np.linspace(0.0, plan.tf, int(np.ceil(plan.tf * COARSE_RATE)) + 1)
+    coarse_q = plan.at(coarse_t, side="right")["q"]
     dense_t = np.linspace(0.0, plan.tf, int(np.ceil(plan.tf * PATH_RATE)) + 1)
-    path = np.array([robot.frame_position(q) for q in plan.at(dense_t, side="right")["q"]])
+    dense_q = np.column_stack([np.interp(dense_t, coarse_t, coarse_q[:, j]) for j in range(coarse_q.shape[1])])
+    path = np.array([robot.frame_position(q) for q in dense_q])
     distance, _ = cKDTree(path).query(tool)
     return Tracking(t, tool, planned, np.linalg.norm(tool - planned, axis=1), distance)
 
