@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import contextlib
 import io
+import sys
 import threading
 from pathlib import Path
 
@@ -90,6 +91,15 @@ def session(exported, tmp_path_factory):
                           "--log", out["log"])
         out["q_before_far"] = _arm_q(arm.host)
         out["far"] = call(csv, "--franka", arm.host, "--yes", "--no-realtime", "--no-move")
+        out["dry"] = call(csv, "--franka", arm.host, "--no-realtime", "--dry-run")
+        stdin = sys.stdin
+        try:
+            sys.stdin = io.StringIO("n\n")
+            out["declined"] = call(csv, "--franka", arm.host, "--no-realtime")
+            sys.stdin = io.StringIO("")
+            out["no_answer"] = call(csv, "--franka", arm.host, "--no-realtime")
+        finally:
+            sys.stdin = stdin
         out["q_after_far"] = _arm_q(arm.host)
     out["record"] = dict(np.load(out["steps"]))
     out["table"] = read_run_log(out["log"])
@@ -196,6 +206,18 @@ def test_a_far_start_with_no_move_is_refused_and_the_arm_stays(session):
     assert len(stderr.strip().splitlines()) == 1
     assert "first row is" in stderr and "move to the start" in stderr
     # it ended the run at the plan's last row, far from the first, and no motion started
+    assert np.abs(session["q_after_far"] - session["q_before_far"]).max() < 1e-3
+
+
+def test_a_dry_run_a_declined_and_an_unanswered_confirmation_move_nothing(session):
+    """After the run (the arm at the last row): --dry-run exits 0, "n" exits 1, no answer on stdin exits 2."""
+    status, stdout, stderr = session["dry"]
+    assert status == 0 and stderr == ""
+    assert "dry run" in stdout and "move there first" in stdout  # it says what it would do
+    status, stdout, _ = session["declined"]
+    assert status == 1 and "not confirmed: nothing moved" in stdout
+    status, _, stderr = session["no_answer"]
+    assert status == 2 and len(stderr.strip().splitlines()) == 1 and "--yes" in stderr
     assert np.abs(session["q_after_far"] - session["q_before_far"]).max() < 1e-3
 
 

@@ -141,7 +141,7 @@ def _scaled_speed(tool_speed, speed: float):
 
 def _reference(args: argparse.Namespace):
     """The task planned (``--speed`` applied) or the file read: (reference, task or None)."""
-    from .reference import reference_from_file, reference_from_plan
+    from .reference import franka_task_preset, reference_from_file, reference_from_plan
 
     if args.input.suffix.lower() == ".toml":
         import logging
@@ -152,6 +152,7 @@ def _reference(args: argparse.Namespace):
 
         logging.getLogger("toppra").setLevel(logging.ERROR)
         task = load_task(args.input)
+        franka_task_preset(task)  # before the plan: a task for another arm is refused at once
         task = scaled_task(task, args.speed or 1.0)
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always")

@@ -66,20 +66,29 @@ def franka_preset(joints, where: str) -> Preset:
     )
 
 
-def reference_from_plan(plan, task, rate: float = 1000.0) -> Reference:
-    """The plan's rows at ``rate``, as ``plan --export`` writes them, for the arm of the task's preset."""
-    from ..planning.export import controller_states, controller_times
-
-    joints = tuple(plan.joint_path.robot.model.names)[1:]
+def franka_task_preset(task, joints=None) -> Preset:
+    """The Franka preset a task names in [limits], checked against its robot's joints (loaded if not given)."""
     where = str(task.source or "the task")
     if task.preset is None:
         raise TrajectoryError(
             f"{where}: [limits] has no preset: give the arm's, preset = \"franka_fr3\" or \"franka_panda\", so that the "
             "plan is checked against its published limits and the command is tau - g(q)"
         )
+    if joints is None:
+        joints = tuple(task.load_robot().model.names)[1:]
     preset = franka_preset(joints, where)
     if preset.name != task.preset:
         raise TrajectoryError(f"{where}: [limits] preset = \"{task.preset}\" is not a Franka arm's: use \"{preset.name}\"")
+    return preset
+
+
+def reference_from_plan(plan, task, rate: float = 1000.0) -> Reference:
+    """The plan's rows at ``rate``, as ``plan --export`` writes them, for the arm of the task's preset."""
+    from ..planning.export import controller_states, controller_times
+
+    joints = tuple(plan.joint_path.robot.model.names)[1:]
+    where = str(task.source or "the task")
+    preset = franka_task_preset(task, joints)
     t, _ = controller_times(plan.tf, rate)
     states = controller_states(plan, t)
     return Reference(t, states["q"], states["qd"], states["tau_cmd"], joints, rate, where, preset,

@@ -1,0 +1,73 @@
+"""``toppra-contact run`` without an arm: its options, --speed's scaled limits, the reference from a file, the drive terms."""
+
+from __future__ import annotations
+
+import dataclasses
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from toppra_contact.cli import main
+from toppra_contact.drivers.command import START_SPEED, scaled_task
+from toppra_contact.drivers.drive import Drive
+from toppra_contact.task import load_task
+
+ROOT = Path(__file__).resolve().parents[1]
+TASK = ROOT / "robots" / "fr3" / "polish_table.toml"
+
+
+def test_speed_scales_each_limit_as_a_slower_clock_does():
+    """t' = t / K: velocity x K, acceleration x K^2, jerk x K^3; torque rate x K (its bound); torque and force kept."""
+    task = load_task(TASK)
+    k = 0.25
+    slow = scaled_task(task, k)
+    assert np.allclose(slow.velocity_limit, task.velocity_limit * k, rtol=1e-15)
+    assert np.allclose(slow.acceleration_limit, task.acceleration_limit * k**2, rtol=1e-15)
+    assert np.allclose(slow.jerk_limit, task.jerk_limit * k**3, rtol=1e-15)
+    assert np.allclose(slow.torque_rate_limit, task.torque_rate_limit * k, rtol=1e-15)
+    assert np.array_equal(slow.torque_limit, task.torque_limit)
+    assert slow.contacts == task.contacts
+    assert scaled_task(task, 1.0) is task
+
+
+def test_the_drive_terms_are_armature_damping_and_friction_of_the_reference():
+    """tau = I_a qdd + d qd + f_c tanh(qd / eps): on qd = t (qdd = 1), exactly, where |qd| >> eps."""
+    drive = Drive((0.2,) * 7, (0.1,) * 7, (1.0,) * 7)
+    rate = 1000.0
+    t = np.arange(0, 1001) / rate
+    qd = np.tile(t[:, None], (1, 7))
+    tau = drive.torque(qd, rate)
+    far = t > 0.5
+    assert np.allclose(tau[far], 0.2 * 1.0 + 0.1 * qd[far] + 1.0, atol=1e-9)
+
+
+def test_run_help_names_the_start_speed_the_driver_uses(capsys):
+    from toppra_contact.drivers import franka
+
+    assert START_SPEED == franka.START_SPEED
+    with pytest.raises(SystemExit) as exit_:
+        main(["run", "--help"])
+    assert exit_.value.code == 0
+    out = capsys.readouterr().out
+    assert "--franka HOST" in out and "--dry-run" in out and "--speed K" in out and "--log" in out
+
+
+def test_a_trajectory_file_for_no_franka_is_one_line_and_status_2(tmp_path, capsys):
+    path = tmp_path / "ur5.csv"
+    names = ["shoulder_pan_joint", "shoulder_lift_joint", "elbow_joint", "wrist_1_joint", "wrist_2_joint", "wrist_3_joint"]
+    header = ["t"] + [f"q_{n}" for n in names] + [f"tau_{n}" for n in names]
+    rows = [",".join([f"{k / 1000:.3f}"] + ["0"] * 12) for k in range(10)]
+    path.write_text("\n".join([",".join(header), *rows]) + "\n")
+    status = main(["run", str(path), "--franka", "127.0.0.254", "--yes"])
+    err = capsys.readouterr().err
+    assert status == 2
+    assert len(err.strip().splitlines()) == 1 and "no Franka arm's" in err
+
+
+def test_a_task_without_a_franka_preset_is_refused_before_it_is_planned(tmp_path, capsys):
+    status = main(["run", str(ROOT / "robots" / "ur5" / "wipe_table.toml"), "--franka", "127.0.0.254", "--yes"])
+    out, err = capsys.readouterr()
+    assert status == 2
+    assert len(err.strip().splitlines()) == 1 and "preset" in err
+    assert "planned" not in out
