@@ -288,7 +288,7 @@ def test_exit_2_for_a_bad_file_in_one_line_naming_it(tmp_path, capsys, case):
 
 def test_exit_2_for_an_unknown_preset_or_a_bad_task_or_no_limits(s_curve_files, tmp_path, capsys):
     code, _, err = run(capsys, "check", s_curve_files / "s.csv", "--limits", "kuka_iiwa")
-    assert code == 2 and len(err) == 1 and '--limits = "kuka_iiwa" is unknown; known presets: franka_panda' in err[0]
+    assert code == 2 and len(err) == 1 and '--limits = "kuka_iiwa" is unknown; known presets: franka_fr3, franka_panda' in err[0]
     (tmp_path / "task.toml").write_text("[robot\n")
     code, _, err = run(capsys, "check", s_curve_files / "s.csv", "--task", tmp_path / "task.toml")
     assert code == 2 and len(err) == 1 and err[0].startswith(f"toppra-contact: error: {tmp_path / 'task.toml'}: not valid TOML")

@@ -205,7 +205,7 @@ def sigma_data(**limits) -> dict:
         ({"jerk": [1.0, 2.0, 3.0]}, ["[limits] jerk has 3 values for a robot with 2 joints", "give one per joint"]),
         ({"jerk": "urdf"}, ["[limits] jerk", "expected a list of numbers"]),
         ({"torque_rate": [math.inf, 1.0]}, ["[limits] torque_rate", "not a finite number"]),
-        ({"preset": "kuka_iiwa"}, ['[limits] preset = "kuka_iiwa" is unknown; known presets: franka_panda, universal_robots_ur5']),
+        ({"preset": "kuka_iiwa"}, ['[limits] preset = "kuka_iiwa" is unknown; known presets: franka_fr3, franka_panda, universal_robots_ur5']),
         ({"preset": "franka_panda"}, ['[limits] preset = "franka_panda" is for the Franka Emika Panda', "the model sigma.urdf has joints x, y"]),
     ],
     ids=["zero jerk", "negative torque rate", "jerk length", "jerk urdf", "infinite torque rate", "unknown preset",

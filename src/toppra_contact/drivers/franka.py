@@ -344,6 +344,8 @@ def run_on_franka(
     except (franky.Exception, MotionError) as exc:
         _stop(robot, franky)
         why = " ".join(str(exc).split())
+        if isinstance(exc, franky.RealtimeException):
+            why += " (libfranka's 1 kHz control needs a real-time kernel, PREEMPT_RT: docs/robot.md; --no-realtime is for franky-sim only)"
         result.status, result.message = EXIT_ROBOT, f"the arm stopped after {table.rows} ticks: {why}"
     finally:
         result.rows = table.rows
