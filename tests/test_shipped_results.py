@@ -36,12 +36,14 @@ SHIPPED_TF = {
     "ur5/sand_raster.toml": 5.425569983825091,
     # issue 22: the Panda's limits as Franka publishes them, jerk and torque rate too (the third-order plan)
     "panda/polish_sphere_franka.toml": 2.426646083134107,
+    # issue 25: the FR3 polishing a table, its published limits (the third-order plan, torque rate 500 N m/s)
+    "fr3/polish_table.toml": 1.328396905742936,
 }
 
 #: The third-order plans' relative tolerance: their program (FATROP, an interior-point method) stops at
 #: its own tolerance (1e-10) after a row selection whose rounds may differ with rounding, so the tf it stops
 #: at may move more than TOPP-RA's LP solutions do; 1e-5 of tf is still far below any change of the method.
-TOLERANCE = {"panda/polish_sphere_franka.toml": 1e-5}
+TOLERANCE = {"panda/polish_sphere_franka.toml": 1e-5, "fr3/polish_table.toml": 1e-5}
 
 
 def test_every_shipped_task_is_listed():
