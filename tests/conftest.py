@@ -30,7 +30,7 @@ ROOT = Path(__file__).resolve().parents[1]
 #: marked ``slow``, left out by ``make test-fast``.
 SLOW = {
     "test_animation.py", "test_bench.py", "test_cli.py", "test_cluster.py", "test_docs_snippets.py",
-    "test_friction_simulate.py", "test_gridpoints.py", "test_lp_reference.py", "test_parts.py",
+    "test_franky_sim.py", "test_friction_simulate.py", "test_gridpoints.py", "test_lp_reference.py", "test_parts.py",
     "test_placement.py", "test_properties.py", "test_replay_mujoco.py", "test_shipped_results.py",
     "test_tilt.py", "test_verify_feedback.py", "test_verify_mujoco.py",
 }
