@@ -267,3 +267,32 @@ def test_the_server_stopped_mid_run_gives_one_line_status_4_and_the_log_so_far(e
     table = read_run_log(log)
     assert 300 <= table["t"].size < reference.q.shape[0]
     assert np.isfinite(table["q"]).all()
+
+
+def test_ctrl_c_mid_run_stops_the_arm_with_one_line_status_130_and_the_log_so_far(exported, tmp_path):
+    """SIGINT to ``toppra-contact run`` 0.8 s into the stream (which lasts 1.8 s of ticks)."""
+    import signal
+    import subprocess
+    import time
+
+    plan, csv = exported
+    task = load_task(ROOT / "robots" / TASK)
+    reference = reference_from_file(csv)
+    log = tmp_path / "interrupted.csv"
+    with SimulatedArm(task_scene(task, plan.joint_path.robot, initial_q=reference.q_start)) as arm:
+        process = subprocess.Popen(
+            [sys.executable, "-m", "toppra_contact.cli", "run", str(csv), "--franka", arm.host, "--yes", "--no-realtime",
+             "--drive", "franky-sim", "--log", str(log)],
+            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+        )
+        for line in process.stdout:
+            if "the arm is at the first row" in line:
+                time.sleep(0.8)
+                process.send_signal(signal.SIGINT)
+                break
+        _, stderr = process.communicate(timeout=120)
+    assert process.returncode == 130
+    assert len(stderr.strip().splitlines()) == 1
+    assert "interrupted (Ctrl-C)" in stderr and "the arm was stopped" in stderr
+    table = read_run_log(log)
+    assert 0 < table["t"].size < reference.q.shape[0]

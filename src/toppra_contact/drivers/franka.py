@@ -37,6 +37,7 @@ logged (``python_time``), and its lag behind the robot's clock (``wall_time`` ag
 from __future__ import annotations
 
 import re
+import signal
 import sys
 import threading
 import time
@@ -315,6 +316,16 @@ def run_on_franka(
             return result
     table = LogTable(reference.joints, reference.q.shape[0] + int(round(HOLD * reference.rate)) + SPARE_ROWS)
     stream = None
+    # libfranka may turn a Ctrl-C during a motion into its own exception ("Move command preempted"):
+    # the flag keeps what it was
+    interrupted = threading.Event()
+
+    def on_sigint(signum, frame):
+        interrupted.set()
+        raise KeyboardInterrupt
+
+    main_thread = threading.current_thread() is threading.main_thread()
+    previous = signal.signal(signal.SIGINT, on_sigint) if main_thread else None
     try:
         if needs_move:
             result.moved = True
@@ -344,10 +355,15 @@ def run_on_franka(
     except (franky.Exception, MotionError) as exc:
         _stop(robot, franky)
         why = " ".join(str(exc).split())
-        if isinstance(exc, franky.RealtimeException):
-            why += " (libfranka's 1 kHz control needs a real-time kernel, PREEMPT_RT: docs/robot.md; --no-realtime is for franky-sim only)"
-        result.status, result.message = EXIT_ROBOT, f"the arm stopped after {table.rows} ticks: {why}"
+        if interrupted.is_set():
+            result.status, result.message = EXIT_INTERRUPTED, f"interrupted (Ctrl-C) after {table.rows} ticks: the arm was stopped"
+        else:
+            if isinstance(exc, franky.RealtimeException):
+                why += " (libfranka's 1 kHz control needs a real-time kernel, PREEMPT_RT: docs/robot.md; --no-realtime is for franky-sim only)"
+            result.status, result.message = EXIT_ROBOT, f"the arm stopped after {table.rows} ticks: {why}"
     finally:
+        if main_thread:
+            signal.signal(signal.SIGINT, previous)
         result.rows = table.rows
         result.python_time = table.column("python_time")[:, 0].copy()
         if log_path is not None:
