@@ -92,7 +92,10 @@ exit status:
   3  plan: the plan is made but fails its dense checks; it is printed
      (with --json, "failed_checks" names them) and a warning goes to stderr;
      verify: the simulated run leaves verify's tolerances ("failed" in the JSON)
-     (batch, sweep: the largest status of their tasks)
+     (batch, sweep: the largest status of their tasks); run: the plan
+     fails the arm's limits, nothing moved
+  1, 4  run: not confirmed (nothing moved); the arm stopped during a motion
+     (the log so far kept): see run --help
   130  interrupted (Ctrl-C): one line; no file is left half-written
 
 Run '{PROG} COMMAND --help' (plan, verify, check, batch, sweep, run) for its options."""
