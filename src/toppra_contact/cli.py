@@ -92,10 +92,13 @@ exit status:
   3  plan: the plan is made but fails its dense checks; it is printed
      (with --json, "failed_checks" names them) and a warning goes to stderr;
      verify: the simulated run leaves verify's tolerances ("failed" in the JSON)
-     (batch, sweep: the largest status of their tasks)
+     (batch, sweep: the largest status of their tasks); run: the plan
+     fails the arm's limits, nothing moved
+  1, 4  run: not confirmed (nothing moved); the arm stopped during a motion
+     (the log so far kept): see run --help
   130  interrupted (Ctrl-C): one line; no file is left half-written
 
-Run '{PROG} COMMAND --help' (plan, verify, check, batch, sweep) for its options."""
+Run '{PROG} COMMAND --help' (plan, verify, check, batch, sweep, run) for its options."""
 
 PLAN_EPILOG = f"""\
 examples (from the repository's root):
@@ -310,6 +313,9 @@ def _parser() -> argparse.ArgumentParser:
     from .batch.command import add_commands  # no NumPy: the batch's commands import it when run
 
     add_commands(commands, _Parser, raw)
+    from .drivers.command import add_command  # no NumPy, no franky: run imports them when it runs
+
+    add_command(commands, _Parser, raw)
     for sub in (plan, verify):
         sub.add_argument("--plot", type=Path, metavar="DIR", help="write the plan's figures (PNG) into DIR")
         sub.add_argument(
@@ -935,6 +941,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         from .batch.command import run
 
         return _ended(run(args), own_process and args.cluster is not None)
+    if args.command == "run":
+        from .drivers.command import run
+
+        return run(args)
     try:
         if args.command == "check":
             return _check(args)
