@@ -68,6 +68,7 @@ TYPE_OF_KIND = {
     "table": "table",
     "points": "array of [x, y, z] arrays",
     "speed": "float, or table {contact, free}",
+    "margin": "float, or table by limit kind",
 }
 #: The unit column where the kind fixes it.
 UNIT_OF_KIND = {"points": "m", "position": "m", "length": "m", "vec3": "—", "force": "N", "str": "—", "bool": "—", "int": "—"}
@@ -401,6 +402,8 @@ def expected_bounds(section: str, key: str) -> list[float]:
         return [0.0, 0.0, 1.0]  # >= 0 (2.5); ForceTable's fractions run from 0 to 1
     if key == "tilt":
         return [MAX_TILT]  # |lead|, |side| < MAX_TILT degrees
+    if kind == "margin":
+        return [0.0, 1.0]  # (0, 1] (constraints/margin.py; tests/test_margin.py tries the ends)
     return {"friction": [0.0, MAX_FRICTION], "gridpoints": [MIN_GRIDPOINTS, MAX_GRIDPOINTS],
             "tool_speed": [MIN_PROCESS_SPEED], "touchdown": [MIN_PROCESS_SPEED]}.get(key, [])
 

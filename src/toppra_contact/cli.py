@@ -395,6 +395,11 @@ def format_summary(plan: ContourPlan, name: str) -> str:
             )
     if plan.gravity_compensated:
         lines.append("  torque limits on the command T - g(q): the robot adds gravity itself")
+    if plan.margin is not None:
+        lines.append(
+            f"  planned with margin {plan.margin.describe()}: torque, acceleration, jerk and torque rate within that "
+            "fraction of their limits (the ratios below are of the margined limits)"
+        )
     dense = any(getattr(seg, "resampling", None) for seg in plan.joint_path.cartesian.segments)
     for k, c in enumerate(plan.summary()["contacts"] if dense else [], 1):
         if "curve" in c:  # a dense CAM stroke: say how far the fit strays from its points
@@ -483,7 +488,8 @@ def format_simulation(report: dict, name: str) -> str:
         f"  deepest penetration                  {report['max_penetration']:.3g} m",
         f"  sideways from the path in contact    {report['max_tangential_deviation']:.3g} m",
         f"  force error from 50 ms after entry   {report['process_force_error']:.3g}",
-        f"  largest |T|/limit applied            {report['max_torque_ratio']:.4g}",
+        f"  largest |T|/limit applied            {report['max_torque_ratio']:.4g}"
+        + (f" (of the real limits; planned within margin {_margin_text(report['margin'])})" if report.get("margin") else ""),
     ]
     for event in report.get("controller", {}).get("events", []):
         engaged = "never" if event["engaged"] is None else f"t = {event['engaged']:.4f} s"
@@ -727,7 +733,7 @@ def _verify(args: argparse.Namespace) -> int:
         ("penetration", args.max_penetration), ("touchdown_speed", args.max_touchdown_speed))}
     perturbation = Perturbation(**model_error)
     simulation = simulate(plan, perturbation, _controller(args, plan))
-    report = simulation.report()
+    report = {**simulation.report(), "margin": plan.summary()["margin"]}  # max_torque_ratio: of the real limits
     failed = failed_verification(report, tolerances)
     rigid = args.engine == "rigid"
     figures = _figures(plan, args.plot, simulation if rigid else None)
@@ -826,7 +832,7 @@ def _robustness(args: argparse.Namespace, plan: ContourPlan) -> int:
         print(json.dumps({"engine": args.engine, "robustness": runs, "criteria": criteria, "failed": failed,
                           "plan": plan.summary()}))
     else:
-        print(format_robustness(runs, str(args.task), args.engine, criteria))
+        print(format_robustness(runs, str(args.task), args.engine, criteria, plan.summary()["margin"]))
     if failed:
         print(
             f"{PROG}: warning: {args.task}: {len(failed)} of {len(runs)} runs of the robustness grid break the process "
@@ -837,12 +843,21 @@ def _robustness(args: argparse.Namespace, plan: ContourPlan) -> int:
     return EXIT_OK
 
 
-def format_robustness(runs: list[dict], name: str, engine: str, criteria: dict) -> str:
-    """The --robustness table: one row per run."""
+def _margin_text(margin: dict[str, float]) -> str:
+    """A summary's ``margin`` as :meth:`~toppra_contact.constraints.margin.Margin.describe` writes it."""
+    from .constraints.margin import Margin
+
+    return Margin(**margin).describe()
+
+
+def format_robustness(runs: list[dict], name: str, engine: str, criteria: dict,
+                      margin: dict[str, float] | None = None) -> str:
+    """The --robustness table: one row per run (``torque``: of the real limits, where the plan kept a margin)."""
+    within = f"the real limits (planned within margin {_margin_text(margin)})" if margin else "the limits"
     lines = [
         f"{name}: robustness ({engine} engine); criteria: force within {criteria['force_error']:g} from 50 ms after "
         f"entry, contact held, touch-down <= {criteria['touchdown_speed']:g} m/s, sideways <= "
-        f"{criteria['tangential_deviation']:g} m, torques within the limits",
+        f"{criteria['tangential_deviation']:g} m, torques within {within}",
         f"  {'model':<16} {'controller':<18} {'deviation m':>11} {'sideways m':>10} {'force err':>10} "
         f"{'touch-down':>10} {'torque':>7} {'contact':<8} verdict",
     ]

@@ -22,6 +22,7 @@ import numpy as np
 from .exceptions import GeometryError, TaskError
 from .constraints.forces import MAX_FRICTION, ForceBand, ForceTable, NormalForce
 from .constraints.limits import URDF
+from .constraints.margin import Margin
 from .constraints.presets import preset as preset_named
 from .constraints.presets import presets
 from .constraints.process import ToolSpeed, Touchdown
@@ -71,7 +72,8 @@ CURVE_KEYS: dict[str, tuple[bool, str]] = {
 }
 # section -> key -> (required, kind); kinds: "vec3" (a direction), "position" (a point or offset in m),
 # "length" (m), "vec", "number", "int", "str", "force", "table", "bool", "strlist", "limit" (a list of
-# numbers or the string "urdf"), "speed" (m/s: a number or a table {contact, free})
+# numbers or the string "urdf"), "speed" (m/s: a number or a table {contact, free}), "margin" (a number
+# or a table by limit kind, constraints/margin.py)
 SCHEMA: dict[str, dict[str, tuple[bool, str]]] = {
     "robot": {
         "urdf": (False, "str"),
@@ -90,6 +92,7 @@ SCHEMA: dict[str, dict[str, tuple[bool, str]]] = {
         "torque_rate": (False, "vec"),
         "tool_speed": (False, "speed"),
         "touchdown": (False, "table"),
+        "margin": (False, "margin"),
     },
     "surface": {
         "kind": (True, "str"),
@@ -197,6 +200,7 @@ class Task:
     package_dirs: list[Path] | None = None
     tool_speed: ToolSpeed | None = None  # the feed rate (m/s), by piece
     touchdown: Touchdown | None = None  # the guarded approach
+    margin: Margin | None = None  # the fraction of each real limit the plan may use (None: all of it)
 
     @property
     def surface(self) -> Surface:
@@ -281,6 +285,8 @@ def _value(where: str, value: Any, kind: str) -> Any:
                 raise TaskError(f"{where}: a speed by piece is {{contact = ..., free = ...}} (either or both), got keys {sorted(value)}")
             return {key: finite(x) for key, x in value.items()}
         return finite(value)
+    if kind == "margin":
+        return Margin.read(where, value)
     if kind == "force":
         return _force(where, value)
     if kind == "table":
@@ -660,6 +666,7 @@ def parse_task(data: dict[str, Any], source: Path | None = None) -> Task:
         source=source,
         tool_speed=tool_speed,
         touchdown=touchdown,
+        margin=limits.get("margin"),
     )
 
 

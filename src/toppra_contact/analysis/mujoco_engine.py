@@ -421,7 +421,7 @@ class MujocoSimulation:
         engine: MuJoCo's settings; perturbation: the run's model error.
         torque: The joint torque applied over each step (feed-forward and feedback), (N, nv).
         planned_normal: The plan's unit normal at the planned point (:mod:`.reference`), (N, 3).
-        torque_limit: The plan's torque limits (nv, 2).
+        torque_limit: The robot's real torque limits (nv, 2): the plan's, or theirs before its margin.
         controller, controller_events: The controller's settings and what it decided (:mod:`.controller`).
     """
 
@@ -704,7 +704,7 @@ def simulate_mujoco(
         t, q_out, v_out, tool, np.concatenate([cartesian.evaluate(start["s"][:1], 0, "right"), planned_tool]),
         velocity, force, distance, normal, requested, contact,
         np.concatenate([start["q"][:1], end["q"]]), inverse, float(settle), engine, perturbation,
-        applied, planned_normal, plan.torque_limit, controller.describe(), law.events(),
+        applied, planned_normal, plan.real_torque_limit, controller.describe(), law.events(),
     )
 
 

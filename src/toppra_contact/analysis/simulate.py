@@ -133,7 +133,7 @@ class Simulation:
         planned_contact: Whether the sample is on a contact piece of the plan.
         torque: The joint torque applied (feed-forward and feedback), (N, nv).
         planned_normal: The plan's unit normal at the planned point (:mod:`.reference`), (N, 3).
-        torque_limit: The plan's torque limits (nv, 2).
+        torque_limit: The robot's real torque limits (nv, 2): the plan's, or theirs before its margin.
         controller, controller_events: The controller's settings and what it decided (:mod:`.controller`).
     """
 
@@ -420,7 +420,7 @@ def simulate_plan(
     flags, phis, forces, requested, free_phis, planned, torques, normals = (np.array(c) for c in cols[6:])
     return Simulation(t, qs, vs, ps, pps, qps, flags.astype(bool), phis, forces, requested, free_phis,
                       entries, substeps, baumgarte, max_step, [float(m) for m in _piece_friction(plan, perturbation)],
-                      perturbation, missed, planned.astype(bool), torques, normals, plan.torque_limit,
+                      perturbation, missed, planned.astype(bool), torques, normals, plan.real_torque_limit,
                       controller.describe(), law.events(), int(steps.max(initial=substeps)))
 
 

@@ -416,6 +416,8 @@ def plan_contour(
         robot, task.torque_limit, task.velocity_limit, task.acceleration_limit, task.jerk_limit,
         task.torque_rate_limit, task.preset,
     )
+    if task.margin is not None:  # the plan keeps m_k x each limit; the rest is the controller's
+        limits = task.margin.scaled(limits)
     q_guess = robot.q_reference if task.q0 is None else task.q0
     if q_guess.shape != (robot.nq,):
         locked = f" ({', '.join(robot.locked_joints)} locked)" if robot.locked_joints else ""
@@ -459,6 +461,7 @@ def plan_contour(
         gravity_compensated=limits.gravity_compensated,
         progress=progress,
     )
+    plan.margin = task.margin
     ik_path = joint.ik_seconds - plan.timings["inverse_kinematics"]  # the continuation nodes
     plan.timings = {
         "path": path_seconds - ik_path,

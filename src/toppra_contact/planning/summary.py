@@ -29,7 +29,9 @@ def plan_summary(plan: ContourPlan) -> dict[str, Any]:
     Q(0) and Q(s_f) (rad, m for a prismatic joint): the robot must be moved to
     ``q_start`` before the motion starts. ``gravity_compensated``: the torque limits
     (and the ``torque`` ratios of ``binding``) are of the command tau - g(q), the robot
-    adding g(q) itself.
+    adding g(q) itself. ``margin``: the fraction of each real limit the plan was made within
+    (:class:`~toppra_contact.constraints.margin.Margin`, by kind), or None; the ``binding``
+    ratios and the dense checks are of the margined limits.
     """
     entry, exit = plan.transitions[0], plan.transitions[-1]
     grid = plan.sample(0)
@@ -68,6 +70,7 @@ def plan_summary(plan: ContourPlan) -> dict[str, Any]:
         "q_start": grid["q"][0].tolist(),
         "q_end": grid["q"][-1].tolist(),
         "gravity_compensated": plan.gravity_compensated,
+        "margin": None if plan.margin is None else plan.margin.as_dict(),
         "binding": binding(plan),
         "binding_tolerance": BINDING_TOLERANCE,
         "gridpoints": int(plan.gridpoints.size),

@@ -16,6 +16,7 @@ from typing import Any
 import numpy as np
 
 from ..constraints.forces import ContactLaw
+from ..constraints.margin import Margin
 from ..geometry.path import Side
 from ..robot.impact import Transition
 from ..robot.kinematics import JointPath
@@ -74,6 +75,8 @@ class ContourPlan:
             command tau - g(q) (:meth:`command_torques`), which the export also writes.
         jerk_limit, torque_rate_limit: The third-order limits the plan keeps (shape (nq,)), if
             any: such a plan is a :class:`~toppra_contact.planning.third_order_plan.ThirdOrderPlan`.
+        margin: The :class:`~toppra_contact.constraints.margin.Margin` it was planned with, if any:
+            ``torque_limit`` and the other limits above are the margined ones, m_k x the real limit.
     """
 
     joint_path: JointPath
@@ -88,6 +91,12 @@ class ContourPlan:
     gravity_compensated: bool = False
     jerk_limit: np.ndarray | None = None
     torque_rate_limit: np.ndarray | None = None
+    margin: Margin | None = None
+
+    @property
+    def real_torque_limit(self) -> np.ndarray:
+        """The robot's own torque limits (nq, 2): ``torque_limit`` / m_T (without a margin, ``torque_limit``)."""
+        return self.torque_limit if self.margin is None else self.torque_limit / self.margin.torque
 
     @property
     def sdd(self) -> np.ndarray:
