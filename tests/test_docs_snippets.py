@@ -267,10 +267,11 @@ def _joint_columns(names: list[str]) -> list[str]:
 
 
 def _check_export_csv(path: Path, block: Block) -> None:
-    """docs/usage.md, controller-rate export: t, q_, qd_, qdd_, tau_ per joint, normal_force, in_contact;
+    """docs/usage.md, controller-rate export: t, q_, qd_, qdd_, tau_ per joint, n_, tool_, normal_force, in_contact;
     one row per t = k / rate up to tf, and tf itself when it is not one of those."""
     header, rows = _csv(path)
-    assert header == ["t", *_joint_columns(["x", "y"]), "normal_force", "in_contact"], header
+    frame = ["n_x", "n_y", "n_z", "tool_x", "tool_y", "tool_z", "tool_qx", "tool_qy", "tool_qz", "tool_qw"]
+    assert header == ["t", *_joint_columns(["x", "y"]), *frame, "normal_force", "in_contact"], header
     rate = float(re.search(r"--rate (\S+)", block.text).group(1)) if "--rate" in block.text else 1000.0
     t = [float(r[0]) for r in rows]
     tf = t[-1]
@@ -299,6 +300,10 @@ def _check_trajectory_json(path: Path, block: Block) -> None:
     summary = json.loads((path.parent / "plan.json").read_text())
     assert len(message["points"]) == summary["export"]["rows"]
     assert all(len(p["positions"]) == len(p["velocities"]) == len(p["effort"]) == 2 for p in message["points"])
+    extra = message["toppra_contact"]  # the documented fields beside ROS's: one entry per point
+    assert {"frame_id", "normal_force", "in_contact", "contact_normal", "tool_pose"} <= set(extra)
+    assert all(len(extra[key]) == len(message["points"]) for key in ("normal_force", "contact_normal", "tool_pose"))
+    assert set(extra["tool_pose"][0]) == {"position", "orientation"} and set(extra["tool_pose"][0]["orientation"]) == set("xyzw")
 
 
 def _check_sweep_summary(path: Path, block: Block) -> None:

@@ -20,7 +20,9 @@ import yaml
 from toppra_contact import ToppraContactError
 from toppra_contact.cli import main
 from toppra_contact import ExportError
-from toppra_contact.planning.export import MAX_RATE, OUT_INNER, check_rate, controller_times, write_samples
+from toppra_contact.planning.export import (
+    EXTRA_KEY, FRAME_COLUMNS, MAX_RATE, OUT_INNER, check_rate, controller_times, write_samples,
+)
 
 from .conftest import SIGMA
 
@@ -248,11 +250,12 @@ def test_export_csv_rows_at_1_khz_obey_pinocchio(ur5_plan, ur5_exports):
     names = robot.model.names.tolist()[1:]
     with open(folder / "wipe.csv", newline="") as stream:
         header = next(csv.reader(stream))
-    assert header == ["t"] + [f"{k}_{j}" for k in ("q", "qd", "qdd", "tau") for j in names] + ["normal_force", "in_contact"]
+    assert header == (["t"] + [f"{k}_{j}" for k in ("q", "qd", "qdd", "tau") for j in names] + list(FRAME_COLUMNS)
+                      + ["normal_force", "in_contact"])
     table = np.loadtxt(folder / "wipe.csv", delimiter=",", skiprows=1)
     t = table[:, 0]
     k = int(np.ceil(ur5_plan.tf * 1000.0))  # tf = 0.849... s: the last row at 0.850 s
-    assert table.shape == (k + 1, 1 + 4 * 6 + 2) and written["csv"]["rows"] == k + 1
+    assert table.shape == (k + 1, 1 + 4 * 6 + 10 + 2) and written["csv"]["rows"] == k + 1
     np.testing.assert_array_equal(t, np.arange(k + 1) / 1000.0)
     assert t[-2] < ur5_plan.tf < t[-1]
     q, qd, qdd, tau = (table[:, 1 + 6 * j : 7 + 6 * j] for j in range(4))
@@ -270,13 +273,46 @@ def test_export_csv_rows_at_1_khz_obey_pinocchio(ur5_plan, ur5_exports):
     assert np.all(np.abs(tau) <= limit * (1 + 1e-6))
 
 
+def test_export_carries_the_contact_normal_and_the_tool_pose(ur5_plan, ur5_exports):
+    """Each row's n is the table's +z, its pose tool0's placement by Pinocchio with the 5 cm offset; the same in JSON."""
+    folder, _ = ur5_exports
+    robot = ur5_plan.joint_path.robot
+    model, data = robot.model, robot.model.createData()
+    frame = model.getFrameId(TOOL_FRAME)
+    table = np.loadtxt(folder / "wipe.csv", delimiter=",", skiprows=1)
+    q, frames = table[:, 1:7], table[:, 25:35]
+    normal, position, quaternion = frames[:, :3], frames[:, 3:6], frames[:, 6:]
+    contact = table[:, -1].astype(bool)
+    np.testing.assert_array_equal(normal, np.tile(NORMAL, (len(q), 1)))  # one plane: its normal on every row
+    for k in range(len(q)):
+        pin.framesForwardKinematics(model, data, q[k])
+        placement = data.oMf[frame]
+        np.testing.assert_allclose(position[k], placement.act(TOOL_OFFSET), rtol=0, atol=1e-12)
+        x, y, z, w = quaternion[k]
+        rotation = pin.Quaternion(w, x, y, z).toRotationMatrix()
+        np.testing.assert_allclose(rotation, placement.rotation, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(np.linalg.norm(quaternion, axis=1), 1.0, rtol=0, atol=1e-12)
+    assert np.all(np.einsum("ij,ij->i", quaternion[1:], quaternion[:-1]) > 0.0)  # one sign: no flip between rows
+    assert np.abs(position[contact, 2] - TABLE_Z).max() <= 1e-9
+    # orientation = "normal": the pad's axis (tool0's z) into the table in contact
+    axes = np.array([pin.Quaternion(w, x, y, z).toRotationMatrix()[:, 2] for x, y, z, w in quaternion[contact]])
+    np.testing.assert_allclose(axes, np.tile(-NORMAL, (contact.sum(), 1)), rtol=0, atol=1e-9)
+    extra = json.loads((folder / "wipe.json").read_text())[EXTRA_KEY]
+    assert "gravity_compensated" not in extra and extra["frame_id"] == "world"
+    np.testing.assert_array_equal(extra["contact_normal"], normal)
+    np.testing.assert_array_equal([[p["position"][a] for a in "xyz"] for p in extra["tool_pose"]], position)
+    np.testing.assert_array_equal([[p["orientation"][a] for a in "xyzw"] for p in extra["tool_pose"]], quaternion)
+    np.testing.assert_array_equal(extra["normal_force"], table[:, -2])
+    assert extra["in_contact"] == contact.tolist()
+
+
 def test_export_json_and_yaml_are_a_joint_trajectory(ur5_plan, ur5_exports):
     folder, written = ur5_exports
     message = json.loads((folder / "wipe.json").read_text())
     assert yaml.safe_load((folder / "wipe.yaml").read_text()) == message
     names = ur5_plan.joint_path.robot.model.names.tolist()[1:]
     # std_msgs/Header header, string[] joint_names, JointTrajectoryPoint[] points
-    assert list(message) == ["header", "joint_names", "points"]
+    assert list(message) == ["header", "joint_names", "points", EXTRA_KEY]  # ours beside ROS's fields
     assert message["header"] == {"stamp": {"sec": 0, "nanosec": 0}, "frame_id": ""}
     assert message["joint_names"] == names
     points = message["points"]
@@ -314,7 +350,15 @@ def test_export_through_the_command_line(tmp_path, capsys):
     nanos = [p["time_from_start"]["nanosec"] + 10**9 * p["time_from_start"]["sec"] for p in message["points"]]
     assert nanos == [4_000_000 * j for j in range(len(nanos))]
     assert message["points"][-1]["velocities"] == [0.0, 0.0] and message["points"][-1]["accelerations"] == [0.0, 0.0]
-    assert "toppra_contact" not in message  # SIGMA adds no gravity of its own: the message is ROS's alone
+    extra = message["toppra_contact"]
+    assert "effort_command" not in extra  # SIGMA adds no gravity of its own
+    # the circle (5.2), free space outside: n = (p - c) / |p - c| at the planned point, in contact and off it
+    # (there the coming circle's normal at the tool point: what an early touch-down meets)
+    p = np.array([[x["position"][a] for a in "xyz"] for x in extra["tool_pose"]])
+    np.testing.assert_allclose(p[:, :2], [x["positions"] for x in message["points"]], rtol=0, atol=1e-12)
+    radial = p - [0.0, 1.5, 0.0]
+    np.testing.assert_allclose(extra["contact_normal"], radial / np.linalg.norm(radial, axis=1)[:, None], rtol=0, atol=1e-9)
+    assert 0 < sum(extra["in_contact"]) < len(nanos)
 
 
 @pytest.mark.parametrize("rate", ["0", "-5", "nan", "inf", "1e6", "abc"])

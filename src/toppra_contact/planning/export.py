@@ -13,7 +13,11 @@ the final state at rest (zero velocity and acceleration, the static torque);
 a CSV table, or a ROS 2 ``trajectory_msgs/msg/JointTrajectory`` as JSON or YAML.
 Where the robot adds gravity itself (``plan.gravity_compensated``) the export
 also holds the command it takes, tau - g(q): ``tau_cmd_<joint>`` columns in the
-CSV, a ``toppra_contact`` object beside the message in JSON and YAML.
+CSV, a ``toppra_contact`` object beside the message in JSON and YAML. Every
+export also carries what a force or impedance controller needs (:func:`contact_frames`):
+per row the contact normal n (world axes) and the tool's pose (the contact frame's
+position and orientation quaternion by forward kinematics at the planned q), and the
+planned normal force, as columns in the CSV and in that object in JSON and YAML.
 
 The format is the file's suffix; any other suffix is an :class:`ExportError`,
 never a file written under another name. Units are SI: t in s, s in m (arc
@@ -102,13 +106,60 @@ def output_format(path: Path, formats: tuple[str, ...], option: str) -> str:
     return suffix
 
 
-def _columns(samples: dict[str, np.ndarray], names: list[str], scalars_before: tuple[str, ...]) -> tuple[list[str], np.ndarray]:
-    """CSV header and table: ``scalars_before``, then q_, qd_, qdd_, tau_ (tau_cmd_) per joint, normal_force, in_contact."""
+#: The contact frame's columns of the export's CSV (:func:`contact_frames`): the normal n, the tool
+#: point (m) and its orientation as a unit quaternion (x, y, z, w), all in world axes.
+FRAME_COLUMNS = ("n_x", "n_y", "n_z", "tool_x", "tool_y", "tool_z", "tool_qx", "tool_qy", "tool_qz", "tool_qw")
+
+
+def contact_frames(plan: ContourPlan, states: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+    r"""Per row: the contact normal ``normal`` (N, 3), the tool point ``position`` (N, 3) and ``quaternion`` (N, 4).
+
+    n is the unit normal :math:`D^T/|D|` of the surface at the planned point :math:`P(s)`, into
+    free space: of the contact piece there, on a free piece of the coming contact's surface (what
+    a touch-down meets), after the last contact of the last one's; zero for a plan without
+    contact. The pose is the contact frame's placement by Pinocchio's forward kinematics at the
+    row's q: its position (the tool point, :math:`H(q) = P(s)`) and its rotation as a quaternion
+    (x, y, z, w), of one sign throughout (a quaternion and its negative are the same rotation:
+    the sign of the row before is kept, so that a controller interpolating them turns the short way).
+    """
+    import pinocchio as pin
+
+    robot, cartesian = plan.joint_path.robot, plan.joint_path.cartesian
+    q = np.atleast_2d(states["q"])
+    position, quaternion = np.zeros((q.shape[0], 3)), np.zeros((q.shape[0], 4))
+    for k, qk in enumerate(q):
+        pin.framesForwardKinematics(robot.model, robot.data, qk)
+        placement = robot.data.oMf[robot.frame_id]
+        position[k] = placement.translation
+        quaternion[k] = pin.Quaternion(placement.rotation).coeffs()  # x, y, z, w
+        if k and quaternion[k] @ quaternion[k - 1] < 0.0:
+            quaternion[k] *= -1.0
+    normal = np.zeros_like(position)
+    owners = [k for k, surface in enumerate(cartesian.surfaces) if surface is not None]
+    if owners:
+        s = np.atleast_1d(states["s"])
+        piece = cartesian.segment_index(s, "right")
+        coming = np.searchsorted(owners, piece)  # the first contact piece at or after each row's piece
+        owner = np.array(owners)[np.minimum(coming, len(owners) - 1)]
+        points = cartesian.evaluate(s, 0, "right")
+        for j in np.unique(owner):
+            mask = owner == j
+            normal[mask] = cartesian.surfaces[int(j)].normal(points[mask])
+    return {"normal": normal, "position": position, "quaternion": quaternion}
+
+
+def _columns(samples: dict[str, np.ndarray], names: list[str], scalars_before: tuple[str, ...],
+             frames: dict[str, np.ndarray] | None = None) -> tuple[list[str], np.ndarray]:
+    """CSV header and table: ``scalars_before``, then q_, qd_, qdd_, tau_ (tau_cmd_) per joint, the
+    :data:`FRAME_COLUMNS` with ``frames``, normal_force, in_contact."""
     header = list(scalars_before)
     blocks = [samples[key][:, None] for key in scalars_before]
     for key in (k for k in JOINT_ARRAYS if k in samples):
         header += [f"{key}_{name}" for name in names]
         blocks.append(samples[key])
+    if frames is not None:
+        header += list(FRAME_COLUMNS)
+        blocks += [frames["normal"], frames["position"], frames["quaternion"]]
     header += ["normal_force", "in_contact"]
     blocks += [samples["normal_force"][:, None], samples["in_contact"][:, None].astype(float)]
     return header, np.hstack(blocks)
@@ -193,16 +244,21 @@ def controller_times(tf: float, rate: float) -> tuple[np.ndarray, np.ndarray]:
     return k / rate, np.array(ns, dtype=np.int64)
 
 
-def joint_trajectory(names: list[str], states: dict[str, np.ndarray], ns: np.ndarray) -> dict[str, Any]:
+def joint_trajectory(
+    names: list[str], states: dict[str, np.ndarray], ns: np.ndarray, frames: dict[str, np.ndarray] | None = None
+) -> dict[str, Any]:
     """A ROS 2 ``trajectory_msgs/msg/JointTrajectory`` as plain values (field names and types as ROS defines them).
 
     ``header`` (``std_msgs/Header``): a zero stamp, which a joint trajectory
     controller reads as "start now", and an empty ``frame_id`` (joint space);
     each point's ``time_from_start`` is a ``builtin_interfaces/Duration``
     {``sec``: int32, ``nanosec``: uint32}; ``effort`` is the planned torque.
-    With ``tau_cmd`` in ``states`` (the robot adds gravity itself), the message also
-    gets :data:`EXTRA_KEY`: {``gravity_compensated``: true, ``effort_command``: one
-    list tau - g(q) per point}, beside ROS's fields (drop it for ROS's tools).
+    With ``frames`` (:func:`contact_frames`) the message gets :data:`EXTRA_KEY`, beside ROS's
+    fields (drop it for ROS's tools): one entry per point, in the order of ``points``, of
+    ``normal_force`` (N), ``in_contact``, ``contact_normal`` ([x, y, z], world axes) and
+    ``tool_pose`` (a ``geometry_msgs/Pose``: {``position``: {x, y, z}, ``orientation``:
+    {x, y, z, w}}, world axes); with ``tau_cmd`` in ``states`` (the robot adds gravity itself)
+    also ``gravity_compensated``: true and ``effort_command``, one list tau - g(q) per point.
     """
     points = [
         {
@@ -217,8 +273,22 @@ def joint_trajectory(names: list[str], states: dict[str, np.ndarray], ns: np.nda
         )
     ]
     message = {"header": {"stamp": {"sec": 0, "nanosec": 0}, "frame_id": ""}, "joint_names": list(names), "points": points}
+    extra: dict[str, Any] = {}
     if "tau_cmd" in states:
-        message[EXTRA_KEY] = {"gravity_compensated": True, "effort_command": states["tau_cmd"].tolist()}
+        extra |= {"gravity_compensated": True, "effort_command": states["tau_cmd"].tolist()}
+    if frames is not None:
+        extra |= {
+            "frame_id": "world",
+            "normal_force": states["normal_force"].tolist(),
+            "in_contact": [bool(x) for x in states["in_contact"].tolist()],
+            "contact_normal": frames["normal"].tolist(),
+            "tool_pose": [
+                {"position": dict(zip("xyz", p)), "orientation": dict(zip("xyzw", o))}
+                for p, o in zip(frames["position"].tolist(), frames["quaternion"].tolist())
+            ],
+        }
+    if extra:
+        message[EXTRA_KEY] = extra
     return message
 
 
@@ -247,8 +317,10 @@ def export_plan(plan: ContourPlan, path: str | Path, rate: float = DEFAULT_RATE)
     """Write the motion at t = k / rate (and t_f) to ``path``, exactly evaluated; return what was written.
 
     ``.csv``: a header row ``t, q_<joint>..., qd_<joint>..., qdd_<joint>...,
-    tau_<joint>..., [tau_cmd_<joint>...,] normal_force, in_contact`` and one row per time.
-    ``.json``, ``.yaml`` (``.yml``): a ROS 2 JointTrajectory (:func:`joint_trajectory`).
+    tau_<joint>..., [tau_cmd_<joint>...,] n_x, n_y, n_z, tool_x, ..., tool_qw, normal_force,
+    in_contact`` and one row per time.
+    ``.json``, ``.yaml`` (``.yml``): a ROS 2 JointTrajectory (:func:`joint_trajectory`), with the
+    normal, the tool pose and the force in its :data:`EXTRA_KEY` object.
     Every row is at k / rate (:func:`controller_times`), the last one the final state held at
     rest (:func:`controller_states`); the right-hand limit is taken at a time on a gridpoint
     (the values the controller holds from then on). The result has ``path``, ``format``,
@@ -260,11 +332,12 @@ def export_plan(plan: ContourPlan, path: str | Path, rate: float = DEFAULT_RATE)
     rate = check_rate(rate, plan.tf)
     t, ns = controller_times(plan.tf, rate)
     states = controller_states(plan, t)
+    frames = contact_frames(plan, states)
     names = joint_units(plan.joint_path.robot)[0]
     if suffix == ".csv":
-        _write_csv(path, *_columns(states, names, ("t",)))
+        _write_csv(path, *_columns(states, names, ("t",), frames))
     else:
-        message = joint_trajectory(names, states, ns)
+        message = joint_trajectory(names, states, ns, frames)
         if suffix == ".json":
             write_text(path, json.dumps(message) + "\n")
         else:
