@@ -36,6 +36,9 @@ SHIPPED_TF = {
     "ur5/sand_raster.toml": 5.425569983825091,
     # issue 22: the Panda's limits as Franka publishes them, jerk and torque rate too (the third-order plan)
     "panda/polish_sphere_franka.toml": 2.426646083134107,
+    # issue 23: the wipe on a real cell: the UR5's published limits, 10 rad/s^2, the touch-down guard, 2 cm force
+    # ramps and margin 0.8 (the accelerations bind at 8 rad/s^2)
+    "ur5/wipe_table_cell.toml": 1.7623219241743735,
 }
 
 #: The third-order plans' relative tolerance: their program (FATROP, an interior-point method) stops at
