@@ -74,8 +74,7 @@ def test_summary_says_the_margin(sigma_plans, tmp_path, capsys):
     summary = json.loads(capsys.readouterr().out)
     assert summary["margin"] == {"torque": 0.9, "acceleration": 1.0, "jerk": 0.5, "torque_rate": 1.0}
     assert main(["plan", str(task), "--gridpoints", str(GRIDPOINTS)]) == 0
-    assert "planned with margin torque 0.9, acceleration 1, jerk 0.5, torque rate 1" in capsys.readouterr().out.replace(
-        "torque_rate", "torque rate")
+    assert "planned with margin torque 0.9, acceleration 1, jerk 0.5, torque rate 1:" in capsys.readouterr().out
 
 
 def test_each_kind_scales_its_own_limit():
@@ -112,9 +111,10 @@ def test_bounds():
         ({"torque": 1.5}, ["[limits] margin.torque = 1.5 is not in (0, 1]"]),
         ({"velocity": 0.8}, ["[limits] margin: unknown limit kind(s) ['velocity']", "'torque_rate'"]),
         ("0.8", ["[limits] margin: expected a number in (0, 1], got '0.8'"]),
+        ({}, ["[limits] margin: an empty table"]),
         (True, ["[limits] margin: expected a number in (0, 1], got True"]),
     ],
-    ids=["zero", "negative", "above one", "kind above one", "unknown kind", "string", "boolean"],
+    ids=["zero", "negative", "above one", "kind above one", "unknown kind", "string", "empty table", "boolean"],
 )
 def test_bad_margins_through_the_command_line(tmp_path, capsys, margin, fragments):
     task = write(tmp_path, sigma_data(margin=margin))
@@ -124,3 +124,14 @@ def test_bad_margins_through_the_command_line(tmp_path, capsys, margin, fragment
     assert lines[0].startswith(f"toppra-contact: error: {task}: "), lines[0]
     for fragment in fragments:
         assert fragment in lines[0], (fragment, lines[0])
+
+
+def test_verify_reports_the_real_limits_share_and_the_margin(tmp_path, capsys):
+    """verify --json: max_torque_ratio of the real limits (0.8 of the plan's 1 as fed forward), and the margin beside it."""
+    task = write(tmp_path, sigma_data(margin=0.8))
+    assert main(["verify", str(task), "--gridpoints", str(GRIDPOINTS), "--json"]) == 0
+    report = json.loads(capsys.readouterr().out)
+    assert report["margin"] == dict.fromkeys(MARGIN_KINDS, 0.8) == report["plan"]["margin"]
+    assert report["max_torque_ratio"] == pytest.approx(0.8, abs=1e-5)
+    assert main(["verify", str(task), "--gridpoints", str(GRIDPOINTS)]) == 0
+    assert "(of the real limits; planned within margin 0.8)" in capsys.readouterr().out

@@ -33,6 +33,7 @@ if TYPE_CHECKING:  # the real imports, for type checkers and IDEs
     from .constraints.contact_torque import ContactTorqueConstraint
     from .constraints.forces import ContactLaw, ForceBand, ForceTable
     from .constraints.limits import JointAccelerationConstraint, JointLimits, joint_limits
+    from .constraints.margin import Margin
     from .exceptions import (
         BatchError,
         DynamicsError,
@@ -83,6 +84,7 @@ __all__ = [
     "JointPD",
     "JointPath",
     "KinematicsError",
+    "Margin",
     "MeshSurface",
     "OrientationPath",
     "OutputError",
@@ -138,6 +140,7 @@ _SOURCES: dict[str, str] = {
     "JointAccelerationConstraint": ".constraints.limits",
     "JointLimits": ".constraints.limits",
     "joint_limits": ".constraints.limits",
+    "Margin": ".constraints.margin",
     "BatchError": ".exceptions",
     "DynamicsError": ".exceptions",
     "ExportError": ".exceptions",

@@ -45,8 +45,10 @@ class Margin:
         """A margin from a task value: one number for every kind, or a table by kind (``where`` names the key)."""
         table = value if isinstance(value, dict) else dict.fromkeys(MARGIN_KINDS, value)
         unknown = sorted(set(table) - set(MARGIN_KINDS))
-        if unknown or not table:
+        if unknown:
             raise TaskError(f"{where}: unknown limit kind(s) {unknown}; a margin by kind takes {list(MARGIN_KINDS)}")
+        if not table:
+            raise TaskError(f"{where}: an empty table; give a number, or one or more of {list(MARGIN_KINDS)}")
         for kind, x in table.items():
             part = f".{kind}" if isinstance(value, dict) else ""
             if isinstance(x, bool) or not isinstance(x, (int, float)):
@@ -72,5 +74,5 @@ class Margin:
         values = self.as_dict()
         if len(set(values.values())) == 1:
             return f"{self.torque:g}"
-        return ", ".join(f"{kind} {x:g}" for kind, x in values.items())
+        return ", ".join(f"{kind.replace('_', ' ')} {x:g}" for kind, x in values.items())
 
