@@ -38,6 +38,9 @@ SHIPPED_TF = {
     "panda/polish_sphere_franka.toml": 2.426646083134107,
     # issue 25: the FR3 polishing a table, its published limits (the third-order plan, torque rate 500 N m/s)
     "fr3/polish_table.toml": 1.328396905742936,
+    # issue 23: the wipe on a real cell: the UR5's published limits, 10 rad/s^2, the touch-down guard, 2 cm force
+    # ramps and margin 0.8 (the accelerations bind at 8 rad/s^2)
+    "ur5/wipe_table_cell.toml": 1.7623219241743735,
 }
 
 #: The third-order plans' relative tolerance: their program (FATROP, an interior-point method) stops at
