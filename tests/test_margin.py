@@ -135,3 +135,20 @@ def test_verify_reports_the_real_limits_share_and_the_margin(tmp_path, capsys):
     assert report["max_torque_ratio"] == pytest.approx(0.8, abs=1e-5)
     assert main(["verify", str(task), "--gridpoints", str(GRIDPOINTS)]) == 0
     assert "(of the real limits; planned within margin 0.8)" in capsys.readouterr().out
+
+
+@pytest.mark.slow
+def test_a_jerk_margin_plans_the_scaled_jerk():
+    """The third-order plan with jerk 5 and margin {jerk = 0.5} is the plan with jerk 2.5 (the same program on
+    the same rows), its jerk binding at 2.5: half the real limit, which the margin leaves to the controller."""
+    import dataclasses
+
+    from toppra_contact import load_task
+
+    task = dataclasses.replace(load_task(SIGMA / "case1.toml"), jerk_limit=np.full(2, 5.0))
+    margined = plan_contour(dataclasses.replace(task, margin=Margin(jerk=0.5)))
+    scaled = plan_contour(dataclasses.replace(task, jerk_limit=np.full(2, 2.5)))
+    assert margined.tf == pytest.approx(scaled.tf, rel=1e-12)
+    checks = check_plan(margined)
+    assert checks["max_jerk_ratio"] == pytest.approx(1.0, abs=1e-6)  # of the margined 2.5
+    assert margined.jerk_limit == pytest.approx([2.5, 2.5])
