@@ -60,7 +60,7 @@ def test_default_error_is_against_the_fine_plan(result):
 
 
 @pytest.mark.slow
-def test_third_order_row(shipped_plan):
+def test_third_order_row():
     """--third-order: one run of each plan; its figures are the plans' own (tf, gridpoints, iterations) and
     the quotients of its timings (none asserted)."""
     spec = importlib.util.spec_from_file_location("bench", BENCH)
@@ -70,9 +70,11 @@ def test_third_order_row(shipped_plan):
     with redirect_stdout(out):
         assert bench.main(["--third-order", "1", "--third-order-fine", "0", "--no-warmup", "--json"]) == 0
     row = json.loads(out.getvalue())
-    plan = shipped_plan("panda/polish_sphere_franka.toml")
-    assert row["gridpoints"] == plan.gridpoints.size == 1000
-    assert row["tf"] == pytest.approx(plan.tf, rel=1e-5) and row["tf_second_order"] < row["tf"]
+    from .test_shipped_results import SHIPPED_TF, TOLERANCE
+
+    name = "panda/polish_sphere_franka.toml"
+    assert row["gridpoints"] == 1000  # the third-order default (planning/third_order.py)
+    assert row["tf"] == pytest.approx(SHIPPED_TF[name], rel=TOLERANCE[name]) and row["tf_second_order"] < row["tf"]
     assert row["iterations"] > 0  # where the interior point stops is its tolerance's: not compared
     assert row["ratio"] == pytest.approx(row["plan_s"] / row["second_order_plan_s"])
     assert row["per_iteration_ms"] == pytest.approx(1e3 * row["program_s"] / row["iterations"])

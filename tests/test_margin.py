@@ -146,8 +146,8 @@ def test_a_jerk_margin_plans_the_scaled_jerk():
     from toppra_contact import load_task
 
     task = dataclasses.replace(load_task(SIGMA / "case1.toml"), jerk_limit=np.full(2, 5.0))
-    margined = plan_contour(dataclasses.replace(task, margin=Margin(jerk=0.5)))
-    scaled = plan_contour(dataclasses.replace(task, jerk_limit=np.full(2, 2.5)))
+    margined = plan_contour(dataclasses.replace(task, margin=Margin(jerk=0.5)), 300)
+    scaled = plan_contour(dataclasses.replace(task, jerk_limit=np.full(2, 2.5)), 300)
     assert margined.tf == pytest.approx(scaled.tf, rel=1e-12)
     checks = check_plan(margined)
     assert checks["max_jerk_ratio"] == pytest.approx(1.0, abs=1e-6)  # of the margined 2.5
