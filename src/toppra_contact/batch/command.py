@@ -204,8 +204,9 @@ def _run(args: argparse.Namespace) -> int:
             client = connect(args.cluster) if ship and todo else None
             for j, result in run_jobs([jobs[k] for k in todo], options, args.jobs, client):
                 k = todo[j]
-                results[k] = result
                 write_result(result, args.out_dir, {**made[k], "status": result.status, "files": list(result.files)})
+                # done only once its files are whole: a Ctrl-C inside write_result leaves it out of summary.csv
+                results[k] = result
                 for line in _stderr_lines(result, sweep):
                     bar.write(line, file=sys.stderr)
                 bar.update()
