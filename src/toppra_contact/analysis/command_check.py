@@ -43,8 +43,8 @@ from .trajectory_file import Trajectory, read_trajectory, uniform_rate
 TOLERANCE = 1e-6
 #: Ulps of their own computation that a file's values may carry (a plan's time inversion, its IK):
 #: a difference of order k at step h turns them into 2^k ROUNDING_ULPS eps |q| / h^k, which a value
-#: may exceed its limit by too (the rounding floor: 3e-5 rad/s^3 for |q| ~ 1 at 1 kHz, nothing
-#: against the Panda's 3750 rad/s^3, but 1.5e-5 of a jerk limit of 2 m/s^3).
+#: may exceed its limit by too (the rounding floor: 1.1e-4 rad/s^3 for |q| ~ 1 at 1 kHz, nothing
+#: against the Panda's 3750 rad/s^3, but 5.7e-5 of a jerk limit of 2 m/s^3).
 ROUNDING_ULPS = 64
 #: The quantities checked, in the order a tie at one time is reported.
 QUANTITIES = ("position", "velocity", "acceleration", "jerk", "torque", "torque_rate")
