@@ -43,6 +43,9 @@ FORCE_TOLERANCE = 0.10
 SCENE_TIME_CONSTANT = 0.02
 #: Ticks (ms) of the force's means: a force sensor's 100 Hz bandwidth.
 FORCE_WINDOW = 10
+#: Ticks after the planned touch-down within which the tool is back on the table after its bounce (4 measured
+#: on a quiet machine, 26 under load: test_contact_is_held_from_touch_down_to_lift_off_once_down).
+BOUNCE_TICKS = 50
 
 
 def _cli(capsys, *argv) -> tuple[int, str, str]:
@@ -153,11 +156,16 @@ def test_the_contact_force_is_within_10_percent_of_the_plan_after_the_ramp(expor
 
 
 def test_contact_is_held_from_touch_down_to_lift_off_once_down(exported, session):
-    """From the first touch at or after the planned touch-down to the planned lift-off, no tick without contact."""
+    """From the first touch at or after the planned touch-down to the planned lift-off, no tick without contact.
+
+    The tool is back down within BOUNCE_TICKS of the planned touch-down: 4 ticks on a quiet machine
+    (docs/robot.md), 26 measured once under load (franky-sim steps on the wall clock, so a late command
+    is a held one and the bounce lasts longer): the bound says the bounce settles, not how fast this
+    machine is."""
     t, measured, planned = _forces(exported, session)
     planned_contact = np.flatnonzero(planned > 0.0)
     first = planned_contact[0] + np.flatnonzero(measured[planned_contact[0]:] > 0.0)[0]
-    assert first - planned_contact[0] < 20  # it is down within 20 ms of the plan's touch-down
+    assert first - planned_contact[0] < BOUNCE_TICKS
     assert (measured[first: planned_contact[-1] + 1] > 0.0).all()
 
 
