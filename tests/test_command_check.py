@@ -372,3 +372,62 @@ def test_a_file_from_another_planner_without_torques_gets_its_motion_checked(tmp
 def test_a_bad_array_is_a_trajectory_error():
     with pytest.raises(TrajectoryError, match="q has shape"):
         check_trajectory({"rate": RATE, "q": np.zeros(5)}, "franka_panda")
+
+
+# --- the FR3's velocity bounds that depend on the position -------------------------------------
+
+
+def fr3_rest() -> tuple[Robot, np.ndarray]:
+    p = preset("franka_fr3")
+    robot = p.load_robot()
+    return robot, 0.5 * (p.position[:, 0] + p.position[:, 1])
+
+
+def test_fr3_velocity_bounds_are_frankas_formula_by_hand():
+    """Joint 1 of the FR3 at q = 2.7 rad: min(2.62, -0.30 + sqrt(12 (2.7501 - 2.7))) = 0.475371 rad/s up,
+    max(-2.62, 0.30 - sqrt(12 (2.7501 + 2.7))) = -2.62 down (libfranka 0.15.0, rate_limiting.h); in the
+    middle of every range the constant maxima; at the upper end of its range (the published position limit)
+    a joint is all but stopped (under 0.005 rad/s: the formula's zero lies up to 8 mrad beyond it)."""
+    p = preset("franka_fr3")
+    q = p.position.mean(axis=1)
+    q[0] = 2.7
+    lower, upper = p.velocity_bounds.at(q)
+    assert upper[0] == pytest.approx(-0.30 + np.sqrt(12.0 * 0.0501), rel=1e-12) and lower[0] == -2.62
+    assert np.array_equal(upper[1:], p.limits["velocity"][1:]) and np.array_equal(lower[1:], -p.limits["velocity"][1:])
+    lower, upper = p.velocity_bounds.at(p.position[:, 1])
+    assert np.all(upper < 0.005) and np.all(lower < -2.0)
+
+
+def test_fr3_check_refuses_a_speed_near_the_end_of_a_range_that_it_passes_in_the_middle():
+    """The same S-curve on joint 1 (peak 0.88 rad/s, a third of the constant 2.62): in the middle of the range
+    it passes; ending at 2.7 rad, where the bound is 0.475 rad/s and falls to 0 at 2.7501, it fails on velocity,
+    the limit reported being the bound at that row, below the constant maximum."""
+    robot, middle = fr3_rest()
+    motion = s_curve(cruise=400)
+    peak = np.diff(motion).max() / H
+    assert 0.8 < peak < 0.9
+    given = limits(velocity=np.full(7, 2.62), jerk=np.full(7, J), acceleration=np.full(7, 50.0))
+    bounds = preset("franka_fr3").velocity_bounds
+    free = dataclasses.replace(given, velocity_bounds=bounds)
+    q = on_joint(motion, middle, 0)
+    assert check_trajectory({"rate": RATE, "q": q}, free, robot).passed
+    near = on_joint(motion - motion[-1] + 2.7, middle, 0)
+    result = check_trajectory({"rate": RATE, "q": near}, free, robot)
+    first = result.first_violation
+    assert (first.quantity, first.joint) == ("velocity", "fr3_joint1")
+    assert first.limit < 0.9 and first.value > first.limit * (1.0 + TOLERANCE)
+    assert check_trajectory({"rate": RATE, "q": near}, given, robot).passed  # the constant limit alone lets it by
+
+
+def test_check_limits_franka_fr3_holds_the_velocity_bounds():
+    """Through the preset's name, as `check --limits franka_fr3`: a move of joint 1 within the FR3's jerk
+    (1000 of 5000 rad/s^3) and acceleration (10 rad/s^2) to 0.9 rad/s and back to rest passes in the middle
+    of the range and fails on velocity ending at 2.7 rad (bound 0.475 rad/s there)."""
+    robot, middle = fr3_rest()
+    ramp = np.r_[np.full(10, 1000.0), np.zeros(80), np.full(10, -1000.0)]  # acceleration up to 10, held, down
+    motion = integrate(np.r_[0.0, ramp, np.zeros(50), -ramp])
+    assert np.diff(motion).max() / H == pytest.approx(0.9, rel=0.02)
+    assert check_trajectory({"rate": RATE, "q": on_joint(motion, middle, 0)}, "franka_fr3", robot).passed
+    first = check_trajectory({"rate": RATE, "q": on_joint(motion - motion[-1] + 2.7, middle, 0)}, "franka_fr3",
+                             robot).first_violation
+    assert (first.quantity, first.joint) == ("velocity", "fr3_joint1") and first.limit < 0.9

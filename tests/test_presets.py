@@ -29,11 +29,37 @@ COLUMNS = ["joint", "position min", "position max", "torque", "velocity", "accel
 
 def doc_table(name: str) -> list[list[str]]:
     """The rows of the table under the docs heading of preset ``name``."""
-    section = DOC.split(f"### `{name}`", 1)[1].split("\n### ", 1)[0]
-    lines = [line for line in section.splitlines() if line.startswith("|")]
+    lines = _tables(name)[0]
     header = [c.strip() for c in lines[0].strip("|").split("|")]
     assert header == COLUMNS
     return [[c.strip() for c in line.strip("|").split("|")] for line in lines[2:]]
+
+
+def _tables(name: str) -> list[list[str]]:
+    """The Markdown tables (their lines) under the docs heading of preset ``name``, in order."""
+    section = DOC.split(f"### `{name}`", 1)[1].split("\n### ", 1)[0]
+    tables, current = [], []
+    for line in section.splitlines() + [""]:
+        if line.startswith("|"):
+            current.append(line)
+        elif current:
+            tables.append(current)
+            current = []
+    return tables
+
+
+def test_docs_velocity_bounds_are_the_presets():
+    """The FR3's second table: (a, k, r) of each joint's upper and lower velocity bound, as the data has them
+    (libfranka 0.15.0's rate_limiting.h: joint 1's upper bound -0.30 + sqrt(12 (2.75010 - q)))."""
+    p = preset("franka_fr3")
+    lines = _tables("franka_fr3")[1]
+    assert [c.strip() for c in lines[0].strip("|").split("|")] == ["joint", "a⁺", "k⁺", "r⁺", "a⁻", "k⁻", "r⁻"]
+    rows = [[c.strip() for c in line.strip("|").split("|")] for line in lines[2:]]
+    assert [row[0].strip("`") for row in rows] == list(p.joints)
+    shown = np.array([[float(c) for c in row[1:]] for row in rows])
+    assert np.array_equal(shown, np.hstack([p.velocity_bounds.upper, p.velocity_bounds.lower]))
+    assert tuple(p.velocity_bounds.upper[0]) == (-0.30, 12.0, 2.7501)
+    assert [q.velocity_bounds for q in presets().values() if q.name != "franka_fr3"] == [None, None]
 
 
 @pytest.mark.parametrize("name", sorted(presets()))

@@ -13,6 +13,9 @@ layout (:mod:`.trajectory_file`), ours or another planner's:
   if the file has them, else :math:`\tau - g(q)` by Pinocchio's RNEA; the rate
   :math:`(c_k - c_{k-1})/h`, with the command before the first row the robot holding itself
   at rest: :math:`g(q_0)`, which is a zero command where the robot adds gravity;
+- **velocity bounds that depend on the position** where the preset has them (the FR3's,
+  :class:`~toppra_contact.constraints.presets.VelocityBounds`): each step's velocity within the
+  tighter of the bounds at its two ends;
 - **positions** within the joint limits (a preset's, else the model's);
 - **a uniform rate**: every time on :math:`t_0 + k h` within 1 ns (else the file is refused).
 
@@ -30,7 +33,7 @@ from typing import Any, Mapping
 import numpy as np
 
 from ..constraints.limits import JointLimits, joint_limits
-from ..constraints.presets import Preset
+from ..constraints.presets import Preset, VelocityBounds
 from ..constraints.presets import preset as preset_named
 from ..exceptions import TrajectoryError
 from ..planning.export import joint_units
@@ -252,6 +255,9 @@ def check_trajectory(
         units = [f"{u}/s" if order == 1 else f"{u}/s^{order}" for u in position_units]
         if limit is None:
             unchecked[quantity] = f"no {quantity} limit"
+        elif quantity == "velocity" and resolved.velocity_bounds is not None:
+            checks.append((quantity, differences[quantity], _velocity_box(resolved.velocity_bounds, data.q), units,
+                           _rounding_floor(data.q, h, order)))
         else:
             checks.append((quantity, differences[quantity], limit, units, _rounding_floor(data.q, h, order)))
     command = None
@@ -274,6 +280,21 @@ def check_trajectory(
 
     peaks, first, first_key = {}, None, None
     for quantity, values, limit, units, floor in checks:
+        if limit.ndim == 3:  # a bound per row [lower, upper] about 0 (velocity bounds): value over the bound on its side
+            bound = np.where(values >= 0.0, limit[..., 1], limit[..., 0])
+            with np.errstate(divide="ignore", invalid="ignore"):
+                ratio = np.where(values == 0.0, 0.0, values / bound)
+            ratio = np.where(np.isnan(ratio) | (ratio < 0.0), np.inf, ratio)  # moving where the bound is 0
+            k, j = np.unravel_index(int(np.argmax(ratio)), ratio.shape)
+            peaks[quantity] = _sample(quantity, times[k], joints[j], values[k, j], bound[k, j], ratio[k, j], units[j])
+            beyond = np.argwhere(ratio > 1.0 + TOLERANCE + floor / np.maximum(np.abs(bound), 1e-300))
+            if beyond.size:
+                k, j = beyond[0]
+                key = (times[k], QUANTITIES.index(quantity), j)
+                if first_key is None or key < first_key:
+                    first_key = key
+                    first = _sample(quantity, times[k], joints[j], values[k, j], bound[k, j], ratio[k, j], units[j])
+            continue
         if limit.ndim == 2:  # a box [lower, upper]: the distance from its middle over its half range
             middle, half = limit.mean(axis=1), 0.5 * (limit[:, 1] - limit[:, 0])
             with np.errstate(invalid="ignore"):
@@ -292,6 +313,14 @@ def check_trajectory(
                 first_key = key
                 first = _sample(quantity, times[k], joints[j], values[k, j], limit[j], ratio[k, j], units[j])
     return TrajectoryCheck(data.source, rate, n, tuple(joints), resolved.gravity_compensated, peaks, unchecked, first)
+
+
+def _velocity_box(bounds: VelocityBounds, q: np.ndarray) -> np.ndarray:
+    """Per velocity row of :func:`_differences`, its [lower, upper] bound (N + 3, nq, 2): the tighter of
+    the bounds at the step's two ends, at rest before the first row and after the last."""
+    padded = np.concatenate([q[:1], q, np.repeat(q[-1:], REST_ROWS, axis=0)])  # each step's start, then its end
+    lower, upper = bounds.at(padded)
+    return np.stack([np.maximum(lower[:-1], lower[1:]), np.minimum(upper[:-1], upper[1:])], axis=-1)
 
 
 def _sample(quantity: str, t: float, joint: str, value: float, limit: np.ndarray, ratio: float, unit: str) -> LimitSample:

@@ -29,7 +29,7 @@ import numpy as np
 from toppra.constraint import DiscretizationType
 
 from .contact_torque import ContactTorqueConstraint
-from .presets import Preset
+from .presets import Preset, VelocityBounds
 from .presets import preset as preset_named
 from .process import SpeedCapConstraint
 from .terms import ContactTerms
@@ -59,6 +59,9 @@ class JointLimits:
             and torque-rate limits hold for the command tau - g(q), not for tau.
         position: Lower and upper joint positions, shape (nq, 2) (a preset's, else the model's;
             +-inf where there is none), or None where not resolved against a robot.
+        velocity_bounds: A preset's velocity limit as a function of q (the FR3's,
+            :class:`~.presets.VelocityBounds`), checked by ``check`` on the command stream; the
+            planner holds the constant ``velocity`` only.
     """
 
     torque: np.ndarray
@@ -68,6 +71,7 @@ class JointLimits:
     torque_rate: np.ndarray | None = None
     gravity_compensated: bool = False
     position: np.ndarray | None = None
+    velocity_bounds: VelocityBounds | None = None
 
 
 def _model_limit(robot: Robot, what: str) -> np.ndarray:
@@ -135,6 +139,7 @@ def joint_limits(
         **{key: resolve_limit(value, robot, key) for key, value in given.items()},
         gravity_compensated=published is not None and published.gravity_compensated,
         position=position,
+        velocity_bounds=None if published is None or velocity is None else published.velocity_bounds,
     )
 
 

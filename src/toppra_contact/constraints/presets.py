@@ -5,7 +5,8 @@ takes every limit the manufacturer publishes for that arm: joint torques, veloci
 accelerations, jerks, torque rates and positions, whichever it publishes, each with the document
 it comes from (docs/limits.md). ``gravity_compensated``: the robot adds g(q) to the command
 itself, so its torque and torque-rate limits hold for the command tau - g(q). A preset names its
-robot's joints; a model whose joints differ is another robot, and an error.
+robot's joints; a model whose joints differ is another robot, and an error. Where the maker's
+velocity limit depends on the joint's position (the FR3's), :class:`VelocityBounds` holds it.
 """
 
 from __future__ import annotations
@@ -34,6 +35,36 @@ LIMIT_UNITS = {
 
 
 @dataclass(frozen=True)
+class VelocityBounds:
+    r"""A joint velocity limit that depends on the joint's position, per joint :math:`j`:
+
+    .. math::
+
+        \dot q_j \le \min(v_j, \max(0, a^+_j + \sqrt{\max(0, k^+_j (r^+_j - q_j))})), \quad
+        \dot q_j \ge \max(-v_j, \min(0, a^-_j - \sqrt{\max(0, k^-_j (r^-_j + q_j))}))
+
+    (Franka's form for the FR3: the joint slows down as it nears either end of its range).
+
+    Attributes:
+        velocity: The constant maxima :math:`v_j`, shape (nq,).
+        upper, lower: :math:`(a_j, k_j, r_j)` per joint, shape (nq, 3) each.
+    """
+
+    velocity: np.ndarray
+    upper: np.ndarray
+    lower: np.ndarray
+
+    def at(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The lower and upper velocity bounds at joint positions ``q`` (shape (..., nq) each)."""
+        q = np.asarray(q, dtype=float)
+        a, k, r = self.upper.T
+        upper = np.minimum(self.velocity, np.maximum(0.0, a + np.sqrt(np.maximum(0.0, k * (r - q)))))
+        a, k, r = self.lower.T
+        lower = np.maximum(-self.velocity, np.minimum(0.0, a - np.sqrt(np.maximum(0.0, k * (r + q)))))
+        return lower, upper
+
+
+@dataclass(frozen=True)
 class Preset:
     """One arm's published limits.
 
@@ -48,6 +79,8 @@ class Preset:
         limits: Of :data:`LIMIT_KEYS`, those published, shape (nq,) each (read-only).
         position: Lower and upper joint positions, shape (nq, 2), or None if not published.
         sources: The document each group of values comes from.
+        velocity_bounds: The velocity limit as a function of the joint's position, where the maker
+            publishes one (:class:`VelocityBounds`), else None.
     """
 
     name: str
@@ -60,6 +93,7 @@ class Preset:
     position: np.ndarray | None
     sources: Mapping[str, str]
     urdf: str | None = None
+    velocity_bounds: VelocityBounds | None = None
 
     def load_robot(self) -> "Robot":
         """The preset's model, with its frame: example-robot-data's, or the URDF shipped beside this module."""
@@ -102,6 +136,14 @@ def _preset(name: str, table: dict) -> Preset:
         upper = _vector(name, "position_upper", table["position_upper"], len(joints))
         position = np.stack([lower, upper], axis=1)
         position.setflags(write=False)
+    bounds = None
+    if "velocity_upper_bound" in table:
+        if "velocity" not in limits:
+            raise ValueError(f"presets.toml [{name}]: velocity bounds need the constant velocity limits beside them")
+        upper, lower = (np.asarray(table[f"velocity_{side}_bound"], dtype=float) for side in ("upper", "lower"))
+        if upper.shape != (len(joints), 3) or lower.shape != (len(joints), 3) or not np.isfinite([upper, lower]).all():
+            raise ValueError(f"presets.toml [{name}] velocity bounds: expected [a, k, r] for each of {len(joints)} joints")
+        bounds = VelocityBounds(limits["velocity"], upper, lower)
     return Preset(
         name=name,
         robot=table["robot"],
@@ -113,6 +155,7 @@ def _preset(name: str, table: dict) -> Preset:
         position=position,
         sources=dict(table["sources"]),
         urdf=table.get("urdf"),
+        velocity_bounds=bounds,
     )
 
 
