@@ -20,7 +20,7 @@ spacing that minimises :math:`\sum_i w_i \Delta_i^2` for a given count is
 :math:`\Delta \propto w^{-1/2}`. The density blends three shares, each
 normalised to one over the path: uniform (every piece keeps some points), time
 (:math:`dt/ds = 1/\dot s`: slow parts, near rest points) and
-:math:`\sqrt{w}`. :func:`~toppra_contact.planning.planner.make_gridpoints` then spaces
+:math:`\sqrt{w}`. :func:`~toppra_contact.planning.grid.make_gridpoints` then spaces
 the gridpoints evenly in the integral of the density, breakpoints kept.
 
 Measured on the shipped tasks at 2000 gridpoints, against 20000 even ones: the

@@ -32,6 +32,7 @@ from ..constraints.process import ToolSpeed, Touchdown, process_constraints
 from ..geometry.orientation import orientation_path
 from ..geometry.path import ContactCurve, ContourPath, multi_contour_path
 from .passes import SeidelTOPPRA, toppra_instance  # noqa: F401 (SeidelTOPPRA: toppra's own, the reference)
+from .grid import make_gridpoints
 from .placement import gridpoint_density
 from ..constraints.scaling import TimeScaled, speed_scale, zero_speed_error
 from ..task import ContactSegment, Task, check_gridpoints
@@ -43,52 +44,8 @@ KINK_TOLERANCE = 1e-8
 #: COARSE_GRIDPOINTS even ones (:mod:`.placement`): tf within 3e-4 of converged on the shipped tasks.
 DEFAULT_GRIDPOINTS = 2000
 COARSE_GRIDPOINTS = 200
-#: Every piece of the path gets at least this many grid intervals.
-MIN_INTERVALS_PER_PIECE = 2
 #: If TOPP-RA fails, it is tried again with rows below this fraction of the largest zeroed.
 DROP_TINY_ROWS = 1e-4
-
-
-def make_gridpoints(
-    breakpoints: np.ndarray, count: int, density: tuple[np.ndarray, np.ndarray] | None = None
-) -> np.ndarray:
-    """``count`` gridpoints, every breakpoint among them, spread evenly by arc length or by a density.
-
-    ``density`` is (s, rho): rho[k] > 0 on [s[k], s[k+1]], over the whole path
-    (:func:`~toppra_contact.planning.placement.gridpoint_density`); the gridpoints are then
-    evenly spaced in its integral F(s). Each piece gets a number of intervals
-    proportional to its length (or its share of F), and at least two: a piece
-    between two rest points with a single interval would have to be crossed at
-    zero speed (x = 0 at both ends of its only interval). The largest-remainder
-    rule makes the total exact.
-    """
-    pieces = len(breakpoints) - 1
-    least = MIN_INTERVALS_PER_PIECE * pieces + 1
-    if count < least:
-        raise SolverError(
-            f"gridpoints = {count} is too few for a path of {pieces} pieces: use at least {least} "
-            f"({MIN_INTERVALS_PER_PIECE} intervals per piece)"
-        )
-    if density is None:
-        weights = np.diff(breakpoints)
-    else:
-        s_density, rho = density
-        F = np.concatenate([[0.0], np.cumsum(rho * np.diff(s_density))])
-        F_breaks = np.interp(breakpoints, s_density, F)
-        weights = np.diff(F_breaks)
-    share = (count - least) * weights / weights.sum()
-    intervals = MIN_INTERVALS_PER_PIECE + np.floor(share).astype(int)
-    remainder = count - 1 - intervals.sum()
-    intervals[np.argsort(-(share - np.floor(share)))[:remainder]] += 1
-    grid = []
-    for k, (a, b, m) in enumerate(zip(breakpoints[:-1], breakpoints[1:], intervals)):
-        if density is None:
-            grid.append(np.linspace(a, b, m + 1)[:-1])
-        else:
-            piece = np.interp(np.linspace(F_breaks[k], F_breaks[k + 1], m + 1)[:-1], F, s_density)
-            piece[0] = a  # exactly the breakpoint
-            grid.append(piece)
-    return np.concatenate(grid + [breakpoints[-1:]])
 
 
 def _transitions(joint: JointPath, cartesian: ContourPath) -> list[Transition]:

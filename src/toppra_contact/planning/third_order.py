@@ -35,6 +35,7 @@ from ..constraints.third_order import NODES, NodeGrid, limit_rows
 from ..exceptions import DynamicsError
 from ..robot.impact import Transition
 from ..robot.kinematics import JointPath
+from .grid import make_gridpoints
 from .rest_map import RestMap
 from .third_order_plan import IntervalLaw, ThirdOrderPlan
 from .third_order_program import PieceSolution, solve_piece
@@ -189,7 +190,6 @@ def plan_third_order(
     ``second``: TOPP-RA's plan (:func:`~toppra_contact.planning.planner.plan_path`) with the same
     lower-order limits. ``gridpoints``: of all pieces together (default :data:`DEFAULT_GRIDPOINTS`).
     """
-    from .planner import make_gridpoints  # the second-order planner's rule (imported at call time: no cycle)
 
     started = time.perf_counter()
     if torque_rate is not None:
