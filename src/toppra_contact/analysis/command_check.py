@@ -278,40 +278,7 @@ def check_trajectory(
             checks.append(("torque_rate", rate_of_change, resolved.torque_rate, [f"{u}/s" for u in effort_units],
                            _rounding_floor(np.concatenate([before, command]), h, 1)))
 
-    peaks, first, first_key = {}, None, None
-    for quantity, values, limit, units, floor in checks:
-        if limit.ndim == 3:  # a bound per row [lower, upper] about 0 (velocity bounds): value over the bound on its side
-            bound = np.where(values >= 0.0, limit[..., 1], limit[..., 0])
-            with np.errstate(divide="ignore", invalid="ignore"):
-                ratio = np.where(values == 0.0, 0.0, values / bound)
-            ratio = np.where(np.isnan(ratio) | (ratio < 0.0), np.inf, ratio)  # moving where the bound is 0
-            k, j = np.unravel_index(int(np.argmax(ratio)), ratio.shape)
-            peaks[quantity] = _sample(quantity, times[k], joints[j], values[k, j], bound[k, j], ratio[k, j], units[j])
-            beyond = np.argwhere(ratio > 1.0 + TOLERANCE + floor / np.maximum(np.abs(bound), 1e-300))
-            if beyond.size:
-                k, j = beyond[0]
-                key = (times[k], QUANTITIES.index(quantity), j)
-                if first_key is None or key < first_key:
-                    first_key = key
-                    first = _sample(quantity, times[k], joints[j], values[k, j], bound[k, j], ratio[k, j], units[j])
-            continue
-        if limit.ndim == 2:  # a box [lower, upper]: the distance from its middle over its half range
-            middle, half = limit.mean(axis=1), 0.5 * (limit[:, 1] - limit[:, 0])
-            with np.errstate(invalid="ignore"):
-                ratio = np.where(np.isfinite(half), np.abs(values - middle) / half, 0.0)
-        else:
-            ratio = np.abs(values) / limit
-        ratio = np.where(np.isnan(ratio), np.inf, ratio)
-        k, j = np.unravel_index(int(np.argmax(ratio)), ratio.shape)
-        peaks[quantity] = _sample(quantity, times[k], joints[j], values[k, j], limit[j], ratio[k, j], units[j])
-        allowed = 1.0 + TOLERANCE + (floor / limit if limit.ndim == 1 else 0.0)
-        beyond = np.argwhere(ratio > allowed)
-        if beyond.size:
-            k, j = beyond[0]  # row-major: the first row, and its first joint
-            key = (times[k], QUANTITIES.index(quantity), j)
-            if first_key is None or key < first_key:
-                first_key = key
-                first = _sample(quantity, times[k], joints[j], values[k, j], limit[j], ratio[k, j], units[j])
+    peaks, first = _peaks_and_first(checks, times, joints)
     return TrajectoryCheck(data.source, rate, n, tuple(joints), resolved.gravity_compensated, peaks, unchecked, first)
 
 
@@ -323,7 +290,47 @@ def _velocity_box(bounds: VelocityBounds, q: np.ndarray) -> np.ndarray:
     return np.stack([np.maximum(lower[:-1], lower[1:]), np.minimum(upper[:-1], upper[1:])], axis=-1)
 
 
-def _sample(quantity: str, t: float, joint: str, value: float, limit: np.ndarray, ratio: float, unit: str) -> LimitSample:
-    if np.ndim(limit):  # a position box: the bound on the value's side
-        limit = limit[1] if value >= 0.5 * (limit[0] + limit[1]) else limit[0]
-    return LimitSample(float(t), joint, quantity, float(value), float(limit), float(ratio), unit)
+def _ratios(values: np.ndarray, limit: np.ndarray, floor: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Per sample: value / limit, the ratio allowed (1 + TOLERANCE, and the rounding floor), the limit on its side.
+
+    ``limit`` is (nq,) symmetric, (nq, 2) a position box (the ratio: the distance from its middle over
+    its half range), or (M, nq, 2) a bound per row about 0 (velocity bounds: the value over the bound on
+    its side; moving where that bound is 0 is an infinite ratio).
+    """
+    if limit.ndim == 3:
+        bound = np.where(values >= 0.0, limit[..., 1], limit[..., 0])
+        with np.errstate(divide="ignore", invalid="ignore"):
+            ratio = np.where(values == 0.0, 0.0, values / bound)
+        ratio = np.where(ratio < 0.0, np.inf, ratio)
+        allowed = 1.0 + TOLERANCE + floor / np.maximum(np.abs(bound), np.finfo(float).tiny)
+    elif limit.ndim == 2:
+        middle, half = limit.mean(axis=1), 0.5 * (limit[:, 1] - limit[:, 0])
+        with np.errstate(invalid="ignore"):
+            ratio = np.where(np.isfinite(half), np.abs(values - middle) / half, 0.0)
+        bound = np.where(values >= middle, limit[:, 1], limit[:, 0])
+        allowed = np.full_like(ratio, 1.0 + TOLERANCE)
+    else:
+        ratio = np.abs(values) / limit
+        bound = np.broadcast_to(limit, values.shape)
+        allowed = np.broadcast_to(1.0 + TOLERANCE + floor / limit, values.shape)
+    return np.where(np.isnan(ratio), np.inf, ratio), allowed, bound
+
+
+def _peaks_and_first(checks: list, times: np.ndarray, joints: list[str]) -> tuple[dict[str, LimitSample], LimitSample | None]:
+    """Each quantity's largest ratio, and the first sample in time beyond its limit (ties: QUANTITIES' order, then joint)."""
+    peaks, first, first_key = {}, None, None
+    for quantity, values, limit, units, floor in checks:
+        ratio, allowed, bound = _ratios(values, limit, floor)
+
+        def sample(k: int, j: int) -> LimitSample:
+            return LimitSample(float(times[k]), joints[j], quantity, float(values[k, j]), float(bound[k, j]),
+                               float(ratio[k, j]), units[j])
+
+        peaks[quantity] = sample(*np.unravel_index(int(np.argmax(ratio)), ratio.shape))
+        beyond = np.argwhere(ratio > allowed)
+        if beyond.size:
+            k, j = beyond[0]  # row-major: the first row, and its first joint
+            key = (times[k], QUANTITIES.index(quantity), j)
+            if first_key is None or key < first_key:
+                first_key, first = key, sample(k, j)
+    return peaks, first
