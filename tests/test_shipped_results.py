@@ -26,14 +26,16 @@ SHIPPED_TF = {
     "sigma/case1.toml": 4.695422627764505,
     "sigma/case2.toml": 3.9925227216882777,
     "sigma/two_circles.toml": 7.399933499981592,
-    "ur5/wipe_table.toml": 0.8490358853123683,
-    "ur5/wipe_table_tilted.toml": 0.8445994769199209,  # tilt [5, 3] degrees (issue 15, point 4)
-    "panda/polish_sphere.toml": 1.504220124895588,
-    # issue 15: a curve fitted through CAM points, the tool along the sphere's normal (was 0.7336 s, "fixed")
-    "panda/polish_ring.toml": 1.5472258711000577,
+    # issue 22, point 3: UR's published limits (preset universal_robots_ur5: pi rad/s, not the URDF's 3.15 and
+    # 3.2 rad/s; was 0.8490 s, 0.8446 s and 5.4256 s on the URDF's limits)
+    "ur5/wipe_table.toml": 0.8535753776098817,
+    "ur5/wipe_table_tilted.toml": 0.8494793025663111,  # tilt [5, 3] degrees (issue 15, point 4)
+    # issue 15: a curve fitted through CAM points, the tool along the sphere's normal (was 0.7336 s, "fixed");
+    # issue 22, point 3: Franka's published limits, the third-order plan (was 1.5472 s on the URDF's limits)
+    "panda/polish_ring.toml": 2.823785286776816,
     # issue 15: a raster on a mesh part, tilted 5 degrees, corners rounded (was 1.5955 s, "fixed", stopping at them;
     # 5.7574 s while the tilted orientation stopped at both ends of every fillet, before its smoothing there)
-    "ur5/sand_raster.toml": 5.425569983825091,
+    "ur5/sand_raster.toml": 5.509583077599966,
     # issue 22: the Panda's limits as Franka publishes them, jerk and torque rate too (the third-order plan)
     "panda/polish_sphere_franka.toml": 2.426646083134107,
     # issue 25: the FR3 polishing a table, its published limits (the third-order plan, torque rate 500 N m/s)
@@ -46,7 +48,7 @@ SHIPPED_TF = {
 #: The third-order plans' relative tolerance: their program (FATROP, an interior-point method) stops at
 #: its own tolerance (1e-10) after a row selection whose rounds may differ with rounding, so the tf it stops
 #: at may move more than TOPP-RA's LP solutions do; 1e-5 of tf is still far below any change of the method.
-TOLERANCE = {"panda/polish_sphere_franka.toml": 1e-5, "fr3/polish_table.toml": 1e-5}
+TOLERANCE = {"panda/polish_sphere_franka.toml": 1e-5, "fr3/polish_table.toml": 1e-5, "panda/polish_ring.toml": 1e-5}
 
 
 def test_every_shipped_task_is_listed():
