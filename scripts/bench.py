@@ -105,7 +105,7 @@ from toppra_contact.planning.trajectory import ContourPlan
 ROOT = Path(__file__).resolve().parent.parent
 CASES = {
     "sigma_case2": ROOT / "robots" / "sigma" / "case2.toml",
-    "ur5_wipe": ROOT / "robots" / "ur5" / "wipe_table.toml",
+    "ur5_wipe": ROOT / "docs" / "examples" / "ur5_wipe_table_urdf.toml",  # the URDF's limits, as measured in docs/
 }
 #: From this many gridpoints on, ``--repeat`` runs; below, repeat * round(sqrt(FULL_RUN_POINTS / gridpoints)).
 FULL_RUN_POINTS = 10000
@@ -418,14 +418,15 @@ def table(results: dict, counts: list[int]) -> str:
 
 # --- CAM input at any size (issue 26): one arc in more and more rows, planned as a process ----------------
 
-#: The arc of ``--cam-rows``: the circle 0.6 rad from the top of the Panda's ball (robots/panda/polish_ring.toml's
-#: ball, centre and radius), 2.8 rad of it (0.237 m), rows of x, y, z, nx, ny, nz to 1e-9 m as CAM writes them.
+#: The arc of ``--cam-rows``: the circle 0.6 rad from the top of the Panda's ball (the ring's ball, centre and radius),
+#: 2.8 rad of it (0.237 m), rows of x, y, z, nx, ny, nz to 1e-9 m as CAM writes them; planned as the ring's
+#: second-order comparison (docs/examples/panda_polish_ring_second_order.toml: the URDF's limits only).
 CAM_ARC = {"centre": (0.55, 0.0, 0.10), "radius": 0.15, "polar": 0.6, "half_span": 1.4}
 ROOT = Path(__file__).resolve().parents[1]
 
 
 def write_cam_arc(folder: Path, rows: int) -> Path:
-    """The ring task with its curve replaced by the arc in ``rows`` rows; returns the task file."""
+    """The ring task (its second-order comparison) with its curve replaced by the arc in ``rows`` rows; returns the task file."""
     centre, radius = np.array(CAM_ARC["centre"]), CAM_ARC["radius"]
     psi = np.linspace(-CAM_ARC["half_span"], CAM_ARC["half_span"], rows)
     polar = CAM_ARC["polar"]
@@ -433,7 +434,8 @@ def write_cam_arc(folder: Path, rows: int) -> Path:
     with open(folder / f"arc{rows}.csv", "w") as stream:
         stream.write("x,y,z,nx,ny,nz\n")
         np.savetxt(stream, np.column_stack([centre + radius * normals, normals]), fmt="%.9f", delimiter=",")
-    text = (ROOT / "robots" / "panda" / "polish_ring.toml").read_text().replace("polish_ring.csv", f"arc{rows}.csv")
+    text = (ROOT / "docs" / "examples" / "panda_polish_ring_second_order.toml").read_text()
+    text = text.replace('"../../robots/panda/polish_ring.csv"', f'"arc{rows}.csv"')
     (folder / f"arc{rows}.toml").write_text(text)
     return folder / f"arc{rows}.toml"
 

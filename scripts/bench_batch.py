@@ -3,7 +3,7 @@
 
     python scripts/bench_batch.py [--variants 32] [--gridpoints N] [--json]
 
-The work is ``--variants`` variants of the UR5 wipe (``robots/ur5/wipe_table.toml``): normal
+The work is ``--variants`` variants of the UR5 wipe (``docs/examples/ur5_wipe_table_urdf.toml``, the URDF's limits): normal
 forces from 5 to 40 N times torque limits of 85 to 100 % of the URDF's, each planned as
 ``toppra-contact plan --json`` plans it (plan, dense samples, dense checks, summary:
 :func:`~toppra_contact.batch.worker.run_job`). Five ways, one after the other in one run:
@@ -40,7 +40,7 @@ for _variable in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
     os.environ.setdefault(_variable, "1")
 
 ROOT = Path(__file__).resolve().parents[1]
-TASK = ROOT / "robots" / "ur5" / "wipe_table.toml"
+TASK = ROOT / "docs" / "examples" / "ur5_wipe_table_urdf.toml"
 FORCES = (5.0, 10.0, 15.0, 20.0, 25.0, 30.0, 35.0, 40.0)
 TORQUE_SCALES = (1.0, 0.95, 0.9, 0.85)
 #: The cluster's workers as docs/batch.md recommends them for planning: without Dask's statistical

@@ -1,9 +1,10 @@
-"""The figures of docs/verification.md's MuJoCo section: the shipped arm tasks on a compliant contact.
+"""The figures of docs/verification.md's MuJoCo section: the arm tasks' second-order comparisons on a compliant contact.
 
     python scripts/verification_figures.py [--out docs] [--gridpoints N]
 
-For the UR5's wipe (robots/ur5/wipe_table.toml) and the Panda's ball (robots/panda/polish_sphere.toml),
-planned at their default grid, each simulated in MuJoCo (``simulate_mujoco``) with the planned torques
+For the UR5's wipe and the Panda's ball with the URDF's limits only (their second-order comparisons,
+docs/examples/ur5_wipe_table_urdf.toml and docs/examples/panda_polish_sphere_second_order.toml), planned at
+their default grid, each simulated in MuJoCo (``simulate_mujoco``) with the planned torques
 fed forward alone and with a joint PD of 100 N m/rad, 5 N m s/rad: the normal force over the contact,
 its first 15 ms after touch-down, and the tool point's deviation from the plan over the whole motion
 (``mujoco_<task>.png``). Then the UR5 with the table raised by d (``approach_error``), PD on: the
@@ -29,7 +30,8 @@ from toppra_contact.analysis.mujoco_engine import simulate_mujoco  # noqa: E402
 from toppra_contact.analysis.perturbation import Perturbation  # noqa: E402
 
 ROOT = Path(__file__).resolve().parent.parent
-TASKS = {"ur5_wipe": ROOT / "robots" / "ur5" / "wipe_table.toml", "panda_ball": ROOT / "robots" / "panda" / "polish_sphere.toml"}
+EXAMPLES = ROOT / "docs" / "examples"
+TASKS = {"ur5_wipe": EXAMPLES / "ur5_wipe_table_urdf.toml", "panda_ball": EXAMPLES / "panda_polish_sphere_second_order.toml"}
 PD = Perturbation(kp=100.0, kd=5.0)
 ERRORS = (2.5e-5, 5e-5, 1e-4, 2e-4, 4e-4, 8e-4)  # m, the table raised by d
 

@@ -6,9 +6,9 @@ The fixture API, for any test (plans are shared: treat them as read-only):
   SIGMA_GRIDPOINTS (1000) even gridpoints; ``case1_plan``, ``case2_plan``, ``two_circles_plan``
   their plans;
 - ``ur5_plan``, ``panda_plan``: the UR5 wipe and the Panda ball on ARM_GRIDPOINTS (400) even
-  gridpoints;
+  gridpoints (the Panda's: its second-order comparison, docs/examples/, the shipped ball being third order);
 - ``shipped_plan(name, gridpoints=None)``: any shipped task (``"ur5/wipe_table.toml"``,
-  relative to robots/) planned as ``plan_contour(load_task(...), gridpoints)`` plans it, the
+  relative to robots/, or an absolute path such as PANDA_TASK) planned as ``plan_contour(load_task(...), gridpoints)`` plans it, the
   default placement for None: the first test to ask plans it, the others share it;
 - ``replace_contact``, ``replace_task``: a task with fields changed (plain functions).
 
@@ -103,7 +103,21 @@ def two_circles_plan(two_circles_task):
 
 ROBOTS = ROOT / "robots"
 UR5_TASK = ROBOTS / "ur5" / "wipe_table.toml"
-PANDA_TASK = ROBOTS / "panda" / "polish_sphere.toml"
+#: The Panda's ball polish with the URDF's limits only (second order): the shipped polish_sphere_franka.toml
+#: is third order, 10-20 s a plan; tests of the second-order planner on a 7-joint arm take this one.
+PANDA_TASK = ROOT / "docs" / "examples" / "panda_polish_sphere_second_order.toml"
+#: The Panda's ring of CAM points with the URDF's limits only (second order), the shipped ring being third order;
+#: its curve is robots/panda/polish_ring.csv.
+PANDA_RING = ROOT / "docs" / "examples" / "panda_polish_ring_second_order.toml"
+
+
+def panda_ring_text(curve: str = "polish_ring.csv") -> str:
+    """PANDA_RING's text with its ``[path] curve`` set to ``curve``: for a copy beside its own curve file."""
+    text = PANDA_RING.read_text()
+    assert '"../../robots/panda/polish_ring.csv"' in text
+    return text.replace('"../../robots/panda/polish_ring.csv"', f'"{curve}"')
+
+
 #: Gridpoints for the arm plans of the tests: moderate, to keep the suite fast.
 ARM_GRIDPOINTS = 400
 
@@ -129,4 +143,4 @@ def ur5_plan(shipped_plan):
 
 @pytest.fixture(scope="session")
 def panda_plan(shipped_plan):
-    return shipped_plan("panda/polish_sphere.toml", ARM_GRIDPOINTS)
+    return shipped_plan(PANDA_TASK, ARM_GRIDPOINTS)

@@ -22,7 +22,7 @@ import pytest
 from toppra_contact.geometry.resample import RESAMPLE_ABOVE, RESAMPLE_TOLERANCE
 from toppra_contact.task import read_curve
 
-from .conftest import ROOT
+from .conftest import ROOT, panda_ring_text
 
 CENTRE, RADIUS, POLAR, HALF_SPAN = np.array([0.55, 0.0, 0.10]), 0.15, 0.6, 1.4
 CLI = [sys.executable, "-m", "toppra_contact.cli"]
@@ -35,7 +35,7 @@ def write_arc(folder: Path, rows: int) -> Path:
     with open(folder / f"arc{rows}.csv", "w") as stream:
         stream.write("x,y,z,nx,ny,nz\n")
         np.savetxt(stream, np.column_stack([CENTRE + RADIUS * normals, normals]), fmt="%.9f", delimiter=",")
-    task = (ROOT / "robots" / "panda" / "polish_ring.toml").read_text().replace("polish_ring.csv", f"arc{rows}.csv")
+    task = panda_ring_text(f"arc{rows}.csv")
     (folder / f"arc{rows}.toml").write_text(task)
     return folder / f"arc{rows}.toml"
 

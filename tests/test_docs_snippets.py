@@ -48,7 +48,7 @@ import pytest
 ROOT = Path(__file__).resolve().parents[1]
 DOCUMENTS = [ROOT / "README.md", *sorted((ROOT / "docs").glob("*.md"))]
 RUNNABLE = "<!-- runnable -->"
-LINKED = ("robots", "scripts")  # what the examples reach by a relative path
+LINKED = ("robots", "scripts", "docs")  # what the examples reach by a relative path (docs: docs/examples)
 TF = re.compile(r"\btf = ([0-9]+(?:\.[0-9]+)?) s\b")
 #: A number as the docs print it: not part of a word (``panda_joint2``, ``wipe_table-001``) or a path.
 NUMBER = re.compile(r"(?<![\w.\-/])[-+]?\d+(?:\.\d+)?(?:e[-+]?\d+)?(?![\w/]|\.\w)")

@@ -617,7 +617,7 @@ def test_normal_orientation_turning_too_far_along_a_fitted_curve(tmp_path, capsy
     """Untilted along a fitted curve the tool turns by the smallest rotation from the entry normal: not past 150 degrees."""
     angles = np.radians(np.linspace(-80.0, 80.0, 33))
     points = [[0.55, 0.15 * math.sin(a), 0.1 + 0.15 * math.cos(a)] for a in angles]
-    text = (ROOT / "robots" / "panda" / "polish_sphere.toml").read_text()
+    text = (ROOT / "docs" / "examples" / "panda_polish_sphere_second_order.toml").read_text()
     kept = [line for line in text.splitlines() if not line.startswith(("entry", "exit", "direction"))]
     text = "\n".join(kept).replace("[path]", f"[path]\nwaypoints = {points}", 1)
     task = tmp_path / "arc.toml"

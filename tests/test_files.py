@@ -24,7 +24,7 @@ from toppra_contact.files import PART, atomic_open, check_outputs, write_text
 from toppra_contact.inputs import task_inputs
 from toppra_contact.task import read_document
 
-from .conftest import ROOT, SIGMA
+from .conftest import ROOT, SIGMA, panda_ring_text
 
 CLI = [sys.executable, "-m", "toppra_contact.cli"]
 PANDA = ROOT / "robots" / "panda"
@@ -36,11 +36,9 @@ def run(*args, cwd=None):
 
 @pytest.fixture()
 def ring(tmp_path):
-    """A copy of the Panda's ring task beside its CAM curve (the only copy a user has of it)."""
-    for name in ("polish_ring.toml", "polish_ring.csv"):
-        shutil.copy(PANDA / name, tmp_path / name)
-    text = (tmp_path / "polish_ring.toml").read_text()
-    (tmp_path / "polish_ring.toml").write_text(text + "\n[solver]\ngridpoints = 60\n")
+    """A copy of the Panda's ring task (its second-order comparison) beside its CAM curve (the only copy a user has)."""
+    shutil.copy(PANDA / "polish_ring.csv", tmp_path / "polish_ring.csv")
+    (tmp_path / "polish_ring.toml").write_text(panda_ring_text() + "\n[solver]\ngridpoints = 60\n")
     return tmp_path / "polish_ring.toml"
 
 

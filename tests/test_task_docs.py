@@ -76,14 +76,14 @@ UNIT_OF_KIND = {"points": "m", "position": "m", "length": "m", "vec3": "—", "f
 BASE = {
     "robot": "sigma/case1.toml",
     "limits": "sigma/case1.toml",
-    "surface": "panda/polish_sphere.toml",  # a sphere: the only kind with an optional key
+    "surface": "panda/polish_sphere_franka.toml",  # a sphere: the only kind with an optional key
     "path": "sigma/case1.toml",
     "contact": "sigma/case1.toml",
     "solver": "sigma/case1.toml",
     SEGMENT: "sigma/two_circles.toml",
 }
 #: A shipped task on each kind of surface that takes a direction.
-BASE_OF_KIND = {"cylinder": "sigma/case1.toml", "sphere": "panda/polish_sphere.toml"}
+BASE_OF_KIND = {"cylinder": "sigma/case1.toml", "sphere": "panda/polish_sphere_franka.toml"}
 #: "without `KEY`": required unless KEY is given (task.REQUIRED_WITHOUT: a preset gives the torque limits).
 REQUIRED_WORDS = {"yes", "no", "by kind", "one of two", *(f"without `{k}`" for k in REQUIRED_WITHOUT.values())}
 NUMBER = re.compile(r"(?<![\w.])-?\d+(?:\.\d+)?(?:e-?\d+)?(?![\w.])")
@@ -366,7 +366,7 @@ def test_enumerated_values(section, key, allowed):
 def test_required_without_is_the_parsers():
     """A key required without another: missing both is an error naming the other; the other alone will do."""
     for (section, key), other in REQUIRED_WITHOUT.items():
-        data = with_key(shipped("panda/polish_sphere.toml"), section, key)
+        data = with_key(shipped("../docs/examples/panda_polish_sphere_second_order.toml"), section, key)  # no preset
         with pytest.raises(TaskError, match=rf"missing key '{key}': add it, or a {other}"):
             parse_task(data)
         given = parse_task(with_key(data, section, other, sorted(presets())[0]))
@@ -552,7 +552,7 @@ def test_default_stated_in_an_example_is_the_parsers(fragment, line, folder):
 def test_full_examples_are_the_shipped_tasks():
     full = [(before, text) for before, text in BLOCKS if not REST_AS_IN.match(text.splitlines()[0])]
     files = [re.search(r"`(robots/\S+\.toml)`:$", before).group(1) for before, _ in full]
-    assert files == ["robots/sigma/case1.toml", "robots/ur5/wipe_table.toml", "robots/panda/polish_sphere.toml"]
+    assert files == ["robots/sigma/case1.toml", "robots/ur5/wipe_table.toml", "robots/panda/polish_sphere_franka.toml"]
     for name, (_, text) in zip(files, full):
         assert text == (ROOT / name).read_text(encoding="utf-8"), f"docs/tasks.md's copy of {name} differs"
         load_task(ROOT / name)

@@ -25,7 +25,7 @@ from toppra_contact.geometry.ribbon import RibbonSurface
 from toppra_contact.geometry.segments import HelixSegment, PolynomialSegment, Segment
 from toppra_contact.geometry.surfaces import Cylinder, Plane, Sphere
 
-from .conftest import ARM_GRIDPOINTS, ROOT, UR5_TASK
+from .conftest import ARM_GRIDPOINTS, ROOT, UR5_TASK, panda_ring_text
 from .test_orientation import CASES, R0, assert_c1_at, assert_rates_are_the_derivatives, rate_fd
 
 TILTS = [(5.0, 0.0), (0.0, 5.0), (5.0, 3.0)]
@@ -338,10 +338,10 @@ def part_stroke(count=30):
 
 
 def fitted_task(tmp_path, kind, tilt):
-    """The UR5 on the sand_raster part's mesh along part_stroke, or the Panda's ring (polish_ring.toml)."""
+    """The UR5 on the sand_raster part's mesh along part_stroke, or the Panda's ring (its second-order comparison)."""
     folder = ROOT / "robots" / ("ur5" if kind == "mesh" else "panda")
     name = "sand_raster" if kind == "mesh" else "polish_ring"
-    text = (folder / f"{name}.toml").read_text()
+    text = (folder / f"{name}.toml").read_text() if kind == "mesh" else panda_ring_text()
     for line in ("tilt = [5, 0]", "corner_radius = 0.01"):
         text = "\n".join(row for row in text.splitlines() if not row.startswith(line))
     if kind == "mesh":

@@ -75,7 +75,7 @@ VERIFY_EXAMPLES = """\
   toppra-contact verify robots/sigma/case1.toml
   toppra-contact verify robots/ur5/wipe_table.toml --controller force --payload 0.5 --json
   toppra-contact verify robots/ur5/wipe_table.toml --robustness --controller impedance --jobs 2
-  toppra-contact verify robots/panda/polish_sphere.toml --engine mujoco --kp 100 --kd 5"""
+  toppra-contact verify docs/examples/panda_polish_sphere_second_order.toml --engine mujoco --kp 100 --kd 5"""
 
 BAD_INPUT = """\
   2  bad input (task file, option, output path): one line on stderr, and with
@@ -127,9 +127,9 @@ exit status:
 
 
 CHECK_EXAMPLES = """\
-  toppra-contact plan robots/panda/polish_sphere.toml --export polish.csv
+  toppra-contact plan robots/panda/polish_sphere_franka.toml --export polish.csv
   toppra-contact check polish.csv --limits franka_panda
-  toppra-contact check polish.csv --task robots/panda/polish_sphere.toml --json"""
+  toppra-contact check polish.csv --task robots/panda/polish_sphere_franka.toml --json"""
 
 CHECK_EPILOG = f"""\
 examples (from the repository's root):
