@@ -6,7 +6,8 @@ The fixture API, for any test (plans are shared: treat them as read-only):
   SIGMA_GRIDPOINTS (1000) even gridpoints; ``case1_plan``, ``case2_plan``, ``two_circles_plan``
   their plans;
 - ``ur5_plan``, ``panda_plan``: the UR5 wipe and the Panda ball on ARM_GRIDPOINTS (400) even
-  gridpoints (the Panda's: its second-order comparison, docs/examples/, the shipped ball being third order);
+  gridpoints, both their second-order comparisons with the URDF's limits (docs/examples/: the tests of the
+  planner on an arm; the shipped tasks carry the robots' published limits, the Panda's third order);
 - ``shipped_plan(name, gridpoints=None)``: any shipped task (``"ur5/wipe_table.toml"``,
   relative to robots/, or an absolute path such as PANDA_TASK) planned as ``plan_contour(load_task(...), gridpoints)`` plans it, the
   default placement for None: the first test to ask plans it, the others share it;
@@ -102,7 +103,8 @@ def two_circles_plan(two_circles_task):
 
 
 ROBOTS = ROOT / "robots"
-UR5_TASK = ROBOTS / "ur5" / "wipe_table.toml"
+#: The UR5 wipe with the URDF's torque and speed limits (the shipped wipe_table.toml has UR's published ones).
+UR5_TASK = ROOT / "docs" / "examples" / "ur5_wipe_table_urdf.toml"
 #: The Panda's ball polish with the URDF's limits only (second order): the shipped polish_sphere_franka.toml
 #: is third order, 10-20 s a plan; tests of the second-order planner on a 7-joint arm take this one.
 PANDA_TASK = ROOT / "docs" / "examples" / "panda_polish_sphere_second_order.toml"
@@ -138,7 +140,7 @@ def shipped_plan():
 
 @pytest.fixture(scope="session")
 def ur5_plan(shipped_plan):
-    return shipped_plan("ur5/wipe_table.toml", ARM_GRIDPOINTS)
+    return shipped_plan(UR5_TASK, ARM_GRIDPOINTS)
 
 
 @pytest.fixture(scope="session")

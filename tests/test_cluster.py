@@ -75,7 +75,7 @@ def test_cluster_command_writes_the_outputs_on_the_client(cluster, tasks, tmp_pa
         table = list(csv.DictReader(stream))
     local = plan_many(tasks[:2], jobs=0, options=OPTIONS)
     assert [float(r["tf"]) for r in table] == [r.tf for r in local]
-    assert json.loads((tmp_path / "wipe_table.json").read_text())["tf"] == local[1].tf
+    assert json.loads((tmp_path / f"{UR5_TASK.stem}.json").read_text())["tf"] == local[1].tf
     assert (tmp_path / "case2.npz").stat().st_size > 0
 
 

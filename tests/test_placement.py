@@ -66,8 +66,7 @@ def test_case2_default_within_target_and_better_than_even_spacing(shipped_plan):
 @pytest.mark.parametrize("task_file", [UR5_TASK, PANDA_TASK], ids=["ur5", "panda"])
 def test_arm_defaults_within_target(task_file, shipped_plan):
     """The arm tasks against 8000 even gridpoints: measured 4e-6 (UR5) and 2.5e-5 (Panda); target 1e-3."""
-    name = task_file.relative_to(task_file.parents[1]).as_posix()
-    default, fine = shipped_plan(name), shipped_plan(name, 8000)
+    default, fine = shipped_plan(task_file), shipped_plan(task_file, 8000)
     assert abs(default.tf / fine.tf - 1) < TARGET
 
 

@@ -66,7 +66,7 @@ def test_a_trajectory_file_for_no_franka_is_one_line_and_status_2(tmp_path, caps
 
 
 def test_a_task_without_a_franka_preset_is_refused_before_it_is_planned(tmp_path, capsys):
-    status = main(["run", str(ROOT / "robots" / "ur5" / "wipe_table.toml"), "--franka", "127.0.0.254", "--yes"])
+    status = main(["run", str(ROOT / "docs" / "examples" / "ur5_wipe_table_urdf.toml"), "--franka", "127.0.0.254", "--yes"])
     out, err = capsys.readouterr()
     assert status == 2
     assert len(err.strip().splitlines()) == 1 and "preset" in err

@@ -193,7 +193,7 @@ def test_a_list_valued_key_sweeps_as_a_file_that_has_it(tmp_path):
     for k, tilt in enumerate(("[5, 0]", "[0, 10]"), 1):
         by_hand = tmp_path / f"tilted_{k}.toml"
         by_hand.write_text(text.replace("\norientation = ", f"\ntilt = {tilt}\norientation = "))
-        assert json.loads((out / f"wipe_table-{k:03d}.json").read_text())["tf"] == plan_contour(load_task(by_hand), GRID).tf
+        assert json.loads((out / f"{UR5_TASK.stem}-{k:03d}.json").read_text())["tf"] == plan_contour(load_task(by_hand), GRID).tf
 
 
 def test_a_feed_rate_sweep_gives_the_closed_form_contact_time(tmp_path):
