@@ -1,4 +1,8 @@
-"""The ``toppra-contact`` command line: JSON, the --out arrays, and bad input (also as JSON)."""
+"""The ``toppra-contact`` command line: JSON, the --out arrays, and bad input (also as JSON).
+
+Each command runs in this process (tests/cli_runner.py), but the one about a closed stdout, which is the
+process's.
+"""
 
 import json
 import os
@@ -12,14 +16,9 @@ import toppra_contact
 from toppra_contact import ToppraContactError
 from toppra_contact.planning.export import OUT_INNER
 
+from .cli_runner import run_cli as run  # in this process, answered as by a real one (tests/cli_runner.py)
 from .conftest import SIGMA
 from .sigma_dynamics import assert_sigma_torques
-
-CLI = [sys.executable, "-m", "toppra_contact.cli"]
-
-
-def run(*args):
-    return subprocess.run(CLI + [str(a) for a in args], capture_output=True, text=True)
 
 
 def test_json_summary_has_the_promised_keys():
