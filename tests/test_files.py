@@ -24,14 +24,15 @@ from toppra_contact.files import PART, atomic_open, check_outputs, write_text
 from toppra_contact.inputs import task_inputs
 from toppra_contact.task import read_document
 
+from .cli_runner import run_cli
 from .conftest import ROOT, SIGMA
 
-CLI = [sys.executable, "-m", "toppra_contact.cli"]
 PANDA = ROOT / "robots" / "panda"
 
 
 def run(*args, cwd=None):
-    return subprocess.run(CLI + [str(a) for a in args], capture_output=True, text=True, cwd=cwd)
+    """The command in this process, answered as by a real one (tests/cli_runner.py); SIGKILL below takes real ones."""
+    return run_cli(*args, cwd=cwd)
 
 
 @pytest.fixture()
