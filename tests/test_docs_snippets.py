@@ -26,6 +26,10 @@ Conventions in the Markdown files:
   - the order of the limits on a ``binds in`` line: ties at a ratio of 1.0000 are
     ordered by rounding, so the items are compared as a set (each to its digits);
 
+- a ```sh line that is exactly ``toppra-contact ARGS`` (plain or single-quoted words: no pipe,
+  redirection, ``&&``, variable or glob) runs in this process (tests/cli_runner.py, which answers
+  as the process would), to save the 3 s a fresh interpreter spends importing; any other line runs
+  in bash;
 - a block with no shown output must not print anything (but ``toppra-contact --version``,
   which prints pyproject.toml's version); and every block's files that
   :data:`FILE_CHECKS` knows are checked: their columns and row counts as docs/usage.md
@@ -37,6 +41,7 @@ from __future__ import annotations
 import json
 import os
 import re
+import shlex
 import subprocess
 import sys
 from dataclasses import dataclass
@@ -44,6 +49,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+
+from .cli_runner import run_cli
 
 ROOT = Path(__file__).resolve().parents[1]
 DOCUMENTS = [ROOT / "README.md", *sorted((ROOT / "docs").glob("*.md"))]
@@ -58,6 +65,9 @@ VOLATILE = [re.compile(r"TOPP-RA in ([0-9.]+) s"), re.compile(r"third-order prog
 #: Figures shown below this magnitude are rounding: the run's must be below it too.
 ROUNDING = 1e-9
 TIMEOUT = 300  # seconds per block: a hung example fails instead of stalling the suite
+#: A shell line that is only ``toppra-contact`` and its arguments, each a plain word or single-quoted: no
+#: shell syntax (pipes, redirection, ``&&``, ``$``, globs, assignments), so bash would pass them as written.
+IN_PROCESS = re.compile(r"toppra-contact(?: +(?:[\w./,=:+@%-]+|'[^']*'))* *")
 
 
 @dataclass(frozen=True)
@@ -146,6 +156,26 @@ def _run(args: list[str] | str, cwd: Path, shell: bool = False) -> subprocess.Co
     )
 
 
+def _run_line(command: str, cwd: Path) -> subprocess.CompletedProcess:
+    """One line of a ```sh block: in this process when it is only ``toppra-contact ARGS`` (:data:`IN_PROCESS`)."""
+    if IN_PROCESS.fullmatch(command):
+        return run_cli(*shlex.split(command)[1:], cwd=cwd)
+    return _run(command, cwd, shell=True)
+
+
+def test_only_plain_command_lines_run_in_this_process() -> None:
+    for plain in ("toppra-contact plan robots/sigma/case2.toml --export case2.csv --rate 250",
+                  "toppra-contact sweep robots/ur5/wipe_table.toml --set contact.normal_force=10,290 --out-dir feed/",
+                  "toppra-contact batch 'robots/**/*.toml' --jobs 2"):
+        assert IN_PROCESS.fullmatch(plain), plain
+    for shell in ("toppra-contact plan robots/sigma/case2.toml --json > plan.json",
+                  "toppra-contact check polish.csv --limits franka_panda || echo \"exit status $?\"",
+                  "toppra-contact check franka.csv | head -n 1", "toppra-contact batch robots/*/*.toml",
+                  "toppra-contact plan $TASK", "MPLBACKEND=Agg toppra-contact plan x.toml", "toppra-contact plan x.toml; ls",
+                  "toppra-contact plan \"x y.toml\"", "toppra-contact plan ~/x.toml", "python scripts/plan_task.py x.toml"):
+        assert not IN_PROCESS.fullmatch(shell), shell
+
+
 def test_the_documents_have_examples() -> None:
     """The collection below is not empty by accident (a changed fence syntax would skip everything)."""
     assert any(b.document.name == "README.md" and b.language == "python" for b in BLOCKS)
@@ -162,7 +192,7 @@ def test_example_runs(block: Block, scratch: Path) -> None:
     else:
         printed = ""
         for command in _commands(block.text):
-            result = _run(command, scratch, shell=True)
+            result = _run_line(command, scratch)
             assert result.returncode == 0, (
                 f"{block.name}: `{command}` exited with status {result.returncode}\n{result.stderr}"
             )
