@@ -13,8 +13,6 @@ from __future__ import annotations
 import io
 import re
 import shutil
-import subprocess
-import sys
 
 import numpy as np
 import pytest
@@ -24,6 +22,7 @@ from matplotlib.image import imread
 from toppra_contact import animate_plan
 from toppra_contact.analysis.animation import ARROW_FRACTION, scene_commands
 
+from .cli_runner import run_cli
 from .conftest import ROOT
 
 SHIPPED = ["case1", "case2", "two_circles", "ur5", "panda"]
@@ -103,14 +102,11 @@ def _outside_bundle(text):
 
 def test_cli_writes_the_page(tmp_path):
     """``plan --animate`` writes the page and names it; ``verify --animate`` adds the simulated robot."""
-    cli = [sys.executable, "-m", "toppra_contact.cli"]
     task = str(ROOT / "robots/sigma/case1.toml")
-    res = subprocess.run(cli + ["plan", task, "--gridpoints", "100", "--animate", str(tmp_path / "p.html")],
-                         capture_output=True, text=True)
+    res = run_cli("plan", task, "--gridpoints", "100", "--animate", tmp_path / "p.html")
     assert res.returncode == 0, res.stderr
     assert f"animation {tmp_path / 'p.html'}" in res.stdout
-    res = subprocess.run(cli + ["verify", task, "--gridpoints", "100", "--json", "--animate", str(tmp_path / "v.html")],
-                         capture_output=True, text=True)
+    res = run_cli("verify", task, "--gridpoints", "100", "--json", "--animate", tmp_path / "v.html")
     assert res.returncode == 0, res.stderr
     assert '"animation"' in res.stdout
     plan_page, verify_page = (tmp_path / "p.html").read_text(), (tmp_path / "v.html").read_text()
@@ -216,8 +212,7 @@ def test_unwritable_page_is_one_error_line(tmp_path):
     (tmp_path / "page.html").mkdir()
     for target, fix in ((tmp_path / "page.html", "it is a folder; give a file name"),
                         (tmp_path, "no suffix names its format; end the file name in .html")):
-        res = subprocess.run([sys.executable, "-m", "toppra_contact.cli", "plan", str(ROOT / "robots/sigma/case2.toml"),
-                              "--gridpoints", "50", "--animate", str(target)], capture_output=True, text=True)
+        res = run_cli("plan", ROOT / "robots/sigma/case2.toml", "--gridpoints", "50", "--animate", target)
         assert res.returncode == 2
         (line,) = res.stderr.splitlines()
         assert f"--animate {target}" in line or f"cannot write {target}" in line, line

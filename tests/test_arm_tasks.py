@@ -26,9 +26,9 @@ import pytest
 from toppra_contact import load_task
 from toppra_contact.planning.export import OUT_INNER
 
+from .cli_runner import run_cli
 from .conftest import ARM_GRIDPOINTS, PANDA_TASK, ROOT, UR5_TASK
 
-CLI = [sys.executable, "-m", "toppra_contact.cli"]
 TASKS = {"ur5": (UR5_TASK, 20.0), "panda": (PANDA_TASK, 10.0)}
 #: phi = |p - c|^2 - r^2 and the like at |p| < 2 m: far above its rounding (1e-16), far below any real dip.
 PHI_ROUNDING = 1e-12
@@ -48,10 +48,7 @@ def planned(request, tmp_path_factory):
     name = request.param
     path, force = TASKS[name]
     out = tmp_path_factory.mktemp(name) / "plan.npz"
-    res = subprocess.run(
-        CLI + ["plan", str(path), "--gridpoints", str(ARM_GRIDPOINTS), "--out", str(out), "--json"],
-        capture_output=True, text=True,
-    )
+    res = run_cli("plan", path, "--gridpoints", ARM_GRIDPOINTS, "--out", out, "--json")
     assert res.returncode == 0, res.stderr
     return name, load_task(path), force, dict(np.load(out)), json.loads(res.stdout)
 

@@ -1,21 +1,18 @@
 """Dense checks in every plan, and the ``verify`` / ``--no-rest`` command line."""
 
 import json
-import subprocess
-import sys
 
 import numpy as np
 import pytest
 
 from toppra_contact import check_plan
 
+from .cli_runner import run_cli
 from .conftest import SIGMA
 
-CLI = [sys.executable, "-m", "toppra_contact.cli"]
-
-
 def run(*args):
-    return subprocess.run(CLI + [str(a) for a in args], capture_output=True, text=True)
+    """The command in this process, answered as by a real one (tests/cli_runner.py)."""
+    return run_cli(*args)
 
 
 @pytest.mark.parametrize("case", ["case1", "case2"])

@@ -22,10 +22,10 @@ import pytest
 from toppra_contact.geometry.resample import RESAMPLE_ABOVE, RESAMPLE_TOLERANCE
 from toppra_contact.task import read_curve
 
+from .cli_runner import run_cli
 from .conftest import ROOT
 
 CENTRE, RADIUS, POLAR, HALF_SPAN = np.array([0.55, 0.0, 0.10]), 0.15, 0.6, 1.4
-CLI = [sys.executable, "-m", "toppra_contact.cli"]
 
 
 def write_arc(folder: Path, rows: int) -> Path:
@@ -117,7 +117,7 @@ def test_noise_beyond_the_tolerance_is_an_error_naming_it(tmp_path):
     with open(curve, "w") as stream:
         stream.write("x,y,z,nx,ny,nz\n")
         np.savetxt(stream, data, fmt="%.9f", delimiter=",")
-    res = subprocess.run(CLI + ["plan", str(task)], capture_output=True, text=True)
+    res = run_cli("plan", task)
     (line,) = res.stderr.strip().splitlines()
     assert res.returncode == 2 and "the contact curve's points " in line and "they scatter by up to" in line, line
     assert "more than the 1e-06 m a dense stroke is fitted to" in line, line

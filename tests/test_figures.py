@@ -16,6 +16,7 @@ from scipy.optimize import linprog
 from toppra_contact import Cylinder, contour_path
 from toppra_contact.analysis.figures import FIGURES, plot_path, plot_plan
 
+from .cli_runner import run_cli
 from .conftest import ROOT
 from .test_constraint import paper_torque
 
@@ -191,9 +192,7 @@ def test_three_d_path_is_drawn_in_3d_with_the_surface(tmp_path):
 
 def test_plot_option_and_paper_script(tmp_path):
     """``plan --plot DIR`` writes the five figures; the script writes Figs. 3-10 of the paper."""
-    cli = [sys.executable, "-m", "toppra_contact.cli"]
-    res = subprocess.run(cli + ["plan", str(ROOT / "robots/sigma/case2.toml"), "--gridpoints", "200",
-                                "--plot", str(tmp_path / "plan")], capture_output=True, text=True)
+    res = run_cli("plan", ROOT / "robots/sigma/case2.toml", "--gridpoints", "200", "--plot", tmp_path / "plan")
     assert res.returncode == 0, res.stderr
     for name in FIGURES:
         assert_png(tmp_path / "plan" / f"{name}.png")

@@ -7,8 +7,6 @@ relaxation of every fixed-force problem with a force inside the band.
 
 import dataclasses
 import json
-import subprocess
-import sys
 
 import numpy as np
 import pytest
@@ -18,6 +16,7 @@ from toppra_contact.constraints.elimination import eliminate_force
 from toppra_contact.constraints.terms import ContactTerms
 from toppra_contact.constraints.forces import ForceBand, ForceTable
 
+from .cli_runner import run_cli
 from .conftest import SIGMA, replace_contact
 from .sigma_dynamics import assert_sigma_torques
 
@@ -156,8 +155,7 @@ def test_out_arrays_with_a_band_obey_pinocchio_dynamics(tmp_path):
     task = tmp_path / "band.toml"
     task.write_text(text)
     out = tmp_path / "band.npz"
-    cli = [sys.executable, "-m", "toppra_contact.cli", "plan", str(task), "--gridpoints", "600"]
-    res = subprocess.run(cli + ["--json", "--out", str(out)], capture_output=True, text=True)
+    res = run_cli("plan", task, "--gridpoints", "600", "--json", "--out", out)
     assert res.returncode == 0, res.stderr
     summary = json.loads(res.stdout)
     (contact,) = summary["contacts"]

@@ -1,7 +1,5 @@
 """Coulomb friction on the contact curve: T = rnea - J^T (n - mu t) f_n, t = P'/|P'|."""
 
-import subprocess
-import sys
 
 import numpy as np
 import pinocchio as pin
@@ -10,6 +8,7 @@ import pytest
 from toppra_contact import plan_contour
 from toppra_contact.constraints.forces import ForceTable
 
+from .cli_runner import run_cli
 from .conftest import SIGMA, replace_contact
 from .sigma_dynamics import assert_sigma_torques
 from .sigma_arc import rest_to_rest_arc_time
@@ -71,11 +70,7 @@ def test_out_torques_obey_the_dynamics_with_friction(tmp_path):
     task = tmp_path / "friction.toml"
     task.write_text(text)
     out = tmp_path / "friction.npz"
-    res = subprocess.run(
-        [sys.executable, "-m", "toppra_contact.cli", "plan", str(task), "--gridpoints", "600", "--out", str(out)],
-        capture_output=True,
-        text=True,
-    )
+    res = run_cli("plan", task, "--gridpoints", "600", "--out", out)
     assert res.returncode == 0, res.stderr
     assert "friction 0.2" in res.stdout
     d = np.load(out)
@@ -102,8 +97,7 @@ def test_friction_outside_zero_to_ten_is_an_input_error(tmp_path, mu, says):
     text = (SIGMA / "case1.toml").read_text().replace('urdf = "sigma.urdf"', f'urdf = "{SIGMA / "sigma.urdf"}"')
     task = tmp_path / "bad.toml"
     task.write_text(text.replace("normal_force = 1.0 ", f"normal_force = 1.0\nfriction = {mu} "))
-    cli = [sys.executable, "-m", "toppra_contact.cli", "plan", str(task)]
-    res = subprocess.run(cli, capture_output=True, text=True)
+    res = run_cli("plan", task)
     assert res.returncode == 2
     assert f"[contact] friction = {float(mu):g} {says}" in res.stderr and len(res.stderr.strip().splitlines()) == 1
 

@@ -12,8 +12,6 @@ before friction reached it. Those runs must fail, or the tests have no teeth.
 """
 
 import json
-import subprocess
-import sys
 
 import numpy as np
 import pinocchio as pin
@@ -25,6 +23,7 @@ from toppra_contact import DynamicsError, Robot, check_plan, load_task, plan_con
 from toppra_contact.robot.constrained import REST_SPEED, constrained_acceleration, contact_row
 from toppra_contact.analysis.simulate import DEFAULT_BAUMGARTE
 
+from .cli_runner import run_cli
 from .conftest import SIGMA, UR5_TASK, replace_contact
 from .test_path import CIRCLE
 from .test_simulate import FORCE_RTOL, PHI_TOL, circle_phi
@@ -303,8 +302,7 @@ def test_verify_with_friction_on_the_command_line(tmp_path):
     text = (SIGMA / "case2.toml").read_text().replace('urdf = "sigma.urdf"', f'urdf = "{SIGMA / "sigma.urdf"}"')
     task = tmp_path / "friction.toml"
     task.write_text(text.replace("normal_force = 1.0 ", "normal_force = 1.0\nfriction = 0.2 "))
-    cli = [sys.executable, "-m", "toppra_contact.cli", "verify", str(task), "--json", "--gridpoints", "300"]
-    res = subprocess.run(cli, capture_output=True, text=True)
+    res = run_cli("verify", task, "--json", "--gridpoints", "300")
     assert res.returncode == 0, res.stderr
     out = json.loads(res.stdout)
     assert out["plan"]["contacts"][0]["friction"] == 0.2 and out["friction"]["coefficients"] == [0.2]

@@ -7,8 +7,6 @@ the plan is five independent rest-to-rest sub-problems (Theorem 4.1).
 """
 
 import json
-import subprocess
-import sys
 import tomllib
 
 import numpy as np
@@ -17,6 +15,7 @@ import pytest
 
 from toppra_contact import GeometryError, TaskError, parse_task, plan_contour
 
+from .cli_runner import run_cli
 from .conftest import SIGMA
 from .sigma_arc import rest_to_rest_arc_time
 
@@ -122,8 +121,7 @@ def test_cli_json_and_out_arrays(tmp_path):
     """The summary keeps its keys (entry = first entry, exit = last exit) and lists both contacts;
     the --out torques are RNEA minus J^T n f with each circle's own normal."""
     out = tmp_path / "two.npz"
-    cli = [sys.executable, "-m", "toppra_contact.cli", "plan", str(SIGMA / "two_circles.toml")]
-    res = subprocess.run(cli + ["--json", "--gridpoints", "800", "--out", str(out)], capture_output=True, text=True)
+    res = run_cli("plan", SIGMA / "two_circles.toml", "--json", "--gridpoints", "800", "--out", out)
     assert res.returncode == 0, res.stderr
     summary = json.loads(res.stdout)
     b = _expected_breakpoints()
