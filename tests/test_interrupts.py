@@ -4,7 +4,9 @@ A batch is a subprocess sent SIGINT once its first result exists (the test polls
 nothing waits on a clock to synchronise): it must stop within 10 s with status 130, one line,
 no traceback, no worker left, and a summary.csv of the finished tasks; ``--resume`` then plans
 only the rest. The 10 s are a ceiling for a loaded machine, not a measurement: the stop itself
-is about a second (docs/usage.md).
+is about a second (docs/usage.md). What is not about a signal or about two processes (--resume, the
+folder's lock held by this one, the summary's note) runs the command in this process
+(tests/cli_runner.py).
 """
 
 from __future__ import annotations
@@ -22,6 +24,7 @@ import pytest
 
 from toppra_contact.batch.folder import LOCK, folder_lock
 
+from .cli_runner import run_cli
 from .conftest import SIGMA
 
 CLI = [sys.executable, "-m", "toppra_contact.cli"]
@@ -100,7 +103,7 @@ def test_ctrl_c_on_a_two_worker_batch_stops_it_and_resume_completes_it(tasks, tm
     assert line == (f"toppra-contact: interrupted: {len(done)} of {len(tasks)} tasks done; results in {out} "
                     "(summary.csv lists them; --resume plans the rest)")
     kept = {name: (out / f"{name}.json").stat() for name in done}
-    resumed = subprocess.run(args + ["--resume"], capture_output=True, text=True)
+    resumed = run_cli(*args[len(CLI):], "--resume")
     assert resumed.returncode == 0, resumed.stderr
     assert resumed.stderr.startswith(f"toppra-contact: resuming: {len(done)} of {len(tasks)} tasks already done in {out}")
     for name, before in kept.items():  # not planned again: the very same files (a rewrite is a new inode)
@@ -118,14 +121,14 @@ def test_resume_replans_what_changed_options_content_or_missing(tmp_path):
     folder.mkdir()
     a, b = sigma_task(folder, "a", 50), sigma_task(folder, "b", 50)
     out = tmp_path / "out"
-    base = CLI + ["batch", str(a), str(b), "--jobs", "0", "--out-dir", str(out)]
-    assert subprocess.run(base, capture_output=True).returncode == 0
+    base = ["batch", a, b, "--jobs", "0", "--out-dir", out]
+    assert run_cli(*base).returncode == 0
     provenance = json.loads((out / "a.json").read_text())["provenance"]
     assert set(provenance) == {"task_sha256", "options", "version", "status", "files"}
     assert provenance["options"]["gridpoints"] is None and provenance["status"] == 0
 
     def resumed(*extra) -> str:
-        res = subprocess.run(base + ["--resume", *extra], capture_output=True, text=True)
+        res = run_cli(*base, "--resume", *extra)
         assert res.returncode == 0, res.stderr
         return res.stderr.splitlines()[0]
 
@@ -145,13 +148,12 @@ def test_a_second_run_into_a_held_folder_exits_2_naming_the_holder(tmp_path):
     out = tmp_path / "out"
     out.mkdir()
     with folder_lock(out, "toppra-contact batch (the first run)"):
-        res = subprocess.run(CLI + ["batch", str(task), "--jobs", "0", "--out-dir", str(out)],
-                             capture_output=True, text=True)
+        res = run_cli("batch", task, "--jobs", "0", "--out-dir", out)
     assert res.returncode == 2, res.stderr
     (line,) = res.stderr.strip().splitlines()
     assert f"--out-dir {out}: another run is writing into it (pid {os.getpid()}, toppra-contact batch (the first run)" in line
     assert sorted(p.name for p in out.iterdir()) == [LOCK]  # it wrote nothing
-    res = subprocess.run(CLI + ["batch", str(task), "--jobs", "0", "--out-dir", str(out)], capture_output=True, text=True)
+    res = run_cli("batch", task, "--jobs", "0", "--out-dir", out)
     assert res.returncode == 0, res.stderr  # released with the first run
 
 
@@ -177,9 +179,9 @@ def test_two_concurrent_batches_one_refused(tmp_path):
 def test_summary_lists_only_this_runs_tasks_and_names_an_earlier_runs(tmp_path):
     a, b = sigma_task(tmp_path, "a", 50), sigma_task(tmp_path, "b", 50)
     out = tmp_path / "out"
-    assert subprocess.run(CLI + ["batch", str(a), "--jobs", "0", "--out-dir", str(out)]).returncode == 0
+    assert run_cli("batch", a, "--jobs", "0", "--out-dir", out).returncode == 0
     earlier = (out / "a.json").read_bytes()
-    res = subprocess.run(CLI + ["batch", str(b), "--jobs", "0", "--out-dir", str(out)], capture_output=True, text=True)
+    res = run_cli("batch", b, "--jobs", "0", "--out-dir", out)
     assert res.returncode == 0
     assert [r["name"] for r in rows(out / "summary.csv")] == ["b"]
     (line,) = res.stderr.strip().splitlines()
