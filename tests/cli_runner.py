@@ -22,7 +22,10 @@ One thing is shared on purpose: a process that has loaded the compiled TOPP-RA p
 the last bit (tests/test_passes.py); only the printed solve time, which no test compares, differs.
 
 ``CLI_RUNNER_COMPARE=1 pytest tests/test_cli.py`` runs every call both ways and asserts that they
-answer the same (:func:`same_as_a_process`; the solve's timings masked): how a conversion is checked.
+answer the same (:func:`same_as_a_process`; the solve's timings masked): how a conversion is checked. (The
+process runs after the in-process call: a command whose answer depends on what an earlier run of it
+wrote, ``batch --resume`` or a second batch into one folder, answers differently the second time, and
+is checked by its test alone.)
 
 Where the process itself is what a test is about (signals, Ctrl-C, the console script, its start-up,
 a closed stdout, the environment), the test keeps a real process.
