@@ -150,12 +150,22 @@ def test_verify_payload_on_the_ur5_deviates_more(capsys):
     assert status == 3 and heavy["failed"]
 
 
-def test_robustness_table_is_the_single_runs(capsys, case2_coarse):
+#: The robustness grid's test plans coarser still: its claim (each row is the single run of its case,
+#: the labels and the verdict) does not depend on the resolution, and each of its 18 runs is a
+#: simulation (41 s for one grid at 300 gridpoints on a loaded 2-core machine, 15 s at 100). At 100
+#: the assertions hold as at 300 (the plan as planned passes, payload 0.5 breaks the criteria) and
+#: still fail for a row that is not its single run, a wrong label or a wrong status.
+ROBUSTNESS_GRID = 100
+
+
+def test_robustness_table_is_the_single_runs(capsys):
     from toppra_contact.analysis.controller import JointPD
     from toppra_contact.analysis.robustness import ROBUSTNESS_CASES, process_verdict
 
+    case2_coarse = plan_contour(dataclasses.replace(load_task(SIGMA / "case2.toml"), gridpoints=ROBUSTNESS_GRID))
     task = str(SIGMA / "case2.toml")
-    status, table, err = _json(capsys, "verify", task, "--gridpoints", str(GRID), "--robustness", "--jobs", "1")
+    status, table, err = _json(capsys, "verify", task, "--gridpoints", str(ROBUSTNESS_GRID), "--robustness",
+                               "--jobs", "1")
     runs = table["robustness"]
     assert len(runs) == 2 * len(ROBUSTNESS_CASES) and runs[0]["failed"] == []
     assert [r["controller"] for r in runs[:2]] == ["feed-forward", "PD 100/5"]
@@ -167,7 +177,7 @@ def test_robustness_table_is_the_single_runs(capsys, case2_coarse):
     assert status == 3 and table["failed"] and len(err.strip().splitlines()) == 1
     with_pd = simulate_plan(case2_coarse, perturbation=Perturbation(payload=0.5), controller=JointPD(100.0, 5.0))
     assert runs[3]["max_path_deviation"] == with_pd.report()["max_path_deviation"]
-    text_status = main(["verify", task, "--gridpoints", str(GRID), "--robustness", "--kp", "50", "--kd", "2",
+    text_status = main(["verify", task, "--gridpoints", str(ROBUSTNESS_GRID), "--robustness", "--kp", "50", "--kd", "2",
                         "--jobs", "1"])
     out = capsys.readouterr().out
     assert text_status == 3 and out.count("PD 50/2") == len(ROBUSTNESS_CASES)
