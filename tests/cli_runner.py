@@ -45,7 +45,6 @@ import tempfile
 import traceback
 import warnings
 from collections.abc import Sequence
-from pathlib import Path
 
 
 def _default_warning_filters() -> None:

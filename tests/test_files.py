@@ -19,7 +19,6 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from toppra_contact.cli import main
 from toppra_contact.files import PART, atomic_open, check_outputs, write_text
 from toppra_contact.inputs import task_inputs
 from toppra_contact.task import read_document
