@@ -37,31 +37,10 @@ SLOW = {
 }
 
 
-#: The test files that take longest, longest first (their tests' summed times, measured with
-#: ``pytest --durations=0``, docs/development.md). Under ``--dist loadscope`` each file goes whole to
-#: the next free worker, in collection order: these come first, so that no long file starts last and
-#: keeps one worker busy after the other has finished (xdist's own reordering, by the number of
-#: tests in a file, sent the single 40 s test of test_third_order_properties.py last).
-LONGEST_FIRST = [
-    "test_docs_snippets.py", "test_verify_feedback.py", "test_interrupts.py", "test_controllers.py",
-    "test_animation.py", "test_tilt.py", "test_franky_sim.py", "test_third_order.py",
-    "test_third_order_properties.py", "test_figures.py", "test_shipped_results.py", "test_parts.py", "test_errors.py",
-    "test_friction_simulate.py",
-    "test_verify_mujoco.py", "test_batch.py", "test_gridpoints.py",
-]
-
-
-def pytest_configure(config):
-    if hasattr(config.option, "loadscopereorder"):  # pytest-xdist: keep the order of LONGEST_FIRST
-        config.option.loadscopereorder = False
-
-
 def pytest_collection_modifyitems(config, items):
     for item in items:
         if item.path.name in SLOW:
             item.add_marker(pytest.mark.slow)
-    rank = {name: k for k, name in enumerate(LONGEST_FIRST)}
-    items.sort(key=lambda item: rank.get(item.path.name, len(rank)))  # stable: each file's own order kept
 SIGMA = ROOT / "robots" / "sigma"
 #: The SIGMA fixtures plan on this many even gridpoints, the resolution their tolerances were
 #: measured at; the shipped files use the default placement (tested in test_placement.py).
