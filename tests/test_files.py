@@ -411,11 +411,12 @@ def test_messages_that_used_to_mislead(tmp_path):
     wipe = (ROOT / "robots" / "ur5" / "wipe_table.toml").read_text()
     assert "[limits]\n" in wipe
     (tmp_path / "slow.toml").write_text(wipe.replace("[limits]\n", "[limits]\ntool_speed = 1e-9\n", 1))
-    line = one_error(run("plan", tmp_path / "slow.toml"))
+    # the message after the file's name: the name itself (pytest's temporary folder) may hold anything
+    line = one_error(run("plan", tmp_path / "slow.toml")).split("slow.toml: ", 1)[-1]
     assert "[limits] tool_speed = 1e-09 m/s is below 1e-06 m/s" in line and "torque" not in line
     case2 = (SIGMA / "case2.toml").read_text().replace('urdf = "sigma.urdf"', f'urdf = "{SIGMA / "sigma.urdf"}"')
     (tmp_path / "tiny.toml").write_text(case2.replace("torque = [1.0, 1.0]", "torque = [1e-300, 1e-300]"))
-    line = one_error(run("plan", tmp_path / "tiny.toml"))
+    line = one_error(run("plan", tmp_path / "tiny.toml")).split("tiny.toml: ", 1)[-1]
     assert "at most 0 N can be held there" in line and "-0" not in line
     ring = (PANDA / "polish_ring.toml").read_text()
     (tmp_path / "folder.toml").write_text(ring.replace('"polish_ring.csv"', '""'))
