@@ -12,7 +12,7 @@ MuJoCo model of the same robot, the one of ``verify --engine mujoco``
   locked them;
 - a frictionless sphere of 5 mm at the tool point, and the task's surface moved by that radius
   (a plane lowered, a ball shrunk), so that the contact distance is the tool point's distance to
-  the surface; one explicit contact pair with solref (0.001, 1), solimp (0.3, 0.3, 0.001);
+  the surface; one explicit contact pair with solref (0.0005, 1), solimp (0.02, 0.02, 0.001);
 - RK4 with steps of at most 1e-4 s, aligned with the rows' times, so that no step straddles
   a row (the two rows at a jump are never mixed); the torque held over a step is the
   interpolated value at its midpoint.

@@ -101,6 +101,28 @@ def test_held_out_task_inverse_dynamics_and_force():
     assert failed_verification(report) == []
 
 
+def test_the_shipped_franka_polish_holds_its_ramps_in_mujoco(shipped_plan):
+    """robots/panda/polish_sphere_franka.toml (issue 22, point 9), its third-order plan at the default grid,
+    under the joint PD of 100 / 5: MuJoCo's inverse dynamics are the plan's; the tool touches down within
+    2 ms of the planned entry and keeps the contact through both force ramps (0 to 10 N over 2 cm), down
+    to the smallest request that MuJoCo's contact bias (the solimp comment in analysis/mujoco_engine.py,
+    some 0.2 N here) lets it hold; verify's tolerances are all met."""
+    name = "panda/polish_sphere_franka.toml"
+    task, plan = load_task(Path(__file__).resolve().parents[1] / "robots" / name), shipped_plan(name)
+    sim = simulate_mujoco(task, plan, PD)
+    report = sim.report()
+    assert report["inverse_dynamics"] <= 1e-9
+    assert abs(report["t_touch"] - plan.t_entry) <= 2e-3
+    requested = plan.at(sim.t, "left")["normal_force"]
+    ramps = (sim.t >= report["t_touch"]) & (requested >= 0.25) & (requested < 0.999 * requested.max())
+    assert ramps.sum() > 100 and (sim.force[ramps] > 0.0).all()  # held on the way up and down
+    # against the request, from 10 ms after touch-down to the exit: 1 % of it, or of 1 N on the ramps' feet
+    window = (sim.t >= report["t_touch"] + 0.010) & (sim.t <= plan.t_exit) & (requested > 0.0)
+    error = np.abs(sim.force[window] - requested[window]) / np.maximum(requested[window], 1.0)
+    assert error.max() <= 0.01
+    assert not report["contact_lost"] and failed_verification(report) == []
+
+
 def test_feed_forward_drifts_sideways_on_the_ball(panda_task, panda_plan, panda_pd):
     """Pressing on a convex surface without feedback is unstable: the Panda's tool drifts off the plan
     on the ball, growing over the contact; the PD removes it."""

@@ -15,7 +15,7 @@ Model (:func:`mujoco_model`):
   convex mesh's vertices moved in along their normals), so that the contact's
   distance is the tool point's distance to the task surface;
 - one explicit contact pair per surface, ``solref`` :data:`SOLREF` and ``solimp``
-  :data:`SOLIMP`: the stiffest that kept the ball contact engaged; frictionless
+  :data:`SOLIMP` (why these: the constants' comments); frictionless
   (condim 1), the contact's Coulomb friction applied beside it as a force at the
   tool point, :math:`-\mu f_n v_t / |v_t|` with :math:`f_n` MuJoCo's normal force
   and :math:`v_t` the tool point's sliding velocity at each step's start (the
@@ -69,11 +69,17 @@ if TYPE_CHECKING:  # mujoco is an optional extra: imported where it is used
 
 #: m, the tool's sphere: small against the surfaces' radii, large against the penetration (µm).
 BALL_RADIUS = 0.005
-#: MuJoCo's contact time constant (s) and damping ratio: stiff, critically damped.
-SOLREF = (0.001, 1.0)
-#: MuJoCo's impedance (d0, d_width, width in m, midpoint, power): d near 1 drops the curvature terms and the
-#: ball contact chatters 1-3 µm above the surface (shared notes of the independent checks).
-SOLIMP = (0.3, 0.3, 0.001, 0.5, 2.0)
+#: MuJoCo's contact time constant (s) and damping ratio: a spring-damper of 1 / 0.5 ms = 2000 rad/s, critically
+#: damped (about 1 um of penetration at 10 N on the arms), resolved by RK4 steps of 1e-4 s. Its lag behind a
+#: force ramp grows with the time constant: at 1 ms the Franka ball's ramp was 1.1 % behind (docs/verification.md).
+SOLREF = (0.0005, 1.0)
+#: MuJoCo's impedance (d0, d_width, width in m, midpoint, power), constant. MuJoCo's contact acceleration is
+#: J q'' alone (no J' q' term, no curvature of the surfaces), so a tool that slides along a surface the way the
+#: plan says looks to it as if it were accelerating into it, and the solver holds the share d of that: a force
+#: bias of the order of d / (1 - d) m_eff |n . J q''|, below which no force can be held (the contact opens).
+#: At d = 0.3 that was about 2 N on the Franka ball (its force ramps lost the contact below it); at 0.02 it is
+#: some 0.1 to 0.2 N. The stiffness is solref's whatever d (docs/verification.md, "The model").
+SOLIMP = (0.02, 0.02, 0.001, 0.5, 2.0)
 #: s, the largest RK4 step.
 MAX_STEP = 1e-4
 #: s after each touch-down before the force is compared with the plan.
