@@ -37,12 +37,12 @@ import numpy as np
 
 from ..exceptions import ExportError
 from ..robot.dynamics import free_torques
-from .samples import gravity_torques
 from ..files import atomic_open, write_text
+from .plan_types import Plan
+from .samples import gravity_torques
 
-if TYPE_CHECKING:  # the plan's module delegates here: no import at run time
+if TYPE_CHECKING:
     from ..robot.model import Robot
-    from .trajectory import ContourPlan
 
 #: ``--out`` formats and ``--export`` formats, by suffix.
 SAMPLE_FORMATS = (".npz", ".csv")
@@ -111,7 +111,7 @@ def output_format(path: Path, formats: tuple[str, ...], option: str) -> str:
 FRAME_COLUMNS = ("n_x", "n_y", "n_z", "tool_x", "tool_y", "tool_z", "tool_qx", "tool_qy", "tool_qz", "tool_qw")
 
 
-def contact_frames(plan: ContourPlan, states: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+def contact_frames(plan: Plan, states: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
     r"""Per row: the contact normal ``normal`` (N, 3), the tool point ``position`` (N, 3) and ``quaternion`` (N, 4).
 
     n is the unit normal :math:`D^T/|D|` of the surface at the planned point :math:`P(s)`, into
@@ -182,7 +182,7 @@ def _write_csv(path: Path, header: list[str], table: np.ndarray) -> None:
 OUT_INNER = 9
 
 
-def write_samples(plan: ContourPlan, path: str | Path, inner: int = OUT_INNER) -> dict[str, np.ndarray]:
+def write_samples(plan: Plan, path: str | Path, inner: int = OUT_INNER) -> dict[str, np.ndarray]:
     """Write the ``--out`` rows to ``path`` (``.npz`` or ``.csv``) and return them.
 
     The rows are :meth:`ContourPlan.sample` with ``two_sided``: every interval
@@ -292,7 +292,7 @@ def joint_trajectory(
     return message
 
 
-def controller_states(plan: ContourPlan, t: np.ndarray) -> dict[str, np.ndarray]:
+def controller_states(plan: Plan, t: np.ndarray) -> dict[str, np.ndarray]:
     """The rows of the export at times ``t`` (:func:`controller_times`): the plan, then its final state held.
 
     Rows before tf are :meth:`ContourPlan.at` (right-hand limits at gridpoints); the last row,
@@ -313,7 +313,7 @@ def controller_states(plan: ContourPlan, t: np.ndarray) -> dict[str, np.ndarray]
     return states
 
 
-def export_plan(plan: ContourPlan, path: str | Path, rate: float = DEFAULT_RATE) -> dict[str, Any]:
+def export_plan(plan: Plan, path: str | Path, rate: float = DEFAULT_RATE) -> dict[str, Any]:
     """Write the motion at t = k / rate (and t_f) to ``path``, exactly evaluated; return what was written.
 
     ``.csv``: a header row ``t, q_<joint>..., qd_<joint>..., qdd_<joint>...,

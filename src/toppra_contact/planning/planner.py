@@ -36,7 +36,8 @@ from .grid import make_gridpoints
 from .placement import gridpoint_density
 from ..constraints.scaling import TimeScaled, speed_scale, zero_speed_error
 from ..task import ContactSegment, Task, check_gridpoints
-from .trajectory import ContourPlan, SubProblem
+from .plan_types import SubProblem
+from .trajectory import ContourPlan
 
 #: A jump |B(s+) - B(s-)| above this (relative to |B|) makes a breakpoint a rest point.
 KINK_TOLERANCE = 1e-8

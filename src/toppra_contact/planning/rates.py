@@ -19,14 +19,10 @@ which differentiate each interval's quartic through five nodes in another parame
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
-
 import numpy as np
 
 from ..constraints.terms import contact_terms
-
-if TYPE_CHECKING:
-    from .trajectory import ContourPlan
+from .plan_types import Plan
 
 #: Finite-difference step as a fraction of the sample's grid interval (in s): the stencil's
 #: truncation error is (h^4 / 30) |f^(5)|, its rounding about 1e-13 |f| / h.
@@ -36,7 +32,7 @@ CENTRAL = (np.array([-2.0, -1.0, 1.0, 2.0]), np.array([1.0, -8.0, 8.0, -1.0]) / 
 FORWARD = (np.array([0.0, 1.0, 2.0, 3.0, 4.0]), np.array([-25.0, 48.0, -36.0, 16.0, -3.0]) / 12.0)
 
 
-def _stencil(plan: ContourPlan, interval: np.ndarray, s: np.ndarray, fraction: np.ndarray):
+def _stencil(plan: Plan, interval: np.ndarray, s: np.ndarray, fraction: np.ndarray):
     """Per sample: stencil offsets (M, P), weights (M, P) for d/ds, and the side of each point."""
     grid = plan.gridpoints
     h = STEP_FRACTION * (grid[interval + 1] - grid[interval])
@@ -61,7 +57,7 @@ def _stencil(plan: ContourPlan, interval: np.ndarray, s: np.ndarray, fraction: n
     return offsets, weights, left
 
 
-def third_order_states(plan: ContourPlan, interval: np.ndarray, fraction: np.ndarray, states: dict) -> dict:
+def third_order_states(plan: Plan, interval: np.ndarray, fraction: np.ndarray, states: dict) -> dict:
     """``qddd`` (joint jerk) and ``tau_rate`` (torque rate) at the samples of ``states`` (those of plan.states).
 
     ``states`` must carry ``sddd``; with a gravity-compensated plan also ``tau_cmd_rate``,

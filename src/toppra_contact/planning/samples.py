@@ -19,21 +19,17 @@ left-hand limit) and the start of the one after it (the right-hand limit);
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
-
 import numpy as np
 
 from ..constraints.forces import choose_force, law_values
 from ..exceptions import ExportError
 from ..geometry.path import Side
 from ..robot.dynamics import contact_directions, free_torques, generalized_directions
+from .plan_types import Plan
 from .rates import third_order_states
 
-if TYPE_CHECKING:  # the plan's module delegates here: no import at run time
-    from .trajectory import ContourPlan
 
-
-def plan_states(plan: ContourPlan, interval: np.ndarray, fraction: np.ndarray) -> dict[str, np.ndarray]:
+def plan_states(plan: Plan, interval: np.ndarray, fraction: np.ndarray) -> dict[str, np.ndarray]:
     """The planned motion at times t_i + f (t_i+1 - t_i), for interval i and fraction f in [0, 1].
 
     Everything is evaluated from the path and s(t), not interpolated: with
@@ -91,7 +87,7 @@ def plan_states(plan: ContourPlan, interval: np.ndarray, fraction: np.ndarray) -
     return out
 
 
-def constant_acceleration(plan: ContourPlan, i: np.ndarray, f: np.ndarray) -> tuple[np.ndarray, ...]:
+def constant_acceleration(plan: Plan, i: np.ndarray, f: np.ndarray) -> tuple[np.ndarray, ...]:
     """t, s, sd, sdd at fraction f of the time of interval i under TOPP-RA's law: sdd = u_i constant.
 
     With tau = f dt_i: s = s_i + sd_i tau + u_i tau^2 / 2, sd = sd_i + u_i tau (4.17).
@@ -110,7 +106,7 @@ def gravity_torques(robot, q: np.ndarray) -> np.ndarray:
     return free_torques(robot, q, zero, zero)
 
 
-def command_torques(plan: ContourPlan, states: dict[str, np.ndarray]) -> np.ndarray:
+def command_torques(plan: Plan, states: dict[str, np.ndarray]) -> np.ndarray:
     """The torque the plan's limits hold for at ``states``: tau, or tau - g(q) if the robot adds gravity.
 
     ``states``: :func:`states_at` or :func:`dense_samples` (one state or many).
@@ -122,7 +118,7 @@ def command_torques(plan: ContourPlan, states: dict[str, np.ndarray]) -> np.ndar
     return tau - gravity_torques(plan.joint_path.robot, q.reshape(-1, q.shape[-1])).reshape(tau.shape)
 
 
-def dense_samples(plan: ContourPlan, inner: int = 3, two_sided: bool = False) -> dict[str, np.ndarray]:
+def dense_samples(plan: Plan, inner: int = 3, two_sided: bool = False) -> dict[str, np.ndarray]:
     """Dense samples: every gridpoint and ``inner`` points evenly in time inside each interval.
 
     See :func:`plan_states` (through the plan's ``states``); a gridpoint is
@@ -145,7 +141,7 @@ def dense_samples(plan: ContourPlan, inner: int = 3, two_sided: bool = False) ->
     return plan.states(interval, fraction)
 
 
-def locate(plan: ContourPlan, t: np.ndarray, side: Side = "right") -> tuple[np.ndarray, np.ndarray]:
+def locate(plan: Plan, t: np.ndarray, side: Side = "right") -> tuple[np.ndarray, np.ndarray]:
     """Interval i and fraction f in [0, 1] of each time t in [0, t_f], one-sided at gridpoints.
 
     ``side="right"``: a gridpoint's time is the start of the interval after it
@@ -172,7 +168,7 @@ def locate(plan: ContourPlan, t: np.ndarray, side: Side = "right") -> tuple[np.n
     return i, f
 
 
-def states_at(plan: ContourPlan, t: np.ndarray | float, side: Side = "right") -> dict[str, np.ndarray]:
+def states_at(plan: Plan, t: np.ndarray | float, side: Side = "right") -> dict[str, np.ndarray]:
     """The planned motion at times t (s), by :func:`plan_states`, with the limit ``side`` at gridpoints.
 
     At a gridpoint's time, where s'' and with it q'', the torque and (at

@@ -2,12 +2,13 @@
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import numpy as np
 
 from ..constraints.limits import JointAccelerationConstraint, JointSpeedConstraint
 from ..constraints.process import ToolSpeedConstraint, TouchdownConstraint
+from .plan_types import Plan
 
 #: A limit *binds* on a segment when its peak ratio (value / limit) on the dense samples is at
 #: least 1 - BINDING_TOLERANCE.
@@ -15,11 +16,8 @@ BINDING_TOLERANCE = 1e-3
 #: The dense samples' density: as :meth:`ContourPlan.sample`'s default (and the dense checks').
 INNER_SAMPLES = 3
 
-if TYPE_CHECKING:  # the plan's module delegates here: no import at run time
-    from .trajectory import ContourPlan
 
-
-def plan_summary(plan: ContourPlan) -> dict[str, Any]:
+def plan_summary(plan: Plan) -> dict[str, Any]:
     """The plan's figures as plain JSON-able values.
 
     ``entry`` and ``exit`` are the first entry and the last exit; ``contacts``
@@ -79,7 +77,7 @@ def plan_summary(plan: ContourPlan) -> dict[str, Any]:
     }
 
 
-def limit_ratios(plan: ContourPlan, samples: dict[str, np.ndarray]) -> list[tuple[str, str | None, np.ndarray]]:
+def limit_ratios(plan: Plan, samples: dict[str, np.ndarray]) -> list[tuple[str, str | None, np.ndarray]]:
     """Every limit of the plan as (kind, joint name or None, value / limit at each sample).
 
     Kinds: ``torque`` (of the command tau - g(q) where the robot adds gravity),
@@ -114,7 +112,7 @@ def limit_ratios(plan: ContourPlan, samples: dict[str, np.ndarray]) -> list[tupl
     return out
 
 
-def third_order_limits(plan: ContourPlan) -> list[tuple[str, np.ndarray, str]]:
+def third_order_limits(plan: Plan) -> list[tuple[str, np.ndarray, str]]:
     """(kind, limit, sample key) of the plan's third-order limits: ``jerk`` on q''', ``torque_rate`` on
     the rate of the command (tau - g(q) where the robot adds gravity, else tau)."""
     out = []
@@ -126,7 +124,7 @@ def third_order_limits(plan: ContourPlan) -> list[tuple[str, np.ndarray, str]]:
     return out
 
 
-def segments(plan: ContourPlan, inner: int = INNER_SAMPLES) -> dict[str, np.ndarray]:
+def segments(plan: Plan, inner: int = INNER_SAMPLES) -> dict[str, np.ndarray]:
     """Which dense samples (``plan.sample(inner)``) belong to the approach, the contact and the retract.
 
     By their grid interval, so that the two one-sided samples at an entry or exit
@@ -141,7 +139,7 @@ def segments(plan: ContourPlan, inner: int = INNER_SAMPLES) -> dict[str, np.ndar
     return {"approach": approach, "contact": ~approach & ~retract, "retract": retract}
 
 
-def binding(plan: ContourPlan, samples: dict[str, np.ndarray] | None = None) -> dict[str, list[dict[str, Any]]]:
+def binding(plan: Plan, samples: dict[str, np.ndarray] | None = None) -> dict[str, list[dict[str, Any]]]:
     """Per segment, the limits whose peak ratio on the dense samples is within :data:`BINDING_TOLERANCE` of 1.
 
     Each as ``{"limit": kind, "joint": name or None, "ratio": peak}``, largest first

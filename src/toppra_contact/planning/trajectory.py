@@ -4,7 +4,9 @@ TOPP-RA returns :math:`x_i = \dot s_i^2` at the gridpoints; between two
 gridpoints the path acceleration is constant, :math:`\ddot s = (x_{i+1} -
 x_i) / (2 \Delta_i)`, and the interval takes :math:`2\Delta_i / (\dot s_i +
 \dot s_{i+1})`. What follows from s(t), the joint motion, torques and normal
-force, is evaluated in :mod:`.samples`; the plan's figures are in :mod:`.summary`.
+force, is evaluated in :mod:`.samples`; the plan's figures are in :mod:`.summary`, its files in
+:mod:`.export`. Those take any :class:`~.plan_types.Plan` and import nothing of
+this module: the methods here delegate down to them.
 """
 
 from __future__ import annotations
@@ -21,37 +23,9 @@ from ..geometry.path import Side
 from ..robot.impact import Transition
 from ..robot.kinematics import JointPath
 from .export import export_plan
+from .plan_types import SubProblem
 from .samples import command_torques, constant_acceleration, dense_samples, plan_states, states_at
 from .summary import plan_summary
-
-
-@dataclass
-class SubProblem:
-    """One TOPP-RA instance between two rest points (Theorem 4.1).
-
-    Attributes:
-        gridpoints: Its gridpoints.
-        sd: Path velocities at the gridpoints.
-        controllable: toppra's controllable sets K (N+1, 2) of squared velocities.
-        instance: The toppra algorithm instance (for feasible sets and inspection).
-        x_ref: The instance works in sd^2 / x_ref (:mod:`~toppra_contact.scaling`);
-            everything here is in physical units.
-    """
-
-    gridpoints: np.ndarray
-    sd: np.ndarray
-    controllable: np.ndarray
-    instance: Any = field(repr=False)
-    x_ref: float = 1.0
-
-    @property
-    def constraints(self) -> list:
-        """The instance's constraints in physical units (its time scaling unwrapped)."""
-        return [getattr(c, "constraint", c) for c in self.instance.constraints]
-
-    def feasible_sets(self) -> np.ndarray:
-        """Feasible squared velocities X (N+1, 2): the maximum-velocity curve is X[:, 1]."""
-        return self.instance.compute_feasible_sets() * self.x_ref
 
 
 @dataclass
