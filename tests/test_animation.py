@@ -20,7 +20,7 @@ import umsgpack
 from matplotlib.image import imread
 
 from toppra_contact import animate_plan
-from toppra_contact.analysis.animation import ARROW_FRACTION, scene_commands
+from toppra_contact.planning.animation import ARROW_FRACTION, scene_commands
 
 from .cli_runner import run_cli
 from .conftest import ROOT
@@ -222,7 +222,7 @@ def test_unwritable_page_is_one_error_line(tmp_path):
 def test_plan_animate_is_animate_plan(case2_plan, tmp_path, monkeypatch):
     """``plan.animate(path, simulation)`` (the API of issue 16) hands the plan to ``animate_plan``, whose
     page the tests above check; a page is written where asked."""
-    import toppra_contact.analysis.animation as animation
+    import toppra_contact.planning.animation as animation
 
     calls = []
     original = animation.animate_plan

@@ -2,8 +2,10 @@
 
 Stages, in the order data flows through them (docs/architecture.md): a module may import from its
 own stage and from earlier ones, never from a later one. The check reads the relative imports of
-every module (at any depth, lazy imports inside functions included), so a dependency that runs
-backwards fails here rather than as an import cycle later.
+every module (at any depth, lazy imports inside functions and those for type checking included),
+so a dependency that runs backwards fails here rather than as an import cycle later. No module is
+excused: ``ContourPlan.animate``'s page is written by ``planning/animation.py``, in the plan's own
+stage as its export is.
 """
 
 from __future__ import annotations
@@ -16,10 +18,6 @@ import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
 PACKAGE = ROOT / "src" / "toppra_contact"
-#: Imports that run backwards on purpose, each by a call-time import in one named function: (module,
-#: function, stage imported). ``ContourPlan.animate`` is the API the users asked for (issue 16) beside
-#: ``plan.export``; the page needs meshcat and the simulation's types, which belong to analysis.
-LATE_IMPORTS = {("planning/trajectory.py", "animate", "analysis")}
 #: Earlier stages first. exceptions.py is imported by all; cli.py and __init__.py by none.
 STAGES = ("exceptions", "files", "interrupts", "geometry", "robot", "constraints", "task", "inputs", "planning", "analysis", "batch", "drivers", "cli", "__init__")
 
@@ -33,25 +31,21 @@ def _stage(parts: list[str]) -> str:
 
 
 def _imported_stages(path: Path, package_root: Path = PACKAGE) -> list[tuple[int, str]]:
-    """(line, stage) of every relative import in ``path``, a module under ``package_root``, but the
-    call-time imports that :data:`LATE_IMPORTS` names."""
+    """(line, stage) of every relative import in ``path``, a module under ``package_root``."""
+    return [(line, _stage(target)) for line, target, _ in _relative_imports(path, package_root)]
+
+
+def _relative_imports(path: Path, package_root: Path = PACKAGE) -> list[tuple[int, list[str], list[str]]]:
+    """(line, module parts, names) of every ``from .x import y`` in ``path``, at any depth."""
     package = list(path.relative_to(package_root).parts[:-1])
-    module = "/".join(path.relative_to(package_root).parts)
-    tree = ast.parse(path.read_text(encoding="utf-8"))
-    enclosing = {}  # import node -> name of the innermost function around it
-    for function in (n for n in ast.walk(tree) if isinstance(n, (ast.FunctionDef, ast.AsyncFunctionDef))):
-        for inner in ast.walk(function):
-            enclosing[inner] = function.name  # inner functions are walked later and overwrite
     found = []
-    for node in ast.walk(tree):
+    for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
         if isinstance(node, ast.ImportFrom) and node.level:
             if node.level - 1 > len(package):
                 raise AssertionError(f"{path}:{node.lineno}: import beyond the package")
             base = package[: len(package) - (node.level - 1)]
             target = base + (node.module.split(".") if node.module else [])
-            stage = _stage(target)
-            if (module, enclosing.get(node), stage) not in LATE_IMPORTS:
-                found.append((node.lineno, stage))
+            found.append((node.lineno, target, [alias.name for alias in node.names]))
     return found
 
 
@@ -71,18 +65,6 @@ def test_the_layering_check_sees_a_backward_import(tmp_path):
     fake.parent.mkdir(parents=True)
     fake.write_text("def f():\n    from ..planning.planner import plan_path\n    from . import path\n")
     assert _imported_stages(fake, tmp_path / "toppra_contact") == [(2, "planning"), (3, "geometry")]
-
-
-def test_a_late_import_is_allowed_only_where_named(tmp_path):
-    """ContourPlan.animate may import analysis at call time; the same import elsewhere in that module is caught."""
-    fake = tmp_path / "toppra_contact" / "planning" / "trajectory.py"
-    fake.parent.mkdir(parents=True)
-    fake.write_text(
-        "class ContourPlan:\n"
-        "    def animate(self):\n        from ..analysis.animation import animate_plan\n"
-        "    def sample(self):\n        from ..analysis.checks import check_plan\n"
-    )
-    assert _imported_stages(fake, tmp_path / "toppra_contact") == [(5, "analysis")]
 
 
 def test_architecture_doc_maps_every_module():

@@ -223,4 +223,5 @@ def test_a_plan_imports_only_what_it_needs():
     unwanted = ("matplotlib", "meshcat", "trimesh", "yaml", "mujoco", "numba", "scipy", "dask", "PIL")
     assert not [m for m in new if m.split(".")[0] in unwanted], new
     late = ("animation", "figures", "simulate", "mujoco_engine", "perturbation", "phaseplane")
-    assert not [m for m in new if m.startswith("toppra_contact.analysis.") and m.split(".")[-1] in late], new
+    stages = ("toppra_contact.analysis.", "toppra_contact.planning.")  # the page is planning's, on call
+    assert not [m for m in new if m.startswith(stages) and m.split(".")[-1] in late], new

@@ -19,7 +19,6 @@ from importlib import import_module
 from typing import TYPE_CHECKING, Any
 
 if TYPE_CHECKING:  # the real imports, for type checkers and IDEs
-    from .analysis.animation import animate_plan
     from .analysis.checks import check_plan
     from .analysis.command_check import TrajectoryCheck, check_trajectory
     from .analysis.controller import JointPD
@@ -52,6 +51,7 @@ if TYPE_CHECKING:  # the real imports, for type checkers and IDEs
     from .geometry.orientation import OrientationPath, orientation_path
     from .geometry.path import ContactCurve, ContourPath, contour_path, multi_contour_path
     from .geometry.surfaces import Cylinder, Plane, Sphere, Surface
+    from .planning.animation import animate_plan
     from .planning.planner import plan_contour, plan_path
     from .planning.trajectory import ContourPlan
     from .robot.dynamics import constant_force
@@ -120,7 +120,7 @@ __all__ = [
 
 # Where each public name lives, as in the TYPE_CHECKING block above (tests check they agree).
 _SOURCES: dict[str, str] = {
-    "animate_plan": ".analysis.animation",
+    "animate_plan": ".planning.animation",
     "check_plan": ".analysis.checks",
     "TrajectoryCheck": ".analysis.command_check",
     "check_trajectory": ".analysis.command_check",

@@ -600,7 +600,7 @@ def _figures(plan: ContourPlan, directory: Path | None, simulation: Simulation |
 def _animation(plan: ContourPlan, args: argparse.Namespace, simulation: Simulation | None = None) -> str | None:
     if args.animate is None:
         return None
-    from .analysis.animation import animate_plan  # meshcat: only when an animation is asked for
+    from .planning.animation import animate_plan  # meshcat: only when an animation is asked for
 
     return str(animate_plan(plan, args.animate, simulation, f"{args.task}: tf = {_seconds(plan.tf)} s"))
 

@@ -13,7 +13,7 @@ from importlib import import_module
 from typing import TYPE_CHECKING, Any
 
 if TYPE_CHECKING:  # the real imports, for type checkers and IDEs
-    from .animation import animate_plan
+    from ..planning.animation import animate_plan  # the plan's own page, kept here by name too
     from .checks import check_plan
     from .controller import JointPD
     from .figures import plot_plan
@@ -25,7 +25,7 @@ if TYPE_CHECKING:  # the real imports, for type checkers and IDEs
     from .simulate import Simulation, simulate_plan
 
 _SOURCES = {
-    "animate_plan": ".animation",
+    "animate_plan": "..planning.animation",
     "check_plan": ".checks",
     "JointPD": ".controller",
     "plot_plan": ".figures",

@@ -5,7 +5,7 @@ gridpoints the path acceleration is constant, :math:`\ddot s = (x_{i+1} -
 x_i) / (2 \Delta_i)`, and the interval takes :math:`2\Delta_i / (\dot s_i +
 \dot s_{i+1})`. What follows from s(t), the joint motion, torques and normal
 force, is evaluated in :mod:`.samples`; the plan's figures are in :mod:`.summary`, its files in
-:mod:`.export`. Those take any :class:`~.plan_types.Plan` and import nothing of
+:mod:`.export` and :mod:`.animation`. Those take any :class:`~.plan_types.Plan` and import nothing of
 this module: the methods here delegate down to them.
 """
 
@@ -162,11 +162,10 @@ class ContourPlan:
     def animate(self, path: str | Path, simulation: Any = None) -> Path:
         """Write one offline HTML page playing the plan in 3-D to ``path`` (and ``simulation`` ghosted over it).
 
-        The one method that reaches a later stage: it delegates to
-        :func:`~toppra_contact.analysis.animation.animate_plan` by an import at call time, so that
-        planning never imports meshcat (tests/test_architecture.py allows exactly this one).
+        See :func:`~toppra_contact.planning.animation.animate_plan`; ``simulation``: any run with
+        ``t``, ``q`` and ``p``, as :class:`~toppra_contact.analysis.simulate.Simulation`.
         """
-        from ..analysis.animation import animate_plan
+        from .animation import animate_plan  # at call time: a plan that is not drawn loads no page code
 
         return animate_plan(self, path, simulation)
 

@@ -17,6 +17,11 @@ time by three.js; meshcat's panel has play, pause, the time slider and
 ``timeScale`` (the speed). The URL fragment ``#t=SECONDS`` opens the page
 paused at that time, and ``&robot=0`` hides the robots (both for repeatable
 pictures).
+
+The page is one of the plan's own outputs, as the export is: it lives in planning, so that
+:meth:`~toppra_contact.planning.trajectory.ContourPlan.animate` delegates down the stages. A
+simulation is any run with times, joint positions and tool positions (:class:`SimulatedRun`), as
+:class:`~toppra_contact.analysis.simulate.Simulation` is.
 """
 
 from __future__ import annotations
@@ -25,18 +30,15 @@ import base64
 import html
 import json
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import Any, Protocol
 
 import numpy as np
 import pinocchio as pin
 
 from ..files import write_text
 from ..geometry.surfaces import Cylinder, Plane, Sphere, Surface
-from ..planning.trajectory import ContourPlan
 from ..robot.model import Robot
-
-if TYPE_CHECKING:
-    from .simulate import Simulation
+from .plan_types import Plan
 
 #: Keyframes per second of the animation (three.js interpolates between them).
 FRAMES_PER_SECOND = 60
@@ -49,6 +51,14 @@ SURFACE_OPACITY = 0.55
 #: Colours (RGB).
 FREE_COLOR, CONTACT_COLOR, TRACE_COLOR, SIMULATED_COLOR = 0x1F77B4, 0xD62728, 0x2CA02C, 0xFF7F0E
 SURFACE_COLOR, FORCE_COLOR, SHAPE_COLOR = 0xB0B0B0, 0x9467BD, 0x708090
+
+
+class SimulatedRun(Protocol):
+    """A run drawn over the plan: times ``t`` (N,), joint positions ``q`` (N, nq), tool positions ``p`` (N, 3)."""
+
+    t: np.ndarray
+    q: np.ndarray
+    p: np.ndarray
 
 
 class _Recorder:
@@ -174,7 +184,7 @@ def _frame_times(tf: float) -> np.ndarray:
     return np.linspace(0.0, tf, max(2, int(np.ceil(tf * FRAMES_PER_SECOND)) + 1))
 
 
-def plan_at(plan: ContourPlan, t: np.ndarray) -> dict[str, np.ndarray]:
+def plan_at(plan: Plan, t: np.ndarray) -> dict[str, np.ndarray]:
     """The planned state at the times t (within [0, tf]), from :meth:`ContourPlan.states`."""
     grid = plan.t_grid
     t = np.clip(np.asarray(t, dtype=float), 0.0, grid[-1])
@@ -297,7 +307,7 @@ def _animate_robot(viz, animation, vis, times: np.ndarray, q: np.ndarray) -> Non
         viz.viewer = viewer
 
 
-def scene_commands(plan: ContourPlan, simulation: "Simulation | None" = None) -> tuple[list[bytes], float]:
+def scene_commands(plan: Plan, simulation: SimulatedRun | None = None) -> tuple[list[bytes], float]:
     """The scene as meshcat commands (msgpack, in order) and the largest normal force drawn."""
     _meshcat()
     import meshcat.transformations as tf
@@ -373,7 +383,7 @@ def scene_commands(plan: ContourPlan, simulation: "Simulation | None" = None) ->
     return vis.window.commands, f_max
 
 
-def animation_html(plan: ContourPlan, simulation: "Simulation | None" = None, title: str | None = None) -> str:
+def animation_html(plan: Plan, simulation: SimulatedRun | None = None, title: str | None = None) -> str:
     """The page (HTML text) playing the plan, and the simulation over it if given."""
     meshcat = _meshcat()
     packed, f_max = scene_commands(plan, simulation)
@@ -393,7 +403,7 @@ def animation_html(plan: ContourPlan, simulation: "Simulation | None" = None, ti
 
 
 def animate_plan(
-    plan: ContourPlan, path: Path | str, simulation: "Simulation | None" = None, title: str | None = None
+    plan: Plan, path: Path | str, simulation: SimulatedRun | None = None, title: str | None = None
 ) -> Path:
     """Write the page playing the plan (and the simulation, translucent, over it) to ``path``."""
     path = Path(path)
