@@ -67,6 +67,109 @@ def test_the_layering_check_sees_a_backward_import(tmp_path):
     assert _imported_stages(fake, tmp_path / "toppra_contact") == [(2, "planning"), (3, "geometry")]
 
 
+def _module_file(parts: list[str], package_root: Path) -> str | None:
+    """The module that import ``parts`` name, as a path under ``package_root`` (``x/y.py`` or ``x/y/__init__.py``)."""
+    for candidate in (Path(*parts).with_suffix(".py") if parts else None, Path(*parts, "__init__.py")):
+        if candidate is not None and (package_root / candidate).is_file():
+            return str(candidate)
+    return None
+
+
+def _import_graph(package_root: Path = PACKAGE) -> dict[str, set[str]]:
+    """Module -> the modules it imports by name: every relative import, at any depth, those for type
+    checking and at call time included (``from . import x`` names the submodule x).
+
+    A package's ``__init__.py``, which Python runs before any of its modules, is not counted as
+    imported by them: only the imports a module writes are its edges.
+    """
+    graph = {}
+    for path in sorted(package_root.rglob("*.py")):
+        edges = set()
+        for _, target, names in _relative_imports(path, package_root):
+            submodules = [_module_file(target + [name], package_root) for name in names]
+            edges.update(m for m in submodules if m is not None)
+            if None in submodules:  # a name defined in the module itself
+                edges.add(_module_file(target, package_root))
+        graph[str(path.relative_to(package_root))] = edges - {None}
+    return graph
+
+
+def _cycles(graph: dict[str, set[str]]) -> list[list[str]]:
+    """The import cycles of ``graph``: its strongly connected sets of modules (Tarjan), each sorted."""
+    index: dict[str, int] = {}
+    low: dict[str, int] = {}
+    stack: list[str] = []
+    found = []
+
+    def visit(v: str) -> None:
+        index[v] = low[v] = len(index)
+        stack.append(v)
+        for w in sorted(graph.get(v, ())):
+            if w not in index:
+                visit(w)
+                low[v] = min(low[v], low[w])
+            elif w in stack:
+                low[v] = min(low[v], index[w])
+        if low[v] == index[v]:  # v is the first of its set on the stack: pop the set
+            members = stack[stack.index(v) :]
+            del stack[stack.index(v) :]
+            if len(members) > 1 or v in graph.get(v, ()):
+                found.append(sorted(members))
+
+    for v in sorted(graph):
+        if v not in index:
+            visit(v)
+    return sorted(found)
+
+
+def _reachable(graph: dict[str, set[str]], start: str) -> set[str]:
+    """Every module ``start`` imports, directly or through others."""
+    seen, todo = set(), [start]
+    while todo:
+        for w in graph.get(todo.pop(), ()):
+            if w not in seen:
+                seen.add(w)
+                todo.append(w)
+    return seen
+
+
+def test_no_import_cycles():
+    """No modules import each other, even where one of the imports is for type checking only (issue 24)."""
+    cycles = _cycles(_import_graph())
+    assert cycles == [], f"modules that import each other (a circle to break): {cycles}"
+
+
+def test_the_cycle_check_sees_a_type_checking_cycle(tmp_path):
+    """The check above can fail: the circle ``trajectory.py`` once made with its helpers, one side for
+    type checking only, is found, and a module importing into it from outside is not part of it."""
+    root = tmp_path / "toppra_contact"
+    (root / "planning").mkdir(parents=True)
+    (root / "planning" / "trajectory.py").write_text("from .samples import plan_states\n")
+    (root / "planning" / "samples.py").write_text(
+        "from typing import TYPE_CHECKING\nif TYPE_CHECKING:\n    from .trajectory import ContourPlan\n"
+    )
+    (root / "planning" / "summary.py").write_text("from . import samples, trajectory\n")
+    (root / "planning" / "__init__.py").write_text("")
+    assert _cycles(_import_graph(root)) == [["planning/samples.py", "planning/trajectory.py"]]
+
+
+@pytest.mark.parametrize(
+    "lower, upper",
+    [
+        ("geometry/surfaces.py", "geometry/mesh.py"),  # issue 24: once a circle
+        *(
+            (f"planning/{helper}.py", "planning/trajectory.py")  # the plan's methods delegate down to these
+            for helper in ("plan_types", "samples", "rates", "summary", "export", "animation")
+        ),
+    ],
+)
+def test_one_way_within_a_stage(lower, upper):
+    """``upper`` imports ``lower`` (directly or through others) and nothing ``lower`` imports leads back."""
+    graph = _import_graph()
+    assert lower in _reachable(graph, upper), f"{upper} no longer uses {lower}: update this test"
+    assert upper not in _reachable(graph, lower), f"{lower} imports {upper}, which imports it"
+
+
 def test_architecture_doc_maps_every_module():
     """Every module file appears in docs/architecture.md's module map (its second column), and no other."""
     text = (ROOT / "docs" / "architecture.md").read_text(encoding="utf-8")
