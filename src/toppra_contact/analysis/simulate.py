@@ -247,181 +247,240 @@ def simulate_plan(
     if baumgarte < 0.0:
         raise SolverError(f"baumgarte omega must be >= 0, got {baumgarte}")
     perturbation = Perturbation() if perturbation is None else perturbation
-    nominal = plan.joint_path.robot  # the controller's model: the plan's, whatever the real robot is
-    controller = resolve_controller(controller, perturbation).resolved(nominal)
-    robot = perturbation.robot(nominal)
-    cartesian = plan.joint_path.cartesian
-    n = plan.gridpoints.size - 1
-    starts = plan.states(np.arange(n), np.zeros(n))
-    contact = starts["in_contact"].astype(bool)
-    span = np.diff(plan.t_grid)
-    law_probe = controller.law(nominal)
-    steps = _steps_per_interval(robot, starts["q"], span, contact, substeps, baumgarte, law_probe, controller)
-    counts = 2 * steps + 1  # step ends and midpoints
-    offset = np.concatenate([[0], np.cumsum(counts)])
-    interval_of = np.repeat(np.arange(n), counts)
-    fraction = np.concatenate([np.arange(c) / (c - 1) for c in counts])
-    control = control_reference(plan, interval_of, fraction, law_probe.needs_tool)
-    law = controller.law(nominal, control)
-    surfaces, bodies = _moved_surfaces(plan, contact, perturbation)
-    coming = _coming_surfaces(surfaces)
-    mu = friction_at(cartesian, plan.laws, plan.gridpoints[:-1], "right")
-    if perturbation.friction is not None:  # the real friction differs from the plan's
-        mu = np.where(contact, perturbation.friction, 0.0)
-    rough = mu > 0.0
-    heading = _planned_headings(plan, control.s, fraction == 0.0, rough[interval_of])
-    obstacles = bodies  # the parts themselves: a mesh, not the ribbons its contact pieces lie on
-    k_gain, d_gain = baumgarte**2, 2.0 * baumgarte
+    run = _Run(plan, substeps, baumgarte, perturbation, controller)
+    run.integrate(until)
+    return run.simulation()
 
-    def at(i: int, j: int) -> int:
+
+class _Run:
+    """One run of :func:`simulate_plan`: the schedule and models it integrates, and its samples so far.
+
+    Its steps, in order: the schedule (RK4 steps per interval, the controller's reference at every
+    step end and midpoint, the surfaces where they really are), the integration interval by
+    interval with touch-downs (2.7) where the tool meets a surface, and the :class:`Simulation`.
+    """
+
+    def __init__(
+        self, plan: ContourPlan, substeps: int, baumgarte: float, perturbation: Perturbation,
+        controller: Controller | None,
+    ) -> None:
+        self.plan, self.substeps, self.baumgarte, self.perturbation = plan, substeps, baumgarte, perturbation
+        nominal = plan.joint_path.robot  # the controller's model: the plan's, whatever the real robot is
+        self.controller = resolve_controller(controller, perturbation).resolved(nominal)
+        self.robot = robot = perturbation.robot(nominal)
+        self.cartesian = cartesian = plan.joint_path.cartesian
+        self.n = n = plan.gridpoints.size - 1
+        starts = plan.states(np.arange(n), np.zeros(n))
+        self.contact = contact = starts["in_contact"].astype(bool)
+        self.span = span = np.diff(plan.t_grid)
+        law_probe = self.controller.law(nominal)
+        self.steps = steps = _steps_per_interval(
+            robot, starts["q"], span, contact, substeps, baumgarte, law_probe, self.controller
+        )
+        counts = 2 * steps + 1  # step ends and midpoints
+        self.offset = np.concatenate([[0], np.cumsum(counts)])
+        interval_of = np.repeat(np.arange(n), counts)
+        self.fraction = fraction = np.concatenate([np.arange(c) / (c - 1) for c in counts])
+        self.control = control = control_reference(plan, interval_of, fraction, law_probe.needs_tool)
+        self.law = self.controller.law(nominal, control)
+        self.surfaces, bodies = _moved_surfaces(plan, contact, perturbation)
+        self.coming = _coming_surfaces(self.surfaces)
+        mu = friction_at(cartesian, plan.laws, plan.gridpoints[:-1], "right")
+        if perturbation.friction is not None:  # the real friction differs from the plan's
+            mu = np.where(contact, perturbation.friction, 0.0)
+        self.mu = mu
+        self.rough = rough = mu > 0.0
+        self.heading = _planned_headings(plan, control.s, fraction == 0.0, rough[interval_of])
+        self.obstacles = bodies  # the parts themselves: a mesh, not the ribbons its contact pieces lie on
+        self.k_gain, self.d_gain = baumgarte**2, 2.0 * baumgarte
+        self.rows: list[tuple] = []
+        self.entries: list[Entry] = []
+        self.missed: list[float] = []
+        self.entry_time = _entry_times(plan.t_grid[:-1], contact)
+        self.max_step = 0.0
+
+    # ----------------------------------------------------------------------- the reference
+    def at(self, i: int, j: int) -> int:
         """The reference's index of stage j of interval i."""
-        return int(offset[i] + j)
+        return int(self.offset[i] + j)
 
-    def stage(i: int, j: int) -> tuple:
+    def stage(self, i: int, j: int) -> tuple:
         """The reference, its index and the planned sliding direction at stage j of interval i."""
-        k = offset[i] + j
-        return control, int(k), heading[k]
+        k = self.offset[i] + j
+        return self.control, int(k), self.heading[k]
 
-    def stages_at(i: int, fractions: np.ndarray) -> list[tuple]:
+    def stages_at(self, i: int, fractions: np.ndarray) -> list[tuple]:
         """The same at any fractions of interval i (the steps cut at a touch-down)."""
-        cut = control_reference(plan, np.full(fractions.size, i), fractions, law.needs_tool)
-        directions = _planned_headings(plan, cut.s, fractions == 0.0, np.full(fractions.size, rough[i]))
+        cut = control_reference(self.plan, np.full(fractions.size, i), fractions, self.law.needs_tool)
+        directions = _planned_headings(self.plan, cut.s, fractions == 0.0, np.full(fractions.size, self.rough[i]))
         return [(cut, m, directions[m]) for m in range(fractions.size)]
 
-    def dynamics(i: int, surface, q: np.ndarray, v: np.ndarray, x: np.ndarray, r: tuple, exact: bool = False):
+    # ----------------------------------------------------------------------- the dynamics
+    def dynamics(self, i: int, surface, q: np.ndarray, v: np.ndarray, x: np.ndarray, r: tuple, exact: bool = False):
         """qdd, the normal force (N), the torque applied and the force loop's push at one instant.
 
         A force loop that reads the force at once is closed exactly: in contact the force is
         affine in the torque (two constrained solves give f = f_0 + beta u), in free flight 0.
         """
+        robot, law = self.robot, self.law
         reference, k, direction = r
         command = law.command(reference, k, q, v, x)
-        stiffness, damping = (0.0, 0.0) if exact else (k_gain, d_gain)
+        stiffness, damping = (0.0, 0.0) if exact else (self.k_gain, self.d_gain)
         if surface is None:
             push = command.push(0.0) if command.direction is not None else 0.0
             tau = command.torque(0.0)
             return free_acceleration(robot, q, v, tau), 0.0, tau, push
-        friction = mu[i] if contact[i] else 0.0  # a touch-down before the planned entry: frictionless
+        friction = self.mu[i] if self.contact[i] else 0.0  # a touch-down before the planned entry: frictionless
         if command.direction is None or command.gain == 0.0:
             tau = command.torque(0.0)
             qdd, lam, c = constrained_acceleration(robot, surface, q, v, tau, stiffness, damping, friction, direction)
             return qdd, lam * c.gradient_norm, tau, command.push(0.0) if command.direction is not None else 0.0
-        qdd0, lam0, c = constrained_acceleration(robot, surface, q, v, command.tau, stiffness, damping, friction, direction)
+        qdd0, lam0, c = constrained_acceleration(robot, surface, q, v, command.tau, stiffness, damping, friction,
+                                                 direction)
         qdd1, lam1, _ = constrained_acceleration(robot, surface, q, v, command.tau + command.direction, stiffness,
                                                  damping, friction, direction, c)
         f0, response = lam0 * c.gradient_norm, (lam1 - lam0) * c.gradient_norm
         push = command.solve(f0, response)
         return qdd0 + push * (qdd1 - qdd0), f0 + response * push, command.tau + command.direction * push, push
 
-    def derivative(i: int, surface, q: np.ndarray, v: np.ndarray, x: np.ndarray, r: tuple):
-        qdd, force, _, push = dynamics(i, surface, q, v, x, r)
-        return qdd, law.rate(r[0], r[1], q, v, x, force, push)
+    def derivative(self, i: int, surface, q: np.ndarray, v: np.ndarray, x: np.ndarray, r: tuple):
+        """qdd and the controller's state rate at one instant."""
+        qdd, force, _, push = self.dynamics(i, surface, q, v, x, r)
+        return qdd, self.law.rate(r[0], r[1], q, v, x, force, push)
 
-    def rk4(i: int, surface, q: np.ndarray, v: np.ndarray, x: np.ndarray, h: float, r0: tuple, rm: tuple, r1: tuple):
+    def rk4(
+        self, i: int, surface, q: np.ndarray, v: np.ndarray, x: np.ndarray, h: float, r0: tuple, rm: tuple, r1: tuple
+    ):
+        """One classical Runge-Kutta step of length h, the reference at its start, middle and end."""
         # q + h v is pin.integrate since Robot has nq == nv
-        a1, y1 = derivative(i, surface, q, v, x, r0)
+        a1, y1 = self.derivative(i, surface, q, v, x, r0)
         q2, v2, x2 = q + 0.5 * h * v, v + 0.5 * h * a1, x + 0.5 * h * y1
-        a2, y2 = derivative(i, surface, q2, v2, x2, rm)
+        a2, y2 = self.derivative(i, surface, q2, v2, x2, rm)
         q3, v3, x3 = q + 0.5 * h * v2, v + 0.5 * h * a2, x + 0.5 * h * y2
-        a3, y3 = derivative(i, surface, q3, v3, x3, rm)
+        a3, y3 = self.derivative(i, surface, q3, v3, x3, rm)
         q4, v4, x4 = q + h * v3, v + h * a3, x + h * y3
-        a4, y4 = derivative(i, surface, q4, v4, x4, r1)
+        a4, y4 = self.derivative(i, surface, q4, v4, x4, r1)
         return (q + h / 6.0 * (v + 2.0 * v2 + 2.0 * v3 + v4), v + h / 6.0 * (a1 + 2.0 * a2 + 2.0 * a3 + a4),
                 x + h / 6.0 * (y1 + 2.0 * y2 + 2.0 * y3 + y4))
 
-    def partial(i: int, surface, q: np.ndarray, v: np.ndarray, x: np.ndarray, f0: float, f1: float):
+    def partial(self, i: int, surface, q: np.ndarray, v: np.ndarray, x: np.ndarray, f0: float, f1: float):
         """One RK4 step over the fractions [f0, f1] of interval i."""
-        r0, rm, r1 = stages_at(i, np.array([f0, 0.5 * (f0 + f1), f1]))
-        return rk4(i, surface, q, v, x, (f1 - f0) * span[i], r0, rm, r1)
+        r0, rm, r1 = self.stages_at(i, np.array([f0, 0.5 * (f0 + f1), f1]))
+        return self.rk4(i, surface, q, v, x, (f1 - f0) * self.span[i], r0, rm, r1)
 
-    q = control.q[0].copy()
-    v = control.qd[0].copy()
-    x = law.initial()
-    rows: list[tuple] = []
-    entries: list[Entry] = []
-    missed: list[float] = []
-    entry_time = _entry_times(plan.t_grid[:-1], contact)
-
-    def touch_down(i: int, surface, q: np.ndarray, v: np.ndarray, t: float, s: float) -> np.ndarray:
+    # ----------------------------------------------------------------------- events and samples
+    def touch_down(self, i: int, surface, q: np.ndarray, v: np.ndarray, t: float, s: float) -> np.ndarray:
         """The impact (2.7) where the tool meets ``surface``; the entry recorded."""
+        robot = self.robot
         p = robot.frame_position(q)
         p_dot = robot.frame_jacobian(q) @ v
         formula = entry_impulse(robot, surface, q, p_dot)
         v_after, xi = impact(robot, surface, q, v)
         speed = max(0.0, -float(surface.normal(p) @ p_dot))
-        entries.append(Entry(float(t), float(s), xi, formula, float(surface.phi(p)), speed, float(t - entry_time[i])))
+        self.entries.append(
+            Entry(float(t), float(s), xi, formula, float(surface.phi(p)), speed, float(t - self.entry_time[i]))
+        )
         return v_after
 
-    def record(i: int, j: int, surface, q: np.ndarray, v: np.ndarray, x: np.ndarray) -> float:
+    def touch_down_within(self, i: int, k: int, target, q0: np.ndarray, v0: np.ndarray, x0: np.ndarray):
+        """Step k of interval i again, from its start (q0, v0, x0), cut where the free tool meets ``target``.
+
+        The meeting point by bisection on the step's fraction; the impact (2.7) there, then the
+        rest of the step in contact. Returns q, v, x at the step's end.
+        """
+        frac = self.fraction[self.offset[i] : self.offset[i + 1]]
+        f0, f1 = frac[2 * k], frac[2 * k + 2]
+        lo, hi = 0.0, 1.0
+        for _ in range(BISECTIONS):
+            mid = 0.5 * (lo + hi)
+            qm, _, _ = self.partial(i, None, q0, v0, x0, f0, f0 + mid * (f1 - f0))
+            lo, hi = (mid, hi) if _distance(target, self.robot.frame_position(qm)) > 0.0 else (lo, mid)
+        fc = f0 + hi * (f1 - f0)
+        qc, vc, xc = self.partial(i, None, q0, v0, x0, f0, fc)
+        plan = self.plan
+        vc = self.touch_down(i, target, qc, vc, plan.t_grid[i] + fc * self.span[i],
+                             float(plan.states(np.array([i]), np.array([fc]))["s"][0]))
+        return self.partial(i, target, qc, vc, xc, fc, f1)
+
+    def record(self, i: int, j: int, surface, q: np.ndarray, v: np.ndarray, x: np.ndarray) -> float:
         """Append the sample at stage j of interval i; return its normal force (0 in free flight)."""
-        p = robot.frame_position(q)
-        k = at(i, j)
-        p_planned = cartesian.evaluate([control.s[k]], 0, "right" if j == 0 else "left")[0]
-        _, force, tau, _ = dynamics(i, surface, q, v, x, stage(i, j), exact=True)
+        control, contact = self.control, self.contact
+        p = self.robot.frame_position(q)
+        k = self.at(i, j)
+        p_planned = self.cartesian.evaluate([control.s[k]], 0, "right" if j == 0 else "left")[0]
+        _, force, tau, _ = self.dynamics(i, surface, q, v, x, self.stage(i, j), exact=True)
         if surface is not None:
-            c = contact_row(robot, surface, q, v)
+            c = contact_row(self.robot, surface, q, v)
             phi, free_phi = c.phi, np.inf
         else:
             phi = 0.0
-            free_phi = min((_distance(surf, p) for surf in obstacles), default=np.inf)
-        rows.append(
+            free_phi = min((_distance(surf, p) for surf in self.obstacles), default=np.inf)
+        self.rows.append(
             (control.t[k], q.copy(), v.copy(), p, p_planned, control.q[k], surface is not None, phi, force,
              control.force[k] if contact[i] else 0.0, free_phi, bool(contact[i]), tau, control.normal[k])
         )
         return force
 
-    touching = None  # the surface the tool is on, or None in free flight
-    record(0, 0, touching, q, v, x)
-    max_step = 0.0
-    for i in range(n):
-        if until is not None and plan.t_grid[i] >= until:
-            break
-        entering = contact[i] and (i == 0 or not contact[i - 1])
-        if entering and touching is None and _distance(surfaces[i], robot.frame_position(q)) <= TOUCH_DISTANCE:
-            touching = surfaces[i]
-            v = touch_down(i, touching, q, v, plan.t_grid[i], plan.gridpoints[i])
-        if touching is not None and contact[i]:
-            touching = surfaces[i]  # contact pieces in a row (strokes, fillets) may each have a surface of their own
-        if not contact[i] and i > 0 and contact[i - 1]:  # the planned exit: the schedule's
-            if touching is None:
-                missed.append(float(entry_time[i - 1]))
-            touching = None
-        h = span[i] / steps[i]
-        frac = fraction[offset[i] : offset[i + 1]]
-        max_step = max(max_step, float(h))
-        for k in range(steps[i]):
-            q0, v0, x0 = q, v, x
-            q, v, x = rk4(i, touching, q, v, x, h, stage(i, 2 * k), stage(i, 2 * k + 1), stage(i, 2 * k + 2))
-            target = coming[i]
-            if touching is None and target is not None and _distance(target, robot.frame_position(q)) < -TOUCH_DISTANCE:
-                # the free tool went through the surface within this step: touch down where it met it
-                f0, f1 = frac[2 * k], frac[2 * k + 2]
-                lo, hi = 0.0, 1.0
-                for _ in range(BISECTIONS):
-                    mid = 0.5 * (lo + hi)
-                    qm, _, _ = partial(i, None, q0, v0, x0, f0, f0 + mid * (f1 - f0))
-                    lo, hi = (mid, hi) if _distance(target, robot.frame_position(qm)) > 0.0 else (lo, mid)
-                fc = f0 + hi * (f1 - f0)
-                qc, vc, xc = partial(i, None, q0, v0, x0, f0, fc)
-                touching = target
-                vc = touch_down(i, touching, qc, vc, plan.t_grid[i] + fc * span[i],
-                                float(plan.states(np.array([i]), np.array([fc]))["s"][0]))
-                q, v, x = partial(i, touching, qc, vc, xc, fc, f1)
-            force = record(i, 2 * k + 2, touching, q, v, x)
-            x = law.update(control, at(i, 2 * k + 2), q, v, x, force)
-            if touching is not None and not contact[i] and force < -CONTACT_LOSS_TOLERANCE:
-                touching = None  # an early touch-down the free motion pulls away from: the tool lifts off
-    else:
-        if contact[-1] and touching is None:
-            missed.append(float(entry_time[-1]))
+    # ----------------------------------------------------------------------- the run
+    def integrate(self, until: float | None) -> None:
+        """Interval by interval, the contact schedule's, until ``until`` (s) or the plan's end."""
+        plan, robot, contact, surfaces = self.plan, self.robot, self.contact, self.surfaces
+        q = self.control.q[0].copy()
+        v = self.control.qd[0].copy()
+        x = self.law.initial()
+        touching = None  # the surface the tool is on, or None in free flight
+        self.record(0, 0, touching, q, v, x)
+        for i in range(self.n):
+            if until is not None and plan.t_grid[i] >= until:
+                break
+            entering = contact[i] and (i == 0 or not contact[i - 1])
+            if entering and touching is None and _distance(surfaces[i], robot.frame_position(q)) <= TOUCH_DISTANCE:
+                touching = surfaces[i]
+                v = self.touch_down(i, touching, q, v, plan.t_grid[i], plan.gridpoints[i])
+            if touching is not None and contact[i]:
+                touching = surfaces[i]  # contact pieces in a row (strokes, fillets) may each have a surface
+            if not contact[i] and i > 0 and contact[i - 1]:  # the planned exit: the schedule's
+                if touching is None:
+                    self.missed.append(float(self.entry_time[i - 1]))
+                touching = None
+            q, v, x, touching = self.interval(i, q, v, x, touching)
+        else:
+            if contact[-1] and touching is None:
+                self.missed.append(float(self.entry_time[-1]))
 
-    cols = list(zip(*rows))
-    t, qs, vs, ps, pps, qps = (np.array(c) for c in cols[:6])
-    flags, phis, forces, requested, free_phis, planned, torques, normals = (np.array(c) for c in cols[6:])
-    return Simulation(t, qs, vs, ps, pps, qps, flags.astype(bool), phis, forces, requested, free_phis,
-                      entries, substeps, baumgarte, max_step, [float(m) for m in _piece_friction(plan, perturbation)],
-                      perturbation, missed, planned.astype(bool), torques, normals, plan.real_torque_limit,
-                      controller.describe(), law.events(), int(steps.max(initial=substeps)))
+    def interval(self, i: int, q: np.ndarray, v: np.ndarray, x: np.ndarray, touching):
+        """The RK4 steps of interval i from (q, v, x), a touch-down within a step where the free
+        tool goes through the coming surface, a lift-off where an early contact pulls away.
+        Returns q, v, x and the surface touched at the interval's end."""
+        h = self.span[i] / self.steps[i]
+        self.max_step = max(self.max_step, float(h))
+        for k in range(self.steps[i]):
+            q0, v0, x0 = q, v, x
+            q, v, x = self.rk4(i, touching, q, v, x, h, self.stage(i, 2 * k), self.stage(i, 2 * k + 1),
+                               self.stage(i, 2 * k + 2))
+            target = self.coming[i]
+            free = touching is None and target is not None
+            if free and _distance(target, self.robot.frame_position(q)) < -TOUCH_DISTANCE:
+                # the free tool went through the surface within this step: touch down where it met it
+                q, v, x = self.touch_down_within(i, k, target, q0, v0, x0)
+                touching = target
+            force = self.record(i, 2 * k + 2, touching, q, v, x)
+            x = self.law.update(self.control, self.at(i, 2 * k + 2), q, v, x, force)
+            if touching is not None and not self.contact[i] and force < -CONTACT_LOSS_TOLERANCE:
+                touching = None  # an early touch-down the free motion pulls away from: the tool lifts off
+        return q, v, x, touching
+
+    def simulation(self) -> Simulation:
+        """The samples as a :class:`Simulation`, with the run's settings and the controller's events."""
+        plan, perturbation = self.plan, self.perturbation
+        cols = list(zip(*self.rows))
+        t, qs, vs, ps, pps, qps = (np.array(c) for c in cols[:6])
+        flags, phis, forces, requested, free_phis, planned, torques, normals = (np.array(c) for c in cols[6:])
+        return Simulation(t, qs, vs, ps, pps, qps, flags.astype(bool), phis, forces, requested, free_phis,
+                          self.entries, self.substeps, self.baumgarte, self.max_step,
+                          [float(m) for m in _piece_friction(plan, perturbation)],
+                          perturbation, self.missed, planned.astype(bool), torques, normals, plan.real_torque_limit,
+                          self.controller.describe(), self.law.events(), int(self.steps.max(initial=self.substeps)))
 
 
 def _steps_per_interval(
