@@ -576,136 +576,176 @@ def simulate_mujoco(
         raise SolverError(f"max_step must be a positive time in s, got {max_step}")
     if not (np.isfinite(settle) and settle >= 0.0):
         raise SolverError(f"settle must be a time >= 0 in s, got {settle}")
-    robot = plan.joint_path.robot
-    names = [str(robot.model.names[j]) for j in range(1, robot.model.njoints)]
-    nominal = mujoco_model(task, robot, friction=friction)
-    inverse = _plan_inverse_dynamics(nominal, names, plan)
-    controller = resolve_controller(controller, perturbation).resolved(robot)
-    geoms = contact_geoms(task, perturbation, _entry_tangents(plan))
-    moved = perturbation.model_error or perturbation.moves_parts or perturbation.friction is not None
-    model = mujoco_model(task, robot, geoms, perturbation, friction) if moved else nominal
-    data = mujoco.MjData(model)
-    qpos, dof = joint_addresses(model, names)
-    site = model.site("tool_point").id
-    coulomb = friction == "coulomb"
-    mu = {model.geom(f"surface_{k}").id: g.friction for k, g in enumerate(geoms)}
-    ball = model.geom("tool_ball").id
+    run = _MujocoRun(mujoco, task, plan, perturbation, friction, controller)
+    run.schedule(max_step, until)
+    run.integrate()
+    return run.simulation(settle, max_step)
 
-    # the steps: an integer number in each interval of the plan's time grid, none straddling a gridpoint
-    n = plan.gridpoints.size - 1
-    span = np.diff(plan.t_grid)
-    count = np.where(span > 0.0, np.ceil(span / max_step), 0).astype(int)
-    interval = np.repeat(np.arange(n), count)
-    m = np.concatenate([np.arange(c) for c in count])
-    per = count[interval].astype(float)
-    if until is not None:  # the steps that start before it
-        keep = plan.t_grid[interval] + m / per * span[interval] < until
-        interval, m, per = interval[keep], m[keep], per[keep]
-    law = controller.law(robot)
-    # the controller's reference at each step's start (where it reads the state), its feed-forward at the
-    # step's midpoint, exact in its own interval: the plan's torque held over the step
-    reference = control_reference(plan, interval, m / per, law.needs_tool)
-    middle = control_reference(plan, interval, (m + 0.5) / per, law.needs_tool)
-    reference = dataclasses.replace(reference, tau=middle.tau, push=middle.push, force=middle.force)
-    law = controller.law(robot, reference)
-    end = plan.states(interval, (m + 1.0) / per)  # the plan at each step's end (a left-hand limit)
-    start = plan.states(np.arange(n), np.zeros(n))  # at each interval's start (right-hand: q' may jump)
-    h = span[interval] / per
-    cartesian = plan.joint_path.cartesian
-    planned_tool = cartesian.evaluate(end["s"], 0, "left")
-    # the plan's direction of sliding at each state, for friction at rest
-    heading = np.concatenate([cartesian.evaluate(start["s"][:1], 1, "right"), cartesian.evaluate(end["s"], 1, "left")])
-    heading /= np.maximum(np.linalg.norm(heading, axis=1, keepdims=True), 1e-300)
 
-    size = interval.size + 1
-    t = np.concatenate([[0.0], end["t"]])
-    q_out, v_out = np.empty((size, len(names))), np.empty((size, len(names)))
-    tool, velocity, normal = np.empty((size, 3)), np.empty((size, 3)), np.zeros((size, 3))
-    force, distance = np.zeros(size), np.full(size, np.inf)
-    applied = np.zeros((size, len(names)))
-    jacp = np.zeros((3, model.nv))
-    frame = np.zeros(6)
-    rubbing = np.zeros(3)  # N, the Coulomb force on the tool point at the last state recorded
+class _MujocoRun:
+    """One run of :func:`simulate_mujoco`, in its steps: the models, the schedule of steps with the
+    controller's reference, the integration with each state recorded, the :class:`MujocoSimulation`."""
 
-    def record(k: int) -> None:
-        q_out[k], v_out[k] = data.qpos[qpos], data.qvel[dof]
-        tool[k] = data.site_xpos[site]
-        mujoco.mj_jacSite(model, data, jacp, None, site)
-        velocity[k] = jacp @ data.qvel
-        rubbing[:] = 0.0
+    def __init__(
+        self, mujoco: Any, task: Task, plan: ContourPlan, perturbation: Perturbation, friction: str,
+        controller: Controller | None,
+    ) -> None:
+        self.mujoco, self.plan, self.perturbation, self.friction = mujoco, plan, perturbation, friction
+        self.robot = robot = plan.joint_path.robot
+        self.names = names = [str(robot.model.names[j]) for j in range(1, robot.model.njoints)]
+        nominal = mujoco_model(task, robot, friction=friction)
+        self.inverse = _plan_inverse_dynamics(nominal, names, plan)
+        self.controller = resolve_controller(controller, perturbation).resolved(robot)
+        self.geoms = geoms = contact_geoms(task, perturbation, _entry_tangents(plan))
+        moved = perturbation.model_error or perturbation.moves_parts or perturbation.friction is not None
+        self.model = model = mujoco_model(task, robot, geoms, perturbation, friction) if moved else nominal
+        self.data = mujoco.MjData(model)
+        self.qpos, self.dof = joint_addresses(model, names)
+        self.site = model.site("tool_point").id
+        self.coulomb = friction == "coulomb"
+        self.mu = {model.geom(f"surface_{k}").id: g.friction for k, g in enumerate(geoms)}
+        self.ball = model.geom("tool_ball").id
+
+    def schedule(self, max_step: float, until: float | None) -> None:
+        """The steps, the controller's reference at them, the plan at their ends, the arrays to record in."""
+        plan, robot = self.plan, self.robot
+        # the steps: an integer number in each interval of the plan's time grid, none straddling a gridpoint
+        n = plan.gridpoints.size - 1
+        span = np.diff(plan.t_grid)
+        count = np.where(span > 0.0, np.ceil(span / max_step), 0).astype(int)
+        interval = np.repeat(np.arange(n), count)
+        m = np.concatenate([np.arange(c) for c in count])
+        per = count[interval].astype(float)
+        if until is not None:  # the steps that start before it
+            keep = plan.t_grid[interval] + m / per * span[interval] < until
+            interval, m, per = interval[keep], m[keep], per[keep]
+        self.interval, self.m = interval, m
+        law = self.controller.law(robot)
+        # the controller's reference at each step's start (where it reads the state), its feed-forward at the
+        # step's midpoint, exact in its own interval: the plan's torque held over the step
+        reference = control_reference(plan, interval, m / per, law.needs_tool)
+        middle = control_reference(plan, interval, (m + 0.5) / per, law.needs_tool)
+        self.reference = dataclasses.replace(reference, tau=middle.tau, push=middle.push, force=middle.force)
+        self.law = self.controller.law(robot, self.reference)
+        self.end = end = plan.states(interval, (m + 1.0) / per)  # the plan at each step's end (a left-hand limit)
+        self.start = start = plan.states(np.arange(n), np.zeros(n))  # at each interval's start (q' may jump)
+        self.h = span[interval] / per
+        cartesian = plan.joint_path.cartesian
+        self.planned_tool = cartesian.evaluate(end["s"], 0, "left")
+        # the plan's direction of sliding at each state, for friction at rest
+        heading = np.concatenate(
+            [cartesian.evaluate(start["s"][:1], 1, "right"), cartesian.evaluate(end["s"], 1, "left")]
+        )
+        heading /= np.maximum(np.linalg.norm(heading, axis=1, keepdims=True), 1e-300)
+        self.heading = heading
+
+        size, nq = interval.size + 1, len(self.names)
+        self.t = np.concatenate([[0.0], end["t"]])
+        self.q_out, self.v_out = np.empty((size, nq)), np.empty((size, nq))
+        self.tool, self.velocity, self.normal = np.empty((size, 3)), np.empty((size, 3)), np.zeros((size, 3))
+        self.force, self.distance = np.zeros(size), np.full(size, np.inf)
+        self.applied = np.zeros((size, nq))
+        self.jacp = np.zeros((3, self.model.nv))
+        self.frame = np.zeros(6)
+        self.rubbing = np.zeros(3)  # N, the Coulomb force on the tool point at the last state recorded
+
+    def record(self, k: int) -> None:
+        """State k: joints, the tool point and its velocity, the contacts' force, distance and normal,
+        and the Coulomb force the next step applies."""
+        mujoco, model, data, frame, velocity = self.mujoco, self.model, self.data, self.frame, self.velocity
+        self.q_out[k], self.v_out[k] = data.qpos[self.qpos], data.qvel[self.dof]
+        self.tool[k] = data.site_xpos[self.site]
+        mujoco.mj_jacSite(model, data, self.jacp, None, self.site)
+        velocity[k] = self.jacp @ data.qvel
+        self.rubbing[:] = 0.0
         for c in range(data.ncon):
             mujoco.mj_contactForce(model, data, c, frame)
-            force[k] += frame[0]
-            distance[k] = min(distance[k], data.contact[c].dist)
+            self.force[k] += frame[0]
+            self.distance[k] = min(self.distance[k], data.contact[c].dist)
             contact = data.contact[c]
             # MuJoCo orders a contact's geoms by type (a plane first), its normal pointing from geom1 to geom2
-            into = 1.0 if contact.geom1 == ball else -1.0
+            into = 1.0 if contact.geom1 == self.ball else -1.0
             n_c = into * contact.frame[:3]  # into the surface
             if c == 0:
-                normal[k] = n_c
-            mu_c = mu.get(int(contact.geom2 if contact.geom1 == ball else contact.geom1), 0.0)
-            if coulomb and mu_c > 0.0 and frame[0] > 0.0:
+                self.normal[k] = n_c
+            mu_c = self.mu.get(int(contact.geom2 if contact.geom1 == self.ball else contact.geom1), 0.0)
+            if self.coulomb and mu_c > 0.0 and frame[0] > 0.0:
                 slide = velocity[k] - (velocity[k] @ n_c) * n_c
                 speed = np.linalg.norm(slide)
                 if speed <= REST_SPEED:  # at rest: the direction the plan slides in
-                    slide = heading[k] - (heading[k] @ n_c) * n_c
+                    slide = self.heading[k] - (self.heading[k] @ n_c) * n_c
                     speed = np.linalg.norm(slide)
                 if speed > 0.0:
-                    rubbing[:] -= mu_c * frame[0] * slide / speed
+                    self.rubbing[:] -= mu_c * frame[0] * slide / speed
 
-    data.qpos[qpos], data.qvel[dof] = start["q"][0], start["qd"][0]
-    mujoco.mj_forward(model, data)
-    record(0)
-    x = law.initial()
-    last = interval.size - 1
-    for k in range(interval.size):
-        if m[k] == 0:
-            model.opt.timestep = h[k]
-        q_now, v_now = data.qpos[qpos].copy(), data.qvel[dof].copy()
-        command = law.command(reference, k, q_now, v_now, x)
-        push = command.push(force[k])  # the force measured at the step's start
-        applied[k] = command.torque(force[k])
-        data.qfrc_applied[dof] = applied[k]
-        if rubbing.any():  # Coulomb friction, held over the step (jacp is the state's, from record)
-            data.qfrc_applied[dof] += jacp[:, dof].T @ rubbing
-        if law.size:  # the controller's own state, by Euler's method beside the step
-            x = x + h[k] * law.rate(reference, k, q_now, v_now, x, float(force[k]), push)
-        mujoco.mj_step(model, data)
-        mujoco.mj_forward(model, data)  # the new state's own contacts and forces, with this step's torque
-        record(k + 1)
-        x = law.update(reference, min(k + 1, last), data.qpos[qpos].copy(), data.qvel[dof].copy(), x,
-                       float(force[k + 1]))
-    applied[-1] = applied[-2] if size > 1 else applied[-1]
-    planned_normal = np.concatenate([reference.normal[:1], reference.normal[1:], reference.normal[-1:]]) \
-        if interval.size else np.zeros((1, 3))
+    def integrate(self) -> None:
+        """MuJoCo's steps from the plan's start, the controller's command held over each."""
+        mujoco, model, data, qpos, dof = self.mujoco, self.model, self.data, self.qpos, self.dof
+        law, reference, force, h = self.law, self.reference, self.force, self.h
+        data.qpos[qpos], data.qvel[dof] = self.start["q"][0], self.start["qd"][0]
+        mujoco.mj_forward(model, data)
+        self.record(0)
+        x = law.initial()
+        last = self.interval.size - 1
+        for k in range(self.interval.size):
+            if self.m[k] == 0:
+                model.opt.timestep = h[k]
+            q_now, v_now = data.qpos[qpos].copy(), data.qvel[dof].copy()
+            command = law.command(reference, k, q_now, v_now, x)
+            push = command.push(force[k])  # the force measured at the step's start
+            self.applied[k] = command.torque(force[k])
+            data.qfrc_applied[dof] = self.applied[k]
+            if self.rubbing.any():  # Coulomb friction, held over the step (jacp is the state's, from record)
+                data.qfrc_applied[dof] += self.jacp[:, dof].T @ self.rubbing
+            if law.size:  # the controller's own state, by Euler's method beside the step
+                x = x + h[k] * law.rate(reference, k, q_now, v_now, x, float(force[k]), push)
+            mujoco.mj_step(model, data)
+            mujoco.mj_forward(model, data)  # the new state's own contacts and forces, with this step's torque
+            self.record(k + 1)
+            x = law.update(reference, min(k + 1, last), data.qpos[qpos].copy(), data.qvel[dof].copy(), x,
+                           float(force[k + 1]))
 
-    contact = np.concatenate([[bool(start["in_contact"][0])], end["in_contact"]])
-    requested = np.concatenate([[start["normal_force"][0]], end["normal_force"]]) * contact
-    rubs = ("Coulomb friction" if coulomb else "MuJoCo's friction cone") if any(g.friction > 0 for g in geoms) else "frictionless"
-    engine = {
-        "description": (
-            f"MuJoCo {mujoco.__version__}, a {BALL_RADIUS * 1e3:g} mm ball on a compliant contact (solref "
-            f"{SOLREF[0]:g} s, {SOLREF[1]:g}; solimp {SOLIMP[0]:g}, {SOLIMP[1]:g}, {SOLIMP[2]:g} m), "
-            f"{rubs}, RK4 steps of at most {max_step:.3g} s on the plan's grid"
-        ),
-        "name": "mujoco",
-        "version": mujoco.__version__,
-        "integrator": "RK4",
-        "max_step": float(max_step),
-        "step": float(h.max()),
-        "solref": list(SOLREF),
-        "solimp": list(SOLIMP),
-        "ball_radius": BALL_RADIUS,
-        "friction": [g.friction for g in geoms],
-        "friction_model": friction,
-        "condim": [3 if g.friction > 0.0 and not coulomb else 1 for g in geoms],
-    }
-    return MujocoSimulation(
-        t, q_out, v_out, tool, np.concatenate([cartesian.evaluate(start["s"][:1], 0, "right"), planned_tool]),
-        velocity, force, distance, normal, requested, contact,
-        np.concatenate([start["q"][:1], end["q"]]), inverse, float(settle), engine, perturbation,
-        applied, planned_normal, plan.real_torque_limit, controller.describe(), law.events(),
-    )
+    def engine(self, max_step: float) -> dict[str, Any]:
+        """MuJoCo's settings of the run, as the report gives them."""
+        mujoco, geoms, coulomb = self.mujoco, self.geoms, self.coulomb
+        rubs = "Coulomb friction" if coulomb else "MuJoCo's friction cone"
+        rubs = rubs if any(g.friction > 0 for g in geoms) else "frictionless"
+        return {
+            "description": (
+                f"MuJoCo {mujoco.__version__}, a {BALL_RADIUS * 1e3:g} mm ball on a compliant contact (solref "
+                f"{SOLREF[0]:g} s, {SOLREF[1]:g}; solimp {SOLIMP[0]:g}, {SOLIMP[1]:g}, {SOLIMP[2]:g} m), "
+                f"{rubs}, RK4 steps of at most {max_step:.3g} s on the plan's grid"
+            ),
+            "name": "mujoco",
+            "version": mujoco.__version__,
+            "integrator": "RK4",
+            "max_step": float(max_step),
+            "step": float(self.h.max()),
+            "solref": list(SOLREF),
+            "solimp": list(SOLIMP),
+            "ball_radius": BALL_RADIUS,
+            "friction": [g.friction for g in geoms],
+            "friction_model": self.friction,
+            "condim": [3 if g.friction > 0.0 and not coulomb else 1 for g in geoms],
+        }
+
+    def simulation(self, settle: float, max_step: float) -> MujocoSimulation:
+        """The recorded states beside the plan's, as a :class:`MujocoSimulation`."""
+        plan, start, end, reference, applied = self.plan, self.start, self.end, self.reference, self.applied
+        applied[-1] = applied[-2] if applied.shape[0] > 1 else applied[-1]
+        planned_normal = np.concatenate([reference.normal[:1], reference.normal[1:], reference.normal[-1:]]) \
+            if self.interval.size else np.zeros((1, 3))
+        contact = np.concatenate([[bool(start["in_contact"][0])], end["in_contact"]])
+        requested = np.concatenate([[start["normal_force"][0]], end["normal_force"]]) * contact
+        cartesian = plan.joint_path.cartesian
+        return MujocoSimulation(
+            self.t, self.q_out, self.v_out, self.tool,
+            np.concatenate([cartesian.evaluate(start["s"][:1], 0, "right"), self.planned_tool]),
+            self.velocity, self.force, self.distance, self.normal, requested, contact,
+            np.concatenate([start["q"][:1], end["q"]]), self.inverse, float(settle), self.engine(max_step),
+            self.perturbation, applied, planned_normal, plan.real_torque_limit, self.controller.describe(),
+            self.law.events(),
+        )
 
 
 def _entry_tangents(plan: ContourPlan) -> list[np.ndarray]:
