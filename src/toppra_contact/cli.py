@@ -184,6 +184,7 @@ def version() -> str:
 
 
 def _parser() -> argparse.ArgumentParser:
+    """The command line: ``plan``, ``verify`` and ``check`` here, ``batch``, ``sweep`` and ``run`` from their stages."""
     raw = argparse.RawDescriptionHelpFormatter  # the epilogs' line breaks are kept
     parser = _Parser(
         prog=PROG, description=DESCRIPTION, formatter_class=raw,
@@ -193,6 +194,22 @@ def _parser() -> argparse.ArgumentParser:
     commands = parser.add_subparsers(
         title="commands", dest="command", required=True, metavar="COMMAND", parser_class=_Parser
     )
+    plan = _plan_parser(commands, raw)
+    verify = _verify_parser(commands, raw)
+    _check_parser(commands, raw)
+    from .batch.command import add_commands  # no NumPy: the batch's commands import it when run
+
+    add_commands(commands, _Parser, raw)
+    from .drivers.command import add_command  # no NumPy, no franky: run imports them when it runs
+
+    add_command(commands, _Parser, raw)
+    for sub in (plan, verify):
+        _output_options(sub)
+    return parser
+
+
+def _plan_parser(commands: argparse._SubParsersAction, raw: type) -> argparse.ArgumentParser:
+    """``plan``: its task and its files (the options it shares with verify: :func:`_output_options`)."""
     plan = commands.add_parser(
         "plan", help="plan a contour-following task", formatter_class=raw,
         description="Plan the task's motion with TOPP-RA, check it densely, and print a summary.",
@@ -217,6 +234,11 @@ def _parser() -> argparse.ArgumentParser:
         "--export-failed", action="store_true",
         help="write --export even when the plan fails its dense checks (exit 3; by default nothing a robot would run is written then)",
     )
+    return plan
+
+
+def _verify_parser(commands: argparse._SubParsersAction, raw: type) -> argparse.ArgumentParser:
+    """``verify``: its task and engine, then its controller, model errors and tolerances."""
     verify = commands.add_parser(
         "verify", help="plan, then simulate the plan's torques on the constrained robot", formatter_class=raw,
         description=(
@@ -243,6 +265,14 @@ def _parser() -> argparse.ArgumentParser:
         help="rigid: the constrained model (2.1)-(2.7) from the plan's Pinocchio model (default); mujoco: "
         "MuJoCo's compliant contact from the same URDF (pip install -e \".[mujoco]\")",
     )
+    _controller_options(verify)
+    _model_error_options(verify)
+    _tolerance_options(verify)
+    return verify
+
+
+def _controller_options(verify: argparse.ArgumentParser) -> None:
+    """verify's controller: joint PD, Cartesian impedance or force loop, and the force sensor."""
     control = verify.add_argument_group(
         "controller (default: the plan's torques fed forward, with a joint PD where --kp/--kd are given)")
     control.add_argument("--controller", choices=CONTROLLERS, metavar="{pd,impedance,force}",
@@ -266,6 +296,10 @@ def _parser() -> argparse.ArgumentParser:
                          help="force sensor noise, standard deviation in N, drawn at 1 kHz (default 0)")
     control.add_argument("--force-lag", type=_non_negative, metavar="S",
                          help="force sensor low-pass filter time constant, s (default 0: read at once)")
+
+
+def _model_error_options(verify: argparse.ArgumentParser) -> None:
+    """verify's model errors (payload, masses, the parts moved, friction) and the robustness grid."""
     feedback = verify.add_argument_group("model error (none by default: the planned model)")
     feedback.add_argument("--payload", type=_non_negative, default=0.0, metavar="KG",
                           help="an unmodelled point mass at the tool point, kg")
@@ -285,6 +319,10 @@ def _parser() -> argparse.ArgumentParser:
                           "--kp/--kd, else 100/5) and print a table; exit 3 if a run breaks the process criteria")
     feedback.add_argument("--jobs", type=_positive_int, metavar="N",
                           help="--robustness: worker processes (default: one per core)")
+
+
+def _tolerance_options(verify: argparse.ArgumentParser) -> None:
+    """verify's tolerances: beyond any, exit status 3."""
     limits = verify.add_argument_group("tolerances (beyond any: exit status 3)")
     limits.add_argument("--max-deviation", type=_positive, metavar="M",
                         help=f"largest distance of the tool from the planned path, m (default {TOLERANCES['path_deviation']:g}; "
@@ -296,6 +334,10 @@ def _parser() -> argparse.ArgumentParser:
                         help=f"deepest penetration of a surface, m (default {TOLERANCES['penetration']:g})")
     limits.add_argument("--max-touchdown-speed", type=_positive, metavar="V",
                         help=f"largest normal speed at a touch-down, m/s (default {TOLERANCES['touchdown_speed']:g})")
+
+
+def _check_parser(commands: argparse._SubParsersAction, raw: type) -> None:
+    """``check``: a trajectory file against a task's or a real arm's limits."""
     check = commands.add_parser(
         "check", help="check a trajectory file against a robot's limits, as its controller would", formatter_class=raw,
         description=(
@@ -310,23 +352,19 @@ def _parser() -> argparse.ArgumentParser:
     against.add_argument("--task", type=Path, metavar="TASK", help="the limits of this task file's [limits] (and its robot)")
     against.add_argument("--limits", metavar="PRESET", help="a real arm's published limits, e.g. franka_panda (docs/limits.md)")
     check.add_argument("--json", action="store_true", help="print one JSON object on stdout")
-    from .batch.command import add_commands  # no NumPy: the batch's commands import it when run
 
-    add_commands(commands, _Parser, raw)
-    from .drivers.command import add_command  # no NumPy, no franky: run imports them when it runs
 
-    add_command(commands, _Parser, raw)
-    for sub in (plan, verify):
-        sub.add_argument("--plot", type=Path, metavar="DIR", help="write the plan's figures (PNG) into DIR")
-        sub.add_argument(
-            "--animate", type=Path, metavar="FILE",
-            help="write a self-contained HTML page playing the motion in 3-D (verify: the simulation over it)",
-        )
-        sub.add_argument(
-            "--no-rest", action="store_true",
-            help="do not stop where the path has a kink (impact analysis: the plan violates Theorem 3.1)",
-        )
-    return parser
+def _output_options(sub: argparse.ArgumentParser) -> None:
+    """The figures, the page and ``--no-rest``, alike for plan and verify."""
+    sub.add_argument("--plot", type=Path, metavar="DIR", help="write the plan's figures (PNG) into DIR")
+    sub.add_argument(
+        "--animate", type=Path, metavar="FILE",
+        help="write a self-contained HTML page playing the motion in 3-D (verify: the simulation over it)",
+    )
+    sub.add_argument(
+        "--no-rest", action="store_true",
+        help="do not stop where the path has a kink (impact analysis: the plan violates Theorem 3.1)",
+    )
 
 
 def _positive_int(text: str) -> int:
