@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import time
 import warnings
+from dataclasses import dataclass
 from typing import Callable, Sequence
 
 import numpy as np
@@ -256,7 +257,30 @@ def plan_path(
     ik_before = joint.ik_seconds
     cartesian = joint.cartesian
     laws = contact_laws(force, cartesian)
-    transitions = _transitions(joint, cartesian)
+    transitions, kinks = _planned_transitions(joint, rest_at_kinks)
+    constraint = ContactTorqueConstraint(torque_limit, laws, discretization, gravity_compensated=gravity_compensated)
+    others = limit_constraints(velocity_limit, acceleration_limit, discretization)
+    others += process_constraints(tool_speed, touchdown, cartesian)
+    timings = dict.fromkeys(("inverse_kinematics", "constraints", "solve", "checks"), 0.0)
+    total = float(gridpoints if gridpoints is not None else COARSE_GRIDPOINTS + DEFAULT_GRIDPOINTS)
+    pieces = _Pieces(joint, laws, constraint, others, transitions, timings, progress, total)
+    plan = pieces.plan(gridpoints)
+    plan.solve_seconds = timings["constraints"] + timings["solve"]
+    plan.transitions = _entry_impulses(plan)
+    _warn_without_rest(plan, kinks, rest_at_kinks)
+    timings["inverse_kinematics"] = joint.ik_seconds - ik_before
+    plan.timings = timings
+    plan.gravity_compensated = bool(gravity_compensated)
+    return plan
+
+
+def _planned_transitions(joint: JointPath, rest_at_kinks: bool) -> tuple[list[Transition], list[float]]:
+    """The path's entries and exits as planned, and the kinks among them (where Q' jumps).
+
+    A transition neither tangent nor kinked cannot be free of impact; without rest at kinks none is a
+    rest point. The entries are checked for the A5 condition (:func:`check_entries`).
+    """
+    transitions = _transitions(joint, joint.cartesian)
     for tr in transitions:
         if not tr.tangent and not tr.rest:
             raise SolverError(f"at s = {tr.s:.6g} m the path is neither tangent nor kinked: impact cannot be avoided")
@@ -264,33 +288,45 @@ def plan_path(
     if not rest_at_kinks:
         transitions = [Transition(tr.s, tr.tangent, False) for tr in transitions]
     check_entries(joint, transitions)
-    constraint = ContactTorqueConstraint(torque_limit, laws, discretization, gravity_compensated=gravity_compensated)
-    others = limit_constraints(velocity_limit, acceleration_limit, discretization)
-    others += process_constraints(tool_speed, touchdown, cartesian)
-    timings = dict.fromkeys(("inverse_kinematics", "constraints", "solve", "checks"), 0.0)
-    total = float(gridpoints if gridpoints is not None else COARSE_GRIDPOINTS + DEFAULT_GRIDPOINTS)
-    done = [0.0]
+    return transitions, kinks
 
-    def advance(amount: float) -> None:
-        done[0] += amount
-        progress(min(done[0], total), total)
 
-    def solve(grid: np.ndarray) -> ContourPlan:
+@dataclass
+class _Pieces:
+    """TOPP-RA on a grid, one instance per piece between rest points (Theorem 4.1), the plan's progress told."""
+
+    joint: JointPath
+    laws: list[ContactLaw]
+    constraint: ContactTorqueConstraint
+    others: list
+    transitions: list[Transition]
+    timings: dict[str, float]
+    progress: Progress | None
+    total: float
+    done: float = 0.0
+
+    def advance(self, amount: float) -> None:
+        """Count ``amount`` of the plan's gridpoints as done, and say so."""
+        self.done += amount
+        self.progress(min(self.done, self.total), self.total)
+
+    def solve(self, grid: np.ndarray) -> ContourPlan:
         """One TOPP-RA instance per piece between rest points (Theorem 4.1), on ``grid``."""
+        joint, transitions = self.joint, self.transitions
         # a corner between two contact pieces is one rest point, the exit of one and the entry of the next
         cuts = [grid[0]] + sorted({tr.s for tr in transitions if tr.rest}) + [grid[-1]]
         subproblems = [
-            _solve(constraint, others, joint.restrict(a, b), grid[(grid >= a) & (grid <= b)], timings,
-                   None if progress is None else advance)
+            _solve(self.constraint, self.others, joint.restrict(a, b), grid[(grid >= a) & (grid <= b)], self.timings,
+                   None if self.progress is None else self.advance)
             for a, b in zip(cuts[:-1], cuts[1:])
         ]
         sd_all = np.concatenate([subproblems[0].sd] + [sub.sd[1:] for sub in subproblems[1:]])
-        plan = ContourPlan(joint, laws, constraint.torque_limit, grid, sd_all, transitions, subproblems)
+        plan = ContourPlan(joint, self.laws, self.constraint.torque_limit, grid, sd_all, transitions, subproblems)
         with np.errstate(divide="ignore"):
             finite = np.isfinite(plan.tf)
         if not finite:  # some interval crossed at zero speed: never a plan
             i = int(np.flatnonzero((plan.sd[:-1] == 0.0) & (plan.sd[1:] == 0.0))[0])
-            p = cartesian.evaluate([grid[i]], 0, "right")[0]
+            p = joint.cartesian.evaluate([grid[i]], 0, "right")[0]
             raise zero_speed_error(
                 grid[i], grid[i + 1], p,
                 "; check the velocity and acceleration limits (many orders of magnitude below what the torque "
@@ -298,20 +334,23 @@ def plan_path(
             )
         return plan
 
-    # the path's breakpoints and the force profiles' kinks are on every grid
-    breakpoints = np.union1d(cartesian.breakpoints, law_kinks(laws))
-    if gridpoints is None:
+    def plan(self, gridpoints: int | None) -> ContourPlan:
+        """The plan on ``gridpoints`` even ones, or by default placed by the density of a coarse first plan."""
+        # the path's breakpoints and the force profiles' kinks are on every grid
+        breakpoints = np.union1d(self.joint.cartesian.breakpoints, law_kinks(self.laws))
+        if gridpoints is not None:
+            return self.solve(make_gridpoints(breakpoints, gridpoints))
         try:
-            density = gridpoint_density(solve(make_gridpoints(breakpoints, COARSE_GRIDPOINTS)))
+            density = gridpoint_density(self.solve(make_gridpoints(breakpoints, COARSE_GRIDPOINTS)))
         except ToppraContactError:  # too coarse to plan: even spacing, and its error if any
             density = None
-        done[0] = float(COARSE_GRIDPOINTS)  # a failed first plan counts as done
-        plan = solve(make_gridpoints(breakpoints, DEFAULT_GRIDPOINTS, density))
-    else:
-        plan = solve(make_gridpoints(breakpoints, gridpoints))
-    grid = plan.gridpoints
-    plan.solve_seconds = timings["constraints"] + timings["solve"]
-    # impulse (3.2) for the planned speed at each entry
+        self.done = float(COARSE_GRIDPOINTS)  # a failed first plan counts as done
+        return self.solve(make_gridpoints(breakpoints, DEFAULT_GRIDPOINTS, density))
+
+
+def _entry_impulses(plan: ContourPlan) -> list[Transition]:
+    """The plan's transitions with the impulse (3.2) of the planned speed at each entry."""
+    joint, cartesian, grid = plan.joint_path, plan.joint_path.cartesian, plan.gridpoints
     entries = []
     for i, tr in enumerate(plan.transitions):
         if i % 2 == 0:
@@ -320,8 +359,12 @@ def plan_path(
             surface = cartesian.surface_at(tr.s, "right")
             tr = Transition(tr.s, tr.tangent, tr.rest, entry_impulse(joint.robot, surface, q, p_dot))
         entries.append(tr)
-    plan.transitions = entries
-    for i, tr in enumerate(entries):
+    return entries
+
+
+def _warn_without_rest(plan: ContourPlan, kinks: list[float], rest_at_kinks: bool) -> None:
+    """An :class:`ImpactWarning` at every kink the plan crosses at speed (Theorem 3.1), for plan_path's caller."""
+    for i, tr in enumerate(plan.transitions):
         if tr.s in kinks and not rest_at_kinks:
             impact = f", an impact with impulse xi = {tr.impulse:.4g} (3.2)" if i % 2 == 0 else ""
             warnings.warn(
@@ -329,13 +372,8 @@ def plan_path(
                 f"the joint velocity B sd jumps, which no finite torque does{impact} (Theorem 3.1); "
                 "use this plan for impact analysis only",
                 ImpactWarning,
-                stacklevel=2,
+                stacklevel=3,  # plan_path's caller, as when this was inline
             )
-    timings["inverse_kinematics"] = joint.ik_seconds - ik_before
-    plan.timings = timings
-    plan.gravity_compensated = bool(gravity_compensated)
-    return plan
-
 
 def _speed(plan: ContourPlan, s: float) -> float:
     """Planned path speed sd at the gridpoint s."""
