@@ -43,7 +43,7 @@ import threading
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Callable, TextIO
+from typing import Any, Callable, TextIO
 
 import numpy as np
 
@@ -263,25 +263,7 @@ def run_on_franka(
     franky = _franky()
     gains = DEFAULT_GAINS[reference.preset.name] if gains is None else gains
     log_path = None if log is None else Path(log)
-    config = franky.RealtimeConfig.Enforce if realtime else franky.RealtimeConfig.Ignore
-    try:
-        robot = franky.Robot(host, realtime_config=config)
-    except franky.Exception as exc:
-        raise ArmError(f"--franka {host}: no arm answers there ({' '.join(str(exc).split())}): give the arm's FCI "
-                       "address, with FCI enabled in Desk") from None
-    try:
-        model = robot.model_urdf
-        q = np.asarray(robot.current_joint_state.position, dtype=float)
-    except franky.Exception as exc:
-        raise ArmError(f"--franka {host}: cannot read the arm's model and state: {' '.join(str(exc).split())}") from None
-    arm = arm_preset(model)
-    if arm is None:
-        raise ArmError(f"--franka {host}: the arm's model is neither an FR3 nor a Panda: toppra-contact drives those two")
-    if arm != reference.preset.name:
-        raise ArmError(
-            f"{reference.source}: planned for the {reference.preset.robot} (joints {', '.join(reference.joints)}), but "
-            f"the arm at {host} is the {_robot_name(arm)}: plan the task for this arm (its preset is \"{arm}\")"
-        )
+    robot, q = _connect(franky, reference, host, realtime)
     gap = np.abs(q - reference.q_start)
     distance = float(gap.max())
     far = int(np.argmax(gap))
@@ -304,17 +286,65 @@ def run_on_franka(
             f"{reference.source}: its first row is {distance:.4g} rad from the arm's q ({reference.joints[far]}), beyond "
             f"{START_TOLERANCE:g} rad: run without --no-move to be offered the move to the start, or move the arm there"
         )
-    if not yes:
-        what = "Move to the start and run" if needs_move else "Run"
-        try:
-            answer = ask(f"{what} on the arm at {host}? [y/N] ")
-        except EOFError:
-            raise ArmError("no answer on stdin to the confirmation: answer it, or give --yes") from None
-        if answer.strip().lower() not in ("y", "yes"):
-            result.status, result.message = EXIT_DECLINED, "not confirmed: nothing moved"
-            say(f"  {result.message}")
-            return result
+    if not yes and not _confirmed(ask, host, needs_move):
+        result.status, result.message = EXIT_DECLINED, "not confirmed: nothing moved"
+        say(f"  {result.message}")
+        return result
     table = LogTable(reference.joints, reference.q.shape[0] + int(round(HOLD * reference.rate)) + SPARE_ROWS)
+    _drive(franky, robot, reference, gains, table, result, needs_move, start_speed, log_path)
+    timing = result.timing()
+    if timing:
+        say(f"  callbacks' Python time: p50 {timing['p50'] * 1e6:.0f} us, p99 {timing['p99'] * 1e6:.0f} us, "
+            f"max {timing['max'] * 1e6:.0f} us (the tick is {1e6 / reference.rate:.0f} us)")
+    if log_path is not None:
+        say(f"  log: {table.rows} rows written to {log_path}")
+    say(f"  {result.message}")
+    return result
+
+
+def _connect(franky: Any, reference: Reference, host: str, realtime: bool) -> tuple[Any, np.ndarray]:
+    """The arm at ``host`` and its joint positions, once it is found to be the arm ``reference`` was made for."""
+    config = franky.RealtimeConfig.Enforce if realtime else franky.RealtimeConfig.Ignore
+    try:
+        robot = franky.Robot(host, realtime_config=config)
+    except franky.Exception as exc:
+        raise ArmError(f"--franka {host}: no arm answers there ({' '.join(str(exc).split())}): give the arm's FCI "
+                       "address, with FCI enabled in Desk") from None
+    try:
+        model = robot.model_urdf
+        q = np.asarray(robot.current_joint_state.position, dtype=float)
+    except franky.Exception as exc:
+        raise ArmError(f"--franka {host}: cannot read the arm's model and state: {' '.join(str(exc).split())}") from None
+    arm = arm_preset(model)
+    if arm is None:
+        raise ArmError(f"--franka {host}: the arm's model is neither an FR3 nor a Panda: toppra-contact drives those two")
+    if arm != reference.preset.name:
+        raise ArmError(
+            f"{reference.source}: planned for the {reference.preset.robot} (joints {', '.join(reference.joints)}), but "
+            f"the arm at {host} is the {_robot_name(arm)}: plan the task for this arm (its preset is \"{arm}\")"
+        )
+    return robot, q
+
+
+def _confirmed(ask: Callable[[str], str], host: str, needs_move: bool) -> bool:
+    """Whether the user answers yes to moving the arm (no answer on stdin: an :class:`ArmError`)."""
+    what = "Move to the start and run" if needs_move else "Run"
+    try:
+        answer = ask(f"{what} on the arm at {host}? [y/N] ")
+    except EOFError:
+        raise ArmError("no answer on stdin to the confirmation: answer it, or give --yes") from None
+    return answer.strip().lower() in ("y", "yes")
+
+
+def _drive(
+    franky: Any, robot: Any, reference: Reference, gains: Gains, table: LogTable, result: RunResult,
+    needs_move: bool, start_speed: float, log_path: Path | None,
+) -> None:
+    """The move to the start, the 1 kHz stream, the stop; any error or Ctrl-C stops the arm.
+
+    ``result`` gets the status, message, rows and callback times; the log (to ``log_path``) is written
+    whatever happens.
+    """
     stream = None
     # libfranka may turn a Ctrl-C during a motion into its own exception ("Move command preempted"):
     # the flag keeps what it was
@@ -368,14 +398,6 @@ def run_on_franka(
         result.python_time = table.column("python_time")[:, 0].copy()
         if log_path is not None:
             table.write(log_path)
-    timing = result.timing()
-    if timing:
-        say(f"  callbacks' Python time: p50 {timing['p50'] * 1e6:.0f} us, p99 {timing['p99'] * 1e6:.0f} us, "
-            f"max {timing['max'] * 1e6:.0f} us (the tick is {1e6 / reference.rate:.0f} us)")
-    if log_path is not None:
-        say(f"  log: {table.rows} rows written to {log_path}")
-    say(f"  {result.message}")
-    return result
 
 
 def _settle(robot, q_start: np.ndarray) -> None:
