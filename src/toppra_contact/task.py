@@ -570,69 +570,13 @@ def parse_task(data: dict[str, Any], source: Path | None = None) -> Task:
     """Build a :class:`Task` from a parsed TOML document."""
     name = str(source) if source is not None else "task"
     base = source.parent if source is not None else Path.cwd()
-    unknown = set(data) - set(SCHEMA) - {"contact_segment"}
-    if unknown:
-        raise TaskError(f"{name}: unknown section(s) {sorted(unknown)}; known: {sorted(SCHEMA) + ['contact_segment']}")
-    schema = SCHEMA
-    segments = data.get("contact_segment")
-    if segments is not None:
-        # several contacts: each [[contact_segment]] holds what [surface], [contact] and
-        # [path] entry/exit/direction hold for one
-        if not isinstance(segments, list) or not segments or not all(isinstance(x, dict) for x in segments):
-            raise TaskError(f"{name}: contact_segment must be an array of tables, [[contact_segment]]")
-        given = [f"[{s}]" for s in SINGLE_CONTACT_SECTIONS if s in data]
-        given += [f"[path] {k}" for k in SINGLE_CONTACT_PATH_KEYS if k in data.get("path", {})]
-        if given:
-            raise TaskError(
-                f"{name}: {', '.join(given)} cannot be combined with [[contact_segment]]: "
-                "give each contact's surface, entry, exit, direction and force in its [[contact_segment]]"
-            )
-        schema = {s: keys for s, keys in SCHEMA.items() if s not in SINGLE_CONTACT_SECTIONS}
-        schema["path"] = {k: v for k, v in SCHEMA["path"].items() if k not in SINGLE_CONTACT_PATH_KEYS}
-    values: dict[str, dict[str, Any]] = {}
-    for section, keys in schema.items():
-        if section not in data and (any(req for req, _ in keys.values()) or any(s == section for s, _ in REQUIRED_WITHOUT)):
-            raise TaskError(f"{name}: missing section [{section}]: add it")
-        table = data.get(section, {})
-        if not isinstance(table, dict):
-            raise TaskError(f"{name}: [{section}] must be a table")
-        values[section] = _read_table(f"{name}: [{section}]", table, keys)
-
+    values, segments = _sections(name, data)
     robot = values["robot"]
     if ("urdf" in robot) == ("example_robot_data" in robot):
         raise TaskError(f"{name}: [robot] needs exactly one of 'urdf' or 'example_robot_data'")
     path = values["path"]
-    if segments is None:
-        surface = _surface(f"{name}: [surface]", values["surface"], base)
-        direction = _direction(f"{name}: [path]", path, surface)
-        placed = _points(f"{name}: [path]", path, surface, base)
-        contacts = [_contact(f"{name}: [contact]", values["contact"], surface, placed, direction)]
-    else:
-        contacts = []
-        for k, table in enumerate(segments):
-            where = f"{name}: [[contact_segment]] {k + 1}"
-            seg = _read_table(where, table, CONTACT_SEGMENT)
-            surface = _surface(f"{where} surface", _read_table(f"{where} surface", seg["surface"], SCHEMA["surface"]), base)
-            direction = _direction(where, seg, surface)
-            contacts.append(_contact(where, seg, surface, _points(where, seg, surface, base), direction))
-
-    limits = values["limits"]
-    for key in JOINT_LIMIT_KEYS:
-        limit = limits.get(key)
-        if isinstance(limit, np.ndarray) and not np.all(limit > 0.0):
-            unbounded = "" if key == "torque" else " (or remove the key: no bound)"
-            raise TaskError(
-                f"{name}: [limits] {key} must be positive for every joint, got {limit.tolist()}: "
-                f"give each joint a bound > 0{unbounded}"
-            )
-    if "preset" in limits:
-        published = preset_named(limits["preset"], f"{name}: [limits] preset")
-        limits = {key: published.limits[key] for key in JOINT_LIMIT_KEYS if key in published.limits} | limits
-    elif "torque" not in limits:
-        raise TaskError(
-            f"{name}: [limits]: missing key 'torque': add it, or a preset of a real arm's published limits "
-            f"(preset = one of {', '.join(sorted(presets()))})"
-        )
+    contacts = _contacts(name, values, segments, base)
+    limits = _limits(name, values["limits"])
     tool_speed = _tool_speed(f"{name}: [limits] tool_speed", limits.get("tool_speed"))
     touchdown = _touchdown(f"{name}: [limits] touchdown", limits.get("touchdown"))
     gridpoints = values["solver"].get("gridpoints")
@@ -668,6 +612,81 @@ def parse_task(data: dict[str, Any], source: Path | None = None) -> Task:
         touchdown=touchdown,
         margin=limits.get("margin"),
     )
+
+
+def _sections(name: str, data: dict[str, Any]) -> tuple[dict[str, dict[str, Any]], list | None]:
+    """Each section's table read by the schema (one contact's, or that of several [[contact_segment]]),
+    and the [[contact_segment]] tables if given."""
+    unknown = set(data) - set(SCHEMA) - {"contact_segment"}
+    if unknown:
+        raise TaskError(f"{name}: unknown section(s) {sorted(unknown)}; known: {sorted(SCHEMA) + ['contact_segment']}")
+    schema = SCHEMA
+    segments = data.get("contact_segment")
+    if segments is not None:
+        # several contacts: each [[contact_segment]] holds what [surface], [contact] and
+        # [path] entry/exit/direction hold for one
+        if not isinstance(segments, list) or not segments or not all(isinstance(x, dict) for x in segments):
+            raise TaskError(f"{name}: contact_segment must be an array of tables, [[contact_segment]]")
+        given = [f"[{s}]" for s in SINGLE_CONTACT_SECTIONS if s in data]
+        given += [f"[path] {k}" for k in SINGLE_CONTACT_PATH_KEYS if k in data.get("path", {})]
+        if given:
+            raise TaskError(
+                f"{name}: {', '.join(given)} cannot be combined with [[contact_segment]]: "
+                "give each contact's surface, entry, exit, direction and force in its [[contact_segment]]"
+            )
+        schema = {s: keys for s, keys in SCHEMA.items() if s not in SINGLE_CONTACT_SECTIONS}
+        schema["path"] = {k: v for k, v in SCHEMA["path"].items() if k not in SINGLE_CONTACT_PATH_KEYS}
+    values: dict[str, dict[str, Any]] = {}
+    for section, keys in schema.items():
+        if section not in data and (any(req for req, _ in keys.values()) or any(s == section for s, _ in REQUIRED_WITHOUT)):
+            raise TaskError(f"{name}: missing section [{section}]: add it")
+        table = data.get(section, {})
+        if not isinstance(table, dict):
+            raise TaskError(f"{name}: [{section}] must be a table")
+        values[section] = _read_table(f"{name}: [{section}]", table, keys)
+    return values, segments
+
+
+def _contacts(
+    name: str, values: dict[str, dict[str, Any]], segments: list | None, base: Path
+) -> list[ContactSegment]:
+    """The contact segments: the single [surface]/[contact]/[path] one, or one a [[contact_segment]]."""
+    path = values["path"]
+    if segments is None:
+        surface = _surface(f"{name}: [surface]", values["surface"], base)
+        direction = _direction(f"{name}: [path]", path, surface)
+        placed = _points(f"{name}: [path]", path, surface, base)
+        contacts = [_contact(f"{name}: [contact]", values["contact"], surface, placed, direction)]
+    else:
+        contacts = []
+        for k, table in enumerate(segments):
+            where = f"{name}: [[contact_segment]] {k + 1}"
+            seg = _read_table(where, table, CONTACT_SEGMENT)
+            surface = _surface(f"{where} surface", _read_table(f"{where} surface", seg["surface"], SCHEMA["surface"]), base)
+            direction = _direction(where, seg, surface)
+            contacts.append(_contact(where, seg, surface, _points(where, seg, surface, base), direction))
+    return contacts
+
+
+def _limits(name: str, limits: dict[str, Any]) -> dict[str, Any]:
+    """``[limits]`` checked (every joint's bound positive), over a real arm's published ``preset`` if named."""
+    for key in JOINT_LIMIT_KEYS:
+        limit = limits.get(key)
+        if isinstance(limit, np.ndarray) and not np.all(limit > 0.0):
+            unbounded = "" if key == "torque" else " (or remove the key: no bound)"
+            raise TaskError(
+                f"{name}: [limits] {key} must be positive for every joint, got {limit.tolist()}: "
+                f"give each joint a bound > 0{unbounded}"
+            )
+    if "preset" in limits:
+        published = preset_named(limits["preset"], f"{name}: [limits] preset")
+        limits = {key: published.limits[key] for key in JOINT_LIMIT_KEYS if key in published.limits} | limits
+    elif "torque" not in limits:
+        raise TaskError(
+            f"{name}: [limits]: missing key 'torque': add it, or a preset of a real arm's published limits "
+            f"(preset = one of {', '.join(sorted(presets()))})"
+        )
+    return limits
 
 
 def _tool_speed(where: str, value: float | dict[str, float] | None) -> ToolSpeed | None:
