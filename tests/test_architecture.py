@@ -18,6 +18,8 @@ import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
 PACKAGE = ROOT / "src" / "toppra_contact"
+#: The longest a function may be, ``def`` to its last line (issue 24: longer ones in named steps).
+MAX_FUNCTION_LINES = 100
 #: Earlier stages first. exceptions.py is imported by all; cli.py and __init__.py by none.
 STAGES = ("exceptions", "files", "interrupts", "geometry", "robot", "constraints", "task", "inputs", "planning", "analysis", "batch", "drivers", "cli", "__init__")
 
@@ -168,6 +170,34 @@ def test_one_way_within_a_stage(lower, upper):
     graph = _import_graph()
     assert lower in _reachable(graph, upper), f"{upper} no longer uses {lower}: update this test"
     assert upper not in _reachable(graph, lower), f"{lower} imports {upper}, which imports it"
+
+
+def _long_functions(path: Path, limit: int = MAX_FUNCTION_LINES) -> list[tuple[str, int, int]]:
+    """(name, line, lines) of every function or method in ``path`` longer than ``limit`` lines, from its
+    ``def`` to its last line (decorators not counted), nested ones on their own."""
+    tree = ast.parse(path.read_text(encoding="utf-8"))
+    functions = (n for n in ast.walk(tree) if isinstance(n, (ast.FunctionDef, ast.AsyncFunctionDef)))
+    sizes = ((f.name, f.lineno, f.end_lineno - f.lineno + 1) for f in functions)
+    return sorted(size for size in sizes if size[2] > limit)
+
+
+def test_no_function_is_over_100_lines():
+    """A function longer than a screenful is split into named steps (issue 24): private helpers that say
+    what each step does."""
+    offenders = [
+        f"{path.relative_to(PACKAGE)}:{line} {name} ({lines} lines)"
+        for path in _modules()
+        for name, line, lines in _long_functions(path)
+    ]
+    assert offenders == [], f"functions over {MAX_FUNCTION_LINES} lines: split them into named steps: {offenders}"
+
+
+def test_the_length_check_sees_a_long_method(tmp_path):
+    """The check above can fail: a method of 101 lines is found, one of 100 and its decorator are not."""
+    body = "".join(f"        x{k} = {k}\n" for k in range(99))  # with its def: 100 lines
+    fake = tmp_path / "long.py"
+    fake.write_text(f"class A:\n    @staticmethod\n    def short():\n{body}\n    def long(self):\n{body}        return 1\n")
+    assert _long_functions(fake) == [("long", 104, 101)]
 
 
 def test_architecture_doc_maps_every_module():
