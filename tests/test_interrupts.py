@@ -157,22 +157,32 @@ def test_a_second_run_into_a_held_folder_exits_2_naming_the_holder(tmp_path):
     assert res.returncode == 0, res.stderr  # released with the first run
 
 
+HOLD_LOCK = """
+import sys
+from pathlib import Path
+from toppra_contact.batch.folder import folder_lock
+with folder_lock(Path(sys.argv[1]), "toppra-contact batch"):
+    print("held", flush=True)
+    sys.stdin.read()  # until the test closes it
+"""
+
+
 def test_two_concurrent_batches_one_refused(tmp_path):
-    """Two real processes: the one that finds the folder held (its lock file written) exits 2."""
-    first = sigma_task(tmp_path, "slow", 6000)
+    """Two real processes: the one that finds the folder held exits 2, naming the holder's pid. The holder
+    takes the lock as batch does (folder_lock) and keeps it until the test lets go: a first batch that
+    plans would race the second on a fast machine (it may finish before the second starts)."""
     out = tmp_path / "out"
-    running = subprocess.Popen(CLI + ["batch", str(first), "--jobs", "0", "--out-dir", str(out)],
-                               stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    lock = out / LOCK
-    deadline = time.monotonic() + FIRST_RESULT_WITHIN
-    while not (lock.exists() and lock.read_text().startswith(f"pid {running.pid},")):
-        assert running.poll() is None and time.monotonic() < deadline, running.communicate()
-        time.sleep(POLL)
-    second = subprocess.run(CLI + ["batch", str(sigma_task(tmp_path, "b", 50)), "--jobs", "0", "--out-dir", str(out)],
-                            capture_output=True, text=True)
-    running.send_signal(signal.SIGINT)
-    running.communicate(timeout=60)
-    assert second.returncode == 2 and f"another run is writing into it (pid {running.pid}" in second.stderr
+    out.mkdir()
+    holder = subprocess.Popen([sys.executable, "-c", HOLD_LOCK, str(out)], stdin=subprocess.PIPE,
+                              stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        assert holder.stdout.readline() == "held\n", holder.communicate()
+        assert (out / LOCK).read_text().startswith(f"pid {holder.pid},")
+        second = subprocess.run(CLI + ["batch", str(sigma_task(tmp_path, "b", 50)), "--jobs", "0", "--out-dir", str(out)],
+                                capture_output=True, text=True)
+    finally:
+        holder.communicate(input="", timeout=60)
+    assert second.returncode == 2 and f"another run is writing into it (pid {holder.pid}" in second.stderr
     assert not (out / "b.json").exists()
 
 
