@@ -61,7 +61,7 @@ one extra (untimed) run of each, and the process's peak resident set.
 ``--third-order N``: instead, the third-order plan of the shipped Franka task
 (:data:`THIRD_ORDER`, its default grid) and its second-order plan (the same task without
 its jerk and torque-rate limits, its default grid), N runs each taking turns: medians of the
-whole plan, the program's own time, FATROP's iterations and the time per iteration, and tf
+whole plan, the program's own time, the solver's iterations and the time per iteration, and tf
 at the default grid against ``--third-order-fine`` gridpoints.
 BLAS runs on one thread (``OPENBLAS_NUM_THREADS`` etc. default to 1 here): the
 matrices are small, and threads on a shared machine only add waiting and noise.

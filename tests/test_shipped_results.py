@@ -45,7 +45,7 @@ SHIPPED_TF = {
     "ur5/wipe_table_cell.toml": 1.7623219241743735,
 }
 
-#: The third-order plans' relative tolerance: their program (FATROP, an interior-point method) stops at
+#: The third-order plans' relative tolerance: their program (IPOPT, an interior-point method) stops at
 #: its own tolerance (1e-10) after a row selection whose rounds may differ with rounding, so the tf it stops
 #: at may move more than TOPP-RA's LP solutions do; 1e-5 of tf is still far below any change of the method.
 TOLERANCE = {"panda/polish_sphere_franka.toml": 1e-5, "fr3/polish_table.toml": 1e-5, "panda/polish_ring.toml": 1e-5}

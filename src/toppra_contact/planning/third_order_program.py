@@ -1,4 +1,4 @@
-r"""The third-order planner's program on one rest-to-rest piece, as an optimal-control problem for FATROP.
+r"""The third-order planner's program on one rest-to-rest piece, staged as an optimal-control problem.
 
 Variables: at the gridpoints :math:`x_i = \dot\xi_i^2`, :math:`u_i = \ddot\xi_i`, and per interval
 the bump :math:`m_i` of :mod:`.third_order_plan`'s law. Staged as an optimal-control problem, each
@@ -11,9 +11,9 @@ constraints are its own rows (:mod:`~toppra_contact.constraints.third_order`):
 - :math:`\dot\xi (A x + B u + C w + E)` for jerk and torque rate, also by Bernstein coefficients.
 
 The cost is the time (4.17), :math:`\sum_i \Delta_i \int_0^1 x(\theta)^{-1/2} d\theta` by
-Gauss-Legendre quadrature. FATROP (Vanroye et al. 2023, an interior-point method that solves each
-step of such a staged problem by a Riccati recursion, through CasADi with exact derivatives)
-solves it in time linear in the grid; IPOPT takes the same program.
+Gauss-Legendre quadrature. IPOPT (through CasADi, with exact derivatives) solves it; FATROP
+(Vanroye et al. 2023, an interior-point method that takes each step of such a staged problem by a
+Riccati recursion) takes the same program, staged, with ``solver="fatrop"`` (:data:`SOLVER`).
 
 Most rows never come near their limits, and the solver's work grows with the rows it is given:
 :func:`solve_piece` starts with those that reach :data:`SELECT_FRACTION` of their bound, solves,
@@ -52,8 +52,11 @@ MAX_ROUNDS = 8
 LOCAL = 4
 #: Weight of the bumps' cost, relative to the piece's time scale: it moves tf by about this fraction.
 BUMP_COST = 1e-9
-#: The solver first tried on each program ("fatrop", else "ipopt").
-SOLVER = "fatrop"
+#: The solver of each program: "ipopt", or "fatrop" (IPOPT where FATROP stalls). IPOPT, because CasADi's set-up of
+#: FATROP (its stage structure, from the program's rows) took longer than FATROP's solve: on the shipped Franka
+#: task's fine grid 0.5 to 2.1 s a round against 0.24 to 0.8 s of solving, where IPOPT's set-up takes 0.01 to
+#: 0.06 s and its solve 0.7 to 1.3 s; the plan 3.6 s instead of 4.3 s, tf the same to 6e-9 (docs/limits.md).
+SOLVER = "ipopt"
 #: The solvers' statuses of a solution.
 SUCCESS = ("Solve_Succeeded", "Solved_To_Acceptable_Level")
 
@@ -240,7 +243,7 @@ class PieceProgram:
         data = np.where(is_m, A.data * self.bump_scale[i], A.data)
         return sparse.csr_matrix((data, (A.row, col)), shape=(A.shape[0], 4 * n + 2))
 
-    def solve(self, z0: np.ndarray, lin_rows: np.ndarray, cub_rows: np.ndarray, solver: str = "fatrop") -> tuple[np.ndarray, dict]:
+    def solve(self, z0: np.ndarray, lin_rows: np.ndarray, cub_rows: np.ndarray, solver: str = SOLVER) -> tuple[np.ndarray, dict]:
         """The program on the rows selected (boolean masks), from z0; returns z and the solver's statistics."""
         import casadi as ca
 
