@@ -1,0 +1,138 @@
+"""The process limits' gains, zones and ratios, each against a closed form on SIGMA's Case 1 or a plane.
+
+tests/test_process_limits.py checks plans that keep the caps; these check the pieces the rows are
+built from at the places where a plan cannot tell them apart: a breakpoint's two one-sided limits
+(the free line meets the contact arc at s1), a cap left out (None), a second surface, the edge of
+the touch-down zone, a cylinder whose phi is not a distance. Expected values are computed here from
+the path's own definition (unit-speed lines and arc, Section 4.1; s1 = |p1 - p0|) and the surfaces'
+formulas (docs/limits.md), not from a plan.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from toppra_contact import JointPath, load_task
+from toppra_contact.exceptions import SolverError
+from toppra_contact.geometry.path import ContactCurve, ContourPath, multi_contour_path
+from toppra_contact.geometry.surfaces import Cylinder, Plane
+from toppra_contact.constraints.process import ToolSpeed, ToolSpeedConstraint, Touchdown, TouchdownConstraint
+
+from .conftest import SIGMA
+
+
+@pytest.fixture(scope="module")
+def case1_path() -> JointPath:
+    """Case 1's joint path (no plan): a unit-speed line to the circle, the arc, a line back."""
+    task = load_task(SIGMA / "case1.toml")
+    robot = task.load_robot()
+    curves = [ContactCurve(c.surface, c.entry, c.exit, c.direction) for c in task.contacts]
+    cartesian = multi_contour_path(task.start, curves, task.end, task.approach)
+    return JointPath(robot, cartesian, robot.q_reference)  # as the planner builds it (no orientation on SIGMA)
+
+
+def _entry(cartesian: ContourPath) -> np.ndarray:
+    """s1, where the free approach line meets the contact arc, as a one-sample array."""
+    return np.array([cartesian.breakpoints[1]])
+
+
+def test_tool_speed_gain_takes_each_side_of_the_entry(case1_path: JointPath) -> None:
+    """At s1, |P'| = 1 on both sides (unit speed), so r = 1 / cap: the free cap's from the left, the contact one's from the right."""
+    cartesian = case1_path.cartesian
+    constraint = ToolSpeedConstraint(ToolSpeed(contact=0.25, free=0.5))
+    s1 = _entry(cartesian)
+    assert constraint.gain(cartesian, s1, "left") == pytest.approx([1.0 / 0.5], rel=1e-9)
+    assert constraint.gain(cartesian, s1, "right") == pytest.approx([1.0 / 0.25], rel=1e-9)
+    # gains() (the rows' source) passes its side on: the same two values through the joint path
+    assert constraint.gains(case1_path, s1, "left")[:, 0] == pytest.approx([2.0], rel=1e-9)
+    assert constraint.gains(case1_path, s1, "right")[:, 0] == pytest.approx([4.0], rel=1e-9)
+
+
+def test_a_missing_cap_is_infinite() -> None:
+    """ToolSpeed(contact, None): no cap on free pieces, the documented None; the contact cap where in contact."""
+    cap = ToolSpeedConstraint(ToolSpeed(contact=0.25, free=None)).cap(np.array([True, False]))
+    assert cap.dtype == float and cap.tolist() == [0.25, np.inf]
+    cap = ToolSpeedConstraint(ToolSpeed(contact=None, free=0.5)).cap(np.array([True, False]))
+    assert cap.dtype == float and cap.tolist() == [np.inf, 0.5]
+
+
+def test_tool_speed_ratio_uses_each_samples_own_cap(case1_path: JointPath) -> None:
+    """The same motion counted against the contact cap (0.25) and the free one (0.5): ratios 2 to 1."""
+    robot = case1_path.robot
+    q = np.tile(case1_path.evaluate(_entry(case1_path.cartesian), "right").q[0], (2, 1))
+    qd = np.array([[0.1, 0.05], [0.1, 0.05]])[:, : robot.nq]
+    ratio = ToolSpeedConstraint(ToolSpeed(contact=0.25, free=0.5)).ratio(robot, q, qd, np.array([True, False]))
+    assert ratio[0] == pytest.approx(2.0 * ratio[1], rel=1e-12) and ratio[1] > 0.0
+
+
+def test_touchdown_gain_and_zone_at_the_entry(case1_path: JointPath) -> None:
+    """From the left of s1 the tool comes down the line into the circle: n . P' < 0, the zone is on.
+
+    From the right it slides along the arc: n . P' = 0 and the zone is off (a contact piece).
+    The approach's -n . P' is computed here from the task's points: P' = (p1 - p0) / |p1 - p0|,
+    n = (p1 - c) / r at the entry.
+    """
+    task = load_task(SIGMA / "case1.toml")
+    cartesian = case1_path.cartesian
+    constraint = TouchdownConstraint(Touchdown(speed=0.05, distance=0.01), [task.surface])
+    s1 = _entry(cartesian)
+    entry, start = cartesian.evaluate(s1, 0, "left")[0], np.asarray(task.start, dtype=float)
+    tangent = (entry - start) / np.linalg.norm(entry - start)
+    normal = (entry - task.surface.center) / task.surface.radius
+    normal[2] = 0.0
+    expected = -normal @ tangent / 0.05
+    assert expected > 1.0
+    assert constraint.gain(cartesian, s1, "left") == pytest.approx([expected], rel=1e-6)
+    assert constraint.gain(cartesian, s1, "right") == pytest.approx([0.0], abs=1e-9)
+    assert constraint.active(cartesian, s1, "left").tolist() == [True]
+    assert constraint.active(cartesian, s1, "right").tolist() == [False]
+
+
+def test_touchdown_zone_is_phi_over_its_gradient_within_the_distance() -> None:
+    """Points off a cylinder of radius 2 (phi = rho^2 - r^2, |D| = 2 rho): the first-order distance phi / |D|.
+
+    At rho = 2.1, phi / |D| = (4.41 - 4) / 4.2 = 0.0976: inside a 0.1 zone; at rho = 2.11,
+    0.4521 / 4.22 = 0.1071: outside. phi * |D| (1.72 and 1.91) would put both outside, and
+    phi alone (0.41, 0.45) too: only on SIGMA's r = 0.5 circle do the three nearly agree.
+    A second surface (a plane far away) does not hide the first.
+    """
+    cylinder = Cylinder(center=[0.0, 0.0, 0.0], axis=[0.0, 0.0, 1.0], radius=2.0)
+    far = Plane(point=[0.0, 0.0, -10.0], normal_vector=[0.0, 0.0, 1.0])
+    p = np.array([[2.1, 0.0, 0.0], [2.11, 0.0, 0.0]])
+    towards = np.array([[-1.0, 0.0, 0.0], [-1.0, 0.0, 0.0]])  # straight at the axis, 1 m/s
+    for surfaces in ([cylinder], [cylinder, far], [far, cylinder]):
+        constraint = TouchdownConstraint(Touchdown(speed=0.5, distance=0.1), surfaces)
+        assert constraint.normal_speeds(p, towards).tolist() == pytest.approx([1.0, 0.0])
+    # a plane's phi is the distance itself: its edge d belongs to the zone (phi / |D| <= d, docs/limits.md)
+    plane = TouchdownConstraint(Touchdown(speed=0.5, distance=0.25), [Plane(point=[0.0, 0.0, 0.0], normal_vector=[0.0, 0.0, 1.0])])
+    edge = np.array([[0.0, 0.0, 0.25], [0.0, 0.0, 0.5]])
+    assert plane.normal_speeds(edge, np.array([[0.0, 0.0, -1.0]] * 2)).tolist() == [1.0, 0.0]
+
+
+def test_touchdown_ratio_is_zero_in_contact(case1_path: JointPath) -> None:
+    """Moving into the circle at its entry: ratio -n . p' / v off contact, 0 on a contact sample (n . p' = 0 there by the path)."""
+    task = load_task(SIGMA / "case1.toml")
+    robot = case1_path.robot
+    constraint = TouchdownConstraint(Touchdown(speed=0.05, distance=0.01), [task.surface])
+    q = np.tile(case1_path.evaluate(_entry(case1_path.cartesian), "left").q[0], (2, 1))
+    p = robot.frame_position(q[0])
+    inward = -(p - task.surface.center)
+    inward[2] = 0.0
+    qd = np.tile(0.1 * inward / np.linalg.norm(inward), (2, 1))[:, : robot.nq]  # SIGMA: p' = q' in the plane
+    ratio = constraint.ratio(robot, q, qd, np.array([False, True]))
+    assert ratio.tolist() == pytest.approx([0.1 / 0.05, 0.0], rel=1e-6)
+
+
+@pytest.mark.filterwarnings("ignore:overflow encountered")
+@pytest.mark.parametrize("constraint, key", [
+    (ToolSpeedConstraint(ToolSpeed(contact=1e-300, free=1e-300)), "[limits] tool_speed"),
+    (TouchdownConstraint(Touchdown(speed=1e-300, distance=1.0), []), "[limits] touchdown"),
+])
+def test_a_cap_below_floating_point_names_its_key(case1_path: JointPath, constraint, key: str) -> None:
+    """A cap of 1e-300 m/s squares to an overflowing gain: the error names the task-file key to fix."""
+    if isinstance(constraint, TouchdownConstraint):
+        constraint = TouchdownConstraint(constraint.limit, [load_task(SIGMA / "case1.toml").surface])
+    grid = np.linspace(0.0, case1_path.cartesian.breakpoints[-1], 41)
+    with pytest.raises(SolverError, match=key.replace("[", r"\[").replace("]", r"\]")):
+        constraint.compute_constraint_params(case1_path, grid)
