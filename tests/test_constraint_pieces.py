@@ -18,6 +18,7 @@ from toppra_contact.constraints.forces import ForceBand, ForceTable, ramped
 from toppra_contact.constraints.limits import JointAccelerationConstraint, resolve_limit
 from toppra_contact.constraints.margin import Margin
 from toppra_contact.constraints.terms import ContactTerms
+from toppra_contact.constraints.third_order import DERIVATIVE, NODES
 from toppra_contact.exceptions import TaskError
 from toppra_contact.geometry.path import ContactCurve, multi_contour_path
 from toppra_contact.planning.planner import make_gridpoints
@@ -147,3 +148,12 @@ def test_a_knot_on_a_ramps_end_is_kept_and_one_inside_is_refused() -> None:
         inner = ForceTable(np.array([0.0, knot, 1.0]), np.array([1.0, 1.0, 1.0]))
         with pytest.raises(TaskError, match=rf"knot\(s\) at fraction\(s\) \[{knot}\], inside the ramps"):
             ramped(inner, 0.25)
+
+
+def test_the_third_order_derivative_matrix_differentiates_quartics_exactly() -> None:
+    """DERIVATIVE maps a quartic's values at the five nodes to its derivative there: p = 1 + 2t - t^3 + 3t^4, p' = 2 - 3t^2 + 12t^3.
+
+    (It is computed at import, so mutmut cannot mutate it in a forked child; this checks it directly.)
+    """
+    t = NODES
+    np.testing.assert_allclose(DERIVATIVE @ (1.0 + 2.0 * t - t**3 + 3.0 * t**4), 2.0 - 3.0 * t**2 + 12.0 * t**3, atol=1e-12)

@@ -17,6 +17,8 @@ from toppra_contact import JointPath, load_task
 from toppra_contact.exceptions import SolverError
 from toppra_contact.geometry.path import ContactCurve, ContourPath, multi_contour_path
 from toppra_contact.geometry.surfaces import Cylinder, Plane
+from toppra_contact.constraints.limits import JointSpeedConstraint
+from toppra_contact.constraints.third_order import NodeGrid, speed_rows
 from toppra_contact.constraints.process import ToolSpeed, ToolSpeedConstraint, Touchdown, TouchdownConstraint
 
 from .conftest import SIGMA
@@ -136,3 +138,51 @@ def test_a_cap_below_floating_point_names_its_key(case1_path: JointPath, constra
     grid = np.linspace(0.0, case1_path.cartesian.breakpoints[-1], 41)
     with pytest.raises(SolverError, match=key.replace("[", r"\[").replace("]", r"\]")):
         constraint.compute_constraint_params(case1_path, grid)
+
+
+def test_joint_speed_gains_take_each_side_of_the_entry(case1_path: JointPath) -> None:
+    """SIGMA's joints are the tool's x and y (q = p, B = P'): at s1, r_i = |P'_i| / v_i from the line on the left, the arc on the right.
+
+    P' is the approach line's unit direction (p1 - p0) / |p1 - p0| from the left, the arc's unit tangent from
+    the right; both written here from the task's points (Section 4.1), not from the path's segments.
+    """
+    task = load_task(SIGMA / "case1.toml")
+    limit = np.array([0.5, 2.0])
+    constraint = JointSpeedConstraint(limit)
+    s1 = _entry(case1_path.cartesian)
+    start, entry = np.asarray(task.start, dtype=float), np.asarray(task.entry, dtype=float)
+    line = (entry - start) / np.linalg.norm(entry - start)
+    radial = (entry - task.surface.center) / task.surface.radius
+    tangent = np.array([-radial[1], radial[0], 0.0])  # ccw about +z (the task's direction)
+    assert constraint.gains(case1_path, s1, "left")[0] == pytest.approx(np.abs(line[:2]) / limit, rel=1e-3)
+    assert constraint.gains(case1_path, s1, "right")[0] == pytest.approx(np.abs(tangent[:2]) / limit, rel=1e-3)
+
+
+def test_third_order_speed_rows_hold_in_the_zone_only(case1_path: JointPath) -> None:
+    """speed_rows at the nodes of two intervals of Case 1's approach line, s' = ds/dxi = 1.
+
+    Interval 0 ends at the entry s1 (distances 4 mm to 0 from the circle, inside a 1 cm zone),
+    interval 1 starts at p0 (0.31 m away). The touch-down rows are (r s')^2 = (-n . P' / v)^2 in the
+    zone, n the circle's radial direction at each node and P' the line's unit direction (both from the
+    task's points here), and 0 outside it; the joint speeds' rows are (|P'_i| / v_i)^2 everywhere.
+    Each column is named (kind, joint) for the joint speeds and (kind, None) for a single cap
+    (LinearRows' docstring).
+    """
+    task = load_task(SIGMA / "case1.toml")
+    s1 = case1_path.cartesian.breakpoints[1]
+    theta = np.linspace(0.0, 1.0, 5)
+    s = np.stack([s1 - 0.004 + 0.004 * theta, 0.04 * theta])
+    nodes = NodeGrid(np.array([0.0, 1.0, 2.0]), s, np.ones_like(s), np.zeros_like(s), np.zeros_like(s))
+    start, entry = np.asarray(task.start, dtype=float), np.asarray(task.entry, dtype=float)
+    line = (entry - start) / np.linalg.norm(entry - start)
+    p = start + s[0][:, None] * line
+    radial = (p - task.surface.center) * np.array([1.0, 1.0, 0.0])
+    towards = -(radial / np.linalg.norm(radial, axis=1)[:, None]) @ line
+    guard = speed_rows(TouchdownConstraint(Touchdown(speed=0.05, distance=0.01), [task.surface]), case1_path, nodes, "touchdown")
+    assert guard.b.shape == (2, 5, 1) and guard.names == [("touchdown", None)]
+    np.testing.assert_allclose(guard.b[0, :, 0], (towards / 0.05) ** 2, rtol=1e-3)
+    assert not guard.b[1].any()
+    limit = np.array([0.5, 2.0])
+    speeds = speed_rows(JointSpeedConstraint(limit), case1_path, nodes, "velocity")
+    assert speeds.b.shape == (2, 5, 2) and speeds.names == [("velocity", 0), ("velocity", 1)]
+    np.testing.assert_allclose(speeds.b, np.broadcast_to((np.abs(line[:2]) / limit) ** 2, (2, 5, 2)), rtol=1e-3)
