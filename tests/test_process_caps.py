@@ -15,6 +15,7 @@ import pytest
 
 from toppra_contact import JointPath, load_task
 from toppra_contact.exceptions import SolverError
+from toppra_contact.planning.planner import make_gridpoints
 from toppra_contact.geometry.path import ContactCurve, ContourPath, multi_contour_path
 from toppra_contact.geometry.surfaces import Cylinder, Plane
 from toppra_contact.constraints.limits import JointSpeedConstraint
@@ -186,3 +187,23 @@ def test_third_order_speed_rows_hold_in_the_zone_only(case1_path: JointPath) -> 
     speeds = speed_rows(JointSpeedConstraint(limit), case1_path, nodes, "velocity")
     assert speeds.b.shape == (2, 5, 2) and speeds.names == [("velocity", 0), ("velocity", 1)]
     np.testing.assert_allclose(speeds.b, np.broadcast_to((np.abs(line[:2]) / limit) ** 2, (2, 5, 2)), rtol=1e-3)
+
+
+def test_tool_speed_rows_take_each_intervals_own_side(case1_path: JointPath) -> None:
+    """The rows y = r^2 x at an interval's start (a right-hand limit) and end (a left-hand one), r = |P'| / cap.
+
+    Case 1's path has unit speed on every piece (Section 4.1), so r^2 = 1 / cap^2: 1 / 0.25^2 = 16 on the
+    arc, 1 / 0.5^2 = 4 on the lines. The grid holds s1 and s2: the interval that ends at s1 ends on the line
+    (4), the one that starts there starts on the arc (16), and the last gridpoint is the path's end (4).
+    """
+    cartesian = case1_path.cartesian
+    _, s1, s2, _ = cartesian.breakpoints
+    grid = make_gridpoints(cartesian.breakpoints, 41)
+    assert s1 in grid and s2 in grid
+    a, b = ToolSpeedConstraint(ToolSpeed(contact=0.25, free=0.5)).compute_constraint_params(case1_path, grid)[:2]
+    start_on_arc = (grid >= s1) & (grid < s2)
+    end_on_arc = (grid > s1) & (grid <= s2)
+    np.testing.assert_allclose(b[:-1, 0], np.where(start_on_arc, 16.0, 4.0)[:-1], rtol=1e-9)
+    np.testing.assert_allclose(b[:-1, 1], np.where(end_on_arc, 16.0, 4.0)[1:], rtol=1e-9)
+    np.testing.assert_allclose(a[:-1, 1], 2.0 * np.diff(grid) * b[:-1, 1], rtol=1e-12)  # y(1) = h (x + 2 delta u)
+    np.testing.assert_allclose(b[-1], 4.0, rtol=1e-9)  # the end, its own left-hand value in every column
