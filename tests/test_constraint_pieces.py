@@ -37,7 +37,7 @@ def case1_path() -> JointPath:
 
 @pytest.mark.parametrize("value", [0.0, -0.5, 1.0 + 1e-9, 1.5, True, "0.8", None])
 def test_a_margin_outside_0_to_1_or_not_a_number_is_refused(value: object) -> None:
-    """docs/limits.md: each m_k is a number with 0 < m_k <= 1 (a bool is not a number there)."""
+    """docs/tasks.md, `margin`: a number in (0, 1] per kind (a bool is not a number there); the margin module says 0 < m_k <= 1."""
     with pytest.raises(TaskError, match=r"margin jerk = .* must be a number in \(0, 1\]"):
         Margin(jerk=value)  # type: ignore[arg-type]
 

@@ -5,7 +5,7 @@ built from at the places where a plan cannot tell them apart: a breakpoint's two
 (the free line meets the contact arc at s1), a cap left out (None), a second surface, the edge of
 the touch-down zone, a cylinder whose phi is not a distance. Expected values are computed here from
 the path's own definition (unit-speed lines and arc, Section 4.1; s1 = |p1 - p0|) and the surfaces'
-formulas (docs/limits.md), not from a plan.
+formulas (docs/process.md), not from a plan.
 """
 
 from __future__ import annotations
@@ -19,7 +19,7 @@ from toppra_contact.planning.planner import make_gridpoints
 from toppra_contact.geometry.path import ContactCurve, ContourPath, multi_contour_path
 from toppra_contact.geometry.surfaces import Cylinder, Plane
 from toppra_contact.constraints.limits import JointSpeedConstraint
-from toppra_contact.constraints.third_order import NodeGrid, speed_rows
+from toppra_contact.constraints.third_order import NodeGrid, _speed_kind, speed_rows
 from toppra_contact.constraints.process import ToolSpeed, ToolSpeedConstraint, Touchdown, TouchdownConstraint
 
 from .conftest import SIGMA
@@ -107,7 +107,7 @@ def test_touchdown_zone_is_phi_over_its_gradient_within_the_distance() -> None:
     for surfaces in ([cylinder], [cylinder, far], [far, cylinder]):
         constraint = TouchdownConstraint(Touchdown(speed=0.5, distance=0.1), surfaces)
         assert constraint.normal_speeds(p, towards).tolist() == pytest.approx([1.0, 0.0])
-    # a plane's phi is the distance itself: its edge d belongs to the zone (phi / |D| <= d, docs/limits.md)
+    # a plane's phi is the distance itself: its edge d belongs to the zone (phi / |D| <= d, docs/process.md and TouchdownConstraint._near)
     plane = TouchdownConstraint(Touchdown(speed=0.5, distance=0.25), [Plane(point=[0.0, 0.0, 0.0], normal_vector=[0.0, 0.0, 1.0])])
     edge = np.array([[0.0, 0.0, 0.25], [0.0, 0.0, 0.5]])
     assert plane.normal_speeds(edge, np.array([[0.0, 0.0, -1.0]] * 2)).tolist() == [1.0, 0.0]
@@ -207,3 +207,19 @@ def test_tool_speed_rows_take_each_intervals_own_side(case1_path: JointPath) -> 
     np.testing.assert_allclose(b[:-1, 1], np.where(end_on_arc, 16.0, 4.0)[1:], rtol=1e-9)
     np.testing.assert_allclose(a[:-1, 1], 2.0 * np.diff(grid) * b[:-1, 1], rtol=1e-12)  # y(1) = h (x + 2 delta u)
     np.testing.assert_allclose(b[-1], 4.0, rtol=1e-9)  # the end, its own left-hand value in every column
+
+
+def test_the_last_interval_starts_right_of_a_breakpoint(case1_path: JointPath) -> None:
+    """On the grid 0, s1, (s1 + s2) / 2, s2, sf the last interval starts at the exit s2: its start is the retract line's (4), its end the path's end (4)."""
+    _, s1, s2, sf = case1_path.cartesian.breakpoints
+    grid = np.array([0.0, s1, 0.5 * (s1 + s2), s2, sf])
+    b = ToolSpeedConstraint(ToolSpeed(contact=0.25, free=0.5)).compute_constraint_params(case1_path, grid)[1]
+    np.testing.assert_allclose(b[:, 0], [4.0, 16.0, 16.0, 4.0, 4.0], rtol=1e-9)  # each interval's start
+    np.testing.assert_allclose(b[:-1, 1], [4.0, 16.0, 16.0, 4.0], rtol=1e-9)  # each interval's end
+
+
+def test_third_order_speed_rows_are_named_by_their_task_keys() -> None:
+    """The third-order rows name each speed cap by its [limits] key in the task file (velocity: docs/limits.md; tool_speed, touchdown: docs/process.md)."""
+    assert _speed_kind(JointSpeedConstraint([1.0, 1.0])) == "velocity"
+    assert _speed_kind(ToolSpeedConstraint(ToolSpeed(0.1, None))) == "tool_speed"
+    assert _speed_kind(TouchdownConstraint(Touchdown(0.01, 0.002), [])) == "touchdown"
