@@ -201,6 +201,7 @@ def test_tool_speed_rows_take_each_intervals_own_side(case1_path: JointPath) -> 
     grid = make_gridpoints(cartesian.breakpoints, 41)
     assert s1 in grid and s2 in grid
     a, b = ToolSpeedConstraint(ToolSpeed(contact=0.25, free=0.5)).compute_constraint_params(case1_path, grid)[:2]
+    assert a.shape == b.shape == (grid.size, 3)  # three rows a sample (SpeedCapConstraint's docstring)
     start_on_arc = (grid >= s1) & (grid < s2)
     end_on_arc = (grid > s1) & (grid <= s2)
     np.testing.assert_allclose(b[:-1, 0], np.where(start_on_arc, 16.0, 4.0)[:-1], rtol=1e-9)
@@ -223,3 +224,13 @@ def test_third_order_speed_rows_are_named_by_their_task_keys() -> None:
     assert _speed_kind(JointSpeedConstraint([1.0, 1.0])) == "velocity"
     assert _speed_kind(ToolSpeedConstraint(ToolSpeed(0.1, None))) == "tool_speed"
     assert _speed_kind(TouchdownConstraint(Touchdown(0.01, 0.002), [])) == "touchdown"
+
+
+@pytest.mark.filterwarnings("ignore:overflow encountered")
+def test_a_cap_below_floating_point_is_reported_where_it_starts(case1_path: JointPath) -> None:
+    """A contact cap of 1e-300 m/s (none in the air): the first interval it overflows is the one that starts at the entry s1."""
+    cartesian = case1_path.cartesian
+    s1 = cartesian.breakpoints[1]
+    grid = make_gridpoints(cartesian.breakpoints, 41)
+    with pytest.raises(SolverError, match=rf"speed is zero on \[{s1:.6g}, "):
+        ToolSpeedConstraint(ToolSpeed(contact=1e-300, free=None)).compute_constraint_params(case1_path, grid)
