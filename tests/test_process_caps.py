@@ -10,6 +10,8 @@ formulas (docs/process.md), not from a plan.
 
 from __future__ import annotations
 
+import re
+
 import numpy as np
 import pytest
 
@@ -228,9 +230,22 @@ def test_third_order_speed_rows_are_named_by_their_task_keys() -> None:
 
 @pytest.mark.filterwarnings("ignore:overflow encountered")
 def test_a_cap_below_floating_point_is_reported_where_it_starts(case1_path: JointPath) -> None:
-    """A contact cap of 1e-300 m/s (none in the air): the first interval it overflows is the one that starts at the entry s1."""
+    """A contact cap of 1e-300 m/s (none in the air): the first interval it overflows is the one that starts at the entry s1.
+
+    The message names that interval's ends and the entry point p1, the task's entry projected onto the circle
+    (c + r (e - c) / |e - c|, computed here), to the 6 digits it prints.
+    """
+    task = load_task(SIGMA / "case1.toml")
     cartesian = case1_path.cartesian
     s1 = cartesian.breakpoints[1]
     grid = make_gridpoints(cartesian.breakpoints, 41)
-    with pytest.raises(SolverError, match=rf"speed is zero on \[{s1:.6g}, "):
+    after = grid[np.flatnonzero(grid == s1)[0] + 1]
+    offset = np.asarray(task.entry, dtype=float) - task.surface.center
+    p1 = task.surface.center + task.surface.radius * offset / np.linalg.norm(offset)
+    with pytest.raises(SolverError) as error:
         ToolSpeedConstraint(ToolSpeed(contact=1e-300, free=None)).compute_constraint_params(case1_path, grid)
+    found = re.search(r"speed is zero on \[(\S+), (\S+)\] m \(p = \[(\S+), (\S+), (\S+)\] m\)", str(error.value))
+    assert found is not None, str(error.value)
+    numbers = [float(x) for x in found.groups()]
+    assert numbers[:2] == pytest.approx([s1, after], abs=1e-5)  # 6 significant digits of numbers below 1
+    assert numbers[2:] == pytest.approx(p1.tolist(), abs=2e-6)
