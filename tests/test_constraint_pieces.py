@@ -17,6 +17,7 @@ from toppra_contact.constraints.elimination import eliminate_force
 from toppra_contact.constraints.forces import ForceBand, ForceTable, ramped
 from toppra_contact.constraints.limits import JointAccelerationConstraint, resolve_limit
 from toppra_contact.constraints.margin import Margin
+from toppra_contact.constraints.rows import rest_margin
 from toppra_contact.constraints.terms import ContactTerms
 from toppra_contact.constraints.third_order import DERIVATIVE, NODES
 from toppra_contact.exceptions import TaskError
@@ -157,3 +158,42 @@ def test_the_third_order_derivative_matrix_differentiates_quartics_exactly() -> 
     """
     t = NODES
     np.testing.assert_allclose(DERIVATIVE @ (1.0 + 2.0 * t - t**3 + 3.0 * t**4), 2.0 - 3.0 * t**2 + 12.0 * t**3, atol=1e-12)
+
+
+def test_midpoint_rows_do_not_interpolate_across_a_force_knot(case1_path: JointPath) -> None:
+    """A force table 0.5, 2, 0.5 N at fractions 0, 1/2, 1 of Case 1's arc: f has a kink at the arc's middle.
+
+    On SIGMA c = g - w f = -f(s) n(s) (no gravity, w = n): at each interval's midpoint on the arc the
+    interpolated row must match -f(s_m) n(s_m), n from the arc's angle theta1 + (s - s1) / r (ccw), within
+    the quintic's error (below 1e-8 here; tests/test_constraint_rows.py). Interpolating f across the kink
+    would miss by about the slope jump times a step, 1e-2.
+    """
+    task = load_task(SIGMA / "case1.toml")
+    cartesian = case1_path.cartesian
+    _, s1, s2, _ = cartesian.breakpoints
+    knot = s1 + 0.5 * (s2 - s1)
+    grid = np.union1d(make_gridpoints(cartesian.breakpoints, 61), [knot])
+    table = ForceTable(np.array([0.0, 0.5, 1.0]), np.array([0.5, 2.0, 0.5]))
+    rows = ContactTorqueConstraint(np.array([1.0, 1.0]), table).grid_rows(case1_path, grid)
+    middle = 0.5 * (grid[:-1] + grid[1:])
+    on_arc = (middle > s1) & (middle < s2)
+    radius, center = task.surface.radius, task.surface.center
+    offset = np.asarray(task.entry, dtype=float) - center
+    theta = np.arctan2(offset[1], offset[0]) + (middle[on_arc] - s1) / radius
+    force = table((middle[on_arc] - s1) / (s2 - s1))
+    expected = -force[:, None] * np.stack([np.cos(theta), np.sin(theta)], axis=1)
+    np.testing.assert_allclose(rows.mid.c[on_arc], expected, atol=1e-6)  # the entry's projection: 1e-7 in theta
+
+
+def test_rest_margin_at_a_breakpoint_is_its_left_hand_rows(case1_path: JointPath) -> None:
+    """GridRows.rest_margin: starts, then ends, then midpoints; at the ends of the intervals that end at a
+    breakpoint, rest_margin (LP-checked in tests/test_constraint_rows.py) of the left-hand rows there."""
+    cartesian = case1_path.cartesian
+    grid = make_gridpoints(cartesian.breakpoints, 41)
+    rows = ContactTorqueConstraint(np.array([2.0, 2.0]), constant_force(1.0)).grid_rows(case1_path, grid)
+    n = grid.size
+    margin = rows.rest_margin()
+    assert margin.shape == (n + (n - 1) + (n - 1),) and np.all(np.isfinite(margin))
+    ends = margin[n : 2 * n - 1]
+    assert rows.inner.size == 2
+    np.testing.assert_allclose(ends[rows.inner], rest_margin(rows.end.a[rows.inner], rows.end.c[rows.inner]), rtol=1e-12)
