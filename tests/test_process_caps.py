@@ -249,3 +249,22 @@ def test_a_cap_below_floating_point_is_reported_where_it_starts(case1_path: Join
     numbers = [float(x) for x in found.groups()]
     assert numbers[:2] == pytest.approx([s1, after], abs=1e-5)  # 6 significant digits of numbers below 1
     assert numbers[2:] == pytest.approx(p1.tolist(), abs=2e-6)
+
+
+@pytest.mark.filterwarnings("ignore:overflow encountered")
+def test_a_cap_that_overflows_at_the_end_is_reported_on_the_last_interval(case1_path: JointPath) -> None:
+    """A touch-down guard of 1e-300 m/s towards a plane 1 mm below Case 1's end point (zone 1.5 mm): only the
+    last interval comes that close moving towards it (the start sits as close but moves away), so the message
+    names [s_N-1, s_N] and p = P(s_N-1), on the retract line (p_f - (s_f - s_N-1) d, d its unit direction)."""
+    task = load_task(SIGMA / "case1.toml")
+    end = np.asarray(task.end, dtype=float)
+    plane = Plane(point=end - np.array([0.0, 0.001, 0.0]), normal_vector=[0.0, 1.0, 0.0])
+    grid = make_gridpoints(case1_path.cartesian.breakpoints, 41)
+    with pytest.raises(SolverError) as error:
+        TouchdownConstraint(Touchdown(speed=1e-300, distance=0.0015), [plane]).compute_constraint_params(case1_path, grid)
+    found = re.search(r"speed is zero on \[(\S+), (\S+)\] m \(p = \[(\S+), (\S+), (\S+)\] m\)", str(error.value))
+    assert found is not None, str(error.value)
+    numbers = [float(x) for x in found.groups()]
+    assert numbers[:2] == pytest.approx(grid[-2:].tolist(), abs=1e-5)
+    direction = (end - np.asarray(task.exit, dtype=float)) / np.linalg.norm(end - np.asarray(task.exit, dtype=float))
+    assert numbers[2:] == pytest.approx((end - (grid[-1] - grid[-2]) * direction).tolist(), abs=1e-5)
