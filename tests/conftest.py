@@ -20,11 +20,19 @@ test-fast`` (``pytest -m "not slow"``) leaves them out.
 from __future__ import annotations
 
 import dataclasses
+import signal
 from pathlib import Path
 
 import pytest
 
 from toppra_contact import load_task, plan_contour
+
+# A shell without job control starts a background command (``make test &``) with SIGINT ignored, and an
+# ignored signal stays ignored in every process started from it: the Ctrl-C tests' subprocesses would then
+# never see their SIGINT. A handler of Python's own is reset to the default at exec, so the tests' children
+# start with SIGINT as a terminal gives it.
+if signal.getsignal(signal.SIGINT) is signal.SIG_IGN:
+    signal.signal(signal.SIGINT, signal.default_int_handler)
 
 ROOT = Path(__file__).resolve().parents[1]
 #: Test files that take much longer than the rest (subprocesses, simulations, browsers, big grids):
