@@ -1,0 +1,152 @@
+"""verify's own path in the CLI: which options go together, what reaches the simulation, the warning.
+
+Written for the mutants of ``cli._verify``, ``cli._engine``, ``cli._controller`` and
+``cli._check_controller_options`` that survived the mutation-testing subset (docs/development.md,
+"Score"). The expected values are the options given and the rules of docs/usage.md and
+docs/verification.md; the simulations themselves are stubbed where only what reaches them is checked.
+"""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from toppra_contact import cli
+from toppra_contact.cli import main
+
+from .conftest import SIGMA
+
+CASE2 = str(SIGMA / "case2.toml")
+
+
+class _Stop(BaseException):
+    """Raised by the stubs below to end a run once they have seen what they record."""
+
+
+def _status(argv: list[str]) -> int:
+    """``main``'s exit status, returned or raised (argparse's errors exit, verify's own return)."""
+    try:
+        return main(argv)
+    except SystemExit as exit_:
+        return exit_.code
+
+
+@pytest.mark.parametrize("options, fragment", [
+    (["--robustness", "--plot", "figures"], "--robustness prints a table only"),
+    (["--robustness", "--animate", "run.html"], "--robustness prints a table only"),
+    (["--jobs", "2"], "--jobs runs --robustness's grid"),
+    (["--robustness", "--tilt", "0.01"], "--robustness runs its own grid"),
+    (["--controller", "impedance", "--kp", "10"], "--kp/--kd are the joint PD's gains"),
+    (["--controller", "force", "--kd", "1"], "--kp/--kd are the joint PD's gains"),
+    (["--stiffness", "100"], "--stiffness/--damping are the impedance's"),
+    (["--controller", "pd", "--damping", "10"], "--stiffness/--damping are the impedance's"),
+    (["--controller", "impedance", "--force-lag", "0.01"], "--force-lag set the force loop"),
+    (["--force-kp", "1", "--force-noise", "0"], "--force-kp, --force-noise set the force loop"),
+])
+def test_options_that_do_not_go_together_are_usage_errors(options: list[str], fragment: str, capsys) -> None:
+    """docs/usage.md and docs/verification.md: each controller's options only with it, --robustness without model
+    errors or figures, --jobs only with --robustness. Exit 2 with the reason, before any plan is made."""
+    assert _status(["verify", CASE2, *options]) == 2 and fragment in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("options", [
+    ["--kp", "10", "--kd", "1"], ["--controller", "impedance", "--stiffness", "100"],
+    ["--controller", "force", "--force-kp", "2", "--force-lag", "0.01"], ["--payload", "0.1"],
+])
+def test_options_that_go_together_reach_the_simulation(options: list[str], monkeypatch) -> None:
+    """The same rules the other way round: a controller's own options, a model error without --robustness, are
+    accepted and reach the simulation (stubbed: it stops the run once called)."""
+    reached = []
+
+    def stop(args, task):
+        reached.append(args)
+        raise _Stop
+
+    monkeypatch.setattr(cli, "_engine", stop)
+    with pytest.raises(_Stop):
+        cli._verify(cli._parser().parse_args(["verify", CASE2, "--gridpoints", "50", *options]))
+    assert len(reached) == 1
+
+
+def test_robustness_gets_the_options_and_the_plan(monkeypatch) -> None:
+    """``verify --robustness [--jobs N]`` with no model error given hands its options and the task's plan to the
+    robustness grid (stubbed here: its table is tests/test_verify_feedback.py's) and returns its status."""
+    seen = []
+
+    def grid(args, plan):
+        seen.append((args, plan))
+        return 3
+
+    monkeypatch.setattr(cli, "_robustness", grid)
+    assert main(["verify", CASE2, "--gridpoints", "50", "--robustness", "--jobs", "2"]) == 3
+    (args, plan), = seen
+    assert args.robustness and args.jobs == 2 and plan.tf > 0
+
+
+def test_the_simulation_gets_the_perturbation_the_controller_and_the_integrator(monkeypatch, capsys) -> None:
+    """What verify hands the rigid engine: --substeps, --baumgarte, the model errors given and the controller
+    asked for, each as given on the command line (docs/usage.md); and the report names them back."""
+    from toppra_contact.analysis import simulate
+
+    calls = []
+    real = simulate.simulate_plan
+
+    def spy(plan, substeps, baumgarte, perturbation, controller):
+        calls.append((substeps, baumgarte, perturbation, controller))
+        return real(plan, substeps, baumgarte, perturbation, controller)
+
+    monkeypatch.setattr(simulate, "simulate_plan", spy)
+    status = main(["verify", CASE2, "--gridpoints", "100", "--substeps", "6", "--baumgarte", "7", "--kp", "3",
+                   "--kd", "0.5", "--payload", "0.01", "--json"])
+    report = json.loads(capsys.readouterr().out)
+    (substeps, baumgarte, perturbation, controller), = calls
+    assert (substeps, baumgarte, perturbation.payload) == (6, 7.0, 0.01)
+    assert (controller.kp, controller.kd) == (3.0, 0.5)
+    assert report["integrator"]["steps_per_interval"] == 6 and report["integrator"]["baumgarte_omega"] == 7.0
+    assert status in (0, 3) and report["perturbation"]["payload"] == 0.01
+
+
+@pytest.mark.parametrize("name", ["impedance", "force"])
+def test_the_cartesian_controllers_get_their_gains(name: str, monkeypatch) -> None:
+    """--stiffness/--damping override the robot's impedance (docs/verification.md); the force loop takes
+    --force-kp/--force-ki (defaults FORCE_KP, FORCE_KI) and a sensor of --force-noise/--force-lag (default 0, 0)."""
+    from toppra_contact.analysis.force_control import FORCE_KI, FORCE_KP, ForceControl
+    from toppra_contact.analysis.impedance import CartesianImpedance
+
+    made = []
+    monkeypatch.setattr(cli, "_engine", lambda args, task: lambda plan, perturbation, controller: made.append(
+        controller) or (_ for _ in ()).throw(_Stop))
+    options = ["--controller", name, "--stiffness", "300,30", "--damping", "40,4"]
+    with pytest.raises(_Stop):
+        main(["verify", CASE2, "--gridpoints", "50", *options])
+    extra = ["--force-kp", "2", "--force-ki", "30", "--force-noise", "0.2", "--force-lag", "0.02"]
+    if name == "force":
+        with pytest.raises(_Stop):
+            main(["verify", CASE2, "--gridpoints", "50", *options, *extra])
+    controller = made[0]
+    assert type(controller) is {"impedance": CartesianImpedance, "force": ForceControl}[name]
+    gains = controller.gains
+    assert (gains.translation, gains.rotation, gains.translation_damping, gains.rotation_damping) == (
+        300.0, 30.0, 40.0, 4.0)
+    if name == "force":
+        assert (controller.kp, controller.ki) == (FORCE_KP, FORCE_KI)
+        assert (controller.sensor.noise, controller.sensor.lag) == (0.0, 0.0)
+        given = made[1]
+        assert (given.kp, given.ki, given.sensor.noise, given.sensor.lag) == (2.0, 30.0, 0.2, 0.02)
+        assert given.gains.translation == 300.0
+
+
+def test_a_run_beyond_a_tolerance_warns_and_exits_3(capsys) -> None:
+    """docs/verification.md: a figure beyond its --max-* tolerance fails the run: exit 3, the report's "failed"
+    names it, stderr warns about the task; the text report names the task. 1e-15 m of path deviation is below
+    what an RK4 run of case 2 reaches (tests/test_verify_feedback.py: it reports more than 1e-18 m)."""
+    status = main(["verify", CASE2, "--gridpoints", "100", "--max-deviation", "1e-15", "--max-force-error", "0.5"])
+    out, err = capsys.readouterr()
+    assert status == 3 and CASE2 in out.splitlines()[0]
+    assert f"{CASE2}: the simulated run leaves verify's tolerances (path deviation" in err
+    assert "> 1e-15 m" in err
+    status = main(["verify", CASE2, "--gridpoints", "100", "--max-deviation", "1e-15", "--json"])
+    report = json.loads(capsys.readouterr().out)
+    assert status == 3 and report["tolerances"]["path_deviation"] == 1e-15
+    assert report["failed"][0].startswith("path deviation")
