@@ -78,3 +78,13 @@ def test_verify_help_names_every_option() -> None:
     assert line.help == "plan, then simulate the plan's torques on the constrained robot"
     groups = {g.title: g for g in verify._action_groups}
     assert any(title and "controller" in title for title in groups)
+
+
+def test_verify_help_states_the_defaults() -> None:
+    """The defaults --help prints are the ones used: 4 RK4 steps, Baumgarte 5 1/s (docs/usage.md), the force
+    loop's FORCE_KP and FORCE_KI (analysis.force_control, docs/verification.md)."""
+    from toppra_contact.analysis.force_control import FORCE_KI, FORCE_KP
+
+    helps = {a.option_strings[0]: a.help for a in _verify_parser()._actions if a.option_strings}
+    assert "(default 4)" in helps["--substeps"] and "(default 5)" in helps["--baumgarte"]
+    assert f"(default {FORCE_KP:g})" in helps["--force-kp"] and f"(default {FORCE_KI:g})" in helps["--force-ki"]

@@ -44,9 +44,13 @@ def _status(argv: list[str]) -> int:
     (["--controller", "impedance", "--force-lag", "0.01"], "--force-lag set the force loop"),
     (["--force-kp", "1", "--force-noise", "0"], "--force-kp, --force-noise set the force loop"),
 ])
-def test_options_that_do_not_go_together_are_usage_errors(options: list[str], fragment: str, capsys) -> None:
+def test_options_that_do_not_go_together_are_usage_errors(options: list[str], fragment: str, monkeypatch,
+                                                           capsys) -> None:
     """docs/usage.md and docs/verification.md: each controller's options only with it, --robustness without model
-    errors or figures, --jobs only with --robustness. Exit 2 with the reason, before any plan is made."""
+    errors or figures, --jobs only with --robustness. Exit 2 with the reason, before any simulation (stubbed: a
+    run that gets that far has missed the error)."""
+    monkeypatch.setattr(cli, "_robustness", lambda args, plan: 0)
+    monkeypatch.setattr(cli, "_engine", lambda args, task: lambda *run: 0)
     assert _status(["verify", CASE2, *options]) == 2 and fragment in capsys.readouterr().err
 
 
@@ -150,3 +154,19 @@ def test_a_run_beyond_a_tolerance_warns_and_exits_3(capsys) -> None:
     report = json.loads(capsys.readouterr().out)
     assert status == 3 and report["tolerances"]["path_deviation"] == 1e-15
     assert report["failed"][0].startswith("path deviation")
+
+
+def test_the_task_is_read_once(monkeypatch) -> None:
+    """``_read_checked``'s rule: verify reads the task once, checks its outputs against it, and plans that same
+    task (a second ``load_task`` would read a file that may have changed since)."""
+    from toppra_contact import task as task_module
+
+    def second_read(*args, **kwargs):
+        raise _Stop("the task was read a second time")
+
+    monkeypatch.setattr(task_module, "load_task", second_read)
+    planned = []
+    monkeypatch.setattr(cli, "_engine", lambda args, task: lambda plan, *run: planned.append(plan) or 0)
+    with pytest.raises(AttributeError):  # the stub's simulation has no report: the run ends there
+        cli._verify(cli._parser().parse_args(["verify", CASE2, "--gridpoints", "50"]))
+    assert len(planned) == 1 and planned[0].tf > 0
