@@ -170,3 +170,29 @@ def test_the_task_is_read_once(monkeypatch) -> None:
     with pytest.raises(AttributeError):  # the stub's simulation has no report: the run ends there
         cli._verify(cli._parser().parse_args(["verify", CASE2, "--gridpoints", "50"]))
     assert len(planned) == 1 and planned[0].tf > 0
+
+
+def test_animate_draws_the_simulated_robot_and_json_names_only_what_was_written(tmp_path, monkeypatch,
+                                                                                  capsys) -> None:
+    """docs/usage.md: ``--animate FILE.html`` shows, with verify, the simulated robot over the planned one;
+    ``--json`` has ``animation`` with --animate and ``figures`` only with --plot. The page's writer is stubbed:
+    what it is handed is checked (the page itself: tests/test_animation.py)."""
+    from toppra_contact.analysis.simulate import Simulation
+    from toppra_contact.planning import animation
+
+    handed = []
+
+    def page(plan, path, simulation, title):
+        handed.append((plan, path, simulation, title))
+        return path
+
+    monkeypatch.setattr(animation, "animate_plan", page)
+    out = tmp_path / "run.html"
+    assert main(["verify", CASE2, "--gridpoints", "100", "--animate", str(out), "--json"]) == 0
+    report = json.loads(capsys.readouterr().out)
+    (plan, path, simulation, title), = handed
+    assert path == out and isinstance(simulation, Simulation) and title.startswith(f"{CASE2}: tf = ")
+    assert plan.tf == report["plan"]["tf"]
+    assert report["animation"] == str(out) and "figures" not in report
+    assert main(["verify", CASE2, "--gridpoints", "100", "--animate", str(out)]) == 0
+    assert f"  animation {out}" in capsys.readouterr().out.splitlines()
