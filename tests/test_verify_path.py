@@ -109,6 +109,7 @@ def test_the_simulation_gets_the_perturbation_the_controller_and_the_integrator(
     assert (controller.kp, controller.kd) == (3.0, 0.5)
     assert report["integrator"]["steps_per_interval"] == 6 and report["integrator"]["baumgarte_omega"] == 7.0
     assert status in (0, 3) and report["perturbation"]["payload"] == 0.01
+    assert "animation" not in report and "figures" not in report  # docs/usage.md: only with --animate, --plot
 
 
 @pytest.mark.parametrize("name", ["impedance", "force"])
@@ -196,3 +197,18 @@ def test_animate_draws_the_simulated_robot_and_json_names_only_what_was_written(
     assert report["animation"] == str(out) and "figures" not in report
     assert main(["verify", CASE2, "--gridpoints", "100", "--animate", str(out)]) == 0
     assert f"  animation {out}" in capsys.readouterr().out.splitlines()
+
+
+def test_plot_prints_each_figure_written(tmp_path, monkeypatch, capsys) -> None:
+    """docs/usage.md: ``verify --plot DIR`` writes the plan's figures (their content: tests/test_figures.py); the
+    text report lists each one as ``  figure PATH``. The drawing is stubbed: the paths it returns are listed."""
+    from types import SimpleNamespace
+
+    from toppra_contact.analysis import figures
+
+    monkeypatch.setattr(figures, "plot_plan", lambda plan, directory, simulation: {
+        name: SimpleNamespace(path=directory / f"{name}.png") for name in figures.FIGURES})
+    assert main(["verify", CASE2, "--gridpoints", "100", "--plot", str(tmp_path)]) == 0
+    lines = capsys.readouterr().out.splitlines()
+    assert [line for line in lines if line.startswith("  figure ")] == [
+        f"  figure {tmp_path / name}.png" for name in figures.FIGURES]
