@@ -206,9 +206,42 @@ def test_plot_prints_each_figure_written(tmp_path, monkeypatch, capsys) -> None:
 
     from toppra_contact.analysis import figures
 
-    monkeypatch.setattr(figures, "plot_plan", lambda plan, directory, simulation: {
-        name: SimpleNamespace(path=directory / f"{name}.png") for name in figures.FIGURES})
+    from toppra_contact.analysis.simulate import Simulation
+
+    drawn = []
+
+    def draw(plan, directory, simulation):
+        drawn.append((plan, simulation))
+        return {name: SimpleNamespace(path=directory / f"{name}.png") for name in figures.FIGURES}
+
+    monkeypatch.setattr(figures, "plot_plan", draw)
     assert main(["verify", CASE2, "--gridpoints", "100", "--plot", str(tmp_path)]) == 0
     lines = capsys.readouterr().out.splitlines()
-    assert [line for line in lines if line.startswith("  figure ")] == [
-        f"  figure {tmp_path / name}.png" for name in figures.FIGURES]
+    written = [f"{tmp_path / name}.png" for name in figures.FIGURES]
+    assert [line for line in lines if line.startswith("  figure ")] == [f"  figure {path}" for path in written]
+    assert main(["verify", CASE2, "--gridpoints", "100", "--plot", str(tmp_path), "--json"]) == 0
+    report = json.loads(capsys.readouterr().out)
+    assert report["figures"] == written
+    for plan, simulation in drawn:  # docs/usage.md: the figures of the plan, with the simulated run in them
+        assert plan.tf == report["plan"]["tf"] and isinstance(simulation, Simulation)
+
+
+def test_the_mujoco_engine_gets_the_task_the_plan_the_model_error_and_the_controller(monkeypatch) -> None:
+    """``--engine mujoco`` (docs/verification.md): MuJoCo's model is built from the task as read, and runs the
+    plan under the model errors and controller given. MuJoCo itself is stubbed (its runs:
+    tests/test_verify_mujoco.py), so this runs without it."""
+    from toppra_contact import load_task
+    from toppra_contact.analysis import mujoco_engine
+
+    handed = []
+
+    def engine(task, plan, perturbation, controller=None):
+        handed.append((task, plan, perturbation, controller))
+        raise _Stop
+
+    monkeypatch.setattr(mujoco_engine, "simulate_mujoco", engine)
+    with pytest.raises(_Stop):
+        main(["verify", CASE2, "--gridpoints", "50", "--engine", "mujoco", "--payload", "0.02", "--kp", "4"])
+    (task, plan, perturbation, controller), = handed
+    assert task.source == load_task(CASE2).source and task.urdf == load_task(CASE2).urdf and plan.tf > 0
+    assert perturbation.payload == 0.02 and controller.kp == 4.0
