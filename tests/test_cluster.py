@@ -213,3 +213,25 @@ def test_ctrl_c_cancels_the_jobs_on_the_scheduler(cluster, tmp_path):
                 break
             time.sleep(0.02)
     assert left == 0
+
+
+def test_only_distributeds_sync_cancel_race_is_dropped_from_tornados_log():
+    """distributed's ``sync`` may run its ``cancel`` callback before ``future`` is assigned after a Ctrl-C
+    (seen once in a CI run: a NameError's traceback beside the one line): that record alone is dropped."""
+    import logging
+
+    from toppra_contact.batch.runner import _SyncCancelRace
+
+    def record(error: BaseException, message: str) -> logging.LogRecord:
+        try:
+            raise error
+        except BaseException:
+            return logging.LogRecord("tornado.application", logging.ERROR, __file__, 1, message, None, sys.exc_info())
+
+    race = NameError("cannot access free variable 'future' where it is not associated with a value in enclosing scope")
+    callback = "Exception in callback functools.partial(<function sync.<locals>.cancel at 0x7f0>)"
+    keep = _SyncCancelRace()
+    assert not keep.filter(record(race, callback))
+    assert keep.filter(record(NameError("name 'x' is not defined"), callback))
+    assert keep.filter(record(race, "Exception in callback functools.partial(<function other at 0x7f0>)"))
+    assert keep.filter(logging.LogRecord("tornado.application", logging.ERROR, __file__, 1, callback, None, None))

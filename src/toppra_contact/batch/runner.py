@@ -14,6 +14,7 @@ them), and on a Dask cluster the jobs are cancelled on the scheduler.
 
 from __future__ import annotations
 
+import logging
 import multiprocessing
 import os
 import signal
@@ -92,6 +93,27 @@ def as_jobs(tasks: Iterable[str | Path | TaskJob], ship: bool) -> list[TaskJob]:
     return jobs
 
 
+class _SyncCancelRace(logging.Filter):
+    """Drops distributed's NameError from ``sync``'s ``cancel`` callback, and nothing else.
+
+    distributed (2026.11.0) runs ``cancel`` on its event loop after a Ctrl-C in ``sync``, and it reads
+    ``future`` before ``sync``'s coroutine may have assigned it: tornado then logs that NameError with
+    its traceback on stderr, beside the command's one line (an upstream race; the jobs are cancelled
+    all the same, by :func:`run_jobs`).
+    """
+
+    def filter(self, record: logging.LogRecord) -> bool:
+        error = record.exc_info[1] if record.exc_info else None
+        return not (isinstance(error, NameError) and "'future'" in str(error)
+                    and "cancel" in record.getMessage())
+
+
+def _quiet_sync_cancel_race() -> None:
+    logger = logging.getLogger("tornado.application")
+    if not any(isinstance(f, _SyncCancelRace) for f in logger.filters):
+        logger.addFilter(_SyncCancelRace())
+
+
 def run_jobs(
     jobs: list[TaskJob], options: PlanOptions = PlanOptions(), workers: int | None = None, client: Any = None,
 ) -> Iterator[tuple[int, PlanResult]]:
@@ -122,6 +144,7 @@ def run_jobs(
         return
     from dask.distributed import as_completed as dask_completed
 
+    _quiet_sync_cancel_race()
     client.run(start_worker)  # on every worker, once: as a process pool's initializer
     futures = client.map(run_job, jobs, options=options, pure=False)
     index = {f.key: k for k, f in enumerate(futures)}
