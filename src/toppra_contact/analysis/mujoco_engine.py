@@ -77,8 +77,8 @@ SOLREF = (0.0005, 1.0)
 #: J q'' alone (no J' q' term, no curvature of the surfaces), so a tool that slides along a surface the way the
 #: plan says looks to it as if it were accelerating into it, and the solver holds the share d of that: a force
 #: bias of the order of d / (1 - d) m_eff |n . J q''|, below which no force can be held (the contact opens).
-#: At d = 0.3 that was about 2 N on the Franka ball (its force ramps lost the contact below it); at 0.02 it is
-#: some 0.1 to 0.2 N. The stiffness is solref's whatever d (docs/verification.md, "The model").
+#: At d = 0.3 that was about 2 N on the Franka ball (its force ramps lost the contact below it); at 0.02 it is,
+#: by that estimate, some 0.1 to 0.2 N. The stiffness is solref's whatever d (docs/verification.md, "The model").
 SOLIMP = (0.02, 0.02, 0.001, 0.5, 2.0)
 #: s, the largest RK4 step.
 MAX_STEP = 1e-4

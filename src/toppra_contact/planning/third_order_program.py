@@ -55,7 +55,7 @@ BUMP_COST = 1e-9
 #: The solver of each program: "ipopt", or "fatrop" (IPOPT where FATROP stalls). IPOPT, because CasADi's set-up of
 #: FATROP (its stage structure, from the program's rows) took longer than FATROP's solve: on the shipped Franka
 #: task's fine grid 0.5 to 2.1 s a round against 0.24 to 0.8 s of solving, where IPOPT's set-up takes 0.01 to
-#: 0.06 s and its solve 0.7 to 1.3 s; the plan 3.6 s instead of 4.3 s, tf the same to 6e-9 (docs/limits.md).
+#: 0.06 s and its solve 0.7 to 1.3 s; the plan 3.07 s instead of 4.29 s, tf the same to 6e-9 (docs/limits.md).
 SOLVER = "ipopt"
 #: The solvers' statuses of a solution.
 SUCCESS = ("Solve_Succeeded", "Solved_To_Acceptable_Level")
