@@ -260,3 +260,31 @@ def _numbers(row, prefix: str = "") -> dict:
         elif isinstance(value, (int, float)) and not isinstance(value, bool):
             out[f"{prefix}{key}"] = float(value)
     return out
+
+
+def test_a_joint_pd_with_a_gain_per_joint(case2_plan):
+    """JointPD with one gain per joint (an arm's joint impedance, as a preset gives it): T = T_plan +
+    K_p (q_d - q) + K_d (qd_d - qd) with diagonal K_p, K_d, worked out by hand; the same gains on every
+    joint give the scalar PD's command; a wrong count or a negative gain is refused, naming it."""
+    from types import SimpleNamespace
+
+    from toppra_contact.exceptions import SolverError
+
+    robot = case2_plan.joint_path.robot
+    ref = SimpleNamespace(q=np.array([[1.0, 2.0]]), qd=np.array([[0.1, 0.2]]), tau=np.array([[5.0, 6.0]]))
+    q, v = np.array([0.5, 1.0]), np.zeros(2)
+    law = JointPD((2.0, 3.0), (0.5, 0.25)).law(robot)
+    assert law.command(ref, 0, q, v, np.zeros(0)).tau == pytest.approx([5.0 + 1.0 + 0.05, 6.0 + 3.0 + 0.05], abs=1e-15)
+    stiffness, damping = law.joint_gains(q)
+    assert np.array_equal(stiffness, np.diag([2.0, 3.0])) and np.array_equal(damping, np.diag([0.5, 0.25]))
+    same = JointPD((4.0, 4.0), (2.0, 2.0)).law(robot).command(ref, 0, q, v, np.zeros(0)).tau
+    assert np.array_equal(same, JointPD(4.0, 2.0).law(robot).command(ref, 0, q, v, np.zeros(0)).tau)
+    assert JointPD([1, 2], [3, 4]).kp == (1.0, 2.0)  # a tuple of floats, whatever sequence is given
+    assert JointPD((0.0, 0.0), (0.0, 0.0)).label() == "feed-forward"
+    assert JointPD((600.0, 50.0), (50.0, 15.0)).label() == "PD 600,50/50,15"
+    with pytest.raises(SolverError, match="kp has 3 gains for a robot of 2 joints"):
+        JointPD((1.0, 2.0, 3.0), 0.0).law(robot)
+    with pytest.raises(SolverError, match="kp has 2 gains and kd 3"):
+        JointPD((1.0, 2.0), (1.0, 2.0, 3.0))
+    with pytest.raises(SolverError, match="kd must be finite numbers >= 0"):
+        JointPD((1.0, 2.0), (1.0, -2.0))

@@ -19,7 +19,8 @@ import pinocchio as pin
 import pytest
 import trimesh
 
-from toppra_contact import ImplicitSurface, Plane, Sphere, load_task, plan_contour
+from toppra_contact import ImplicitSurface, Plane, Sphere, cli, load_task, plan_contour
+from toppra_contact.analysis.controller import JointPD
 from toppra_contact.analysis.mujoco_engine import (
     ContactGeom,
     contact_geoms,
@@ -103,13 +104,17 @@ def test_held_out_task_inverse_dynamics_and_force():
 
 def test_the_shipped_franka_polish_holds_its_ramps_in_mujoco(shipped_plan):
     """robots/panda/polish_sphere_franka.toml (issue 22, point 9), its third-order plan at the default grid,
-    under the joint PD of 100 / 5: MuJoCo's inverse dynamics are the plan's; the tool touches down within
-    2 ms of the planned entry and keeps the contact through both force ramps (0 to 10 N over 2 cm), down
-    to the smallest request that MuJoCo's contact bias (the solimp comment in analysis/mujoco_engine.py,
-    some 0.2 N here) lets it hold; verify's tolerances are all met."""
+    under the controller ``verify --engine mujoco`` gives it without options: the Panda's joint impedance of
+    its preset (libfranka's example, as ``run`` streams it). MuJoCo's inverse dynamics are the plan's; the
+    tool touches down within 2 ms of the planned entry and keeps the contact through both force ramps (0 to
+    10 N over 2 cm), down to the smallest request that MuJoCo's contact bias (the solimp comment in
+    analysis/mujoco_engine.py, some 0.2 N here) lets it hold; verify's tolerances are all met."""
     name = "panda/polish_sphere_franka.toml"
-    task, plan = load_task(Path(__file__).resolve().parents[1] / "robots" / name), shipped_plan(name)
-    sim = simulate_mujoco(task, plan, PD)
+    path = Path(__file__).resolve().parents[1] / "robots" / name
+    task, plan = load_task(path), shipped_plan(name)
+    controller = cli._controller(cli._parser().parse_args(["verify", str(path), "--engine", "mujoco"]), plan, task)
+    assert controller == JointPD((600.0,) * 4 + (250.0, 150.0, 50.0), (50.0,) * 4 + (30.0, 25.0, 15.0))
+    sim = simulate_mujoco(task, plan, controller=controller)
     report = sim.report()
     assert report["inverse_dynamics"] <= 1e-9
     assert abs(report["t_touch"] - plan.t_entry) <= 2e-3

@@ -8,9 +8,13 @@ from __future__ import annotations
 
 import argparse
 
+from types import SimpleNamespace
+
 import pytest
 
 from toppra_contact import cli
+from toppra_contact.analysis.controller import JointPD
+from toppra_contact.drivers.franka import DEFAULT_GAINS
 
 #: docs/usage.md's verify synopsis: each option's metavar as printed there (``--baumgarte`` is left out:
 #: the synopsis says OMEGA, --help says W).
@@ -32,10 +36,33 @@ def _parse(*options: str) -> argparse.Namespace:
 
 
 def test_verify_defaults_as_parsed() -> None:
-    """docs/usage.md, verify: rigid engine, 4 RK4 steps per interval, Baumgarte 5 1/s, no PD gains (0, 0)."""
+    """docs/usage.md, verify: rigid engine, 4 RK4 steps per interval, Baumgarte 5 1/s, no PD gains given."""
     args = _parse()
-    assert (args.engine, args.substeps, args.baumgarte, args.kp, args.kd) == ("rigid", 4, 5.0, 0.0, 0.0)
+    assert (args.engine, args.substeps, args.baumgarte, args.kp, args.kd) == ("rigid", 4, 5.0, None, None)
     assert args.controller is None and args.stiffness is None and args.damping is None
+
+
+@pytest.mark.parametrize("preset_name", ["franka_panda", "franka_fr3"])
+def test_verify_runs_a_franka_task_under_the_arms_joint_impedance(preset_name: str) -> None:
+    """docs/usage.md, verify: with no controller option, a task whose preset gives a joint impedance is
+    simulated under it, per joint: libfranka's joint impedance example, 600, 600, 600, 600, 250, 150, 50 N m/rad
+    and 50, 50, 50, 50, 30, 25, 15 N m s/rad (presets.toml, sources: gains), the gains `run` streams with."""
+    task = SimpleNamespace(preset=preset_name)
+    controller = cli._controller(_parse(), None, task)
+    assert isinstance(controller, JointPD)
+    assert controller.kp == (600.0, 600.0, 600.0, 600.0, 250.0, 150.0, 50.0)
+    assert controller.kd == (50.0, 50.0, 50.0, 50.0, 30.0, 25.0, 15.0)
+    assert (controller.kp, controller.kd) == (DEFAULT_GAINS[preset_name].stiffness, DEFAULT_GAINS[preset_name].damping)
+    # --kp 0 --kd 0: the plan's torques alone; one gain given: that PD, the other 0
+    assert cli._controller(_parse("--kp", "0", "--kd", "0"), None, task) == JointPD(0.0, 0.0)
+    assert cli._controller(_parse("--kd", "3"), None, task) == JointPD(0.0, 3.0)
+
+
+@pytest.mark.parametrize("preset_name", [None, "universal_robots_ur5"])
+def test_verify_feeds_forward_where_the_task_names_no_arm_impedance(preset_name) -> None:
+    """No preset, or one without gains (the UR5's: Universal Robots publishes none): feed-forward, as before."""
+    assert cli._controller(_parse(), None, SimpleNamespace(preset=preset_name)) == JointPD(0.0, 0.0)
+    assert cli._controller(_parse(), None, None) == JointPD(0.0, 0.0)
 
 
 def test_verify_option_types() -> None:

@@ -274,14 +274,16 @@ def _verify_parser(commands: argparse._SubParsersAction, raw: type) -> argparse.
 def _controller_options(verify: argparse.ArgumentParser) -> None:
     """verify's controller: joint PD, Cartesian impedance or force loop, and the force sensor."""
     control = verify.add_argument_group(
-        "controller (default: the plan's torques fed forward, with a joint PD where --kp/--kd are given)")
+        "controller (default: the joint impedance of the task's [limits] preset where it gives one, as the arm "
+        "runs the plan; else the plan's torques fed forward; a joint PD where --kp/--kd are given)")
     control.add_argument("--controller", choices=CONTROLLERS, metavar="{pd,impedance,force}",
                          help="pd: the joint PD of --kp/--kd; impedance: a Cartesian impedance on the tool around "
                          "the planned pose; force: that impedance in the tangent plane and a PI force loop along the "
                          "surface normal (docs/verification.md)")
-    control.add_argument("--kp", type=_non_negative, default=0.0, metavar="KP",
-                         help="joint PD stiffness on the planned q, N m/rad (N/m on prismatic joints)")
-    control.add_argument("--kd", type=_non_negative, default=0.0, metavar="KD",
+    control.add_argument("--kp", type=_non_negative, metavar="KP",
+                         help="joint PD stiffness on the planned q, N m/rad (N/m on prismatic joints); "
+                         "--kp 0 --kd 0: the plan's torques alone")
+    control.add_argument("--kd", type=_non_negative, metavar="KD",
                          help="joint PD damping on the planned qdot, N m s/rad (N s/m)")
     control.add_argument("--stiffness", type=_gains, metavar="KT[,KR]",
                          help="impedance stiffness: translation N/m[, rotation N m/rad] (default: the robot's, "
@@ -594,8 +596,12 @@ def _describe_controller(controller: dict) -> str:
     """The controller of a simulation report, in words."""
     name = controller.get("name", "pd")
     if name == "pd":
+        from .analysis.controller import gain_text
+
         kp, kd = controller.get("kp", 0.0), controller.get("kd", 0.0)
-        return f"feed-forward torques and a joint PD ({kp:g} / {kd:g})" if kp or kd else "feed-forward torques only"
+        if not any(kp if isinstance(kp, list) else [kp]) and not any(kd if isinstance(kd, list) else [kd]):
+            return "feed-forward torques only"
+        return f"feed-forward torques and a joint PD ({gain_text(kp)} / {gain_text(kd)})"
     g = controller.get("gains") or {}
     impedance = (f"a Cartesian impedance ({g.get('translation', 0):g} N/m, {g.get('rotation', 0):g} N m/rad; "
                  f"{g.get('translation_damping', 0):g} N s/m, {g.get('rotation_damping', 0):g} N m s/rad)")
@@ -777,7 +783,8 @@ def _verify(args: argparse.Namespace) -> int:
         ("path_deviation", args.max_deviation), ("force_error", args.max_force_error),
         ("penetration", args.max_penetration), ("touchdown_speed", args.max_touchdown_speed))}
     perturbation = Perturbation(**model_error)
-    simulation = simulate(plan, perturbation, _controller(args, plan))
+    controller = _controller(args, plan, task)
+    simulation = simulate(plan, perturbation, controller)
     report = {**simulation.report(), "margin": plan.summary()["margin"]}  # max_torque_ratio: of the real limits
     failed = failed_verification(report, tolerances)
     rigid = args.engine == "rigid"
@@ -788,6 +795,9 @@ def _verify(args: argparse.Namespace) -> int:
         print(json.dumps({**report, "tolerances": tolerances, "failed": failed, "plan": plan.summary(), **extra}))
     else:
         print(format_simulation(report, str(args.task)))
+        if controller == _preset_impedance(task) and args.controller is None and args.kp is None:
+            print(f"  controller: the joint impedance of [limits] preset = \"{task.preset}\", as `run` streams the "
+                  "plan on the arm (docs/robot.md); --kp 0 --kd 0 for the plan's torques alone")
         for path in figures:
             print(f"  figure {path}")
         if animation:
@@ -801,7 +811,7 @@ def _verify(args: argparse.Namespace) -> int:
 def _check_controller_options(args: argparse.Namespace) -> None:
     """Each controller's options only with it: --kp/--kd with pd, the impedance's with impedance or force."""
     name = args.controller or "pd"
-    if name != "pd" and (args.kp or args.kd):
+    if name != "pd" and (args.kp is not None or args.kd is not None):
         raise UsageError(f"--kp/--kd are the joint PD's gains: drop them, or use --controller pd (not {name})")
     if name == "pd" and (args.stiffness or args.damping):
         raise UsageError("--stiffness/--damping are the impedance's: add --controller impedance or force")
@@ -812,13 +822,16 @@ def _check_controller_options(args: argparse.Namespace) -> None:
         raise UsageError(f"{', '.join(given)} set the force loop: add --controller force")
 
 
-def _controller(args: argparse.Namespace, plan: ContourPlan):
-    """The controller the options ask for (None: the perturbation-free default, feed-forward or the PD)."""
+def _controller(args: argparse.Namespace, plan: ContourPlan, task=None):
+    """The controller the options ask for; without any, the arm's own (the task's preset's joint impedance)."""
     from .analysis.controller import JointPD
 
     name = args.controller or "pd"
     if name == "pd":
-        return JointPD(args.kp, args.kd)
+        arm = _preset_impedance(task) if args.controller is None and args.kp is None and args.kd is None else None
+        if arm is not None:
+            return arm
+        return JointPD(args.kp or 0.0, args.kd or 0.0)
     from .analysis.gains import impedance_gains
 
     gains = impedance_gains(plan.joint_path.robot).overridden(args.stiffness, args.damping)
@@ -832,6 +845,19 @@ def _controller(args: argparse.Namespace, plan: ContourPlan):
     sensor = ForceSensor(args.force_noise or 0.0, args.force_lag or 0.0)
     return ForceControl(gains, FORCE_KP if args.force_kp is None else args.force_kp,
                         FORCE_KI if args.force_ki is None else args.force_ki, sensor=sensor)
+
+
+def _preset_impedance(task):
+    """The joint PD of the task's preset's joint impedance (``run``'s gains on a Franka), or None without one."""
+    if task is None or task.preset is None:
+        return None
+    from .analysis.controller import JointPD
+    from .constraints.presets import preset
+
+    arm = preset(task.preset)
+    if arm.stiffness is None:
+        return None
+    return JointPD(tuple(arm.stiffness.tolist()), tuple(arm.damping.tolist()))
 
 
 def _warn_failed(args: argparse.Namespace, failed: list[str]) -> None:
@@ -864,7 +890,7 @@ def _robustness(args: argparse.Namespace, plan: ContourPlan) -> int:
         ("force_error", args.max_force_error), ("touchdown_speed", args.max_touchdown_speed),
         ("tangential_deviation", args.max_deviation), ("torque_ratio", None))}
     if args.controller is None:  # the plan's torques alone, and with a joint PD
-        pd = (args.kp, args.kd) if args.kp > 0.0 or args.kd > 0.0 else ROBUSTNESS_PD
+        pd = (args.kp or 0.0, args.kd or 0.0) if args.kp or args.kd else ROBUSTNESS_PD
         controllers = [JointPD(), JointPD(*pd)]
     else:
         controllers = [_controller(args, plan)]

@@ -153,38 +153,60 @@ def _plain(value: Any) -> Any:
 
 @dataclass(frozen=True)
 class JointPD(Controller):
-    r"""The joint PD on the planned state beside the feed-forward torques (N m/rad, N m s/rad; N/m, N s/m on prismatic joints)."""
+    r"""The joint PD on the planned state beside the feed-forward torques (N m/rad, N m s/rad; N/m, N s/m on prismatic joints).
 
-    kp: float = 0.0
-    kd: float = 0.0
+    :math:`T = T_{ff} + K_p (q_d - q) + K_d (\dot q_d - \dot q)`, :math:`K_p, K_d` diagonal: one gain
+    for every joint (a float), or one per joint (a tuple, as an arm's joint impedance:
+    :attr:`~toppra_contact.constraints.presets.Preset.stiffness`).
+    """
+
+    kp: float | tuple[float, ...] = 0.0
+    kd: float | tuple[float, ...] = 0.0
     name = "pd"
 
     def __post_init__(self) -> None:
         for key in ("kp", "kd"):
             value = getattr(self, key)
-            if not (np.isfinite(value) and value >= 0.0):
-                raise SolverError(f"{key} must be a finite number >= 0, got {value}")
+            if isinstance(value, (list, tuple, np.ndarray)):
+                value = tuple(float(v) for v in value)
+                object.__setattr__(self, key, value)  # frozen: a tuple of floats, hashable and JSON-able
+            if not (np.size(value) > 0 and np.all(np.isfinite(value)) and np.all(np.asarray(value) >= 0.0)):
+                raise SolverError(f"{key} must be finite numbers >= 0, got {value}")
+        if isinstance(self.kp, tuple) and isinstance(self.kd, tuple) and len(self.kp) != len(self.kd):
+            raise SolverError(f"kp has {len(self.kp)} gains and kd {len(self.kd)}: give one per joint in both")
 
     def law(self, robot: Robot, reference: ControlReference | None = None) -> FeedbackLaw:
-        return _JointPDLaw(self.kp, self.kd)
+        for key in ("kp", "kd"):
+            value = getattr(self, key)
+            if isinstance(value, tuple) and len(value) != robot.nq:
+                raise SolverError(f"{key} has {len(value)} gains for a robot of {robot.nq} joints: give one per joint")
+        return _JointPDLaw(np.asarray(self.kp, dtype=float), np.asarray(self.kd, dtype=float))
 
     def label(self) -> str:
-        return f"PD {self.kp:g}/{self.kd:g}" if self.kp or self.kd else "feed-forward"
+        if not (np.any(self.kp) or np.any(self.kd)):
+            return "feed-forward"
+        return f"PD {gain_text(self.kp)}/{gain_text(self.kd)}"
+
+
+def gain_text(value: float | tuple[float, ...]) -> str:
+    """A gain as a table prints it: ``100``, or ``600,600,250`` per joint."""
+    return ",".join(f"{v:g}" for v in np.atleast_1d(value))
 
 
 class _JointPDLaw(FeedbackLaw):
-    def __init__(self, kp: float, kd: float) -> None:
+    def __init__(self, kp: np.ndarray, kd: np.ndarray) -> None:
         self.kp, self.kd = kp, kd
+        self.active = bool(np.any(kp) or np.any(kd))
 
     def command(self, ref: ControlReference, k: int, q: np.ndarray, v: np.ndarray, x: np.ndarray) -> Command:
         tau = ref.tau[k]
-        if self.kp or self.kd:
+        if self.active:
             tau = tau + self.kp * (ref.q[k] - q) + self.kd * (ref.qd[k] - v)
         return Command(tau)
 
     def joint_gains(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        eye = np.eye(q.size)
-        return self.kp * eye, self.kd * eye
+        n = q.size
+        return np.diag(np.broadcast_to(self.kp, n)), np.diag(np.broadcast_to(self.kd, n))
 
 
 def resolve_controller(controller: Controller | None, perturbation: Any) -> Controller:

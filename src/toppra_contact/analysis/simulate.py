@@ -53,7 +53,7 @@ from ..exceptions import SolverError
 from ..constraints.forces import friction_at
 from ..robot.impact import entry_impulse
 from ..planning.trajectory import ContourPlan
-from .controller import Controller, FeedbackLaw, JointPD, resolve_controller
+from .controller import Controller, FeedbackLaw, JointPD, gain_text, resolve_controller
 from .perturbation import Perturbation, Placement
 from .reference import control_reference
 from .tracking import tracking_figures
@@ -516,7 +516,7 @@ def _steps_per_interval(
         if stabilised[i] / MAX_BAUMGARTE_STEP >= fastest[i] / FEEDBACK_STEP:
             what, fastest[i] = f"the Baumgarte term (omega = {baumgarte:g} 1/s)", stabilised[i]
         elif isinstance(controller, JointPD):
-            what = f"the joint PD (kp = {controller.kp:g}, kd = {controller.kd:g})"
+            what = f"the joint PD (kp = {gain_text(controller.kp)}, kd = {gain_text(controller.kd)})"
         else:
             what = f"the {controller.name} controller"
         raise SolverError(

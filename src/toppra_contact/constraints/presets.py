@@ -7,6 +7,8 @@ it comes from (docs/limits.md). ``gravity_compensated``: the robot adds g(q) to 
 itself, so its torque and torque-rate limits hold for the command tau - g(q). A preset names its
 robot's joints; a model whose joints differ is another robot, and an error. Where the maker's
 velocity limit depends on the joint's position (the FR3's), :class:`VelocityBounds` holds it.
+A preset may also give the joint impedance the arm runs a plan under (``stiffness``, ``damping``):
+not a limit, but the controller ``run`` streams with and ``verify`` simulates by default.
 """
 
 from __future__ import annotations
@@ -81,6 +83,8 @@ class Preset:
         sources: The document each group of values comes from.
         velocity_bounds: The velocity limit as a function of the joint's position, where the maker
             publishes one (:class:`VelocityBounds`), else None.
+        stiffness, damping: The joint impedance the arm runs a plan under, :math:`K_j` (N m/rad) and
+            :math:`D_j` (N m s/rad), shape (nq,) each, or None where the preset gives none.
     """
 
     name: str
@@ -94,6 +98,8 @@ class Preset:
     sources: Mapping[str, str]
     urdf: str | None = None
     velocity_bounds: VelocityBounds | None = None
+    stiffness: np.ndarray | None = None
+    damping: np.ndarray | None = None
 
     def load_robot(self) -> "Robot":
         """The preset's model, with its frame: example-robot-data's, or the URDF shipped beside this module."""
@@ -144,6 +150,12 @@ def _preset(name: str, table: dict) -> Preset:
         if upper.shape != (len(joints), 3) or lower.shape != (len(joints), 3) or not np.isfinite([upper, lower]).all():
             raise ValueError(f"presets.toml [{name}] velocity bounds: expected [a, k, r] for each of {len(joints)} joints")
         bounds = VelocityBounds(limits["velocity"], upper, lower)
+    if ("stiffness" in table) != ("damping" in table):
+        raise ValueError(f"presets.toml [{name}]: give both stiffness and damping, or neither")
+    stiffness, damping = (_vector(name, key, table[key], len(joints)) if key in table else None
+                          for key in ("stiffness", "damping"))
+    if stiffness is not None and not (np.all(stiffness >= 0.0) and np.all(damping >= 0.0)):
+        raise ValueError(f"presets.toml [{name}]: stiffness and damping are >= 0")
     return Preset(
         name=name,
         robot=table["robot"],
@@ -156,6 +168,8 @@ def _preset(name: str, table: dict) -> Preset:
         sources=dict(table["sources"]),
         urdf=table.get("urdf"),
         velocity_bounds=bounds,
+        stiffness=stiffness,
+        damping=damping,
     )
 
 

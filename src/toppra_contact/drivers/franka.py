@@ -47,6 +47,7 @@ from typing import Any, Callable, TextIO
 
 import numpy as np
 
+from ..constraints.presets import preset
 from ..exceptions import ToppraContactError
 from .reference import Reference
 
@@ -86,10 +87,16 @@ class Gains:
         return f"stiffness {_numbers(self.stiffness)} N m/rad, damping {_numbers(self.damping)} N m s/rad"
 
 
+def _preset_gains(name: str) -> Gains:
+    """The joint impedance a preset gives (presets.toml: libfranka's joint impedance example for both arms)."""
+    arm = preset(name)
+    return Gains(tuple(arm.stiffness.tolist()), tuple(arm.damping.tolist()))
+
+
 #: libfranka's joint impedance example (examples/joint_impedance_control.cpp, libfranka 0.15.0): the gains
-#: Franka gives for both arms.
-FRANKA_EXAMPLE_GAINS = Gains((600.0, 600.0, 600.0, 600.0, 250.0, 150.0, 50.0), (50.0, 50.0, 50.0, 50.0, 30.0, 25.0, 15.0))
-DEFAULT_GAINS = {"franka_fr3": FRANKA_EXAMPLE_GAINS, "franka_panda": FRANKA_EXAMPLE_GAINS}
+#: Franka gives for both arms, as the presets hold them (``verify`` simulates a plan under the same).
+FRANKA_EXAMPLE_GAINS = _preset_gains("franka_panda")
+DEFAULT_GAINS = {name: _preset_gains(name) for name in ARM_PRESETS.values()}
 
 
 class ArmError(ToppraContactError):
