@@ -274,3 +274,20 @@ def test_engine_errors_through_the_command_line(monkeypatch, capsys):
             assert 'pip install -e ".[mujoco]"' in lines[0]
         else:
             assert "rigid engine" in lines[0]  # what to do instead
+
+
+def test_every_shipped_urdf_is_well_formed_xml_for_mujoco(tmp_path):
+    """MuJoCo's URDF goes through Python's XML parser, stricter than Pinocchio's: every shipped URDF parses
+    (the FR3's once held a "--" in a comment, which Pinocchio took and MuJoCo's engine died on with a
+    traceback), and a file that does not gives one SolverError naming the file and the place."""
+    from toppra_contact.analysis.mujoco_engine import stripped_urdf
+
+    root = Path(__file__).resolve().parents[1]
+    shipped = sorted((root / "robots").rglob("*.urdf")) + sorted((root / "src").rglob("*.urdf"))
+    assert any(p.name == "fr3.urdf" for p in shipped)
+    for path in shipped:
+        assert "<robot" in stripped_urdf(path, {}), path
+    bad = tmp_path / "bad.urdf"
+    bad.write_text('<?xml version="1.0"?>\n<!-- run it with --franka -->\n<robot name="r"><link name="a"/></robot>\n')
+    with pytest.raises(SolverError, match=r"bad\.urdf: not well-formed XML for MuJoCo \(.*line 2"):
+        stripped_urdf(bad, {})

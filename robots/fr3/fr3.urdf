@@ -1,7 +1,7 @@
 <?xml version="1.0"?>
 <!--
   Franka Research 3 (FR3) with the Franka Hand as one rigid body: the robot toppra-contact plans for
-  and `toppra-contact run --franka` drives (docs/robot.md).
+  and `toppra-contact run` drives on a Franka (docs/robot.md).
 
   Arm: kinematics and inertias of franka_description 1.0.1 (github.com/frankarobotics/franka_description,
   robots/fr3/kinematics.yaml and inertials.yaml), as franky-sim 1.0.4 ships them (franky_sim/assets/

@@ -145,7 +145,10 @@ def locked_values(task: Task, robot: Robot) -> dict[str, float]:
 
 def stripped_urdf(path: Path, locked: dict[str, float]) -> str:
     """The URDF without visuals, collisions and joint dynamics, locked joints fixed at their value."""
-    root = ET.parse(path).getroot()
+    try:
+        root = ET.parse(path).getroot()
+    except ET.ParseError as error:  # Pinocchio's parser is lenient (a "--" in a comment), MuJoCo's reader not
+        raise SolverError(f"{path}: not well-formed XML for MuJoCo ({error}): fix the file there") from None
     for link in root.iter("link"):
         for tag in ("visual", "collision"):
             for element in link.findall(tag):
