@@ -375,6 +375,7 @@ def _warn_without_rest(plan: ContourPlan, kinks: list[float], rest_at_kinks: boo
                 stacklevel=3,  # plan_path's caller, as when this was inline
             )
 
+
 def _speed(plan: ContourPlan, s: float) -> float:
     """Planned path speed sd at the gridpoint s."""
     return float(plan.sd[int(np.argmin(np.abs(plan.gridpoints - s)))])

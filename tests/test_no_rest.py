@@ -1,0 +1,102 @@
+"""Case 1 planned without rest at its kinks (``rest_at_kinks=False``, ``--no-rest``): the warnings, the
+impulse (3.2) the plan reports at the entry, and the plan's progress as it is told.
+
+Fast (one plan of Case 1 on 200 even gridpoints, no simulation): in the mutation-testing subset
+(docs/development.md), where tests/test_simulate.py's simulated impulse is too slow to be.
+
+The closed form of the entry's impulse on SIGMA (M = I, the tool point is q): with the circle's
+phi(p) = |p - c|^2 - r^2, D = 2 (p1 - c), and (3.2) gives xi = -D p'(t1-) / (D M^-1 D^T) =
+-D u sd(s1) / |D|^2, where u is the unit direction of the straight approach from the task's start
+to its entry on the circle (the path is parameterized by arc length) and sd(s1) the planned speed at the entry.
+"""
+
+from __future__ import annotations
+
+import warnings
+
+import numpy as np
+import pytest
+
+from toppra_contact import ImpactWarning, plan_contour
+from toppra_contact.planning.planner import plan_path
+
+#: Case 1's points (5.4) and circle (5.2), as robots/sigma/case1.toml gives them.
+START = np.array([0.4, 0.8, 0.0])
+ENTRY = np.array([0.1303, 1.0173, 0.0])
+CENTER = np.array([0.0, 1.5, 0.0])
+GRIDPOINTS = 200
+
+
+@pytest.fixture(scope="module")
+def naive(case1_task):
+    """Case 1 without rest, and the warnings it gave, in order."""
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        plan = plan_contour(case1_task, GRIDPOINTS, rest_at_kinks=False)
+    return plan, [w for w in caught if issubclass(w.category, ImpactWarning)]
+
+
+def _speed_at(plan, s: float) -> float:
+    return float(plan.sd[int(np.flatnonzero(plan.gridpoints == s)[0])])
+
+
+def test_the_entry_reports_the_impulse_of_3_2(naive):
+    plan, _ = naive
+    entry, exit_ = plan.transitions[0], plan.transitions[1]
+    assert not entry.tangent and not entry.rest and not exit_.rest
+    sd1 = _speed_at(plan, entry.s)
+    assert sd1 > 0.1  # crossed at speed
+    p1 = plan.joint_path.cartesian.evaluate([entry.s], 0, "left")[0]
+    # the task's 4-digit entry, put on the circle (radius 0.5)
+    assert np.linalg.norm(p1 - ENTRY) < 1e-4 and np.linalg.norm(p1 - CENTER) == pytest.approx(0.5, abs=1e-12)
+    u = (p1 - START) / np.linalg.norm(p1 - START)
+    D = 2.0 * (p1 - CENTER)
+    xi = -(D @ u) * sd1 / (D @ D)
+    assert xi > 0.1  # the approach runs into the circle
+    assert entry.impulse == pytest.approx(xi, rel=1e-9)
+    # the exit leaves the surface: no impulse there (the transition's default)
+    assert exit_.impulse == 0.0
+
+
+def test_one_warning_per_kink_with_the_entrys_impulse(naive):
+    """Two ImpactWarnings, in the order of the path: the entry's names its speed and impulse, the
+    exit's its speed only; both name Theorem 3.1 and say what the plan is good for."""
+    plan, caught = naive
+    assert len(caught) == 2
+    entry, exit_ = plan.transitions[0], plan.transitions[1]
+    first, second = (str(w.message) for w in caught)
+    for text, tr in ((first, entry), (second, exit_)):
+        assert text.startswith(f"planned without rest at the kink s = {tr.s:.6g} m: sd = {_speed_at(plan, tr.s):.4g} m/s")
+        assert "(Theorem 3.1)" in text and text.endswith("use this plan for impact analysis only")
+    assert f"an impact with impulse xi = {entry.impulse:.4g} (3.2)" in first
+    assert "impulse" not in second
+
+
+def test_the_warning_points_at_plan_paths_caller(case1_task):
+    """The warning is attributed to the code that called plan_path (stacklevel), not to the planner."""
+    plan = plan_contour(case1_task, GRIDPOINTS)  # with rest: no warning, and the joint path to reuse
+    joint = plan.joint_path
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        plan_path(joint, plan.torque_limit, case1_task.contacts[0].normal_force, GRIDPOINTS, rest_at_kinks=False)
+    impacts = [w for w in caught if issubclass(w.category, ImpactWarning)]
+    assert len(impacts) == 2 and all(w.filename == __file__ for w in impacts)
+
+
+def test_with_rest_no_warning_and_no_impulse(case1_task):
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        plan = plan_contour(case1_task, GRIDPOINTS)
+    assert not [w for w in caught if issubclass(w.category, ImpactWarning)]
+    assert all(tr.rest and tr.impulse == 0.0 for tr in plan.transitions)
+
+
+def test_progress_counts_up_to_the_whole_grid(case1_task):
+    """The progress callback gets (done, total): done grows with every call, never beyond total, and ends at it."""
+    told: list[tuple[float, float]] = []
+    plan_contour(case1_task, GRIDPOINTS, progress=lambda done, total: told.append((done, total)))
+    assert len(told) >= 2
+    done = np.array([d for d, _ in told])
+    totals = {t for _, t in told}
+    assert len(totals) == 1 and np.all(np.diff(done) > 0.0) and done[0] > 0.0
+    assert done[-1] == pytest.approx(totals.pop(), rel=1e-12)
