@@ -16,10 +16,9 @@ from toppra_contact import cli
 from toppra_contact.analysis.controller import JointPD
 from toppra_contact.drivers.franka import DEFAULT_GAINS
 
-#: docs/usage.md's verify synopsis: each option's metavar as printed there (``--baumgarte`` is left out:
-#: the synopsis says OMEGA, --help says W).
+#: docs/usage.md's verify synopsis: each option's metavar as printed there.
 DOCUMENTED_METAVARS = {
-    "--gridpoints": "N", "--substeps": "M", "--controller": "{pd,impedance,force}", "--kp": "KP", "--kd": "KD",
+    "--gridpoints": "N", "--substeps": "M", "--baumgarte": "OMEGA", "--controller": "{pd,impedance,force}", "--kp": "KP", "--kd": "KD",
     "--stiffness": "KT[,KR]", "--damping": "DT[,DR]", "--force-kp": "KP", "--force-ki": "KI", "--force-noise": "N",
     "--force-lag": "S",
 }

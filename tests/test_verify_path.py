@@ -245,3 +245,28 @@ def test_the_mujoco_engine_gets_the_task_the_plan_the_model_error_and_the_contro
     (task, plan, perturbation, controller), = handed
     assert task.source == load_task(CASE2).source and task.urdf == load_task(CASE2).urdf and plan.tf > 0
     assert perturbation.payload == 0.02 and controller.kp == 4.0
+
+
+def test_mujocos_run_is_not_drawn_in_the_figures_or_the_page(tmp_path, monkeypatch, capsys) -> None:
+    """docs/usage.md: ``--plot`` and ``--animate`` draw the rigid engine's run only; with ``--engine mujoco``
+    they are handed no simulation (the plan alone), while the report is MuJoCo's. MuJoCo is stubbed with a
+    real simulation of the plan, so that only the engine's name can keep it out of the drawings."""
+    from toppra_contact.analysis import figures, mujoco_engine
+    from toppra_contact.analysis.simulate import simulate_plan
+    from toppra_contact.planning import animation
+
+    handed = []
+    monkeypatch.setattr(mujoco_engine, "simulate_mujoco",
+                        lambda task, plan, perturbation, controller=None: simulate_plan(plan, 2, 5.0, perturbation, controller))
+    monkeypatch.setattr(figures, "plot_plan", lambda plan, directory, simulation: handed.append(("plot", simulation)) or {})
+    monkeypatch.setattr(animation, "animate_plan",
+                        lambda plan, path, simulation, title: handed.append(("page", simulation)) or path)
+    page = tmp_path / "run.html"
+    argv = ["verify", CASE2, "--gridpoints", "50", "--plot", str(tmp_path), "--animate", str(page), "--json"]
+    assert main([*argv, "--engine", "mujoco"]) == 0
+    assert json.loads(capsys.readouterr().out)["animation"] == str(page)
+    assert handed == [("plot", None), ("page", None)]
+    handed.clear()
+    assert main(argv) == 0  # the rigid engine's run is drawn
+    capsys.readouterr()
+    assert [kind for kind, _ in handed] == ["plot", "page"] and all(sim is not None for _, sim in handed)
