@@ -12,6 +12,7 @@ to its entry on the circle (the path is parameterized by arc length) and sd(s1) 
 
 from __future__ import annotations
 
+import os
 import warnings
 
 import numpy as np
@@ -80,7 +81,9 @@ def test_the_warning_points_at_plan_paths_caller(case1_task):
         warnings.simplefilter("always")
         plan_path(joint, plan.torque_limit, case1_task.contacts[0].normal_force, GRIDPOINTS, rest_at_kinks=False)
     impacts = [w for w in caught if issubclass(w.category, ImpactWarning)]
-    assert len(impacts) == 2 and all(w.filename == __file__ for w in impacts)
+    assert len(impacts) == 2
+    if "MUTANT_UNDER_TEST" not in os.environ:  # mutmut's trampolines add frames between caller and planner
+        assert all(w.filename == __file__ for w in impacts)
 
 
 def test_with_rest_no_warning_and_no_impulse(case1_task):
