@@ -1,0 +1,118 @@
+"""The planner's diagnosis of a TOPP-RA instance that found no plan (planner._diagnose), in process.
+
+Fast (SIGMA on 100 to 300 gridpoints): in the mutation-testing subset (docs/development.md), where the
+command-line tests of the same messages (tests/test_errors.py) and the hypothesis tasks
+(tests/test_properties.py) are not.
+
+- A force band whose lower end the torques cannot hold even at rest: the first gridpoint where the
+  feasible set is empty, and the largest force held there. On SIGMA at rest on the circle the torque
+  T = -f n must fit the box |T_x|, |T_y| <= 1, so at most 1 / max(|n_x|, |n_y|) is held, and the
+  Jacobian is I (tests/test_errors.py's held_at is the same for a tangential force).
+- A requested force holdable at rest everywhere, yet infeasible: holding 1.5 N on the unit circle
+  needs |T_x| = 1.5 |cos theta| > 1 from theta = 2.30 on unless the tool accelerates forward, so it
+  gathers speed it cannot carry round the exit's turn (tests/test_properties.py, where an LP says so).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from toppra_contact import Cylinder, plan_contour
+from toppra_contact.constraints.forces import ForceBand, ForceTable
+from toppra_contact.exceptions import DynamicsError
+
+from .conftest import replace_contact, replace_task
+
+CENTER = np.array([0.0, 1.5, 0.0])
+ENTRY = np.array([0.1303, 1.0173, 0.0])
+
+
+def _band(lo: float, hi: float) -> ForceBand:
+    return ForceBand(ForceTable.constant(lo), ForceTable.constant(hi))
+
+
+def _normal_and_tangent(p: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The circle's outward normal at p and the path's direction there (ccw about z, as Case 1 runs)."""
+    n = (p - CENTER) / np.linalg.norm(p - CENTER)
+    return n, np.array([-n[1], n[0], 0.0])
+
+
+def _best_sdd_at_rest(f: float, p: np.ndarray) -> float:
+    """max sdd with T = u sdd - f n in the box |T_i| <= 1 (M = I, J = I, at rest), or -inf if none."""
+    n, u = _normal_and_tangent(p)
+    upper, lower = np.inf, -np.inf
+    for ui, ni in zip(u[:2], n[:2]):  # -1 <= ui sdd - f ni <= 1
+        a, b = (f * ni - 1.0) / ui, (f * ni + 1.0) / ui
+        lower, upper = max(lower, min(a, b)), min(upper, max(a, b))
+    return upper if upper >= lower else -np.inf
+
+
+def _point(text: str, marker: str = "p = [") -> np.ndarray:
+    return np.array([float(v) for v in text.split(marker)[1].split("]")[0].split(",")])
+
+
+def test_a_band_the_torques_cannot_hold_says_where_and_how_much(case1_task):
+    """Case 1 with a band of [1.3, 1.4] N: at rest at the entry, the arc's weakest point here, the box holds at
+    most |n_x| + |n_y| N (T = u sdd - f n with sdd free: tests/test_errors.py's held_at), less than 1.3: the
+    error names that s, the entry p and that force, and what to do."""
+    with pytest.raises(DynamicsError) as caught:
+        plan_contour(replace_contact(case1_task, normal_force=_band(1.3, 1.4)), 300)
+    text = str(caught.value)
+    assert text.startswith("the torque limits cannot hold the path at s = 0.34633 m, p = [")
+    p = _point(text)
+    assert np.linalg.norm(p - ENTRY) < 1e-4 and np.linalg.norm(p - CENTER) == pytest.approx(0.5, abs=1e-6)
+    n, _ = _normal_and_tangent(p)
+    held = float(text.split("at most ")[1].split(" N")[0])
+    assert held == pytest.approx(abs(n[0]) + abs(n[1]), rel=1e-5)
+    assert held < 1.3 and ", even at rest: " in text and "1.3 N" in text
+    assert text.endswith("can be held there; lower the normal force or raise the torque limits")
+
+
+def test_a_band_too_strong_to_set_off_from_rest_at_the_entry(case1_task):
+    """Between 1 / max(|n_x|, |n_y|) and |n_x| + |n_y| at the entry the force is held at rest only while the
+    tool brakes (sdd < 0): Case 1 stops at the entry, so its contact piece cannot start. Just below the
+    first bound the band's lower end plans; just above, the error says so, with the best sdd of the closed
+    form."""
+    n, _ = _normal_and_tangent(ENTRY)
+    limit = 1.0 / max(abs(n[0]), abs(n[1]))
+    plan = plan_contour(replace_contact(case1_task, normal_force=_band(0.99 * limit, 1.4)), 100)
+    assert plan.tf > 0.0
+    f = 1.01 * limit
+    with pytest.raises(DynamicsError) as caught:
+        plan_contour(replace_contact(case1_task, normal_force=_band(f, 1.4)), 100)
+    text = str(caught.value)
+    assert text.startswith("the tool cannot set off forwards from rest at s = 0.34633 m, p = [")
+    p = _point(text)
+    assert f"at least {f:.6g} N (the band's min) is asked" in text
+    best = float(text.split("at best sdd = ")[1].split(")")[0])
+    assert best < 0.0 and best == pytest.approx(_best_sdd_at_rest(f, p), rel=5e-3)  # printed to 3 digits
+    assert text.endswith("lower the normal force or the friction, or raise the torque limits")
+
+
+def test_a_force_held_at_rest_but_not_carried_on_names_the_interval(case1_task):
+    """tests/test_properties.py's case: 1.5 N on the unit circle with T_x <= 1, T_y <= 2. The error names the
+    grid interval after which no speed carries the tool on, its point on the circle, the end of the piece,
+    and says that the tool can be held at rest everywhere."""
+    task = replace_task(
+        case1_task, torque_limit=np.array([1.0, 2.0]), surface=Cylinder([0.0, 0.0, 0.0], [0, 0, 1], 1.0),
+        start=np.array([1.08060461, 1.68294197, 0.0]), entry=np.array([0.54030231, 0.84147098, 0.0]),
+        exit=np.array([-0.93723063, 0.34871013, 0.0]), end=np.array([-0.83229367, 1.81859485, 0.0]),
+        normal_force=1.5, direction="ccw", approach="quadratic",
+    )
+    with pytest.raises(DynamicsError) as caught:
+        plan_contour(task, 100)
+    text = str(caught.value)
+    assert text.startswith("no speed carries the tool on from the grid interval [2.6")
+    a, b = (float(v) for v in text.split("interval [")[1].split("]")[0].split(", "))
+    assert 0.0 < b - a < 0.1  # one interval of the grid
+    p = _point(text, "(p = [")
+    assert np.linalg.norm(p[:2]) == pytest.approx(1.0, abs=1e-6)  # on the unit circle
+    theta = math.atan2(p[1], p[0])
+    assert theta > 2.30 - 0.1  # where holding 1.5 N needs the tool to accelerate (1.5 |cos| > 1 from 2.30 on)
+    end = float(text.split("end of its piece at s = ")[1].split(" m")[0])
+    assert end > b
+    assert "though the tool can be held at rest everywhere" in text
+    assert text.endswith("(or use more gridpoints).")
