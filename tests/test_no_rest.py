@@ -28,12 +28,12 @@ CENTER = np.array([0.0, 1.5, 0.0])
 GRIDPOINTS = 200
 
 
-@pytest.fixture(scope="module")
-def naive(case1_task):
-    """Case 1 without rest, and the warnings it gave, in order."""
+def _naive(task):
+    """The task planned without rest, and its ImpactWarnings, in order. Planned in each test, not in a shared
+    fixture: mutmut runs only the tests during which a function ran, and a cached fixture runs it once."""
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
-        plan = plan_contour(case1_task, GRIDPOINTS, rest_at_kinks=False)
+        plan = plan_contour(task, GRIDPOINTS, rest_at_kinks=False)
     return plan, [w for w in caught if issubclass(w.category, ImpactWarning)]
 
 
@@ -41,28 +41,47 @@ def _speed_at(plan, s: float) -> float:
     return float(plan.sd[int(np.flatnonzero(plan.gridpoints == s)[0])])
 
 
-def test_the_entry_reports_the_impulse_of_3_2(naive):
-    plan, _ = naive
+def _closed_form_impulse(plan, tr, came_from: np.ndarray, center: np.ndarray) -> float:
+    """(3.2) on SIGMA after a straight approach from ``came_from``: -D u sd / |D|^2, D = 2 (p - c)."""
+    p = plan.joint_path.cartesian.evaluate([tr.s], 0, "left")[0]
+    u = (p - came_from) / np.linalg.norm(p - came_from)
+    D = 2.0 * (p - center)
+    return float(-(D @ u) * _speed_at(plan, tr.s) / (D @ D))
+
+
+def test_the_entry_reports_the_impulse_of_3_2(case1_task):
+    plan, _ = _naive(case1_task)
     entry, exit_ = plan.transitions[0], plan.transitions[1]
     assert not entry.tangent and not entry.rest and not exit_.rest
-    sd1 = _speed_at(plan, entry.s)
-    assert sd1 > 0.1  # crossed at speed
+    assert _speed_at(plan, entry.s) > 0.1  # crossed at speed
     p1 = plan.joint_path.cartesian.evaluate([entry.s], 0, "left")[0]
     # the task's 4-digit entry, put on the circle (radius 0.5)
     assert np.linalg.norm(p1 - ENTRY) < 1e-4 and np.linalg.norm(p1 - CENTER) == pytest.approx(0.5, abs=1e-12)
-    u = (p1 - START) / np.linalg.norm(p1 - START)
-    D = 2.0 * (p1 - CENTER)
-    xi = -(D @ u) * sd1 / (D @ D)
+    xi = _closed_form_impulse(plan, entry, START, CENTER)
     assert xi > 0.1  # the approach runs into the circle
     assert entry.impulse == pytest.approx(xi, rel=1e-9)
     # the exit leaves the surface: no impulse there (the transition's default)
     assert exit_.impulse == 0.0
 
 
-def test_one_warning_per_kink_with_the_entrys_impulse(naive):
+def test_every_entry_of_two_contacts_gets_its_impulse(two_circles_task):
+    """robots/sigma/two_circles.toml without rest: entries are the 1st and 3rd transitions, each with (3.2) on
+    its own circle after its own straight approach (the second from the first exit); exits get none."""
+    plan, caught = _naive(two_circles_task)
+    first, exit1, second, exit2 = plan.transitions
+    assert first.impulse == pytest.approx(_closed_form_impulse(plan, first, START, CENTER), rel=1e-9)
+    p_exit1 = plan.joint_path.cartesian.evaluate([exit1.s], 0, "right")[0]
+    xi2 = _closed_form_impulse(plan, second, p_exit1, np.array([0.9, 1.3, 0.0]))
+    assert xi2 > 0.01 and second.impulse == pytest.approx(xi2, rel=1e-9)
+    assert exit1.impulse == 0.0 and exit2.impulse == 0.0
+    texts = [str(w.message) for w in caught]
+    assert len(texts) == 4 and ["impulse xi" in t for t in texts] == [True, False, True, False]
+
+
+def test_one_warning_per_kink_with_the_entrys_impulse(case1_task):
     """Two ImpactWarnings, in the order of the path: the entry's names its speed and impulse, the
     exit's its speed only; both name Theorem 3.1 and say what the plan is good for."""
-    plan, caught = naive
+    plan, caught = _naive(case1_task)
     assert len(caught) == 2
     entry, exit_ = plan.transitions[0], plan.transitions[1]
     first, second = (str(w.message) for w in caught)
@@ -87,6 +106,7 @@ def test_the_warning_points_at_plan_paths_caller(case1_task):
 
 
 def test_with_rest_no_warning_and_no_impulse(case1_task):
+    """With rest (the default) the tool stops at both kinks: no ImpactWarning, and every impulse is 0."""
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         plan = plan_contour(case1_task, GRIDPOINTS)
