@@ -48,9 +48,19 @@ COARSE_GRIDPOINTS = 200
 #: Even gridpoints of the TOPP-RA plan that comes first (feasibility, an upper bound of x): it need not
 #: be converged.
 INNER_GRIDPOINTS = 500
-#: The fine solve starts with the rows that reach this fraction of their bound on the coarse plan (it is
-#: near the fine one); the coarse solve, from TOPP-RA's speeds, with those at SELECT_FRACTION.
-FINE_SELECT_FRACTION = 0.8
+#: The fine solve starts with the rows that reach these fractions of their bound on the coarse plan (it is
+#: near the fine one): linear rows, third-order rows. The third-order rows' values on the coarse plan, sampled
+#: on the fine grid, are a rougher guess (w = u' of the interpolated u): on the shipped Franka task the rows
+#: that bind on the fine grid reached 0.47 and more of their bound there, and 0.8 took four solves where 0.3
+#: takes one.
+FINE_SELECT_FRACTION = (0.8, 0.3)
+#: The coarse solve starts from a quarter of TOPP-RA's speeds, where no row is near its bound; its rows are
+#: those that reach this fraction of their bound at TOPP-RA's plan itself (:func:`_topp_point`), which the
+#: third-order optimum is close to (on the Franka task's coarse grid its x is within 4 % of TOPP-RA's at nine
+#: gridpoints in ten, 0.3 % at the median; near the rests it is far off, and there the jerk rows bind).
+#: From the start's rows alone (none at SELECT_FRACTION) the first solve broke most rows and the coarse solve
+#: took three.
+HINT_FRACTION = 0.8
 #: Shares of the fine grid's density: uniform in xi, and uniform in the coarse plan's time.
 UNIFORM_SHARE = 0.3
 TIME_SHARE = 0.7
@@ -142,6 +152,23 @@ def _guess(second, m: RestMap, xi: np.ndarray) -> np.ndarray:
     return np.clip(x, 1e-2 * cap, cap) * 0.25
 
 
+def _topp_point(second, m: RestMap, xi: np.ndarray) -> np.ndarray:
+    r"""TOPP-RA's plan as the program's variables z = (x, u, m) at the gridpoints: :math:`x = \dot s^2 / s'^2`,
+    u = x'/2 (x' = 2u in xi), m = 0.
+
+    :math:`\dot s^2` is interpolated linearly in s (TOPP-RA's model: linear on its intervals), so that near a
+    rest, where :math:`s - s_a \propto \xi^3`, x follows TOPP-RA's constant acceleration (x grows like 1/xi: the
+    jerk rows there are far beyond their bound, as they should be); where s' = 0, x is its neighbours'.
+    """
+    s, d1, _, _ = m.derivatives(xi)
+    sd2 = np.interp(s, second.gridpoints, second.sd**2)
+    moving = d1 > 0.0
+    x = np.empty_like(xi)
+    x[moving] = sd2[moving] / d1[moving] ** 2
+    x[~moving] = np.interp(xi[~moving], xi[moving], x[moving])
+    return np.concatenate([x, 0.5 * np.gradient(x, xi), np.zeros(xi.size - 1)])
+
+
 def _cap(second, m: RestMap, xi: np.ndarray) -> np.ndarray:
     """An upper bound of x = xi'^2 at the gridpoints: CAP_MARGIN times TOPP-RA's controllable set, in xi."""
     bound = np.concatenate([second.subproblems[0].controllable[:, 1]] + [sub.controllable[1:, 1] for sub in second.subproblems[1:]])
@@ -152,7 +179,8 @@ def _cap(second, m: RestMap, xi: np.ndarray) -> np.ndarray:
 
 
 def _solve_grid(second, maps, grids, marks, breaks_s, jerk, torque_rate, gravity_compensated, starts=None, select=None):
-    """Every piece solved on its grid (``starts``: (x, u, m) per piece to begin from; else TOPP-RA's speeds)."""
+    """Every piece solved on its grid (``starts``: (x, u, m) per piece to begin from; else TOPP-RA's speeds, its
+    rows chosen at TOPP-RA's plan)."""
     joint = second.joint_path
     constraints = second.subproblems[0].constraints
     out = []
@@ -165,6 +193,8 @@ def _solve_grid(second, maps, grids, marks, breaks_s, jerk, torque_rate, gravity
         breaks = np.flatnonzero(np.isin(xi[1:-1], marks))
         start = (_guess(second, m, xi), None, None) if starts is None else starts[k]
         kwargs = {} if select is None else {"select": select}
+        if starts is None:
+            kwargs["hint"] = (_topp_point(second, m, xi), HINT_FRACTION)
         out.append(solve_piece(m, xi, linear, cubic, start, breaks, _cap(second, m, xi), **kwargs))
     return out
 

@@ -16,9 +16,14 @@ Gauss-Legendre quadrature. IPOPT (through CasADi, with exact derivatives) solves
 Riccati recursion) takes the same program, staged, with ``solver="fatrop"`` (:data:`SOLVER`).
 
 Most rows never come near their limits, and the solver's work grows with the rows it is given:
-:func:`solve_piece` starts with those that reach :data:`SELECT_FRACTION` of their bound, solves,
-checks every row, and solves again with any that went beyond, until none does; after
-:data:`MAX_ROUNDS` rounds, with all of them.
+:func:`solve_piece` starts with those that reach a fraction of their bound at the start point
+(:data:`SELECT_FRACTION`; linear and third-order rows may have their own) or at a hint (a point
+near the optimum that need not be feasible, such as TOPP-RA's plan), solves, checks every row,
+and solves again with any that went beyond, until none does; after :data:`MAX_ROUNDS` rounds, with
+all of them. Each round is a solve from the start, so the rounds, not the rows, are what costs:
+a broken row brings its neighbours along (the same limit within :data:`GROW_REACH` · 2^round
+intervals), since where a limit binds it binds over a stretch that one missing row would
+otherwise uncover one interval a round.
 """
 
 from __future__ import annotations
@@ -48,6 +53,10 @@ SELECT_FRACTION = 0.3
 #: A row that comes this near its bound at a solution joins the next solve (it may bind there).
 NEAR_FRACTION = 1.0 - 1e-3
 MAX_ROUNDS = 8
+#: A row broken in round k brings the rows of the same limit (kind and joint) within GROW_REACH * 2^k intervals:
+#: on SIGMA's jerk-limited lines the jerk's stretch near a rest grew by one or two intervals a round, to the limit
+#: of MAX_ROUNDS, without it; with it, in three or four rounds.
+GROW_REACH = 2
 #: Variables of an interval: x_i, u_i, u_i+1, m_i.
 LOCAL = 4
 #: Weight of the bumps' cost, relative to the piece's time scale: it moves tf by about this fraction.
@@ -190,10 +199,15 @@ class PieceProgram:
         self.lin_c, self.lin_lo, self.lin_hi = (np.concatenate([p[i] for p in parts]) for i in (1, 2, 3))
         self.lin_interval = np.concatenate([p[4] for p in parts])
         self.lin_names = [rows.names[c] for rows, p in zip(linear, parts) for c in p[5]]
+        # each row's limit (block and column), numbered: the rows of one limit are grown together (solve_piece)
+        first = np.cumsum([0] + [rows.a.shape[2] for rows in linear])
+        self.lin_group = np.concatenate([first[b] + p[5] for b, p in enumerate(parts)])
         # third-order rows: one entry per (block, interval, column), with its five nodes' coefficients
         self.cub = [(np.repeat(np.arange(n), r.A.shape[2]), np.tile(np.arange(r.A.shape[2]), n), r) for r in cubic]
         self.cub_names = [r.names[c] for _, cols, r in self.cub for c in cols]
         self.cub_interval = np.concatenate([i for i, _, _ in self.cub]) if self.cub else np.empty(0, int)
+        first = np.cumsum([0] + [r.A.shape[2] for _, _, r in self.cub])
+        self.cub_group = np.concatenate([first[b] + cols for b, (_, cols, _) in enumerate(self.cub)]) if self.cub else np.empty(0, int)
         every = np.arange(n)
         self.ends = _node_maps(self.step, shape, np.array([1.0]))[0][0]  # x(1) of each interval
         self.Q = _node_maps(self.step, shape, 0.5 * (np.polynomial.legendre.leggauss(TIME_NODES)[0] + 1.0))[0]
@@ -333,6 +347,21 @@ class PieceProgram:
         return np.concatenate([zs[0::4], zs[1::4], zs[3::4] * self.bump_scale]), stats
 
 
+def _pair(fraction: float | tuple[float, float]) -> tuple[float, float]:
+    """A selection fraction as (linear rows', third-order rows')."""
+    return (fraction, fraction) if np.isscalar(fraction) else (float(fraction[0]), float(fraction[1]))
+
+
+def _grow(rows: np.ndarray, interval: np.ndarray, group: np.ndarray, n: int, reach: int) -> np.ndarray:
+    """The rows of the same group (limit) as a marked row within ``reach`` of its interval, the marked ones included."""
+    if not rows.any():
+        return rows
+    hit = np.zeros((int(group.max()) + 1, n), dtype=bool)
+    hit[group[rows], interval[rows]] = True
+    count = np.cumsum(np.pad(hit, ((0, 0), (reach + 1, reach))), axis=1)  # window sums over 2 reach + 1 intervals
+    return (count[:, 2 * reach + 1 :] - count[:, : -(2 * reach + 1)] > 0)[group, interval]
+
+
 def solve_piece(
     rest_map: RestMap,
     xi: np.ndarray,
@@ -341,12 +370,16 @@ def solve_piece(
     start: tuple[np.ndarray, np.ndarray | None, np.ndarray | None],
     breaks: np.ndarray,
     x_cap: np.ndarray | None = None,
-    select: float = SELECT_FRACTION,
+    select: float | tuple[float, float] = SELECT_FRACTION,
     solver: str | None = None,
+    hint: tuple[np.ndarray, float | tuple[float, float]] | None = None,
 ) -> PieceSolution:
     """The program on one piece from ``start`` = (x, u or None, m or None), its rows added as they near their bounds.
 
     The law's shape c follows the start point's time fractions (:meth:`IntervalLaw.time_shape`).
+    ``select``: the first solve's rows are those that reach this fraction of their bound at the start
+    (a pair: linear rows, third-order rows); ``hint`` = (z, fraction or pair): also those that reach
+    it at z, a point in the program's variables (x, u, m) that the start need not be.
     """
     n = xi.size - 1
     solver = SOLVER if solver is None else solver
@@ -356,8 +389,14 @@ def solve_piece(
     began = time.perf_counter()
     program = PieceProgram(rest_map, xi, linear, cubic, breaks, shape, x_cap)
     setup = time.perf_counter() - began
+    lin_select, cub_select = _pair(select)
     lin_use, cub_use = program.usage(z)
-    lin_rows, cub_rows = lin_use >= select, cub_use >= select
+    lin_rows, cub_rows = lin_use >= lin_select, cub_use >= cub_select
+    if hint is not None:
+        lin_hint, cub_hint = _pair(hint[1])
+        lin_at, cub_at = program.usage(hint[0])
+        lin_rows |= lin_at >= lin_hint
+        cub_rows |= cub_at >= cub_hint
     iterations, seconds, status = 0, 0.0, ""
     z_start = z  # every round starts here: a solution that broke rows it was not given is no start
     for round_ in range(MAX_ROUNDS + 1):
@@ -381,8 +420,9 @@ def solve_piece(
         lin_bad, cub_bad = program.violation(z)
         lin_use, cub_use = program.usage(z)
         broken = (lin_bad > ROW_TOLERANCE).any() or (cub_bad > ROW_TOLERANCE).any()
-        lin_rows |= (lin_bad > ROW_TOLERANCE) | (lin_use >= NEAR_FRACTION)
-        cub_rows |= (cub_bad > ROW_TOLERANCE) | (cub_use >= NEAR_FRACTION)
+        reach = GROW_REACH * 2**round_
+        lin_rows |= _grow(lin_bad > ROW_TOLERANCE, program.lin_interval, program.lin_group, n, reach) | (lin_use >= NEAR_FRACTION)
+        cub_rows |= _grow(cub_bad > ROW_TOLERANCE, program.cub_interval, program.cub_group, n, reach) | (cub_use >= NEAR_FRACTION)
         if not broken:
             break
     else:
