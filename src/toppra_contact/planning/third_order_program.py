@@ -1,19 +1,21 @@
-r"""The third-order planner's program on one rest-to-rest piece, staged as an optimal-control problem.
+r"""The third-order planner's program on one rest-to-rest piece.
 
 Variables: at the gridpoints :math:`x_i = \dot\xi_i^2`, :math:`u_i = \ddot\xi_i`, and per interval
-the bump :math:`m_i` of :mod:`.third_order_plan`'s law. Staged as an optimal-control problem, each
+the bump :math:`m_i` of :mod:`.third_order_plan`'s law; the law's end point ties neighbours,
+:math:`x_{i+1} = x(1)` of interval i. Staged as an optimal-control problem (for FATROP), each
 interval i has the state :math:`(x_i, u_i)`, the controls :math:`(v_i, m_i)` with :math:`v_i = u_{i+1}`,
-and the law's end point as its dynamics, :math:`x_{i+1} = x(1)`, :math:`u_{i+1} = v_i`; its path
-constraints are its own rows (:mod:`~toppra_contact.constraints.third_order`):
+and as its dynamics :math:`x_{i+1} = x(1)`, :math:`u_{i+1} = v_i`. Each interval's rows
+(:mod:`~toppra_contact.constraints.third_order`) read its own (x_i, u_i, u_i+1, m_i):
 
 - linear in (x, u, m): torque, joint acceleration and speed caps at five nodes, by the Bernstein
   coefficients of the quartic through their values, and :math:`x_i + \Delta_i u_i \ge 0`;
 - :math:`\dot\xi (A x + B u + C w + E)` for jerk and torque rate, also by Bernstein coefficients.
 
 The cost is the time (4.17), :math:`\sum_i \Delta_i \int_0^1 x(\theta)^{-1/2} d\theta` by
-Gauss-Legendre quadrature. IPOPT (through CasADi, with exact derivatives) solves it; FATROP
-(Vanroye et al. 2023, an interior-point method that takes each step of such a staged problem by a
-Riccati recursion) takes the same program, staged, with ``solver="fatrop"`` (:data:`SOLVER`).
+Gauss-Legendre quadrature. IPOPT (through CasADi, with exact derivatives) solves it in those
+variables; FATROP (Vanroye et al. 2023, an interior-point method that takes each step of such a
+staged problem by a Riccati recursion) takes the same program, staged, with ``solver="fatrop"``
+(:data:`SOLVER`).
 
 Most rows never come near their limits, and the solver's work grows with the rows it is given:
 :func:`solve_piece` starts with those that reach a fraction of their bound at the start point
@@ -258,32 +260,49 @@ class PieceProgram:
         return sparse.csr_matrix((data, (A.row, col)), shape=(A.shape[0], 4 * n + 2))
 
     def solve(self, z0: np.ndarray, lin_rows: np.ndarray, cub_rows: np.ndarray, solver: str = SOLVER) -> tuple[np.ndarray, dict]:
-        """The program on the rows selected (boolean masks), from z0; returns z and the solver's statistics."""
+        """The program on the rows selected (boolean masks), from z0; returns z and the solver's statistics.
+
+        IPOPT takes z itself (3N + 2 variables and the N equalities x_i+1 = x(1) of interval i); FATROP the
+        stage vector (4N + 2 variables, 2N equalities: :meth:`_staged`). Either is scaled: x and u by
+        x_ref (the start's median x), the bump as b_i = m_i / (x_ref (delta_i / length)^2). Most of IPOPT's
+        work is its sparse factorization, which grows with the variables and equalities: on the shipped
+        Franka task's fine grid the staged program's solve took 0.50 s, this one 0.42 s (32 iterations each).
+        """
         import casadi as ca
 
         n = self.n
         x_ref = float(np.median(z0[: n + 1]))
         if not (np.isfinite(x_ref) and x_ref > 0.0):
             x_ref = 1.0
+        staged = solver == "fatrop"
         every = np.arange(n)
-        Z = ca.MX.sym("z", 4 * n + 2)  # staged, scaled: x / x_ref, u / x_ref, m / x_ref
+        if staged:
+            Z = ca.MX.sym("z", 4 * n + 2)
+
+            def form(A: sparse.spmatrix, interval: np.ndarray):
+                return ca.mtimes(_dm(self._staged(A, interval) * x_ref), Z)
+        else:
+            scale = np.concatenate([np.full(2 * n + 2, x_ref), x_ref * self.bump_scale])
+            Z = ca.MX.sym("z", 3 * n + 2)
+
+            def form(A: sparse.spmatrix, interval: np.ndarray):
+                return ca.mtimes(_dm(sparse.csr_matrix(A) @ sparse.diags(scale)), Z)
+
         rows: list[tuple] = []  # (expression, lower, upper, stage of each row)
 
         def add(expr, lower, upper, interval):
             rows.append((expr, np.asarray(lower, float), np.asarray(upper, float), interval))
 
-        add(ca.mtimes(_dm(self._staged(self.P, every) * x_ref), Z), np.zeros(n), np.full(n, np.inf), every)
+        add(form(self.P, every), np.zeros(n), np.full(n, np.inf), every)
         if lin_rows.any():
             interval = self.lin_interval[lin_rows]
             c = self.lin_c[lin_rows]
-            M = self._staged(self.lin_M[lin_rows], interval) * x_ref
-            add(ca.mtimes(_dm(M), Z), self.lin_lo[lin_rows] - c, self.lin_hi[lin_rows] - c, interval)
+            add(form(self.lin_M[lin_rows], interval), self.lin_lo[lin_rows] - c, self.lin_hi[lin_rows] - c, interval)
         picked = np.flatnonzero(cub_rows)
         if picked.size:
             blocks = np.repeat(np.arange(len(self.cub)), [len(i) for i, _, _ in self.cub])
             offsets = np.concatenate([[0], np.cumsum([len(i) for i, _, _ in self.cub])])
             ivals = self.cub_interval[picked]
-            select = lambda A: self._staged(sparse.csr_matrix(A)[ivals], ivals) * x_ref  # noqa: E731
             values = []
             for t in range(NODES.size):
                 coef = {}
@@ -293,32 +312,39 @@ class PieceProgram:
                         mine = picked[blocks[picked] == b] - offsets[b]
                         parts.append(getattr(r, name)[i[mine], t, cols[mine]])
                     coef[name] = ca.DM(np.concatenate(parts))
-                xk, uk, wk = (ca.mtimes(_dm(select(maps[t])), Z) for maps in (self.X, self.U, self.W))
+                xk, uk, wk = (form(sparse.csr_matrix(maps[t])[ivals], ivals) for maps in (self.X, self.U, self.W))
                 values.append(ca.sqrt(xk) * (coef["A"] * xk + coef["B"] * uk + coef["C"] * wk + coef["E"]))
             for j in range(NODES.size):
                 beta = sum(BERNSTEIN[j, t] * values[t] for t in range(NODES.size) if BERNSTEIN[j, t] != 0.0)
                 add(beta, np.full(picked.size, -1.0), np.ones(picked.size), ivals)
-        # the dynamics, first in each stage: (x_i+1, u_i+1) = (x(1) of interval i, v_i)
-        nxt = sparse.csr_matrix((np.ones(2 * n), (np.arange(2 * n), np.concatenate([4 * every + 4, 4 * every + 5]))),
-                                shape=(2 * n, 4 * n + 2))
-        carry = sparse.csr_matrix((np.ones(n), (every, 4 * every + 2)), shape=(n, 4 * n + 2))
-        gap = ca.mtimes(_dm(nxt - sparse.vstack([self._staged(self.ends, every), carry]).tocsr()), Z)
+        if staged:
+            # the dynamics, first in each stage: (x_i+1, u_i+1) = (x(1) of interval i, v_i)
+            nxt = sparse.csr_matrix((np.ones(2 * n), (np.arange(2 * n), np.concatenate([4 * every + 4, 4 * every + 5]))),
+                                    shape=(2 * n, 4 * n + 2))
+            carry = sparse.csr_matrix((np.ones(n), (every, 4 * every + 2)), shape=(n, 4 * n + 2))
+            gap = ca.mtimes(_dm(nxt - sparse.vstack([self._staged(self.ends, every), carry]).tocsr()), Z)
+            gaps = 2 * n
+        else:
+            # x_i+1 = x(1) of interval i (u is one variable per gridpoint: continuous by construction)
+            shift = sparse.csr_matrix((np.ones(n), (every, every + 1)), shape=(n, 3 * n + 2))
+            gap, gaps = form(shift - self.ends, every), n
         expr = ca.vertcat(gap, *(r[0] for r in rows))
-        lower = np.concatenate([np.zeros(2 * n)] + [r[1] for r in rows])
-        upper = np.concatenate([np.zeros(2 * n)] + [r[2] for r in rows])
-        stage = np.concatenate([every, every] + [r[3] for r in rows])
-        path = np.concatenate([np.zeros(2 * n, dtype=int), np.ones(lower.size - 2 * n, dtype=int)])
-        which = np.concatenate([np.zeros(n), np.ones(n), np.zeros(lower.size - 2 * n)])  # the x gap, then u's
-        order = np.lexsort((which, path, stage))
-        expr, lower, upper = expr[order.tolist()], lower[order], upper[order]
+        lower = np.concatenate([np.zeros(gaps)] + [r[1] for r in rows])
+        upper = np.concatenate([np.zeros(gaps)] + [r[2] for r in rows])
+        if staged:
+            stage = np.concatenate([every, every] + [r[3] for r in rows])
+            path = np.concatenate([np.zeros(gaps, dtype=int), np.ones(lower.size - gaps, dtype=int)])
+            which = np.concatenate([np.zeros(n), np.ones(n), np.zeros(lower.size - gaps)])  # the x gap, then u's
+            order = np.lexsort((which, path, stage))
+            expr, lower, upper = expr[order.tolist()], lower[order], upper[order]
         weights = 0.5 * np.polynomial.legendre.leggauss(TIME_NODES)[1]
         T = 0
         for Xq, wt in zip(self.Q, weights):
-            T += ca.sum1(ca.DM(wt * self.step) / ca.sqrt(ca.mtimes(_dm(self._staged(Xq, every) * x_ref), Z)))
+            T += ca.sum1(ca.DM(wt * self.step) / ca.sqrt(form(Xq, every)))
         # the bumps are free where no row bends u: a tiny cost on them keeps the program's Hessian regular
-        bumps = Z[3::4]
+        bumps = Z[3::4] if staged else Z[2 * n + 2 :]
         cost = T + BUMP_COST * float(self.step.sum() / np.sqrt(x_ref)) * ca.sumsqr(bumps) / n
-        if solver == "fatrop":
+        if staged:
             ng = np.bincount(stage, minlength=n + 1) - np.concatenate([np.full(n, 2), [0]])
             options = {
                 "structure_detection": "manual", "N": n, "nx": [2] * (n + 1), "nu": [2] * n + [0],
@@ -332,18 +358,24 @@ class PieceProgram:
                 "ipopt.max_iter": MAX_ITERATIONS, "ipopt.mu_strategy": "adaptive",
             }
         nlp = ca.nlpsol("third_order", solver, {"x": Z, "f": cost, "g": expr}, options)
-        staged = np.empty(4 * n + 2)
-        staged[0::4], staged[1::4] = z0[: n + 1], z0[n + 1 : 2 * n + 2]
-        staged[2::4], staged[3::4] = z0[n + 2 : 2 * n + 2], z0[2 * n + 2 :] / self.bump_scale
-        lbx, ubx = np.full(4 * n + 2, -np.inf), np.full(4 * n + 2, np.inf)
-        lbx[0::4] = 1e-12
+        if staged:
+            start = np.empty(4 * n + 2)
+            start[0::4], start[1::4] = z0[: n + 1], z0[n + 1 : 2 * n + 2]
+            start[2::4], start[3::4] = z0[n + 2 : 2 * n + 2], z0[2 * n + 2 :] / self.bump_scale
+            start /= x_ref
+            xs = slice(0, None, 4)
+        else:
+            start, xs = z0 / scale, slice(0, n + 1)
+        lbx, ubx = np.full(start.size, -np.inf), np.full(start.size, np.inf)
+        lbx[xs] = 1e-12
         if self.x_cap is not None:  # never binding: keeps a program with few rows bounded
-            ubx[0::4] = self.x_cap / x_ref
-        result = nlp(x0=staged / x_ref, lbx=lbx, ubx=ubx, lbg=lower, ubg=upper)
+            ubx[xs] = self.x_cap / x_ref
+        result = nlp(x0=start, lbx=lbx, ubx=ubx, lbg=lower, ubg=upper)
         stats = nlp.stats()
+        if not staged:
+            return np.asarray(result["x"]).ravel() * scale, stats
         zs = np.asarray(result["x"]).ravel() * x_ref
-        if solver == "fatrop":
-            stats["return_status"] = "Solve_Succeeded" if stats.get("success") else f"FATROP status {stats.get('return_status')}"
+        stats["return_status"] = "Solve_Succeeded" if stats.get("success") else f"FATROP status {stats.get('return_status')}"
         return np.concatenate([zs[0::4], zs[1::4], zs[3::4] * self.bump_scale]), stats
 
 
