@@ -534,6 +534,8 @@ def bench_third_order(task_file: Path, repeat: int, fine: int, log, warmup: bool
             log(f"third order: {name} run {k + 1}: {runs[name][-1][0]:.2f} s, tf {plan.tf:.6f} s")
     third = [plan for _, plan in runs["third_order"]]
     iterations = [sum(p.iterations for p in plan.solver) for plan in third]
+    coarse = [sum(p.iterations for p in plan.coarse_solver) for plan in third]
+    coarse_s = [sum(p.seconds + p.setup_seconds for p in plan.coarse_solver) for plan in third]
     out = {
         "task": str(task_file.relative_to(ROOT)),
         "gridpoints": int(third[0].gridpoints.size),
@@ -542,6 +544,10 @@ def bench_third_order(task_file: Path, repeat: int, fine: int, log, warmup: bool
         "program_s": statistics.median(plan.solve_seconds for plan in third),
         "iterations": statistics.median(iterations),
         "per_iteration_ms": 1e3 * statistics.median(p.solve_seconds / n for p, n in zip(third, iterations)),
+        # the coarse solve that places the fine grid and starts it (part of plan_s, not of program_s)
+        "coarse_program_s": statistics.median(coarse_s),
+        "coarse_iterations": statistics.median(coarse),
+        "coarse_per_iteration_ms": 1e3 * statistics.median(t / n for t, n in zip(coarse_s, coarse)) if all(coarse) else 0.0,
         "tf": third[0].tf,
         "tf_second_order": runs["second_order"][0][1].tf,
     }
@@ -557,8 +563,10 @@ def bench_third_order(task_file: Path, repeat: int, fine: int, log, warmup: bool
 def third_order_table(e: dict) -> str:
     line = (
         f"third order, {e['task']} ({e['gridpoints']} gridpoints): plan {e['plan_s']:.2f} s (program {e['program_s']:.2f} s, "
-        f"{e['iterations']:.0f} iterations, {e['per_iteration_ms']:.1f} ms each); second-order plan "
-        f"{e['second_order_plan_s']:.2f} s; ratio {e['ratio']:.1f} (issue 22: under 10); tf {e['tf']:.6f} s "
+        f"{e['iterations']:.0f} iterations, {e['per_iteration_ms']:.1f} ms each; the coarse solve before it "
+        f"{e['coarse_program_s']:.2f} s, {e['coarse_iterations']:.0f} iterations, {e['coarse_per_iteration_ms']:.1f} ms each); "
+        f"second-order plan "
+        f"{e['second_order_plan_s']:.2f} s; ratio {e['ratio']:.1f} (issue 22: under 10); tf {e['tf']:.9f} s "
         f"(second order {e['tf_second_order']:.6f} s)"
     )
     if "tf_fine" in e:

@@ -236,7 +236,9 @@ def plan_third_order(
     coarse = min(count, max(COARSE_GRIDPOINTS, 3 * marks.size))
     grids = _split(maps, make_gridpoints(marks, coarse))
     pieces = _solve_grid(second, maps, grids, marks, breaks_s, jerk, torque_rate, gravity_compensated)
+    coarse_pieces = []
     if coarse < count:
+        coarse_pieces = pieces
         # the fine grid: evenly in a blend of xi and the coarse plan's time, started from the coarse plan
         xi_all = np.concatenate([grids[0]] + [g[1:] for g in grids[1:]])
         dt = np.concatenate([p.law().durations() for p in pieces])
@@ -267,6 +269,7 @@ def plan_third_order(
     plan._t_grid = np.concatenate([[0.0], np.cumsum(law.durations())])
     plan.second_order = second
     plan.solver = pieces
+    plan.coarse_solver = coarse_pieces
     plan.solve_seconds = sum(p.seconds + p.setup_seconds for p in pieces)
     plan.timings = {**second.timings, "third_order": time.perf_counter() - started}
     return plan

@@ -127,13 +127,15 @@ class ThirdOrderPlan(ContourPlan):
     """A :class:`ContourPlan` whose path acceleration is continuous: made under jerk or torque-rate limits.
 
     Extra attributes: ``law`` (:class:`IntervalLaw`), ``second_order`` (TOPP-RA's plan with the
-    same lower-order limits, on its coarse grid) and ``solver`` (each piece's solution and
-    the program's statistics).
+    same lower-order limits, on its coarse grid), ``solver`` (each piece's solution and
+    the program's statistics) and ``coarse_solver`` (the same of the coarse solve that placed the
+    grid, empty where the grid is that coarse one).
     """
 
     law: IntervalLaw
     second_order: ContourPlan | None = None
     solver: list = []
+    coarse_solver: list = []
 
     @property
     def t_grid(self) -> np.ndarray:
