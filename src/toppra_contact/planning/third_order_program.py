@@ -68,6 +68,8 @@ BUMP_COST = 1e-9
 #: task's fine grid 0.5 to 2.1 s a round against 0.24 to 0.8 s of solving, where IPOPT's set-up takes 0.01 to
 #: 0.06 s and its solve 0.7 to 1.3 s; the plan 3.07 s instead of 4.29 s, tf the same to 6e-9 (docs/limits.md).
 SOLVER = "ipopt"
+#: MUMPS's workspace beyond its own estimate, in percent (IPOPT's default: 1000).
+MUMPS_MEMORY_PERCENT = 100
 #: The solvers' statuses of a solution.
 SUCCESS = ("Solve_Succeeded", "Solved_To_Acceptable_Level")
 
@@ -356,6 +358,10 @@ class PieceProgram:
                 "print_time": False, "show_eval_warnings": False, "ipopt.print_level": 0, "ipopt.sb": "yes",
                 "ipopt.tol": SOLVER_TOLERANCE, "ipopt.constr_viol_tol": SOLVER_TOLERANCE,
                 "ipopt.max_iter": MAX_ITERATIONS, "ipopt.mu_strategy": "adaptive",
+                # MUMPS's workspace: IPOPT's default asks for 1000 % above MUMPS's estimate (58 MB on the Franka
+                # task's fine grid, 17 MB used), which the factorization maps and faults in anew each iteration;
+                # 100 % took 12 % less time there. IPOPT raises it itself where MUMPS runs short.
+                "ipopt.mumps_mem_percent": MUMPS_MEMORY_PERCENT,
             }
         nlp = ca.nlpsol("third_order", solver, {"x": Z, "f": cost, "g": expr}, options)
         if staged:
