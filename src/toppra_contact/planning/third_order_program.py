@@ -65,8 +65,10 @@ LOCAL = 4
 BUMP_COST = 1e-9
 #: The solver of each program: "ipopt", or "fatrop" (IPOPT where FATROP stalls). IPOPT, because CasADi's set-up of
 #: FATROP (its stage structure, from the program's rows) took longer than FATROP's solve: on the shipped Franka
-#: task's fine grid 0.5 to 2.1 s a round against 0.24 to 0.8 s of solving, where IPOPT's set-up takes 0.01 to
-#: 0.06 s and its solve 0.7 to 1.3 s; the plan 3.07 s instead of 4.29 s, tf the same to 6e-9 (docs/limits.md).
+#: task's fine grid 0.5 to 2.1 s a round against 0.24 to 0.8 s of solving, where IPOPT's set-up took 0.01 to
+#: 0.06 s and its solve 0.7 to 1.3 s (the plan 3.07 s instead of 4.29 s, tf the same to 6e-9, when both took the
+#: staged program in 3 and 4 rounds); with one solve a grid and IPOPT on z, the plan 0.64 s against 0.77 s
+#: (docs/limits.md).
 SOLVER = "ipopt"
 #: MUMPS's workspace beyond its own estimate, in percent (IPOPT's default: 1000).
 MUMPS_MEMORY_PERCENT = 100
