@@ -19,8 +19,9 @@ integrates the phase space instead and stalls at singularities). Here, as in Deb
   :mod:`.third_order_program`.
 
 TOPP-RA's plan with the same lower-order limits comes first, on :data:`INNER_GRIDPOINTS`: it
-decides whether the task can be planned at all (with its clear errors), and its controllable sets
-bound the program's speeds. A first solve on :data:`COARSE_GRIDPOINTS` then places the
+decides whether the task can be planned at all (with its clear errors), its controllable sets
+bound the program's speeds, and its plan picks the rows the coarse solve starts with (those near
+their bound there, :data:`HINT_FRACTION`). A first solve on :data:`COARSE_GRIDPOINTS` then places the
 fine grid evenly in a blend of xi and its time, and starts the fine solve.
 """
 
