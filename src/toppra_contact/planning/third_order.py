@@ -19,8 +19,9 @@ integrates the phase space instead and stalls at singularities). Here, as in Deb
   :mod:`.third_order_program`.
 
 TOPP-RA's plan with the same lower-order limits comes first, on :data:`INNER_GRIDPOINTS`: it
-decides whether the task can be planned at all (with its clear errors), and its controllable sets
-bound the program's speeds. A first solve on :data:`COARSE_GRIDPOINTS` then places the
+decides whether the task can be planned at all (with its clear errors), its controllable sets
+bound the program's speeds, and its plan picks the rows the coarse solve starts with (those near
+their bound there, :data:`HINT_FRACTION`). A first solve on :data:`COARSE_GRIDPOINTS` then places the
 fine grid evenly in a blend of xi and its time, and starts the fine solve.
 """
 
@@ -48,9 +49,19 @@ COARSE_GRIDPOINTS = 200
 #: Even gridpoints of the TOPP-RA plan that comes first (feasibility, an upper bound of x): it need not
 #: be converged.
 INNER_GRIDPOINTS = 500
-#: The fine solve starts with the rows that reach this fraction of their bound on the coarse plan (it is
-#: near the fine one); the coarse solve, from TOPP-RA's speeds, with those at SELECT_FRACTION.
-FINE_SELECT_FRACTION = 0.8
+#: The fine solve starts with the rows that reach these fractions of their bound on the coarse plan (it is
+#: near the fine one): linear rows, third-order rows. The third-order rows' values on the coarse plan, sampled
+#: on the fine grid, are a rougher guess (w = u' of the interpolated u): on the shipped Franka task the rows
+#: that bind on the fine grid reached 0.47 and more of their bound there, and 0.8 took four solves where 0.3
+#: takes one.
+FINE_SELECT_FRACTION = (0.8, 0.3)
+#: The coarse solve starts from a quarter of TOPP-RA's speeds, where no row is near its bound; its rows are
+#: those that reach this fraction of their bound at TOPP-RA's plan itself (:func:`_topp_point`), which the
+#: third-order optimum is close to (on the Franka task's coarse grid its x is within 4 % of TOPP-RA's at nine
+#: gridpoints in ten, 0.3 % at the median; near the rests it is far off, and there the jerk rows bind).
+#: From the start's rows alone (none at SELECT_FRACTION) the first solve broke most rows and the coarse solve
+#: took three.
+HINT_FRACTION = 0.8
 #: Shares of the fine grid's density: uniform in xi, and uniform in the coarse plan's time.
 UNIFORM_SHARE = 0.3
 TIME_SHARE = 0.7
@@ -142,6 +153,23 @@ def _guess(second, m: RestMap, xi: np.ndarray) -> np.ndarray:
     return np.clip(x, 1e-2 * cap, cap) * 0.25
 
 
+def _topp_point(second, m: RestMap, xi: np.ndarray) -> np.ndarray:
+    r"""TOPP-RA's plan as the program's variables z = (x, u, m) at the gridpoints: :math:`x = \dot s^2 / s'^2`,
+    u = x'/2 (x' = 2u in xi), m = 0.
+
+    :math:`\dot s^2` is interpolated linearly in s (TOPP-RA's model: linear on its intervals), so that near a
+    rest, where :math:`s - s_a \propto \xi^3`, x follows TOPP-RA's constant acceleration (x grows like 1/xi: the
+    jerk rows there are far beyond their bound, as they should be); where s' = 0, x is its neighbours'.
+    """
+    s, d1, _, _ = m.derivatives(xi)
+    sd2 = np.interp(s, second.gridpoints, second.sd**2)
+    moving = d1 > 0.0
+    x = np.empty_like(xi)
+    x[moving] = sd2[moving] / d1[moving] ** 2
+    x[~moving] = np.interp(xi[~moving], xi[moving], x[moving])
+    return np.concatenate([x, 0.5 * np.gradient(x, xi), np.zeros(xi.size - 1)])
+
+
 def _cap(second, m: RestMap, xi: np.ndarray) -> np.ndarray:
     """An upper bound of x = xi'^2 at the gridpoints: CAP_MARGIN times TOPP-RA's controllable set, in xi."""
     bound = np.concatenate([second.subproblems[0].controllable[:, 1]] + [sub.controllable[1:, 1] for sub in second.subproblems[1:]])
@@ -152,7 +180,8 @@ def _cap(second, m: RestMap, xi: np.ndarray) -> np.ndarray:
 
 
 def _solve_grid(second, maps, grids, marks, breaks_s, jerk, torque_rate, gravity_compensated, starts=None, select=None):
-    """Every piece solved on its grid (``starts``: (x, u, m) per piece to begin from; else TOPP-RA's speeds)."""
+    """Every piece solved on its grid (``starts``: (x, u, m) per piece to begin from; else TOPP-RA's speeds, its
+    rows chosen at TOPP-RA's plan)."""
     joint = second.joint_path
     constraints = second.subproblems[0].constraints
     out = []
@@ -165,6 +194,8 @@ def _solve_grid(second, maps, grids, marks, breaks_s, jerk, torque_rate, gravity
         breaks = np.flatnonzero(np.isin(xi[1:-1], marks))
         start = (_guess(second, m, xi), None, None) if starts is None else starts[k]
         kwargs = {} if select is None else {"select": select}
+        if starts is None:
+            kwargs["hint"] = (_topp_point(second, m, xi), HINT_FRACTION)
         out.append(solve_piece(m, xi, linear, cubic, start, breaks, _cap(second, m, xi), **kwargs))
     return out
 
@@ -206,7 +237,9 @@ def plan_third_order(
     coarse = min(count, max(COARSE_GRIDPOINTS, 3 * marks.size))
     grids = _split(maps, make_gridpoints(marks, coarse))
     pieces = _solve_grid(second, maps, grids, marks, breaks_s, jerk, torque_rate, gravity_compensated)
+    coarse_pieces = []
     if coarse < count:
+        coarse_pieces = pieces
         # the fine grid: evenly in a blend of xi and the coarse plan's time, started from the coarse plan
         xi_all = np.concatenate([grids[0]] + [g[1:] for g in grids[1:]])
         dt = np.concatenate([p.law().durations() for p in pieces])
@@ -237,6 +270,7 @@ def plan_third_order(
     plan._t_grid = np.concatenate([[0.0], np.cumsum(law.durations())])
     plan.second_order = second
     plan.solver = pieces
+    plan.coarse_solver = coarse_pieces
     plan.solve_seconds = sum(p.seconds + p.setup_seconds for p in pieces)
     plan.timings = {**second.timings, "third_order": time.perf_counter() - started}
     return plan
