@@ -50,24 +50,38 @@ def _best_sdd_at_rest(f: float, p: np.ndarray) -> float:
     return upper if upper >= lower else -np.inf
 
 
+def task_exit_s(task) -> float:
+    """The exit's s on the planned path: where its contact piece ends."""
+    plan = plan_contour(task, 50)
+    return float(plan.transitions[1].s)
+
+
 def _point(text: str, marker: str = "p = [") -> np.ndarray:
-    return np.array([float(v) for v in text.split(marker)[1].split("]")[0].split(",")])
+    """The point an error names, checked printed as the messages print points: to the micrometre, no "-0"."""
+    cells = text.split(marker)[1].split("]")[0].split(",")
+    for cell in cells:
+        digits = cell.strip().split(".")[1] if "." in cell else ""
+        assert len(digits) <= 6 and cell.strip() != "-0.0", cells
+    return np.array([float(v) for v in cells])
 
 
-def test_a_band_the_torques_cannot_hold_says_where_and_how_much(case1_task):
-    """Case 1 with a band of [1.3, 1.4] N: at rest at the entry, the arc's weakest point here, the box holds at
-    most |n_x| + |n_y| N (T = u sdd - f n with sdd free: tests/test_errors.py's held_at), less than 1.3: the
-    error names that s, the entry p and that force, and what to do."""
+@pytest.mark.parametrize("box, band", [(1.0, (1.3, 1.4)), (0.5, (0.7, 0.8))], ids=["1 N m", "0.5 N m"])
+def test_a_band_the_torques_cannot_hold_says_where_and_how_much(case1_task, box, band):
+    """Case 1 with a band above what the box holds: at rest at the entry, the arc's weakest point here, the
+    box |T_i| <= b holds at most b (|n_x| + |n_y|) N (T = u sdd - f n with sdd free: tests/test_errors.py's
+    held_at), less than the band's lower end: the error names that s, the entry p and that force, and
+    what to do."""
+    task = replace_task(case1_task, torque_limit=np.array([box, box]))
     with pytest.raises(DynamicsError) as caught:
-        plan_contour(replace_contact(case1_task, normal_force=_band(1.3, 1.4)), 300)
+        plan_contour(replace_contact(task, normal_force=_band(*band)), 300)
     text = str(caught.value)
     assert text.startswith("the torque limits cannot hold the path at s = 0.34633 m, p = [")
     p = _point(text)
     assert np.linalg.norm(p - ENTRY) < 1e-4 and np.linalg.norm(p - CENTER) == pytest.approx(0.5, abs=1e-6)
     n, _ = _normal_and_tangent(p)
     held = float(text.split("at most ")[1].split(" N")[0])
-    assert held == pytest.approx(abs(n[0]) + abs(n[1]), rel=1e-5)
-    assert held < 1.3 and ", even at rest: " in text and "1.3 N" in text
+    assert held == pytest.approx(box * (abs(n[0]) + abs(n[1])), rel=1e-5)
+    assert held < band[0] and ", even at rest: " in text and f"at least {band[0]:g} N (the band's min) is asked" in text
     assert text.endswith("can be held there; lower the normal force or raise the torque limits")
 
 
@@ -116,3 +130,26 @@ def test_a_force_held_at_rest_but_not_carried_on_names_the_interval(case1_task):
     assert end > b
     assert "though the tool can be held at rest everywhere" in text
     assert text.endswith("(or use more gridpoints).")
+
+
+def test_a_band_too_strong_to_come_to_rest_at_the_exit(case1_task):
+    """Case 1's arc the other way round (cw from the paper's exit to its entry): the weak point is now the
+    exit, where the tool must stop, and at rest there only sdd > 0 holds the band's lower end (the closed
+    form's best, now positive): the error says the tool cannot come to rest there."""
+    task = replace_contact(case1_task, entry=np.array([0.3716, 1.1654, 0.0]), exit=ENTRY, direction="cw")
+    n, _ = _normal_and_tangent(ENTRY)
+    limit = 1.0 / max(abs(n[0]), abs(n[1]))
+    assert plan_contour(replace_contact(task, normal_force=_band(0.99 * limit, 1.4)), 100).tf > 0.0
+    f = 1.01 * limit
+    with pytest.raises(DynamicsError) as caught:
+        plan_contour(replace_contact(task, normal_force=_band(f, 1.4)), 100)
+    text = str(caught.value)
+    assert text.startswith("the tool cannot come to rest at s = ")
+    p = _point(text)
+    assert np.linalg.norm(p - ENTRY) < 1e-4
+    s_exit = float(text.split("at s = ")[1].split(" m")[0])
+    assert s_exit == pytest.approx(task_exit_s(task), abs=1e-5)
+    best = float(text.split("at best sdd = ")[1].split(")")[0])
+    # running cw, the path's direction at the exit is -u of the ccw tangent: the best braking is the
+    # negative of the ccw closed form's best acceleration
+    assert best > 0.0 and best == pytest.approx(-_best_sdd_at_rest(f, p), rel=5e-3)
