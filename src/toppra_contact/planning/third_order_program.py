@@ -263,6 +263,47 @@ class PieceProgram:
         data = np.where(is_m, A.data * self.bump_scale[i], A.data)
         return sparse.csr_matrix((data, (A.row, col)), shape=(A.shape[0], 4 * n + 2))
 
+    def _cubic_bernstein(self, picked: np.ndarray, form) -> list:
+        r"""The third-order rows picked, as CasADi expressions of z: at each node t of the interval,
+        :math:`\sqrt{x_t} (A x_t + B u_t + C w_t + E)` (relative to its limit), then the Bernstein
+        coefficients of the cubic through those values, each of which must lie in [-1, 1]."""
+        import casadi as ca
+
+        blocks = np.repeat(np.arange(len(self.cub)), [len(i) for i, _, _ in self.cub])
+        offsets = np.concatenate([[0], np.cumsum([len(i) for i, _, _ in self.cub])])
+        ivals = self.cub_interval[picked]
+        values = []
+        for t in range(NODES.size):
+            coef = {}
+            for name in "ABCE":
+                parts = []
+                for b, (i, cols, r) in enumerate(self.cub):
+                    mine = picked[blocks[picked] == b] - offsets[b]
+                    parts.append(getattr(r, name)[i[mine], t, cols[mine]])
+                coef[name] = ca.DM(np.concatenate(parts))
+            xk, uk, wk = (form(sparse.csr_matrix(maps[t])[ivals], ivals) for maps in (self.X, self.U, self.W))
+            values.append(ca.sqrt(xk) * (coef["A"] * xk + coef["B"] * uk + coef["C"] * wk + coef["E"]))
+        return [sum(BERNSTEIN[j, t] * values[t] for t in range(NODES.size) if BERNSTEIN[j, t] != 0.0)
+                for j in range(NODES.size)]
+
+    def _start(self, z0: np.ndarray, x_ref: float, scale: np.ndarray | None) -> tuple[np.ndarray, ...]:
+        """The solver's start and variable bounds: z0 scaled (``scale``), or as the stage vector (None);
+        x > 0, and below ``x_cap`` where given."""
+        n = self.n
+        if scale is None:
+            start = np.empty(4 * n + 2)
+            start[0::4], start[1::4] = z0[: n + 1], z0[n + 1 : 2 * n + 2]
+            start[2::4], start[3::4] = z0[n + 2 : 2 * n + 2], z0[2 * n + 2 :] / self.bump_scale
+            start /= x_ref
+            xs = slice(0, None, 4)
+        else:
+            start, xs = z0 / scale, slice(0, n + 1)
+        lbx, ubx = np.full(start.size, -np.inf), np.full(start.size, np.inf)
+        lbx[xs] = 1e-12
+        if self.x_cap is not None:  # never binding: keeps a program with few rows bounded
+            ubx[xs] = self.x_cap / x_ref
+        return start, lbx, ubx
+
     def solve(self, z0: np.ndarray, lin_rows: np.ndarray, cub_rows: np.ndarray, solver: str = SOLVER) -> tuple[np.ndarray, dict]:
         """The program on the rows selected (boolean masks), from z0; returns z and the solver's statistics.
 
@@ -304,22 +345,8 @@ class PieceProgram:
             add(form(self.lin_M[lin_rows], interval), self.lin_lo[lin_rows] - c, self.lin_hi[lin_rows] - c, interval)
         picked = np.flatnonzero(cub_rows)
         if picked.size:
-            blocks = np.repeat(np.arange(len(self.cub)), [len(i) for i, _, _ in self.cub])
-            offsets = np.concatenate([[0], np.cumsum([len(i) for i, _, _ in self.cub])])
             ivals = self.cub_interval[picked]
-            values = []
-            for t in range(NODES.size):
-                coef = {}
-                for name in "ABCE":
-                    parts = []
-                    for b, (i, cols, r) in enumerate(self.cub):
-                        mine = picked[blocks[picked] == b] - offsets[b]
-                        parts.append(getattr(r, name)[i[mine], t, cols[mine]])
-                    coef[name] = ca.DM(np.concatenate(parts))
-                xk, uk, wk = (form(sparse.csr_matrix(maps[t])[ivals], ivals) for maps in (self.X, self.U, self.W))
-                values.append(ca.sqrt(xk) * (coef["A"] * xk + coef["B"] * uk + coef["C"] * wk + coef["E"]))
-            for j in range(NODES.size):
-                beta = sum(BERNSTEIN[j, t] * values[t] for t in range(NODES.size) if BERNSTEIN[j, t] != 0.0)
+            for beta in self._cubic_bernstein(picked, form):
                 add(beta, np.full(picked.size, -1.0), np.ones(picked.size), ivals)
         if staged:
             # the dynamics, first in each stage: (x_i+1, u_i+1) = (x(1) of interval i, v_i)
@@ -348,36 +375,9 @@ class PieceProgram:
         # the bumps are free where no row bends u: a tiny cost on them keeps the program's Hessian regular
         bumps = Z[3::4] if staged else Z[2 * n + 2 :]
         cost = T + BUMP_COST * float(self.step.sum() / np.sqrt(x_ref)) * ca.sumsqr(bumps) / n
-        if staged:
-            ng = np.bincount(stage, minlength=n + 1) - np.concatenate([np.full(n, 2), [0]])
-            options = {
-                "structure_detection": "manual", "N": n, "nx": [2] * (n + 1), "nu": [2] * n + [0],
-                "ng": ng.tolist(), "expand": False, "print_time": False, "show_eval_warnings": False,
-                "fatrop.print_level": 0, "fatrop.tol": SOLVER_TOLERANCE, "fatrop.max_iter": FATROP_ITERATIONS,
-            }
-        else:
-            options = {
-                "print_time": False, "show_eval_warnings": False, "ipopt.print_level": 0, "ipopt.sb": "yes",
-                "ipopt.tol": SOLVER_TOLERANCE, "ipopt.constr_viol_tol": SOLVER_TOLERANCE,
-                "ipopt.max_iter": MAX_ITERATIONS, "ipopt.mu_strategy": "adaptive",
-                # MUMPS's workspace: IPOPT's default asks for 1000 % above MUMPS's estimate (58 MB on the Franka
-                # task's fine grid, 17 MB used), which the factorization maps and faults in anew each iteration;
-                # 100 % took 12 % less time there. IPOPT raises it itself where MUMPS runs short.
-                "ipopt.mumps_mem_percent": MUMPS_MEMORY_PERCENT,
-            }
+        options = _solver_options(n, stage if staged else None)
         nlp = ca.nlpsol("third_order", solver, {"x": Z, "f": cost, "g": expr}, options)
-        if staged:
-            start = np.empty(4 * n + 2)
-            start[0::4], start[1::4] = z0[: n + 1], z0[n + 1 : 2 * n + 2]
-            start[2::4], start[3::4] = z0[n + 2 : 2 * n + 2], z0[2 * n + 2 :] / self.bump_scale
-            start /= x_ref
-            xs = slice(0, None, 4)
-        else:
-            start, xs = z0 / scale, slice(0, n + 1)
-        lbx, ubx = np.full(start.size, -np.inf), np.full(start.size, np.inf)
-        lbx[xs] = 1e-12
-        if self.x_cap is not None:  # never binding: keeps a program with few rows bounded
-            ubx[xs] = self.x_cap / x_ref
+        start, lbx, ubx = self._start(z0, x_ref, None if staged else scale)
         result = nlp(x0=start, lbx=lbx, ubx=ubx, lbg=lower, ubg=upper)
         stats = nlp.stats()
         if not staged:
@@ -385,6 +385,26 @@ class PieceProgram:
         zs = np.asarray(result["x"]).ravel() * x_ref
         stats["return_status"] = "Solve_Succeeded" if stats.get("success") else f"FATROP status {stats.get('return_status')}"
         return np.concatenate([zs[0::4], zs[1::4], zs[3::4] * self.bump_scale]), stats
+
+
+def _solver_options(n: int, stage: np.ndarray | None) -> dict:
+    """CasADi's options for IPOPT, or for FATROP given each row's ``stage`` (its stage structure)."""
+    if stage is not None:
+        ng = np.bincount(stage, minlength=n + 1) - np.concatenate([np.full(n, 2), [0]])
+        return {
+            "structure_detection": "manual", "N": n, "nx": [2] * (n + 1), "nu": [2] * n + [0],
+            "ng": ng.tolist(), "expand": False, "print_time": False, "show_eval_warnings": False,
+            "fatrop.print_level": 0, "fatrop.tol": SOLVER_TOLERANCE, "fatrop.max_iter": FATROP_ITERATIONS,
+        }
+    return {
+        "print_time": False, "show_eval_warnings": False, "ipopt.print_level": 0, "ipopt.sb": "yes",
+        "ipopt.tol": SOLVER_TOLERANCE, "ipopt.constr_viol_tol": SOLVER_TOLERANCE,
+        "ipopt.max_iter": MAX_ITERATIONS, "ipopt.mu_strategy": "adaptive",
+        # MUMPS's workspace: IPOPT's default asks for 1000 % above MUMPS's estimate (58 MB on the Franka
+        # task's fine grid, 17 MB used), which the factorization maps and faults in anew each iteration;
+        # 100 % took 12 % less time there. IPOPT raises it itself where MUMPS runs short.
+        "ipopt.mumps_mem_percent": MUMPS_MEMORY_PERCENT,
+    }
 
 
 def _pair(fraction: float | tuple[float, float]) -> tuple[float, float]:
