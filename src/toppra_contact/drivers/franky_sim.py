@@ -2,26 +2,41 @@ r"""franky-sim with a task's table in its MuJoCo scene: a Franka FR3 to run a pl
 
 franky-sim (1.0.4) serves the libfranka network protocol on a loopback address, an FR3 in MuJoCo
 behind it, torque commands gravity-compensated as on the real arm (its own Pinocchio model of the FR3
-and the Franka Hand's load). Its scene is an ElementTree (``MujocoSimulator.worldbody``) that takes
+and the Franka Hand's load, which leaves out what its MuJoCo model has beyond it:
+:class:`~.drive.FrankySimDrive`). Its scene is an ElementTree (``MujocoSimulator.worldbody``) that takes
 extra geoms before it starts; here it gets:
 
 - the task's plane as a box ("the table"), its top :data:`~..analysis.mujoco_engine.BALL_RADIUS`
   below the surface, and a ball of that radius on the hand at the task's tool point, so that the
   contact's distance is the tool point's distance to the surface, as in ``verify --engine mujoco``;
 - one explicit contact pair between the two, frictionless unless the task gives μ: no other part of
-  the arm touches the table. franky-sim steps 1 ms, so the pair has MuJoCo's default time constant
-  (``solref`` 0.02 s, damping ratio 1) and a constant impedance 0.6 (``solimp``), not the stiff
-  1 ms time constant ``verify --engine mujoco`` uses with 0.1 ms steps. Tried on the FR3 task: at
-  (0.001 s; 0.3) an early touch-down bounced (337 N for one step) and the force chattered between 0
-  and 14 N; at (0.02 s; MuJoCo's 0.9-0.95) the tool left the table for one step every 20-30 ms; at
-  (0.02 s; 0.3) and (0.02 s; 0.6) the contact held between the ramps, the force within 23 % and
-  17 % of the plan on every step.
+  the arm touches the table. The pair has MuJoCo's default time constant (``solref`` 0.02 s, damping
+  ratio 1) and a constant impedance 0.6 (``solimp``). At 10 N the ball sinks 0.12 mm into it, which
+  the joint impedance resists: the force runs 1.9 % below the plan's. Stiffer contacts bounced where
+  the tangential approach skims the table before the touch-down: at 0.005 s (0.1 ms steps) 5.3 N and
+  13 ticks off the table after the planned touch-down, at 0.002 s 10.9 N and 18 ticks; at 1 ms steps,
+  (0.001 s; 0.3) bounced 337 N for one step, (0.02 s; MuJoCo's 0.9-0.95) left the table a step every
+  20-30 ms.
+
+Two things franky-sim does its own way are changed here, both on the simulator's side of the wire:
+
+- **Its step.** franky-sim integrates each 1 ms tick in one MuJoCo step, whose first-order integrator
+  puts the position q̈ h² / 2 ahead of the velocity's integral each step (measured from the plan's
+  exact state: exactly that). With MuJoCo's own inverse dynamics as the feed-forward (offline, no
+  table) the FR3 task's joints were up to 1.0 mrad off and the tool 0.19 mm, 0.08 mm above its path
+  where it comes down to the table; on franky-sim it touched 19 to 23 ms late. At 0.1 ms steps:
+  0.09 mrad, 0.03 mm, 0.005 mm. Here each tick is :data:`SUBSTEPS` steps of 0.1 ms, the command held
+  over the tick as before (:class:`Scene`'s ``substeps``).
+- **Its clock.** franky-sim steps on the wall clock, holding the last command when the next is late.
+  Here, during a motion, each tick waits for the client's answer to the state before it (lockstep,
+  up to :data:`COMMAND_TIMEOUT`), so that a loaded machine delays the run and never changes it; the
+  ticks are paced at 1 ms otherwise, as franky-sim paces them.
 
 The server runs in a process of its own (:class:`SimulatedArm`), so that its 1 kHz loop does not share
-the interpreter lock with the driver's callbacks, and records each physics step's joint positions,
-the contact's normal force (``mj_contactForce``) and the tool point, written to a ``.npz`` file when it
-stops. The client's log rows are matched to those steps by their joint positions, which the server
-sends bit for bit (:func:`forces_at`).
+the interpreter lock with the driver's callbacks, and records each tick's joint positions, the
+contact's normal force (``mj_contactForce``), the tool point and which state the command answered,
+written to a ``.npz`` file when it stops. The client's log rows are matched to those ticks by their
+joint positions, which the server sends bit for bit (:func:`forces_at`).
 """
 
 from __future__ import annotations
@@ -33,6 +48,7 @@ import select
 import signal
 import subprocess
 import sys
+import time
 import xml.etree.ElementTree as ET
 from dataclasses import dataclass
 from pathlib import Path
@@ -48,6 +64,14 @@ HAND_FRAME = "fr3_hand"
 START_TIMEOUT = 120.0
 #: Half sizes (m) of the table's box along its plane, and its thickness.
 TABLE_HALF = (0.6, 0.6, 0.02)
+#: s: franky-sim's tick, one state sent and one command taken.
+TICK = 0.001
+#: Physics steps a tick (:class:`Scene`'s default): 0.1 ms steps rather than franky-sim's one of 1 ms, whose
+#: first-order integrator runs the position ahead of the velocity's integral (the module's docstring).
+SUBSTEPS = 10
+#: s a tick waits for the client's command during a motion (lockstep) before it steps without one, as
+#: franky-sim does (holding the last): a client gone or stalled slows the simulation, it does not stop it.
+COMMAND_TIMEOUT = 0.1
 
 
 class SimulationError(ToppraContactError):
@@ -63,6 +87,11 @@ class Scene:
         tool: The tool point in the hand's frame (m).
         friction: Coulomb's μ of the pair (0: frictionless, condim 1).
         initial_q: The arm's joint positions when the simulation starts (rad), or None: franky-sim's.
+        solref, solimp: The table contact's MuJoCo parameters.
+        substeps: Physics steps a 1 ms tick (:data:`SUBSTEPS`; 1 is franky-sim's own).
+        lockstep: During a motion, each tick waits for the command that answers the state before it
+            (up to :data:`COMMAND_TIMEOUT`), so that the simulation never steps on a command held
+            because the client was late; off, franky-sim steps on the wall clock.
     """
 
     point: tuple[float, float, float]
@@ -72,6 +101,8 @@ class Scene:
     initial_q: tuple[float, ...] | None = None
     solref: tuple[float, ...] = (0.02, 1.0)
     solimp: tuple[float, ...] = (0.6, 0.6, 0.001, 0.5, 2.0)
+    substeps: int = SUBSTEPS
+    lockstep: bool = True
 
     def to_json(self) -> str:
         return json.dumps(self.__dict__)
@@ -139,7 +170,13 @@ def _add_scene(sim, scene: Scene) -> None:
 
 
 class _Recorder:
-    """Each physics step's joint positions, the ball's normal force on the table and the tool point."""
+    """Each tick's joint positions, the ball's normal force on the table, the tool point, and the command's lag.
+
+    The lag is how many states the command in force is behind the last one sent (0: it answered it; 1:
+    the client's answer came late and the one before was held). The tool point is MuJoCo's of the
+    positions the step started from (``mj_step`` computes positions before it integrates), and so is the
+    contact.
+    """
 
     def __init__(self, sim):
         import mujoco
@@ -158,6 +195,7 @@ class _Recorder:
         self._table = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, "table")
         self._site = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SITE, "tool_point")
         self._force = np.zeros(6)
+        self._server = sim.robots[0].server
         self._ready = True
 
     def __call__(self, sim) -> None:
@@ -170,12 +208,16 @@ class _Recorder:
             if {int(c.geom1), int(c.geom2)} == {self._ball, self._table}:
                 self._mujoco.mj_contactForce(sim.model, data, k, self._force)
                 normal += float(self._force[0])
+        server = self._server
+        # franky-sim 1.0.4's own counters: the id of the next state to send, and of the state the command answered
+        lag = server._FrankaServer__message_id - 1 - server._FrankaRobotServer__current_control_command.message_id
         self.rows.append((float(data.time), *(float(data.qpos[a]) for a in self._qpos), normal,
-                          *(float(x) for x in data.site_xpos[self._site])))
+                          *(float(x) for x in data.site_xpos[self._site]), float(lag)))
 
     def save(self, path: Path) -> None:
-        table = np.array(self.rows, dtype=float).reshape(-1, 12)
-        np.savez(path, time=table[:, 0], q=table[:, 1:8], normal_force=table[:, 8], tool=table[:, 9:12])
+        table = np.array(self.rows, dtype=float).reshape(-1, 13)
+        np.savez(path, time=table[:, 0], q=table[:, 1:8], normal_force=table[:, 8], tool=table[:, 9:12],
+                 command_lag=table[:, 12])
 
 
 def serve(scene: Scene, force_log: Path | None) -> None:
@@ -192,7 +234,7 @@ def serve(scene: Scene, force_log: Path | None) -> None:
 
     signal.signal(signal.SIGTERM, handler)
     signal.signal(signal.SIGINT, handler)
-    with MujocoSimulator() as sim:
+    with _simulator_class(MujocoSimulator, scene.substeps)() as sim:
         kwargs = {} if scene.initial_q is None else {"initial_q": scene.initial_q}
         sim.add_robot(**kwargs)
         _add_scene(sim, scene)
@@ -200,10 +242,52 @@ def serve(scene: Scene, force_log: Path | None) -> None:
         sim.register_post_step_callback(recorder)
         with SimulationServer(sim) as server:
             print(f"READY {sim.robots[0].hostname}", flush=True)
+            robot_server = server.robot_servers[0]
+            next_tick = time.perf_counter()
             while not stop["now"]:
-                server.run_once()
+                if scene.lockstep:
+                    _await_command(robot_server)
+                # paced here rather than by run_once, whose sleep would add the wait to each tick
+                server.run_once(realtime=False)
+                next_tick += TICK
+                delay = next_tick - time.perf_counter()
+                if delay > 0.0:
+                    time.sleep(delay)
+                else:  # behind the wall clock: go on from now, as franky-sim does, without a burst to catch up
+                    next_tick = time.perf_counter()
     if force_log is not None:
         recorder.save(force_log)
+
+
+def _simulator_class(base, substeps: int):
+    """franky-sim's MujocoSimulator with each tick integrated in ``substeps`` MuJoCo steps, the command held."""
+    import mujoco
+
+    if substeps == 1:
+        return base
+
+    class Substepped(base):
+        def _start(self) -> None:
+            super()._start()  # its 1 ms warm-up, then the finer step
+            self.model.opt.timestep = TICK / substeps
+
+        def _step(self) -> None:
+            mujoco.mj_step(self.model, self.data, nstep=substeps)
+
+    return Substepped
+
+
+def _await_command(robot_server) -> None:
+    """During a motion, wait (up to COMMAND_TIMEOUT) until the client's command is on franky-sim's UDP socket.
+
+    franky-sim 1.0.4 keeps its socket and control mode private; idle, no command is awaited.
+    """
+    from franky_sim.franka_robot_server import ControlMode
+
+    sock = robot_server._FrankaServer__udp_socket
+    if sock is None or robot_server._FrankaRobotServer__control_mode == ControlMode.IDLE:
+        return
+    select.select([sock], [], [], COMMAND_TIMEOUT)
 
 
 class SimulatedArm:
