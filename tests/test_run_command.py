@@ -10,7 +10,7 @@ import pytest
 
 from toppra_contact.cli import main
 from toppra_contact.drivers.command import START_SPEED, scaled_task
-from toppra_contact.drivers.drive import Drive
+from toppra_contact.drivers.drive import NONE
 from toppra_contact.task import load_task
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -31,15 +31,35 @@ def test_speed_scales_each_limit_as_a_slower_clock_does():
     assert scaled_task(task, 1.0) is task
 
 
-def test_the_drive_terms_are_armature_damping_and_friction_of_the_reference():
-    """tau = I_a qdd + d qd + f_c tanh(qd / eps): on qd = t (qdd = 1), exactly, where |qd| >> eps."""
-    drive = Drive((0.2,) * 7, (0.1,) * 7, (1.0,) * 7)
+def test_the_arm_has_no_drive_terms():
+    q = np.zeros((5, 7))
+    assert not NONE.torque(q, q + 1.0, 1000.0).any()
+
+
+def test_franky_sims_drive_terms_are_armature_damping_friction_loss_and_the_gravity_it_misses():
+    """On qd = t (qdd = 1): tau = I_a + d qd + f_c beside the gravity residual, where |qd| is well above zero
+    (MuJoCo's friction loss is then all of f_c, opposing the motion); the residual is mostly the fingers'
+    2 x 15 g, which franky-sim's gravity model leaves out."""
+    pytest.importorskip("franky_sim", reason="the franka extra: pip install -e \".[franka]\"")
+    from toppra_contact.drivers.drive import franky_sim_drive
+
+    joints = tuple(f"fr3_joint{k}" for k in range(1, 8))
+    drive = franky_sim_drive(joints)
     rate = 1000.0
     t = np.arange(0, 1001) / rate
     qd = np.tile(t[:, None], (1, 7))
-    tau = drive.torque(qd, rate)
+    q = np.tile([0.0, 0.2, 0.0, -2.2, 0.0, 2.4, 0.785398], (t.size, 1))  # the FR3 task's q0
+    tau = drive.torque(q, qd, rate) - drive.gravity_residual(q)
     far = t > 0.5
-    assert np.allclose(tau[far], 0.2 * 1.0 + 0.1 * qd[far] + 1.0, atol=1e-9)
+    expected = np.asarray(drive.armature) + np.asarray(drive.damping) * qd[far] + np.asarray(drive.friction)
+    assert np.allclose(tau[far], expected, atol=1e-9)
+    residual = drive.gravity_residual(q[:1])[0]
+    assert np.abs(residual).max() > 0.05
+    for finger in ("left_finger", "right_finger"):
+        body = drive._mujoco.mj_name2id(drive._model, drive._mujoco.mjtObj.mjOBJ_BODY, finger)
+        assert drive._model.body_mass[body] == pytest.approx(0.015)
+        drive._model.body_mass[body] = 0.0
+    assert np.abs(drive.gravity_residual(q[:1])[0]).max() < 0.5 * np.abs(residual).max()
 
 
 def test_run_help_names_the_start_speed_the_driver_uses(capsys):

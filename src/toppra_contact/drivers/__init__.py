@@ -13,7 +13,7 @@ import importlib
 _NAMES = {
     "DEFAULT_GAINS": "franka", "Gains": "franka", "RunResult": "franka", "run_on_franka": "franka",
     "Reference": "reference", "reference_from_file": "reference", "reference_from_plan": "reference",
-    "Drive": "drive", "franky_sim_drive": "drive",
+    "Drive": "drive", "FrankySimDrive": "drive", "franky_sim_drive": "drive",
 }
 
 __all__ = sorted(_NAMES)
