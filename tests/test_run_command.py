@@ -62,6 +62,16 @@ def test_franky_sims_drive_terms_are_armature_damping_friction_loss_and_the_grav
     assert np.abs(drive.gravity_residual(q[:1])[0]).max() < 0.5 * np.abs(residual).max()
 
 
+def test_the_stream_holds_each_ticks_mean_of_the_command():
+    """held: the mean of rows k and k + 1 (the trapezoid of the tick), the last row kept; exact on a line."""
+    from toppra_contact.drivers.franka import held
+
+    tau = np.outer(np.arange(6.0), np.ones(7))
+    out = held(tau)
+    assert np.array_equal(out[:-1], tau[:-1] + 0.5)
+    assert np.array_equal(out[-1], tau[-1])
+
+
 def test_run_help_names_the_start_speed_the_driver_uses(capsys):
     from toppra_contact.drivers import franka
 

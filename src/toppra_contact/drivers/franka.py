@@ -23,7 +23,11 @@ The run, in order; nothing moves before step 5, and every refusal is one line an
    beside the robot's own gravity compensation; Coriolis compensation is off, since
    :math:`\tau_{ff}` holds :math:`C(q,\dot q)\dot q` already; franky limits the command's change to
    1 N m a tick (1000 N m/s, the arm's torque-rate limit). A callback on every tick sets the next
-   tick's reference (q, q̇, τ_ff of the row at the next tick's time) and logs the measured state.
+   tick's reference (q, q̇ of the row at the next tick's time) and logs the measured state. The arm
+   holds each tick's command until the next, so τ_ff is the plan's mean over the tick (the mean of
+   its rows k and k + 1, :func:`held`): the plan's row k held for the tick would come half a tick late
+   (up to 0.25 N m at the FR3 task's 500 N m/s). The means lie between rows that passed ``check``, and
+   so do their rates.
    After the last row the final state is held :data:`HOLD` s, then franky's ``TorqueStopMotion``
    ends the torque control.
 
@@ -182,6 +186,18 @@ class LogTable:
         partial.replace(path)
 
 
+def held(tau: np.ndarray) -> np.ndarray:
+    """The command to hold over each tick [t_k, t_k+1]: the mean of rows k and k + 1 (the last row kept).
+
+    It is the plan's mean over the tick to second order in the step (the trapezoid rule), so that the
+    impulse the arm gets in a tick is the plan's.
+    """
+    tau = np.asarray(tau, dtype=float)
+    if tau.shape[0] < 2:
+        return tau.copy()
+    return np.vstack([0.5 * (tau[:-1] + tau[1:]), tau[-1:]])
+
+
 class _Stream:
     """The per-tick callback: the next tick's reference, and the measured state into the log."""
 
@@ -189,6 +205,7 @@ class _Stream:
         self.franky = franky
         self.motion = motion
         self.reference = reference
+        self.tau_ff = held(reference.tau_cmd)
         self.log = log
         self.last = reference.q.shape[0] - 1
         self.end_row = self.last + hold_rows
@@ -197,7 +214,7 @@ class _Stream:
 
     def first_reference(self) -> None:
         ref = self.reference
-        self.motion.set_reference(self.franky.JointReference(q=ref.q[0], dq=ref.qd[0], tau_ff=ref.tau_cmd[0]))
+        self.motion.set_reference(self.franky.JointReference(q=ref.q[0], dq=ref.qd[0], tau_ff=self.tau_ff[0]))
 
     def __call__(self, state, time_step, rel_time, abs_time, signal) -> None:
         started = time.perf_counter()
@@ -205,7 +222,7 @@ class _Stream:
             ref = self.reference
             k = int(round(rel_time.to_sec() * ref.rate))
             j = min(k + 1, self.last)
-            self.motion.set_reference(self.franky.JointReference(q=ref.q[j], dq=ref.qd[j], tau_ff=ref.tau_cmd[j]))
+            self.motion.set_reference(self.franky.JointReference(q=ref.q[j], dq=ref.qd[j], tau_ff=self.tau_ff[j]))
             log = self.log
             if log.rows < log.data.shape[0]:
                 row = log.data[log.rows]
@@ -220,7 +237,7 @@ class _Stream:
                 row[s["f_ext"]] = state.O_F_ext_hat_K
                 row[s["q_ref"]] = ref.q[i]
                 row[s["dq_ref"]] = ref.qd[i]
-                row[s["tau_ff"]] = ref.tau_cmd[i]
+                row[s["tau_ff"]] = self.tau_ff[i]
                 row[s["tau_command"]] = signal.tau_J
                 row[-1] = time.time()
                 row[-2] = time.perf_counter() - started
