@@ -41,11 +41,8 @@ PATH_TOLERANCE = 2e-3
 FORCE_TOLERANCE = 0.10
 #: s: the table's contact time constant (franky_sim.Scene's solref), the force's settling after the ramp.
 SCENE_TIME_CONSTANT = 0.02
-#: Ticks (ms) of the force's means: a force sensor's 100 Hz bandwidth.
+#: Ticks (ms) of the force's means: a force sensor's 100 Hz bandwidth, a figure reported beside each tick's.
 FORCE_WINDOW = 10
-#: Ticks after the planned touch-down within which the tool is back on the table after its bounce (4 measured
-#: on a quiet machine, 26 under load: test_contact_is_held_from_touch_down_to_lift_off_once_down).
-BOUNCE_TICKS = 50
 
 
 def _cli(capsys, *argv) -> tuple[int, str, str]:
@@ -142,41 +139,51 @@ def _means(values: np.ndarray) -> np.ndarray:
 
 def test_the_contact_force_is_within_10_percent_of_the_plan_after_the_ramp(exported, session):
     """From one contact time constant after the ramp up (the table's soft contact, solref 0.02 s, lags the
-    plan by about 4 ms) to the ramp down, the simulator's force in 10 ms means is within 10 % of the plan's
-    10 N. (Each tick's dips 17 % for 5 ms mid-stroke, where the plan's torques turn fastest: docs/robot.md.)"""
+    plan by about 4 ms) to the ramp down, the simulator's force on every tick is within 10 % of the plan's
+    10 N (measured: 2.9 % below at most, docs/robot.md)."""
     t, measured, planned = _forces(exported, session)
     full = np.flatnonzero(planned >= planned.max() * (1.0 - 1e-9))
     settle = int(round(SCENE_TIME_CONSTANT * 1000.0))
     after = np.zeros(t.size, dtype=bool)
     after[full[0] + settle: full[-1] + 1] = True
+    assert after.sum() > 100
+    error = np.abs(measured[after] - planned[after]) / planned[after]
     whole = after & (_means(after.astype(float)) == 1.0)
-    assert whole.sum() > 100
-    error = np.abs(_means(measured)[whole] - planned[whole]) / planned[whole]
-    assert error.max() <= FORCE_TOLERANCE
+    means = np.abs(_means(measured)[whole] - planned[whole]) / planned[whole]
+    assert error.max() <= FORCE_TOLERANCE, (
+        f"each tick within {error.max():.1%} (10 ms means within {means.max():.1%}), worst at t = "
+        f"{t[after][np.argmax(error)]:.3f} s"
+    )
 
 
-def test_contact_is_held_from_touch_down_to_lift_off_once_down(exported, session):
-    """From the first touch at or after the planned touch-down to the planned lift-off, no tick without contact.
+def test_contact_is_held_from_the_planned_touch_down_to_lift_off(exported, session):
+    """On the table on every tick from the planned touch-down to the planned lift-off; before the touch-down
+    no impact: the force stays within the force tolerance of the plan's 0 N (10 % of its 10 N).
 
-    The tool is back down within BOUNCE_TICKS of the planned touch-down: 4 ticks on a quiet machine
-    (docs/robot.md), 26 measured once under load (franky-sim steps on the wall clock, so a late command
-    is a held one and the bounce lasts longer): the bound says the bounce settles, not how fast this
-    machine is."""
+    The approach is tangential (it comes down 33 um in its last 10 ms), so the first touch is where the
+    tool's height error puts it: measured 11 um low, a skimming touch 10 ms early at up to 0.2 N; 13 um
+    high (the command not held as the tick's mean) it came down 16 ms late and this failed (docs/robot.md)."""
     t, measured, planned = _forces(exported, session)
-    planned_contact = np.flatnonzero(planned > 0.0)
-    first = planned_contact[0] + np.flatnonzero(measured[planned_contact[0]:] > 0.0)[0]
-    assert first - planned_contact[0] < BOUNCE_TICKS
-    assert (measured[first: planned_contact[-1] + 1] > 0.0).all()
+    in_contact = np.flatnonzero(planned > 0.0)
+    before = slice(0, in_contact[0])
+    lost = in_contact[measured[in_contact] <= 0.0]
+    assert lost.size == 0, f"off the table at t = {', '.join(f'{x:.3f}' for x in t[lost][:10])} s"
+    assert measured[before].max() <= FORCE_TOLERANCE * planned.max(), (
+        f"{measured[before].max():.2f} N at t = {t[before][np.argmax(measured[before])]:.3f} s before the planned "
+        f"touch-down at {t[in_contact[0]]:.3f} s"
+    )
 
 
-@pytest.mark.xfail(reason="measured: the tool comes down 0.2 mm low on its tangential approach, touches 24 ms before "
-                          "the plan, bounces (about 8 N) and is off the table 3 to 5 ms at the planned touch-down",
-                   strict=False)
-def test_contact_is_held_from_the_planned_touch_down(exported, session):
-    t, measured, planned = _forces(exported, session)
-    in_contact = planned > 0.0
-    assert (measured[in_contact] > 0.0).all()
-    assert (measured[planned == 0.0][t[planned == 0.0] < t[in_contact][0]] == 0.0).all()
+def test_every_tick_stepped_on_the_command_that_answered_the_tick_before(session):
+    """Lockstep: from the stream's second tick on (the first was stepped before the client's first command),
+    each simulator step took the command that answered the state before it (franky-sim's record): none was
+    held because the client was late, whatever the machine's load."""
+    table = session["table"]
+    record = session["record"]
+    steps = {row.tobytes(): k for k, row in enumerate(np.ascontiguousarray(record["q"], dtype=np.float32))}
+    index = np.array([steps[np.ascontiguousarray(row, dtype=np.float32).tobytes()] for row in table["q"]])
+    lag = record["command_lag"][index[1:]]
+    assert (lag == 0).all(), f"{np.count_nonzero(lag)} ticks stepped on an older command"
 
 
 def test_a_plan_failing_check_is_refused_before_it_connects(exported, tmp_path, capsys):
