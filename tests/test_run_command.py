@@ -50,7 +50,7 @@ def test_franky_sims_drive_terms_are_armature_damping_friction_loss_and_the_grav
     qd = np.tile(t[:, None], (1, 7))
     q = np.tile([0.0, 0.2, 0.0, -2.2, 0.0, 2.4, 0.785398], (t.size, 1))  # the FR3 task's q0
     tau = drive.torque(q, qd, rate) - drive.gravity_residual(q)
-    far = t > 0.5
+    far = (t > 0.5) & (t < t[-1])  # the last row is taken at rest (the next test)
     expected = np.asarray(drive.armature) + np.asarray(drive.damping) * qd[far] + np.asarray(drive.friction)
     assert np.allclose(tau[far], expected, atol=1e-9)
     residual = drive.gravity_residual(q[:1])[0]
@@ -60,6 +60,21 @@ def test_franky_sims_drive_terms_are_armature_damping_friction_loss_and_the_grav
         assert drive._model.body_mass[body] == pytest.approx(0.015)
         drive._model.body_mass[body] = 0.0
     assert np.abs(drive.gravity_residual(q[:1])[0]).max() < 0.5 * np.abs(residual).max()
+
+
+def test_franky_sims_drive_holds_the_last_row_at_rest():
+    """The reference's last row is at rest and held so: no friction loss nor rotor torque there, whatever its
+    one-sided difference says (the arm crept 0.3 mm/s through the hold with MuJoCo's whole friction loss)."""
+    pytest.importorskip("franky_sim", reason="the franka extra: pip install -e \".[franka]\"")
+    from toppra_contact.drivers.drive import franky_sim_drive
+
+    drive = franky_sim_drive(tuple(f"fr3_joint{k}" for k in range(1, 8)))
+    rate = 1000.0
+    t = np.arange(0, 101) / rate
+    qd = np.tile((0.1 - t)[:, None] ** 2, (1, 7))  # decelerating to rest at the last row
+    q = np.tile([0.0, 0.2, 0.0, -2.2, 0.0, 2.4, 0.785398], (t.size, 1))
+    tau = drive.torque(q, qd, rate)
+    assert np.allclose(tau[-1], drive.gravity_residual(q[-1:])[0], atol=1e-12)
 
 
 def test_the_stream_holds_each_ticks_mean_of_the_command():

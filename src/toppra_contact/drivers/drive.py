@@ -155,6 +155,10 @@ class FrankySimDrive(Drive):
         q = np.asarray(q, dtype=float)
         qd = np.asarray(qd, dtype=float)
         qdd = _accelerations(qd, rate)
+        if qdd.shape[0]:
+            # the last row is at rest and held so after it: its one-sided difference (0.12 rad/s^2 on joint 2
+            # of the FR3 task) would hold MuJoCo's whole friction loss there, and the arm crept 0.3 mm/s
+            qdd[-1] = 0.0
         return (np.asarray(self.armature) * qdd + np.asarray(self.damping) * qd
                 - self.friction_force(q, qd, qdd) + self.gravity_residual(q))
 
