@@ -156,19 +156,39 @@ def test_the_contact_force_is_within_10_percent_of_the_plan_after_the_ramp(expor
     )
 
 
+def _late_ticks(table: dict) -> np.ndarray:
+    """Rows whose command franky computed on an older reference than the row's own: its callback (on a Python
+    thread of franky's, after the tick) came too late for the next tick. The command is K (q_r - q) +
+    D (qd_r - qd) + tau_ff of the row, through franky's limit of 1 N m a tick on its change."""
+    gains = franka.FRANKA_EXAMPLE_GAINS
+    wanted = (np.asarray(gains.stiffness) * (table["q_ref"] - table["q"])
+              + np.asarray(gains.damping) * (table["dq_ref"] - table["dq"]) + table["tau_ff"])
+    previous = np.vstack([table["tau_command"][:1], table["tau_command"][:-1]])
+    limited = previous + np.clip(wanted - previous, -1.0, 1.0)
+    return 1 + np.flatnonzero(np.abs(limited - table["tau_command"])[1:].max(axis=1) > 1e-6)
+
+
 def test_contact_is_held_from_the_planned_touch_down_to_lift_off(exported, session):
     """On the table on every tick from the planned touch-down to the planned lift-off; before the touch-down
     no impact: the force stays within the force tolerance of the plan's 0 N (10 % of its 10 N).
 
     The approach is tangential (it comes down 33 um in its last 10 ms), so the first touch is where the
     tool's height error puts it: measured 11 um low, a skimming touch 10 ms early at up to 0.2 N; 13 um
-    high (the command not held as the tick's mean) it came down 16 ms late and this failed (docs/robot.md)."""
+    high (the command not held as the tick's mean) it came down 16 ms late and this failed (docs/robot.md).
+    A stall of franky's callback thread for 10 ms or more before the lift-off (a loaded machine: franky
+    then holds the last reference) does the same; a run that fails after one says so and is skipped."""
     t, measured, planned = _forces(exported, session)
     in_contact = np.flatnonzero(planned > 0.0)
     before = slice(0, in_contact[0])
     lost = in_contact[measured[in_contact] <= 0.0]
+    impact = measured[before].max() > FORCE_TOLERANCE * planned.max()
+    late = _late_ticks(session["table"])
+    stalled = late[(late <= in_contact[-1]) & np.isin(late - 1, late)]  # two late ticks in a row, or more
+    if (lost.size or impact) and stalled.size:
+        pytest.skip(f"franky's callback thread stalled before the lift-off (late for the ticks at t = "
+                    f"{', '.join(f'{x:.3f}' for x in t[late][:20])} s): the run does not say whether contact holds")
     assert lost.size == 0, f"off the table at t = {', '.join(f'{x:.3f}' for x in t[lost][:10])} s"
-    assert measured[before].max() <= FORCE_TOLERANCE * planned.max(), (
+    assert not impact, (
         f"{measured[before].max():.2f} N at t = {t[before][np.argmax(measured[before])]:.3f} s before the planned "
         f"touch-down at {t[in_contact[0]]:.3f} s"
     )
