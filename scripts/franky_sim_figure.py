@@ -8,7 +8,8 @@ plan, check, franky-sim's drives fed forward, the table in its scene, the arm st
 row), with the simulator's per-step record kept, then: the tool's distance to the planned path and
 to the plan at the same time (forward kinematics of the logged q), the simulator's contact force
 against the plan's, each tick and in 10 ms means from 20 ms after the ramp up to the ramp down,
-the callbacks' Python time (p50, p99) and the ticks' wall time.
+the touch-down and lift-off against the plan's, the ticks stepped on an older command (lockstep), the
+callbacks too late for their tick, the callbacks' Python time (p50, p99) and the ticks' wall time.
 """
 
 from __future__ import annotations
@@ -43,7 +44,7 @@ def main() -> None:
 
     from toppra_contact.drivers.command import check_reference
     from toppra_contact.drivers.drive import franky_sim_drive
-    from toppra_contact.drivers.franka import run_on_franka
+    from toppra_contact.drivers.franka import DEFAULT_GAINS, run_on_franka
     from toppra_contact.drivers.franky_sim import SimulatedArm, forces_at, task_scene
     from toppra_contact.drivers.reference import reference_from_plan
     from toppra_contact.drivers.run_log import planned_force, read_run_log, tracking
@@ -75,10 +76,28 @@ def main() -> None:
     python_time = log["python_time"]
     wall = np.diff(log["wall_time"])
     print(f"tool: path distance max {track.path_distance.max() * 1e3:.3f} mm, time error max {track.time_error.max() * 1e3:.3f} mm")
-    print(f"force after the ramp: each tick within {np.max(np.abs(force[after] - planned[after]) / planned[after]) * 100:.1f} %, "
+    print(f"force after the ramp: each tick within {np.max(np.abs(force[after] - planned[after]) / planned[after]) * 100:.1f} % "
+          f"(mean {np.mean((force[after] - planned[after]) / planned[after]) * 100:+.2f} %), "
           f"10 ms means within {np.max(np.abs(_means(force)[whole] - planned[whole]) / planned[whole]) * 100:.1f} %")
-    print(f"touch-down: first contact at {t[force > 0][0]:.3f} s, planned {t[planned > 0][0]:.3f} s; "
-          f"ticks without contact where the plan has it: {int(np.sum((force <= 0) & (planned > 0)))}")
+    contact = np.flatnonzero(planned > 0)
+    height = (track.tool[:, 2] - track.planned[:, 2])[contact[0]]
+    print(f"touch-down: first contact at {t[force > 0][0]:.3f} s, planned {t[contact[0]]:.3f} s, the tool {height * 1e3:+.3f} mm "
+          f"from the plan's height there; before it at most {force[:contact[0]].max():.2f} N; ticks without contact where "
+          f"the plan has it: {int(np.sum(force[contact] <= 0))}; last contact {t[force > 0][-1]:.3f} s, planned lift-off "
+          f"{t[contact[-1]]:.3f} s")
+    steps = {row.tobytes(): k for k, row in enumerate(np.ascontiguousarray(record["q"], dtype=np.float32))}
+    index = np.array([steps[np.ascontiguousarray(row, dtype=np.float32).tobytes()] for row in log["q"]])
+    lag = record["command_lag"][index[1:]]
+    # the command franky computed on the row's reference, through its 1 N m-a-tick rate limit
+    k_gain, d_gain = (np.asarray(g) for g in (DEFAULT_GAINS[reference.preset.name].stiffness,
+                                             DEFAULT_GAINS[reference.preset.name].damping))
+    wanted = k_gain * (log["q_ref"] - log["q"]) + d_gain * (log["dq_ref"] - log["dq"]) + log["tau_ff"]
+    previous = np.vstack([log["tau_command"][:1], log["tau_command"][:-1]])
+    limited = previous + np.clip(wanted - previous, -1.0, 1.0)
+    late = int(np.sum(np.abs(limited - log["tau_command"]).max(axis=1)[1:] > 1e-6))
+    print(f"ticks stepped on an older command: {int(np.count_nonzero(lag))} of {lag.size}; callbacks too late for their tick "
+          f"(the row before held): {late}; ticks where franky's rate limit cut the command: "
+          f"{int(np.sum(np.abs(wanted - previous).max(axis=1)[1:] > 1.0))}")
     print(f"callbacks' Python time: p50 {np.percentile(python_time, 50) * 1e6:.0f} us, p99 {np.percentile(python_time, 99) * 1e6:.0f} us; "
           f"ticks' wall time p50 {np.percentile(wall, 50) * 1e3:.2f} ms, p99 {np.percentile(wall, 99) * 1e3:.2f} ms")
 
