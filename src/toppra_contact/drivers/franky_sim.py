@@ -174,8 +174,8 @@ class _Recorder:
 
     The lag is how many states the command in force is behind the last one sent (0: it answered it; 1:
     the client's answer came late and the one before was held). The tool point is MuJoCo's of the
-    positions the step started from (``mj_step`` computes positions before it integrates), and so is the
-    contact.
+    positions the tick's last physics step started from (``mj_step`` computes positions before it
+    integrates), and so is the contact.
     """
 
     def __init__(self, sim):
@@ -224,6 +224,7 @@ def serve(scene: Scene, force_log: Path | None) -> None:
     """Run franky-sim with ``scene`` until SIGTERM or SIGINT; print ``READY <host>``; save the steps' record."""
     try:
         from franky_sim import SimulationServer
+        from franky_sim.franka_robot_server import ControlMode
         from franky_sim.mujoco_simulator import MujocoSimulator
     except ImportError:
         raise SimulationError("franky-sim is not installed: pip install -e \".[franka]\" (or pip install franky-sim)") from None
@@ -246,7 +247,7 @@ def serve(scene: Scene, force_log: Path | None) -> None:
             next_tick = time.perf_counter()
             while not stop["now"]:
                 if scene.lockstep:
-                    _await_command(robot_server)
+                    _await_command(robot_server, ControlMode.IDLE)
                 # paced here rather than by run_once, whose sleep would add the wait to each tick
                 server.run_once(realtime=False)
                 next_tick += TICK
@@ -259,7 +260,7 @@ def serve(scene: Scene, force_log: Path | None) -> None:
         recorder.save(force_log)
 
 
-def _simulator_class(base, substeps: int):
+def _simulator_class(base: type, substeps: int) -> type:
     """franky-sim's MujocoSimulator with each tick integrated in ``substeps`` MuJoCo steps, the command held."""
     import mujoco
 
@@ -277,15 +278,14 @@ def _simulator_class(base, substeps: int):
     return Substepped
 
 
-def _await_command(robot_server) -> None:
+def _await_command(robot_server, idle) -> None:
     """During a motion, wait (up to COMMAND_TIMEOUT) until the client's command is on franky-sim's UDP socket.
 
-    franky-sim 1.0.4 keeps its socket and control mode private; idle, no command is awaited.
+    franky-sim 1.0.4 keeps its socket and control mode private; in its control mode ``idle``, no command is
+    awaited.
     """
-    from franky_sim.franka_robot_server import ControlMode
-
     sock = robot_server._FrankaServer__udp_socket
-    if sock is None or robot_server._FrankaRobotServer__control_mode == ControlMode.IDLE:
+    if sock is None or robot_server._FrankaRobotServer__control_mode == idle:
         return
     select.select([sock], [], [], COMMAND_TIMEOUT)
 
