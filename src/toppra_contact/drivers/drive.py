@@ -10,7 +10,7 @@ the command gets, at each row of the reference (:class:`FrankySimDrive`),
    + g_{MuJoCo}(q_r) - g_{franky\text{-}sim}(q_r)
 
 as the arm's own joint controller would supply them (q̈_r by central differences of q̇_r, second order
-in the step):
+in the step, and 0 at the last row, which is at rest and held):
 
 - the rotor inertia (``armature``) and the viscous damping of its joints;
 - their friction loss, as MuJoCo's solver applies it along the reference: MuJoCo's inverse dynamics
@@ -24,8 +24,8 @@ in the step):
 - the gravity its compensation misses: franky-sim adds g(q) of its own Pinocchio model (its
   ``fr3_clean.urdf`` and a 0.73 kg hand), while its MuJoCo model also carries the fingers (2 × 15 g) and
   link inertials of its own. On the FR3 task that is up to 0.145 N m on joint 2 and 0.12 N m on
-  joint 4, which with the example gains sags the tool 0.1 to 0.24 mm: it touched the table 24 ms early
-  and bounced.
+  joint 4, which with the example gains sags the tool 0.1 to 0.24 mm (quasi-statically; 0.14 mm
+  measured on the approach): it touched the table 23 ms early and bounced.
 """
 
 from __future__ import annotations
