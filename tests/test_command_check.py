@@ -273,6 +273,11 @@ def bad_files(tmp_path):
     uneven = t.copy()
     uneven[3] += 2e-4
     cases["non-uniform rate"] = (write_csv(tmp_path / "uneven.csv", uneven, names, q), "not at a uniform rate: row 3")
+    # a row dropped from a 1 kHz stream: the row after the gap is named, with its step and the file's
+    gap = np.delete(np.arange(200) / RATE, 100)
+    cases["a row missing"] = (write_csv(tmp_path / "gap.csv", gap, names, np.zeros((199, 7))),
+                              "not at a uniform rate: row 100 (t = 0.101 s) comes 0.002 s after the row before it, "
+                              "where the file's step is 0.001 s (1000 Hz)")
     cases["wrong joints"] = (write_csv(tmp_path / "six.csv", t, names[:6], q[:, :6]), "are not the robot's")
     (tmp_path / "not_t.csv").write_text("time,q_a\n0,1\n")
     cases["no t column"] = (tmp_path / "not_t.csv", "no column 't'")
@@ -290,7 +295,7 @@ def bad_files(tmp_path):
     return cases
 
 
-CASES = ["no q columns", "not a number", "non-uniform rate", "wrong joints", "no t column", "missing file", "binary file",
+CASES = ["no q columns", "not a number", "non-uniform rate", "a row missing", "wrong joints", "no t column", "missing file", "binary file",
          "unknown suffix", "bad JSON", "no points", "one row"]
 
 
@@ -301,6 +306,7 @@ def test_exit_2_for_a_bad_file_in_one_line_naming_it(tmp_path, capsys, case):
     assert code == 2 and len(err) == 1, err
     assert err[0].startswith(f"toppra-contact: error: {path}"), err[0]
     assert fragment in err[0], err[0]
+    assert "np." not in err[0], err[0]  # numbers as numbers, not NumPy's repr
 
 
 def test_exit_2_for_an_unknown_preset_or_a_bad_task_or_no_limits(s_curve_files, tmp_path, capsys):

@@ -185,16 +185,28 @@ def uniform_rate(trajectory: Trajectory, tolerance: float = 1e-9) -> float:
     t = trajectory.t
     step = (t[-1] - t[0]) / (t.size - 1)
     if not step > 0.0:
-        raise TrajectoryError(f"{trajectory.source}: the times do not increase (t from {t[0]!r} to {t[-1]!r} s)")
+        raise TrajectoryError(f"{trajectory.source}: the times do not increase (t from {t[0]:.9g} to {t[-1]:.9g} s)")
     if t[0] < 0.0:
-        raise TrajectoryError(f"{trajectory.source}: the first time is {t[0]!r} s: times start at 0 or later")
+        raise TrajectoryError(f"{trajectory.source}: the first time is {t[0]:.9g} s: times start at 0 or later")
     off = np.abs(t - (t[0] + step * np.arange(t.size)))
-    bad = np.flatnonzero(off > tolerance + 4 * np.finfo(float).eps * np.abs(t))
+    slack = tolerance + 4 * np.finfo(float).eps * np.abs(t)
+    bad = np.flatnonzero(off > slack)
     if bad.size:
-        k = int(bad[0])
+        # name the first row whose own step differs from the file's usual one (a row missing, one late),
+        # else (a drift of many small errors) the first row off the line through the first and last
+        steps = np.diff(t)
+        usual = float(np.median(steps))
+        odd = np.flatnonzero(np.abs(steps - usual) > slack[1:])
+        if odd.size:
+            k = int(odd[0]) + 1
+            where = (f"row {k} (t = {t[k]:.9g} s) comes {steps[k - 1]:.9g} s after the row before it, where the "
+                     f"file's step is {usual:.9g} s ({1.0 / usual:.9g} Hz)")
+        else:
+            k = int(bad[0])
+            where = (f"row {k} is at t = {t[k]:.9g} s, {off[k]:.3g} s off t0 + k / rate (rate {1.0 / step:.9g} Hz "
+                     "from its first and last times)")
         raise TrajectoryError(
-            f"{trajectory.source}: not at a uniform rate: row {k} is at t = {t[k]!r} s, {off[k]:.3g} s off "
-            f"t0 + k / rate (rate {1.0 / step:.9g} Hz from its first and last times); a controller takes one "
-            "command every 1 / rate: resample the trajectory"
+            f"{trajectory.source}: not at a uniform rate: {where}; a controller takes one command every "
+            "1 / rate: resample the trajectory"
         )
     return 1.0 / step

@@ -156,7 +156,7 @@ def locate(plan: Plan, t: np.ndarray, side: Side = "right") -> tuple[np.ndarray,
     bad = ~((times >= 0.0) & (times <= grid[-1]))  # NaN is bad too
     if bad.any():
         raise ExportError(
-            f"time t = {times[bad][0]!r} s is outside the plan's [0, {grid[-1]!r}] s: "
+            f"time t = {float(times[bad][0]):.9g} s is outside the plan's [0, {float(grid[-1]):.9g}] s: "
             "ask for times from 0 to tf"
         )
     i = np.clip(np.searchsorted(grid, times, side=side) - 1, 0, grid.size - 2)
