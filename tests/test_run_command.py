@@ -116,3 +116,14 @@ def test_a_task_without_a_franka_preset_is_refused_before_it_is_planned(tmp_path
     assert status == 2
     assert len(err.strip().splitlines()) == 1 and "preset" in err
     assert "planned" not in out
+
+
+def test_a_panda_task_on_franky_sim_is_refused_before_the_simulator_starts(capsys):
+    """franky-sim 1.0.4 simulates an FR3: a Panda task (another arm's joints) is one clear line and status 2,
+    before any simulator starts or anything moves (it used to end in franky-sim's scene, naming a joint)."""
+    status = main(["run", str(ROOT / "robots" / "panda" / "polish_sphere_franka.toml"), "--franka", "sim", "--yes"])
+    out, err = capsys.readouterr()
+    assert status == 2 and len(err.strip().splitlines()) == 1, err
+    assert 'the task is for the Franka Emika Panda (FER) ([limits] preset = "franka_panda")' in err
+    assert "franky-sim simulates the Franka Research 3 (FR3)" in err and err.strip().endswith("nothing moved")
+    assert "franky-sim with the task's table" not in out

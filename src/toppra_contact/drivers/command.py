@@ -29,6 +29,8 @@ EXIT_INPUT = 2
 EXIT_CHECKS = 3
 EXIT_INTERRUPTED = 130
 SIM_HOST = "sim"
+#: The arm franky-sim 1.0.4 simulates.
+SIM_PRESET = "franka_fr3"
 #: Shown by --help without importing the driver (tests/test_franka_driver.py checks they agree).
 START_SPEED = 0.1
 RUN_EXAMPLES = """\
@@ -198,6 +200,15 @@ def _run(args: argparse.Namespace) -> int:
     if args.franka == SIM_HOST and args.input.suffix.lower() != ".toml":
         raise ToppraContactError(f"--franka {SIM_HOST} builds franky-sim's scene from a task: give the task file")
     reference, task = _reference(args)
+    if args.franka == SIM_HOST and reference.preset.name != SIM_PRESET:
+        from ..constraints.presets import preset
+        from .franka import ArmError
+
+        raise ArmError(
+            f"{reference.source}: the task is for the {reference.preset.robot} ([limits] preset = \"{reference.preset.name}\"), "
+            f"but franky-sim simulates the {preset(SIM_PRESET).robot}: give an FR3 task (robots/fr3/polish_table.toml); "
+            "nothing moved"
+        )
     check = check_reference(reference)
     if not check.passed:
         print(f"{PROG}: error: {reference.source}: breaks the {reference.preset.robot}'s limits ({reference.preset.name}) "
