@@ -121,13 +121,21 @@ def test_a_force_held_at_rest_but_not_carried_on_names_the_interval(case1_task):
     text = str(caught.value)
     assert text.startswith("no speed carries the tool on from the grid interval [2.6")
     a, b = (float(v) for v in text.split("interval [")[1].split("]")[0].split(", "))
-    assert 0.0 < b - a < 0.1  # one interval of the grid
+    # the same path with a force it can carry: its grid and rest points are the failing plan's
+    held = plan_contour(replace_task(task, normal_force=1.0), 100)
+    grid = held.gridpoints
+    k = int(np.argmin(np.abs(grid - a)))
+    assert a == pytest.approx(grid[k], abs=1e-5) and b == pytest.approx(grid[k + 1], abs=1e-5)  # one interval
     p = _point(text, "(p = [")
     assert np.linalg.norm(p[:2]) == pytest.approx(1.0, abs=1e-6)  # on the unit circle
     theta = math.atan2(p[1], p[0])
+    # at the interval's start: the angle from the entry (1 rad, arc length = angle on the unit circle)
+    entry = held.transitions[0]
+    assert theta == pytest.approx(1.0 + (a - entry.s), abs=1e-5)
     assert theta > 2.30 - 0.1  # where holding 1.5 N needs the tool to accelerate (1.5 |cos| > 1 from 2.30 on)
     end = float(text.split("end of its piece at s = ")[1].split(" m")[0])
-    assert end > b
+    piece_ends = [tr.s for tr in held.transitions if tr.rest and tr.s > b] + [float(grid[-1])]
+    assert end == pytest.approx(min(piece_ends), abs=1e-5)
     assert "though the tool can be held at rest everywhere" in text
     assert text.endswith("(or use more gridpoints).")
 
