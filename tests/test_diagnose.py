@@ -85,19 +85,23 @@ def test_a_band_the_torques_cannot_hold_says_where_and_how_much(case1_task, box,
     assert text.endswith("can be held there; lower the normal force or raise the torque limits")
 
 
+def _just_below_plans_just_above_fails(task) -> tuple[float, str]:
+    """A band from 0.99 of 1 / max(|n_x|, |n_y|) at the paper's entry point plans; from 1.01 of it, the
+    error: that lower end and the error's text."""
+    n, _ = _normal_and_tangent(ENTRY)
+    limit = 1.0 / max(abs(n[0]), abs(n[1]))
+    assert plan_contour(replace_contact(task, normal_force=_band(0.99 * limit, 1.4)), 100).tf > 0.0
+    with pytest.raises(DynamicsError) as caught:
+        plan_contour(replace_contact(task, normal_force=_band(1.01 * limit, 1.4)), 100)
+    return 1.01 * limit, str(caught.value)
+
+
 def test_a_band_too_strong_to_set_off_from_rest_at_the_entry(case1_task):
     """Between 1 / max(|n_x|, |n_y|) and |n_x| + |n_y| at the entry the force is held at rest only while the
     tool brakes (sdd < 0): Case 1 stops at the entry, so its contact piece cannot start. Just below the
     first bound the band's lower end plans; just above, the error says so, with the best sdd of the closed
     form."""
-    n, _ = _normal_and_tangent(ENTRY)
-    limit = 1.0 / max(abs(n[0]), abs(n[1]))
-    plan = plan_contour(replace_contact(case1_task, normal_force=_band(0.99 * limit, 1.4)), 100)
-    assert plan.tf > 0.0
-    f = 1.01 * limit
-    with pytest.raises(DynamicsError) as caught:
-        plan_contour(replace_contact(case1_task, normal_force=_band(f, 1.4)), 100)
-    text = str(caught.value)
+    f, text = _just_below_plans_just_above_fails(case1_task)
     assert text.startswith("the tool cannot set off forwards from rest at s = 0.34633 m, p = [")
     p = _point(text)
     assert f"at least {f:.6g} N (the band's min) is asked" in text
@@ -145,13 +149,7 @@ def test_a_band_too_strong_to_come_to_rest_at_the_exit(case1_task):
     exit, where the tool must stop, and at rest there only sdd > 0 holds the band's lower end (the closed
     form's best, now positive): the error says the tool cannot come to rest there."""
     task = replace_contact(case1_task, entry=np.array([0.3716, 1.1654, 0.0]), exit=ENTRY, direction="cw")
-    n, _ = _normal_and_tangent(ENTRY)
-    limit = 1.0 / max(abs(n[0]), abs(n[1]))
-    assert plan_contour(replace_contact(task, normal_force=_band(0.99 * limit, 1.4)), 100).tf > 0.0
-    f = 1.01 * limit
-    with pytest.raises(DynamicsError) as caught:
-        plan_contour(replace_contact(task, normal_force=_band(f, 1.4)), 100)
-    text = str(caught.value)
+    f, text = _just_below_plans_just_above_fails(task)
     assert text.startswith("the tool cannot come to rest at s = ")
     p = _point(text)
     assert np.linalg.norm(p - ENTRY) < 1e-4
