@@ -225,3 +225,40 @@ def test_a_plan_imports_only_what_it_needs():
     late = ("animation", "figures", "simulate", "mujoco_engine", "perturbation", "phaseplane")
     stages = ("toppra_contact.analysis.", "toppra_contact.planning.")  # the page is planning's, on call
     assert not [m for m in new if m.startswith(stages) and m.split(".")[-1] in late], new
+
+
+def _console_probe(*argv: str) -> dict:
+    """Run ``cli.console()`` (the console script's function) in a fresh interpreter on ``argv``; report the
+    collector's state and the heavy modules afterwards."""
+    probe = (
+        "import gc, json, sys\n"
+        f"sys.argv = ['toppra-contact', *{list(argv)!r}]\n"
+        "from toppra_contact import cli\n"
+        "try:\n    status = cli.console()\nexcept SystemExit as exc:\n    status = exc.code\n"
+        f"print(json.dumps({{'status': status, 'enabled': gc.isenabled(), 'frozen': gc.get_freeze_count(), "
+        f"'heavy': [m for m in {HEAVY!r} if m in sys.modules]}}), file=sys.stderr)"
+    )
+    res = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, cwd=ROOT)
+    return json.loads(res.stderr.strip().splitlines()[-1])
+
+
+def test_the_console_script_is_console():
+    """pyproject.toml's script is cli.console, which python -m toppra_contact.cli runs too."""
+    scripts = {e.name: e.value for e in metadata.entry_points(group="console_scripts")}
+    assert scripts["toppra-contact"] == "toppra_contact.cli:console"
+    assert "sys.exit(console())" in (ROOT / "src" / "toppra_contact" / "cli.py").read_text()
+
+
+def test_a_planning_command_imports_with_the_collector_off_then_runs_with_it_on():
+    """docs/performance.md: plan's dependencies are imported with the cyclic collector off and then frozen
+    out of its sight; the command runs with it on, and plans as main does."""
+    report = _console_probe("plan", "robots/sigma/case2.toml", "--gridpoints", "100", "--json")
+    assert report["status"] == 0 and report["enabled"] is True and report["frozen"] > 10000
+    assert {"numpy", "toppra", "pinocchio"} <= set(report["heavy"])
+
+
+@pytest.mark.parametrize("argv", [("--help",), ("plan", "--help"), ("--version",)], ids=["help", "plan help", "version"])
+def test_help_and_version_leave_the_collector_and_the_numerics_alone(argv):
+    report = _console_probe(*argv)
+    assert report["status"] == 0 and report["enabled"] is True and report["frozen"] == 0
+    assert report["heavy"] == []

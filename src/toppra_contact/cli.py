@@ -1048,5 +1048,35 @@ def main(argv: Sequence[str] | None = None) -> int:
         return _error(message, exc, args.json)
 
 
+#: The commands that plan: :func:`console` imports their dependencies first, with Python's cyclic collector off.
+PLANNING_COMMANDS = ("plan", "verify", "batch", "sweep", "run")
+
+
+def console() -> int:
+    """The ``toppra-contact`` command (and ``python -m toppra_contact.cli``): :func:`main` in a process of its own.
+
+    A planning command imports NumPy, SciPy, Pinocchio and toppra (and matplotlib, which toppra
+    imports): a few hundred thousand objects that live as long as the process. Python's cyclic
+    collector, run as they are made, traverses them again and again: measured, 0.2 s of the UR5
+    wipe's 0.88 s ``plan --json`` (docs/performance.md). So they are imported first with it off,
+    then moved out of its sight (``gc.freeze``), and it runs as usual for the command itself.
+    ``--help`` and the other commands import nothing more than before.
+    """
+    import gc
+
+    argv = sys.argv[1:]
+    if argv[:1] and argv[0] in PLANNING_COMMANDS and not {"-h", "--help"} & set(argv):
+        gc.disable()
+        try:
+            from .analysis import checks  # noqa: F401  (the dense checks, and NumPy, Pinocchio, toppra)
+            from .planning import planner  # noqa: F401  (the planner and its constraints)
+        except ImportError:
+            pass  # main reports a broken installation as it always has
+        finally:
+            gc.freeze()
+            gc.enable()
+    return main()
+
+
 if __name__ == "__main__":
-    sys.exit(main())
+    sys.exit(console())
