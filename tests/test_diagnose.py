@@ -159,3 +159,19 @@ def test_a_band_too_strong_to_come_to_rest_at_the_exit(case1_task):
     # running cw, the path's direction at the exit is -u of the ccw tangent: the best braking is the
     # negative of the ccw closed form's best acceleration
     assert best > 0.0 and best == pytest.approx(-_best_sdd_at_rest(f, p), rel=5e-3)
+
+
+@pytest.mark.parametrize("velocity", [1e-100, 1e-20])
+def test_a_velocity_limit_the_grid_cannot_resolve_is_named_not_the_torques(case2_task, velocity):
+    """Case 2 with joint velocity limits of 1e-20 or 1e-100 m/s (positive, but far below what the torques
+    allow): TOPP-RA finds no speed near the end of the retract. The torque rows alone plan the same grid,
+    so the error names the other limits, not the torques (it used to say "lower the normal force or the
+    friction, raise the torque limits"); 1e-300 is tests/test_errors.py's "would take forever"."""
+    with pytest.raises(DynamicsError) as caught:
+        plan_contour(replace_task(case2_task, velocity_limit=np.array([velocity, velocity])), 100)
+    text = str(caught.value)
+    assert text.startswith("the torque limits alone leave a plan of [0, ")
+    assert "with the joint velocity, acceleration or process limits" in text and "finds no speed on the grid interval [" in text
+    assert text.endswith("check those limits (one many orders of magnitude below what the torques allow cannot be resolved)")
+    assert "normal force" not in text and "raise the torque limits" not in text
+    _point(text, "(p = [")

@@ -12,6 +12,7 @@ empty controllable set such as [3e-18, 0].
 
 from __future__ import annotations
 
+import re
 import time
 import warnings
 from dataclasses import dataclass
@@ -133,6 +134,32 @@ def _diagnose(
     )
 
 
+def _blame_the_other_limits(
+    error: DynamicsError | SolverError, constraint: ContactTorqueConstraint, others: list, path: JointPath,
+    grid: np.ndarray, x_ref: float,
+) -> DynamicsError | SolverError:
+    """``error``, or where the torque rows alone plan this piece, an error that names the other limits.
+
+    :func:`_diagnose` reads the feasible and controllable sets of all the rows together, and says
+    what the torques cannot do; when TOPP-RA plans the same grid with the torque rows alone, it is
+    the joint velocity, acceleration or process limits that leave no speed (e.g. a velocity limit
+    orders of magnitude below what the torques allow, which its tolerances cannot resolve).
+    """
+    if not others or not isinstance(error, DynamicsError):
+        return error
+    alone = toppra_instance([TimeScaled(constraint, x_ref, 0.0)], path, grid)
+    _, sd, _, _ = alone.compute_parameterization(0.0, 0.0, return_data=True)
+    if sd is None or not np.all(np.isfinite(sd)):
+        return error  # the torques' own doing: the diagnosis stands
+    found = re.search(r"grid interval \[[^\]]*\] m \(p = \[[^\]]*\] m\)", str(error))
+    where = f"on the {found.group(0)}" if found else f"on [{grid[0]:.6g}, {grid[-1]:.6g}] m"
+    return DynamicsError(
+        f"the torque limits alone leave a plan of [{grid[0]:.6g}, {grid[-1]:.6g}] m, but with the joint velocity, "
+        f"acceleration or process limits (tool speed, touch-down speed) TOPP-RA finds no speed {where}: check "
+        "those limits (one many orders of magnitude below what the torques allow cannot be resolved)"
+    )
+
+
 #: What a plan's progress reports count: each gridpoint of each grid planned once, split between
 #: the torque rows (their IK), the other constraints' rows (the speed caps' IK) and the solve.
 PROGRESS_SHARES = (0.5, 0.4, 0.1)
@@ -185,7 +212,7 @@ def _solve(
             break
         failed.append(sub)
     else:
-        raise _diagnose(failed[0], path, constraint, rows)
+        raise _blame_the_other_limits(_diagnose(failed[0], path, constraint, rows), constraint, others, path, grid, x_ref)
     check_solution(constraint.compute_constraint_params(path, grid), grid, sub.sd)  # the rows are kept
     timings["checks"] += time.perf_counter() - start
     report(PROGRESS_SHARES[2])
