@@ -795,7 +795,7 @@ def _verify(args: argparse.Namespace) -> int:
         print(json.dumps({**report, "tolerances": tolerances, "failed": failed, "plan": plan.summary(), **extra}))
     else:
         print(format_simulation(report, str(args.task)))
-        if controller == _preset_impedance(task) and args.controller is None and args.kp is None:
+        if controller == _preset_impedance(task):  # the default, not a PD the options gave
             print(f"  controller: the joint impedance of [limits] preset = \"{task.preset}\", as `run` streams the "
                   "plan on the arm (docs/robot.md); --kp 0 --kd 0 for the plan's torques alone")
         for path in figures:

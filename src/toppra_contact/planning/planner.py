@@ -12,7 +12,6 @@ empty controllable set such as [3e-18, 0].
 
 from __future__ import annotations
 
-import re
 import time
 import warnings
 from dataclasses import dataclass
@@ -66,6 +65,28 @@ def _transitions(joint: JointPath, cartesian: ContourPath) -> list[Transition]:
     return out
 
 
+def _empty_sets(sub: SubProblem) -> np.ndarray:
+    """The gridpoints whose feasible set of squared speeds is empty."""
+    X = sub.feasible_sets()
+    return np.flatnonzero(np.isnan(X[:, 1]) | (X[:, 1] < 0))
+
+
+def _stuck_at(sub: SubProblem, empty: np.ndarray) -> int | None:
+    """The grid interval no speed goes on from: the first with an empty feasible set (``empty``), else the
+    last whose controllable set is empty; None if neither."""
+    K = sub.controllable
+    uncontrollable = np.flatnonzero(np.isnan(K).any(axis=1)) if K is not None else np.array([], int)
+    if not (empty.size or uncontrollable.size):
+        return None
+    return min(int(empty[0]) if empty.size else int(uncontrollable[-1]), sub.gridpoints.size - 2)
+
+
+def _interval(path: JointPath, grid: np.ndarray, i: int) -> str:
+    """Grid interval i and the tool point at its start, as the errors name them."""
+    p = path.cartesian.evaluate([grid[i]], 0, "right")[0]
+    return f"grid interval [{grid[i]:.6g}, {grid[i + 1]:.6g}] m (p = {(np.round(p, 6) + 0.0).tolist()} m)"
+
+
 def _diagnose(
     sub: SubProblem, path: JointPath, constraint: ContactTorqueConstraint, rows: GridRows | None
 ) -> DynamicsError | SolverError:
@@ -81,8 +102,7 @@ def _diagnose(
     :class:`DynamicsError`. Anything else is toppra failing: a :class:`SolverError`.
     """
     grid = sub.gridpoints
-    X = sub.feasible_sets()
-    empty = np.flatnonzero(np.isnan(X[:, 1]) | (X[:, 1] < 0))
+    empty = _empty_sets(sub)
     if rows is None:
         if empty.size:
             s = float(grid[empty[0]])
@@ -116,15 +136,11 @@ def _diagnose(
                 f" The tightest spot is {where}, with {margin:.2g} of a joint's torque range to spare, "
                 "below what toppra's fixed margin (1e-8 on sd^2 per step) resolves."
             )
-    K = sub.controllable
-    uncontrollable = np.flatnonzero(np.isnan(K).any(axis=1)) if K is not None else np.array([], int)
-    if empty.size or uncontrollable.size:
-        i = min(int(empty[0]) if empty.size else int(uncontrollable[-1]), grid.size - 2)
-        p = path.cartesian.evaluate([grid[i]], 0, "right")[0]
+    i = _stuck_at(sub, empty)
+    if i is not None:
         what = "no speed keeps the torques within their limits on" if empty.size else "no speed carries the tool on from"
         return DynamicsError(
-            f"{what} the grid interval [{grid[i]:.6g}, {grid[i + 1]:.6g}] m (p = {(np.round(p, 6) + 0.0).tolist()} m) to the "
-            f"end of its piece at s = {grid[-1]:.6g} m, though the tool can be held at rest everywhere: lower the "
+            f"{what} the {_interval(path, grid, i)} to the end of its piece at s = {grid[-1]:.6g} m, though the tool can be held at rest everywhere: lower the "
             "normal force or the friction, raise the torque limits or change the path there (or use more "
             "gridpoints)." + tight
         )
@@ -135,8 +151,8 @@ def _diagnose(
 
 
 def _blame_the_other_limits(
-    error: DynamicsError | SolverError, constraint: ContactTorqueConstraint, others: list, path: JointPath,
-    grid: np.ndarray, x_ref: float,
+    error: DynamicsError | SolverError, sub: SubProblem, constraint: ContactTorqueConstraint, others: list,
+    path: JointPath, x_ref: float,
 ) -> DynamicsError | SolverError:
     """``error``, or where the torque rows alone plan this piece, an error that names the other limits.
 
@@ -147,12 +163,13 @@ def _blame_the_other_limits(
     """
     if not others or not isinstance(error, DynamicsError):
         return error
+    grid = sub.gridpoints
     alone = toppra_instance([TimeScaled(constraint, x_ref, 0.0)], path, grid)
     _, sd, _, _ = alone.compute_parameterization(0.0, 0.0, return_data=True)
     if sd is None or not np.all(np.isfinite(sd)):
         return error  # the torques' own doing: the diagnosis stands
-    found = re.search(r"grid interval \[[^\]]*\] m \(p = \[[^\]]*\] m\)", str(error))
-    where = f"on the {found.group(0)}" if found else f"on [{grid[0]:.6g}, {grid[-1]:.6g}] m"
+    i = _stuck_at(sub, _empty_sets(sub))
+    where = f"on the {_interval(path, grid, i)}" if i is not None else f"on [{grid[0]:.6g}, {grid[-1]:.6g}] m"
     return DynamicsError(
         f"the torque limits alone leave a plan of [{grid[0]:.6g}, {grid[-1]:.6g}] m, but with the joint velocity, "
         f"acceleration or process limits (tool speed, touch-down speed) TOPP-RA finds no speed {where}: check "
@@ -212,7 +229,7 @@ def _solve(
             break
         failed.append(sub)
     else:
-        raise _blame_the_other_limits(_diagnose(failed[0], path, constraint, rows), constraint, others, path, grid, x_ref)
+        raise _blame_the_other_limits(_diagnose(failed[0], path, constraint, rows), failed[0], constraint, others, path, x_ref)
     check_solution(constraint.compute_constraint_params(path, grid), grid, sub.sd)  # the rows are kept
     timings["checks"] += time.perf_counter() - start
     report(PROGRESS_SHARES[2])
