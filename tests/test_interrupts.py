@@ -115,6 +115,34 @@ def test_ctrl_c_on_a_two_worker_batch_stops_it_and_resume_completes_it(tasks, tm
     assert float(table[0]["tf"]) == quick["tf"]
 
 
+def test_ctrl_c_just_after_a_result_is_written_still_lists_it(tmp_path, monkeypatch):
+    """A Ctrl-C that lands between a result's NAME.json and its count is answered after the count.
+
+    The signal is sent by the writer itself, the moment NAME.json is whole (the window that the
+    two-worker test above hits only under load): summary.csv lists exactly the NAME.json written."""
+    import toppra_contact.batch.report as report
+
+    folder = tmp_path / "tasks"
+    folder.mkdir()
+    tasks = [sigma_task(folder, name, 50) for name in ("a", "b")]
+    written = report.write_text
+
+    def write_then_ctrl_c(path, text):
+        written(path, text)
+        os.kill(os.getpid(), signal.SIGINT)
+
+    monkeypatch.setattr(report, "write_text", write_then_ctrl_c)
+    previous = signal.signal(signal.SIGINT, signal.default_int_handler)
+    try:
+        res = run_cli("batch", *tasks, "--jobs", "0", "--out-dir", tmp_path / "out")
+    finally:
+        signal.signal(signal.SIGINT, previous)
+    assert res.returncode == 130, res.stderr
+    assert [r["name"] for r in rows(tmp_path / "out" / "summary.csv")] == ["a"]
+    assert sorted(p.name for p in (tmp_path / "out").glob("*.json")) == ["a.json"]
+    assert "interrupted: 1 of 2 tasks done" in res.stderr
+
+
 def test_resume_replans_what_changed_options_content_or_missing(tmp_path):
     """The provenance decides: another option, an edited task, a lost companion file: planned again."""
     folder = tmp_path / "tasks"

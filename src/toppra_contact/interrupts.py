@@ -13,6 +13,9 @@ from __future__ import annotations
 import os
 import signal
 import sys
+import threading
+from collections.abc import Iterator
+from contextlib import contextmanager
 
 PROG = "toppra-contact"
 #: Stopped by Ctrl-C (SIGINT), as a shell reports it: 128 + 2.
@@ -29,3 +32,33 @@ def interrupted(what: str) -> int:
     exit_at_once()
     print(f"{PROG}: interrupted: {what}", file=sys.stderr)
     return EXIT_INTERRUPTED
+
+
+@contextmanager
+def answered_after() -> Iterator[None]:
+    """A Ctrl-C in the block is answered when the block ends (a second one still exits at once).
+
+    For steps that must happen together: a batch writes a result's files and then counts it as
+    done, and a Ctrl-C between the two would leave a whole ``NAME.json`` that its
+    ``summary.csv`` does not list. Python's own handler is the one replaced; any other (ignored,
+    or a caller's) is left alone, as outside the main thread, where no handler can be set.
+    """
+    if threading.current_thread() is not threading.main_thread() or (
+        signal.getsignal(signal.SIGINT) is not signal.default_int_handler
+    ):
+        yield
+        return
+    caught: list[int] = []
+
+    def later(signum: int, frame: object) -> None:
+        if caught:
+            os._exit(EXIT_INTERRUPTED)
+        caught.append(signum)
+
+    signal.signal(signal.SIGINT, later)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, signal.default_int_handler)
+        if caught:
+            raise KeyboardInterrupt

@@ -166,7 +166,7 @@ def _check_outputs(jobs: list, options: Any, folder: Path, sweep: bool) -> None:
 
 def _run(args: argparse.Namespace) -> int:
     from ..files import check_folder
-    from ..interrupts import EXIT_INTERRUPTED, exit_at_once
+    from ..interrupts import EXIT_INTERRUPTED, answered_after, exit_at_once
     from .folder import SUMMARY, SWEEP_FIGURE, folder_lock
     from .jobs import read_job
     from .report import plot_sweep, write_result, write_summary
@@ -204,9 +204,9 @@ def _run(args: argparse.Namespace) -> int:
             client = connect(args.cluster) if ship and todo else None
             for j, result in run_jobs([jobs[k] for k in todo], options, args.jobs, client):
                 k = todo[j]
-                write_result(result, args.out_dir, {**made[k], "status": result.status, "files": list(result.files)})
-                # done only once its files are whole: a Ctrl-C inside write_result leaves it out of summary.csv
-                results[k] = result
+                with answered_after():  # summary.csv lists a result whose NAME.json is written, and no other
+                    write_result(result, args.out_dir, {**made[k], "status": result.status, "files": list(result.files)})
+                    results[k] = result
                 for line in _stderr_lines(result, sweep):
                     bar.write(line, file=sys.stderr)
                 bar.update()
