@@ -34,6 +34,8 @@ import json
 import os
 import sys
 import time
+from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
 
 for _variable in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):  # as the workers do
@@ -51,6 +53,23 @@ CLUSTER_CONFIG = {
     "distributed.worker.profile.enabled": False,
     "distributed.nanny.pre-spawn-environ.MALLOC_TRIM_THRESHOLD_": None,  # None: not set (Dask's convention)
 }
+
+
+@contextmanager
+def environment_kept() -> Iterator[None]:
+    """``os.environ`` as it was before the block.
+
+    A Dask nanny sets its ``pre-spawn-environ`` in its own process's environment before it spawns
+    the worker, and leaves it there (distributed 2026.11, ``nanny.py``); a later LocalCluster in
+    the same process would inherit ``MALLOC_TRIM_THRESHOLD_=65536`` from the first one's defaults,
+    whatever its own configuration says.
+    """
+    saved = dict(os.environ)
+    try:
+        yield
+    finally:
+        os.environ.clear()
+        os.environ.update(saved)
 
 
 def variants(count: int):
@@ -128,7 +147,7 @@ def main(argv: list[str] | None = None) -> int:
 
     for name, config in (("cluster, Dask's defaults", {}), ("cluster", CLUSTER_CONFIG)):
         start = time.perf_counter()
-        with dask.config.set(config), LocalCluster(
+        with environment_kept(), dask.config.set(config), LocalCluster(
             n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1", dashboard_address=None
         ) as cluster, Client(cluster) as client:
             client.run(start_worker)
