@@ -1,7 +1,8 @@
 """Every example in README.md and docs/*.md runs as printed.
 
-Each ```python block is run on its own, in a fresh interpreter, and each ```sh block
-marked runnable is run line by line; both from a scratch directory where ``robots/``
+Each ```python block is run on its own, as ``python -c`` runs it (a module ``__main__`` of its
+own; in this process, :func:`run_python`, or with ``DOCS_IN_PROCESS=0`` in a fresh interpreter),
+and each ```sh block marked runnable is run line by line; both from a scratch directory where ``robots/``
 and ``scripts/`` are links to the repository's, so that the shipped tasks are reached
 by the same relative paths as from the repository root and whatever an example
 writes (``out/``, ``plan.npz``, figures) lands in the scratch directory.
@@ -38,12 +39,15 @@ Conventions in the Markdown files:
 
 from __future__ import annotations
 
+import contextlib
+import io
 import json
 import os
 import re
 import shlex
 import subprocess
 import sys
+import warnings
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -156,6 +160,26 @@ def _run(args: list[str] | str, cwd: Path, shell: bool = False) -> subprocess.Co
     )
 
 
+#: ``DOCS_IN_PROCESS=0`` runs every python block in a fresh interpreter, as a reader's ``python -c`` would.
+IN_THIS_PROCESS = os.environ.get("DOCS_IN_PROCESS", "1") != "0"
+
+
+def run_python(text: str, name: str, cwd: Path, monkeypatch: pytest.MonkeyPatch) -> str:
+    """What a python block prints, run in this process as ``python -c`` runs it: a fresh ``__main__``
+    namespace, in ``cwd``, with Matplotlib on Agg; an exception fails the test with its traceback.
+
+    A fresh interpreter would spend 1 to 2 s importing NumPy, SciPy, toppra and Pinocchio and
+    loading the compiled passes before the block's first line; the blocks change no module's state.
+    """
+    monkeypatch.chdir(cwd)
+    monkeypatch.setenv("MPLBACKEND", "Agg")
+    monkeypatch.setattr(sys, "argv", ["-c"])
+    printed = io.StringIO()
+    with contextlib.redirect_stdout(printed), warnings.catch_warnings():
+        exec(compile(text, name, "exec"), {"__name__": "__main__", "__builtins__": __builtins__})
+    return printed.getvalue()
+
+
 def _run_line(command: str, cwd: Path) -> subprocess.CompletedProcess:
     """One line of a ```sh block: in this process when it is only ``toppra-contact ARGS`` (:data:`IN_PROCESS`)."""
     if IN_PROCESS.fullmatch(command):
@@ -176,6 +200,14 @@ def test_only_plain_command_lines_run_in_this_process() -> None:
         assert not IN_PROCESS.fullmatch(shell), shell
 
 
+def test_a_python_block_prints_the_same_in_this_process_and_in_a_fresh_interpreter(scratch, monkeypatch) -> None:
+    """run_python against ``python -c`` on one block of the docs (the shortest that prints)."""
+    block = min((b for b in BLOCKS if b.language == "python" and b.output), key=lambda b: len(b.text))
+    fresh = _run([sys.executable, "-c", block.text], scratch)
+    assert fresh.returncode == 0, fresh.stderr
+    assert run_python(block.text, block.name, scratch, monkeypatch) == fresh.stdout != ""
+
+
 def test_the_documents_have_examples() -> None:
     """The collection below is not empty by accident (a changed fence syntax would skip everything)."""
     assert any(b.document.name == "README.md" and b.language == "python" for b in BLOCKS)
@@ -184,8 +216,10 @@ def test_the_documents_have_examples() -> None:
 
 
 @pytest.mark.parametrize("block", BLOCKS, ids=lambda b: f"{b.name}[{b.language}]")
-def test_example_runs(block: Block, scratch: Path) -> None:
-    if block.language == "python":
+def test_example_runs(block: Block, scratch: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    if block.language == "python" and IN_THIS_PROCESS:
+        printed = run_python(block.text, block.name, scratch, monkeypatch)
+    elif block.language == "python":
         result = _run([sys.executable, "-c", block.text], scratch)
         assert result.returncode == 0, f"{block.name}: exit status {result.returncode}\n{result.stderr}"
         printed = result.stdout
