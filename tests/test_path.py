@@ -138,3 +138,18 @@ def test_deepest_point_of_a_polynomial_piece_beats_dense_sampling(degree):
             assert depth == float(_signed_distance(surface, piece([s]))[0])
             dense = _signed_distance(surface, piece(np.linspace(piece.s_start, piece.s_end, 200001)))
             assert depth <= dense.min() + 1e-15
+
+
+def test_segment_index_takes_a_side_at_the_breakpoints_and_refuses_any_other():
+    """At a breakpoint b_k the right-hand piece is k and the left-hand one k - 1; a misspelt side is an error
+    (it used to be taken as the left-hand side, which differs from the right only at breakpoints)."""
+    path = build("line")
+    inner = path.breakpoints[1:-1]
+    k = np.arange(1, inner.size + 1)
+    assert np.array_equal(path.segment_index(inner, "right"), k)
+    assert np.array_equal(path.segment_index(inner, "left"), k - 1)
+    assert np.array_equal(path.segment_index(inner, np.array([True, False] * inner.size)[: inner.size]),
+                          np.where(np.arange(inner.size) % 2 == 0, k - 1, k))
+    for side in ("Right", "l", None, 1):
+        with pytest.raises(GeometryError, match=r"give 'left', 'right' or one boolean per sample"):
+            path.segment_index(inner, side)

@@ -99,8 +99,10 @@ class ContourPath(AbstractGeometricPath):
         """Index of the piece that holds s: [b_k, b_k+1) for ``right``, (b_k, b_k+1] for ``left``."""
         if isinstance(side, np.ndarray):  # one side per sample
             k = np.where(side, self._breaks.searchsorted(s, "left"), self._breaks.searchsorted(s, "right")) - 1
-        else:
+        elif side in ("left", "right"):
             k = self._breaks.searchsorted(s, side="right" if side == "right" else "left") - 1
+        else:  # a typo would otherwise pick a side silently, and differ only at breakpoints
+            raise GeometryError(f"side {side!r}: give 'left', 'right' or one boolean per sample (True: left)")
         return np.minimum(np.maximum(k, 0), len(self.segments) - 1)
 
     def evaluate(self, s: np.ndarray, order: int = 0, side: Sides = "right") -> np.ndarray:
