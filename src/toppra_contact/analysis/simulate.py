@@ -48,7 +48,7 @@ from typing import Any
 import numpy as np
 import pinocchio as pin
 
-from ..robot.constrained import REST_SPEED, constrained_acceleration, contact_row, free_acceleration, impact
+from ..robot.constrained import REST_SPEED, constrained_acceleration, free_acceleration, impact
 from ..exceptions import SolverError
 from ..constraints.forces import friction_at
 from ..robot.impact import entry_impulse
@@ -410,8 +410,7 @@ class _Run:
         p_planned = self.cartesian.evaluate([control.s[k]], 0, "right" if j == 0 else "left")[0]
         _, force, tau, _ = self.dynamics(i, surface, q, v, x, self.stage(i, j), exact=True)
         if surface is not None:
-            c = contact_row(self.robot, surface, q, v)
-            phi, free_phi = c.phi, np.inf
+            phi, free_phi = float(surface.phi(p)), np.inf  # phi(H(q)), as contact_row gives it
         else:
             phi = 0.0
             free_phi = min((_distance(surf, p) for surf in self.obstacles), default=np.inf)
