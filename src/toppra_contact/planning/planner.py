@@ -74,8 +74,7 @@ def _empty_sets(sub: SubProblem) -> np.ndarray:
 def _stuck_at(sub: SubProblem, empty: np.ndarray) -> int | None:
     """The grid interval no speed goes on from: the first with an empty feasible set (``empty``), else the
     last whose controllable set is empty; None if neither."""
-    K = sub.controllable
-    uncontrollable = np.flatnonzero(np.isnan(K).any(axis=1)) if K is not None else np.array([], int)
+    uncontrollable = np.flatnonzero(np.isnan(sub.controllable).any(axis=1))
     if not (empty.size or uncontrollable.size):
         return None
     return min(int(empty[0]) if empty.size else int(uncontrollable[-1]), sub.gridpoints.size - 2)
@@ -224,7 +223,8 @@ def _solve(
         _, sd, _, K = instance.compute_parameterization(0.0, 0.0, return_data=True)
         start, ik = time.perf_counter(), path.ik_seconds
         timings["solve"] += start - built
-        sub = SubProblem(grid, None if sd is None else sd * np.sqrt(x_ref), None if K is None else K * x_ref, instance, x_ref)
+        # K comes back even where the passes fail (NaN rows there): toppra's and the compiled one alike
+        sub = SubProblem(grid, None if sd is None else sd * np.sqrt(x_ref), K * x_ref, instance, x_ref)
         if sd is not None and np.all(np.isfinite(sd)):
             break
         failed.append(sub)
