@@ -190,16 +190,29 @@ EXIT = np.array([-0.93723063, 0.34871013, 0.0])
 HELD_AT_EXIT = abs(EXIT[0]) + 2.0 * abs(EXIT[1])
 
 
-def test_a_band_held_at_rest_but_not_carried_on_names_the_interval(case1_task):
+@pytest.mark.parametrize("scale", [1.0, 1e10])
+def test_a_band_held_at_rest_but_not_carried_on_names_the_interval(case1_task, scale):
     """The band [1.5, 1.6] N on tests/test_diagnose.py's unit circle, where 1.5 N cannot be carried on: held at
-    rest everywhere (1.5 < 1.635 N), it passes the band's rest checks, and the error names the interval."""
+    rest everywhere (1.5 < 1.635 N), it passes the band's rest checks (it can set off and come to rest), and
+    the error names the interval. The rows are linear in the force and the torque limits together: both
+    times 1e10 (path accelerations 1e10 times the first's at rest) it fails on the same interval."""
+    task = replace_task(_unit_circle_task(case1_task, _band(1.5 * scale, 1.6 * scale)),
+                        torque_limit=np.array([1.0, 2.0]) * scale)
     with pytest.raises(DynamicsError) as caught:
-        plan_contour(_unit_circle_task(case1_task, _band(1.5, 1.6)), 100)
+        plan_contour(task, 100)
     text = str(caught.value)
     assert text.startswith("no speed carries the tool on from the grid interval [")
     assert "though the tool can be held at rest everywhere" in text and "tightest spot" not in text
     p = np.array([float(v) for v in text.split("(p = [")[1].split("]")[0].split(",")])
     assert np.linalg.norm(p[:2]) == pytest.approx(1.0, abs=1e-6)
+    reference = str(caught.value) if scale == 1.0 else _band_error(case1_task)
+    assert text.split(" to the end")[0] == reference.split(" to the end")[0]
+
+
+def _band_error(case1_task) -> str:
+    with pytest.raises(DynamicsError) as caught:
+        plan_contour(_unit_circle_task(case1_task, _band(1.5, 1.6)), 100)
+    return str(caught.value)
 
 
 @pytest.mark.parametrize("spare", [5e-4, 2e-3])
@@ -286,3 +299,32 @@ def test_an_interval_crossed_at_zero_speed_is_an_error_not_an_infinite_time(case
     np.testing.assert_allclose(p, stalled["p"], atol=1e-6)
     assert text.startswith("the plan would take forever: ")
     assert "check the velocity and acceleration limits" in text
+
+
+#: A unit circle about (0.5, 0): at 120 degrees (plus 1e-9 rad) its point is x = -8.7e-10, y = sqrt(3) / 2, and
+#: its normal n = (-1/2, sqrt(3)/2). At rest there the 1 N box holds at most |n_x| + |n_y| = 1.366 N, and
+#: from 1 / max(|n_x|, |n_y|) = 1.155 N on only while braking (tests/test_diagnose.py's closed forms).
+OFF_CENTER, AT_120 = np.array([0.5, 0.0, 0.0]), 2.0 * math.pi / 3.0 + 1e-9
+
+
+def _on_off_center(theta: float, radius: float = 1.0) -> np.ndarray:
+    return OFF_CENTER + radius * np.array([math.cos(theta), math.sin(theta), 0.0])
+
+
+@pytest.mark.parametrize("lower, start", [(1.4, "the torque limits cannot hold the path at s = 0.3 m, p = "),
+                                          (1.25, "the tool cannot set off forwards from rest at s = 0.3 m, p = ")])
+def test_a_point_just_left_of_zero_is_printed_as_0(case1_task, lower, start):
+    """A contact from 120 degrees on that circle, reached by a 0.3 m radial line and so at rest there: a band
+    from 1.4 N cannot be held at the entry, one from 1.25 N cannot set off from it. The entry's x of -8.7e-10
+    m is printed to the micrometre as 0.0, not -0.0."""
+    task = replace_task(case1_task, torque_limit=np.array([1.0, 1.0]), surface=Cylinder(OFF_CENTER, [0, 0, 1], 1.0),
+                        start=_on_off_center(AT_120, 1.3), entry=_on_off_center(AT_120),
+                        exit=_on_off_center(AT_120 + 0.5), end=_on_off_center(AT_120 + 0.5, 1.3),
+                        normal_force=_band(lower, 1.5), direction="ccw", approach="line")
+    with pytest.raises(DynamicsError) as caught:
+        plan_contour(task, 100)
+    text = str(caught.value)
+    assert text.startswith(start + f"[0.0, {math.sqrt(3.0) / 2.0:.6f}, 0.0] m"), text
+    if lower == 1.4:
+        held = float(text.split("at most ")[1].split(" N")[0])
+        assert held == pytest.approx(0.5 + math.sqrt(3.0) / 2.0, rel=1e-5)
