@@ -16,6 +16,7 @@ import warnings
 import numpy as np
 import pinocchio as pin
 import pytest
+from toppra.algorithm.algorithm import ParameterizationReturnCode
 
 from toppra_contact import Cylinder, DynamicsError, JointPath, SolverError, contour_path, load_task, plan_contour, plan_path
 from toppra_contact.analysis.checks import check_plan
@@ -328,3 +329,61 @@ def test_a_point_just_left_of_zero_is_printed_as_0(case1_task, lower, start):
     if lower == 1.4:
         held = float(text.split("at most ")[1].split(" N")[0])
         assert held == pytest.approx(0.5 + math.sqrt(3.0) / 2.0, rel=1e-5)
+
+
+def _failing_contact_piece(real):
+    """``toppra_instance`` whose instances of the contact piece with more than the torque rows fail as toppra
+    can where the sets say a speed exists: no solution, ErrUnknown, the controllable sets intact."""
+
+    def make(constraints, path, grid):
+        instance = real(constraints, path, grid)
+        if len(constraints) > 1 and grid[0] == path.cartesian.contact_intervals[0][0]:
+            solve = instance.compute_parameterization
+
+            def failed(sd_start, sd_end, return_data=False):
+                K = solve(sd_start, sd_end, return_data=True)[3]
+                instance.problem_data.return_code = ParameterizationReturnCode.ErrUnknown
+                return None, None, None, K
+
+            instance.compute_parameterization = failed
+        return instance
+
+    return make
+
+
+def test_toppra_failing_where_the_sets_allow_a_speed_is_a_solver_error(case1_task, monkeypatch):
+    """Case 1 beside velocity limits of 100 m/s, its contact piece's TOPP-RA made to fail (as it can
+    numerically) with every feasible and controllable set non-empty: nothing to blame on the torques or on
+    the other limits (the torque rows alone plan it), so a SolverError names the piece, from entry to exit,
+    its gridpoint count and toppra's return code, and suggests another count."""
+    task = replace_task(case1_task, velocity_limit=np.array([100.0, 100.0]))
+    grid = plan_contour(task, 300).gridpoints
+    monkeypatch.setattr(planner, "toppra_instance", _failing_contact_piece(planner.toppra_instance))
+    with pytest.raises(SolverError) as caught:
+        plan_contour(task, 300)
+    s1, s2 = plan_contour(case1_task, 50).joint_path.cartesian.contact_intervals[0]
+    count = int(np.count_nonzero((grid >= s1) & (grid <= s2)))
+    assert str(caught.value) == (
+        f"TOPP-RA found no parameterization of [{s1:.6g}, {s2:.6g}] m with {count} gridpoints (ErrUnknown): "
+        "try another gridpoint count."
+    )
+
+
+def test_the_gridpoints_with_no_speed_and_the_interval_named():
+    """_empty_sets and _stuck_at on sets written out (six gridpoints, five intervals): a feasible set
+    [lo, hi] of x = sd^2 is empty where hi < 0 or NaN, not where it is {0} (rest is a speed); the interval
+    named is the first with an empty feasible set, else the last whose controllable set is empty (NaN rows),
+    never past the last interval, and none if no set is empty."""
+    X = np.array([[0.0, 1.0], [0.0, 0.0], [np.nan, np.nan], [0.0, 2.0], [0.0, -1e-12], [0.0, 0.0]])
+    np.testing.assert_array_equal(planner._empty_sets(types.SimpleNamespace(feasible_sets=lambda: X)), [2, 4])
+    grid, nan = np.linspace(0.0, 1.0, 6), [np.nan, np.nan]
+
+    def stuck(empty, uncontrollable):
+        K = np.array([nan if k in uncontrollable else [0.0, 1.0] for k in range(6)])
+        return planner._stuck_at(types.SimpleNamespace(controllable=K, gridpoints=grid), np.array(empty, int))
+
+    assert stuck([2, 4], [0, 1, 2, 4]) == 2
+    assert stuck([], [0, 1]) == 1
+    assert stuck([], [0, 1, 2, 3, 4, 5]) == 4  # the last gridpoint's set: the last interval, [0.8, 1]
+    assert stuck([5], [0, 1, 2, 3, 4, 5]) == 4
+    assert stuck([], []) is None
