@@ -1,20 +1,23 @@
-"""plan_contour's own steps, each against the number it must give: a contact's force ramp ([contact] ramp).
+"""plan_contour's own steps, each against the number it must give: a contact's force ramp ([contact] ramp),
+[robot] q0, the tool's orientation along the path.
 
-Fast (no plan, or SIGMA on few gridpoints): in the mutation-testing subset (docs/development.md).
+Fast (no plan, or SIGMA and the Panda on few gridpoints): in the mutation-testing subset (docs/development.md).
 """
 
 from __future__ import annotations
 
 import dataclasses
+import math
 
 import numpy as np
 import pytest
 
-from toppra_contact import TaskError, load_task
+from toppra_contact import JointPath, TaskError, load_task, plan_contour
 from toppra_contact.constraints.forces import ForceTable
+from toppra_contact.geometry.orientation import orientation_path
 from toppra_contact.planning import planner
 
-from .conftest import SIGMA
+from .conftest import PANDA_TASK, SIGMA
 
 #: Case 1's contact piece, 0.5 m of arc (any length serves: the ramp is a fraction of it).
 LENGTH = 0.5
@@ -66,3 +69,49 @@ def test_a_knot_inside_a_ramp_is_refused_with_the_contact_named():
         _ramp(task, 0.2 * LENGTH, force=table)
     text = str(caught.value)
     assert text.startswith(f"{task.source}: [contact] ramp = 0.1 m: the force table has knot(s) at fraction(s) [0.1]")
+
+
+@pytest.mark.parametrize("name, q0, text", [
+    ("sigma", [0.0, 0.1, 0.2], "[robot] q0 has 3 values for a robot with 2 joints: give one per joint"),
+    ("panda", [0.0, 0.1], "[robot] q0 has 2 values for a robot with 7 joints (panda_finger_joint1, "
+                          "panda_finger_joint2 locked): give one per joint"),
+])
+def test_q0_of_the_wrong_size_names_the_joints_counted(name, q0, text):
+    """[robot] q0 takes one value per joint the plan moves: SIGMA's two slides; the Panda's seven arm joints,
+    its two fingers locked (they cannot move the contact point: tests/test_arm_kinematics.py), and said so."""
+    task = load_task(SIGMA / "case1.toml") if name == "sigma" else load_task(PANDA_TASK)
+    with pytest.raises(TaskError) as caught:
+        plan_contour(dataclasses.replace(task, q0=np.array(q0)))
+    assert str(caught.value) == text
+
+
+def test_the_ramp_of_the_kth_contact_is_checked_against_its_own_curve():
+    """The two-circle task's second contact is a quarter of a circle of radius 0.25 m: pi / 8 = 0.392699 m of
+    arc, so a ramp of 0.3 m on it is refused through plan_contour, naming that contact and that length."""
+    task = load_task(SIGMA / "two_circles.toml")
+    contacts = [task.contacts[0], dataclasses.replace(task.contacts[1], ramp=0.3)]
+    with pytest.raises(TaskError) as caught:
+        plan_contour(dataclasses.replace(task, contacts=contacts), 100)
+    assert str(caught.value).startswith(
+        f"{task.source}: [[contact_segment]] 2 ramp = 0.3 m is longer than half the contact curve, which is "
+        f"{math.pi / 8.0:.6g} m long (arc length): give at most {math.pi / 16.0:.6g} m")
+
+
+def test_the_joint_path_turns_the_tool_as_the_task_says_from_its_q0():
+    """The Panda's ball polish with the curvature-continuous approach ("cubic"): the tool turns with the
+    surface normal, on the free pieces by quintic blends (orientation_path's ``smooth``, for "cubic"), from
+    the rotation at the task's q0. The joint path's frames are those rotations, and its start is the one the
+    posture objective min |q - q0|^2 gives from q0, not from the robot's reference configuration."""
+    task = dataclasses.replace(load_task(PANDA_TASK), approach="cubic")
+    joint = plan_contour(task, 60).joint_path
+    robot, cartesian = joint.robot, joint.cartesian
+    start = robot.frame_rotation(task.q0)
+    smooth, plain = (orientation_path(cartesian, task.orientation, start, task.tilt, smooth=flag) for flag in (True, False))
+    s = np.linspace(0.0, cartesian.breakpoints[-1], 400)
+    R = joint.orientation.evaluate(s)[0]
+    np.testing.assert_allclose(R, smooth.evaluate(s)[0], atol=1e-12)
+    assert np.abs(R - plain.evaluate(s)[0]).max() > 1e-2  # the blends differ
+    frames = np.array([robot.frame_rotation(q) for q in joint.evaluate(s).q])
+    np.testing.assert_allclose(frames, R, atol=1e-9)
+    np.testing.assert_allclose(joint.q_start, JointPath(robot, cartesian, task.q0, orientation=smooth).q_start, atol=1e-12)
+    assert np.abs(joint.q_start - JointPath(robot, cartesian, None, orientation=smooth).q_start).max() > 1e-3
