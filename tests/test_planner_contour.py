@@ -1,5 +1,5 @@
 """plan_contour's own steps, each against the number it must give: a contact's force ramp ([contact] ramp),
-[robot] q0, the tool's orientation along the path.
+[robot] q0, the tool's orientation along the path, a preset's gravity compensation, the plan's time.
 
 Fast (no plan, or SIGMA and the Panda on few gridpoints): in the mutation-testing subset (docs/development.md).
 """
@@ -8,11 +8,13 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import time
 
 import numpy as np
 import pytest
 
 from toppra_contact import JointPath, TaskError, load_task, plan_contour
+from toppra_contact.analysis.checks import check_plan
 from toppra_contact.constraints.forces import ForceTable
 from toppra_contact.geometry.orientation import orientation_path
 from toppra_contact.planning import planner
@@ -115,3 +117,23 @@ def test_the_joint_path_turns_the_tool_as_the_task_says_from_its_q0():
     np.testing.assert_allclose(frames, R, atol=1e-9)
     np.testing.assert_allclose(joint.q_start, JointPath(robot, cartesian, task.q0, orientation=smooth).q_start, atol=1e-12)
     assert np.abs(joint.q_start - JointPath(robot, cartesian, None, orientation=smooth).q_start).max() > 1e-3
+
+
+def test_a_gravity_compensated_preset_plans_the_command():
+    """The Panda's ball polish under the franka_panda preset (constraints/presets.toml: libfranka's torques are
+    commands without gravity, the arm adds g(q) itself): the plan bounds and reports the command tau - g(q);
+    with the URDF's limits alone, tau."""
+    task = load_task(PANDA_TASK)
+    assert not plan_contour(task, 60).gravity_compensated
+    plan = plan_contour(dataclasses.replace(task, preset="franka_panda"), 60)
+    assert plan.gravity_compensated and plan.summary()["gravity_compensated"] is True
+    assert check_plan(plan)["max_torque_ratio"] <= 1.0 + 1e-6
+
+
+def test_the_plans_time_is_the_wall_time_of_plan_contour():
+    """timings["plan"] is plan_contour's own wall time: within the time measured around the call."""
+    task = load_task(SIGMA / "case1.toml")
+    began = time.perf_counter()
+    plan = plan_contour(task, 100)
+    wall = time.perf_counter() - began
+    assert 0.0 < plan.timings["plan"] <= wall
