@@ -137,3 +137,20 @@ def test_the_plans_time_is_the_wall_time_of_plan_contour():
     plan = plan_contour(task, 100)
     wall = time.perf_counter() - began
     assert 0.0 < plan.timings["plan"] <= wall
+
+
+def test_case_1s_entry_and_exit_are_kinks_not_tangent():
+    """Case 1's straight lines meet the circle at an angle (its start and end are off the tangents at the
+    entry and exit: the lines' unit directions have components -0.81 (inwards) and 0.72 (outwards) along the outward normal): both transitions
+    are rest points and neither is tangent, each judged from its free side's direction."""
+    task = load_task(SIGMA / "case1.toml")
+    joint = plan_contour(task, 50).joint_path
+    cartesian = joint.cartesian
+    transitions = planner._transitions(joint, cartesian)
+    assert [(tr.tangent, tr.rest) for tr in transitions] == [(False, True), (False, True)]
+    center = task.contacts[0].surface.center
+    for (tr, side, other) in ((transitions[0], "left", task.start), (transitions[1], "right", task.end)):
+        p = cartesian.evaluate([tr.s], 0, side)[0]
+        u = cartesian.evaluate([tr.s], 1, side)[0]  # unit: parameterized by arc length
+        np.testing.assert_allclose(u, (p - other) / np.linalg.norm(p - other) * (1 if side == "left" else -1), atol=1e-9)
+        assert abs(u @ (p - center) / np.linalg.norm(p - center)) > 0.7
