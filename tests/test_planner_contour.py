@@ -9,11 +9,12 @@ from __future__ import annotations
 import dataclasses
 import math
 import time
+import warnings
 
 import numpy as np
 import pytest
 
-from toppra_contact import JointPath, TaskError, load_task, plan_contour
+from toppra_contact import ImpactWarning, JointPath, TaskError, load_task, plan_contour, plan_path
 from toppra_contact.analysis.checks import check_plan
 from toppra_contact.constraints.forces import ForceTable
 from toppra_contact.geometry.orientation import orientation_path
@@ -141,8 +142,9 @@ def test_the_plans_time_is_the_wall_time_of_plan_contour():
 
 def test_case_1s_entry_and_exit_are_kinks_not_tangent():
     """Case 1's straight lines meet the circle at an angle (its start and end are off the tangents at the
-    entry and exit: the lines' unit directions have components -0.81 (inwards) and 0.72 (outwards) along the outward normal): both transitions
-    are rest points and neither is tangent, each judged from its free side's direction."""
+    entry and exit: the lines' unit directions have components -0.81 (inwards) and 0.72 (outwards) along
+    the outward normal): both transitions are rest points and neither is tangent, each judged from its free
+    side's direction."""
     task = load_task(SIGMA / "case1.toml")
     joint = plan_contour(task, 50).joint_path
     cartesian = joint.cartesian
@@ -154,3 +156,17 @@ def test_case_1s_entry_and_exit_are_kinks_not_tangent():
         u = cartesian.evaluate([tr.s], 1, side)[0]  # unit: parameterized by arc length
         np.testing.assert_allclose(u, (p - other) / np.linalg.norm(p - other) * (1 if side == "left" else -1), atol=1e-9)
         assert abs(u @ (p - center) / np.linalg.norm(p - center)) > 0.7
+
+
+def test_without_rest_the_transitions_keep_their_tangency_and_none_is_a_rest_point():
+    """Case 1 planned without rest at its kinks (impact analysis, tests/test_no_rest.py): the same entry and exit,
+    still not tangent, and neither a rest point now; plan_path's plan of its joint path, given no
+    gravity_compensated, bounds tau itself (the default)."""
+    task = load_task(SIGMA / "case1.toml")
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", ImpactWarning)
+        naive = plan_contour(task, 50, rest_at_kinks=False)
+    assert [(tr.tangent, tr.rest) for tr in naive.transitions] == [(False, False), (False, False)]
+    plan = plan_path(naive.joint_path, task.torque_limit, naive.laws, 50)
+    assert [(tr.tangent, tr.rest) for tr in plan.transitions] == [(False, True), (False, True)]
+    assert plan.gravity_compensated is False
