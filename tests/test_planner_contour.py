@@ -13,10 +13,13 @@ import warnings
 
 import numpy as np
 import pytest
+from toppra.constraint import DiscretizationType
 
 from toppra_contact import ImpactWarning, JointPath, TaskError, load_task, plan_contour, plan_path
 from toppra_contact.analysis.checks import check_plan
+from toppra_contact.constraints.contact_torque import ContactTorqueConstraint
 from toppra_contact.constraints.forces import ForceTable
+from toppra_contact.constraints.limits import JointAccelerationConstraint
 from toppra_contact.geometry.orientation import orientation_path
 from toppra_contact.planning import planner
 
@@ -170,3 +173,31 @@ def test_without_rest_the_transitions_keep_their_tangency_and_none_is_a_rest_poi
     plan = plan_path(naive.joint_path, task.torque_limit, naive.laws, 50)
     assert [(tr.tangent, tr.rest) for tr in plan.transitions] == [(False, True), (False, True)]
     assert plan.gravity_compensated is False
+
+
+def test_the_discretization_asked_for_is_the_torque_and_acceleration_rows():
+    """plan_path's ``discretization``: collocation instead of the default interpolation, for the torque rows
+    and the joint acceleration limits alike (the joint speed caps' rows are their own). Collocation keeps the
+    rows at the gridpoints only, interpolation also at each interval's end (x + 2 delta u): a looser
+    program, so its tf is at most the interpolation's."""
+    task = load_task(SIGMA / "case1.toml")
+    base = plan_contour(task, 100)
+    kwargs = dict(velocity_limit=np.array([0.5, 0.5]), acceleration_limit=np.array([0.8, 0.8]))
+    exact = plan_path(base.joint_path, task.torque_limit, base.laws, 100, **kwargs)
+    loose = plan_path(base.joint_path, task.torque_limit, base.laws, 100, DiscretizationType.Collocation, **kwargs)
+    for plan, kind in ((exact, DiscretizationType.Interpolation), (loose, DiscretizationType.Collocation)):
+        for sub in plan.subproblems:
+            torque, _, acceleration = sub.constraints
+            assert isinstance(torque, ContactTorqueConstraint) and isinstance(acceleration, JointAccelerationConstraint)
+            assert torque.discretization_type == kind and acceleration.discretization_type == kind
+    assert loose.tf <= exact.tf * (1.0 + 1e-9)
+
+
+def test_the_default_placement_reports_both_grids_progress():
+    """With no gridpoints asked for, the plan is made twice, on COARSE_GRIDPOINTS even ones and then on
+    DEFAULT_GRIDPOINTS placed by the first's density: the progress counts both grids' gridpoints, to the end."""
+    calls = []
+    plan_contour(load_task(SIGMA / "case1.toml"), progress=lambda done, total: calls.append((done, total)))
+    total = float(planner.COARSE_GRIDPOINTS + planner.DEFAULT_GRIDPOINTS)
+    assert {t for _, t in calls} == {total} and calls[-1] == (total, total)
+    assert all(b >= a for (a, _), (b, _) in zip(calls, calls[1:]))
