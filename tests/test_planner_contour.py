@@ -135,12 +135,14 @@ def test_a_gravity_compensated_preset_plans_the_command():
 
 
 def test_the_plans_time_is_the_wall_time_of_plan_contour():
-    """timings["plan"] is plan_contour's own wall time: within the time measured around the call."""
+    """timings["plan"] is plan_contour's own wall time: within the time measured around the call.
+    solve_seconds is the constraints' evaluation and the TOPP-RA solves (ContourPlan's docs): those two stages."""
     task = load_task(SIGMA / "case1.toml")
     began = time.perf_counter()
     plan = plan_contour(task, 100)
     wall = time.perf_counter() - began
     assert 0.0 < plan.timings["plan"] <= wall
+    assert plan.solve_seconds == pytest.approx(plan.timings["constraints"] + plan.timings["solve"], rel=1e-12)
 
 
 def test_case_1s_entry_and_exit_are_kinks_not_tangent():
