@@ -25,7 +25,8 @@ from toppra_contact.planning import planner
 
 from .conftest import PANDA_TASK, SIGMA
 
-#: Case 1's contact piece, 0.5 m of arc (any length serves: the ramp is a fraction of it).
+#: The contact curve's arc length handed to _ramped: any serves (the ramp is a fraction of it); 0.5 m keeps
+#: the fractions 1/4 and 1/2 exact in binary.
 LENGTH = 0.5
 
 
