@@ -40,7 +40,7 @@ from ..task import ContactSegment, Task, check_gridpoints
 from .plan_types import SubProblem
 from .trajectory import ContourPlan
 
-#: A jump |B(s+) - B(s-)| above this (relative to |B|) makes a breakpoint a rest point.
+#: A jump |B(s+) - B(s-)| above this times max(1, |B(s-)|) (relative where |B| > 1) makes a breakpoint a rest point.
 KINK_TOLERANCE = 1e-8
 #: Gridpoints of a plan when none are asked for, placed by the density of a first plan on
 #: COARSE_GRIDPOINTS even ones (:mod:`.placement`): tf within 3e-4 of converged on the shipped tasks.
