@@ -76,3 +76,26 @@ def test_two_block_rows_are_the_first_two_of_the_midpoint_rows(robot):
         np.testing.assert_allclose(x2, x3[:, :4], rtol=1e-13, atol=1e-15)
     np.testing.assert_array_equal(F2, np.kron(np.eye(2), np.vstack([np.eye(2), -np.eye(2)])))
     np.testing.assert_array_equal(h2, 1.0)
+
+
+def test_torque_limits_are_read_as_floats_and_checked_per_joint():
+    """Integer bounds become float pairs [-b, b]; a pair per joint, finite and increasing, or an error naming them."""
+    from toppra_contact import DynamicsError
+
+    c = ContactTorqueConstraint([1, 2], constant_force(1.0))
+    assert c.torque_limit.dtype == np.float64
+    assert c.torque_limit.tolist() == [[-1.0, 1.0], [-2.0, 2.0]] and c.dof == 2
+    assert c.torque_center.tolist() == [0.0, 0.0] and c.torque_half.tolist() == [1.0, 2.0]
+    for bad in ([[-1.0, 1.0, 2.0], [-1.0, 1.0, 2.0]], [[1.0, 1.0], [-1.0, 1.0]], [[-1.0, np.inf]], [[[1.0, 2.0]]]):
+        with pytest.raises(DynamicsError, match=r"finite, increasing \[lower, upper\] pair per joint.*got \["):
+            ContactTorqueConstraint(bad, constant_force(1.0))
+    with pytest.raises(DynamicsError, match=r"got \[\[1\.0, 1\.0\], \[-1\.0, 1\.0\]\]"):
+        ContactTorqueConstraint([[1.0, 1.0], [-1.0, 1.0]], constant_force(1.0))
+
+
+def test_the_text_form_says_what_the_limits_bound():
+    """toppra's repr of the constraint: the limits of T, or of the command T - g(q) under gravity compensation."""
+    plain = ContactTorqueConstraint([1.0], constant_force(1.0))
+    compensated = ContactTorqueConstraint([1.0], constant_force(1.0), gravity_compensated=True)
+    assert "    Torque limit: [[-1.0, 1.0]]\n" in repr(plain)
+    assert "    Torque limit on the command T - g(q): [[-1.0, 1.0]]\n" in repr(compensated)
