@@ -99,3 +99,28 @@ def test_the_text_form_says_what_the_limits_bound():
     compensated = ContactTorqueConstraint([1.0], constant_force(1.0), gravity_compensated=True)
     assert "    Torque limit: [[-1.0, 1.0]]\n" in repr(plain)
     assert "    Torque limit on the command T - g(q): [[-1.0, 1.0]]\n" in repr(compensated)
+
+
+def test_the_laws_are_kept_for_the_same_force_and_path_and_made_again_for_another(robot):
+    """``laws(path)``: the same list while the path, the force and (for a list) each law are the same
+    objects; another force, another path or a law replaced in the list gives the new laws."""
+    from toppra_contact.constraints.forces import ContactLaw
+
+    cart = contour_path(CIRCLE, P0, P1, P2, None, "line", "ccw")
+    joint = JointPath(robot, cart)
+    one, two = ContactLaw(constant_force(1.0)), ContactLaw(constant_force(2.0))
+    con = ContactTorqueConstraint([1.0, 1.0], [one])
+    first = con.laws(joint)
+    assert first == [one] and con.laws(joint) is first  # kept
+    con.force[0] = two  # the same list, a law replaced in it
+    assert con.laws(joint) == [two]
+    con.force = constant_force(3.0)  # another force
+    (law,) = con.laws(joint)
+    assert law.force(np.array([0.5]))[0] == 3.0
+
+
+def test_the_normalized_rows_are_of_v_between_asymmetric_limits():
+    """v = (T - center) / half: limits [-1, 3] N m have center 1, half 2; a b c rows scale alike."""
+    con = ContactTorqueConstraint([[-1.0, 3.0]], constant_force(1.0))
+    rows = con.normalized(np.array([[4.0]]), np.array([[6.0]]), np.array([[5.0]]))
+    assert (rows.a[0, 0], rows.b[0, 0], rows.c[0, 0]) == (2.0, 3.0, 2.0)  # (5 - 1) / 2
