@@ -176,7 +176,7 @@ def run_python(text: str, name: str, cwd: Path, monkeypatch: pytest.MonkeyPatch)
     monkeypatch.setattr(sys, "argv", ["-c"])
     printed = io.StringIO()
     with contextlib.redirect_stdout(printed), warnings.catch_warnings():
-        exec(compile(text, name, "exec"), {"__name__": "__main__", "__builtins__": __builtins__})
+        exec(compile(text, name, "exec"), {"__name__": "__main__"})  # exec adds the builtins
     return printed.getvalue()
 
 

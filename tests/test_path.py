@@ -148,8 +148,8 @@ def test_segment_index_takes_a_side_at_the_breakpoints_and_refuses_any_other():
     k = np.arange(1, inner.size + 1)
     assert np.array_equal(path.segment_index(inner, "right"), k)
     assert np.array_equal(path.segment_index(inner, "left"), k - 1)
-    assert np.array_equal(path.segment_index(inner, np.array([True, False] * inner.size)[: inner.size]),
-                          np.where(np.arange(inner.size) % 2 == 0, k - 1, k))
+    alternate = np.arange(inner.size) % 2 == 0  # True: the left-hand side
+    assert np.array_equal(path.segment_index(inner, alternate), np.where(alternate, k - 1, k))
     for side in ("Right", "l", None, 1):
         with pytest.raises(GeometryError, match=r"give 'left', 'right' or one boolean per sample"):
             path.segment_index(inner, side)
