@@ -125,6 +125,23 @@ def test_jerk_limited_plan_keeps_every_limit_and_rests_to_third_order(jerk_plan)
             assert np.abs(state["qdd"]).max() < 1e-9
 
 
+
+def test_states_land_at_their_times_and_leave_the_rates_out_when_asked(jerk_plan):
+    """plan.states(i, f) is at t_i + f (t_i+1 - t_i): the law's time inverted (Newton on t(theta), each
+    sample until its own error is within 1e-15 of its interval), dense in every interval; ``rates=False``
+    gives the same state without qddd and tau_rate (what a simulation asks for)."""
+    n = jerk_plan.gridpoints.size - 1
+    fraction = np.tile(np.linspace(0.0, 1.0, 9), n)
+    interval = np.repeat(np.arange(n), 9)
+    full = jerk_plan.states(interval, fraction)
+    span = np.diff(jerk_plan.t_grid)[interval]
+    assert np.abs(full["t"] - (jerk_plan.t_grid[interval] + fraction * span)).max() <= 1e-12 * jerk_plan.tf
+    assert {"qddd", "tau_rate"} <= full.keys()
+    bare = jerk_plan.states(interval, fraction, rates=False)
+    assert bare.keys() == full.keys() - {"qddd", "tau_rate", "tau_cmd_rate"}
+    for key, value in bare.items():
+        np.testing.assert_array_equal(value, full[key], err_msg=key)
+
 def test_three_segment_s_curve_when_the_acceleration_is_never_reached(case1):
     plan = plan_contour(dataclasses.replace(case1, jerk_limit=np.array([1.0, 1.0])))
     length, share = _line(case1, "approach")

@@ -402,7 +402,7 @@ def _plan_inverse_dynamics(model: mujoco.MjModel, names: list[str], plan: Contou
     n = plan.gridpoints.size - 1
     fraction = np.append(np.tile(np.arange(inner + 1) / (inner + 1), n), 1.0)
     interval = np.append(np.repeat(np.arange(n), inner + 1), n - 1)
-    x = plan.states(interval, fraction)
+    x = plan.states(interval, fraction, rates=False)
     cartesian = plan.joint_path.cartesian
     force = np.zeros((x["s"].size, 3))
     for side, mask in (("right", fraction == 0.0), ("left", fraction > 0.0)):
@@ -630,14 +630,26 @@ class _MujocoRun:
             interval, m, per = interval[keep], m[keep], per[keep]
         self.interval, self.m = interval, m
         law = self.controller.law(robot)
+        # the plan in one pass (rates=False: no jerk, which nothing here reads): at each interval's start
+        # (q' may jump there), each step's midpoint and end (a left-hand limit); a step's start is the
+        # interval's start or the step before's end, the same sample
+        steps = interval.size
+        x = plan.states(
+            np.concatenate([np.arange(n), interval, interval]),
+            np.concatenate([np.zeros(n), (m + 0.5) / per, (m + 1.0) / per]),
+            rates=False,
+        )
+        part = lambda index: {key: value[index] for key, value in x.items()}  # noqa: E731
+        self.start = start = part(slice(0, n))
+        middle_x = part(slice(n, n + steps))
+        self.end = end = part(slice(n + steps, n + 2 * steps))
+        step_start = part(np.where(m == 0, interval, n + steps + np.arange(steps) - 1))
         # the controller's reference at each step's start (where it reads the state), its feed-forward at the
         # step's midpoint, exact in its own interval: the plan's torque held over the step
-        reference = control_reference(plan, interval, m / per, law.needs_tool)
-        middle = control_reference(plan, interval, (m + 0.5) / per, law.needs_tool)
+        reference = control_reference(plan, interval, m / per, law.needs_tool, step_start)
+        middle = control_reference(plan, interval, (m + 0.5) / per, law.needs_tool, middle_x)
         self.reference = dataclasses.replace(reference, tau=middle.tau, push=middle.push, force=middle.force)
         self.law = self.controller.law(robot, self.reference)
-        self.end = end = plan.states(interval, (m + 1.0) / per)  # the plan at each step's end (a left-hand limit)
-        self.start = start = plan.states(np.arange(n), np.zeros(n))  # at each interval's start (q' may jump)
         self.h = span[interval] / per
         cartesian = plan.joint_path.cartesian
         self.planned_tool = cartesian.evaluate(end["s"], 0, "left")

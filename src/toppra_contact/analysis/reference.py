@@ -81,15 +81,16 @@ def contact_windows(plan: ContourPlan) -> list[tuple[int, int]]:
 
 
 def control_reference(
-    plan: ContourPlan, interval: np.ndarray, fraction: np.ndarray, tool: bool = True
+    plan: ContourPlan, interval: np.ndarray, fraction: np.ndarray, tool: bool = True, states: dict | None = None
 ) -> ControlReference:
     """The plan at times t_i + f (t_i+1 - t_i) for intervals i and fractions f (one-sided as :meth:`ContourPlan.states`).
 
     ``tool`` False leaves the tool's pose, twist, normal and push at zero (a joint controller needs none).
+    ``states``: ``plan.states(interval, fraction)`` when the caller has them already.
     """
     interval = np.asarray(interval, dtype=int).reshape(-1)
     fraction = np.broadcast_to(np.asarray(fraction, dtype=float), interval.shape)
-    x = plan.states(interval, fraction)
+    x = plan.states(interval, fraction, rates=False) if states is None else states
     robot = plan.joint_path.robot
     cartesian = plan.joint_path.cartesian
     size = interval.size

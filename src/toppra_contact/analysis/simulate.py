@@ -270,7 +270,7 @@ class _Run:
         self.robot = robot = perturbation.robot(nominal)
         self.cartesian = cartesian = plan.joint_path.cartesian
         self.n = n = plan.gridpoints.size - 1
-        starts = plan.states(np.arange(n), np.zeros(n))
+        starts = plan.states(np.arange(n), np.zeros(n), rates=False)
         self.contact = contact = starts["in_contact"].astype(bool)
         self.span = span = np.diff(plan.t_grid)
         law_probe = self.controller.law(nominal)

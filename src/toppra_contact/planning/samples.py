@@ -29,7 +29,7 @@ from .plan_types import Plan
 from .rates import third_order_states
 
 
-def plan_states(plan: Plan, interval: np.ndarray, fraction: np.ndarray) -> dict[str, np.ndarray]:
+def plan_states(plan: Plan, interval: np.ndarray, fraction: np.ndarray, rates: bool = True) -> dict[str, np.ndarray]:
     """The planned motion at times t_i + f (t_i+1 - t_i), for interval i and fraction f in [0, 1].
 
     Everything is evaluated from the path and s(t), not interpolated: with
@@ -41,6 +41,10 @@ def plan_states(plan: Plan, interval: np.ndarray, fraction: np.ndarray) -> dict[
     is the interval's start (a right-hand limit), f > 0 a left-hand limit, so
     f = 1 is the interval's end, before any jump of the torque at a switching
     point or breakpoint.
+
+    A third-order plan's samples also carry sddd, and with ``rates`` qddd and tau_rate
+    (:func:`~toppra_contact.planning.rates.third_order_states`): those take most of the
+    samples' inverse kinematics (a stencil of points about each), and a simulation needs neither.
     """
     i = np.asarray(interval, dtype=int).reshape(-1)
     f = np.broadcast_to(np.asarray(fraction, dtype=float), i.shape)
@@ -83,7 +87,8 @@ def plan_states(plan: Plan, interval: np.ndarray, fraction: np.ndarray) -> dict[
     }
     if third:
         out = {**out, "sddd": third[0]}
-        out.update(third_order_states(plan, i, f, out))
+        if rates:
+            out.update(third_order_states(plan, i, f, out))
     return out
 
 

@@ -154,11 +154,15 @@ class ThirdOrderPlan(ContourPlan):
         span = np.diff(self._t_grid)[i]
         target = f * span
         theta = f.copy()
+        tolerance = 1e-15 * np.maximum(span, 1e-300) + 1e-18
+        active = np.arange(i.size)  # the samples not converged yet: only they take another step
         for _ in range(50):  # Newton on t(theta) = target; t is increasing with slope step / sqrt(x)
-            x = np.maximum(law.x(i, theta), np.finfo(float).tiny)
-            error = law.elapsed(i, theta) - target
-            theta = np.clip(theta - error * np.sqrt(x) / law.step[i], 0.0, 1.0)
-            if np.all(np.abs(error) <= 1e-15 * np.maximum(span, 1e-300) + 1e-18):
+            ia, ta = i[active], theta[active]
+            x = np.maximum(law.x(ia, ta), np.finfo(float).tiny)
+            error = law.elapsed(ia, ta) - target[active]
+            theta[active] = np.clip(ta - error * np.sqrt(x) / law.step[ia], 0.0, 1.0)
+            active = active[np.abs(error) > tolerance[active]]
+            if not active.size:
                 break
         theta[f == 0.0], theta[f == 1.0] = 0.0, 1.0
         xi = law.xi[i] + theta * law.step[i]

@@ -118,13 +118,14 @@ class ContourPlan:
         """
         return constant_acceleration(self, interval, fraction)
 
-    def states(self, interval: np.ndarray, fraction: np.ndarray) -> dict[str, np.ndarray]:
+    def states(self, interval: np.ndarray, fraction: np.ndarray, rates: bool = True) -> dict[str, np.ndarray]:
         """The planned motion at times t_i + f (t_i+1 - t_i), for interval i and fraction f in [0, 1].
 
         t, s, sd, sdd, q, qd, qdd, tau, normal_force and in_contact, evaluated
-        from the path and s(t): see :func:`~toppra_contact.planning.samples.plan_states`.
+        from the path and s(t): see :func:`~toppra_contact.planning.samples.plan_states`
+        (a third-order plan's qddd and tau_rate too, unless ``rates`` is False).
         """
-        return plan_states(self, interval, fraction)
+        return plan_states(self, interval, fraction, rates)
 
     def at(self, t: float | np.ndarray, side: Side = "right") -> dict[str, np.ndarray]:
         """The planned motion at times t in [0, tf] (s), a scalar or an array, exactly from the path and s(t).

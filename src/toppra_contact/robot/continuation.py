@@ -54,9 +54,12 @@ class SampleTable:
 
     def add(self, s: np.ndarray, values: tuple[np.ndarray, ...]) -> None:
         """Insert samples at parameters s not in the table yet."""
-        order = np.argsort(np.concatenate([self.s, s]), kind="stable")
-        self.s = np.concatenate([self.s, s])[order]
-        self.values = tuple(np.concatenate([old, new])[order] for old, new in zip(self.values, values))
+        # a merge, not a sort of the whole table: np.insert copies the old rows in blocks, where
+        # fancy indexing of the (N, 3, nv) Jacobians cost most of a fine simulation's schedule
+        order = np.argsort(s, kind="stable")
+        at = self.s.searchsorted(s[order], side="right")  # after equal s already there, as a stable sort puts them
+        self.s = np.insert(self.s, at, s[order])
+        self.values = tuple(np.insert(old, at, new[order], axis=0) for old, new in zip(self.values, values))
 
     def take(self, index: np.ndarray) -> tuple[np.ndarray, ...]:
         return tuple(x[index] for x in self.values)
