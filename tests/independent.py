@@ -36,6 +36,7 @@ ends of each rest-to-rest piece.
 
 from __future__ import annotations
 
+import functools
 import tomllib
 from dataclasses import dataclass
 from pathlib import Path
@@ -281,6 +282,20 @@ class Model:
     q_reference: np.ndarray
 
 
+@functools.lru_cache(maxsize=None)
+def _example_robot(name: str):
+    import example_robot_data
+
+    return example_robot_data.load(name)
+
+
+def example_robot(name: str) -> tuple[pin.Model, np.ndarray]:
+    """example-robot-data's robot ``name`` by its own loader (meshes and all: a third of a second), read once
+    per process: a copy of its model, free to change, and its q0."""
+    wrapper = _example_robot(name)
+    return pin.Model(wrapper.model), wrapper.q0.copy()
+
+
 def load_model(task: Task) -> Model:
     """The robot of the task: its URDF (SIGMA) or example-robot-data's (UR5, Panda, fingers locked)."""
     spec = task.robot
@@ -288,10 +303,7 @@ def load_model(task: Task) -> Model:
         model = pin.buildModelFromUrdf(str(task.directory / spec["urdf"]))
         q_ref = pin.neutral(model)
     else:
-        import example_robot_data
-
-        wrapper = example_robot_data.load(spec["example_robot_data"])
-        model, q_ref = wrapper.model, wrapper.q0
+        model, q_ref = example_robot(spec["example_robot_data"])
         fingers = [j for j in range(1, model.njoints) if "finger" in model.names[j]]
         if fingers:
             kept = [j for j in range(1, model.njoints) if j not in fingers]

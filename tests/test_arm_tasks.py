@@ -18,7 +18,6 @@ import subprocess
 import sys
 from pathlib import Path
 
-import example_robot_data
 import numpy as np
 import pinocchio as pin
 import pytest
@@ -28,6 +27,7 @@ from toppra_contact.planning.export import OUT_INNER
 
 from .cli_runner import run_cli
 from .conftest import ARM_GRIDPOINTS, PANDA_TASK, ROOT, UR5_TASK
+from .independent import example_robot
 
 TASKS = {"ur5": (UR5_TASK, 20.0), "panda": (PANDA_TASK, 10.0)}
 #: phi = |p - c|^2 - r^2 and the like at |p| < 2 m: far above its rounding (1e-16), far below any real dip.
@@ -35,11 +35,10 @@ PHI_ROUNDING = 1e-12
 
 
 def reference_model(name, task):
-    robot = example_robot_data.load(name)
-    model = robot.model
+    model, q0 = example_robot(name)
     if name == "panda":
         fingers = [model.getJointId(j) for j in ("panda_finger_joint1", "panda_finger_joint2")]
-        model = pin.buildReducedModel(model, fingers, robot.q0)
+        model = pin.buildReducedModel(model, fingers, q0)
     return model, model.getFrameId(task.frame)
 
 

@@ -102,6 +102,8 @@ def test_ctrl_c_on_a_two_worker_batch_stops_it_and_resume_completes_it(tasks, tm
     (line,) = lines
     assert line == (f"toppra-contact: interrupted: {len(done)} of {len(tasks)} tasks done; results in {out} "
                     "(summary.csv lists them; --resume plans the rest)")
+    if to_group:
+        return  # what --resume does with the folder does not depend on how the Ctrl-C came: checked once, below
     kept = {name: (out / f"{name}.json").stat() for name in done}
     resumed = run_cli(*args[len(CLI):], "--resume")
     assert resumed.returncode == 0, resumed.stderr

@@ -8,12 +8,12 @@ on dense samples against the limits read independently, from example-robot-data'
 
 from __future__ import annotations
 
-import example_robot_data
 import numpy as np
 import pytest
 from toppra.constraint import JointVelocityConstraint
 
 from .conftest import PANDA_TASK, UR5_TASK
+from .independent import example_robot
 from toppra_contact import load_task, plan_contour
 from toppra_contact.analysis.checks import PROCESS_TOLERANCES, check_plan, failed_checks
 from toppra_contact.cli import main
@@ -29,7 +29,7 @@ TASKS = {"ur5": UR5_TASK, "panda": PANDA_TASK}
 
 def model_velocity_limit(task) -> np.ndarray:
     """The velocity limits of the task's joints from Pinocchio's model.velocityLimit, by joint name."""
-    full = example_robot_data.load(task.example_robot_data).model
+    full, _ = example_robot(task.example_robot_data)
     names = list(task.load_robot().model.names)[1:]
     return np.array([full.velocityLimit[full.joints[full.getJointId(n)].idx_v] for n in names])
 
