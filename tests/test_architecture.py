@@ -11,6 +11,7 @@ stage as its export is.
 from __future__ import annotations
 
 import ast
+import functools
 import re
 from pathlib import Path
 
@@ -37,17 +38,28 @@ def _imported_stages(path: Path, package_root: Path = PACKAGE) -> list[tuple[int
     return [(line, _stage(target)) for line, target, _ in _relative_imports(path, package_root)]
 
 
+@functools.lru_cache(maxsize=None)
+def _tree(source: str) -> ast.Module:
+    """The syntax tree of a module's text, parsed once (the tests below walk each module's many times)."""
+    return ast.parse(source)
+
+
+@functools.lru_cache(maxsize=None)
+def _import_nodes(source: str) -> tuple[ast.ImportFrom, ...]:
+    """The relative ``from`` imports of a module's text, at any depth, found once."""
+    return tuple(n for n in ast.walk(_tree(source)) if isinstance(n, ast.ImportFrom) and n.level)
+
+
 def _relative_imports(path: Path, package_root: Path = PACKAGE) -> list[tuple[int, list[str], list[str]]]:
     """(line, module parts, names) of every ``from .x import y`` in ``path``, at any depth."""
     package = list(path.relative_to(package_root).parts[:-1])
     found = []
-    for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
-        if isinstance(node, ast.ImportFrom) and node.level:
-            if node.level - 1 > len(package):
-                raise AssertionError(f"{path}:{node.lineno}: import beyond the package")
-            base = package[: len(package) - (node.level - 1)]
-            target = base + (node.module.split(".") if node.module else [])
-            found.append((node.lineno, target, [alias.name for alias in node.names]))
+    for node in _import_nodes(path.read_text(encoding="utf-8")):
+        if node.level - 1 > len(package):
+            raise AssertionError(f"{path}:{node.lineno}: import beyond the package")
+        base = package[: len(package) - (node.level - 1)]
+        target = base + (node.module.split(".") if node.module else [])
+        found.append((node.lineno, target, [alias.name for alias in node.names]))
     return found
 
 
@@ -175,7 +187,7 @@ def test_one_way_within_a_stage(lower, upper):
 def _long_functions(path: Path, limit: int = MAX_FUNCTION_LINES) -> list[tuple[str, int, int]]:
     """(name, line, lines) of every function or method in ``path`` longer than ``limit`` lines, from its
     ``def`` to its last line (decorators not counted), nested ones on their own."""
-    tree = ast.parse(path.read_text(encoding="utf-8"))
+    tree = _tree(path.read_text(encoding="utf-8"))
     functions = (n for n in ast.walk(tree) if isinstance(n, (ast.FunctionDef, ast.AsyncFunctionDef)))
     sizes = ((f.name, f.lineno, f.end_lineno - f.lineno + 1) for f in functions)
     return sorted(size for size in sizes if size[2] > limit)
