@@ -378,6 +378,12 @@ def test_robot_accepts_any_array_like_configuration():
     second = (H(h) - 2 * H(0) + H(-h)) / h**2
     np.testing.assert_allclose(robot.frame_drift(q, v), second, atol=1e-6)
     np.testing.assert_allclose(robot.frame_drift_6d(q, list(v))[:3], second, atol=1e-6)
+    # the simulators' one pass: the same three, from the same kinematics
+    p, J, drift = robot.frame_motion(q, v)
+    np.testing.assert_allclose(p, position, atol=1e-15)
+    np.testing.assert_allclose(J, robot.frame_jacobian(q), atol=1e-15)
+    np.testing.assert_allclose(drift, robot.frame_drift(q, v), atol=1e-14)
+    np.testing.assert_allclose(drift, second, atol=1e-6)
     with pytest.raises(RobotError, match=r"q has shape \(5,\) for a robot with 6 joints: give 6 values"):
         robot.frame_position(q[:5])
     with pytest.raises(RobotError, match=r"v has shape \(2, 3\) for a robot with 6 joints"):

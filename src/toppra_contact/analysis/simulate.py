@@ -291,6 +291,10 @@ class _Run:
         self.mu = mu
         self.rough = rough = mu > 0.0
         self.heading = _planned_headings(plan, control.s, fraction == 0.0, rough[interval_of])
+        # the planned tool point P(s) at every stage, in one pass (a stage 0 is its interval's start)
+        self.planned_tool = planned = np.empty((control.s.size, 3))
+        for side, mask in (("right", fraction == 0.0), ("left", fraction > 0.0)):
+            planned[mask] = cartesian.evaluate(control.s[mask], 0, side)
         self.obstacles = bodies  # the parts themselves: a mesh, not the ribbons its contact pieces lie on
         self.k_gain, self.d_gain = baumgarte**2, 2.0 * baumgarte
         self.rows: list[tuple] = []
@@ -407,7 +411,7 @@ class _Run:
         control, contact = self.control, self.contact
         p = self.robot.frame_position(q)
         k = self.at(i, j)
-        p_planned = self.cartesian.evaluate([control.s[k]], 0, "right" if j == 0 else "left")[0]
+        p_planned = self.planned_tool[k]
         _, force, tau, _ = self.dynamics(i, surface, q, v, x, self.stage(i, j), exact=True)
         if surface is not None:
             phi, free_phi = float(surface.phi(p)), np.inf  # phi(H(q)), as contact_row gives it

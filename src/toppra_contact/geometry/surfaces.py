@@ -36,6 +36,17 @@ def _not_own_arc(kind: str) -> GeometryError:
         "(one fitted through points) gives its normal field by normal_derivatives instead"
     )
 
+
+def _constant(surface: object, name: str, make) -> np.ndarray:
+    """A surface's constant array (its Hessian), made on first use and kept read-only on the frozen
+    instance: the simulators ask for it at every step."""
+    value = surface.__dict__.get(name)
+    if value is None:
+        value = make()
+        value.flags.writeable = False
+        object.__setattr__(surface, name, value)
+    return value
+
 class Surface(abc.ABC):
     """A constraint surface :math:`\\phi(p) = 0` bounding free space :math:`\\phi(p) > 0`.
 
@@ -188,13 +199,13 @@ class Cylinder(Surface):
 
     def phi(self, p: np.ndarray) -> np.ndarray:
         rho = self._radial(p)
-        return np.sum(rho * rho, axis=-1) - self.radius**2
+        return (rho * rho).sum(axis=-1) - self.radius**2
 
     def gradient(self, p: np.ndarray) -> np.ndarray:
         return 2.0 * self._radial(p)
 
     def hessian(self, p: np.ndarray) -> np.ndarray:
-        return 2.0 * (np.eye(3) - np.outer(self.axis, self.axis))
+        return _constant(self, "_hessian", lambda: 2.0 * (np.eye(3) - np.outer(self.axis, self.axis)))
 
     def phi_polynomial(self, coeffs: np.ndarray) -> np.ndarray:
         """|rho(x)|^2 - r^2, rho the radial part of P(x) - c; phi / |D| = phi / (2 sqrt(phi + r^2)) grows with phi."""
@@ -297,7 +308,7 @@ class Plane(Surface):
         return self.gradient(p)
 
     def hessian(self, p: np.ndarray) -> np.ndarray:
-        return np.zeros((3, 3))
+        return _constant(self, "_hessian", lambda: np.zeros((3, 3)))
 
     def phi_polynomial(self, coeffs: np.ndarray) -> np.ndarray:
         """n . (P(x) - p_0); phi / |D| = phi (|D| = 1)."""
@@ -359,13 +370,13 @@ class Sphere(Surface):
 
     def phi(self, p: np.ndarray) -> np.ndarray:
         rel = np.asarray(p, dtype=float) - self.center
-        return self._sign * (np.sum(rel * rel, axis=-1) - self.radius**2)
+        return self._sign * ((rel * rel).sum(axis=-1) - self.radius**2)
 
     def gradient(self, p: np.ndarray) -> np.ndarray:
         return self._sign * 2.0 * (np.asarray(p, dtype=float) - self.center)
 
     def hessian(self, p: np.ndarray) -> np.ndarray:
-        return self._sign * 2.0 * np.eye(3)
+        return _constant(self, "_hessian", lambda: self._sign * 2.0 * np.eye(3))
 
     def phi_polynomial(self, coeffs: np.ndarray) -> np.ndarray:
         """+-(|P(x) - c|^2 - r^2); phi / |D| = phi / (2 sqrt(r^2 +- phi)) grows with phi on either side."""

@@ -36,6 +36,7 @@ friction braking into it).
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -96,13 +97,12 @@ class ContactRow:
 
 def contact_row(robot: Robot, surface: Surface, q: np.ndarray, v: np.ndarray) -> ContactRow:
     """The constraint row G, its drift and phi, phi_dot at (q, v)."""
-    p = robot.frame_position(q)
-    J = robot.frame_jacobian(q)
+    p, J, drift_p = robot.frame_motion(q, v)
     D = surface.gradient(p)
     p_dot = J @ v
-    drift = float(D @ robot.frame_drift(q, v) + p_dot @ surface.hessian(p) @ p_dot)
+    drift = float(D @ drift_p + p_dot @ surface.hessian(p) @ p_dot)
     row = (D @ J)[None, :]
-    norm = float(np.linalg.norm(D))
+    norm = math.sqrt(float(D @ D))
     n = D / norm
     return ContactRow(float(surface.phi(p)), float(row[0] @ v), row, drift, norm, n, J, p_dot - n * (n @ p_dot))
 

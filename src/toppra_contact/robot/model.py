@@ -264,6 +264,19 @@ class Robot:
             self.model, self.data, self.frame_id, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
         ).vector.copy()
 
+    def frame_motion(self, q: ArrayLike, v: ArrayLike) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """p = H(q), J(q) and the drift dJ/dt v of the contact point from one forward-kinematics pass:
+        :meth:`frame_position`, :meth:`frame_jacobian` and :meth:`frame_drift` at once."""
+        model, data, frame, world = self.model, self.data, self.frame_id, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+        pin.forwardKinematics(model, data, self._vector(q), self._vector(v, "v"), np.zeros(model.nv))
+        pin.computeJointJacobians(model, data)  # from the placements just computed
+        pin.updateFramePlacement(model, data, frame)
+        return (
+            data.oMf[frame].translation.copy(),
+            pin.getFrameJacobian(model, data, frame, world)[:3].copy(),
+            pin.getFrameClassicalAcceleration(model, data, frame, world).linear.copy(),
+        )
+
     def frame_drift(self, q: ArrayLike, v: ArrayLike) -> np.ndarray:
         """Drift dJ/dt v of the contact point: its acceleration at zero joint acceleration."""
         pin.forwardKinematics(self.model, self.data, self._vector(q), self._vector(v, "v"), np.zeros(self.model.nv))
