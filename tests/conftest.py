@@ -20,6 +20,7 @@ test-fast`` (``pytest -m "not slow"``) leaves them out.
 from __future__ import annotations
 
 import dataclasses
+import os
 import signal
 from pathlib import Path
 
@@ -43,6 +44,22 @@ SLOW = {
     "test_placement.py", "test_properties.py", "test_replay_mujoco.py", "test_shipped_results.py",
     "test_tilt.py", "test_verify_feedback.py", "test_verify_mujoco.py",
 }
+
+
+#: This process's scheduling policy and priority at its start (Linux).
+_SCHEDULING = (os.sched_getscheduler(0), os.sched_getparam(0)) if hasattr(os, "sched_getscheduler") else None
+
+
+@pytest.fixture(autouse=True)
+def _scheduling_unchanged():
+    """Each test leaves the process's scheduling as it found it: libfranka's Robot raises the thread that
+    makes it to SCHED_FIFO 99 where it may (root), every process started after inherits that, and two
+    batch workers computing at FIFO 99 on two cores once starved the whole machine."""
+    yield
+    if _SCHEDULING is not None and os.sched_getscheduler(0) != _SCHEDULING[0]:
+        os.sched_setscheduler(0, *_SCHEDULING)
+        pytest.fail("the test left this process at another scheduling policy (libfranka's SCHED_FIFO?), which "
+                    "every process started after it inherits: give it back (drivers.franka.scheduling_kept)")
 
 
 def pytest_collection_modifyitems(config, items):

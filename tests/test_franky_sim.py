@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import contextlib
 import io
+import os
 import sys
 import threading
 from pathlib import Path
@@ -27,6 +28,7 @@ pytest.importorskip("franky_sim", reason="the franka extra: pip install -e \".[f
 
 from toppra_contact.cli import main  # noqa: E402
 from toppra_contact.drivers import franka  # noqa: E402
+from toppra_contact.drivers.franka import scheduling_kept  # noqa: E402
 from toppra_contact.drivers.franky_sim import SimulatedArm, forces_at, task_scene  # noqa: E402
 from toppra_contact.drivers.reference import reference_from_file  # noqa: E402
 from toppra_contact.drivers.run_log import planned_force, read_run_log, tracking  # noqa: E402
@@ -55,9 +57,10 @@ def _arm_q(host: str) -> np.ndarray:
     """The arm's joint positions, read by a connection closed at once (franky-sim serves one client at a time)."""
     import franky
 
-    robot = franky.Robot(host, realtime_config=franky.RealtimeConfig.Ignore)
-    q = np.array(robot.current_joint_state.position)
-    del robot
+    with scheduling_kept():  # libfranka's Robot raises this thread to SCHED_FIFO 99 where it may
+        robot = franky.Robot(host, realtime_config=franky.RealtimeConfig.Ignore)
+        q = np.array(robot.current_joint_state.position)
+        del robot
     return q
 
 
@@ -85,6 +88,7 @@ def session(exported, tmp_path_factory):
             status = main(["run", *map(str, argv)])
         return status, stdout.getvalue(), stderr.getvalue()
 
+    out["scheduling_before"] = _scheduling()
     with SimulatedArm(scene, out["steps"]) as arm:
         out["host"] = arm.host
         out["run"] = call(csv, "--franka", arm.host, "--yes", "--no-realtime", "--drive", "franky-sim",
@@ -101,9 +105,21 @@ def session(exported, tmp_path_factory):
         finally:
             sys.stdin = stdin
         out["q_after_far"] = _arm_q(arm.host)
+    out["scheduling_after"] = _scheduling()
     out["record"] = dict(np.load(out["steps"]))
     out["table"] = read_run_log(out["log"])
     return out
+
+
+def _scheduling() -> tuple[int, int]:
+    return os.sched_getscheduler(0), os.sched_getparam(0).sched_priority
+
+
+def test_each_run_gives_the_thread_its_scheduling_back(session):
+    """libfranka's Robot raises the thread that makes it to SCHED_FIFO 99 (as root, or with an rtprio
+    limit); run gives it back: a test process left so once handed FIFO 99 to a batch's workers, which
+    then starved the machine (a suite that never ended)."""
+    assert session["scheduling_after"] == session["scheduling_before"]
 
 
 def test_the_run_ends_without_an_error(session):

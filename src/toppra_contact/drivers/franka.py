@@ -40,6 +40,8 @@ logged (``python_time``), and its lag behind the robot's clock (``wall_time`` ag
 
 from __future__ import annotations
 
+import contextlib
+import os
 import re
 import signal
 import sys
@@ -263,6 +265,27 @@ def _wait(robot, stream: _Stream | None = None, poll: float = 0.01) -> None:
             return
 
 
+@contextlib.contextmanager
+def scheduling_kept():
+    """Give the calling thread its scheduling policy and priority back on leaving the block.
+
+    libfranka's ``Robot`` raises the thread that makes it to SCHED_FIFO 99 whatever its
+    ``RealtimeConfig`` (``Ignore`` only swallows a failure), and it succeeds wherever the process
+    may (root, or an rtprio limit). The control loop's threads, started from that thread, need it
+    during the motion; after it, a process that goes on (a script that plans next, a test run)
+    would hand FIFO 99 to every process it starts, and one of them computing at that priority
+    starves the machine.
+    """
+    if not hasattr(os, "sched_getscheduler"):  # not Linux: nothing to give back
+        yield
+        return
+    policy, param = os.sched_getscheduler(0), os.sched_getparam(0)
+    try:
+        yield
+    finally:
+        os.sched_setscheduler(0, policy, param)  # lowering one's own priority is always allowed
+
+
 def run_on_franka(
     reference: Reference,
     host: str,
@@ -281,7 +304,16 @@ def run_on_franka(
 
     Raises :class:`ArmError` for what is found before any motion (exit status 2); returns a
     :class:`RunResult` otherwise, a stopped run included (status 4 or 130, the log written).
+    The calling thread's scheduling is as it was when this returns (:func:`scheduling_kept`).
     """
+    with scheduling_kept():
+        return _run_on_franka(reference, host, gains, log, yes, dry_run, move_to_start, start_speed, realtime, out, ask)
+
+
+def _run_on_franka(
+    reference: Reference, host: str, gains: Gains | None, log: str | Path | None, yes: bool, dry_run: bool,
+    move_to_start: bool, start_speed: float, realtime: bool, out: TextIO | None, ask: Callable[[str], str],
+) -> RunResult:
     out = sys.stdout if out is None else out
     say = lambda text: print(text, file=out, flush=True)  # noqa: E731
     franky = _franky()
