@@ -45,13 +45,14 @@ def sigma_task(folder: Path, name: str, gridpoints: int) -> Path:
 
 @pytest.fixture()
 def tasks(tmp_path):
-    """A quick task first (its result comes first), then three that take most of a second each in a
-    batch, plan and checks (two workers: one of them is still queued when the first result is written).
-    At 4000 gridpoints (a third of a second each) a loaded machine once let all three finish between
-    the first result and the Ctrl-C."""
+    """A quick task first (its result comes first), then three that take half a second each in a batch,
+    plan and checks (two workers: one of them is still queued when the first result is written). At
+    4000 gridpoints (a third of a second each) all three once finished between the first result and
+    the Ctrl-C, on a loaded machine where the batch's workers had inherited SCHED_FIFO 99 (see
+    test_franky_sim.py: test_each_run_gives_the_thread_its_scheduling_back)."""
     folder = tmp_path / "tasks"
     folder.mkdir()
-    return [sigma_task(folder, "quick", 50)] + [sigma_task(folder, f"slow{k}", 12000) for k in range(3)]
+    return [sigma_task(folder, "quick", 50)] + [sigma_task(folder, f"slow{k}", 8000) for k in range(3)]
 
 
 def wait_for(path: Path, process: subprocess.Popen) -> None:
