@@ -47,6 +47,7 @@ def _constant(surface: object, name: str, make) -> np.ndarray:
         object.__setattr__(surface, name, value)
     return value
 
+
 class Surface(abc.ABC):
     """A constraint surface :math:`\\phi(p) = 0` bounding free space :math:`\\phi(p) > 0`.
 
