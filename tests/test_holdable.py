@@ -19,7 +19,7 @@ from toppra_contact.exceptions import DynamicsError
 from toppra_contact.planning import feasibility
 
 from .conftest import replace_task
-from .test_feasibility import CENTER, OFF_CENTER, Piece, _on_off_center, _point, _reversed
+from .test_feasibility import CENTER, OFF_CENTER, Piece, _at_120, _on_off_center, _point, _reversed
 
 
 def _error(piece: Piece) -> str:
@@ -86,3 +86,13 @@ def test_the_joint_named_is_the_one_whose_room_ends_first(case1_task):
     assert text.startswith(f"the tool cannot set off forwards from rest at s = {piece.s1:.6g} m, p = [")
     assert "takes joint 'x' to its torque limit, with none left to accelerate" in text
     np.testing.assert_allclose(_point(text), _on_off_center(start), atol=1e-6)
+
+
+def test_the_point_that_cannot_be_left_is_printed_with_no_minus_zero(case1_task):
+    """1.2 N from 120 degrees on the off-centre circle (tests/test_feasibility.py): held (at most 1.366 N) but
+    setting off needs f < 1 / |n_y| = 1.155 N; the entry's x of -8.7e-10 m is printed as 0.0."""
+    piece = Piece(_at_120(case1_task, 1.2))
+    text = _error(piece)
+    assert text.startswith(
+        f"the tool cannot set off forwards from rest at s = 0.3 m, p = [0.0, {math.sqrt(3.0) / 2.0:.6f}, 0.0] m: "
+        "holding it there takes joint 'y' to its torque limit")
