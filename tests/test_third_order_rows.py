@@ -278,3 +278,12 @@ def test_limit_rows_refuse_what_they_cannot_write(on_its_side) -> None:
 
 def test_a_speed_cap_of_another_class_is_named_by_its_class() -> None:
     assert _speed_kind(Cap()) == "Cap"
+
+
+def test_torque_rows_hold_the_torque_itself_by_default(on_its_side) -> None:
+    """Without gravity_compensated the rows bound T, gravity included (g = (0, G) N on this SIGMA)."""
+    path, surface = on_its_side
+    nodes = _nodes(path)
+    torque = ContactTorqueConstraint(np.array([[-1.0, 3.0], [-2.0, 2.0]]), ForceTable(np.array([0.0, 1.0]), np.array([1.0, 2.0])))
+    rows, _ = torque_rows(torque, path, nodes, node_samples(path, nodes), "torque")
+    np.testing.assert_array_equal(rows.c, _torque_case(path, surface, False)[0].c)
