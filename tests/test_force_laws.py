@@ -9,6 +9,7 @@ which pieces touch a surface matter here.
 
 from __future__ import annotations
 
+import warnings
 from typing import NamedTuple
 
 import numpy as np
@@ -240,7 +241,7 @@ def test_the_chosen_force_is_the_bands_middle_clipped_to_what_every_torque_allow
     e = np.array([
         [0.0, 0.0],  # joint 0: f in [-1, 1]; joint 1 unbounded: the middle 2 clipped to 1
         [-2.0, 0.0],  # joint 0 with w = -2: f in [(-2 + 1) / -2, (-2 - 1) / -2] = [0.5, 1.5]: 1.5
-        [0.0, 0.0],  # both unbounded: the middle, 2
+        [1.0, 0.0],  # both unbounded (w = 0; joint 0's (1 - 1) / 0 is 0 / 0): the middle, 2
         [3.5, 2.0],  # joint 0: f in [2.5, 4.5], joint 1 (w = 2): f in [0.75, 2]; [2.5, 2] is empty: 2.25
         [6.0, 0.0],  # f in [5, 7]: 5, then the band's top 4
         [0.0, 0.0],  # a requested force (lo = hi = 3) stays what it is
@@ -250,5 +251,7 @@ def test_the_chosen_force_is_the_bands_middle_clipped_to_what_every_torque_allow
     w = np.array([[1.0, 0.0], [-2.0, 0.0], [0.0, 0.0], [1.0, 2.0], [1.0, 0.0], [1.0, 1.0], [1.0, -1.0], [1.0, 0.0]])
     lo = np.array([0.0, 0.0, 0.0, 0.0, 0.0, 3.0, 0.0, 3.0])
     hi = np.array([4.0, 4.0, 4.0, 4.0, 4.0, 3.0, 4.0, 7.0])
-    force = choose_force(e, w, lo, hi, limit)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # w = 0 divides by 0, as intended: quietly, no RuntimeWarning
+        force = choose_force(e, w, lo, hi, limit)
     np.testing.assert_allclose(force, [1.0, 1.5, 2.0, 2.25, 4.0, 3.0, 1.5, 5.0], rtol=0.0, atol=1e-15)
