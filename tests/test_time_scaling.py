@@ -9,6 +9,8 @@ constraint hands fixed rows in, so each number out is written by hand.
 
 from __future__ import annotations
 
+import warnings
+
 import numpy as np
 import pytest
 from toppra.constants import TINY
@@ -35,6 +37,7 @@ class Rows(LinearConstraint):
             self.box_rows = lambda path, gridpoints: self.asked.append((path, gridpoints)) or box
 
     def compute_constraint_params(self, path, gridpoints, *args, **kwargs):
+        self.called = (path, gridpoints, args, kwargs)
         return self.params
 
 
@@ -54,6 +57,14 @@ def test_rows_are_scaled_by_x_ref_and_the_bounds_divided_by_it() -> None:
     for got, want in zip(out, (4 * a, 4 * b, c, F, g, ubound / 4, xbound / 4)):
         np.testing.assert_array_equal(got, want)
     assert out[2] is c and out[3] is F and out[4] is g
+
+
+def test_the_wrapped_constraint_gets_every_argument() -> None:
+    inner = Rows(_rows() + (None,) * 4)
+    grid = np.linspace(0, 1, 3)
+    TimeScaled(inner, 2.0).compute_constraint_params("the path", grid, 7, scale=3)
+    assert inner.called[0] == "the path" and inner.called[1] is grid
+    assert inner.called[2:] == ((7,), {"scale": 3})
 
 
 def test_bounds_alone_pass_through_and_missing_ones_stay_missing() -> None:
@@ -134,6 +145,9 @@ def test_a_step_too_short_for_toppras_margin_is_an_error_naming_the_interval() -
     with pytest.raises(SolverError, match=r"the grid interval \[1e-08, 2e-08\] m is too short for toppra's fixed margin "
                        r"\(it would take 50% of a limit's range\): use fewer gridpoints"):
         TimeScaled(rows, 4.0).compute_constraint_params(None, grid)
+    grid, a = _margin_of(0.5)  # m = 1 exactly: all of it, "or more"
+    with pytest.raises(SolverError, match=r"\(it would take 100% or more of a limit's range\)"):
+        TimeScaled(Rows((a, a, a, None, None, None, None), box=True), 4.0).compute_constraint_params(None, grid)
     grid, a = _margin_of(0.6)  # m = 1.2: capped at 100 %, "or more"
     with pytest.raises(SolverError, match=r"\[1e-08, 2e-08\] m .* \(it would take 100% or more of a limit's range\)"):
         TimeScaled(Rows((a, a, a, None, None, None, None), box=True), 4.0).compute_constraint_params(None, grid)
@@ -176,7 +190,9 @@ def test_the_time_unit_is_the_median_of_one_over_the_largest_u_coefficient() -> 
     assert speed_scale(np.array([[1.0, -0.5], [0.25, -2.0], [4.0, 0.0]])) == 0.5  # 1, 1/2, 1/4: odd count
     even = speed_scale(np.array([[-1.0], [2.0], [4.0], [8.0]]))  # 1, 1/2, 1/4, 1/8: between the middle two
     assert even == 0.375 and type(even) is float
-    assert speed_scale(np.array([[0.0, 0.0], [2.0, 1.0], [4.0, 0.0], [8.0, 8.0]])) == 0.375  # inf, 1/2, 1/4, 1/8
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # a = 0 is infinite without dividing by 0 (no RuntimeWarning)
+        assert speed_scale(np.array([[0.0, 0.0], [2.0, 1.0], [4.0, 0.0], [8.0, 8.0]])) == 0.375  # inf, 1/2, 1/4, 1/8
     assert speed_scale(np.array([[0.0], [0.0], [2.0], [4.0]])) == 1.0  # inf, inf, 1/2, 1/4: median inf
     assert speed_scale(np.zeros((3, 2))) == 1.0
     assert speed_scale(np.array([[4.0]])) == 0.25
