@@ -125,7 +125,7 @@ def test_a_preset_gives_its_positions_its_gravity_rule_and_its_velocity_bounds(s
 
 
 def test_a_preset_of_other_joints_is_refused_by_name_too(sigma: Robot) -> None:
-    with pytest.raises(TaskError, match=r"preset = \"toy\" is for the Toy Arm \(joints a, b\), but the model .* has joints x, y"):
+    with pytest.raises(TaskError, match=rf"preset = \"toy\" is for the Toy Arm \(joints a, b\), but the model {sigma.name} has joints x, y"):
         joint_limits(sigma, [1.0, 1.0], preset=_preset(joints=("a", "b")))
     with pytest.raises(TaskError, match=r"preset = \"franka_panda\" is for the Franka .* has joints x, y"):
         joint_limits(sigma, [1.0, 1.0], preset="franka_panda")
