@@ -100,6 +100,8 @@ def test_without_a_preset_the_positions_are_the_models_and_nothing_is_compensate
     assert limits.gravity_compensated is False and limits.velocity_bounds is None
     assert limits.position.dtype == float and limits.position.tolist() == [[-10.0, 10.0], [-10.0, 10.0]]
     assert joint_limits(sigma, "urdf").velocity is None
+    urdf = joint_limits(sigma, "urdf", "urdf")  # each kind its own: effort 1, velocity 10
+    assert urdf.torque.tolist() == [1.0, 1.0] and urdf.velocity.tolist() == [10.0, 10.0]
 
 
 def test_the_torque_limit_is_required(sigma: Robot) -> None:
