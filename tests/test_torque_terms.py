@@ -147,3 +147,19 @@ def test_a_grids_terms_are_the_interval_starts_then_left_hand_limits_at_breakpoi
     # B jumps at the entry (a line meets the circle at an angle): the two sides differ there
     k = inner_points[0] + 1
     assert np.linalg.norm(right.B[k] - left.B[k]) > 0.1
+
+
+def test_a_breakpoint_at_the_last_interior_gridpoint_is_an_inner_one(on_its_side) -> None:
+    """The grid 0, s1, (s1 + s2) / 2, s2, sf: the intervals 0 and 2 end at breakpoints, the second of them at s_N-1."""
+    path, _ = on_its_side
+    _, s1, s2, sf = path.cartesian.breakpoints
+    grid = np.array([0.0, s1, 0.5 * (s1 + s2), s2, sf])
+
+    def record(samples, sides):
+        zero = np.zeros_like(samples.q)
+        return ContactTerms(samples.B, samples.Bbar, samples.q, zero, samples.s.copy(), np.asarray(sides, dtype=float))
+
+    terms = GridTerms.on_grid(path, grid, np.empty(0), record)
+    assert terms.inner.tolist() == [0, 2] and terms.kinks.size == 0
+    np.testing.assert_array_equal(terms.left.f_lo, [s1, s2])
+    np.testing.assert_array_equal(terms.end.f_lo, grid[1:])
