@@ -161,5 +161,6 @@ def test_a_breakpoint_at_the_last_interior_gridpoint_is_an_inner_one(on_its_side
 
     terms = GridTerms.on_grid(path, grid, np.empty(0), record)
     assert terms.inner.tolist() == [0, 2] and terms.kinks.size == 0
+    assert GridTerms.on_grid(path, grid, grid[2:4], record).kinks.tolist() == [2, 3]  # gridpoint indices
     np.testing.assert_array_equal(terms.left.f_lo, [s1, s2])
     np.testing.assert_array_equal(terms.end.f_lo, grid[1:])
