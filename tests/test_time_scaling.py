@@ -196,6 +196,8 @@ def test_the_time_unit_is_the_median_of_one_over_the_largest_u_coefficient() -> 
     assert speed_scale(np.array([[0.0], [0.0], [2.0], [4.0]])) == 1.0  # inf, inf, 1/2, 1/4: median inf
     assert speed_scale(np.zeros((3, 2))) == 1.0
     assert speed_scale(np.array([[4.0]])) == 0.25
+    # a median of 0 (infinite coefficients) is no time unit either: 1
+    assert speed_scale(np.array([[np.inf], [np.inf], [1.0]])) == 1.0
 
 
 def test_the_zero_speed_error_names_the_interval_the_point_and_the_cause() -> None:
