@@ -48,8 +48,8 @@ def tasks(tmp_path):
     """A quick task first (its result comes first), then three that take half a second each in a batch,
     plan and checks (two workers: one of them is still queued when the first result is written). At
     4000 gridpoints (a third of a second each) all three once finished between the first result and
-    the Ctrl-C, on a loaded machine where the batch's workers had inherited SCHED_FIFO 99 (see
-    test_franky_sim.py: test_each_run_gives_the_thread_its_scheduling_back)."""
+    the Ctrl-C, on a loaded machine, probably with the batch's workers at SCHED_FIFO 99 inherited from
+    an earlier Franka test (test_franky_sim.py: test_each_run_gives_the_thread_its_scheduling_back)."""
     folder = tmp_path / "tasks"
     folder.mkdir()
     return [sigma_task(folder, "quick", 50)] + [sigma_task(folder, f"slow{k}", 8000) for k in range(3)]
@@ -106,7 +106,7 @@ def test_ctrl_c_on_a_two_worker_batch_stops_it_and_resume_completes_it(tasks, tm
     assert line == (f"toppra-contact: interrupted: {len(done)} of {len(tasks)} tasks done; results in {out} "
                     "(summary.csv lists them; --resume plans the rest)")
     if to_group:
-        return  # what --resume does with the folder does not depend on how the Ctrl-C came: checked once, below
+        return  # what --resume does with the folder does not depend on how the Ctrl-C came: checked for the other
     kept = {name: (out / f"{name}.json").stat() for name in done}
     resumed = run_cli(*args[len(CLI):], "--resume")
     assert resumed.returncode == 0, resumed.stderr
