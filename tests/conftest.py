@@ -24,6 +24,7 @@ import os
 import signal
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from toppra_contact import load_task, plan_contour
@@ -95,6 +96,16 @@ def case1_plan(case1_task):
 @pytest.fixture(scope="session")
 def case2_plan(case2_task):
     return plan_contour(case2_task)
+
+
+def named_point(text: str, marker: str = "p = [") -> np.ndarray:
+    """The point a message names after ``marker``, checked printed as the messages print points: to the
+    micrometre, with no "-0"."""
+    cells = text.split(marker)[1].split("]")[0].split(",")
+    for cell in cells:
+        digits = cell.strip().split(".")[1] if "." in cell else ""
+        assert len(digits) <= 6 and cell.strip() != "-0.0", cells
+    return np.array([float(v) for v in cells])
 
 
 def replace_contact(task, index=0, **changes):

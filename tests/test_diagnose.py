@@ -24,7 +24,7 @@ from toppra_contact import Cylinder, plan_contour
 from toppra_contact.constraints.forces import ForceBand, ForceTable
 from toppra_contact.exceptions import DynamicsError
 
-from .conftest import replace_contact, replace_task
+from .conftest import named_point, replace_contact, replace_task
 
 CENTER = np.array([0.0, 1.5, 0.0])
 ENTRY = np.array([0.1303, 1.0173, 0.0])
@@ -56,15 +56,6 @@ def task_exit_s(task) -> float:
     return float(plan.transitions[1].s)
 
 
-def _point(text: str, marker: str = "p = [") -> np.ndarray:
-    """The point an error names, checked printed as the messages print points: to the micrometre, no "-0"."""
-    cells = text.split(marker)[1].split("]")[0].split(",")
-    for cell in cells:
-        digits = cell.strip().split(".")[1] if "." in cell else ""
-        assert len(digits) <= 6 and cell.strip() != "-0.0", cells
-    return np.array([float(v) for v in cells])
-
-
 @pytest.mark.parametrize("box, band", [(1.0, (1.3, 1.4)), (0.5, (0.7, 0.8))], ids=["1 N m", "0.5 N m"])
 def test_a_band_the_torques_cannot_hold_says_where_and_how_much(case1_task, box, band):
     """Case 1 with a band above what the box holds: at rest at the entry, the arc's weakest point here, the
@@ -76,7 +67,7 @@ def test_a_band_the_torques_cannot_hold_says_where_and_how_much(case1_task, box,
         plan_contour(replace_contact(task, normal_force=_band(*band)), 300)
     text = str(caught.value)
     assert text.startswith("the torque limits cannot hold the path at s = 0.34633 m, p = [")
-    p = _point(text)
+    p = named_point(text)
     assert np.linalg.norm(p - ENTRY) < 1e-4 and np.linalg.norm(p - CENTER) == pytest.approx(0.5, abs=1e-6)
     n, _ = _normal_and_tangent(p)
     held = float(text.split("at most ")[1].split(" N")[0])
@@ -103,7 +94,7 @@ def test_a_band_too_strong_to_set_off_from_rest_at_the_entry(case1_task):
     form."""
     f, text = _just_below_plans_just_above_fails(case1_task)
     assert text.startswith("the tool cannot set off forwards from rest at s = 0.34633 m, p = [")
-    p = _point(text)
+    p = named_point(text)
     assert f"at least {f:.6g} N (the band's min) is asked" in text
     best = float(text.split("at best sdd = ")[1].split(")")[0])
     assert best < 0.0 and best == pytest.approx(_best_sdd_at_rest(f, p), rel=5e-3)  # printed to 3 digits
@@ -130,7 +121,7 @@ def test_a_force_held_at_rest_but_not_carried_on_names_the_interval(case1_task):
     grid = held.gridpoints
     k = int(np.argmin(np.abs(grid - a)))
     assert a == pytest.approx(grid[k], abs=1e-5) and b == pytest.approx(grid[k + 1], abs=1e-5)  # one interval
-    p = _point(text, "(p = [")
+    p = named_point(text, "(p = [")
     assert np.linalg.norm(p[:2]) == pytest.approx(1.0, abs=1e-6)  # on the unit circle
     theta = math.atan2(p[1], p[0])
     # at the interval's start: the angle from the entry (1 rad, arc length = angle on the unit circle)
@@ -151,7 +142,7 @@ def test_a_band_too_strong_to_come_to_rest_at_the_exit(case1_task):
     task = replace_contact(case1_task, entry=np.array([0.3716, 1.1654, 0.0]), exit=ENTRY, direction="cw")
     f, text = _just_below_plans_just_above_fails(task)
     assert text.startswith("the tool cannot come to rest at s = ")
-    p = _point(text)
+    p = named_point(text)
     assert np.linalg.norm(p - ENTRY) < 1e-4
     s_exit = float(text.split("at s = ")[1].split(" m")[0])
     assert s_exit == pytest.approx(task_exit_s(task), abs=1e-5)
@@ -174,4 +165,4 @@ def test_a_velocity_limit_the_grid_cannot_resolve_is_named_not_the_torques(case2
     assert "with the joint velocity, acceleration or process limits" in text and "finds no speed on the grid interval [" in text
     assert text.endswith("check those limits (one many orders of magnitude below what the torques allow cannot be resolved)")
     assert "normal force" not in text and "raise the torque limits" not in text
-    _point(text, "(p = [")
+    named_point(text, "(p = [")

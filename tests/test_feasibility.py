@@ -28,7 +28,7 @@ from toppra_contact.constraints.forces import ContactLaw, ForceBand, ForceTable
 from toppra_contact.exceptions import DynamicsError
 from toppra_contact.planning import feasibility
 
-from .conftest import replace_contact, replace_task
+from .conftest import named_point, replace_contact, replace_task
 
 #: Case 1's circle and its entry and exit (the task file's points: the path starts its arc at their projections).
 CENTER = np.array([0.0, 1.5, 0.0])
@@ -119,15 +119,6 @@ def _sdd_range(piece: Piece, f, s: float, side: str = "right") -> tuple:
     return lower, upper
 
 
-def _point(text: str, marker: str = "p = [") -> np.ndarray:
-    """The point a message names, checked printed to the micrometre, with no "-0"."""
-    cells = text.split(marker)[1].split("]")[0].split(",")
-    for cell in cells:
-        digits = cell.strip().split(".")[1] if "." in cell else ""
-        assert len(digits) <= 6 and cell.strip() != "-0.0", cells
-    return np.array([float(v) for v in cells])
-
-
 # largest_force, rest_acceleration
 
 
@@ -203,7 +194,7 @@ def test_the_tightest_spot_of_case_1_is_setting_off_from_the_entry(case1_task):
     assert margin == pytest.approx(expected, abs=1e-9)
     assert where.startswith(f"starting from rest at s = {piece.s1:.6g} m, p = [")
     p, _, _ = piece.frame(piece.s1)
-    np.testing.assert_allclose(_point(where), p, atol=1e-6)
+    np.testing.assert_allclose(named_point(where), p, atol=1e-6)
 
 
 def test_the_tightest_spot_of_the_reversed_arc_is_coming_to_rest_at_its_end(case1_task):
@@ -217,7 +208,7 @@ def test_the_tightest_spot_of_the_reversed_arc_is_coming_to_rest_at_its_end(case
     assert margin == pytest.approx(expected, abs=1e-9)
     assert where.startswith(f"coming to rest at s = {piece.s2:.6g} m, p = [")
     p, _, _ = piece.frame(piece.s2, "left")
-    np.testing.assert_allclose(_point(where), p, atol=1e-6)
+    np.testing.assert_allclose(named_point(where), p, atol=1e-6)
 
 
 def test_the_tightest_spot_holding_at_rest_is_the_weakest_sample(case1_task):
@@ -232,7 +223,7 @@ def test_the_tightest_spot_holding_at_rest_is_the_weakest_sample(case1_task):
     k = int(np.argmin(holds))
     assert margin == pytest.approx(holds[k], abs=1e-8) and margin == pytest.approx(0.7, abs=1e-2)
     assert where.startswith(f"holding the tool at rest at s = {samples[k]:.6g} m, p = [")
-    p = _point(where)
+    p = named_point(where)
     np.testing.assert_allclose(p, piece.frame(samples[k])[0], atol=1e-6)
     assert min(abs(p[0] - CENTER[0]), abs(p[1] - CENTER[1])) < 0.02  # at a quarter turn (the arc passes four)
 
@@ -268,7 +259,7 @@ def test_less_than_a_newton_held_is_still_a_force_held(case1_task):
     text = str(caught.value)
     assert text.startswith(f"the torque limits cannot hold the path at s = {piece.s1:.6g} m, p = [")
     assert f"even at rest: 0.8 N is asked, at most {_held(piece, piece.s1):.6g} N can be held there at rest; " in text
-    np.testing.assert_allclose(_point(text), piece.frame(piece.s1)[0], atol=1e-6)
+    np.testing.assert_allclose(named_point(text), piece.frame(piece.s1)[0], atol=1e-6)
 
 
 def test_a_force_not_held_at_the_end_of_a_piece_is_read_on_its_contact_side(case1_task):
@@ -280,7 +271,7 @@ def test_a_force_not_held_at_the_end_of_a_piece_is_read_on_its_contact_side(case
     text = str(caught.value)
     assert text.startswith(f"the torque limits cannot hold the path at s = {piece.s2:.6g} m, p = [")
     assert f"even at rest: 1.3 N is asked, at most {_held(piece, piece.s2, 'left'):.6g} N can be held there at rest" in text
-    np.testing.assert_allclose(_point(text), piece.frame(piece.s2, "left")[0], atol=1e-6)
+    np.testing.assert_allclose(named_point(text), piece.frame(piece.s2, "left")[0], atol=1e-6)
 
 
 def test_a_weight_beyond_the_limits_is_said_so_in_contact_and_off_it(case1_task):

@@ -18,8 +18,8 @@ from toppra_contact import Cylinder
 from toppra_contact.exceptions import DynamicsError
 from toppra_contact.planning import feasibility
 
-from .conftest import replace_task
-from .test_feasibility import CENTER, OFF_CENTER, Piece, _at_120, _on_off_center, _point, _reversed
+from .conftest import named_point, replace_task
+from .test_feasibility import CENTER, OFF_CENTER, Piece, _at_120, _on_off_center, _reversed
 
 
 def _error(piece: Piece) -> str:
@@ -39,7 +39,7 @@ def test_a_zero_margin_between_samples_is_found_and_named(case1_task, gridpoints
     assert text.startswith("the path is not traversable at s = ")
     assert ("m: the torque limits hold the tool there only at rest, so the speed limit is zero (1 N is asked, "
             "at most 1 N can be held there at rest); lower the normal force or raise the torque limits") in text
-    np.testing.assert_allclose(_point(text), [0.0, 1.0, 0.0], atol=1e-6)
+    np.testing.assert_allclose(named_point(text), [0.0, 1.0, 0.0], atol=1e-6)
     p1 = piece.frame(piece.s1)[0] - CENTER
     arc = 0.5 * (math.atan2(p1[1], p1[0]) + math.pi / 2.0)  # radius x angle, cw from the entry to -pi/2
     s = float(text.split("at s = ")[1].split(" m")[0])
@@ -58,7 +58,7 @@ def test_a_tool_held_at_the_entry_but_unable_to_set_off_names_the_joint(case1_ta
     piece = Piece(replace_task(case1_task, normal_force=1.05))
     text = _error(piece)
     assert text.startswith(f"the tool cannot set off forwards from rest at s = {piece.s1:.6g} m, p = [")
-    np.testing.assert_allclose(_point(text), piece.frame(piece.s1)[0], atol=1e-6)
+    np.testing.assert_allclose(named_point(text), piece.frame(piece.s1)[0], atol=1e-6)
     assert text.endswith("m: holding it there takes joint 'y' to its torque limit, with none left to accelerate; "
                          "lower the normal force or the friction, raise the torque limits, or make the path tangent "
                          "to the surface there (approach = 'quadratic') so that the tool need not stop")
@@ -70,7 +70,7 @@ def test_a_tool_held_at_the_exit_but_unable_to_stop_names_the_joint(case1_task):
     piece = Piece(replace_task(_reversed(case1_task), normal_force=1.05))
     text = _error(piece)
     assert text.startswith(f"the tool cannot come to rest at s = {piece.s2:.6g} m, p = [")
-    np.testing.assert_allclose(_point(text), piece.frame(piece.s2, "left")[0], atol=1e-6)
+    np.testing.assert_allclose(named_point(text), piece.frame(piece.s2, "left")[0], atol=1e-6)
     assert "takes joint 'y' to its torque limit, with none left to decelerate; " in text
 
 
@@ -85,7 +85,7 @@ def test_the_joint_named_is_the_one_whose_room_ends_first(case1_task):
     text = _error(piece)
     assert text.startswith(f"the tool cannot set off forwards from rest at s = {piece.s1:.6g} m, p = [")
     assert "takes joint 'x' to its torque limit, with none left to accelerate" in text
-    np.testing.assert_allclose(_point(text), _on_off_center(start), atol=1e-6)
+    np.testing.assert_allclose(named_point(text), _on_off_center(start), atol=1e-6)
 
 
 def test_the_point_that_cannot_be_left_is_printed_with_no_minus_zero(case1_task):

@@ -17,6 +17,7 @@ tool orientation of ``orientation = "normal"`` follows.
 from __future__ import annotations
 
 import abc
+import functools
 from dataclasses import dataclass
 
 import numpy as np
@@ -37,14 +38,10 @@ def _not_own_arc(kind: str) -> GeometryError:
     )
 
 
-def _constant(surface: object, name: str, make) -> np.ndarray:
-    """A surface's constant array (its Hessian), made on first use and kept read-only on the frozen
-    instance: the simulators ask for it at every step."""
-    value = surface.__dict__.get(name)
-    if value is None:
-        value = make()
-        value.flags.writeable = False
-        object.__setattr__(surface, name, value)
+def _read_only(value: np.ndarray) -> np.ndarray:
+    """A quadric's constant Hessian, kept on the instance (``functools.cached_property``: the simulators
+    ask for it at every step) and shared by every caller, so not to be written to."""
+    value.flags.writeable = False
     return value
 
 
@@ -205,8 +202,12 @@ class Cylinder(Surface):
     def gradient(self, p: np.ndarray) -> np.ndarray:
         return 2.0 * self._radial(p)
 
+    @functools.cached_property
+    def _hessian(self) -> np.ndarray:
+        return _read_only(2.0 * (np.eye(3) - np.outer(self.axis, self.axis)))
+
     def hessian(self, p: np.ndarray) -> np.ndarray:
-        return _constant(self, "_hessian", lambda: 2.0 * (np.eye(3) - np.outer(self.axis, self.axis)))
+        return self._hessian
 
     def phi_polynomial(self, coeffs: np.ndarray) -> np.ndarray:
         """|rho(x)|^2 - r^2, rho the radial part of P(x) - c; phi / |D| = phi / (2 sqrt(phi + r^2)) grows with phi."""
@@ -308,8 +309,12 @@ class Plane(Surface):
         """The unit normal: the gradient is one already."""
         return self.gradient(p)
 
+    @functools.cached_property
+    def _hessian(self) -> np.ndarray:
+        return _read_only(np.zeros((3, 3)))
+
     def hessian(self, p: np.ndarray) -> np.ndarray:
-        return _constant(self, "_hessian", lambda: np.zeros((3, 3)))
+        return self._hessian
 
     def phi_polynomial(self, coeffs: np.ndarray) -> np.ndarray:
         """n . (P(x) - p_0); phi / |D| = phi (|D| = 1)."""
@@ -376,8 +381,12 @@ class Sphere(Surface):
     def gradient(self, p: np.ndarray) -> np.ndarray:
         return self._sign * 2.0 * (np.asarray(p, dtype=float) - self.center)
 
+    @functools.cached_property
+    def _hessian(self) -> np.ndarray:
+        return _read_only(self._sign * 2.0 * np.eye(3))
+
     def hessian(self, p: np.ndarray) -> np.ndarray:
-        return _constant(self, "_hessian", lambda: self._sign * 2.0 * np.eye(3))
+        return self._hessian
 
     def phi_polynomial(self, coeffs: np.ndarray) -> np.ndarray:
         """+-(|P(x) - c|^2 - r^2); phi / |D| = phi / (2 sqrt(r^2 +- phi)) grows with phi on either side."""
