@@ -108,7 +108,11 @@ def test_ctrl_c_on_a_two_worker_batch_stops_it_and_resume_completes_it(tasks, tm
     if to_group:
         return  # what --resume does with the folder does not depend on how the Ctrl-C came: checked for the other
     kept = {name: (out / f"{name}.json").stat() for name in done}
-    resumed = run_cli(*args[len(CLI):], "--resume")
+    # in this process (--jobs 0): --jobs is not part of a result's provenance, and a second pool of
+    # workers starting would double the test's time (two more interpreters importing the planner)
+    again = [str(a) for a in args[len(CLI):]]
+    again[again.index("--jobs") + 1] = "0"
+    resumed = run_cli(*again, "--resume")
     assert resumed.returncode == 0, resumed.stderr
     assert resumed.stderr.startswith(f"toppra-contact: resuming: {len(done)} of {len(tasks)} tasks already done in {out}")
     for name, before in kept.items():  # not planned again: the very same files (a rewrite is a new inode)
