@@ -27,6 +27,8 @@ process runs after the in-process call: a command whose answer depends on what a
 wrote, ``batch --resume`` or a second batch into one folder, answers differently the second time, and
 is checked by its test alone.)
 
+:func:`run_script` runs ``python scripts/NAME.py ARGS`` here the same way (the script as ``__main__``).
+
 Where the process itself is what a test is about (signals, Ctrl-C, the console script, its start-up,
 a closed stdout, the environment), the test keeps a real process.
 """
@@ -76,10 +78,38 @@ def _read(handle) -> str:
 
 def run_cli(*args, cwd: str | os.PathLike | None = None) -> subprocess.CompletedProcess:
     """``toppra-contact ARGS`` (each argument ``str()``-ed) in this process, as ``subprocess.run`` answers it."""
-    from toppra_contact.batch import robustness
     from toppra_contact.cli import main
 
     argv = [str(a) for a in args]
+    answer = _answer(["toppra-contact", *argv], lambda: main(argv), cwd)
+    if os.environ.get("CLI_RUNNER_COMPARE"):
+        same_as_a_process(argv, cwd, answer)
+    return answer
+
+
+def run_script(script: str | os.PathLike, *args, cwd: str | os.PathLike | None = None) -> subprocess.CompletedProcess:
+    """``python SCRIPT ARGS`` in this process: the script run as ``__main__`` (``runpy.run_path``) with
+    ``sys.argv = [SCRIPT, *ARGS]``, answered as :func:`run_cli` answers (its ``sys.exit`` is the status).
+    The scripts in scripts/ import the package and call one ``main``; their own start-up is theirs alone."""
+    import runpy
+
+    argv = [str(script), *map(str, args)]
+
+    def call():
+        saved = sys.argv
+        sys.argv = list(argv)
+        try:
+            runpy.run_path(argv[0], run_name="__main__")
+        finally:
+            sys.argv = saved
+
+    return _answer(["python", *argv], call, cwd)
+
+
+def _answer(command: list[str], call, cwd: str | os.PathLike | None) -> subprocess.CompletedProcess:
+    """Run ``call()`` here as a process would run it (the module docstring): its status and output."""
+    from toppra_contact.batch import robustness
+
     toppra_logger = logging.getLogger("toppra")
     root = logging.getLogger()
     saved = dict(
@@ -104,7 +134,7 @@ def run_cli(*args, cwd: str | os.PathLike | None = None) -> subprocess.Completed
                 if cwd is not None:
                     os.chdir(cwd)
                 try:
-                    status = _exit_status(main(argv))
+                    status = _exit_status(call())
                 except SystemExit as exc:
                     status = _exit_status(exc.code)
                 except KeyboardInterrupt:
@@ -127,10 +157,7 @@ def run_cli(*args, cwd: str | os.PathLike | None = None) -> subprocess.Completed
             toppra_logger.setLevel(saved["level"])
             root.handlers = saved["handlers"]
             robustness._PLANS.clear()
-        answer = subprocess.CompletedProcess(["toppra-contact", *argv], status, _read(out), _read(err))
-    if os.environ.get("CLI_RUNNER_COMPARE"):
-        same_as_a_process(argv, cwd, answer)
-    return answer
+        return subprocess.CompletedProcess(command, status, _read(out), _read(err))
 
 
 #: Timings, which differ from run to run: ``"solve_seconds": 0.0053``, ``"timings": {...}``, ``TOPP-RA in 0.063 s``.

@@ -14,8 +14,6 @@ m^2 for both tasks (it falls 4x per halving of delta); we allow 1000 delta^2.
 """
 
 import json
-import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -25,7 +23,7 @@ import pytest
 from toppra_contact import load_task
 from toppra_contact.planning.export import OUT_INNER
 
-from .cli_runner import run_cli
+from .cli_runner import run_cli, run_script
 from .conftest import ARM_GRIDPOINTS, PANDA_TASK, ROOT, UR5_TASK
 from .independent import example_robot
 
@@ -122,11 +120,7 @@ def test_tangent_touch_down_without_stopping(planned):
 
 
 def test_script_plans_any_task_file(tmp_path):
-    res = subprocess.run(
-        [sys.executable, str(ROOT / "scripts" / "plan_task.py"), str(UR5_TASK), "--gridpoints", "200",
-         "--plot", str(tmp_path)],
-        capture_output=True, text=True,
-    )
+    res = run_script(ROOT / "scripts" / "plan_task.py", UR5_TASK, "--gridpoints", "200", "--plot", tmp_path)
     assert res.returncode == 0, res.stderr
     assert "tf =" in res.stdout and "peak |tau_i| / limit" in res.stdout and "ur5" in res.stdout
     figures = [line.split("figure ", 1)[1] for line in res.stdout.splitlines() if "figure " in line]

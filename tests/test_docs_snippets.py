@@ -27,10 +27,10 @@ Conventions in the Markdown files:
   - the order of the limits on a ``binds in`` line: ties at a ratio of 1.0000 are
     ordered by rounding, so the items are compared as a set (each to its digits);
 
-- a ```sh line that is exactly ``toppra-contact ARGS`` (plain or single-quoted words: no pipe,
-  redirection, ``&&``, variable or glob) runs in this process (tests/cli_runner.py, which answers
-  as the process would), to save the 3 s a fresh interpreter spends importing; any other line runs
-  in bash;
+- a ```sh line that is exactly ``toppra-contact ARGS`` or ``python scripts/NAME.py ARGS`` (plain or
+  single-quoted words: no pipe, redirection, ``&&``, variable or glob) runs in this process
+  (tests/cli_runner.py, which answers as the process would), to save the 1 to 3 s a fresh
+  interpreter spends importing; any other line runs in bash;
 - a block with no shown output must not print anything (but ``toppra-contact --version``,
   which prints pyproject.toml's version); and every block's files that
   :data:`FILE_CHECKS` knows are checked: their columns and row counts as docs/usage.md
@@ -54,7 +54,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from .cli_runner import run_cli
+from .cli_runner import run_cli, run_script
 
 ROOT = Path(__file__).resolve().parents[1]
 DOCUMENTS = [ROOT / "README.md", *sorted((ROOT / "docs").glob("*.md"))]
@@ -72,6 +72,8 @@ TIMEOUT = 300  # seconds per block: a hung example fails instead of stalling the
 #: A shell line that is only ``toppra-contact`` and its arguments, each a plain word or single-quoted: no
 #: shell syntax (pipes, redirection, ``&&``, ``$``, globs, assignments), so bash would pass them as written.
 IN_PROCESS = re.compile(r"toppra-contact(?: +(?:[\w./,=:+@%-]+|'[^']*'))* *")
+#: The same for ``python scripts/NAME.py`` and its arguments: the script runs here as ``__main__``.
+SCRIPT_IN_PROCESS = re.compile(r"python +scripts/[\w-]+\.py(?: +(?:[\w./,=:+@%-]+|'[^']*'))* *")
 
 
 @dataclass(frozen=True)
@@ -181,9 +183,13 @@ def run_python(text: str, name: str, cwd: Path, monkeypatch: pytest.MonkeyPatch)
 
 
 def _run_line(command: str, cwd: Path) -> subprocess.CompletedProcess:
-    """One line of a ```sh block: in this process when it is only ``toppra-contact ARGS`` (:data:`IN_PROCESS`)."""
+    """One line of a ```sh block: in this process when it is only ``toppra-contact ARGS`` (:data:`IN_PROCESS`)
+    or ``python scripts/NAME.py ARGS`` (:data:`SCRIPT_IN_PROCESS`)."""
     if IN_PROCESS.fullmatch(command):
         return run_cli(*shlex.split(command)[1:], cwd=cwd)
+    if SCRIPT_IN_PROCESS.fullmatch(command):
+        script, *args = shlex.split(command)[1:]
+        return run_script(Path(cwd) / script, *args, cwd=cwd)
     return _run(command, cwd, shell=True)
 
 
@@ -198,6 +204,10 @@ def test_only_plain_command_lines_run_in_this_process() -> None:
                   "toppra-contact plan $TASK", "MPLBACKEND=Agg toppra-contact plan x.toml", "toppra-contact plan x.toml; ls",
                   "toppra-contact plan \"x y.toml\"", "toppra-contact plan ~/x.toml", "python scripts/plan_task.py x.toml"):
         assert not IN_PROCESS.fullmatch(shell), shell
+    assert SCRIPT_IN_PROCESS.fullmatch("python scripts/plan_task.py robots/ur5/wipe_table.toml --plot figures/ur5")
+    for shell in ("python -c 'print(1)'", "python scripts/plan_task.py x.toml > out.txt", "python ../x.py",
+                  "python scripts/plan_task.py $TASK", "python -m toppra_contact.cli plan x.toml"):
+        assert not SCRIPT_IN_PROCESS.fullmatch(shell), shell
 
 
 def test_a_python_block_prints_the_same_in_this_process_and_in_a_fresh_interpreter(scratch, monkeypatch) -> None:

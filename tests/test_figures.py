@@ -6,9 +6,6 @@ D^T lambda u (5.14)-(5.16), (5.19)-(5.21) (M = I, F = 0), one-sided at the
 breakpoints.
 """
 
-import subprocess
-import sys
-
 import numpy as np
 import pytest
 from scipy.optimize import linprog
@@ -16,7 +13,7 @@ from scipy.optimize import linprog
 from toppra_contact import Cylinder, contour_path
 from toppra_contact.analysis.figures import FIGURES, plot_path, plot_plan
 
-from .cli_runner import run_cli
+from .cli_runner import run_cli, run_script
 from .conftest import ROOT
 from .test_constraint import paper_torque
 
@@ -197,8 +194,7 @@ def test_plot_option_and_paper_script(tmp_path):
     for name in FIGURES:
         assert_png(tmp_path / "plan" / f"{name}.png")
         assert f"{name}.png" in res.stdout
-    res = subprocess.run([sys.executable, str(ROOT / "scripts/paper_figures.py"), str(tmp_path / "paper"),
-                          "--gridpoints", "200"], capture_output=True, text=True)
+    res = run_script(ROOT / "scripts/paper_figures.py", tmp_path / "paper", "--gridpoints", "200")
     assert res.returncode == 0, res.stderr
     for n in range(3, 11):
         (found,) = list((tmp_path / "paper").glob(f"fig{n}_*.png"))
