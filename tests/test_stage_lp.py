@@ -259,12 +259,22 @@ def test_toppras_wrapper_is_built_when_asked_for() -> None:
     assert compiled.solver_wrapper is not wrapper
 
 
+class PathRows(HandRows):
+    """|u| <= the path's ``reach`` at every stage: rows read from the path they are given."""
+
+    def compute_constraint_params(self, path, gridpoints, *args, **kwargs):
+        n = len(gridpoints)
+        return np.ones((n, 1)), np.zeros((n, 1)), np.zeros((n, 1)), np.array([[1.0], [-1.0]]), np.full(2, path.reach), None, None
+
+
 def test_seidel_toppra_is_toppras_own() -> None:
-    """SeidelTOPPRA: toppra's TOPPRA with solver_wrapper="seidel", the same numbers."""
+    """SeidelTOPPRA: toppra's TOPPRA with solver_wrapper="seidel", the same numbers (rows that read the path too)."""
     grid = np.linspace(0.0, 2.0, 15)
-    constraints = mixed_constraints(15, 3)
-    ours = passes.SeidelTOPPRA(constraints, Interval(grid), grid)
-    theirs = toppra.algorithm.TOPPRA(constraints, Interval(grid), gridpoints=grid, solver_wrapper="seidel")
+    path = Interval(grid)
+    path.reach = 0.7
+    constraints = mixed_constraints(15, 3) + [PathRows(None, None, None, None, None)]
+    ours = passes.SeidelTOPPRA(constraints, path, grid)
+    theirs = toppra.algorithm.TOPPRA(constraints, path, gridpoints=grid, solver_wrapper="seidel")
     for x, y in zip(ours.compute_parameterization(0.2, 0.1, return_data=True), theirs.compute_parameterization(0.2, 0.1, return_data=True)):
         np.testing.assert_array_equal(x, y)
     assert isinstance(ours.solver_wrapper, toppra.solverwrapper.seidelWrapper)
