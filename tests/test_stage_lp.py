@@ -306,3 +306,13 @@ def test_the_instance_is_compiled_once_it_pays(monkeypatch) -> None:
     kernels = passes.load_kernels()
     assert passes._KERNELS is kernels and passes.load_kernels() is kernels
     assert passes.compiled_pays(1) and passes._stages_by_toppra == 0
+
+
+def test_the_passes_go_from_rest_to_rest_by_default() -> None:
+    """solve_passes(rows) with no speeds given: |u| <= 1 on [0, 1] from rest to rest, x = 2 min(s, 1 - s) (to
+    toppra's margins), x_0 = x_N = 0 and the outcome OK."""
+    s = np.linspace(0.0, 1.0, 41)
+    result = passes.solve_passes(passes.stage_rows([unit_box(41)], Interval(s), s))
+    assert result.code == passes.OK and result.x[0] == 0.0 and result.x[-1] == 0.0
+    np.testing.assert_allclose(result.x, 2.0 * np.minimum(s, 1.0 - s), rtol=1e-3, atol=1e-6)
+    np.testing.assert_allclose(result.K[-1], [0.0, 0.0], atol=0.0)
