@@ -119,6 +119,13 @@ def test_robustness_runs_the_grid_fed_forward_and_with_the_pd_under_the_process_
     assert grid.printed == [(grid.runs, CASE2, "rigid", grid.criteria, None)]
 
 
+def test_robustness_hands_the_plans_margin_to_the_table(grid) -> None:
+    """The table's torques are of the real limits where the plan kept a margin: the plan's summary's margin."""
+    margin = {"torque": 0.8, "acceleration": 0.9, "jerk": 1.0, "torque_rate": 1.0}
+    assert _robustness(SimpleNamespace(summary=lambda: {"margin": margin})) == 0
+    assert grid.printed[0][4] == margin
+
+
 @pytest.mark.parametrize("options, pd", [(["--kp", "10"], JointPD(10.0, 0.0)), (["--kd", "2"], JointPD(0.0, 2.0)),
                                          (["--kp", "10", "--kd", "2"], JointPD(10.0, 2.0))])
 def test_robustness_takes_the_pd_given(grid, plan, options, pd) -> None:

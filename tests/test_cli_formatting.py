@@ -20,7 +20,7 @@ from toppra_contact.analysis.command_check import LimitSample, TrajectoryCheck
 @pytest.mark.parametrize("t, text", [
     (0.0, "0.0000"), (4.5, "4.5000"), (0.0125, "0.0125"), (99999.5, "99999.5000"), (-0.5, "-0.5000"),
     (0.00125, "0.00125"), (-0.00125, "-0.00125"), (123456.0, "1.235e+05"), (-123456.0, "-1.235e+05"),
-    (1e-7, "1e-07"),
+    (1e-7, "1e-07"), (100000.5, "1e+05"),
 ])
 def test_times_are_to_a_tenth_of_a_millisecond_or_four_significant_digits(t: float, text: str) -> None:
     """``_seconds``: 4 decimals from 0.01 s up to 1e5 s (and 0 itself), 4 significant digits outside, either sign."""
@@ -266,6 +266,11 @@ def test_a_runs_account_of_the_other_model_errors_no_drift_term_events_and_impac
     no_perturbation = _report()
     del no_perturbation["perturbation"]
     assert cli.format_simulation(no_perturbation, "case").splitlines()[1].startswith("  constraint drift")
+    no_controller = _report()
+    del no_controller["controller"]  # a report of no controller: the plan's torques alone
+    assert cli.format_simulation(no_controller, "case").splitlines()[0].endswith(", feed-forward torques only")
+    slow = _report(integrator={"steps_per_interval": 4, "max_step": 0.00125, "baumgarte_omega": 0.5})
+    assert cli.format_simulation(slow, "case").splitlines()[2].startswith("  constraint drift: Baumgarte, omega = 0.5 1/s")
 
 
 GAINS = {"translation": 1000.0, "rotation": 50.0, "translation_damping": 60.0, "rotation_damping": 2.5}

@@ -338,12 +338,13 @@ def test_the_progress_bar_is_tqdms_on_a_terminal_and_moves_forward_to_100(bars, 
                             "delay": cli.PROGRESS_DELAY, "leave": False, "mininterval": cli._ProgressBar.REFRESH,
                             "dynamic_ncols": True,
                             "bar_format": "{desc}: {percentage:3.0f}%|{bar}| {elapsed}<{remaining}"}
-    bar.planning(1.0, 2.0)
     bar.planning(1.0, 4.0)
+    bar.planning(3.0, 4.0)
+    bar.planning(2.0, 8.0)
     bar._to(60.0, "dense samples")
     bar.sampled()
     bar.close()
-    assert made.log == [30.0, 30.0, "dense samples", 60.0, "checks", 80.0, 100.0] and made.closed
+    assert made.log == [15.0, 45.0, 45.0, "dense samples", 60.0, "checks", 80.0, 100.0] and made.closed
     assert cli._ProgressBar.PLANNING_SHARE == 60.0 and cli._ProgressBar.REFRESH == 0.1 and cli.PROGRESS_DELAY == 2.0
 
 
@@ -376,3 +377,10 @@ def test_plan_drives_the_bar_through_the_plan_the_samples_and_the_checks(bars, p
     monkeypatch.setattr(planner, "plan_contour", fails)
     assert cli.main(["plan", *FAST]) == 2
     assert bars[1].closed and bars[1].log == [100.0]
+
+
+def test_plan_json_shows_no_bar_on_a_terminal(bars, monkeypatch, capsys) -> None:
+    """_ProgressBar's rule: no bar with --json, even on a terminal (the output is for a program)."""
+    monkeypatch.setattr(sys, "stderr", _Terminal())
+    assert cli.main(["plan", *FAST, "--json"]) == 0
+    assert bars == []
