@@ -175,14 +175,17 @@ def test_the_arms_own_controller_is_its_presets_joint_impedance() -> None:
 
 
 @pytest.fixture
-def collector(monkeypatch) -> list:
-    """gc's disable, freeze and enable recorded (and done); main stubbed to record the collector's state."""
+def collector(monkeypatch):
+    """gc's disable, freeze and enable recorded (and done); main stubbed to record the collector's state. The
+    collector is left on and unfrozen after."""
     calls = []
     for name in ("disable", "freeze", "enable"):
         real = getattr(gc, name)
         monkeypatch.setattr(gc, name, lambda real=real, name=name: calls.append(name) or real())
     monkeypatch.setattr(cli, "main", lambda: calls.append(("main", gc.isenabled())) or 7)
-    return calls
+    yield calls
+    gc.unfreeze()
+    gc.enable()
 
 
 @pytest.mark.parametrize("argv", [["plan", "x.toml"], ["verify", "x.toml"], ["batch", "a"], ["sweep", "a"],
@@ -207,7 +210,12 @@ def test_other_commands_and_help_leave_the_collector_alone(collector, monkeypatc
 
 def test_a_broken_installation_is_left_to_main(collector, monkeypatch) -> None:
     """An ImportError of the planner's modules is main's to report: the collector is on again all the same."""
-    monkeypatch.setitem(sys.modules, "toppra_contact.analysis.checks", None)  # import raises ImportError
+    import toppra_contact.analysis
+
+    monkeypatch.delattr(toppra_contact.analysis, "checks")
+    monkeypatch.setitem(sys.modules, "toppra_contact.analysis.checks", None)  # its import raises ImportError
+    with pytest.raises(ImportError):
+        from toppra_contact.analysis import checks  # noqa: F401
     monkeypatch.setattr(sys, "argv", ["toppra-contact", "plan", "x.toml"])
     assert cli.console() == 7
     assert collector == ["disable", "freeze", "enable", ("main", True)]
