@@ -270,7 +270,8 @@ def test_a_runs_account_of_the_other_model_errors_no_drift_term_events_and_impac
     del no_controller["controller"]  # a report of no controller: the plan's torques alone
     assert cli.format_simulation(no_controller, "case").splitlines()[0].endswith(", feed-forward torques only")
     slow = _report(integrator={"steps_per_interval": 4, "max_step": 0.00125, "baumgarte_omega": 0.5})
-    assert cli.format_simulation(slow, "case").splitlines()[2].startswith("  constraint drift: Baumgarte, omega = 0.5 1/s")
+    drift = cli.format_simulation(slow, "case").splitlines()[2]
+    assert drift.startswith("  constraint drift: Baumgarte, omega = 0.5 1/s")
 
 
 GAINS = {"translation": 1000.0, "rotation": 50.0, "translation_damping": 60.0, "rotation_damping": 2.5}
