@@ -1,0 +1,341 @@
+"""A plan's files (planning/export.py) on small plans and models written here: units, formats, rates, clock, rows.
+
+Expected values come from outside the module: joint names and units of a Pinocchio model built by
+hand (a revolute, a prismatic and a spherical joint), the controller's clock k / rate as exact
+fractions, ROS 2's JointTrajectory fields, Pinocchio's forward kinematics for the tool's pose (a
+revolute joint about z: the quaternion (0, 0, sin(a/2), cos(a/2)), kept of one sign), the circles'
+normals (p - c) / |p - c| of the task file, and on SIGMA (M = I, J = identity) under gravity
+(9.81 N on y) the final state held at rest: q(tf), no speed, the static torque g(q) = (0, 9.81) N,
+the command tau - g = 0. Plans: SIGMA's two circles on 40 gridpoints, SIGMA under gravity on 40.
+
+Written for the mutants of export.py (docs/development.md, "Mutation testing"); tests/test_export.py
+checks the same files on the UR5 against Pinocchio's RNEA.
+"""
+
+from __future__ import annotations
+
+import csv
+import inspect
+import json
+from fractions import Fraction
+from pathlib import Path
+from types import SimpleNamespace
+
+import numpy as np
+import pinocchio as pin
+import pytest
+import yaml
+
+from toppra_contact import ExportError, load_task, plan_contour, plan_path
+from toppra_contact.constraints.forces import ContactLaw, ForceTable
+from toppra_contact.planning import export
+
+from .conftest import SIGMA
+from .test_plan_states import G, heavy_sigma
+
+CIRCLES = ((np.array([0.0, 1.5]), 0.5), (np.array([0.9, 1.3]), 0.25))  # the two circles' centres and radii
+
+
+def hand_model() -> pin.Model:
+    """A revolute joint ``turn`` about z, a prismatic ``slide`` along x, a spherical ``ball`` (nv = 3)."""
+    model = pin.Model()
+    joint = model.addJoint(0, pin.JointModelRZ(), pin.SE3.Identity(), "turn")
+    joint = model.addJoint(joint, pin.JointModelPX(), pin.SE3.Identity(), "slide")
+    model.addJoint(joint, pin.JointModelSpherical(), pin.SE3.Identity(), "ball")
+    return model
+
+
+def test_joint_names_and_units_follow_each_joints_kind():
+    names, position, effort = export.joint_units(SimpleNamespace(model=hand_model()))
+    assert names == ["turn", "slide", "ball[0]", "ball[1]", "ball[2]"]
+    assert position == ["rad", "m", "rad", "rad", "rad"]
+    assert effort == ["N m", "N", "N m", "N m", "N m"]
+
+
+def test_sample_units_are_one_unit_or_one_per_joint():
+    mixed = export.sample_units(SimpleNamespace(model=hand_model()))
+    assert mixed == {
+        "t": "s", "s": "m", "sd": "m/s", "sdd": "m/s^2",
+        "q": "rad, m, rad, rad, rad", "qd": "rad/s, m/s, rad/s, rad/s, rad/s",
+        "qdd": "rad/s^2, m/s^2, rad/s^2, rad/s^2, rad/s^2", "tau": "N m, N, N m, N m, N m",
+        "normal_force": "N", "in_contact": "1 in contact, 0 free",
+    }
+    model = pin.Model()
+    model.addJoint(model.addJoint(0, pin.JointModelRZ(), pin.SE3.Identity(), "a"), pin.JointModelRY(),
+                   pin.SE3.Identity(), "b")
+    same = export.sample_units(SimpleNamespace(model=model))
+    assert (same["q"], same["qd"], same["qdd"], same["tau"]) == ("rad", "rad/s", "rad/s^2", "N m")
+
+
+def test_the_suffix_names_the_format_in_any_case_and_an_unknown_one_is_an_error():
+    assert export.output_format(Path("a/plan.CSV"), export.EXPORT_FORMATS, "--export") == ".csv"
+    assert export.output_format(Path("plan.Yml"), export.EXPORT_FORMATS, "--export") == ".yml"
+    with pytest.raises(ExportError) as error:
+        export.output_format(Path("plan.Dat"), export.SAMPLE_FORMATS, "--out")
+    assert str(error.value) == "--out plan.Dat: the suffix '.Dat' names no format it writes; end the file name in .npz or .csv"
+    with pytest.raises(ExportError) as error:
+        export.output_format(Path("d/plan"), export.EXPORT_FORMATS, "--export")
+    assert str(error.value) == "--export d/plan: no suffix names its format; end the file name in .csv, .json, .yaml or .yml"
+
+
+def test_a_rate_is_a_number_in_0_to_100_khz_that_gives_at_most_a_million_rows():
+    assert export.check_rate("250", 2.0) == 250.0 and type(export.check_rate(250, 2.0)) is float
+    assert export.check_rate(1e5, 10.0) == 1e5  # exactly a million rows, at the highest rate
+    with pytest.raises(ExportError) as error:
+        export.check_rate("fast", 1.0)
+    assert str(error.value) == "export rate (--rate) 'fast' is not a number: give the controller's rate in Hz, e.g. 1000"
+    with pytest.raises(ExportError, match=r"^export rate \(--rate\) None is not a number"):
+        export.check_rate(None, 1.0)
+    for bad in (0.0, -1.0, 1e5 * (1 + 1e-12), float("inf"), float("nan")):
+        with pytest.raises(ExportError) as error:
+            export.check_rate(bad, 1e-3)
+        assert str(error.value) == (f"export rate (--rate) {bad!r} Hz is not in (0, 100000] Hz: give the controller's "
+                                    "rate, e.g. 1000")
+    with pytest.raises(ExportError) as error:
+        export.check_rate(1000.0, 1000.001)
+    assert str(error.value) == ("export rate (--rate) 1000 Hz over tf = 1000 s gives 1e+06 rows, more than 1000000: "
+                                "give a lower rate")
+
+
+@pytest.mark.parametrize("tf, rate, rows", [
+    (0.0105, 1000.0, 12),  # 10.5 steps: the last at 11 ms
+    (0.01, 1000.0, 11),  # tf * rate is 10.000000000000002: tf is on the clock, the last row at tf
+    (0.7, 10.0, 8),  # 7.000000000000001: the same
+    (0.0, 1000.0, 1),
+    (-1.0, 1000.0, 1),
+    (1.0, 3.0, 4),
+    (0.9, 2.5, 4),  # 2.25 steps of 0.4 s
+])
+def test_the_controllers_clock_is_k_over_rate_up_to_the_first_tick_at_or_after_tf(tf, rate, rows):
+    t, ns = export.controller_times(tf, rate)
+    step = Fraction(rate)
+    assert t.size == rows and ns.dtype == np.int64
+    np.testing.assert_array_equal(t, np.arange(rows) / rate)
+    assert ns.tolist() == [round(Fraction(k) / step * 10**9) for k in range(rows)]
+    if rows > 1:
+        assert (rows - 2) / rate < tf <= (rows - 1) / rate
+
+
+def test_the_clock_rounds_tf_rate_past_an_integer_either_way():
+    """tf * rate rounded in floating point up past an integer, and down below it (Fraction says which is right)."""
+    tf = 0.1 + 0.2  # 0.30000000000000004: just above 0.3, so 3 steps of 0.1 s fall short, 4 are needed
+    t, _ = export.controller_times(tf, 10.0)
+    assert Fraction(tf) * 10 > 3 and t.size == 5
+    tf = 3 * (1 / 7.0)  # rounding: 3/7 as a float, tf * 7 = 3 exactly
+    t, _ = export.controller_times(tf, 7.0)
+    assert t[-1] >= tf and (t.size - 2) / 7.0 < tf and t[-1] == (t.size - 1) / 7.0
+
+
+@pytest.fixture(scope="module")
+def circles():
+    return plan_contour(load_task(SIGMA / "two_circles.toml"), 40)
+
+
+def test_the_contact_frame_is_the_tool_point_and_the_normal_of_the_coming_contacts_surface(circles):
+    """SIGMA's tool point is (x, y, 0) with the world's axes; n is the circle's outward normal in contact,
+    the next circle's before it (the approach, the stretch between), the last one's after the last exit."""
+    d = circles.sample(1)
+    frames = export.contact_frames(circles, d)
+    np.testing.assert_allclose(frames["position"], np.column_stack([d["q"], np.zeros(d["t"].size)]), atol=1e-12)
+    np.testing.assert_allclose(frames["quaternion"], np.tile([0.0, 0.0, 0.0, 1.0], (d["t"].size, 1)), atol=1e-12)
+    (_, b), _ = circles.joint_path.cartesian.contact_intervals
+    first = d["s"] < b  # at b itself the free piece after it: the second circle's
+    owner = np.where(first, 0, 1)
+    for k, (centre, radius) in enumerate(CIRCLES):
+        m = owner == k
+        radial = d["q"][m] - centre
+        expected = np.column_stack([radial / np.linalg.norm(radial, axis=1)[:, None], np.zeros(m.sum())])
+        np.testing.assert_allclose(frames["normal"][m], expected, atol=1e-12, err_msg=f"circle {k}")
+    assert {0, 1} <= set(owner[d["in_contact"]])
+    # one row, as arrays of one row
+    one = export.contact_frames(circles, {"q": d["q"][5], "s": d["s"][5]})
+    assert one["normal"].shape == (1, 3) and np.allclose(one["normal"][0], frames["normal"][5])
+
+
+def test_the_tools_quaternion_keeps_one_sign_from_row_to_row():
+    """A revolute joint about z turned 0 to 6 rad: the rotation's quaternion is (0, 0, sin(a/2), cos(a/2)),
+    which crosses w = 0 at a = pi; Pinocchio gives either sign, the export the one nearer the row before.
+    A plan with no contact piece has n = 0."""
+    model = pin.Model()
+    joint = model.addJoint(0, pin.JointModelRZ(), pin.SE3.Identity(), "turn")
+    frame = model.addFrame(pin.Frame("tool", joint, 0, pin.SE3(np.eye(3), np.array([0.5, 0.0, 0.0])), pin.FrameType.OP_FRAME))
+    robot = SimpleNamespace(model=model, data=model.createData(), frame_id=frame)
+    plan = SimpleNamespace(joint_path=SimpleNamespace(robot=robot, cartesian=SimpleNamespace(surfaces=[None])))
+    angle = np.linspace(0.0, 6.0, 25)
+    frames = export.contact_frames(plan, {"q": angle[:, None], "s": angle})
+    half = 0.5 * angle
+    np.testing.assert_allclose(frames["quaternion"], np.column_stack([0 * half, 0 * half, np.sin(half), np.cos(half)]),
+                               atol=1e-12)
+    np.testing.assert_allclose(frames["position"], np.column_stack([0.5 * np.cos(angle), 0.5 * np.sin(angle), 0 * angle]),
+                               atol=1e-12)
+    assert not frames["normal"].any() and frames["normal"].shape == (25, 3)
+    # started past w = 0, the first row is Pinocchio's as it is: only later rows follow their neighbour
+    late = export.contact_frames(plan, {"q": np.array([[4.0], [4.2]]), "s": np.zeros(2)})
+    assert late["quaternion"][0] @ late["quaternion"][1] > 0.0
+    assert abs(abs(late["quaternion"][0, 2]) - np.sin(2.0)) < 1e-12
+
+
+def read_csv(path: Path) -> tuple[list[str], list[list[str]]]:
+    with open(path, newline="") as stream:
+        rows = list(csv.reader(stream))
+    return rows[0], rows[1:]
+
+
+def test_out_rows_in_npz_and_csv(circles, tmp_path):
+    """Two-sided rows (every interval's two ends and ``inner`` points inside), the same in both files; the
+    CSV's floats exact (Python's repr), in_contact 0 or 1; the npz's joint names and units."""
+    n = circles.gridpoints.size - 1
+    rows = export.write_samples(circles, tmp_path / "a.npz", inner=2)
+    z = np.load(tmp_path / "a.npz")
+    assert z["t"].shape == (4 * n,) and rows["t"].shape == (4 * n,)
+    keys = ("t", "s", "sd", "sdd", "q", "qd", "qdd", "tau", "normal_force", "in_contact")
+    for key in keys:
+        np.testing.assert_array_equal(z[key], rows[key], err_msg=key)
+    assert z["joint_names"].tolist() == ["x", "y"]
+    assert dict(z["units"].tolist()) == {"t": "s", "s": "m", "sd": "m/s", "sdd": "m/s^2", "q": "m", "qd": "m/s",
+                                         "qdd": "m/s^2", "tau": "N", "normal_force": "N", "in_contact": "1 in contact, 0 free"}
+    assert np.count_nonzero(np.diff(z["t"]) == 0.0) == n - 1  # both limits at each interior gridpoint
+    export.write_samples(circles, tmp_path / "a.CSV", inner=2)
+    header, table = read_csv(tmp_path / "a.CSV")
+    assert header == ["t", "s", "sd", "sdd", "q_x", "q_y", "qd_x", "qd_y", "qdd_x", "qdd_y", "tau_x", "tau_y",
+                      "normal_force", "in_contact"]
+    assert len(table) == 4 * n
+    values = np.array([[float(x) for x in row[:-1]] for row in table])
+    expected = np.column_stack([z[k] if z[k].ndim == 2 else z[k][:, None] for k in keys[:-1]])
+    np.testing.assert_array_equal(values, expected)
+    assert [row[-1] for row in table] == [str(int(c)) for c in z["in_contact"]]
+    assert {row[-1] for row in table} == {"0", "1"}
+    default = export.write_samples(circles, tmp_path / "b.npz")
+    assert default["t"].size == (export.OUT_INNER + 2) * n == 11 * n
+
+
+def test_out_to_a_file_no_suffix_names_writes_nothing(circles, tmp_path):
+    with pytest.raises(ExportError, match=r"^--out .*plan\.json: the suffix '\.json' names no format it writes"):
+        export.write_samples(circles, tmp_path / "plan.json")
+    assert list(tmp_path.iterdir()) == []
+
+
+@pytest.fixture(scope="module")
+def heavy():
+    task, joint, (s1, s2) = heavy_sigma()
+    return plan_path(joint, task.torque_limit, [ContactLaw.along(ForceTable.constant(0.5), s1, s2)], gridpoints=40, gravity_compensated=True)
+
+
+def test_the_last_row_holds_the_end_at_rest_with_the_static_torque(heavy):
+    """Rows before tf are plan.at(t) (right-hand limits); the last, at the first tick at or after tf, is q(tf)
+    with no speed or acceleration and tau = g(q) = (0, 9.81) N (M = I: tau(tf-) - q''(tf-) under gravity);
+    the command tau - g is then 0."""
+    t, _ = export.controller_times(heavy.tf, 10.0)
+    states = export.controller_states(heavy, t)
+    inside = heavy.at(t[:-1], "right")
+    for key in inside:
+        np.testing.assert_array_equal(states[key][:-1], inside[key], err_msg=key)
+    end = heavy.at(heavy.tf, "left")
+    assert states["t"][-1] == t[-1] > heavy.tf
+    np.testing.assert_array_equal(states["q"][-1], end["q"])
+    assert states["s"][-1] == end["s"] and states["sd"][-1] == 0.0 and states["sdd"][-1] == 0.0
+    assert not states["qd"][-1].any() and not states["qdd"][-1].any()
+    assert np.abs(end["qdd"]).max() > 0.1  # the plan brakes into its end: q'' is not 0 there
+    np.testing.assert_allclose(states["tau"][-1], [0.0, G], atol=1e-12)
+    np.testing.assert_allclose(states["tau_cmd"], states["tau"] - [0.0, G], atol=1e-12)
+    np.testing.assert_allclose(states["tau_cmd"][-1], 0.0, atol=1e-12)
+    only = export.controller_states(heavy, np.array([heavy.tf]))
+    assert only["t"].tolist() == [heavy.tf] and only["q"].shape == (1, 2)
+    np.testing.assert_allclose(only["tau"], [[0.0, G]], atol=1e-12)
+    assert set(only) == set(states)
+
+
+def test_a_plan_whose_robot_does_not_add_gravity_has_no_command_rows(circles):
+    states = export.controller_states(circles, export.controller_times(circles.tf, 5.0)[0])
+    assert "tau_cmd" not in states
+    np.testing.assert_allclose(states["tau"][-1], [0.0, 0.0], atol=1e-12)  # no gravity, free at the end
+
+
+def test_the_joint_trajectory_message_has_ross_fields_and_ours_beside_them():
+    states = {"q": np.array([[1.0, 2.0], [3.0, 4.0]]), "qd": np.array([[0.5, 0.0], [0.0, 0.0]]),
+              "qdd": np.array([[0.25, 1.0], [0.0, 0.0]]), "tau": np.array([[9.0, 8.0], [7.0, 6.0]]),
+              "normal_force": np.array([0.0, 1.5]), "in_contact": np.array([False, True])}
+    ns = np.array([999_999_999, 3_000_000_001], dtype=np.int64)
+    bare = export.joint_trajectory(["a", "b"], states, ns)
+    assert bare == {
+        "header": {"stamp": {"sec": 0, "nanosec": 0}, "frame_id": ""}, "joint_names": ["a", "b"],
+        "points": [
+            {"positions": [1.0, 2.0], "velocities": [0.5, 0.0], "accelerations": [0.25, 1.0], "effort": [9.0, 8.0],
+             "time_from_start": {"sec": 0, "nanosec": 999_999_999}},
+            {"positions": [3.0, 4.0], "velocities": [0.0, 0.0], "accelerations": [0.0, 0.0], "effort": [7.0, 6.0],
+             "time_from_start": {"sec": 3, "nanosec": 1}},
+        ],
+    }
+    assert all(type(v) is int for p in bare["points"] for v in p["time_from_start"].values())
+    frames = {"normal": np.array([[0.0, 0.0, 1.0], [0.6, 0.8, 0.0]]), "position": np.array([[1.0, 2.0, 3.0], [4.0, 5.0, 6.0]]),
+              "quaternion": np.array([[0.0, 0.0, 0.0, 1.0], [0.5, 0.5, 0.5, 0.5]])}
+    full = export.joint_trajectory(["a", "b"], {**states, "tau_cmd": np.array([[1.0, 1.5], [2.0, 2.5]])}, ns, frames)
+    assert list(full) == ["header", "joint_names", "points", export.EXTRA_KEY] and export.EXTRA_KEY == "toppra_contact"
+    assert full["points"] == bare["points"]
+    assert full[export.EXTRA_KEY] == {
+        "gravity_compensated": True, "effort_command": [[1.0, 1.5], [2.0, 2.5]], "frame_id": "world",
+        "normal_force": [0.0, 1.5], "in_contact": [False, True], "contact_normal": [[0.0, 0.0, 1.0], [0.6, 0.8, 0.0]],
+        "tool_pose": [{"position": {"x": 1.0, "y": 2.0, "z": 3.0}, "orientation": {"x": 0.0, "y": 0.0, "z": 0.0, "w": 1.0}},
+                      {"position": {"x": 4.0, "y": 5.0, "z": 6.0}, "orientation": {"x": 0.5, "y": 0.5, "z": 0.5, "w": 0.5}}],
+    }
+    assert type(full[export.EXTRA_KEY]["in_contact"][0]) is bool
+    command_only = export.joint_trajectory(["a", "b"], {**states, "tau_cmd": np.zeros((2, 2))}, ns)
+    assert command_only[export.EXTRA_KEY] == {"gravity_compensated": True, "effort_command": [[0.0, 0.0], [0.0, 0.0]]}
+
+
+@pytest.fixture(scope="module")
+def exports(heavy, tmp_path_factory):
+    folder = tmp_path_factory.mktemp("export")
+    written = {suffix: export.export_plan(heavy, folder / f"h.{suffix}", 10.0) for suffix in ("csv", "json", "yaml", "YML")}
+    return folder, written
+
+
+def test_the_export_csv_has_the_rows_the_frames_and_the_command(heavy, exports):
+    folder, written = exports
+    t, _ = export.controller_times(heavy.tf, 10.0)
+    states = export.controller_states(heavy, t)
+    frames = export.contact_frames(heavy, states)
+    header, table = read_csv(folder / "h.csv")
+    joints = [f"{k}_{j}" for k in ("q", "qd", "qdd", "tau", "tau_cmd") for j in ("x", "y")]
+    assert header == ["t", *joints, "n_x", "n_y", "n_z", "tool_x", "tool_y", "tool_z", "tool_qx", "tool_qy", "tool_qz",
+                      "tool_qw", "normal_force", "in_contact"]
+    values = np.array([[float(x) for x in row] for row in table])
+    assert values.shape == (t.size, len(header))
+    np.testing.assert_array_equal(values[:, 0], t)
+    for k, key in enumerate(("q", "qd", "qdd", "tau", "tau_cmd")):
+        np.testing.assert_array_equal(values[:, 1 + 2 * k : 3 + 2 * k], states[key], err_msg=key)
+    np.testing.assert_array_equal(values[:, 11:14], frames["normal"])
+    np.testing.assert_array_equal(values[:, 14:17], frames["position"])
+    np.testing.assert_array_equal(values[:, 17:21], frames["quaternion"])
+    np.testing.assert_array_equal(values[:, -2], states["normal_force"])
+    assert [row[-1] for row in table] == [str(int(c)) for c in states["in_contact"]]
+    assert written["csv"] == {"path": str(folder / "h.csv"), "format": "csv", "rate": 10.0, "rows": t.size,
+                              "q_start": states["q"][0].tolist(), "q_end": states["q"][-1].tolist()}
+    assert written["csv"]["q_start"] == pytest.approx([0.4, 0.8], abs=1e-12)
+
+
+def test_the_export_json_and_yaml_are_the_same_message(heavy, exports):
+    folder, written = exports
+    t, ns = export.controller_times(heavy.tf, 10.0)
+    states = export.controller_states(heavy, t)
+    expected = export.joint_trajectory(["x", "y"], states, ns, export.contact_frames(heavy, states))
+    text = (folder / "h.json").read_text()
+    assert text.endswith("}\n") and json.loads(text) == expected
+    for name in ("h.yaml", "h.YML"):
+        text = (folder / name).read_text()
+        assert yaml.safe_load(text) == expected
+        # ROS's flow style: every list of numbers on one line, the keys in the message's order
+        assert text.startswith("header:\n") and "\n  positions: [" in text.replace("- positions: [", "\n  positions: [")
+        assert all(len(line) < 1 << 16 for line in text.splitlines())
+    assert written["json"]["format"] == "json" and written["yaml"]["format"] == "yaml" and written["YML"]["format"] == "yml"
+    assert written["json"]["rows"] == t.size == len(expected["points"])
+    assert expected[export.EXTRA_KEY]["gravity_compensated"] is True
+
+
+def test_an_export_to_an_unknown_format_or_at_a_bad_rate_writes_nothing(heavy, tmp_path):
+    with pytest.raises(ExportError, match=r"^--export .*h\.npz: the suffix '\.npz' names no format it writes"):
+        export.export_plan(heavy, tmp_path / "h.npz")
+    with pytest.raises(ExportError, match=r"^export rate \(--rate\) 0\.0 Hz is not in"):
+        export.export_plan(heavy, tmp_path / "h.csv", 0.0)
+    assert list(tmp_path.iterdir()) == []
+    assert inspect.signature(export.export_plan).parameters["rate"].default == export.DEFAULT_RATE == 1000.0
