@@ -81,6 +81,7 @@ def test_the_suffix_names_the_format_in_any_case_and_an_unknown_one_is_an_error(
 def test_a_rate_is_a_number_in_0_to_100_khz_that_gives_at_most_a_million_rows():
     assert export.check_rate("250", 2.0) == 250.0 and type(export.check_rate(250, 2.0)) is float
     assert export.check_rate(1e5, 10.0) == 1e5  # exactly a million rows, at the highest rate
+    assert export.check_rate(0.5, 10.0) == 0.5  # below 1 Hz: a row every 2 s
     with pytest.raises(ExportError) as error:
         export.check_rate("fast", 1.0)
     assert str(error.value) == "export rate (--rate) 'fast' is not a number: give the controller's rate in Hz, e.g. 1000"
@@ -116,14 +117,26 @@ def test_the_controllers_clock_is_k_over_rate_up_to_the_first_tick_at_or_after_t
         assert (rows - 2) / rate < tf <= (rows - 1) / rate
 
 
-def test_the_clock_rounds_tf_rate_past_an_integer_either_way():
-    """tf * rate rounded in floating point up past an integer, and down below it (Fraction says which is right)."""
-    tf = 0.1 + 0.2  # 0.30000000000000004: just above 0.3, so 3 steps of 0.1 s fall short, 4 are needed
-    t, _ = export.controller_times(tf, 10.0)
-    assert Fraction(tf) * 10 > 3 and t.size == 5
-    tf = 3 * (1 / 7.0)  # rounding: 3/7 as a float, tf * 7 = 3 exactly
-    t, _ = export.controller_times(tf, 7.0)
-    assert t[-1] >= tf and (t.size - 2) / 7.0 < tf and t[-1] == (t.size - 1) / 7.0
+def first_tick(tf: float, rate: float) -> int:
+    """The smallest k >= 0 with k / rate >= tf in floating point, by counting."""
+    k = 0
+    while k / rate < tf:
+        k += 1
+    return k
+
+
+@pytest.mark.parametrize("tf, rate", [
+    (2.007, 1000.0),  # tf * rate is 2007.0000000000002: ceil says 2008, but 2007 / 1000 is tf itself
+    (43 * 0.001, 1000.0),  # 0.043000000000000003: tf * rate is 43.0, but 43 / 1000 = 0.043 falls short of tf
+    (0.1 + 0.2, 10.0),  # 0.30000000000000004: 3 / 10 falls short
+    (3 * (1 / 7.0), 7.0),
+])
+def test_the_clock_corrects_tf_rate_rounded_past_an_integer_either_way(tf, rate):
+    t, ns = export.controller_times(tf, rate)
+    k = first_tick(tf, rate)
+    assert t.size == k + 1 and t[-1] == k / rate >= tf and t[-2] < tf
+    assert ns[-1] == round(Fraction(k) / Fraction(rate) * 10**9)
+    assert (2.007 * 1000.0, 43 * 0.001 * 1000.0) == (2007.0000000000002, 43.0)  # the two roundings, as stated
 
 
 @pytest.fixture(scope="module")
@@ -239,6 +252,9 @@ def test_the_last_row_holds_the_end_at_rest_with_the_static_torque(heavy):
     np.testing.assert_allclose(states["tau"][-1], [0.0, G], atol=1e-12)
     np.testing.assert_allclose(states["tau_cmd"], states["tau"] - [0.0, G], atol=1e-12)
     np.testing.assert_allclose(states["tau_cmd"][-1], 0.0, atol=1e-12)
+    two = export.controller_states(heavy, t[-2:])
+    assert two["t"].tolist() == t[-2:].tolist() and two["q"].shape == (2, 2)
+    np.testing.assert_array_equal(two["q"][0], inside["q"][-1])
     only = export.controller_states(heavy, np.array([heavy.tf]))
     assert only["t"].tolist() == [heavy.tf] and only["q"].shape == (1, 2)
     np.testing.assert_allclose(only["tau"], [[0.0, G]], atol=1e-12)
@@ -255,7 +271,8 @@ def test_the_joint_trajectory_message_has_ross_fields_and_ours_beside_them():
     states = {"q": np.array([[1.0, 2.0], [3.0, 4.0]]), "qd": np.array([[0.5, 0.0], [0.0, 0.0]]),
               "qdd": np.array([[0.25, 1.0], [0.0, 0.0]]), "tau": np.array([[9.0, 8.0], [7.0, 6.0]]),
               "normal_force": np.array([0.0, 1.5]), "in_contact": np.array([False, True])}
-    ns = np.array([999_999_999, 3_000_000_001], dtype=np.int64)
+    # 2e9 s less 1 ns (int32's range of seconds): its quotient by 1e9 in floating point rounds up to 2e9
+    ns = np.array([999_999_999, 1_999_999_999_999_999_999], dtype=np.int64)
     bare = export.joint_trajectory(["a", "b"], states, ns)
     assert bare == {
         "header": {"stamp": {"sec": 0, "nanosec": 0}, "frame_id": ""}, "joint_names": ["a", "b"],
@@ -263,7 +280,7 @@ def test_the_joint_trajectory_message_has_ross_fields_and_ours_beside_them():
             {"positions": [1.0, 2.0], "velocities": [0.5, 0.0], "accelerations": [0.25, 1.0], "effort": [9.0, 8.0],
              "time_from_start": {"sec": 0, "nanosec": 999_999_999}},
             {"positions": [3.0, 4.0], "velocities": [0.0, 0.0], "accelerations": [0.0, 0.0], "effort": [7.0, 6.0],
-             "time_from_start": {"sec": 3, "nanosec": 1}},
+             "time_from_start": {"sec": 1_999_999_999, "nanosec": 999_999_999}},
         ],
     }
     assert all(type(v) is int for p in bare["points"] for v in p["time_from_start"].values())
@@ -283,19 +300,12 @@ def test_the_joint_trajectory_message_has_ross_fields_and_ours_beside_them():
     assert command_only[export.EXTRA_KEY] == {"gravity_compensated": True, "effort_command": [[0.0, 0.0], [0.0, 0.0]]}
 
 
-@pytest.fixture(scope="module")
-def exports(heavy, tmp_path_factory):
-    folder = tmp_path_factory.mktemp("export")
-    written = {suffix: export.export_plan(heavy, folder / f"h.{suffix}", 10.0) for suffix in ("csv", "json", "yaml", "YML")}
-    return folder, written
-
-
-def test_the_export_csv_has_the_rows_the_frames_and_the_command(heavy, exports):
-    folder, written = exports
+def test_the_export_csv_has_the_rows_the_frames_and_the_command(heavy, tmp_path):
+    written = export.export_plan(heavy, tmp_path / "h.csv", 10.0)
     t, _ = export.controller_times(heavy.tf, 10.0)
     states = export.controller_states(heavy, t)
     frames = export.contact_frames(heavy, states)
-    header, table = read_csv(folder / "h.csv")
+    header, table = read_csv(tmp_path / "h.csv")
     joints = [f"{k}_{j}" for k in ("q", "qd", "qdd", "tau", "tau_cmd") for j in ("x", "y")]
     assert header == ["t", *joints, "n_x", "n_y", "n_z", "tool_x", "tool_y", "tool_z", "tool_qx", "tool_qy", "tool_qz",
                       "tool_qw", "normal_force", "in_contact"]
@@ -309,27 +319,45 @@ def test_the_export_csv_has_the_rows_the_frames_and_the_command(heavy, exports):
     np.testing.assert_array_equal(values[:, 17:21], frames["quaternion"])
     np.testing.assert_array_equal(values[:, -2], states["normal_force"])
     assert [row[-1] for row in table] == [str(int(c)) for c in states["in_contact"]]
-    assert written["csv"] == {"path": str(folder / "h.csv"), "format": "csv", "rate": 10.0, "rows": t.size,
-                              "q_start": states["q"][0].tolist(), "q_end": states["q"][-1].tolist()}
-    assert written["csv"]["q_start"] == pytest.approx([0.4, 0.8], abs=1e-12)
+    assert written == {"path": str(tmp_path / "h.csv"), "format": "csv", "rate": 10.0, "rows": t.size,
+                       "q_start": states["q"][0].tolist(), "q_end": states["q"][-1].tolist()}
+    assert written["q_start"] == pytest.approx([0.4, 0.8], abs=1e-12)
 
 
-def test_the_export_json_and_yaml_are_the_same_message(heavy, exports):
-    folder, written = exports
-    t, ns = export.controller_times(heavy.tf, 10.0)
-    states = export.controller_states(heavy, t)
-    expected = export.joint_trajectory(["x", "y"], states, ns, export.contact_frames(heavy, states))
-    text = (folder / "h.json").read_text()
+def expected_message(plan, rate: float) -> dict:
+    t, ns = export.controller_times(plan.tf, rate)
+    states = export.controller_states(plan, t)
+    return export.joint_trajectory(["x", "y"], states, ns, export.contact_frames(plan, states))
+
+
+def test_the_export_json_is_the_joint_trajectory_message(heavy, tmp_path):
+    written = export.export_plan(heavy, tmp_path / "h.json", 10.0)
+    expected = expected_message(heavy, 10.0)
+    text = (tmp_path / "h.json").read_text()
     assert text.endswith("}\n") and json.loads(text) == expected
-    for name in ("h.yaml", "h.YML"):
-        text = (folder / name).read_text()
-        assert yaml.safe_load(text) == expected
-        # ROS's flow style: every list of numbers on one line, the keys in the message's order
-        assert text.startswith("header:\n") and "\n  positions: [" in text.replace("- positions: [", "\n  positions: [")
-        assert all(len(line) < 1 << 16 for line in text.splitlines())
-    assert written["json"]["format"] == "json" and written["yaml"]["format"] == "yaml" and written["YML"]["format"] == "yml"
-    assert written["json"]["rows"] == t.size == len(expected["points"])
-    assert expected[export.EXTRA_KEY]["gravity_compensated"] is True
+    assert written["format"] == "json" and written["rows"] == len(expected["points"])
+    assert expected[export.EXTRA_KEY]["gravity_compensated"] is True and "tool_pose" in expected[export.EXTRA_KEY]
+
+
+@pytest.mark.parametrize("name", ["h.yaml", "h.YML"])
+def test_the_export_yaml_is_the_same_message_in_ross_flow_style(heavy, tmp_path, name):
+    """Every list of numbers on one line (``[a, b, ...]``, as ``ros2 topic pub`` shows them), the keys in the
+    message's order (ROS's fields first, then ours), the same values as the JSON."""
+    written = export.export_plan(heavy, tmp_path / name, 10.0)
+    text = (tmp_path / name).read_text()
+    expected = expected_message(heavy, 10.0)
+    loaded = yaml.safe_load(text)
+    assert loaded == expected
+    assert list(loaded) == ["header", "joint_names", "points", export.EXTRA_KEY]
+    assert list(loaded["points"][0]) == ["positions", "velocities", "accelerations", "effort", "time_from_start"]
+    assert list(loaded[export.EXTRA_KEY])[:2] == ["gravity_compensated", "effort_command"]
+    lines = [line for line in text.splitlines() if "positions:" in line or "contact_normal:" in line]
+    assert len(lines) == len(expected["points"]) + 1
+    for line in lines:
+        assert line.rstrip().endswith("]") or line.rstrip().endswith("contact_normal:"), line
+    assert "\n  - [" in text  # contact_normal's rows: a block of flow lists
+    assert max(len(line) for line in text.splitlines()) > 80  # no wrapping at PyYAML's default width
+    assert written["format"] == name.split(".")[1].lower()
 
 
 def test_an_export_to_an_unknown_format_or_at_a_bad_rate_writes_nothing(heavy, tmp_path):
