@@ -65,6 +65,10 @@ def test_sample_units_are_one_unit_or_one_per_joint():
                    pin.SE3.Identity(), "b")
     same = export.sample_units(SimpleNamespace(model=model))
     assert (same["q"], same["qd"], same["qdd"], same["tau"]) == ("rad", "rad/s", "rad/s^2", "N m")
+    single = pin.Model()
+    single.addJoint(0, pin.JointModelPZ(), pin.SE3.Identity(), "lift")
+    one = export.sample_units(SimpleNamespace(model=single))
+    assert (one["q"], one["qd"], one["qdd"], one["tau"]) == ("m", "m/s", "m/s^2", "N")
 
 
 def test_the_suffix_names_the_format_in_any_case_and_an_unknown_one_is_an_error():
@@ -358,6 +362,16 @@ def test_the_export_yaml_is_the_same_message_in_ross_flow_style(heavy, tmp_path,
     assert "\n  - [" in text  # contact_normal's rows: a block of flow lists
     assert max(len(line) for line in text.splitlines()) > 80  # no wrapping at PyYAML's default width
     assert written["format"] == name.split(".")[1].lower()
+
+
+def test_the_yaml_keeps_a_long_list_on_one_line(heavy, tmp_path, monkeypatch):
+    """A 12-joint point (the message stubbed: the YAML writing is what is checked) is one line of 12 numbers,
+    not wrapped at PyYAML's default 80 columns."""
+    long = [0.12345678901234566] * 12
+    monkeypatch.setattr(export, "joint_trajectory", lambda names, states, ns, frames: {"points": [{"positions": long}]})
+    export.export_plan(heavy, tmp_path / "long.yaml", 10.0)
+    text = (tmp_path / "long.yaml").read_text()
+    assert text == "points:\n- positions: [" + ", ".join(["0.12345678901234566"] * 12) + "]\n"
 
 
 def test_an_export_to_an_unknown_format_or_at_a_bad_rate_writes_nothing(heavy, tmp_path):

@@ -145,6 +145,8 @@ def test_dense_samples_are_every_gridpoint_and_inner_points_evenly_in_time(plan)
     assert not two["in_contact"][4 * k - 1] and two["in_contact"][4 * k]
     assert d["in_contact"][3 * k]
     assert plan.sample(0)["t"].size == n + 1 and plan.sample(0, True)["t"].size == 2 * n
+    default = samples.dense_samples(plan)  # its own defaults: 3 inside each interval, one-sided
+    assert default["t"].size == 4 * n + 1
 
 
 def test_locate_takes_the_side_asked_for_at_gridpoints(plan):
@@ -254,3 +256,49 @@ def test_a_bands_force_is_the_one_nearest_its_middle_that_keeps_the_command_in_i
             assert np.abs(rnea - [0.0, G] - w * 0.75).max() > 1.0 + 1e-9
             assert f[k] in (0.5, 1.0) or np.abs(command[k]).max() == pytest.approx(1.0, abs=1e-9)
     assert off_middle > 0
+
+
+def test_a_bands_force_keeps_the_torque_itself_in_its_box_where_the_robot_does_not_add_gravity():
+    """SIGMA under gravity with y's box at 11 N (its weight is 9.81 N) and a band of [0.5, 1] N: the torque
+    tau = RNEA - J^T n f, gravity included, stays in its box, and the force is the middle unless a joint is at
+    its limit."""
+    task, joint, (s1, s2) = heavy_sigma()
+    band = ForceBand(ForceTable.constant(0.5), ForceTable.constant(1.0))
+    plan = plan_path(joint, np.array([[-1.0, 1.0], [-11.0, 11.0]]), [ContactLaw.along(band, s1, s2)], gridpoints=40)
+    assert not plan.gravity_compensated
+    d = plan.sample(3)
+    contact, f = d["in_contact"], d["normal_force"]
+    assert np.abs(d["tau"][:, 0]).max() <= 1.0 + 1e-6 and np.abs(d["tau"][:, 1]).max() <= 11.0 + 1e-6
+    limit = np.array([1.0, 11.0])
+    off = contact & (np.abs(f - 0.75) > 1e-9)
+    assert off.any()
+    for k in np.flatnonzero(off):
+        assert f[k] in (0.5, 1.0) or np.any(np.abs(np.abs(d["tau"][k]) - limit) < 1e-9)
+
+
+@pytest.fixture(scope="module")
+def jerk_plan(case1_task):
+    import dataclasses
+
+    return plan_contour(dataclasses.replace(case1_task, jerk_limit=np.array([5.0, 5.0])), 60)
+
+
+def test_a_third_order_plans_states_carry_sddd_and_with_rates_qddd_and_the_torques_rate(jerk_plan):
+    """sddd is the law's (ThirdOrderPlan.path_states); qddd and tau_rate are the time derivatives of q'' and
+    tau (central differences here, inside intervals); ``rates=False`` leaves those two out."""
+    plan = jerk_plan
+    n = plan.gridpoints.size - 1
+    i = np.arange(2, n - 2, 5)
+    f = np.full(i.size, 0.5)
+    d = plan.states(i, f)
+    assert d["sddd"].shape == (i.size,) and d["qddd"].shape == (i.size, 2) and d["tau_rate"].shape == (i.size, 2)
+    np.testing.assert_array_equal(d["sddd"], plan.path_states(i, f)[4])
+    span = np.diff(plan.t_grid)[i]
+    h = 1e-5
+    after, before = plan.states(i, f + h / span), plan.states(i, f - h / span)
+    for rate, key in (("qddd", "qdd"), ("tau_rate", "tau")):
+        central = (after[key] - before[key]) / (2 * h)
+        np.testing.assert_allclose(d[rate], central, atol=1e-4 * np.abs(central).max() + 1e-9, err_msg=rate)
+    bare = plan.states(i, f, rates=False)
+    assert "sddd" in bare and "qddd" not in bare and "tau_rate" not in bare
+    np.testing.assert_array_equal(bare["tau"], d["tau"])

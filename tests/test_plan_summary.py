@@ -95,6 +95,12 @@ def test_a_resampled_contact_piece_says_how(circles, monkeypatch):
     monkeypatch.setattr(contacts[1], "resampling", SimpleNamespace(summary=lambda: {"points": 7}), raising=False)
     first, second = circles.summary()["contacts"]
     assert "curve" not in first and second["curve"] == {"points": 7}
+    monkeypatch.setattr(contacts[0], "resampling", SimpleNamespace(summary=lambda: {"points": 5}), raising=False)
+    first, second = circles.summary()["contacts"]
+    assert first["curve"] == {"points": 5} and second["curve"] == {"points": 7}
+    monkeypatch.setattr(contacts[1], "resampling", None)
+    first, second = circles.summary()["contacts"]
+    assert first["curve"] == {"points": 5} and "curve" not in second
 
 
 @pytest.fixture(scope="module")
@@ -184,6 +190,17 @@ def test_segments_split_the_dense_samples_at_the_first_entry_and_the_last_exit(c
         np.testing.assert_array_equal(got["retract"], index >= k_out * rows)
         np.testing.assert_array_equal(got["contact"], (index >= k_in * rows) & (index < k_out * rows))
     assert summary.segments(plan)["approach"].size == 4 * n + 1  # INNER_SAMPLES = 3 by default
+
+
+def test_a_retract_of_one_interval_holds_the_last_sample():
+    """Gridpoints 0, 1, 2, 3 with the entry at 1 and the exit at 2: the last interval is the retract, and the
+    last sample (its end) with it."""
+    plan = SimpleNamespace(gridpoints=np.array([0.0, 1.0, 2.0, 3.0]),
+                           transitions=[Transition(1.0, False, True, 0.0), Transition(2.0, False, True, 0.0)])
+    got = summary.segments(plan, 1)
+    assert got["approach"].tolist() == [True, True, False, False, False, False, False]
+    assert got["contact"].tolist() == [False, False, True, True, False, False, False]
+    assert got["retract"].tolist() == [False, False, False, False, True, True, True]
 
 
 def test_binding_lists_per_segment_the_limits_within_a_thousandth_of_one_largest_first(circles):
