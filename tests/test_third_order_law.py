@@ -78,6 +78,8 @@ def test_the_coefficients_are_the_laws_x_u_and_w_as_linear_forms(k):
 def test_the_coefficients_broadcast_theta_the_shape_and_the_step():
     fx, fu, fw = model_coefficients(np.array([[0.25], [0.75]]), np.array([0.1, -0.2, 0.3]), 0.5)
     assert all(f.shape == (2, 3) for f in (*fx, *fu, *fw))
+    steps, _, _ = model_coefficients(0.5, 0.0, np.array([1.0, 2.0]))  # only the step an array: its shape
+    assert all(f.shape == (2,) for f in steps) and steps[0].tolist() == [1.0, 1.0]
     one, _, _ = model_coefficients(0.5, 0.0, 2.0)
     assert one[0].shape == () and one[1] == pytest.approx(2.0 * 2.0 * (0.5 - 0.125))  # 2 Delta (theta - theta^2/2)
 
@@ -104,6 +106,8 @@ def test_the_time_is_the_integral_of_one_over_the_speed_in_xi():
         x0, u0, u1, m, c, step = CASES[k]
         expected = step * quad(lambda a: x_of(a, x0, u0, u1, m, c, step) ** -0.5, 0.0, th, epsabs=1e-15, epsrel=1e-12)[0]
         assert got[j] == pytest.approx(expected, rel=1e-10, abs=1e-15)
+    grid = law.elapsed(i.reshape(2, 2), theta.reshape(2, 2))  # any shape of samples: each its own time
+    np.testing.assert_allclose(grid.ravel(), got, rtol=1e-15)
     durations = law.durations()
     assert durations.shape == (3,)
     np.testing.assert_allclose(durations, law.elapsed(np.arange(3), np.ones(3)), rtol=1e-15)
