@@ -262,3 +262,21 @@ def test_a_solved_piece_on_another_grid_keeps_x_u_and_the_bumps_bend(jerk_plan):
     np.testing.assert_allclose(m, np.interp(mid, solved_mid, piece.bump) / ratio**2, rtol=1e-12, atol=1e-15)
     same = third_order._interpolated(piece, piece.xi)
     np.testing.assert_allclose(same[2], piece.bump, rtol=1e-12, atol=1e-15)
+
+
+def test_a_solved_piece_on_an_uneven_grid_scales_each_bump_by_its_own_solved_interval():
+    """Solved intervals 0.1, 0.3 and 0.6 long (a hand-made solution): the new grid's interval about xi = 0.7
+    lies inside the third, so its bump is that interval's over (0.6 / its length)^2; x and u linearly."""
+    from toppra_contact.planning.third_order_program import PieceSolution
+
+    solved_xi = np.array([0.0, 0.1, 0.4, 1.0])
+    piece = PieceSolution(RestMap(0.0, 1.0), solved_xi, np.array([1.0, 2.0, 4.0, 3.0]), np.array([0.5, 1.5, -1.0, 0.0]),
+                          np.array([0.2, -0.4, 0.9]), np.zeros(3))
+    xi = np.array([0.0, 0.05, 0.25, 0.6, 0.8, 1.0])
+    x, u, m = third_order._interpolated(piece, xi)
+    np.testing.assert_allclose(x, np.interp(xi, solved_xi, piece.x), rtol=1e-14)
+    np.testing.assert_allclose(u, np.interp(xi, solved_xi, piece.u), rtol=1e-14)
+    mid, solved_mid = 0.5 * (xi[:-1] + xi[1:]), np.array([0.05, 0.25, 0.7])
+    expected = np.interp(mid, solved_mid, piece.bump) / (np.interp(mid, solved_mid, [0.1, 0.3, 0.6]) / np.diff(xi)) ** 2
+    np.testing.assert_allclose(m, expected, rtol=1e-12)
+    assert m[0] == pytest.approx(0.2 * (0.05 / 0.1) ** 2) and m[-1] == pytest.approx(0.9 * (0.2 / 0.6) ** 2)
