@@ -195,11 +195,11 @@ def test_states_at_a_time_is_the_state_of_its_interval_and_a_scalar_gives_scalar
     np.testing.assert_array_equal(plan.at(times.reshape(2, 1))["t"], times)
 
 
-def heavy_sigma():
+def heavy_sigma(gravity: float = G):
     """SIGMA with gravity along -y, its model's data made after (RNEA copies the gravity)."""
     task = load_task(SIGMA / "case1.toml")
     robot = task.load_robot()
-    robot.model.gravity = pin.Motion(np.array([0.0, -G, 0.0, 0.0, 0.0, 0.0]))
+    robot.model.gravity = pin.Motion(np.array([0.0, -gravity, 0.0, 0.0, 0.0, 0.0]))
     robot.data = robot.model.createData()
     path = contour_path(task.surface, task.start, task.entry, task.exit, task.end, "line", "ccw")
     return task, JointPath(robot, path), path.contact_intervals[0]

@@ -280,3 +280,26 @@ def test_a_solved_piece_on_an_uneven_grid_scales_each_bump_by_its_own_solved_int
     expected = np.interp(mid, solved_mid, piece.bump) / (np.interp(mid, solved_mid, [0.1, 0.3, 0.6]) / np.diff(xi)) ** 2
     np.testing.assert_allclose(m, expected, rtol=1e-12)
     assert m[0] == pytest.approx(0.2 * (0.05 / 0.1) ** 2) and m[-1] == pytest.approx(0.9 * (0.2 / 0.6) ** 2)
+
+
+def test_a_robot_that_adds_gravity_is_planned_on_its_command():
+    """SIGMA under gravity (9.81 N on its y slide, tests/test_plan_states.py) with gravity compensated and a
+    jerk limit: the torque rows bound the command tau - g = (0, 9.81) N less, not tau itself (which no 1 N box
+    holds), so the plan is the weightless one's: the same approach time, its command within 1 N."""
+    from toppra_contact import plan_path
+    from toppra_contact.constraints.forces import ContactLaw, ForceTable
+
+    from .test_plan_states import G, heavy_sigma
+
+    plans = []
+    for gravity in (True, False):
+        task, joint, (s1, s2) = heavy_sigma() if gravity else heavy_sigma(0.0)
+        law = [ContactLaw.along(ForceTable.constant(0.5), s1, s2)]
+        plans.append(plan_path(joint, task.torque_limit, law, gridpoints=60, jerk_limit=np.array([JERK, JERK]),
+                               gravity_compensated=gravity))
+    heavy, light = plans
+    assert heavy.gravity_compensated and heavy.durations["approach"] == pytest.approx(light.durations["approach"], rel=1e-6)
+    d = heavy.sample()
+    command = heavy.command_torques(d)
+    np.testing.assert_allclose(command, d["tau"] - [0.0, G], atol=1e-12)
+    assert np.abs(command).max() <= 1.0 + 1e-6 and np.abs(d["tau"][:, 1]).max() > G - 1.0
