@@ -168,6 +168,19 @@ def test_a_holding_torque_that_steps_at_a_breakpoint_is_refused(case1):
     third_order.check_continuous_command(with_terms(jump, zero, ones), np.array([5.0, 5.0]), True)  # g: the robot's
     with pytest.raises(DynamicsError, match="steps by 0.5 N m"):
         third_order.check_continuous_command(with_terms(jump, zero, ones), np.array([5.0, 5.0]), False)
+    twice = {"left": 2.0, "right": 2.0}  # the step is w times the force: 0.5 x 2 N
+    with pytest.raises(DynamicsError, match="steps by 1 N m"):
+        third_order.check_continuous_command(with_terms(same, jump, twice), np.array([5.0, 5.0]), False)
+    last = second.joint_path.cartesian.breakpoints[-2]  # only at the last interior breakpoint
+
+    def at_last(joint, samples, side):
+        step = side == "right" and samples.s[0] == last
+        return SimpleNamespace(g=np.array([[0.0, 2.5 if step else 2.0]]), w=np.zeros((1, 2)), f_lo=np.ones(1))
+
+    with pytest.raises(DynamicsError, match=rf"^at s = {last:.6g} m the torque that holds the tool steps by 0.5 N m"):
+        third_order.check_continuous_command(
+            dataclasses.replace(second, subproblems=[SimpleNamespace(constraints=[SimpleNamespace(terms=at_last)])]),
+            np.array([5.0, 5.0]), False)
     small = {"left": [0.0, 2.0], "right": [0.0, 2.0 + 4e-9]}
     third_order.check_continuous_command(with_terms(small, zero, ones), np.array([5.0, 5.0]), False)
     with pytest.raises(DynamicsError, match="steps by 4e-09 N m"):
@@ -185,6 +198,19 @@ def test_curvature_jumps_are_the_breakpoints_where_q_two_primes_jumps(case1):
     assert all(type(b) is float for b in third_order.curvature_jumps(plan.joint_path, breaks[1:3]))
     straight = plan.joint_path.restrict(breaks[0], breaks[1])
     assert third_order.curvature_jumps(straight, np.array([0.3 * breaks[1]])) == []
+    on_arc = 0.5 * (breaks[1] + breaks[2])  # Q'' = the circle's curvature, the same from both sides
+    assert third_order.curvature_jumps(plan.joint_path, np.array([on_arc])) == []
+
+
+def test_a_c1_blends_touch_down_is_a_rest_of_the_third_order_plan():
+    """Case 2's quadratic approach meets the circle tangentially (no stop for TOPP-RA) but Q'' jumps there:
+    under a jerk limit the plan stops at entry and exit."""
+    task = dataclasses.replace(load_task(SIGMA / "case2.toml"), jerk_limit=np.array([JERK, JERK]))
+    plan = plan_contour(task, 60)
+    assert [tr.rest for tr in plan.second_order.transitions] == [False, False]
+    assert [tr.rest for tr in plan.transitions] == [True, True] and len(plan.solver) == 3
+    for t in (plan.t_entry, plan.t_exit):
+        assert np.abs(plan.at(t)["qd"]).max() < 1e-9
 
 
 def test_the_marks_are_each_pieces_ends_its_breakpoints_in_xi_and_its_ramp_joints():
