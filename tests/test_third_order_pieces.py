@@ -59,6 +59,8 @@ def test_forms_put_each_coefficient_on_its_intervals_variable():
     assert A.shape == (2, 3 * n + 2)
     # row 0 reads interval 2: x_2 = z[2], u_2 = z[6], u_3 = z[7], m_2 = z[10]; row 1 interval 0
     assert (A @ z).tolist() == [1 * 3 + 3 * 7 + 5 * 8 + 0.5 * 11, 2 * 1 + 4 * 5 + 6 * 6 + 0.5 * 9]
+    first = tp._forms(n, np.array([0]), (1.0, 1.0, 1.0, 1.0))  # rows of the first interval: still all of z's columns
+    assert first.shape == (1, 3 * n + 2) and (first @ z).tolist() == [1 + 5 + 6 + 9]
 
 
 def test_node_maps_give_the_laws_x_u_and_w_at_each_fraction():
