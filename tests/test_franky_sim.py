@@ -158,8 +158,8 @@ def test_the_contact_force_is_within_10_percent_of_the_plan_after_the_ramp(expor
     plan by about 4 ms) to the ramp down, the simulator's force on every tick is within 10 % of the plan's
     10 N (measured: 2.9 % below at most, docs/robot.md). As for the contact test below, a run that fails
     after a stall of franky's callback thread (two late ticks in a row, or more, before the worst tick:
-    franky then holds an older reference) says so and is skipped; twice under a loaded machine it failed
-    so (12.5 % at t = 0.722 s)."""
+    franky then holds an older reference) says so and is skipped: it failed twice under a loaded machine
+    (12.5 % at t = 0.722 s), probably after such a stall (the runs' logs were not kept)."""
     t, measured, planned = _forces(exported, session)
     full = np.flatnonzero(planned >= planned.max() * (1.0 - 1e-9))
     settle = int(round(SCENE_TIME_CONSTANT * 1000.0))
