@@ -11,12 +11,14 @@ from __future__ import annotations
 import logging
 import os
 import signal
+import subprocess
+import sys
 import warnings
 
 import pytest
 
-from .cli_runner import masked, run_cli, same_as_a_process
-from .conftest import SIGMA
+from .cli_runner import masked, run_cli, run_script, same_as_a_process
+from .conftest import ROOT, SIGMA
 
 
 @pytest.mark.parametrize(
@@ -31,6 +33,17 @@ from .conftest import SIGMA
 )
 def test_the_same_answer_as_a_process(args):
     same_as_a_process(args)
+
+
+@pytest.mark.parametrize("args", [["--gridpoints", "50"], ["--gridpoints", "0"]], ids=["plan", "bad value"])
+def test_a_script_gives_the_same_answer_as_a_process(args):
+    """run_script against ``python scripts/plan_task.py``: the same status, stdout and stderr (timings masked)."""
+    script = ROOT / "scripts" / "plan_task.py"
+    real = subprocess.run([sys.executable, str(script), str(SIGMA / "case2.toml"), *args], capture_output=True, text=True)
+    here = run_script(script, SIGMA / "case2.toml", *args)
+    assert (here.returncode, masked(here.stdout), masked(here.stderr)) == (
+        real.returncode, masked(real.stdout), masked(real.stderr))
+    assert real.stdout if args[1] == "50" else real.returncode == 2
 
 
 def test_what_cpp_writes_on_stderr_and_files_written_in_cwd(tmp_path):
