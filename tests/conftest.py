@@ -27,7 +27,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from toppra.constraint import ConstraintType, DiscretizationType, LinearConstraint
+
 from toppra_contact import load_task, plan_contour
+from toppra_contact.geometry.path import ContactCurve, multi_contour_path
+from toppra_contact.robot.kinematics import JointPath
 
 # A shell without job control starts a background command (``make test &``) with SIGINT ignored, and an
 # ignored signal stays ignored in every process started from it: the Ctrl-C tests' subprocesses would then
@@ -86,6 +90,34 @@ def case1_task():
 @pytest.fixture(scope="session")
 def case2_task():
     return load_sigma("case2.toml")
+
+
+@pytest.fixture(scope="session")
+def case1_path() -> JointPath:
+    """Case 1's joint path as the planner builds it, without planning: a line to the circle, the arc,
+    a line back (no orientation on SIGMA)."""
+    task = load_task(SIGMA / "case1.toml")
+    robot = task.load_robot()
+    curves = [ContactCurve(c.surface, c.entry, c.exit, c.direction) for c in task.contacts]
+    return JointPath(robot, multi_contour_path(task.start, curves, task.end, task.approach), robot.q_reference)
+
+
+class GivenRows(LinearConstraint):
+    """A canonical linear constraint F (a u + b x + c) <= h with fixed coefficients (None: no rows), u and x
+    bounds: toppra's constraint interface over rows written by hand."""
+
+    def __init__(self, a, b, c, F, h, ubound=None, xbound=None, identical: bool = True) -> None:
+        super().__init__()
+        self.params = (a, b, c, F, h, ubound, xbound)
+        self.constraint_type = ConstraintType.CanonicalLinear
+        self.discretization_type = DiscretizationType.Collocation
+        self.identical = identical
+        self.n_extra_vars = 0
+        self.dof = -1 if a is None else a.shape[1]
+        self._format_string = "    Rows given\n"
+
+    def compute_constraint_params(self, path, gridpoints, *args, **kwargs):
+        return self.params
 
 
 @pytest.fixture(scope="session")

@@ -17,22 +17,11 @@ import numpy as np
 import pytest
 from toppra.constraint import DiscretizationType
 
-from toppra_contact import ContactTorqueConstraint, JointPath, constant_force, load_task
+from toppra_contact import ContactTorqueConstraint, JointPath, constant_force
 from toppra_contact.constraints.forces import ContactLaw
-from toppra_contact.geometry.path import ContactCurve, multi_contour_path
 from toppra_contact.planning.grid import make_gridpoints
 
-from .conftest import SIGMA
-
 CENTER, RADIUS, BAND, LOW, HIGH = np.array([0.0, 1.5]), 0.5, (0.5, 2.0), -1.0, 3.0
-
-
-@pytest.fixture(scope="module")
-def case1_path() -> JointPath:
-    task = load_task(SIGMA / "case1.toml")
-    robot = task.load_robot()
-    curves = [ContactCurve(c.surface, c.entry, c.exit, c.direction) for c in task.contacts]
-    return JointPath(robot, multi_contour_path(task.start, curves, task.end, task.approach), robot.q_reference)
 
 
 def _force_range(path: JointPath, s: float, u: np.ndarray, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -21,19 +21,9 @@ from toppra_contact.constraints.rows import rest_margin
 from toppra_contact.constraints.terms import ContactTerms
 from toppra_contact.constraints.third_order import DERIVATIVE, NODES
 from toppra_contact.exceptions import TaskError
-from toppra_contact.geometry.path import ContactCurve, multi_contour_path
 from toppra_contact.planning.planner import make_gridpoints
 
 from .conftest import SIGMA
-
-
-@pytest.fixture(scope="module")
-def case1_path() -> JointPath:
-    """Case 1's joint path, as the planner builds it, without planning."""
-    task = load_task(SIGMA / "case1.toml")
-    robot = task.load_robot()
-    curves = [ContactCurve(c.surface, c.entry, c.exit, c.direction) for c in task.contacts]
-    return JointPath(robot, multi_contour_path(task.start, curves, task.end, task.approach), robot.q_reference)
 
 
 @pytest.mark.parametrize("value", [0.0, -0.5, 1.0 + 1e-9, 1.5, True, "0.8", None])

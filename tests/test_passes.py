@@ -27,11 +27,11 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from toppra.algorithm.algorithm import ParameterizationReturnCode
-from toppra.constraint import ConstraintType, DiscretizationType, LinearConstraint
 
 from toppra_contact import ToppraContactError, load_task, plan_contour
 from toppra_contact.planning import passes, planner
 
+from .conftest import GivenRows
 from .test_properties import SETTINGS, scenarios
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -106,22 +106,6 @@ def test_compiled_pass_is_toppras_on_random_tasks(sc):
         planner.toppra_instance = original
     if instances:  # a geometry error comes before any instance
         compare_all(instances)
-
-
-class GivenRows(LinearConstraint):
-    """A canonical linear constraint with fixed coefficients F (a u + b x + c) <= h, u and x bounds."""
-
-    def __init__(self, a, b, c, F, h, ubound=None, xbound=None) -> None:
-        super().__init__()
-        self.params = (a, b, c, F, h, ubound, xbound)
-        self.constraint_type = ConstraintType.CanonicalLinear
-        self.discretization_type = DiscretizationType.Collocation
-        self.identical = True
-        self.n_extra_vars = 0
-        self.dof = a.shape[1]
-
-    def compute_constraint_params(self, path, gridpoints, *args, **kwargs):
-        return self.params
 
 
 class Interval:

@@ -18,23 +18,13 @@ import pytest
 from toppra_contact import JointPath, load_task
 from toppra_contact.exceptions import SolverError
 from toppra_contact.planning.planner import make_gridpoints
-from toppra_contact.geometry.path import ContactCurve, ContourPath, multi_contour_path
+from toppra_contact.geometry.path import ContourPath
 from toppra_contact.geometry.surfaces import Cylinder, Plane
 from toppra_contact.constraints.limits import JointSpeedConstraint
 from toppra_contact.constraints.third_order import NodeGrid, _speed_kind, speed_rows
 from toppra_contact.constraints.process import ToolSpeed, ToolSpeedConstraint, Touchdown, TouchdownConstraint
 
 from .conftest import SIGMA
-
-
-@pytest.fixture(scope="module")
-def case1_path() -> JointPath:
-    """Case 1's joint path (no plan): a unit-speed line to the circle, the arc, a line back."""
-    task = load_task(SIGMA / "case1.toml")
-    robot = task.load_robot()
-    curves = [ContactCurve(c.surface, c.entry, c.exit, c.direction) for c in task.contacts]
-    cartesian = multi_contour_path(task.start, curves, task.end, task.approach)
-    return JointPath(robot, cartesian, robot.q_reference)  # as the planner builds it (no orientation on SIGMA)
 
 
 def _entry(cartesian: ContourPath) -> np.ndarray:

@@ -16,27 +16,12 @@ import pytest
 import toppra
 from scipy.optimize import linprog
 from toppra.algorithm.algorithm import ParameterizationReturnCode
-from toppra.constraint import ConstraintType, DiscretizationType, LinearConstraint
+from toppra.constraint import ConstraintType
 
 from toppra_contact.exceptions import SolverError
 from toppra_contact.planning import passes
 
-
-class HandRows(LinearConstraint):
-    """A canonical linear constraint F (a u + b x + c) <= h with fixed coefficients (None: no rows), u and x bounds."""
-
-    def __init__(self, a, b, c, F, h, ubound=None, xbound=None, identical: bool = True) -> None:
-        super().__init__()
-        self.params = (a, b, c, F, h, ubound, xbound)
-        self.constraint_type = ConstraintType.CanonicalLinear
-        self.discretization_type = DiscretizationType.Collocation
-        self.identical = identical
-        self.n_extra_vars = 0
-        self.dof = -1
-        self._format_string = "    Rows by hand\n"
-
-    def compute_constraint_params(self, path, gridpoints, *args, **kwargs):
-        return self.params
+from .conftest import GivenRows
 
 
 class Interval:
@@ -46,27 +31,27 @@ class Interval:
         self.path_interval = np.array([grid[0], grid[-1]])
 
 
-def unit_box(n: int) -> HandRows:
+def unit_box(n: int) -> GivenRows:
     """|u| <= 1 at every one of n stages (a = 1, b = c = 0, F = (1, -1), h = 1)."""
     one, zero = np.ones((n, 1)), np.zeros((n, 1))
-    return HandRows(one, zero, zero, np.array([[1.0], [-1.0]]), np.ones(2))
+    return GivenRows(one, zero, zero, np.array([[1.0], [-1.0]]), np.ones(2))
 
 
-def mixed_constraints(n: int, seed: int = 0) -> list[HandRows]:
+def mixed_constraints(n: int, seed: int = 0) -> list[GivenRows]:
     """Three kinds at once: identical boxes |a u + b x + c| <= 1 of two joints; rows with their own F and h at each
     stage (identical = False, three rows of a joint); bounds alone (no rows) on u and on x that bind somewhere."""
     rng = np.random.default_rng(seed)
     a = rng.normal(size=(n, 2))
     b = rng.uniform(0.2, 1.5, (n, 2))
     c = rng.uniform(-0.4, 0.4, (n, 2))
-    box = HandRows(a, b, c, np.vstack([np.eye(2), -np.eye(2)]), np.ones(4))
+    box = GivenRows(a, b, c, np.vstack([np.eye(2), -np.eye(2)]), np.ones(4))
     F = rng.normal(size=(n, 3, 1))
     h = rng.uniform(0.5, 2.0, (n, 3))
-    own = HandRows(rng.normal(size=(n, 1)), rng.uniform(0.1, 1.0, (n, 1)), rng.uniform(-0.2, 0.2, (n, 1)), F, h,
+    own = GivenRows(rng.normal(size=(n, 1)), rng.uniform(0.1, 1.0, (n, 1)), rng.uniform(-0.2, 0.2, (n, 1)), F, h,
                    identical=False)
     ubound = np.stack([-rng.uniform(0.2, 0.6, n), rng.uniform(0.2, 0.6, n)], axis=1)
     xbound = np.stack([np.zeros(n), rng.uniform(0.3, 0.8, n)], axis=1)
-    bounds = HandRows(None, None, None, None, None, ubound=ubound, xbound=xbound)
+    bounds = GivenRows(None, None, None, None, None, ubound=ubound, xbound=xbound)
     return [box, own, bounds]
 
 
@@ -119,7 +104,7 @@ def test_bounds_keep_the_tighter_of_the_box_and_the_constraints() -> None:
     wide = np.array([[-2.0, 3.0]] * n)
     narrow = np.array([[-1.0, 1.0], [-0.5, 4.0], [-3.0, 0.5], [-1.0, 2.0]])
     for order in ((wide, narrow), (narrow, wide)):
-        constraints = [HandRows(None, None, None, None, None, ubound=u, xbound=u + 3.0) for u in order]
+        constraints = [GivenRows(None, None, None, None, None, ubound=u, xbound=u + 3.0) for u in order]
         rows = passes.stage_rows(constraints, Interval(grid), grid)
         np.testing.assert_array_equal(rows.low[:, 0], [-1.0, -0.5, -2.0, -1.0])
         np.testing.assert_array_equal(rows.high[:, 0], [1.0, 3.0, 0.5, 2.0])
@@ -187,13 +172,13 @@ def test_uncontrollable_paths_fail_as_toppras() -> None:
     n = 11
     grid = np.linspace(0.0, 1.0, n)
     a, b, c = np.ones((n, 1)), np.zeros((n, 1)), np.zeros((n, 1))
-    box = HandRows(a, b, c, np.array([[1.0], [-1.0]]), np.ones(2))
+    box = GivenRows(a, b, c, np.array([[1.0], [-1.0]]), np.ones(2))
     floor = np.stack([np.zeros(n), np.full(n, 10.0)], axis=1)
     floor[0, 0] = 0.5
     shut = floor.copy()
     shut[0, 0], shut[5] = 0.0, [-2.0, -1.0]
     for xbound, kept in ((floor, True), (shut, False)):
-        constraints = [box, HandRows(None, None, None, None, None, xbound=xbound)]
+        constraints = [box, GivenRows(None, None, None, None, None, xbound=xbound)]
         reference, compiled = _both(constraints, grid)
         expected = reference.compute_parameterization(0.0, 0.0, return_data=True)
         got = compiled.compute_parameterization(0.0, 0.0, return_data=True)
@@ -259,7 +244,7 @@ def test_toppras_wrapper_is_built_when_asked_for() -> None:
     assert compiled.solver_wrapper is not wrapper
 
 
-class PathRows(HandRows):
+class PathRows(GivenRows):
     """|u| <= the path's ``reach`` at every stage: rows read from the path they are given."""
 
     def compute_constraint_params(self, path, gridpoints, *args, **kwargs):
