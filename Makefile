@@ -36,13 +36,15 @@ browser:
 	fi
 
 # the whole suite on every core (pytest-xdist; each test file on one worker, so that its
-# module fixtures are computed once)
+# module fixtures are computed once). Bytecode is written even where the machine sets
+# PYTHONDONTWRITEBYTECODE (an empty value unsets it): the suite starts some fifty interpreters
+# (the command line, batch workers, simulators), and each compiled our modules anew without it.
 test: $(BIN)/toppra-contact browser
-	@status=0; $(BIN)/python -m pytest -q -n auto --dist loadscope || status=$$?; \
+	@status=0; PYTHONDONTWRITEBYTECODE= $(BIN)/python -m pytest -q -n auto --dist loadscope || status=$$?; \
 	if $(NO_BROWSER); then echo "$(BROWSER_NOTE)"; fi; exit $$status
 
 test-fast: $(BIN)/toppra-contact
-	$(BIN)/python -m pytest -q -n auto --dist loadscope -m "not slow"
+	PYTHONDONTWRITEBYTECODE= $(BIN)/python -m pytest -q -n auto --dist loadscope -m "not slow"
 
 mutants: $(BIN)/toppra-contact
 	$(BIN)/python -m pip install --quiet -e ".[test,mutants]"
