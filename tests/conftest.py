@@ -20,6 +20,7 @@ test-fast`` (``pytest -m "not slow"``) leaves them out.
 from __future__ import annotations
 
 import dataclasses
+import gc
 import os
 import signal
 from pathlib import Path
@@ -71,6 +72,14 @@ def pytest_collection_modifyitems(config, items):
     for item in items:
         if item.path.name in SLOW:
             item.add_marker(pytest.mark.slow)
+
+
+def pytest_collection_finish(session):
+    # The modules imported by collection (NumPy, SciPy, Pinocchio, toppra, CasADi, MuJoCo, the tests) live
+    # as long as the process: moved out of the cyclic collector's sight, as cli.console does for a
+    # command, so that its full collections no longer traverse them again and again.
+    gc.collect()
+    gc.freeze()
 SIGMA = ROOT / "robots" / "sigma"
 #: The SIGMA fixtures plan on this many even gridpoints, the resolution their tolerances were
 #: measured at; the shipped files use the default placement (tested in test_placement.py).

@@ -176,15 +176,15 @@ def test_the_arms_own_controller_is_its_presets_joint_impedance() -> None:
 
 @pytest.fixture
 def collector(monkeypatch):
-    """gc's disable, freeze and enable recorded (and done); main stubbed to record the collector's state. The
-    collector is left on and unfrozen after."""
+    """gc's disable, freeze and enable recorded (disable and enable done, freeze not: the objects of the test's
+    process stay where tests/conftest.py put them); main stubbed to record the collector's state. The
+    collector is left on after."""
     calls = []
     for name in ("disable", "freeze", "enable"):
-        real = getattr(gc, name)
+        real = (lambda: None) if name == "freeze" else getattr(gc, name)
         monkeypatch.setattr(gc, name, lambda real=real, name=name: calls.append(name) or real())
     monkeypatch.setattr(cli, "main", lambda: calls.append(("main", gc.isenabled())) or 7)
     yield calls
-    gc.unfreeze()
     gc.enable()
 
 
