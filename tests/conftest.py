@@ -80,6 +80,8 @@ def pytest_collection_finish(session):
     # command, so that its full collections no longer traverse them again and again.
     gc.collect()
     gc.freeze()
+
+
 SIGMA = ROOT / "robots" / "sigma"
 #: The SIGMA fixtures plan on this many even gridpoints, the resolution their tolerances were
 #: measured at; the shipped files use the default placement (tested in test_placement.py).
