@@ -199,10 +199,10 @@ def _parser() -> argparse.ArgumentParser:
     _check_parser(commands, raw)
     from .batch.command import add_commands  # no NumPy: the batch's commands import it when run
 
-    add_commands(commands, _Parser, raw)
+    add_commands(commands, raw)
     from .drivers.command import add_command  # no NumPy, no franky: run imports them when it runs
 
-    add_command(commands, _Parser, raw)
+    add_command(commands, raw)
     for sub in (plan, verify):
         _output_options(sub)
     return parser

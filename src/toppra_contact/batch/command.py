@@ -47,7 +47,7 @@ and sweep.png: tf and each segment's time against each swept value.
 exit status: as batch, the largest of the tasks' (0, 2 or 3)"""
 
 
-def add_commands(commands: Any, parser_class: type, formatter: type) -> None:
+def add_commands(commands: Any, formatter: type) -> None:
     """Register ``batch`` and ``sweep`` on the command line's subparsers."""
     batch = commands.add_parser(
         "batch", help="plan many task files at once, on all cores or a Dask cluster", formatter_class=formatter,

@@ -61,7 +61,7 @@ exit status:
   130  Ctrl-C: the arm stopped, the log so far kept"""
 
 
-def add_command(commands: Any, parser_class: type, formatter: type) -> None:
+def add_command(commands: Any, formatter: type) -> None:
     """Register ``run`` on the command line's subparsers (no NumPy, no franky: --help answers at once)."""
     run = commands.add_parser(
         "run", help="run a plan on a Franka arm (FR3, Panda) through franky, or on franky-sim", formatter_class=formatter,
