@@ -177,7 +177,7 @@ def test_the_contact_force_is_within_10_percent_of_the_plan_after_the_ramp(expor
                     f"{', '.join(f'{x:.3f}' for x in t[late][:20])} s): the run does not say how well the force holds")
     assert error.max() <= FORCE_TOLERANCE, (
         f"each tick within {error.max():.1%} (10 ms means within {means.max():.1%}), worst at t = "
-        f"{t[after][np.argmax(error)]:.3f} s"
+        f"{t[worst]:.3f} s"
     )
 
 
