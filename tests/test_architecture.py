@@ -21,8 +21,9 @@ ROOT = Path(__file__).resolve().parents[1]
 PACKAGE = ROOT / "src" / "toppra_contact"
 #: The longest a function may be, ``def`` to its last line (issue 24: longer ones in named steps).
 MAX_FUNCTION_LINES = 100
-#: Earlier stages first. exceptions.py is imported by all; cli.py and __init__.py by none.
-STAGES = ("exceptions", "files", "interrupts", "geometry", "robot", "constraints", "task", "inputs", "planning", "analysis", "batch", "drivers", "cli", "__init__")
+#: Earlier stages first. exceptions.py is imported by all; _toppra.py by every module that imports toppra;
+#: cli.py and __init__.py by none.
+STAGES = ("exceptions", "_toppra", "files", "interrupts", "geometry", "robot", "constraints", "task", "inputs", "planning", "analysis", "batch", "drivers", "cli", "__init__")
 
 
 def _modules() -> list[Path]:
@@ -34,8 +35,15 @@ def _stage(parts: list[str]) -> str:
 
 
 def _imported_stages(path: Path, package_root: Path = PACKAGE) -> list[tuple[int, str]]:
-    """(line, stage) of every relative import in ``path``, a module under ``package_root``."""
-    return [(line, _stage(target)) for line, target, _ in _relative_imports(path, package_root)]
+    """(line, stage) of every relative import in ``path``, a module under ``package_root``
+    (``from .. import x`` of a top-level module x: x's stage)."""
+    found = []
+    for line, target, names in _relative_imports(path, package_root):
+        modules = [name for name in names if not target and _module_file([name], package_root)]
+        found.extend((line, _stage([name])) for name in modules)
+        if target or len(modules) < len(names):
+            found.append((line, _stage(target)))
+    return found
 
 
 @functools.lru_cache(maxsize=None)
@@ -77,8 +85,9 @@ def test_the_layering_check_sees_a_backward_import(tmp_path):
     """The check above can fail: a lazy import of the planner in a geometry module is seen."""
     fake = tmp_path / "toppra_contact" / "geometry" / "bad.py"
     fake.parent.mkdir(parents=True)
-    fake.write_text("def f():\n    from ..planning.planner import plan_path\n    from . import path\n")
-    assert _imported_stages(fake, tmp_path / "toppra_contact") == [(2, "planning"), (3, "geometry")]
+    fake.write_text("def f():\n    from ..planning.planner import plan_path\n    from . import path\n    from .. import cli\n")
+    (tmp_path / "toppra_contact" / "cli.py").write_text("")
+    assert _imported_stages(fake, tmp_path / "toppra_contact") == [(2, "planning"), (3, "geometry"), (4, "cli")]
 
 
 def _module_file(parts: list[str], package_root: Path) -> str | None:

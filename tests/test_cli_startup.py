@@ -207,24 +207,54 @@ def test_unknown_public_name_is_an_attribute_error():
 
 def test_a_plan_imports_only_what_it_needs():
     """``plan --json`` (plan, dense samples, checks, summary) imports no figure, animation, mesh, YAML,
-    MuJoCo or compiler module, and none of SciPy's submodules that toppra does not import itself."""
+    MuJoCo or compiler module, and none of SciPy's submodules that toppra does not import itself. Nor
+    matplotlib, which toppra imports for its plotting methods (``_toppra``): those still get the real pyplot,
+    and so does a later ``import matplotlib.pyplot``."""
     code = (
-        "import sys, io, contextlib, pinocchio, toppra\n"
+        "import sys, io, contextlib, types, pinocchio\n"
+        "from toppra_contact import _toppra  # toppra, as the package imports it\n"
         "before = set(sys.modules)\n"
         "from toppra_contact.cli import main\n"
         "with contextlib.redirect_stdout(io.StringIO()):\n"
         "    assert main(['plan', 'robots/sigma/case2.toml', '--json', '--gridpoints', '200']) == 0\n"
         "new = sorted(m for m in set(sys.modules) - before)\n"
-        "print(json.dumps(new), file=sys.stderr)"
+        "matplotlib = sorted(m for m in sys.modules if m.split('.')[0] == 'matplotlib')\n"
+        "import toppra.algorithm.algorithm as algorithm, toppra.parametrizer as parametrizer\n"
+        "import matplotlib.pyplot as plt\n"
+        "report = {'new': new, 'matplotlib': matplotlib, 'real': type(plt) is types.ModuleType and sys.modules['matplotlib.pyplot'] is plt,\n"
+        "          'toppras': [algorithm.plt.plot is plt.plot, parametrizer.plt.subplot is plt.subplot]}\n"
+        "print(json.dumps(report), file=sys.stderr)"
     )
     res = subprocess.run([sys.executable, "-c", "import json\n" + code], capture_output=True, text=True, cwd=ROOT)
     assert res.returncode == 0, res.stderr
-    new = json.loads(res.stderr.strip().splitlines()[-1])
+    report = json.loads(res.stderr.strip().splitlines()[-1])
+    new = report["new"]
     unwanted = ("matplotlib", "meshcat", "trimesh", "yaml", "mujoco", "numba", "scipy", "dask", "PIL")
     assert not [m for m in new if m.split(".")[0] in unwanted], new
     late = ("animation", "figures", "simulate", "mujoco_engine", "perturbation", "phaseplane")
     stages = ("toppra_contact.analysis.", "toppra_contact.planning.")  # the page is planning's, on call
     assert not [m for m in new if m.startswith(stages) and m.split(".")[-1] in late], new
+    assert report["matplotlib"] == [], report["matplotlib"]
+    assert report["real"] and report["toppras"] == [True, True]
+
+
+def test_every_module_that_imports_toppra_imports_it_through_toppra_contact_toppra():
+    """``_toppra`` keeps matplotlib out of a plan only if it is imported before toppra, wherever that is first."""
+    importers, late = [], []
+    for path in sorted((ROOT / "src" / "toppra_contact").rglob("*.py")):
+        toppra, ours = [], []
+        for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+            if isinstance(node, ast.Import) and any(a.name.split(".")[0] == "toppra" for a in node.names):
+                toppra.append(node.lineno)
+            elif isinstance(node, ast.ImportFrom) and not node.level and node.module.split(".")[0] == "toppra":
+                toppra.append(node.lineno)
+            elif isinstance(node, ast.ImportFrom) and node.level and "_toppra" in [node.module, *(a.name for a in node.names)]:
+                ours.append(node.lineno)
+        if toppra and path.name != "_toppra.py":
+            importers.append(path.name)
+            if not ours or min(ours) > min(toppra):
+                late.append(f"{path.relative_to(ROOT)}:{min(toppra)}")
+    assert importers and not late, late
 
 
 def _console_probe(*argv: str) -> dict:

@@ -1055,8 +1055,8 @@ PLANNING_COMMANDS = ("plan", "verify", "batch", "sweep", "run")
 def console() -> int:
     """The ``toppra-contact`` command (and ``python -m toppra_contact.cli``): :func:`main` in a process of its own.
 
-    A planning command imports NumPy, SciPy, Pinocchio and toppra (and matplotlib, which toppra
-    imports): a few hundred thousand objects that live as long as the process. Python's cyclic
+    A planning command imports NumPy, SciPy, Pinocchio and toppra (without the matplotlib toppra
+    imports: :mod:`._toppra`): a few hundred thousand objects that live as long as the process. Python's cyclic
     collector, run as they are made, traverses them again and again: measured, 0.2 s of the UR5
     wipe's 0.88 s ``plan --json`` (docs/performance.md). So they are imported first with it off,
     then moved out of its sight (``gc.freeze``), and it runs as usual for the command itself.

@@ -22,6 +22,7 @@ import copy
 from dataclasses import dataclass
 
 import numpy as np
+from .. import _toppra  # noqa: F401  (first: toppra without its matplotlib.pyplot)
 import toppra
 from toppra.constants import MAXX
 from toppra.constraint import DiscretizationType, LinearConstraint

@@ -48,6 +48,7 @@ from functools import lru_cache, partial
 from typing import Sequence
 
 import numpy as np
+from .. import _toppra  # noqa: F401  (first: toppra without its matplotlib.pyplot)
 from toppra.constraint import DiscretizationType, LinearConstraint
 
 from ..exceptions import DynamicsError

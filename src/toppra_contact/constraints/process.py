@@ -31,6 +31,7 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+from .. import _toppra  # noqa: F401  (first: toppra without its matplotlib.pyplot)
 from toppra.constraint import ConstraintType, DiscretizationType, LinearConstraint
 
 from ..geometry.path import ContourPath, Side

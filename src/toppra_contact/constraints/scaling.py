@@ -25,6 +25,7 @@ true box. At 1000 gridpoints on a path of length 1 this narrows the box by
 from __future__ import annotations
 
 import numpy as np
+from .. import _toppra  # noqa: F401  (first: toppra without its matplotlib.pyplot)
 from toppra.constants import TINY
 from toppra.constraint import LinearConstraint
 

@@ -17,6 +17,7 @@ from typing import Literal, NamedTuple, Sequence, Union
 import numpy as np
 from numpy.polynomial import polynomial as npoly
 from scipy.optimize import minimize_scalar
+from .. import _toppra  # noqa: F401  (first: toppra without its matplotlib.pyplot)
 from toppra.interpolator import AbstractGeometricPath
 
 from ..exceptions import GeometryError

@@ -12,6 +12,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from .. import _toppra  # noqa: F401  (first: toppra without its matplotlib.pyplot)
 from toppra.constants import MAX_TRIES, SMALL as START_TOLERANCE, TINY as FORWARD_MARGIN
 
 LP_TINY = 1e-10

@@ -39,6 +39,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from .. import _toppra  # noqa: F401  (first: toppra without its matplotlib.pyplot)
 import toppra
 from toppra.algorithm.algorithm import ParameterizationAlgorithm, ParameterizationReturnCode
 from toppra.solverwrapper import seidelWrapper

@@ -18,6 +18,7 @@ from dataclasses import dataclass
 from typing import Callable, Sequence
 
 import numpy as np
+from .. import _toppra  # noqa: F401  (first: toppra without its matplotlib.pyplot)
 from toppra.constraint import DiscretizationType
 
 from ..constraints.contact_torque import ContactTorqueConstraint

@@ -43,6 +43,7 @@ from dataclasses import dataclass
 
 import numpy as np
 from scipy.interpolate import BPoly
+from .. import _toppra  # noqa: F401  (first: toppra without its matplotlib.pyplot)
 from toppra.interpolator import AbstractGeometricPath
 
 from ..exceptions import KinematicsError

@@ -1,0 +1,55 @@
+"""toppra, imported without the plotting library it imports for methods a plan never calls.
+
+toppra's ``toppra/algorithm/algorithm.py`` and ``toppra/parametrizer.py`` import ``matplotlib.pyplot`` at
+module level, for their plotting methods (``plot_parametrization``, ``inspect``). With matplotlib's
+figures, fonts, images and backends that is about 0.2 s of every process that plans: a quarter of
+``toppra-contact plan --json`` beyond the import of Pinocchio and toppra (docs/performance.md).
+
+While toppra is imported here, :data:`sys.modules` holds stand-ins for ``matplotlib`` and
+``matplotlib.pyplot``; toppra's two modules bind the second as their ``plt``. On the first name asked
+of it, the stand-in imports the real ``matplotlib.pyplot`` and hands the name over, so toppra's plots
+work as before. Right after toppra's import both stand-ins leave :data:`sys.modules`: any later
+``import matplotlib`` or ``import matplotlib.pyplot``, ours or the user's, gets the real modules.
+Where matplotlib or toppra is imported already, nothing is put in place.
+
+Every module of the package that imports toppra imports this one first
+(``tests/test_cli_startup.py`` checks both).
+"""
+
+from __future__ import annotations
+
+import importlib
+import sys
+import types
+from typing import Any
+
+
+class _Pyplot(types.ModuleType):
+    """``matplotlib.pyplot`` for toppra's plotting methods, imported on their first use."""
+
+    def __getattr__(self, name: str) -> Any:
+        if name.startswith("__"):  # the import system's and pickle's questions, not toppra's
+            raise AttributeError(name)
+        return getattr(importlib.import_module("matplotlib.pyplot"), name)
+
+
+def _import_toppra() -> types.ModuleType:
+    names = ("matplotlib", "matplotlib.pyplot")
+    if "toppra" in sys.modules or any(name in sys.modules for name in names):
+        return importlib.import_module("toppra")
+    pyplot = _Pyplot("matplotlib.pyplot", "toppra's plt: the real matplotlib.pyplot on first use")
+    package = types.ModuleType("matplotlib")
+    package.pyplot = pyplot  # what `import matplotlib.pyplot as plt` binds as plt
+    stand_ins = {"matplotlib": package, "matplotlib.pyplot": pyplot}
+    for name, module in stand_ins.items():
+        module.__spec__ = None  # read by the import system: a module being imported has a spec
+        sys.modules[name] = module
+    try:
+        return importlib.import_module("toppra")
+    finally:
+        for name, module in stand_ins.items():
+            if sys.modules.get(name) is module:
+                del sys.modules[name]
+
+
+toppra = _import_toppra()
