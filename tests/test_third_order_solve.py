@@ -22,9 +22,11 @@ import numpy as np
 import pytest
 
 from toppra_contact import DynamicsError, load_task, plan_contour
+from toppra_contact.constraints.forces import law_kinks
 from toppra_contact.planning import third_order
 from toppra_contact.planning.rest_map import RestMap
 from toppra_contact.planning.third_order_plan import ThirdOrderPlan
+from toppra_contact.planning.third_order_program import local_law
 
 from .conftest import SIGMA, replace_contact
 from .test_third_order import _line, s_curve_time
@@ -71,31 +73,83 @@ def test_the_jerk_limited_plan_keeps_its_limits_and_stops_to_third_order(jerk_pl
     assert len(plan.solver) == 3 and plan.coarse_solver == []  # three rest-to-rest pieces, one grid
     assert plan.second_order is not None and plan.second_order.gridpoints.size == third_order.INNER_GRIDPOINTS
     assert plan.solve_seconds == pytest.approx(sum(p.seconds + p.setup_seconds for p in plan.solver))
-    assert plan.timings["third_order"] > 0.0 and "solve" in plan.timings
+    # the third-order stage's wall time holds its programs' and lies within plan_contour's own
+    assert 0.0 < plan.solve_seconds <= plan.timings["third_order"] <= plan.timings["plan"] and "solve" in plan.timings
     assert plan.laws is plan.second_order.laws and plan.gravity_compensated is False
     np.testing.assert_allclose(plan.sd[[0, -1]], 0.0, atol=1e-12)
+    # the first piece's s(xi) starts at the path's start, the last one's ends at its end, and so does the motion
+    assert plan.law.maps[0].s_a == breaks[0] and plan.law.maps[-1].s_b == breaks[-1]
+    np.testing.assert_allclose(plan.at(np.array([0.0, plan.t_grid[-1]]))["s"], breaks[[0, -1]], rtol=0.0, atol=1e-12)
+    # sd at each gridpoint is the law's s'(xi) sqrt(x) there (rest_map.py: sd = s' xi', x = xi'^2): at the start
+    # of the interval after it, and at the end of the one before (x_i+1 = x(1), the program's tie)
+    n = plan.gridpoints.size
+    _, s_start, sd_start, _, _ = plan.path_states(np.arange(n - 1), np.zeros(n - 1))
+    _, _, sd_end, _, _ = plan.path_states(np.arange(n - 1), np.ones(n - 1))
+    np.testing.assert_array_equal(s_start, plan.gridpoints[:-1])
+    np.testing.assert_allclose(plan.sd[:-1], sd_start, rtol=1e-12, atol=0.0)
+    np.testing.assert_allclose(plan.sd[1:], sd_end, rtol=0.0, atol=1e-9)
+    assert plan.gridpoints[plan.sd == 0.0].tolist() == breaks.tolist()  # it stands still at its four rests only
+    # Case 1's lines meet the circle at an angle (not tangent); each entry is a rest, so the impulse (3.2) of its
+    # speed is 0: the same transitions as TOPP-RA's plan
+    expected = [(breaks[1], False, 0.0), (breaks[2], False, 0.0)]
+    assert [(tr.s, tr.tangent, tr.impulse) for tr in plan.second_order.transitions] == expected
+    assert [(tr.s, tr.tangent, tr.impulse) for tr in plan.transitions] == expected
 
 
-def test_a_coarse_plan_places_and_starts_the_fine_grid(case1, monkeypatch):
-    """With the coarse grid below the count asked for, the coarse plan's times place the fine grid, which
-    is then solved from it: the fine plan is the S-curve as closely, the coarse one is kept."""
-    monkeypatch.setattr(third_order, "COARSE_GRIDPOINTS", 30)
-    plan = plan_contour(dataclasses.replace(case1, jerk_limit=np.array([JERK, JERK])), 60)
-    assert len(plan.coarse_solver) == 3 and sum(p.xi.size - 1 for p in plan.coarse_solver) == 29
+@pytest.mark.parametrize("limit", ["jerk", "torque_rate"])
+def test_a_coarse_plan_places_and_starts_the_fine_grid(case1, monkeypatch, limit):
+    """With the coarse grid below the count (no gridpoints asked: DEFAULT_GRIDPOINTS, set to 60 here), the
+    coarse plan's times place the fine grid, which is then solved from it: the fine plan is the S-curve as
+    closely and keeps its limit (jerk, or the torque rate with the force ramped) on dense samples; the coarse
+    one is kept. COARSE_GRIDPOINTS is set below the coarse grid's floor of three gridpoints a mark
+    (plan_third_order), which then sets it."""
+    monkeypatch.setattr(third_order, "COARSE_GRIDPOINTS", 20)
+    monkeypatch.setattr(third_order, "DEFAULT_GRIDPOINTS", 60)
+    if limit == "jerk":
+        task = dataclasses.replace(case1, jerk_limit=np.array([JERK, JERK]))
+    else:
+        task = replace_contact(dataclasses.replace(case1, torque_rate_limit=np.array([JERK, JERK])), ramp=0.02)
+    assert task.gridpoints is None
+    plan = plan_contour(task)
+    breaks = plan.joint_path.cartesian.breakpoints
+    marks = third_order._marks(plan.law.maps, np.union1d(breaks, law_kinks(plan.laws)))
+    # the pieces' four ends and six ramp joints; with the force ramped, its two kinks inside the contact piece
+    assert marks.size == (10 if limit == "jerk" else 12)
+    assert len(plan.coarse_solver) == 3 and sum(p.xi.size - 1 for p in plan.coarse_solver) == 3 * marks.size - 1
     assert sum(p.xi.size - 1 for p in plan.solver) == 59 and plan.gridpoints.size == 60
-    for which in ("approach", "retract"):
+    for which in ("approach", "retract"):  # free lines: on SIGMA (M = I) the torque rate is the jerk there
         length, share = _line(case1, which)
         expected = s_curve_time(length, 1.0 / share, JERK / share)
         assert expected <= plan.durations[which] <= expected * (1.0 + COARSE_ERROR)
+    samples = plan.sample()
+    assert np.abs(samples["qddd" if limit == "jerk" else "tau_rate"]).max() / JERK <= 1.0 + 1e-4  # measured 1e-5, 2.8e-5
     assert np.isin(plan.joint_path.cartesian.breakpoints, plan.gridpoints).all()
-    # the fine grid is denser where the coarse plan spends its time (a blend of xi and time, 0.3 and 0.7)
-    assert third_order.UNIFORM_SHARE + third_order.TIME_SHARE == pytest.approx(1.0)
+    # the fine grid is evenly spaced, between the marks (all on it), in F = 0.3 xi / xi_f + 0.7 t_c(xi) / t_c,f:
+    # a blend of xi and the coarse plan's time t_c (linear in xi between its gridpoints: the density is constant
+    # on each coarse interval, grid.py's make_gridpoints)
+    assert third_order.UNIFORM_SHARE == 0.3 and third_order.TIME_SHARE == 0.7
+    xi_c = np.concatenate([plan.coarse_solver[0].xi] + [p.xi[1:] for p in plan.coarse_solver[1:]])
+    t_c = np.concatenate([[0.0], np.cumsum(np.concatenate([p.law().durations() for p in plan.coarse_solver]))])
+    xi = np.concatenate([plan.solver[0].xi] + [p.xi[1:] for p in plan.solver[1:]])
+    F = 0.3 * (xi - xi_c[0]) / (xi_c[-1] - xi_c[0]) + 0.7 * np.interp(xi, xi_c, t_c) / t_c[-1]
+    at_marks = np.flatnonzero(np.isin(xi, marks))
+    assert at_marks.size == marks.size
+    for a, b in zip(at_marks[:-1], at_marks[1:]):
+        step = np.diff(F[a : b + 1])
+        np.testing.assert_allclose(step, step.mean(), rtol=1e-9)  # measured 3e-14
+    # and started from the coarse plan carried to it: each law's time shape c is that start's
+    # (solve_piece: c follows the start's time fractions)
+    for fine, coarse in zip(plan.solver, plan.coarse_solver):
+        start = np.concatenate(third_order._interpolated(coarse, fine.xi))
+        np.testing.assert_allclose(fine.shape, local_law(fine.xi, start, np.zeros(fine.xi.size - 1)).time_shape(),
+                                   rtol=1e-12, atol=1e-15)
 
 
 def test_a_torque_rate_limited_line_is_the_s_curve_of_the_rate(case1):
     rate = 5.0
     task = replace_contact(dataclasses.replace(case1, torque_rate_limit=np.array([rate, rate])), ramp=0.02)
     plan = plan_contour(task, 60)
+    assert plan.jerk_limit is None and plan.torque_rate_limit.tolist() == [rate, rate]  # the limit it keeps
     length, share = _line(case1, "approach")
     expected = s_curve_time(length, 1.0 / share, rate / share)
     assert expected <= plan.durations["approach"] <= expected * (1.0 + COARSE_ERROR)
@@ -209,6 +263,9 @@ def test_a_c1_blends_touch_down_is_a_rest_of_the_third_order_plan():
     plan = plan_contour(task, 60)
     assert [tr.rest for tr in plan.second_order.transitions] == [False, False]
     assert [tr.rest for tr in plan.transitions] == [True, True] and len(plan.solver) == 3
+    # tangent entries and exits, as TOPP-RA's: no impact (D P' = 0, so the impulse (3.2) is 0 at any speed)
+    assert [tr.tangent for tr in plan.transitions] == [tr.tangent for tr in plan.second_order.transitions] == [True, True]
+    assert all(abs(tr.impulse) <= 1e-12 for tr in plan.transitions)
     for t in (plan.t_entry, plan.t_exit):
         assert np.abs(plan.at(t)["qd"]).max() < 1e-9
 
