@@ -75,6 +75,10 @@ def test_the_jerk_limited_plan_keeps_its_limits_and_stops_to_third_order(jerk_pl
     assert plan.solve_seconds == pytest.approx(sum(p.seconds + p.setup_seconds for p in plan.solver))
     # the third-order stage's wall time holds its programs' and lies within plan_contour's own
     assert 0.0 < plan.solve_seconds <= plan.timings["third_order"] <= plan.timings["plan"] and "solve" in plan.timings
+    # docs/usage.md's timings: each stage a share of the plan, none negative (the fine samples' IK is IK's)
+    stages = {k: v for k, v in plan.timings.items() if k != "plan"}
+    assert set(stages) == {"path", "inverse_kinematics", "constraints", "solve", "checks", "third_order"}
+    assert min(stages.values()) >= 0.0 and sum(stages.values()) <= plan.timings["plan"] * (1.0 + 1e-9), plan.timings
     assert plan.laws is plan.second_order.laws and plan.gravity_compensated is False
     np.testing.assert_allclose(plan.sd[[0, -1]], 0.0, atol=1e-12)
     # the first piece's s(xi) starts at the path's start, the last one's ends at its end, and so does the motion

@@ -226,6 +226,7 @@ def plan_third_order(
     if torque_rate is not None:
         check_continuous_command(second, torque_rate, gravity_compensated)
     joint = second.joint_path
+    ik_before = joint.ik_seconds  # the fine samples' IK is IK's time, not this stage's
     cartesian = joint.cartesian
     breakpoints = cartesian.breakpoints
     rests = sorted({tr.s for tr in second.transitions if tr.rest} | set(curvature_jumps(joint, breakpoints[1:-1])))
@@ -272,5 +273,10 @@ def plan_third_order(
     plan.solver = pieces
     plan.coarse_solver = coarse_pieces
     plan.solve_seconds = sum(p.seconds + p.setup_seconds for p in pieces)
-    plan.timings = {**second.timings, "third_order": time.perf_counter() - started}
+    ik = joint.ik_seconds - ik_before
+    plan.timings = {
+        **second.timings,
+        "inverse_kinematics": second.timings["inverse_kinematics"] + ik,
+        "third_order": time.perf_counter() - started - ik,
+    }
     return plan
