@@ -195,6 +195,7 @@ def test_the_programs_rows_values_and_their_use_of_their_bounds(toy):
     np.testing.assert_allclose(lin_use[cap], values[cap], rtol=1e-12)  # a cap: v itself
     np.testing.assert_allclose(lin_use[~cap], 0.25, rtol=1e-12)  # a box: |v|
     assert program.usage(-z)[0][~cap] == pytest.approx(0.25)  # |v| of a box row, v = -0.25
+    np.testing.assert_allclose(program.violation(-z)[0][~cap], 0.25 - 2.0, rtol=1e-12)  # its lower side: -2 - v
     # third-order rows: sqrt(x) w / 2 at the nodes; u constant, so w = 0 and the rows are 0
     np.testing.assert_allclose(program.cubic_values(z), 0.0, atol=1e-14)
     np.testing.assert_allclose(cub_bad, -1.0, atol=1e-14)
