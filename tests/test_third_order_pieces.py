@@ -216,6 +216,26 @@ def test_the_programs_rows_values_and_their_use_of_their_bounds(toy):
     assert len(program.Q) == tp.TIME_NODES
 
 
+def test_the_solvers_third_order_rows_read_each_rows_own_block(toy):
+    """The Bernstein rows IPOPT is given (``_cubic_bernstein``, on the rows picked) are ``cubic_values``' rows,
+    with two blocks of third-order rows (a jerk's and a torque rate's, of other coefficients) and rows picked
+    from both: each picked row reads its own block's coefficients at its own interval."""
+    import casadi as ca
+
+    program, linear, cubic = toy
+    n = program.n
+    rng = np.random.default_rng(11)
+    other = CubicRows(*(rng.uniform(-0.5, 0.5, (n, 5, 2)) for _ in range(4)), [("torque_rate", 0), ("torque_rate", 1)])
+    two = tp.PieceProgram(RestMap(0.0, 1.0), program.xi, [linear], [cubic, other], np.array([], dtype=int), np.zeros(n),
+                          np.full(n + 1, 4.0))
+    assert two.cub_names == [("jerk", 1)] * n + [("torque_rate", 0), ("torque_rate", 1)] * n
+    z = z_of(np.linspace(2.0, 4.0, n + 1), np.array([(-1.0) ** i for i in range(n + 1)]), rng.uniform(-0.2, 0.2, n))
+    picked = np.array([1, 4, n, n + 5, 3 * n - 1])  # two of the jerk's, three of the torque rate's
+    got = two._cubic_bernstein(picked, lambda A, _: ca.DM(sparse.csr_matrix(A) @ z))
+    np.testing.assert_allclose(np.hstack([np.array(b) for b in got]), two.cubic_values(z)[picked], rtol=1e-12, atol=1e-14)
+    assert np.abs(two.cubic_values(z)[picked]).min() > 1e-3  # none of them vanishes: a wrong row would show
+
+
 def test_a_program_without_third_order_rows_has_none_to_value(toy):
     program, linear, _ = toy
     bare = tp.PieceProgram(RestMap(0.0, 1.0), program.xi, [linear], [], np.array([], dtype=int), np.zeros(6))
