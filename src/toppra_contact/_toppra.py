@@ -10,7 +10,9 @@ While toppra is imported here, :data:`sys.modules` holds stand-ins for ``matplot
 of it, the stand-in imports the real ``matplotlib.pyplot`` and hands the name over, so toppra's plots
 work as before. Right after toppra's import both stand-ins leave :data:`sys.modules`: any later
 ``import matplotlib`` or ``import matplotlib.pyplot``, ours or the user's, gets the real modules.
-Where matplotlib or toppra is imported already, nothing is put in place.
+Where matplotlib or toppra is imported already, nothing is put in place. (The stand-ins are in
+:data:`sys.modules` for the length of toppra's import, a few tenths of a second once per process:
+another thread that imports matplotlib in those moments would get them.)
 
 Every module of the package that imports toppra imports this one first
 (``tests/test_cli_startup.py`` checks both).
