@@ -236,6 +236,17 @@ def test_the_solvers_third_order_rows_read_each_rows_own_block(toy):
     assert np.abs(two.cubic_values(z)[picked]).min() > 1e-3  # none of them vanishes: a wrong row would show
 
 
+def test_a_program_keeps_a_breakpoints_end_row(toy):
+    """At a breakpoint inside a piece (interval 2's end here) the program keeps each limit's end coefficient
+    (j = 4) there as well as at the last interval: one more row per limit than without the breakpoint."""
+    program, linear, cubic = toy
+    n = program.n
+    broken = tp.PieceProgram(RestMap(0.0, 1.0), program.xi, [linear], [cubic], np.array([2]), np.zeros(n),
+                             np.full(n + 1, 4.0))
+    assert program.lin_M.shape[0] == 2 * (4 * n + 1) and broken.lin_M.shape[0] == 2 * (4 * n + 2)
+    assert np.count_nonzero(broken.lin_interval == 2) == 2 * 5 and np.count_nonzero(program.lin_interval == 2) == 2 * 4
+
+
 def test_a_program_without_third_order_rows_has_none_to_value(toy):
     program, linear, _ = toy
     bare = tp.PieceProgram(RestMap(0.0, 1.0), program.xi, [linear], [], np.array([], dtype=int), np.zeros(6))
