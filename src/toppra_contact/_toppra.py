@@ -2,8 +2,9 @@
 
 toppra's ``toppra/algorithm/algorithm.py`` and ``toppra/parametrizer.py`` import ``matplotlib.pyplot`` at
 module level, for their plotting methods (``plot_parametrization``, ``inspect``). With matplotlib's
-figures, fonts, images and backends that is about 0.2 s of every process that plans: a quarter of
-``toppra-contact plan --json`` beyond the import of Pinocchio and toppra (docs/performance.md).
+figures, fonts, images and backends that is a third of toppra's import (0.67 s against 0.45 s without)
+and 0.14 s of every process that plans (``toppra-contact plan --json`` of the UR5 wipe: 0.95 s against
+0.81 s; docs/performance.md).
 
 While toppra is imported here, :data:`sys.modules` holds stand-ins for ``matplotlib`` and
 ``matplotlib.pyplot``; toppra's two modules bind the second as their ``plt``. On the first name asked
