@@ -216,6 +216,27 @@ def test_the_programs_rows_values_and_their_use_of_their_bounds(toy):
     assert len(program.Q) == tp.TIME_NODES
 
 
+def test_the_programs_time_is_the_laws(toy):
+    """The time the solver minimizes, sum_k w_k / 2 * Delta_i / sqrt(x) at the Gauss-Legendre nodes of each
+    interval (``Q``, as ``solve`` sums it), is each interval's integral of Delta_i / sqrt(x(theta)) over
+    [0, 1] (scipy's adaptive quadrature of the law's x), on a point whose x varies and a law of nonzero c."""
+    from scipy import integrate
+
+    program, linear, cubic = toy
+    n = program.n
+    rng = np.random.default_rng(5)
+    shape = rng.uniform(-0.3, 0.3, n)
+    bent = tp.PieceProgram(RestMap(0.0, 1.0), program.xi, [linear], [cubic], np.array([], dtype=int), shape)
+    z = z_of(np.linspace(1.0, 3.0, n + 1), rng.uniform(-1.0, 1.0, n + 1), rng.uniform(-0.5, 0.5, n))
+    law = tp.local_law(program.xi, z, shape)
+    weights = 0.5 * np.polynomial.legendre.leggauss(tp.TIME_NODES)[1]
+    got = sum(w * bent.step / np.sqrt(Q @ z) for Q, w in zip(bent.Q, weights))
+    exact = [integrate.quad(lambda t, i=i: bent.step[i] / np.sqrt(law.x(np.array([i]), np.array([t]))[0]), 0.0, 1.0,
+                            epsabs=1e-14, epsrel=1e-13)[0] for i in range(n)]
+    np.testing.assert_allclose(got, exact, rtol=1e-10)  # 6 nodes on a smooth x: 3e-12 here
+    np.testing.assert_allclose(law.durations(), exact, rtol=1e-12)
+
+
 def test_the_solvers_third_order_rows_read_each_rows_own_block(toy):
     """The Bernstein rows IPOPT is given (``_cubic_bernstein``, on the rows picked) are ``cubic_values``' rows,
     with two blocks of third-order rows (a jerk's and a torque rate's, of other coefficients) and rows picked
@@ -229,6 +250,8 @@ def test_the_solvers_third_order_rows_read_each_rows_own_block(toy):
     two = tp.PieceProgram(RestMap(0.0, 1.0), program.xi, [linear], [cubic, other], np.array([], dtype=int), np.zeros(n),
                           np.full(n + 1, 4.0))
     assert two.cub_names == [("jerk", 1)] * n + [("torque_rate", 0), ("torque_rate", 1)] * n
+    # each limit its own group (the rows ``solve_piece`` grows together): one number per name, none shared
+    assert two.cub_group.tolist() == [0] * n + [1, 2] * n
     z = z_of(np.linspace(2.0, 4.0, n + 1), np.array([(-1.0) ** i for i in range(n + 1)]), rng.uniform(-0.2, 0.2, n))
     picked = np.array([1, 4, n, n + 5, 3 * n - 1])  # two of the jerk's, three of the torque rate's
     got = two._cubic_bernstein(picked, lambda A, _: ca.DM(sparse.csr_matrix(A) @ z))
@@ -245,6 +268,9 @@ def test_a_program_keeps_a_breakpoints_end_row(toy):
                              np.full(n + 1, 4.0))
     assert program.lin_M.shape[0] == 2 * (4 * n + 1) and broken.lin_M.shape[0] == 2 * (4 * n + 2)
     assert np.count_nonzero(broken.lin_interval == 2) == 2 * 5 and np.count_nonzero(program.lin_interval == 2) == 2 * 4
+    solved = solve_toy(breaks=[2])  # solve_piece passes its breaks on: the same rows, the same optimum
+    assert solved.rows[1] == 2 * (4 * n + 2)
+    np.testing.assert_allclose(solved.x, 1.0, atol=1e-7)
 
 
 def test_a_program_without_third_order_rows_has_none_to_value(toy):
@@ -318,11 +344,26 @@ def test_the_solver_options_are_the_modules_settings():
     assert fatrop["print_time"] is False and fatrop["show_eval_warnings"] is False
 
 
-def solve_toy(select=tp.SELECT_FRACTION, hint=None, solver=None, n=6, cap=4.0):
+def solve_toy(select=tp.SELECT_FRACTION, hint=None, solver=None, n=6, cap=4.0, breaks=()):
     xi = np.linspace(0.0, 1.0, n + 1)
     linear, cubic = toy_rows(n)
     return tp.solve_piece(RestMap(0.0, 1.0), xi, [linear], [cubic], (np.full(n + 1, 0.25), None, None),
-                          np.array([], dtype=int), np.full(n + 1, cap), select, solver, hint)
+                          np.array(breaks, dtype=int), np.full(n + 1, cap), select, solver, hint)
+
+
+def spied_solves(monkeypatch) -> list:
+    """Each ``PieceProgram.solve`` that ``solve_piece`` makes, recorded: (solver, linear rows given, third-order
+    rows given, z, the solver's iterations)."""
+    calls = []
+    real = tp.PieceProgram.solve
+
+    def spy(self, z0, lin_rows, cub_rows, solver=tp.SOLVER):
+        z, stats = real(self, z0, lin_rows, cub_rows, solver)
+        calls.append((solver, int(lin_rows.sum()), int(cub_rows.sum()), z, stats["iter_count"]))
+        return z, stats
+
+    monkeypatch.setattr(tp.PieceProgram, "solve", spy)
+    return calls
 
 
 def test_the_toy_piece_is_solved_at_its_cap_with_the_rows_it_breaks_added():
@@ -341,6 +382,25 @@ def test_the_toy_piece_is_solved_at_its_cap_with_the_rows_it_breaks_added():
     np.testing.assert_allclose(got.shape, 0.0, atol=1e-14)  # x constant at the start: c = 0
 
 
+def test_the_toy_pieces_rounds(monkeypatch):
+    """Round by round: the first solve is given no rows, so only x_cap bounds it and it ends there (x = 4 at
+    every gridpoint: the time falls as x rises); each solve is IPOPT's (``SOLVER``), none asked; the solution's
+    iterations are its solves' sum, and the program it hands back is this piece's (its rest map and cap)."""
+    calls = spied_solves(monkeypatch)
+    n = 6
+    rest = RestMap(0.0, 1.0)
+    xi = np.linspace(0.0, 1.0, n + 1)
+    linear, cubic = toy_rows(n)
+    cap = np.full(n + 1, 4.0)
+    got = tp.solve_piece(rest, xi, [linear], [cubic], (np.full(n + 1, 0.25), None, None), np.array([], dtype=int), cap)
+    assert calls[0][1:3] == (0, 0)
+    np.testing.assert_allclose(calls[0][3][: n + 1], 4.0, rtol=1e-8)
+    assert [c[0] for c in calls] == ["ipopt"] * len(calls)
+    assert got.iterations == sum(c[4] for c in calls)
+    np.testing.assert_allclose(got.x, calls[-1][3][: n + 1])  # the last round's point is the solution
+    assert got.rest_map is rest and got.program.rest_map is rest and got.program.x_cap is cap
+
+
 def test_a_hint_brings_its_rows_from_the_start():
     """The hint x = 1 (the optimum) puts the cap's rows, at their bound there, in the first solve: one round."""
     n = 6
@@ -355,10 +415,17 @@ def test_a_hint_brings_its_rows_from_the_start():
     np.testing.assert_allclose(zero.x, 1.0, atol=1e-7)
     pair = solve_toy(hint=(hint, (0.8, 2.0)))
     assert pair.rows[2] == 0
+    # a hint adds rows to the start's, it takes none away: every row from the start, a hint of fewer
+    assert solve_toy(select=0.0, hint=(hint, (0.8, 2.0))).rows == (2 * (4 * n + 1),) * 2 + (n, n)
+    # at fraction 0 a hint brings every row, as the start does: each reaches 0 of its bound, here at z = 0 where
+    # every row's value is 0 (from x = 0.25 the start brings none)
+    assert solve_toy(hint=(np.zeros(3 * n + 2), 0.0)).rows == (2 * (4 * n + 1),) * 2 + (n, n)
 
 
-def test_fatrop_solves_the_same_program():
+def test_fatrop_solves_the_same_program(monkeypatch):
+    calls = spied_solves(monkeypatch)
     got = solve_toy(solver="fatrop")
+    assert calls[0][0] == "fatrop"  # FATROP's solve, not IPOPT's (which it may fall back on)
     np.testing.assert_allclose(got.x, 1.0, atol=1e-6)
     np.testing.assert_allclose(got.u, 0.0, atol=1e-5)
     assert got.status in tp.SUCCESS
