@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import time
 
 import numpy as np
 import pytest
@@ -353,13 +354,16 @@ def solve_toy(select=tp.SELECT_FRACTION, hint=None, solver=None, n=6, cap=4.0, b
 
 def spied_solves(monkeypatch) -> list:
     """Each ``PieceProgram.solve`` that ``solve_piece`` makes, recorded: (solver, linear rows given, third-order
-    rows given, z, the solver's iterations)."""
+    rows given, z, the solver's iterations, the two masks given, the solver's status, its wall time)."""
     calls = []
     real = tp.PieceProgram.solve
 
     def spy(self, z0, lin_rows, cub_rows, solver=tp.SOLVER):
+        given = (np.array(lin_rows, dtype=bool), np.array(cub_rows, dtype=bool))  # copies: solve_piece adds to them
+        began = time.perf_counter()
         z, stats = real(self, z0, lin_rows, cub_rows, solver)
-        calls.append((solver, int(lin_rows.sum()), int(cub_rows.sum()), z, stats["iter_count"]))
+        calls.append((solver, int(given[0].sum()), int(given[1].sum()), z, stats["iter_count"], given, stats["return_status"],
+                      time.perf_counter() - began))
         return z, stats
 
     monkeypatch.setattr(tp.PieceProgram, "solve", spy)
@@ -385,18 +389,22 @@ def test_the_toy_piece_is_solved_at_its_cap_with_the_rows_it_breaks_added():
 def test_the_toy_pieces_rounds(monkeypatch):
     """Round by round: the first solve is given no rows, so only x_cap bounds it and it ends there (x = 4 at
     every gridpoint: the time falls as x rises); each solve is IPOPT's (``SOLVER``), none asked; the solution's
-    iterations are its solves' sum, and the program it hands back is this piece's (its rest map and cap)."""
+    iterations and seconds are its solves' sums, and the program it hands back is this piece's (its rest map and
+    cap)."""
     calls = spied_solves(monkeypatch)
     n = 6
     rest = RestMap(0.0, 1.0)
     xi = np.linspace(0.0, 1.0, n + 1)
     linear, cubic = toy_rows(n)
     cap = np.full(n + 1, 4.0)
+    began = time.perf_counter()
     got = tp.solve_piece(rest, xi, [linear], [cubic], (np.full(n + 1, 0.25), None, None), np.array([], dtype=int), cap)
+    wall = time.perf_counter() - began
     assert calls[0][1:3] == (0, 0)
     np.testing.assert_allclose(calls[0][3][: n + 1], 4.0, rtol=1e-8)
     assert [c[0] for c in calls] == ["ipopt"] * len(calls)
     assert got.iterations == sum(c[4] for c in calls)
+    assert sum(c[7] for c in calls) <= got.seconds <= wall - got.setup_seconds  # every round's solve, no more
     np.testing.assert_allclose(got.x, calls[-1][3][: n + 1])  # the last round's point is the solution
     assert got.rest_map is rest and got.program.rest_map is rest and got.program.x_cap is cap
 
@@ -426,9 +434,53 @@ def test_fatrop_solves_the_same_program(monkeypatch):
     calls = spied_solves(monkeypatch)
     got = solve_toy(solver="fatrop")
     assert calls[0][0] == "fatrop"  # FATROP's solve, not IPOPT's (which it may fall back on)
+    for before, call in zip(calls, calls[1:]):  # IPOPT only where FATROP, just before, did not succeed
+        assert call[0] == "fatrop" or (before[0] == "fatrop" and before[6] not in tp.SUCCESS)
     np.testing.assert_allclose(got.x, 1.0, atol=1e-6)
     np.testing.assert_allclose(got.u, 0.0, atol=1e-5)
     assert got.status in tp.SUCCESS
+
+
+def test_where_fatrop_stalls_ipopt_solves_the_same_round(monkeypatch):
+    """FATROP cut to one iteration (the module's limit lowered) stops short in every round: IPOPT then solves
+    that round, from the same start with the same rows, to the toy's optimum; the iterations count both."""
+    monkeypatch.setattr(tp, "FATROP_ITERATIONS", 1)
+    calls = spied_solves(monkeypatch)
+    got = solve_toy(solver="fatrop")
+    assert [c[0] for c in calls] == ["fatrop", "ipopt"] * (len(calls) // 2) and len(calls) >= 4
+    for stalled, fallback in zip(calls[0::2], calls[1::2]):
+        assert stalled[6] not in tp.SUCCESS and fallback[6] in tp.SUCCESS
+        assert all(np.array_equal(a, b) for a, b in zip(stalled[5], fallback[5]))
+    assert got.iterations == sum(c[4] for c in calls)
+    np.testing.assert_allclose(got.x, 1.0, atol=1e-7)
+
+
+def test_a_broken_row_brings_its_limits_rows_within_a_reach_that_doubles(monkeypatch):
+    """The rows a broken row brings in round k: those of its limit within GROW_REACH * 2^k intervals. The toy
+    piece from the hint x = 1 (its first solve has the cap's rows only, and is the optimum: nothing else comes
+    near its bound there), with the acceleration row at interval 0's start reported broken in the first four
+    rounds: the rounds after them are given the acceleration rows of intervals 0..2, 0..4, 0..8, 0..16."""
+    n = 20
+    calls = spied_solves(monkeypatch)
+    real = tp.PieceProgram.violation
+
+    def broken_at_start(self, z):
+        lin, cub = real(self, z)
+        if len(calls) <= 4:
+            lin = lin.copy()
+            lin[next(k for k, name in enumerate(self.lin_names) if name == ("acceleration", None))] = 0.5
+        return lin, cub
+
+    monkeypatch.setattr(tp.PieceProgram, "violation", broken_at_start)
+    got = solve_toy(n=n, hint=(z_of(np.ones(n + 1), np.zeros(n + 1), np.zeros(n)), 0.8))
+    program = got.program
+    acc = np.array([name == ("acceleration", None) for name in program.lin_names])
+    assert program.lin_interval[acc][0] == 0 and len(calls) == 5
+    assert not calls[0][5][0][acc].any() and calls[0][5][0][~acc].all()
+    for k, call in enumerate(calls[1:]):
+        assert np.array_equal(call[5][0][acc], program.lin_interval[acc] <= tp.GROW_REACH * 2**k), k
+        assert call[5][0][~acc].all() and not call[5][1].any()
+    np.testing.assert_allclose(got.x, 1.0, atol=1e-7)
 
 
 def test_a_program_with_no_plan_is_a_solver_error(monkeypatch):
@@ -448,7 +500,7 @@ def test_a_selection_that_never_settles_ends_with_every_row_and_then_an_error(mo
     real = tp.PieceProgram.solve
 
     def counted(self, *args, **kwargs):
-        calls.append(args[1].sum())
+        calls.append((args[1].sum(), args[2].sum()))
         return real(self, *args, **kwargs)
 
     monkeypatch.setattr(tp.PieceProgram, "solve", counted)
@@ -457,7 +509,7 @@ def test_a_selection_that_never_settles_ends_with_every_row_and_then_an_error(mo
         solve_toy(n=3)
     assert str(error.value) == ("the third-order program on [0, 1] m breaks its rows by 0.5 even with all of them: try "
                                 "another gridpoint count")
-    assert len(calls) == tp.MAX_ROUNDS + 1 and calls[-1] == 2 * (4 * 3 + 1)
+    assert len(calls) == tp.MAX_ROUNDS + 1 and calls[-1] == (2 * (4 * 3 + 1), 3)  # every row, both kinds
 
 
 @pytest.fixture(scope="module")
