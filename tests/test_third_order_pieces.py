@@ -458,28 +458,31 @@ def test_where_fatrop_stalls_ipopt_solves_the_same_round(monkeypatch):
 def test_a_broken_row_brings_its_limits_rows_within_a_reach_that_doubles(monkeypatch):
     """The rows a broken row brings in round k: those of its limit within GROW_REACH * 2^k intervals. The toy
     piece from the hint x = 1 (its first solve has the cap's rows only, and is the optimum: nothing else comes
-    near its bound there), with the acceleration row at interval 0's start reported broken in the first four
-    rounds: the rounds after them are given the acceleration rows of intervals 0..2, 0..4, 0..8, 0..16."""
-    n = 20
+    near its bound there), with the acceleration row at interval 0's start and the jerk's row of interval 0
+    reported broken in the first three rounds: the rounds after them are given the acceleration and the jerk
+    rows of intervals 0..2, 0..4, 0..8 (each limit's own) of the 12."""
+    n = 12
     calls = spied_solves(monkeypatch)
     real = tp.PieceProgram.violation
 
     def broken_at_start(self, z):
         lin, cub = real(self, z)
-        if len(calls) <= 4:
-            lin = lin.copy()
+        if len(calls) <= 3:
+            lin, cub = lin.copy(), cub.copy()
             lin[next(k for k, name in enumerate(self.lin_names) if name == ("acceleration", None))] = 0.5
+            cub[0] = 0.5  # and the jerk's row of interval 0
         return lin, cub
 
     monkeypatch.setattr(tp.PieceProgram, "violation", broken_at_start)
     got = solve_toy(n=n, hint=(z_of(np.ones(n + 1), np.zeros(n + 1), np.zeros(n)), 0.8))
     program = got.program
     acc = np.array([name == ("acceleration", None) for name in program.lin_names])
-    assert program.lin_interval[acc][0] == 0 and len(calls) == 5
-    assert not calls[0][5][0][acc].any() and calls[0][5][0][~acc].all()
+    assert program.lin_interval[acc][0] == 0 and len(calls) == 4
+    assert not calls[0][5][0][acc].any() and calls[0][5][0][~acc].all() and not calls[0][5][1].any()
     for k, call in enumerate(calls[1:]):
         assert np.array_equal(call[5][0][acc], program.lin_interval[acc] <= tp.GROW_REACH * 2**k), k
-        assert call[5][0][~acc].all() and not call[5][1].any()
+        assert np.array_equal(call[5][1], program.cub_interval <= tp.GROW_REACH * 2**k), k
+        assert call[5][0][~acc].all()
     np.testing.assert_allclose(got.x, 1.0, atol=1e-7)
 
 
