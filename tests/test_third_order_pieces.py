@@ -515,6 +515,51 @@ def test_a_selection_that_never_settles_ends_with_every_row_and_then_an_error(mo
     assert len(calls) == tp.MAX_ROUNDS + 1 and calls[-1] == (2 * (4 * 3 + 1), 3)  # every row, both kinds
 
 
+def test_a_piece_of_one_kind_of_rows(monkeypatch):
+    """The toy piece without its third-order row ends at its optimum (x = 1, time 1); without its linear rows
+    (a block of none) only the jerk's row and x_cap bound it: x at the cap at every gridpoint and no slower
+    than x = 4 throughout (time 1/2). Each, its rows reported broken in every round, ends with the error that
+    names how far."""
+    n = 6
+    xi = np.linspace(0.0, 1.0, n + 1)
+    linear, cubic = toy_rows(n)
+    empty = np.zeros((n, 5, 0))
+    no_linear = LinearRows(empty, empty, empty, np.zeros(0), np.zeros(0), [])
+
+    def solve(lin, cub):
+        return tp.solve_piece(RestMap(0.0, 1.0), xi, lin, cub, (np.full(n + 1, 0.25), None, None),
+                              np.array([], dtype=int), np.full(n + 1, 4.0))
+
+    bare = solve([linear], [])
+    assert bare.rows[2:] == (0, 0) and bare.worst_row == pytest.approx(1.0, abs=1e-6)
+    np.testing.assert_allclose(bare.x, 1.0, atol=1e-7)
+    jerk_only = solve([no_linear], [cubic])
+    assert jerk_only.rows[:2] == (0, 0) and jerk_only.rows[3] == n and jerk_only.worst_row <= 1.0 + tp.ROW_TOLERANCE
+    np.testing.assert_allclose(jerk_only.x, 4.0, rtol=1e-8)
+    assert jerk_only.law().durations().sum() <= 0.5 * (1.0 + 1e-9)
+    monkeypatch.setattr(tp, "MAX_ROUNDS", 1)
+    monkeypatch.setattr(tp.PieceProgram, "violation", lambda self, z: (np.full(self.lin_c.size, 0.5),
+                                                                        np.full(self.cub_interval.size, 0.5)))
+    for lin, cub in (([linear], []), ([no_linear], [cubic])):
+        with pytest.raises(SolverError, match=r"breaks its rows by 0\.5 even with all of them"):
+            solve(lin, cub)
+
+
+def test_a_piece_whose_rows_stay_slack_needs_none_of_them():
+    """The toy piece with every limit a hundred times looser (the jerk's a thousand: the rows scaled, bounds
+    1) is bounded by x_cap alone: one solve, given no rows, ends at the cap at every gridpoint, and its worst
+    row stays far below its bound (0.09 of it)."""
+    n = 6
+    linear, cubic = toy_rows(n)
+    loose = dataclasses.replace(linear, a=linear.a / 100, b=linear.b / 100, lower=np.array([-np.inf, -1.0]),
+                                upper=np.array([1.0, 1.0]))
+    got = tp.solve_piece(RestMap(0.0, 1.0), np.linspace(0.0, 1.0, n + 1), [loose],
+                         [dataclasses.replace(cubic, C=cubic.C / 1000)], (np.full(n + 1, 0.25), None, None),
+                         np.array([], dtype=int), np.full(n + 1, 4.0))
+    assert got.rows == (0, 2 * (4 * n + 1), 0, n) and 0.0 < got.worst_row < 0.5
+    np.testing.assert_allclose(got.x, 4.0, rtol=1e-8)
+
+
 @pytest.fixture(scope="module")
 def approach_piece():
     plan = plan_contour(dataclasses.replace(load_task(SIGMA / "case1.toml"), jerk_limit=np.array([5.0, 5.0])), 40)
