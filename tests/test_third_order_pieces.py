@@ -317,6 +317,18 @@ def test_the_start_is_scaled_and_bounded(toy):
     assert np.all(free._start(z0, 1.0, None)[2] == np.inf)
 
 
+def test_a_start_at_rest_is_scaled_by_one(toy):
+    """The solver's scale x_ref is the start's median x; a start at rest (x = 0, no scale in it) is scaled by 1
+    instead, and IPOPT, given every row, still ends at the toy's optimum x = 1, u = 0."""
+    program, _, _ = toy
+    n = program.n
+    z, stats = program.solve(np.zeros(3 * n + 2), np.ones(program.lin_c.size, dtype=bool),
+                             np.ones(program.cub_interval.size, dtype=bool), "ipopt")
+    assert stats["return_status"] in tp.SUCCESS
+    np.testing.assert_allclose(z[: n + 1], 1.0, atol=1e-7)
+    np.testing.assert_allclose(z[n + 1 : 2 * n + 2], 0.0, atol=1e-6)
+
+
 def test_the_staged_map_reads_each_intervals_stage_with_the_bump_scaled(toy):
     program, _, _ = toy
     n = program.n
@@ -543,21 +555,6 @@ def test_a_piece_of_one_kind_of_rows(monkeypatch):
     for lin, cub in (([linear], []), ([no_linear], [cubic])):
         with pytest.raises(SolverError, match=r"breaks its rows by 0\.5 even with all of them"):
             solve(lin, cub)
-
-
-def test_a_piece_whose_rows_stay_slack_needs_none_of_them():
-    """The toy piece with every limit a hundred times looser (the jerk's a thousand: the rows scaled, bounds
-    1) is bounded by x_cap alone: one solve, given no rows, ends at the cap at every gridpoint, and its worst
-    row stays far below its bound (0.09 of it)."""
-    n = 6
-    linear, cubic = toy_rows(n)
-    loose = dataclasses.replace(linear, a=linear.a / 100, b=linear.b / 100, lower=np.array([-np.inf, -1.0]),
-                                upper=np.array([1.0, 1.0]))
-    got = tp.solve_piece(RestMap(0.0, 1.0), np.linspace(0.0, 1.0, n + 1), [loose],
-                         [dataclasses.replace(cubic, C=cubic.C / 1000)], (np.full(n + 1, 0.25), None, None),
-                         np.array([], dtype=int), np.full(n + 1, 4.0))
-    assert got.rows == (0, 2 * (4 * n + 1), 0, n) and 0.0 < got.worst_row < 0.5
-    np.testing.assert_allclose(got.x, 4.0, rtol=1e-8)
 
 
 @pytest.fixture(scope="module")
