@@ -329,6 +329,24 @@ def test_a_start_at_rest_is_scaled_by_one(toy):
     np.testing.assert_allclose(z[n + 1 : 2 * n + 2], 0.0, atol=1e-6)
 
 
+def test_a_rows_constant_moves_its_bound(toy):
+    """The toy's cap written as the box |x - 1/4| <= 1 (its upper side binds) or |1/2 - x| <= 1 (its lower side):
+    the optimum at x = 5/4 or x = 3/2 (the rows' constants c enter the solver's bounds as lower - c, upper - c)."""
+    program, linear, cubic = toy
+    n = program.n
+    one = np.ones((n, 5, 1))
+    for b, c, expected in ((1.0, -0.25, 1.25), (-1.0, 0.5, 1.5)):
+        rows = dataclasses.replace(linear, b=np.concatenate([b * one, linear.b[:, :, 1:]], axis=2),
+                                   c=np.concatenate([c * one, linear.c[:, :, 1:]], axis=2), lower=np.array([-1.0, -2.0]),
+                                   upper=np.array([1.0, 2.0]))
+        boxed = tp.PieceProgram(RestMap(0.0, 1.0), program.xi, [rows], [cubic], np.array([], dtype=int), np.zeros(n),
+                                np.full(n + 1, 4.0))
+        z, stats = boxed.solve(z_of(np.full(n + 1, 0.25), np.zeros(n + 1), np.zeros(n)),
+                               np.ones(boxed.lin_c.size, dtype=bool), np.ones(boxed.cub_interval.size, dtype=bool))
+        assert stats["return_status"] in tp.SUCCESS
+        np.testing.assert_allclose(z[: n + 1], expected, rtol=1e-7)
+
+
 def test_the_staged_map_reads_each_intervals_stage_with_the_bump_scaled(toy):
     program, _, _ = toy
     n = program.n
