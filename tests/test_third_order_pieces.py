@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import re
 import time
 
 import numpy as np
@@ -480,6 +481,7 @@ def test_where_fatrop_stalls_ipopt_solves_the_same_round(monkeypatch):
     assert [c[0] for c in calls] == ["fatrop", "ipopt"] * (len(calls) // 2) and len(calls) >= 4
     for stalled, fallback in zip(calls[0::2], calls[1::2]):
         assert stalled[6] not in tp.SUCCESS and fallback[6] in tp.SUCCESS
+        assert re.fullmatch(r"FATROP status -?\d+", stalled[6])  # FATROP's own return code, named
         assert all(np.array_equal(a, b) for a, b in zip(stalled[5], fallback[5]))
     assert got.iterations == sum(c[4] for c in calls)
     np.testing.assert_allclose(got.x, 1.0, atol=1e-7)
