@@ -418,8 +418,8 @@ def test_the_toy_piece_is_solved_at_its_cap_with_the_rows_it_breaks_added():
 
 
 def test_the_toy_pieces_rounds(monkeypatch):
-    """Round by round: the first solve is given no rows, so only x_cap bounds it and it ends there (x = 4 at
-    every gridpoint: the time falls as x rises); each solve is IPOPT's (``SOLVER``), none asked; the solution's
+    """Round by round: the first solve is given no rows, so only x_cap bounds it (x <= 4 at every gridpoint);
+    each solve is IPOPT's (``SOLVER``), none asked; the solution's
     iterations and seconds are its solves' sums, and the program it hands back is this piece's (its rest map and
     cap)."""
     calls = spied_solves(monkeypatch)
@@ -432,7 +432,8 @@ def test_the_toy_pieces_rounds(monkeypatch):
     got = tp.solve_piece(rest, xi, [linear], [cubic], (np.full(n + 1, 0.25), None, None), np.array([], dtype=int), cap)
     wall = time.perf_counter() - began
     assert calls[0][1:3] == (0, 0)
-    np.testing.assert_allclose(calls[0][3][: n + 1], 4.0, rtol=1e-8)
+    first = calls[0][3][: n + 1]  # where, inside the intervals, is left to the bumps' tiny cost: no rows bend u
+    assert np.all(first <= 4.0 * (1.0 + 1e-9))  # below x_cap (without it, x ~ 4e5)
     assert [c[0] for c in calls] == ["ipopt"] * len(calls)
     assert got.iterations == sum(c[4] for c in calls)
     assert sum(c[7] for c in calls) <= got.seconds <= wall - got.setup_seconds  # every round's solve, no more
