@@ -16,6 +16,8 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import re
+import time
 
 import numpy as np
 import pytest
@@ -216,6 +218,27 @@ def test_the_programs_rows_values_and_their_use_of_their_bounds(toy):
     assert len(program.Q) == tp.TIME_NODES
 
 
+def test_the_programs_time_is_the_laws(toy):
+    """The time the solver minimizes, sum_k w_k / 2 * Delta_i / sqrt(x) at the Gauss-Legendre nodes of each
+    interval (``Q``, as ``solve`` sums it), is each interval's integral of Delta_i / sqrt(x(theta)) over
+    [0, 1] (scipy's adaptive quadrature of the law's x), on a point whose x varies and a law of nonzero c."""
+    from scipy import integrate
+
+    program, linear, cubic = toy
+    n = program.n
+    rng = np.random.default_rng(5)
+    shape = rng.uniform(-0.3, 0.3, n)
+    bent = tp.PieceProgram(RestMap(0.0, 1.0), program.xi, [linear], [cubic], np.array([], dtype=int), shape)
+    z = z_of(np.linspace(1.0, 3.0, n + 1), rng.uniform(-1.0, 1.0, n + 1), rng.uniform(-0.5, 0.5, n))
+    law = tp.local_law(program.xi, z, shape)
+    weights = 0.5 * np.polynomial.legendre.leggauss(tp.TIME_NODES)[1]
+    got = sum(w * bent.step / np.sqrt(Q @ z) for Q, w in zip(bent.Q, weights))
+    exact = [integrate.quad(lambda t, i=i: bent.step[i] / np.sqrt(law.x(np.array([i]), np.array([t]))[0]), 0.0, 1.0,
+                            epsabs=1e-14, epsrel=1e-13)[0] for i in range(n)]
+    np.testing.assert_allclose(got, exact, rtol=1e-10)  # 6 nodes on a smooth x: 3e-12 here
+    np.testing.assert_allclose(law.durations(), exact, rtol=1e-12)
+
+
 def test_the_solvers_third_order_rows_read_each_rows_own_block(toy):
     """The Bernstein rows IPOPT is given (``_cubic_bernstein``, on the rows picked) are ``cubic_values``' rows,
     with two blocks of third-order rows (a jerk's and a torque rate's, of other coefficients) and rows picked
@@ -229,6 +252,8 @@ def test_the_solvers_third_order_rows_read_each_rows_own_block(toy):
     two = tp.PieceProgram(RestMap(0.0, 1.0), program.xi, [linear], [cubic, other], np.array([], dtype=int), np.zeros(n),
                           np.full(n + 1, 4.0))
     assert two.cub_names == [("jerk", 1)] * n + [("torque_rate", 0), ("torque_rate", 1)] * n
+    # each limit its own group (the rows ``solve_piece`` grows together): one number per name, none shared
+    assert two.cub_group.tolist() == [0] * n + [1, 2] * n
     z = z_of(np.linspace(2.0, 4.0, n + 1), np.array([(-1.0) ** i for i in range(n + 1)]), rng.uniform(-0.2, 0.2, n))
     picked = np.array([1, 4, n, n + 5, 3 * n - 1])  # two of the jerk's, three of the torque rate's
     got = two._cubic_bernstein(picked, lambda A, _: ca.DM(sparse.csr_matrix(A) @ z))
@@ -245,6 +270,9 @@ def test_a_program_keeps_a_breakpoints_end_row(toy):
                              np.full(n + 1, 4.0))
     assert program.lin_M.shape[0] == 2 * (4 * n + 1) and broken.lin_M.shape[0] == 2 * (4 * n + 2)
     assert np.count_nonzero(broken.lin_interval == 2) == 2 * 5 and np.count_nonzero(program.lin_interval == 2) == 2 * 4
+    solved = solve_toy(breaks=[2])  # solve_piece passes its breaks on: the same rows, the same optimum
+    assert solved.rows[1] == 2 * (4 * n + 2)
+    np.testing.assert_allclose(solved.x, 1.0, atol=1e-7)
 
 
 def test_a_program_without_third_order_rows_has_none_to_value(toy):
@@ -290,6 +318,36 @@ def test_the_start_is_scaled_and_bounded(toy):
     assert np.all(free._start(z0, 1.0, None)[2] == np.inf)
 
 
+def test_a_start_at_rest_is_scaled_by_one(toy):
+    """The solver's scale x_ref is the start's median x; a start at rest (x = 0, no scale in it) is scaled by 1
+    instead, and IPOPT, given every row, still ends at the toy's optimum x = 1, u = 0."""
+    program, _, _ = toy
+    n = program.n
+    z, stats = program.solve(np.zeros(3 * n + 2), np.ones(program.lin_c.size, dtype=bool),
+                             np.ones(program.cub_interval.size, dtype=bool), "ipopt")
+    assert stats["return_status"] in tp.SUCCESS
+    np.testing.assert_allclose(z[: n + 1], 1.0, atol=1e-7)
+    np.testing.assert_allclose(z[n + 1 : 2 * n + 2], 0.0, atol=1e-6)
+
+
+def test_a_rows_constant_moves_its_bound(toy):
+    """The toy's cap written as the box |x - 1/4| <= 1 (its upper side binds) or |1/2 - x| <= 1 (its lower side):
+    the optimum at x = 5/4 or x = 3/2 (the rows' constants c enter the solver's bounds as lower - c, upper - c)."""
+    program, linear, cubic = toy
+    n = program.n
+    one = np.ones((n, 5, 1))
+    for b, c, expected in ((1.0, -0.25, 1.25), (-1.0, 0.5, 1.5)):
+        rows = dataclasses.replace(linear, b=np.concatenate([b * one, linear.b[:, :, 1:]], axis=2),
+                                   c=np.concatenate([c * one, linear.c[:, :, 1:]], axis=2), lower=np.array([-1.0, -2.0]),
+                                   upper=np.array([1.0, 2.0]))
+        boxed = tp.PieceProgram(RestMap(0.0, 1.0), program.xi, [rows], [cubic], np.array([], dtype=int), np.zeros(n),
+                                np.full(n + 1, 4.0))
+        z, stats = boxed.solve(z_of(np.full(n + 1, 0.25), np.zeros(n + 1), np.zeros(n)),
+                               np.ones(boxed.lin_c.size, dtype=bool), np.ones(boxed.cub_interval.size, dtype=bool))
+        assert stats["return_status"] in tp.SUCCESS
+        np.testing.assert_allclose(z[: n + 1], expected, rtol=1e-7)
+
+
 def test_the_staged_map_reads_each_intervals_stage_with_the_bump_scaled(toy):
     program, _, _ = toy
     n = program.n
@@ -318,11 +376,29 @@ def test_the_solver_options_are_the_modules_settings():
     assert fatrop["print_time"] is False and fatrop["show_eval_warnings"] is False
 
 
-def solve_toy(select=tp.SELECT_FRACTION, hint=None, solver=None, n=6, cap=4.0):
+def solve_toy(select=tp.SELECT_FRACTION, hint=None, solver=None, n=6, cap=4.0, breaks=()):
     xi = np.linspace(0.0, 1.0, n + 1)
     linear, cubic = toy_rows(n)
     return tp.solve_piece(RestMap(0.0, 1.0), xi, [linear], [cubic], (np.full(n + 1, 0.25), None, None),
-                          np.array([], dtype=int), np.full(n + 1, cap), select, solver, hint)
+                          np.array(breaks, dtype=int), np.full(n + 1, cap), select, solver, hint)
+
+
+def spied_solves(monkeypatch) -> list:
+    """Each ``PieceProgram.solve`` that ``solve_piece`` makes, recorded: (solver, linear rows given, third-order
+    rows given, z, the solver's iterations, the two masks given, the solver's status, its wall time)."""
+    calls = []
+    real = tp.PieceProgram.solve
+
+    def spy(self, z0, lin_rows, cub_rows, solver=tp.SOLVER):
+        given = (np.array(lin_rows, dtype=bool), np.array(cub_rows, dtype=bool))  # copies: solve_piece adds to them
+        began = time.perf_counter()
+        z, stats = real(self, z0, lin_rows, cub_rows, solver)
+        calls.append((solver, int(given[0].sum()), int(given[1].sum()), z, stats["iter_count"], given, stats["return_status"],
+                      time.perf_counter() - began))
+        return z, stats
+
+    monkeypatch.setattr(tp.PieceProgram, "solve", spy)
+    return calls
 
 
 def test_the_toy_piece_is_solved_at_its_cap_with_the_rows_it_breaks_added():
@@ -341,6 +417,30 @@ def test_the_toy_piece_is_solved_at_its_cap_with_the_rows_it_breaks_added():
     np.testing.assert_allclose(got.shape, 0.0, atol=1e-14)  # x constant at the start: c = 0
 
 
+def test_the_toy_pieces_rounds(monkeypatch):
+    """Round by round: the first solve is given no rows, so only x_cap bounds it (x <= 4 at every gridpoint);
+    each solve is IPOPT's (``SOLVER``), none asked; the solution's
+    iterations and seconds are its solves' sums, and the program it hands back is this piece's (its rest map and
+    cap)."""
+    calls = spied_solves(monkeypatch)
+    n = 6
+    rest = RestMap(0.0, 1.0)
+    xi = np.linspace(0.0, 1.0, n + 1)
+    linear, cubic = toy_rows(n)
+    cap = np.full(n + 1, 4.0)
+    began = time.perf_counter()
+    got = tp.solve_piece(rest, xi, [linear], [cubic], (np.full(n + 1, 0.25), None, None), np.array([], dtype=int), cap)
+    wall = time.perf_counter() - began
+    assert calls[0][1:3] == (0, 0)
+    first = calls[0][3][: n + 1]  # where, inside the intervals, is left to the bumps' tiny cost: no rows bend u
+    assert np.all(first <= 4.0 * (1.0 + 1e-9))  # below x_cap (without it, x ~ 4e5)
+    assert [c[0] for c in calls] == ["ipopt"] * len(calls)
+    assert got.iterations == sum(c[4] for c in calls)
+    assert sum(c[7] for c in calls) <= got.seconds <= wall - got.setup_seconds  # every round's solve, no more
+    np.testing.assert_allclose(got.x, calls[-1][3][: n + 1])  # the last round's point is the solution
+    assert got.rest_map is rest and got.program.rest_map is rest and got.program.x_cap is cap
+
+
 def test_a_hint_brings_its_rows_from_the_start():
     """The hint x = 1 (the optimum) puts the cap's rows, at their bound there, in the first solve: one round."""
     n = 6
@@ -355,13 +455,68 @@ def test_a_hint_brings_its_rows_from_the_start():
     np.testing.assert_allclose(zero.x, 1.0, atol=1e-7)
     pair = solve_toy(hint=(hint, (0.8, 2.0)))
     assert pair.rows[2] == 0
+    # a hint adds rows to the start's, it takes none away: every row from the start, a hint of fewer
+    assert solve_toy(select=0.0, hint=(hint, (0.8, 2.0))).rows == (2 * (4 * n + 1),) * 2 + (n, n)
+    # at fraction 0 a hint brings every row, as the start does: each reaches 0 of its bound, here at z = 0 where
+    # every row's value is 0 (from x = 0.25 the start brings none)
+    assert solve_toy(hint=(np.zeros(3 * n + 2), 0.0)).rows == (2 * (4 * n + 1),) * 2 + (n, n)
 
 
-def test_fatrop_solves_the_same_program():
+def test_fatrop_solves_the_same_program(monkeypatch):
+    calls = spied_solves(monkeypatch)
     got = solve_toy(solver="fatrop")
+    assert calls[0][0] == "fatrop"  # FATROP's solve, not IPOPT's (which it may fall back on)
+    for before, call in zip(calls, calls[1:]):  # IPOPT only where FATROP, just before, did not succeed
+        assert call[0] == "fatrop" or (before[0] == "fatrop" and before[6] not in tp.SUCCESS)
     np.testing.assert_allclose(got.x, 1.0, atol=1e-6)
     np.testing.assert_allclose(got.u, 0.0, atol=1e-5)
     assert got.status in tp.SUCCESS
+
+
+def test_where_fatrop_stalls_ipopt_solves_the_same_round(monkeypatch):
+    """FATROP cut to one iteration (the module's limit lowered) stops short in every round: IPOPT then solves
+    that round, from the same start with the same rows, to the toy's optimum; the iterations count both."""
+    monkeypatch.setattr(tp, "FATROP_ITERATIONS", 1)
+    calls = spied_solves(monkeypatch)
+    got = solve_toy(solver="fatrop")
+    assert [c[0] for c in calls] == ["fatrop", "ipopt"] * (len(calls) // 2) and len(calls) >= 4
+    for stalled, fallback in zip(calls[0::2], calls[1::2]):
+        assert stalled[6] not in tp.SUCCESS and fallback[6] in tp.SUCCESS
+        assert re.fullmatch(r"FATROP status -?\d+", stalled[6])  # FATROP's own return code, named
+        assert all(np.array_equal(a, b) for a, b in zip(stalled[5], fallback[5]))
+    assert got.iterations == sum(c[4] for c in calls)
+    np.testing.assert_allclose(got.x, 1.0, atol=1e-7)
+
+
+def test_a_broken_row_brings_its_limits_rows_within_a_reach_that_doubles(monkeypatch):
+    """The rows a broken row brings in round k: those of its limit within GROW_REACH * 2^k intervals. The toy
+    piece from the hint x = 1 (its first solve has the cap's rows only, and is the optimum: nothing else comes
+    near its bound there), with the acceleration row at interval 0's start and the jerk's row of interval 0
+    reported broken in the first three rounds: the rounds after them are given the acceleration and the jerk
+    rows of intervals 0..2, 0..4, 0..8 (each limit's own) of the 12."""
+    n = 12
+    calls = spied_solves(monkeypatch)
+    real = tp.PieceProgram.violation
+
+    def broken_at_start(self, z):
+        lin, cub = real(self, z)
+        if len(calls) <= 3:
+            lin, cub = lin.copy(), cub.copy()
+            lin[next(k for k, name in enumerate(self.lin_names) if name == ("acceleration", None))] = 0.5
+            cub[0] = 0.5  # and the jerk's row of interval 0
+        return lin, cub
+
+    monkeypatch.setattr(tp.PieceProgram, "violation", broken_at_start)
+    got = solve_toy(n=n, hint=(z_of(np.ones(n + 1), np.zeros(n + 1), np.zeros(n)), 0.8))
+    program = got.program
+    acc = np.array([name == ("acceleration", None) for name in program.lin_names])
+    assert program.lin_interval[acc][0] == 0 and len(calls) == 4
+    assert not calls[0][5][0][acc].any() and calls[0][5][0][~acc].all() and not calls[0][5][1].any()
+    for k, call in enumerate(calls[1:]):
+        assert np.array_equal(call[5][0][acc], program.lin_interval[acc] <= tp.GROW_REACH * 2**k), k
+        assert np.array_equal(call[5][1], program.cub_interval <= tp.GROW_REACH * 2**k), k
+        assert call[5][0][~acc].all()
+    np.testing.assert_allclose(got.x, 1.0, atol=1e-7)
 
 
 def test_a_program_with_no_plan_is_a_solver_error(monkeypatch):
@@ -381,7 +536,7 @@ def test_a_selection_that_never_settles_ends_with_every_row_and_then_an_error(mo
     real = tp.PieceProgram.solve
 
     def counted(self, *args, **kwargs):
-        calls.append(args[1].sum())
+        calls.append((args[1].sum(), args[2].sum()))
         return real(self, *args, **kwargs)
 
     monkeypatch.setattr(tp.PieceProgram, "solve", counted)
@@ -390,7 +545,37 @@ def test_a_selection_that_never_settles_ends_with_every_row_and_then_an_error(mo
         solve_toy(n=3)
     assert str(error.value) == ("the third-order program on [0, 1] m breaks its rows by 0.5 even with all of them: try "
                                 "another gridpoint count")
-    assert len(calls) == tp.MAX_ROUNDS + 1 and calls[-1] == 2 * (4 * 3 + 1)
+    assert len(calls) == tp.MAX_ROUNDS + 1 and calls[-1] == (2 * (4 * 3 + 1), 3)  # every row, both kinds
+
+
+def test_a_piece_of_one_kind_of_rows(monkeypatch):
+    """The toy piece without its third-order row ends at its optimum (x = 1, time 1); without its linear rows
+    (a block of none) only the jerk's row and x_cap bound it: x at the cap at every gridpoint and no slower
+    than x = 4 throughout (time 1/2). Each, its rows reported broken in every round, ends with the error that
+    names how far."""
+    n = 6
+    xi = np.linspace(0.0, 1.0, n + 1)
+    linear, cubic = toy_rows(n)
+    empty = np.zeros((n, 5, 0))
+    no_linear = LinearRows(empty, empty, empty, np.zeros(0), np.zeros(0), [])
+
+    def solve(lin, cub):
+        return tp.solve_piece(RestMap(0.0, 1.0), xi, lin, cub, (np.full(n + 1, 0.25), None, None),
+                              np.array([], dtype=int), np.full(n + 1, 4.0))
+
+    bare = solve([linear], [])
+    assert bare.rows[2:] == (0, 0) and bare.worst_row == pytest.approx(1.0, abs=1e-6)
+    np.testing.assert_allclose(bare.x, 1.0, atol=1e-7)
+    jerk_only = solve([no_linear], [cubic])
+    assert jerk_only.rows[:2] == (0, 0) and jerk_only.rows[3] == n and jerk_only.worst_row <= 1.0 + tp.ROW_TOLERANCE
+    np.testing.assert_allclose(jerk_only.x, 4.0, rtol=1e-8)
+    assert jerk_only.law().durations().sum() <= 0.5 * (1.0 + 1e-9)
+    monkeypatch.setattr(tp, "MAX_ROUNDS", 1)
+    monkeypatch.setattr(tp.PieceProgram, "violation", lambda self, z: (np.full(self.lin_c.size, 0.5),
+                                                                        np.full(self.cub_interval.size, 0.5)))
+    for lin, cub in (([linear], []), ([no_linear], [cubic])):
+        with pytest.raises(SolverError, match=r"breaks its rows by 0\.5 even with all of them"):
+            solve(lin, cub)
 
 
 @pytest.fixture(scope="module")
