@@ -113,6 +113,156 @@ def test_cli_writes_the_page(tmp_path):
     assert ">simulated</span>" in verify_page and ">simulated</span>" not in plan_page
 
 
+# --------------------------------------------------------------------------- the scene's parts, from data
+def decoded(commands):
+    """{node path: {command type: its last command}} of meshcat commands (msgpack), in order."""
+    out = {}
+    for command in map(umsgpack.unpackb, commands):
+        out.setdefault(command["path"], {})[command["type"]] = command
+    return out
+
+
+def drawn(node):
+    """A node's set_object: (its geometry, its material), as meshcat lowered them."""
+    obj = node["set_object"]["object"]
+    (geometry,), (material,) = obj["geometries"], obj["materials"]
+    return geometry, material
+
+
+def pose_of(node):
+    """A node's set_transform as a 4 x 4 matrix (meshcat sends it column-major)."""
+    return np.array(node["set_transform"]["matrix"]).reshape(4, 4).T
+
+
+def rgba(color):
+    return [((color >> k) & 255) / 255 for k in (16, 8, 0)] + [1.0]
+
+
+def hand_built_robot(tool_offset=(0.02, -0.01, 0.05)):
+    """Five joints of every one-axis kind: RX, PY, RZ at its parent's origin (no link), an unaligned
+    revolute and an unaligned prismatic one, each placed with a rotation; the tool on the last."""
+    import pinocchio as pin
+
+    from toppra_contact.robot.model import Robot
+
+    model = pin.Model()
+    joints = [pin.JointModelRX(), pin.JointModelPY(), pin.JointModelRZ(),
+              pin.JointModelRevoluteUnaligned(np.array([0.0, 0.6, 0.8])),
+              pin.JointModelPrismaticUnaligned(np.array([0.48, 0.6, -0.64]))]
+    translations = [[0.1, 0.0, 0.3], [0.0, 0.25, 0.1], [0.0, 0.0, 0.0], [0.2, -0.1, 0.15], [0.0, 0.3, 0.0]]
+    for k, (joint, translation) in enumerate(zip(joints, translations)):
+        rotation = pin.rpy.rpyToMatrix(0.3 * k, -0.2, 0.1 + 0.4 * k)
+        model.addJoint(k, joint, pin.SE3(rotation, np.array(translation)), f"j{k + 1}")
+    model.addFrame(pin.Frame("flange", 5, 0, pin.SE3(pin.rpy.rpyToMatrix(0.5, 0, 0), np.array([0.0, 0.0, 0.12])),
+                             pin.FrameType.OP_FRAME))
+    return Robot(model, "flange", list(tool_offset), "hand-built")
+
+
+def test_simple_shapes_are_the_kinematics(case2_plan):
+    """Each link a cylinder of radius 0.6 r (r = 0.025 x size) from its parent joint's origin to the
+    joint's (Pinocchio's forward kinematics at a q), a revolute joint a cylinder of radius 1.3 r and
+    length 3 r on its axis (the joint's motion subspace), a prismatic one a rail of radius 0.5 r on its
+    parent along its axis from min(travel, 0) - 2 r to max(travel, 0) + 2 r (the joint's origin there,
+    by forward kinematics) and a cube of side 2.2 r on the moving body; the tool a link to the contact
+    point and a sphere of radius 1.2 r there; all grey (SHAPE_COLOR), opaque. A link of no length is
+    left out. SIGMA's two prismatic joints get their rails and blocks too."""
+    import coal
+    import pinocchio as pin
+
+    from toppra_contact.planning.animation import SHAPE_COLOR, simple_shapes
+
+    robot = hand_built_robot()
+    model, data = robot.model, robot.model.createData()
+    size, r = 1.6, 0.025 * 1.6
+    q = np.array([[0.3, -0.05, 1.0, -0.7, 0.1], [0.1, 0.2, 0.4, 0.2, 0.25], [-0.5, 0.15, -0.3, 0.9, 0.05]])
+    geometry = simple_shapes(robot, q, size)
+    objects = {o.name: o for o in geometry.geometryObjects}
+    assert sorted(objects) == sorted(["link_1", "axis_1", "link_2", "rail_2", "block_2", "axis_3", "link_4",
+                                      "axis_4", "link_5", "rail_5", "block_5", "tool", "tool_tip"])
+    for o in objects.values():
+        np.testing.assert_array_equal(o.meshColor, rgba(SHAPE_COLOR))
+    q0 = q[1]
+    pin.forwardKinematics(model, data, q0)
+    origin = [m.translation.copy() for m in data.oMi]
+
+    def ends(o):
+        """The world positions of a cylinder's two end centres, at q0."""
+        assert isinstance(o.geometry, coal.Cylinder), o.name
+        placed = data.oMi[o.parentJoint] * o.placement
+        half = o.geometry.halfLength * placed.rotation[:, 2]
+        return placed.translation - half, placed.translation + half
+
+    def axis_of(j):
+        """Joint j's axis in the world from its motion subspace (angular part, or linear if prismatic)."""
+        s = np.asarray(data.joints[j].S).ravel()
+        return data.oMi[j].rotation @ (s[3:] if np.linalg.norm(s[3:]) > 0 else s[:3])
+
+    for j in (1, 2, 4, 5):
+        o = objects[f"link_{j}"]
+        parent = model.parents[j]
+        assert o.parentJoint == parent and o.geometry.radius == pytest.approx(0.6 * r, rel=1e-12)
+        a, b = ends(o)
+        np.testing.assert_allclose(a, origin[parent], atol=1e-12)
+        zero = data.oMi[parent] * model.jointPlacements[j]  # joint j's origin at its zero
+        np.testing.assert_allclose(b, zero.translation, atol=1e-12)
+        if j in (1, 4):  # revolute: that is the joint's origin
+            np.testing.assert_allclose(b, origin[j], atol=1e-12)
+    for j in (1, 3, 4):
+        o = objects[f"axis_{j}"]
+        assert o.parentJoint == j
+        assert (o.geometry.radius, 2 * o.geometry.halfLength) == pytest.approx((1.3 * r, 3.0 * r), rel=1e-12)
+        a, b = ends(o)
+        np.testing.assert_allclose((a + b) / 2, origin[j], atol=1e-12)
+        np.testing.assert_allclose(np.cross(b - a, axis_of(j)), 0.0, atol=1e-12)
+    for j in (2, 5):
+        travel = q[:, j - 1]
+        lo, hi = min(travel.min(), 0.0) - 2 * r, max(travel.max(), 0.0) + 2 * r
+        rail, block = objects[f"rail_{j}"], objects[f"block_{j}"]
+        assert rail.parentJoint == model.parents[j] and rail.geometry.radius == pytest.approx(0.5 * r, rel=1e-12)
+        at = []
+        for x in (lo, hi):  # the joint's origin with its coordinate at the rail's ends
+            qx = q0.copy()
+            qx[j - 1] = x
+            pin.forwardKinematics(model, data, qx)
+            at.append(data.oMi[j].translation.copy())
+        pin.forwardKinematics(model, data, q0)
+        np.testing.assert_allclose(ends(rail), at, atol=1e-12)
+        assert block.parentJoint == j and isinstance(block.geometry, coal.Box)
+        np.testing.assert_allclose(block.geometry.halfSide, 1.1 * r, rtol=1e-12)
+        assert block.placement.isIdentity()
+    tool, tip = objects["tool"], objects["tool_tip"]
+    contact = robot.frame_position(q0)
+    assert tool.parentJoint == tip.parentJoint == 5
+    np.testing.assert_allclose(ends(tool), [origin[5], contact], atol=1e-12)
+    assert isinstance(tip.geometry, coal.Sphere) and tip.geometry.radius == pytest.approx(1.2 * r, rel=1e-12)
+    np.testing.assert_allclose((data.oMi[5] * tip.placement).translation, contact, atol=1e-12)
+
+    # SIGMA: two prismatic joints, no meshes
+    sigma = case2_plan.joint_path.robot
+    names = {o.name for o in simple_shapes(sigma, case2_plan.at(case2_plan.t_grid)["q"], 1.0).geometryObjects}
+    assert {"rail_1", "block_1", "rail_2", "block_2", "tool_tip"} <= names
+
+
+def test_joint_axis_of_each_kind():
+    """Pinocchio's aligned joints by their letter, unaligned ones by their axis (the concrete joint or
+    the model's generic one holding it), z for a joint of another kind."""
+    import pinocchio as pin
+
+    from toppra_contact.planning.animation import _joint_axis
+
+    model = pin.Model()
+    cases = [(pin.JointModelRX(), [1, 0, 0]), (pin.JointModelPY(), [0, 1, 0]), (pin.JointModelRZ(), [0, 0, 1]),
+             (pin.JointModelRUBY(), [0, 1, 0]),
+             (pin.JointModelRevoluteUnaligned(np.array([0.0, 0.6, 0.8])), [0.0, 0.6, 0.8]),
+             (pin.JointModelPrismaticUnaligned(np.array([0.6, 0.0, -0.8])), [0.6, 0.0, -0.8]),
+             (pin.JointModelTranslation(), [0, 0, 1])]
+    for k, (joint, axis) in enumerate(cases):
+        model.addJoint(k, joint, pin.SE3.Identity(), f"j{k}")
+        np.testing.assert_array_equal(_joint_axis(joint), axis, err_msg=joint.shortname())
+        np.testing.assert_array_equal(_joint_axis(model.joints[k + 1]), axis, err_msg=joint.shortname())
+        assert _joint_axis(joint).dtype == float
+
+
 # --------------------------------------------------------------------------- in a browser
 def _browser(profile):
     """A headless Chromium driven by selenium through Debian's chromedriver, or a skip saying what is missing."""

@@ -171,7 +171,13 @@ def simple_shapes(robot: Robot, q: np.ndarray, size: float) -> pin.GeometryModel
 
 
 def _joint_axis(joint: Any) -> np.ndarray:
-    """A one-axis joint's axis in its own frame (Pinocchio's RX/PY/... or unaligned ones)."""
+    """A one-axis joint's axis in its own frame (Pinocchio's RX/PY/... or unaligned ones; z for others).
+
+    ``model.joints[j]`` is Pinocchio's generic joint, which has no ``axis``: the concrete joint it
+    holds (``extract()``) has, for the unaligned kinds.
+    """
+    if hasattr(joint, "extract"):
+        joint = joint.extract()
     kind = joint.shortname()
     if hasattr(joint, "axis"):
         return np.asarray(joint.axis, dtype=float)
