@@ -263,6 +263,177 @@ def test_joint_axis_of_each_kind():
         assert _joint_axis(joint).dtype == float
 
 
+def test_example_robot_data_meshes_only_for_that_robot(case2_plan):
+    """UR5 planned without meshes gets example-robot-data's (the same objects as loading it with
+    them); a robot of that name with a joint moved by 5 cm, or with a joint renamed, gets none; SIGMA,
+    not one of example-robot-data's robots, none."""
+    import pinocchio as pin
+
+    from toppra_contact.planning.animation import _example_robot_data_visuals
+    from toppra_contact.robot.model import Robot
+
+    ur5 = Robot.from_example_robot_data("ur5", "tool0", [0.0, 0.0, 0.1])
+    assert ur5.visual_model is None
+    visuals = _example_robot_data_visuals(ur5)
+    reference = Robot.from_example_robot_data("ur5", "tool0", geometry=True).visual_model
+    assert visuals is not None and visuals.ngeoms == reference.ngeoms > 0
+    for a, b in zip(visuals.geometryObjects, reference.geometryObjects):
+        assert (a.name, a.parentJoint, a.meshPath) == (b.name, b.parentJoint, b.meshPath)
+        assert a.placement.isApprox(b.placement, 1e-12)
+    moved = ur5.model.copy()
+    moved.jointPlacements[3] = pin.SE3(np.eye(3), np.array([0.0, 0.0, 0.05])) * moved.jointPlacements[3]
+    assert _example_robot_data_visuals(Robot(moved, "tool0", None, "ur5")) is None
+    renamed = ur5.model.copy()
+    renamed.names[2] = "elbow"
+    assert _example_robot_data_visuals(Robot(renamed, "tool0", None, "ur5")) is None
+    assert _example_robot_data_visuals(case2_plan.joint_path.robot) is None
+
+
+def test_frame_times_are_the_fewest_within_a_frame():
+    """From 0 to tf, evenly, ceil(tf x FRAMES_PER_SECOND) steps (each at most 1 / FRAMES_PER_SECOND), and
+    at least the two ends."""
+    from toppra_contact.planning.animation import FRAMES_PER_SECOND, _frame_times
+
+    for tf in (0.004, 1.0, 2.3456):
+        t = _frame_times(tf)
+        steps = max(1, int(np.ceil(tf * FRAMES_PER_SECOND)))
+        assert t.size == steps + 1 and t[0] == 0.0 and t[-1] == tf, tf
+        np.testing.assert_allclose(np.diff(t), tf / steps, rtol=1e-9)
+        assert tf / steps <= 1 / FRAMES_PER_SECOND + 1e-15 and (steps == 1 or tf / (steps - 1) > 1 / FRAMES_PER_SECOND)
+
+
+def test_plan_at_is_the_plans_state(case2_plan):
+    """At the frame times, at the gridpoints' times (their right-hand side, as ``plan.at``) and between
+    them, the state is ``plan.at``'s; before 0 and after tf, the ends'."""
+    from toppra_contact.planning.animation import _frame_times, plan_at
+
+    plan = case2_plan
+    grid = plan.t_grid
+    t = np.concatenate([_frame_times(plan.tf), grid, (grid[:-1] + grid[1:]) / 2])
+    mine, theirs = plan_at(plan, t), plan.at(t)
+    for key in ("s", "sd", "sdd", "q", "qd", "qdd", "normal_force"):
+        np.testing.assert_allclose(mine[key], theirs[key], rtol=1e-9, atol=1e-12, err_msg=key)
+    ends = plan_at(plan, [-1.0, plan.tf + 1.0])
+    np.testing.assert_allclose(ends["q"], plan.at(np.array([0.0, plan.tf]))["q"], atol=1e-12)
+
+
+def test_materials_and_lines_as_documented():
+    """A material of the colour given, opaque by default, transparent exactly when its opacity is
+    below 1; a line through the points given (as float32), of the colour and width given, 3 by default."""
+    from toppra_contact.planning.animation import _line, _material
+
+    for args, (opacity, transparent) in (((0x123456,), (1.0, False)), ((0x123456, 1.0), (1.0, False)),
+                                          ((0x123456, 0.55), (0.55, True))):
+        m = _material(*args)
+        assert (m.color, m.opacity, bool(m.transparent)) == (0x123456, opacity, transparent), args
+    vis = _visualizer_of_test()
+    points = np.array([[0.0, 1.0, 2.0], [3.0, 4.0, 5.5], [-1.0, 0.25, 0.0]])
+    vis["a"].set_object(_line(points, 0xFF00AA, 2.5))
+    vis["b"].set_object(_line(points, 0x00AA00))
+    nodes = decoded(vis.window.commands)
+    for name, color, width in (("a", 0xFF00AA, 2.5), ("b", 0x00AA00, 3.0)):
+        geometry, material = drawn(nodes[f"/meshcat/{name}"])
+        position = geometry["data"]["attributes"]["position"]
+        assert position["type"] == "Float32Array"
+        np.testing.assert_array_equal(np.frombuffer(position["array"].data, np.float32).reshape(-1, 3), points)
+        assert (material["type"], material["color"], material["linewidth"]) == ("LineBasicMaterial", color, width)
+
+
+def _visualizer_of_test():
+    from toppra_contact.planning.animation import _visualizer
+
+    return _visualizer()
+
+
+def test_surfaces_around_the_path():
+    """A plane: a box 0.01 x size thick, its top face on the plane (its z the normal), centred at the mean
+    of the points projected onto it, as wide as they spread there plus 0.6 x size; a sphere: itself; a
+    cylinder: along its axis, from 0.1 x size below the points' lowest projection on it to their
+    highest; all grey (SURFACE_COLOR) at SURFACE_OPACITY."""
+    from toppra_contact.geometry.surfaces import Cylinder, Plane, Sphere
+    from toppra_contact.planning.animation import SURFACE_COLOR, SURFACE_OPACITY, _surface
+
+    n = np.array([0.0, 0.6, 0.8])
+    plane = Plane(np.array([0.1, 0.2, 1.0]), n)
+    rng = np.random.default_rng(3)
+    points = rng.normal(size=(12, 3))  # off the plane: drawn where they project onto it
+    center, axis = np.array([0.3, -0.2, 0.5]), np.array([0.48, 0.6, -0.64])
+    size = 2.0
+    vis = _visualizer_of_test()
+    _surface(vis, "p", plane, points, size)
+    _surface(vis, "s", Sphere(center, 0.4), points, size)
+    _surface(vis, "c", Cylinder(center, axis, 0.3), points, size)
+    nodes = decoded(vis.window.commands)
+    for name in "psc":
+        _, material = drawn(nodes[f"/meshcat/scene/surfaces/{name}"])
+        assert (material["type"], material["color"]) == ("MeshLambertMaterial", SURFACE_COLOR), name
+        assert (material["opacity"], material["transparent"]) == (SURFACE_OPACITY, True), name
+
+    box, _ = drawn(nodes["/meshcat/scene/surfaces/p"])
+    pose = pose_of(nodes["/meshcat/scene/surfaces/p"])
+    rotation = pose[:3, :3]
+    np.testing.assert_allclose(rotation.T @ rotation, np.eye(3), atol=1e-12)
+    np.testing.assert_allclose(rotation[:, 2], n, atol=1e-12)
+    onto = points - np.outer((points - plane.point) @ n, n)
+    assert box["type"] == "BoxGeometry" and box["depth"] == pytest.approx(0.01 * size, rel=1e-12)
+    top = pose[:3, 3] + n * box["depth"] / 2
+    np.testing.assert_allclose(top, onto.mean(axis=0), atol=1e-12)
+    local = (onto - top) @ rotation
+    np.testing.assert_allclose(local[:, 2], 0.0, atol=1e-12)
+    np.testing.assert_allclose([box["width"], box["height"]], np.ptp(local[:, :2], axis=0) + 0.6 * size, rtol=1e-12)
+
+    sphere, _ = drawn(nodes["/meshcat/scene/surfaces/s"])
+    assert sphere["type"] == "SphereGeometry" and sphere["radius"] == 0.4
+    np.testing.assert_allclose(pose_of(nodes["/meshcat/scene/surfaces/s"]), [[1, 0, 0, 0.3], [0, 1, 0, -0.2],
+                                                                             [0, 0, 1, 0.5], [0, 0, 0, 1]])
+
+    cylinder, _ = drawn(nodes["/meshcat/scene/surfaces/c"])
+    pose = pose_of(nodes["/meshcat/scene/surfaces/c"])
+    along = (points - center) @ axis
+    lo, hi = along.min() - 0.1 * size, along.max()
+    assert cylinder["type"] == "CylinderGeometry"
+    assert cylinder["radiusTop"] == cylinder["radiusBottom"] == 0.3
+    assert cylinder["height"] == pytest.approx(hi - lo, rel=1e-12)
+    np.testing.assert_allclose(pose[:3, :3].T @ pose[:3, :3], np.eye(3), atol=1e-12)
+    np.testing.assert_allclose(pose[:3, 1], axis, atol=1e-12)  # meshcat's cylinder is along its y
+    np.testing.assert_allclose(pose[:3, 3], center + axis * (lo + hi) / 2, atol=1e-12)
+
+
+def test_page_holds_the_scene_the_title_and_the_simulation(case2_plan, tmp_path):
+    """``animate_plan`` into a folder not yet made: the page's title and caption are the title given,
+    its commands the scene's, simulation included (its robot and trace), meshcat's bundle inlined, TF
+    the plan's tf; without a title, the caption names the robot and tf."""
+    from types import SimpleNamespace
+
+    import base64
+    import json
+    from pathlib import Path
+
+    import meshcat
+
+    from toppra_contact.planning.animation import animation_html
+
+    plan = case2_plan
+    t = np.linspace(0.0, plan.tf, 7)
+    states = plan.at(t)
+    run = SimpleNamespace(t=t, q=states["q"], p=np.array([plan.joint_path.robot.frame_position(q) for q in states["q"]]))
+    path = animate_plan(plan, tmp_path / "new" / "folder" / "page.html", run, "Case <2>")
+    assert path == tmp_path / "new" / "folder" / "page.html"
+    text = path.read_text(encoding="utf-8")
+    assert "<title>Case &lt;2&gt;</title>" in text and "Case &lt;2&gt;<br>" in text
+    bundle = (Path(meshcat.__file__).parent / "viewer" / "dist" / "main.min.js").read_text(encoding="utf-8")
+    assert bundle in text
+    assert f"var TF = {plan.tf};" in text
+    (listed,) = re.findall(r"var commands = (\[.*?\]);", text)
+    commands = [base64.b64decode(c) for c in json.loads(listed)]
+    nodes = decoded(commands)
+    assert "/meshcat/scene/trace/simulated" in nodes and any(p.startswith("/meshcat/simulated/") for p in nodes)
+    expected, _ = scene_commands(plan, run)
+    assert [umsgpack.unpackb(c)["path"] for c in commands] == [umsgpack.unpackb(c)["path"] for c in expected]
+    plain = animation_html(plan)
+    assert f"<title>{plan.joint_path.robot.name}: tf = {plan.tf:.4f} s</title>" in plain
+
+
 # --------------------------------------------------------------------------- in a browser
 def _browser(profile):
     """A headless Chromium driven by selenium through Debian's chromedriver, or a skip saying what is missing."""
