@@ -434,6 +434,127 @@ def test_page_holds_the_scene_the_title_and_the_simulation(case2_plan, tmp_path)
     assert f"<title>{plan.joint_path.robot.name}: tf = {plan.tf:.4f} s</title>" in plain
 
 
+def test_force_arrow_is_a_unit_arrow_along_minus_y():
+    """The arrow's shaft (radius r, the argument) from the node's origin to y = -0.75, its head a cone of
+    radius 2.5 r from there to its tip at y = -1 (three.js's cone points along +y: turned over about x),
+    both FORCE_COLOR, opaque: a unit arrow for the keyframes' scale along y."""
+    from toppra_contact.planning.animation import FORCE_COLOR, _arrow
+
+    vis = _visualizer_of_test()
+    _arrow(vis, 1.0, 0.02)
+    nodes = decoded(vis.window.commands)
+    shaft, head = nodes["/meshcat/scene/force/shaft"], nodes["/meshcat/scene/force/head"]
+    for node in (shaft, head):
+        _, material = drawn(node)
+        assert (material["type"], material["color"], material["opacity"], material["transparent"]) == (
+            "MeshLambertMaterial", FORCE_COLOR, 1.0, False)
+
+    def along_y(node, height):
+        """Where the node's shape's ends (y = -h/2 and +h/2 in its own frame) are, and its +y axis."""
+        pose = pose_of(node)
+        ends = [pose @ [0.0, y, 0.0, 1.0] for y in (-height / 2, height / 2)]
+        return [e[:3] for e in ends], pose[:3, :3] @ [0.0, 1.0, 0.0]
+
+    cylinder, _ = drawn(shaft)
+    assert cylinder["type"] == "CylinderGeometry" and cylinder["radiusTop"] == cylinder["radiusBottom"] == 0.02
+    (bottom, top), y = along_y(shaft, cylinder["height"])
+    np.testing.assert_allclose([bottom, top], [[0.0, -0.75, 0.0], [0.0, 0.0, 0.0]], atol=1e-12)
+    np.testing.assert_allclose(y, [0.0, 1.0, 0.0], atol=1e-12)
+    cone, _ = drawn(head)
+    assert cone["type"] == "ConeGeometry" and cone["radius"] == pytest.approx(2.5 * 0.02, rel=1e-12)
+    (base, tip), y = along_y(head, cone["height"])  # the cone's tip at +h/2 of its own y
+    np.testing.assert_allclose([base, tip], [[0.0, -0.75, 0.0], [0.0, -1.0, 0.0]], atol=1e-12)
+    np.testing.assert_allclose(y, [0.0, -1.0, 0.0], atol=1e-12)
+
+
+def test_scene_is_the_plan_and_the_simulation(case2_plan):
+    """SIGMA Case 2 with a simulated run (the plan's own states at 7 times): each path piece a line
+    through 200 points of it (contact red, free blue, width 4), a surface only for the contact piece;
+    the tool's trace through its positions at 20 times the frames' count (green, width 2) and the run's
+    (orange); the entry and exit markers (radius 0.015 x the scene's size) at the tool's position at
+    t_entry and t_exit, on the circle; both robots first at q(0) by forward kinematics, the simulated
+    one orange at opacity 0.4, keyed at the run's q interpolated to the frame times, the planned one at
+    the plan's q; the camera aimed at the scene's centre from 1.7 x its size; played on opening,
+    LOOPS times."""
+    from types import SimpleNamespace
+
+    import pinocchio as pin
+
+    from toppra_contact.planning.animation import (
+        CONTACT_COLOR, FREE_COLOR, LOOPS, SHAPE_COLOR, SIMULATED_COLOR, TRACE_COLOR, _frame_times,
+    )
+
+    plan = case2_plan
+    robot, cartesian = plan.joint_path.robot, plan.joint_path.cartesian
+    t_run = np.linspace(0.0, plan.tf, 7)
+    run_q = plan.at(t_run)["q"] * [1.0, 1.01]  # a run a little off the plan
+    run = SimpleNamespace(t=t_run, q=run_q, p=np.array([robot.frame_position(q) for q in run_q]))
+    commands, _ = scene_commands(plan, run)
+    nodes = decoded(commands)
+
+    def points(node):
+        geometry, material = drawn(node)
+        data = geometry["data"]["attributes"]["position"]["array"].data
+        return np.frombuffer(data, np.float32).reshape(-1, 3), material
+
+    pieces = []
+    for k, (segment, surface) in enumerate(zip(cartesian.segments, cartesian.surfaces)):
+        drawn_points, material = points(nodes[f"/meshcat/scene/path/{k}"])
+        expected = segment(np.linspace(segment.s_start, segment.s_end, 200), 0)
+        np.testing.assert_allclose(drawn_points, expected, atol=1e-6)
+        assert (material["color"], material["linewidth"]) == ((CONTACT_COLOR if surface else FREE_COLOR), 4.0)
+        assert (f"/meshcat/scene/surfaces/{k}" in nodes) == (surface is not None)
+        pieces.append(expected)
+    times = _frame_times(plan.tf)
+    dense = np.linspace(0.0, plan.tf, 20 * times.size)
+    tool = np.array([robot.frame_position(q) for q in plan.at(dense)["q"]])
+    trace, material = points(nodes["/meshcat/scene/trace/planned"])
+    np.testing.assert_allclose(trace, tool, atol=1e-6)
+    assert (material["color"], material["linewidth"]) == (TRACE_COLOR, 2.0)
+    trace, material = points(nodes["/meshcat/scene/trace/simulated"])
+    np.testing.assert_allclose(trace, run.p, atol=1e-6)
+    assert (material["color"], material["linewidth"]) == (SIMULATED_COLOR, 2.0)
+
+    # the scene's extent: the path, the trace, the joints' origins at every frame, the world's origin
+    origins = []
+    for q in plan.at(times)["q"]:
+        pin.forwardKinematics(robot.model, robot.data, q)
+        origins += [m.translation.copy() for m in robot.data.oMi]
+    everything = np.vstack(pieces + [tool, np.array(origins), np.zeros((1, 3))])
+    size = np.ptp(everything, axis=0).max()
+    center = (everything.min(axis=0) + everything.max(axis=0)) / 2
+    for name, t, color in (("entry", plan.t_entry, 0x2CA02C), ("exit", plan.t_exit, 0x8C564B)):
+        node = nodes[f"/meshcat/scene/{name}/0"]
+        sphere, material = drawn(node)
+        assert sphere["radius"] == pytest.approx(0.015 * size, rel=1e-9) and material["color"] == color
+        p = pose_of(node)[:3, 3]
+        np.testing.assert_allclose(p, robot.frame_position(plan.at(np.array([t]))["q"][0]), atol=1e-6)
+        assert p[0] ** 2 + (p[1] - 1.5) ** 2 == pytest.approx(0.25, abs=1e-9)
+    assert not any(path.startswith(("/meshcat/scene/entry/1", "/meshcat/scene/exit/1")) for path in nodes)
+
+    q0 = plan.at(np.array([0.0]))["q"][0]
+    pin.forwardKinematics(robot.model, robot.data, q0)
+    tracks = animation_tracks(commands)
+    q_run = np.column_stack([np.interp(times, run.t, qj) for qj in run.q.T])
+    for root, color, opacity, q_keyed in (("robot", SHAPE_COLOR, 1.0, plan.at(times)["q"]),
+                                          ("simulated", SIMULATED_COLOR, 0.4, q_run)):
+        tip = nodes[f"/meshcat/{root}/visuals/tool_tip"]
+        _, material = drawn(tip)
+        assert (material["color"], material["opacity"], material["transparent"]) == (color, opacity, opacity < 1)
+        np.testing.assert_allclose(pose_of(tip)[:3, 3], robot.frame_position(q0), atol=1e-9)
+        t, keyed = tracks[f"/meshcat/{root}/visuals/tool_tip"][".position"]
+        np.testing.assert_allclose(t, times, rtol=1e-12)
+        np.testing.assert_allclose(keyed, [robot.frame_position(q) for q in q_keyed], atol=1e-9)
+    (animation,) = [c for c in map(umsgpack.unpackb, commands) if c["type"] == "set_animation"]
+    assert animation["options"] == {"play": True, "repetitions": LOOPS}
+
+    np.testing.assert_allclose(pose_of(nodes["/Cameras/default"])[:3, 3], center, atol=1e-12)
+    offset = 1.7 * max(size, 0.3) * np.array([1.0, -1.1, 0.7]) / np.linalg.norm([1.0, -1.1, 0.7])
+    camera = nodes["/Cameras/default/rotated/<object>"]["set_property"]
+    assert camera["property"] == "position"
+    np.testing.assert_allclose(camera["value"], [offset[0], offset[2], -offset[1]], atol=1e-12)  # three.js: y up
+
+
 # --------------------------------------------------------------------------- in a browser
 def _browser(profile):
     """A headless Chromium driven by selenium through Debian's chromedriver, or a skip saying what is missing."""
