@@ -322,12 +322,12 @@ def test_materials_and_lines_as_documented():
     below 1; a line through the points given (as float32), of the colour and width given, 3 by default."""
     from toppra_contact.planning.animation import _line, _material
 
+    vis = _visualizer_of_test()  # meshcat imported as the module does (without its server's warning)
     for args, (opacity, transparent) in (((0x123456,), (1.0, False)), ((0x123456, 1.0), (1.0, False)),
                                           ((0x123456, 0.55), (0.55, True))):
         m = _material(*args).lower({})  # as sent
         assert (m["type"], m["color"], m["opacity"], m["transparent"]) == (
             "MeshLambertMaterial", 0x123456, opacity, transparent), args
-    vis = _visualizer_of_test()
     points = np.array([[0.0, 1.0, 2.0], [3.0, 4.0, 5.5], [-1.0, 0.25, 0.0]])
     vis["a"].set_object(_line(points, 0xFF00AA, 2.5))
     vis["b"].set_object(_line(points, 0x00AA00))
