@@ -516,14 +516,7 @@ def test_scene_is_the_plan_and_the_simulation(case2_plan):
     np.testing.assert_allclose(trace, run.p, atol=1e-6)
     assert (material["color"], material["linewidth"]) == (SIMULATED_COLOR, 2.0)
 
-    # the scene's extent: the path, the trace, the joints' origins at every frame, the world's origin
-    origins = []
-    for q in plan.at(times)["q"]:
-        pin.forwardKinematics(robot.model, robot.data, q)
-        origins += [m.translation.copy() for m in robot.data.oMi]
-    everything = np.vstack(pieces + [tool, np.array(origins), np.zeros((1, 3))])
-    size = np.ptp(everything, axis=0).max()
-    center = (everything.min(axis=0) + everything.max(axis=0)) / 2
+    center, size = scene_extent(plan)
     for name, t, color in (("entry", plan.t_entry, 0x2CA02C), ("exit", plan.t_exit, 0x8C564B)):
         node = nodes[f"/meshcat/scene/{name}/0"]
         sphere, material = drawn(node)
@@ -532,6 +525,14 @@ def test_scene_is_the_plan_and_the_simulation(case2_plan):
         np.testing.assert_allclose(p, robot.frame_position(plan.at(np.array([t]))["q"][0]), atol=1e-6)
         assert p[0] ** 2 + (p[1] - 1.5) ** 2 == pytest.approx(0.25, abs=1e-9)
     assert not any(path.startswith(("/meshcat/scene/entry/1", "/meshcat/scene/exit/1")) for path in nodes)
+
+    # SIGMA's rails span the plan's travel and the run's (here beyond the plan's on y)
+    travel = np.vstack([plan.at(times)["q"], run.q])
+    r = 0.025 * size
+    for j in (1, 2):
+        rail, _ = drawn(nodes[f"/meshcat/robot/visuals/rail_{j}"])
+        lo, hi = min(travel[:, j - 1].min(), 0.0) - 2 * r, max(travel[:, j - 1].max(), 0.0) + 2 * r
+        assert rail["height"] == pytest.approx(hi - lo, rel=1e-9), j
 
     q0 = plan.at(np.array([0.0]))["q"][0]
     pin.forwardKinematics(robot.model, robot.data, q0)
@@ -549,11 +550,49 @@ def test_scene_is_the_plan_and_the_simulation(case2_plan):
     (animation,) = [c for c in map(umsgpack.unpackb, commands) if c["type"] == "set_animation"]
     assert animation["options"] == {"play": True, "repetitions": LOOPS}
 
+    check_camera(nodes, center, size)
+
+
+def scene_extent(plan):
+    """The scene's centre and size (its largest side): the path, the tool's trace (20 times the frames'
+    count), the joints' origins (forward kinematics) at about ten frames (every (frames // 10)-th from the
+    first: the camera's framing needs no more) and the world's origin."""
+    import pinocchio as pin
+
+    from toppra_contact.planning.animation import _frame_times
+
+    robot, cartesian = plan.joint_path.robot, plan.joint_path.cartesian
+    times = _frame_times(plan.tf)
+    pieces = [seg(np.linspace(seg.s_start, seg.s_end, 200), 0) for seg in cartesian.segments]
+    tool = [robot.frame_position(q) for q in plan.at(np.linspace(0.0, plan.tf, 20 * times.size))["q"]]
+    origins = []
+    for q in plan.at(times[:: max(1, times.size // 10)])["q"]:
+        pin.forwardKinematics(robot.model, robot.data, q)
+        origins += [m.translation.copy() for m in robot.data.oMi]
+    everything = np.vstack(pieces + [np.array(tool), np.array(origins), np.zeros((1, 3))])
+    return (everything.min(axis=0) + everything.max(axis=0)) / 2, np.ptp(everything, axis=0).max()
+
+
+def check_camera(nodes, center, size):
+    """The camera aimed at the centre, from 1.7 x the size (at least 0.3) to the front right, above."""
     np.testing.assert_allclose(pose_of(nodes["/Cameras/default"])[:3, 3], center, atol=1e-12)
     offset = 1.7 * max(size, 0.3) * np.array([1.0, -1.1, 0.7]) / np.linalg.norm([1.0, -1.1, 0.7])
     camera = nodes["/Cameras/default/rotated/<object>"]["set_property"]
     assert camera["property"] == "position"
     np.testing.assert_allclose(camera["value"], [offset[0], offset[2], -offset[1]], atol=1e-12)  # three.js: y up
+
+
+def test_ur5_scene_draws_its_meshes_and_frames_it(ur5_plan):
+    """UR5, planned without meshes, is drawn with example-robot-data's (their objects' names, not simple
+    shapes), and the camera frames its scene, whose extent differs on each axis."""
+    from toppra_contact.planning.animation import _example_robot_data_visuals
+
+    commands, _ = scene_commands(ur5_plan)
+    nodes = decoded(commands)
+    drawn_names = {p.rsplit("/", 1)[1] for p in nodes if p.startswith("/meshcat/robot/visuals/") and "set_object" in nodes[p]}
+    visuals = _example_robot_data_visuals(ur5_plan.joint_path.robot)
+    assert drawn_names == {o.name for o in visuals.geometryObjects}
+    check_camera(nodes, *scene_extent(ur5_plan))
 
 
 # --------------------------------------------------------------------------- in a browser
