@@ -549,6 +549,13 @@ def test_scene_is_the_plan_and_the_simulation(case2_plan):
         np.testing.assert_allclose(keyed, [robot.frame_position(q) for q in q_keyed], atol=1e-9)
     (animation,) = [c for c in map(umsgpack.unpackb, commands) if c["type"] == "set_animation"]
     assert animation["options"] == {"play": True, "repetitions": LOOPS}
+    assert {a["clip"]["fps"] for a in animation["animations"]} == {1}  # keyed in seconds
+
+    # the force arrow: 0.008 x size thick, its head 2.5 times that (a unit arrow, scaled along y by the keys)
+    shaft, _ = drawn(nodes["/meshcat/scene/force/shaft"])
+    head, _ = drawn(nodes["/meshcat/scene/force/head"])
+    assert shaft["radiusTop"] == pytest.approx(0.008 * size, rel=1e-9) and shaft["height"] == 0.75
+    assert head["radius"] == pytest.approx(2.5 * 0.008 * size, rel=1e-9) and head["height"] == 0.25
 
     check_camera(nodes, center, size)
 
