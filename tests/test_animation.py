@@ -602,6 +602,31 @@ def test_ur5_scene_draws_its_meshes_and_frames_it(ur5_plan):
     check_camera(nodes, *scene_extent(ur5_plan))
 
 
+def test_force_arrow_keys_follow_the_force(two_circles_plan):
+    """The two circles (the force 0.3 to 1 N): in contact, the arrow's length is ARROW_FRACTION x the
+    scene's size x f / f_max (f_max the largest force of the frames); outside, 1e-6 (invisible),
+    pointing along z; never scaled across (x, z scale 1); the scale keyed as a vector3."""
+    plan = two_circles_plan
+    commands, f_max = scene_commands(plan)
+    from toppra_contact.planning.animation import _frame_times
+
+    states = plan.at(_frame_times(plan.tf))
+    f, inside = states["normal_force"], states["in_contact"]
+    assert f_max == pytest.approx(np.abs(f).max(), rel=1e-12) and np.ptp(f[inside]) > 0.5
+    _, size = scene_extent(plan)
+    (animation,) = [c for c in map(umsgpack.unpackb, commands) if c["type"] == "set_animation"]
+    (force,) = [a for a in animation["animations"] if a["path"] == "/meshcat/scene/force"]
+    assert {t["name"]: t["type"] for t in force["clip"]["tracks"]}[".scale"] == "vector3"
+    tracks = animation_tracks(commands)["/meshcat/scene/force"]
+    _, scale = tracks[".scale"]
+    np.testing.assert_allclose(scale[inside, 1], ARROW_FRACTION * size * f[inside] / f_max, rtol=1e-9)
+    np.testing.assert_allclose(scale[~inside, 1], 1e-6)
+    np.testing.assert_array_equal(scale[:, [0, 2]], 1.0)
+    x, y, z, w = tracks[".quaternion"][1][~inside].T
+    y_axis = np.column_stack([2 * (x * y - w * z), 1 - 2 * (x * x + z * z), 2 * (y * z + w * x)])
+    np.testing.assert_allclose(y_axis, np.tile([0.0, 0.0, 1.0], (len(x), 1)), atol=1e-12)
+
+
 # --------------------------------------------------------------------------- in a browser
 def _browser(profile):
     """A headless Chromium driven by selenium through Debian's chromedriver, or a skip saying what is missing."""
