@@ -1,7 +1,8 @@
 """The animation page: its scene against the plan, offline, and rendered by a real browser.
 
 The scene's keyframes are checked against the paper's circle (5.2) in closed
-form; the page is checked for network references in its text and, in headless
+form, and its parts from data (meshcat's commands decoded, the simple shapes against Pinocchio's
+forward kinematics, the surfaces, the arrow, the camera); the page is checked for network references in its text and, in headless
 Chromium with every host name unresolvable, for failed loads and JavaScript
 errors (the check itself shown to see a planted one); pictures at #t=0 and #t=tf/2 show that the
 robot is drawn (against the same page with ``&robot=0``) and that it moves, and ``#t=X`` pauses the
@@ -404,11 +405,10 @@ def test_page_holds_the_scene_the_title_and_the_simulation(case2_plan, tmp_path)
     """``animate_plan`` into a folder not yet made: the page's title and caption are the title given,
     its commands the scene's, simulation included (its robot and trace), meshcat's bundle inlined, TF
     the plan's tf; without a title, the caption names the robot and tf."""
-    from types import SimpleNamespace
-
     import base64
     import json
     from pathlib import Path
+    from types import SimpleNamespace
 
     import meshcat
 
@@ -417,7 +417,8 @@ def test_page_holds_the_scene_the_title_and_the_simulation(case2_plan, tmp_path)
     plan = case2_plan
     t = np.linspace(0.0, plan.tf, 7)
     states = plan.at(t)
-    run = SimpleNamespace(t=t, q=states["q"], p=np.array([plan.joint_path.robot.frame_position(q) for q in states["q"]]))
+    tool = np.array([plan.joint_path.robot.frame_position(q) for q in states["q"]])
+    run = SimpleNamespace(t=t, q=states["q"], p=tool)
     path = animate_plan(plan, tmp_path / "new" / "folder" / "page.html", run, "Case <2>")
     assert path == tmp_path / "new" / "folder" / "page.html"
     text = path.read_text(encoding="utf-8")
@@ -596,7 +597,8 @@ def test_ur5_scene_draws_its_meshes_and_frames_it(ur5_plan):
 
     commands, _ = scene_commands(ur5_plan)
     nodes = decoded(commands)
-    drawn_names = {p.rsplit("/", 1)[1] for p in nodes if p.startswith("/meshcat/robot/visuals/") and "set_object" in nodes[p]}
+    drawn_names = {path.rsplit("/", 1)[1] for path, node in nodes.items()
+                   if path.startswith("/meshcat/robot/visuals/") and "set_object" in node}
     visuals = _example_robot_data_visuals(ur5_plan.joint_path.robot)
     assert drawn_names == {o.name for o in visuals.geometryObjects}
     check_camera(nodes, *scene_extent(ur5_plan))
