@@ -410,9 +410,9 @@ def test_page_holds_the_scene_the_title_and_the_simulation(case2_plan, tmp_path)
     from pathlib import Path
     from types import SimpleNamespace
 
-    import meshcat
+    from toppra_contact.planning.animation import _meshcat, animation_html
 
-    from toppra_contact.planning.animation import animation_html
+    meshcat = _meshcat()  # imported as the module does (without its server's warning)
 
     plan = case2_plan
     t = np.linspace(0.0, plan.tf, 7)
