@@ -37,6 +37,7 @@ class _Pyplot(types.ModuleType):
 
 
 def _import_toppra() -> types.ModuleType:
+    """``import toppra``, with the stand-ins in :data:`sys.modules` for its length (none if it or matplotlib is in)."""
     names = ("matplotlib", "matplotlib.pyplot")
     if "toppra" in sys.modules or any(name in sys.modules for name in names):
         return importlib.import_module("toppra")
