@@ -21,7 +21,7 @@ import umsgpack
 from matplotlib.image import imread
 
 from toppra_contact import animate_plan
-from toppra_contact.planning.animation import ARROW_FRACTION, scene_commands
+from toppra_contact.planning.animation import ARROW_FRACTION, _visualizer, scene_commands
 
 from .cli_runner import run_cli
 from .conftest import ROOT
@@ -323,7 +323,7 @@ def test_materials_and_lines_as_documented():
     below 1; a line through the points given (as float32), of the colour and width given, 3 by default."""
     from toppra_contact.planning.animation import _line, _material
 
-    vis = _visualizer_of_test()  # meshcat imported as the module does (without its server's warning)
+    vis = _visualizer()  # meshcat imported as the module does (without its server's warning)
     for args, (opacity, transparent) in (((0x123456,), (1.0, False)), ((0x123456, 1.0), (1.0, False)),
                                           ((0x123456, 0.55), (0.55, True))):
         m = _material(*args).lower({})  # as sent
@@ -341,12 +341,6 @@ def test_materials_and_lines_as_documented():
         assert (material["type"], material["color"], material["linewidth"]) == ("LineBasicMaterial", color, width)
 
 
-def _visualizer_of_test():
-    from toppra_contact.planning.animation import _visualizer
-
-    return _visualizer()
-
-
 def test_surfaces_around_the_path():
     """A plane: a box 0.01 x size thick, its top face on the plane (its z the normal), centred at the mean
     of the points projected onto it, as wide as they spread there plus 0.6 x size; a sphere: itself; a
@@ -361,7 +355,7 @@ def test_surfaces_around_the_path():
     points = rng.normal(size=(12, 3))  # off the plane: drawn where they project onto it
     center, axis = np.array([0.3, -0.2, 0.5]), np.array([0.48, 0.6, -0.64])
     size = 2.0
-    vis = _visualizer_of_test()
+    vis = _visualizer()
     _surface(vis, "p", plane, points, size)
     _surface(vis, "s", Sphere(center, 0.4), points, size)
     _surface(vis, "c", Cylinder(center, axis, 0.3), points, size)
@@ -442,7 +436,7 @@ def test_force_arrow_is_a_unit_arrow_along_minus_y():
     both FORCE_COLOR, opaque: a unit arrow for the keyframes' scale along y."""
     from toppra_contact.planning.animation import FORCE_COLOR, _arrow
 
-    vis = _visualizer_of_test()
+    vis = _visualizer()
     _arrow(vis, 1.0, 0.02)
     nodes = decoded(vis.window.commands)
     shaft, head = nodes["/meshcat/scene/force/shaft"], nodes["/meshcat/scene/force/head"]
