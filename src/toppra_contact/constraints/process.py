@@ -52,6 +52,7 @@ def bernstein_from_values(degree: int) -> np.ndarray:
     return np.linalg.inv(basis)
 
 
+
 class SpeedCapConstraint(LinearConstraint):
     """:math:`r_k^2(s)\\, \\dot s^2 \\le 1` on each interval by the Bernstein rows above; r from :meth:`gains`.
 
@@ -93,20 +94,19 @@ class SpeedCapConstraint(LinearConstraint):
         cartesian = path.cartesian
         step = np.append(np.diff(grid), 0.0)  # the last gridpoint: its own (left-hand) value, u free
         thetas = np.linspace(0.0, 1.0, self.degree + 1)
-        h, on = [None] * thetas.size, np.empty((grid.size, thetas.size), dtype=bool)
-        for j, theta in enumerate(thetas):
-            s = grid + theta * step
-            # an interval's start is a right-hand limit, its end a left-hand one; the path's end too
-            sides = np.where((theta == 1.0) | (np.arange(grid.size) == grid.size - 1), "left", "right")
-            for side in ("left", "right"):
-                mask = sides == side
-                if mask.any():
-                    r = self.gains(path, s[mask], side)
-                    if h[j] is None:
-                        h[j] = np.empty((grid.size, r.shape[1]))
-                    h[j][mask] = r**2
-                    on[mask, j] = self.active(cartesian, s[mask], side)
-        h = np.where(on.any(axis=1)[None, :, None], np.stack(h), 0.0)  # (n + 1, N, m)
+        s = grid + thetas[:, None] * step  # (n + 1, N): the samples of every interval
+        # an interval's start is a right-hand limit, its end a left-hand one; the path's end too
+        left = np.zeros(s.shape, dtype=bool)
+        left[-1], left[:, -1] = True, True
+        h, on = None, np.empty(s.shape, dtype=bool)
+        for side, mask in (("left", left), ("right", ~left)):  # all of a side's samples in one call
+            if mask.any():
+                r = self.gains(path, s[mask], side)
+                if h is None:
+                    h = np.empty((*s.shape, r.shape[1]))
+                h[mask] = r**2
+                on[mask] = self.active(cartesian, s[mask], side)
+        h = np.where(on.any(axis=0)[None, :, None], h, 0.0)  # (n + 1, N, m)
         self._check_finite(cartesian, grid, h)
         # y_j = h_j (x + 2 theta_j delta u) at the nodes; the Bernstein coefficients C y of the
         # polynomial through them, each linear in (u, x), per gain: the ends first, then the inner ones
