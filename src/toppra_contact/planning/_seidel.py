@@ -5,6 +5,11 @@ toppra's seidel solver (``toppra/solverwrapper/cy_seidel_solverwrapper.pyx``) an
 written again in numba's subset of Python, every floating-point operation in toppra's order so
 that the results agree to the last bit. Imported by :func:`.passes.load_kernels` on first use: numba's
 import costs about 0.3 s, which a process that never solves should not pay.
+
+Each kernel is a plain function (``_lp2d_py``) compiled by a call (``lp2d = njit(cache=True)(_lp2d_py)``)
+rather than by a decorator, under the name its callers use: mutmut skips decorated functions, and
+with ``NUMBA_DISABLE_JIT=1`` numba's ``njit`` returns the function itself, so that ``make mutants-seidel``
+mutates the kernels and runs them as Python (docs/development.md).
 """
 
 from __future__ import annotations
@@ -22,8 +27,7 @@ U_WEIGHT = 1e-9
 OK, UNCONTROLLABLE, START_UNCONTROLLABLE, FORWARD_FAILED = 0, 1, 2, 3
 
 
-@njit(cache=True)
-def lp1d(v0, nrows, a, b, low, high):
+def _lp1d_py(v0, nrows, a, b, low, high):
     """max v0 x s.t. a[k] x + b[k] <= 0 (k < nrows), low <= x <= high: (feasible, x, active row).
 
     toppra's ``cy_solve_lp1d``: rows with |a| <= 1e-10 are ignored; the active row is -1 (low)
@@ -47,8 +51,10 @@ def lp1d(v0, nrows, a, b, low, high):
     return True, cur_max, active_max
 
 
-@njit(cache=True)
-def lp2d(v0, v1, a, b, c, low0, low1, high0, high1, warm, index_map, a_1d, b_1d):
+lp1d = njit(cache=True)(_lp1d_py)
+
+
+def _lp2d_py(v0, v1, a, b, c, low0, low1, high0, high1, warm, index_map, a_1d, b_1d):
     """max v0 u + v1 x s.t. a u + b x + c <= 0, low <= (u, x) <= high: (feasible, u, x, active0, active1).
 
     toppra's ``cy_solve_lp2d``, Seidel's incremental algorithm: start at the box corner the
@@ -136,8 +142,10 @@ def lp2d(v0, v1, a, b, c, low0, low1, high0, high1, warm, index_map, a_1d, b_1d)
     return True, cur0, cur1, act0, act1
 
 
-@njit(cache=True)
-def _set_next(a, b, c, i, delta, x_next_min, x_next_max):
+lp2d = njit(cache=True)(_lp2d_py)
+
+
+def _set_next_py(a, b, c, i, delta, x_next_min, x_next_max):
     """Stage i's first two rows: x_next_min <= x + 2 delta u <= x_next_max (seidelWrapper's rows 0 and 1)."""
     a[i, 0] = -2 * delta
     b[i, 0] = -1.0
@@ -147,8 +155,10 @@ def _set_next(a, b, c, i, delta, x_next_min, x_next_max):
     c[i, 1] = -x_next_max
 
 
-@njit(cache=True)
-def backward(a, b, c, low, high, deltas, x_end_low, x_end_high):
+_set_next = njit(cache=True)(_set_next_py)
+
+
+def _backward_py(a, b, c, low, high, deltas, x_end_low, x_end_high):
     """toppra's ``compute_controllable_sets``: K (N+1, 2), NaN from the first empty set on, and whether all are found."""
     n = deltas.size
     m = a.shape[1]
@@ -180,8 +190,10 @@ def backward(a, b, c, low, high, deltas, x_end_low, x_end_high):
     return K, True
 
 
-@njit(cache=True)
-def forward(a, b, c, low, high, deltas, K, x_start):
+backward = njit(cache=True)(_backward_py)
+
+
+def _forward_py(a, b, c, low, high, deltas, K, x_start):
     """toppra's forward pass (``TOPPRA._forward_step`` in ``compute_parameterization``): x (N+1,), u (N,), ok."""
     n = deltas.size
     m = a.shape[1]
@@ -219,8 +231,10 @@ def forward(a, b, c, low, high, deltas, K, x_start):
     return xs, us, True
 
 
-@njit(cache=True)
-def parameterize(a, b, c, low, high, deltas, x_start, x_end):
+forward = njit(cache=True)(_forward_py)
+
+
+def _parameterize_py(a, b, c, low, high, deltas, x_start, x_end):
     """toppra's ``compute_parameterization(sd_start, sd_end)`` on the stage rows: K, x, u and an outcome code."""
     n = deltas.size
     K, controllable = backward(a, b, c, low, high, deltas, x_end, x_end)
@@ -232,3 +246,6 @@ def parameterize(a, b, c, low, high, deltas, x_start, x_end):
         return K, nan_x, nan_u, START_UNCONTROLLABLE
     xs, us, ok = forward(a, b, c, low, high, deltas, K, x_start)
     return K, xs, us, OK if ok else FORWARD_FAILED
+
+
+parameterize = njit(cache=True)(_parameterize_py)
