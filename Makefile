@@ -5,6 +5,8 @@
 # For development (docs/development.md):
 #   make test-fast   the quick subset (pytest -m "not slow"), about a minute
 #   make mutants     mutation testing of constraints/, planning/ and the CLI's options (mutmut)
+#   make mutants-seidel   the same for planning/_seidel.py (the numba kernels) alone, with numba's
+#                    JIT off, in a scratch copy (build/mutants-seidel) of its own configuration
 PYTHON ?= python3
 VENV ?= .venv
 BIN := $(VENV)/bin
@@ -14,7 +16,7 @@ NO_BROWSER := { ! command -v chromium > /dev/null && ! command -v chromium-brows
 BROWSER_NOTE := make test: the browser test (tests/test_animation.py) did not run: no chromium and \
 chromedriver here; install Debian's chromium and chromium-driver (as root, make browser does) and run it again
 
-.PHONY: demo test test-fast browser mutants clean
+.PHONY: demo test test-fast browser mutants mutants-seidel clean
 
 $(BIN)/toppra-contact: pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -49,6 +51,11 @@ test-fast: $(BIN)/toppra-contact
 mutants: $(BIN)/toppra-contact
 	$(BIN)/python -m pip install --quiet -e ".[test,mutants]"
 	$(BIN)/python scripts/mutants.py
+
+# scripts/mutants.py --seidel sets NUMBA_DISABLE_JIT=1 and the scratch copy's [tool.mutmut] itself
+mutants-seidel: $(BIN)/toppra-contact
+	$(BIN)/python -m pip install --quiet -e ".[test,mutants]"
+	$(BIN)/python scripts/mutants.py --seidel
 
 clean:
 	rm -rf $(VENV)
