@@ -229,6 +229,23 @@ def test_lp2d_tolerances():
                 assert result[2] == pytest.approx(max(0.5, 0.5 + d), abs=1e-15), (d, v)
 
 
+def test_lp2d_tolerances_at_their_edges():
+    """Exactly at each tolerance (numbers whose sums are exact): a row violated by 1e-10 is taken, a row whose
+    normal makes 1e-10 (either sign) with the line is parallel to it, parallel rows 1e-8 apart are feasible."""
+    box = (np.array([-1.0, -1.0]), np.array([0.0, 1.0]))
+    # u + 1e-10 <= 0 at the corner (0, 1): violated by exactly 1e-10
+    assert solve_2d((1.0, 1.0), np.array([1.0]), np.zeros(1), np.array([TINY]), *box, (-1, -1)) == (True, -TINY, 1.0, 0, -4)
+    box = (np.array([-1.0, -1.0]), np.array([1.0, 1.0]))
+    # row 0: +-1e-10 x - 3e-11 <= 0, x <= 0.3 or x >= -0.3 scaled down to a normal of 1e-10 across the line
+    # u = 0.5 (row 1), which the corner violates: not a limit on that line
+    for sign in (1.0, -1.0):
+        a, b, c = np.array([0.0, 1.0]), np.array([sign * TINY, 0.0]), np.array([-3e-11, -0.5])
+        assert solve_2d((1.0, sign), a, b, c, *box, (-1, -1)) == (True, 0.5, sign, 1, -4 if sign > 0 else -3), sign
+    # x <= 0 (row 0), then x >= 1e-8 (row 1): parallel, exactly 1e-8 apart
+    a, b, c = np.zeros(2), np.array([1.0, -1.0]), np.array([0.0, 1e-8])
+    assert solve_2d((1.0, 1.0), a, b, c, *box, (-1, -1)) == (True, 1.0, 1e-8, 1, -2)
+
+
 def test_lp2d_fails_where_toppra_s_fails_on_its_one_dimensional_bounds():
     """A box wider than 1e10: the 1-D problem on a row's line ends at its own bounds of +-1e10, which
     toppra's LP reports as infeasible (its signed active row compared with an unsigned k)."""
@@ -249,18 +266,19 @@ def test_set_next_writes_the_stage_s_first_two_rows():
     assert (a == 7.0).all() and (b == 7.0).all() and (c == 7.0).all()  # nothing else written
 
 
-def random_rows(rng, n, m):
-    """Constraints |a u + b x + c| <= 1 (m rows) on n stages of a random grid, sometimes with u and x bounds."""
+def random_rows(rng, n, m, scale=1.0):
+    """Constraints |a u + b x + c| <= 1 (m rows) on n stages of a random grid, sometimes with u and x bounds;
+    u and x of order ``scale``."""
     grid = np.concatenate([[0.0], np.cumsum(rng.uniform(0.05, 1.0, n))])
-    a = rng.normal(size=(n + 1, m))
-    b = rng.normal(size=(n + 1, m)) + rng.uniform(-0.5, 1.5)
+    a = rng.normal(size=(n + 1, m)) / scale
+    b = (rng.normal(size=(n + 1, m)) + rng.uniform(-0.5, 1.5)) / scale
     c = rng.uniform(-1.2, 1.2, (n + 1, m)) * rng.choice([0.5, 1.0])
     constraints = [GivenRows(a, b, c, np.vstack([np.eye(m), -np.eye(m)]), np.ones(2 * m))]
     if rng.random() < 0.4:
         constraints.append(
             GivenRows(np.zeros((n + 1, 1)), np.zeros((n + 1, 1)), np.zeros((n + 1, 1)), np.eye(1), np.ones(1),
-                      ubound=np.stack([-rng.uniform(0.1, 5.0, n + 1), rng.uniform(0.1, 5.0, n + 1)], axis=1),
-                      xbound=np.stack([np.zeros(n + 1), rng.uniform(0.5, 20.0, n + 1)], axis=1))
+                      ubound=np.stack([-rng.uniform(0.1, 5.0, n + 1), rng.uniform(0.1, 5.0, n + 1)], axis=1) * scale,
+                      xbound=np.stack([np.zeros(n + 1), rng.uniform(0.5, 20.0, n + 1)], axis=1) * scale)
         )
     return constraints, grid
 
@@ -285,6 +303,32 @@ def test_backward_is_toppras_controllable_sets():
         assert bool(ok) == (not np.isnan(reference).any()), trial
         outcomes.add(bool(ok))
     assert outcomes == {True, False}
+
+
+def test_backward_breaks_ties_in_x_by_a_1e_9_weight_on_u():
+    """x_lower maximises 1e-9 u - x, x_upper x - 1e-9 u: on the edges x = 1 + s u and x = 2 + s u of a slope
+    s = 7.5e-10 (below the weight), u in [-1, 1], the ends at u = 1 and u = -1: K_0 = [1 + s, 2 - s]."""
+    s = 7.5e-10
+    grid = np.array([0.0, 0.1])
+    rows = np.array([[s, -1.0, 1.0], [-s, 1.0, -2.0]])  # x >= 1 + s u, x <= 2 + s u
+    a, b, c = (np.tile(rows[:, k], (2, 1)) for k in range(3))
+    constraints = [GivenRows(a, b, c, np.eye(2), np.zeros(2), ubound=np.tile([-1.0, 1.0], (2, 1)))]
+    stage = passes.stage_rows(constraints, Interval(grid), grid)
+    K, ok = kernels.backward(*arrays(stage), 0.0, 100.0)
+    assert ok and K[0] == pytest.approx([1.0 + s, 2.0 - s], rel=0.0, abs=1e-15)
+    np.testing.assert_array_equal(K, passes.SeidelTOPPRA(constraints, Interval(grid), grid).compute_controllable_sets(0.0, 10.0))
+
+
+def test_backward_stops_where_one_end_of_a_set_is_not_found():
+    """A row of small norm: on its line the 1-D problem of x_lower reaches its own bound (toppra's failure, see
+    above), x_upper's does not: K_1 = [NaN, 1e8], the pass stops there (K_0 untouched) and says so, as toppra's."""
+    grid = np.array([0.0, 0.5, 1.0])
+    a, b, c = (np.full((3, 1), value) for value in (-3e-5, -4e-5, -2.3e-4))
+    constraints = [GivenRows(a, b, c, np.eye(1), np.zeros(1))]
+    rows = passes.stage_rows(constraints, Interval(grid), grid)
+    K, ok = kernels.backward(*arrays(rows), 0.0, 1e8)
+    assert not ok and np.isnan(K[1, 0]) and K[1, 1] == 1e8 and K[0].tolist() == [0.0, 0.0]
+    np.testing.assert_array_equal(K, passes.SeidelTOPPRA(constraints, Interval(grid), grid).compute_controllable_sets(0.0, 1e4))
 
 
 def test_parameterize_is_toppras_pass():
@@ -340,6 +384,10 @@ def test_parameterize_starts_within_toppras_tolerance():
             np.testing.assert_array_equal(u, sdd)
         else:
             assert np.isnan(x[1:]).all() and reference.problem_data.return_code != ParameterizationReturnCode.Ok
+    small = 1e-5
+    assert (1.0 - small) + small == 1.0  # exactly at the tolerance: still started
+    assert kernels.parameterize(*arrays(rows), 1.0 - small, 1.0)[3] == kernels.OK
+    assert kernels.parameterize(*arrays(rows), 3.0 + small, 1.0)[3] == kernels.FORWARD_FAILED
 
 
 def test_forward_retries_as_toppras():
@@ -347,9 +395,10 @@ def test_forward_retries_as_toppras():
     alike (at most ten times), and give up alike (NaN from there on)."""
     rng = np.random.default_rng(5)
     outcomes = set()
-    for trial in range(40):
+    for trial in range(60):
         n, m = int(rng.integers(3, 9)), int(rng.integers(1, 4))
-        constraints, grid = random_rows(rng, n, m)
+        scale = 1e-6 if trial % 3 == 0 else 1.0  # x below 1e-5: each retry lowers x by 0.1 %, not by 1e-8
+        constraints, grid = random_rows(rng, n, m, scale)
         reference = passes.SeidelTOPPRA(constraints, Interval(grid), grid)
         K = reference.compute_controllable_sets(0.0, 0.0)
         if np.isnan(K).any():
@@ -357,7 +406,7 @@ def test_forward_retries_as_toppras():
         tampered = K.copy()
         stages = rng.random(n + 1) < 0.4
         widen = float(rng.choice([0.05, 0.5, 3.0]))
-        tampered[stages, 1] = tampered[stages, 1] * (1.0 + widen) + widen
+        tampered[stages, 1] = tampered[stages, 1] * (1.0 + widen) + widen * scale
         reference.compute_controllable_sets = lambda sdmin, sdmax: tampered.copy()
         sdd, sd, _ = reference.compute_parameterization(0.0, 0.0)
         if sd is None:
@@ -371,3 +420,31 @@ def test_forward_retries_as_toppras():
         if ok:
             np.testing.assert_array_equal(u, sdd, err_msg=str(trial))
     assert outcomes == {True, False}
+
+
+def test_forward_a_stage_shorter_than_5e_11_minimises_u():
+    """The forward LP maximises 2 delta u, a direction toppra's 1-D LP counts as zero below 1e-10: then it
+    takes the lowest u (toppra's own pass alike)."""
+    grid = np.array([0.0, 4e-11, 1.0])
+    zeros = np.zeros((3, 1))
+    constraints = [GivenRows(zeros, zeros, zeros, np.eye(1), np.ones(1), ubound=np.tile([-1.0, 1.0], (3, 1)))]
+    K = np.array([[0.0, 10.0], [0.0, 10.0], [0.0, 10.0]])
+    rows = passes.stage_rows(constraints, Interval(grid), grid)
+    x, u, ok = kernels.forward(*arrays(rows), K, 0.25)
+    assert ok and u[0] == -1.0 and u[1] == 1.0
+    reference = passes.SeidelTOPPRA(constraints, Interval(grid), grid)
+    reference.compute_controllable_sets = lambda sdmin, sdmax: K.copy()
+    sdd, sd, _ = reference.compute_parameterization(0.5, 0.0)
+    np.testing.assert_array_equal(u, sdd)
+    np.testing.assert_array_equal(np.sqrt(x), sd)
+
+
+def test_forward_clamps_x_into_the_next_set():
+    """x_i+1 = x_i + 2 delta u, lowered by min(1e-8, 1e-4 x_i+1), then clamped into K_i+1: here u <= -0.5
+    lands it on K_1's lower end, which the margin would have pushed below."""
+    m = 2
+    a, b, c = np.zeros((2, m)), np.zeros((2, m)), np.zeros((2, m))
+    low, high = np.array([[-1.0, -1e8], [-1.0, -1e8]]), np.array([[-0.5, 1e8], [-0.5, 1e8]])
+    K = np.array([[0.0, 10.0], [0.5, 2.0]])
+    x, u, ok = kernels.forward(a, b, c, low, high, np.array([0.5]), K, 1.0)
+    assert ok and x.tolist() == [1.0, 0.5] and u.tolist() == [-0.5]
