@@ -88,3 +88,37 @@ def test_a_contact_at_no_force_draws_no_arrow(case1_task):
     _, scale, _, _, f_max = _arrow_keys(plan)
     assert f_max == 0.0
     np.testing.assert_array_equal(scale[:, 1], 1e-6)
+
+
+def test_a_plan_of_under_20_frames_is_framed_by_every_frames_joints(ur5_plan):
+    """The UR5 wipe cut to 17 frames' time (tf in (16/60, 17/60] s, 18 frames) from t = 0.55 s: the joints'
+    origins enter the camera's framing at every frame (the tenth part of 18 frames is under one), the last
+    one's included, which here moves the scene's centre by more than 1 mm (tests/test_animation.py's
+    ``scene_extent`` and ``check_camera``)."""
+    from .test_animation import check_camera, decoded
+
+    t = ur5_plan.t_grid
+    k0 = int(np.searchsorted(t, 0.55))
+    piece = _cut(ur5_plan, k0, int(np.searchsorted(t, t[k0] + 16.5 / 60.0)))
+    times = _frame_times(piece.tf)
+    assert 16 / 60 < piece.tf <= 17 / 60 and times.size == 18
+    center, size = scene_extent(piece)
+    assert np.abs(center - _extent_without(piece, times.size - 1)).max() > 1e-3
+    commands, _ = scene_commands(piece)
+    check_camera(decoded(commands), center, size)
+
+
+def _extent_without(plan, frame: int) -> np.ndarray:
+    """``scene_extent``'s centre with the joints of one frame left out (the path and the trace kept)."""
+    import pinocchio as pin
+
+    robot, cartesian = plan.joint_path.robot, plan.joint_path.cartesian
+    times = _frame_times(plan.tf)
+    pieces = [seg(np.linspace(seg.s_start, seg.s_end, 200), 0) for seg in cartesian.segments]
+    tool = [robot.frame_position(q) for q in plan.at(np.linspace(0.0, plan.tf, 20 * times.size))["q"]]
+    origins = []
+    for q in plan.at(np.delete(times, frame))["q"]:
+        pin.forwardKinematics(robot.model, robot.data, q)
+        origins += [m.translation.copy() for m in robot.data.oMi]
+    everything = np.vstack(pieces + [np.array(tool), np.array(origins), np.zeros((1, 3))])
+    return (everything.min(axis=0) + everything.max(axis=0)) / 2
