@@ -122,3 +122,25 @@ def _extent_without(plan, frame: int) -> np.ndarray:
         origins += [m.translation.copy() for m in robot.data.oMi]
     everything = np.vstack(pieces + [np.array(tool), np.array(origins), np.zeros((1, 3))])
     return (everything.min(axis=0) + everything.max(axis=0)) / 2
+
+
+def test_meshcat_is_imported_hiding_only_its_deprecation_warnings(tmp_path, monkeypatch):
+    """``_meshcat`` silences the DeprecationWarning of meshcat's import (its server's zmq event loop) and no
+    other warning: a stand-in meshcat, first on the path, warns both ways as it is imported."""
+    import sys
+    import warnings
+
+    from toppra_contact.planning.animation import _meshcat
+
+    (tmp_path / "meshcat").mkdir()
+    (tmp_path / "meshcat" / "__init__.py").write_text(
+        "import warnings\nwarnings.warn('an old event loop', DeprecationWarning)\n"
+        "warnings.warn('something else', UserWarning)\n")
+    _meshcat()  # the real one imported first, so that monkeypatch puts it back after the stand-in
+    monkeypatch.syspath_prepend(str(tmp_path))
+    monkeypatch.delitem(sys.modules, "meshcat")
+    with warnings.catch_warnings(record=True) as seen:
+        warnings.simplefilter("always")
+        module = _meshcat()
+    assert module.__file__ == str(tmp_path / "meshcat" / "__init__.py")
+    assert [(w.category, str(w.message)) for w in seen] == [(UserWarning, "something else")]
