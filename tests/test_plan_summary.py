@@ -242,3 +242,20 @@ def test_a_bands_contact_says_its_force_is_chosen(case1_task):
     assert contact["force_chosen"] is True
     assert contact["normal_force"] == {"min": inside.min(), "max": inside.max()}
     assert 0.25 <= inside.min() < inside.max() <= 0.5
+
+
+def test_a_bands_force_range_is_its_forces_at_the_gridpoints(case2_task):
+    """Case 2 with a band of 0.3 to 1.2 N on 12 gridpoints: the force chosen at each sample (the band's middle
+    clipped to what the torques allow there) peaks inside an interval, some 0.06 N above its largest value at a
+    gridpoint; the summary's range is that of the gridpoints, as its docstring says ("the normal force planned
+    at its gridpoints"), not of the states between them."""
+    plan = plan_contour(replace_contact(case2_task, normal_force=ForceBand(ForceTable.constant(0.3),
+                                                                           ForceTable.constant(1.2))), 12)
+    s_in, s_out = plan.joint_path.cartesian.contact_intervals[0]
+    at_gridpoints = plan.at(plan.t_grid)
+    inside = (at_gridpoints["s"] >= s_in) & (at_gridpoints["s"] < s_out)
+    force = at_gridpoints["normal_force"][inside]
+    between = plan.at(0.5 * (plan.t_grid[:-1] + plan.t_grid[1:]))
+    assert between["normal_force"][between["in_contact"]].max() > force.max() + 0.01
+    assert summary.plan_summary(plan)["contacts"][0]["normal_force"] == {"min": pytest.approx(force.min(), abs=1e-12),
+                                                                         "max": pytest.approx(force.max(), abs=1e-12)}
