@@ -35,12 +35,15 @@ from .test_entries import _ratio_d
 from .test_feasibility import CENTER, OFF_CENTER, Piece, _on_off_center
 
 
-def _friction_piece(case1_task, surface, start, entry, exit, end, force: float, mu: float, direction=None):
+def _friction_piece(case1_task, surface, start, entry, exit, end, force, mu: float, direction=None):
+    """(constraint, joint path, rows on 5 gridpoints, Cartesian path) of a contact piece: ``force`` in newtons
+    or a ForceTable, Coulomb friction ``mu``."""
     robot = case1_task.load_robot()
     path = contour_path(surface, start, entry, exit, end, "line", direction)
     joint = JointPath(robot, path)
     s1, s2 = path.contact_intervals[0]
-    law = ContactLaw.along(ForceTable.constant(force), s1, s2, friction=mu)
+    table = force if isinstance(force, ForceTable) else ForceTable.constant(force)
+    law = ContactLaw.along(table, s1, s2, friction=mu)
     constraint = ContactTorqueConstraint(case1_task.torque_limit, [law])
     return constraint, joint, constraint.grid_rows(joint, np.linspace(s1, s2, 5)), path
 
@@ -209,3 +212,44 @@ def test_no_search_between_samples_where_the_margin_cannot_reach_zero(case1_task
     monkeypatch.setattr(feasibility, "minimize_scalar", lambda *args, **kwargs: searches.append(args))
     feasibility.check_holdable(constraint, joint, rows)
     assert searches == []
+
+
+def test_a_steep_margin_far_from_zero_sends_no_search_elsewhere(case1_task, monkeypatch):
+    """The same arc with the force dropping from 1 N to 0 N and back over 3 % of it on each side of the middle
+    (45 degrees, where g = sqrt 2): there the margin climbs from 0.29 to 1 at about 19 / m, but stays far
+    above zero (at least 1 - 1 / 1.158 = 0.137 on the whole arc, f <= 1 N), and near the ends, where it is
+    lowest, its slope is 0.61 / m at most: no stretch is searched, either beside the steep ramps or far from
+    them (41 gridpoints)."""
+    a, b = math.radians(10.0), math.radians(80.0)
+    table = ForceTable(np.array([0.0, 0.44, 0.47, 0.53, 0.56, 1.0]), np.array([1.0, 1.0, 0.0, 0.0, 1.0, 1.0]))
+    constraint, joint, _, path = _friction_piece(
+        case1_task, Cylinder(OFF_CENTER, [0, 0, 1], 1.0), _on_off_center(a, 1.3), _on_off_center(a),
+        _on_off_center(b), _on_off_center(b, 1.3), table, 0.0, "ccw")
+    rows = constraint.grid_rows(joint, np.linspace(*path.contact_intervals[0], 41))
+    s, m, _ = feasibility._samples(rows)
+    assert m.min() > 0.13 and m.max() == pytest.approx(1.0)
+    searches = []
+    monkeypatch.setattr(feasibility, "minimize_scalar", lambda *args, **kwargs: searches.append(args))
+    feasibility.check_holdable(constraint, joint, rows)
+    assert searches == []
+
+
+def test_where_a_sample_shows_the_tool_cannot_be_held_no_search_runs(case1_task, monkeypatch):
+    """1.3 N on Case 1's arc: at the entry at most 1.226 N is held (tests/test_feasibility.py), so the samples
+    there already have a negative margin: the check names the worst of them (its s, p and the force held
+    there, the closed form |n_x| + |n_y|) without searching between samples."""
+    piece = Piece(replace_task(case1_task, normal_force=1.3), gridpoints=41)
+    rows = piece.rows()
+    s, m, sides = feasibility._samples(rows)
+    worst = int(np.argmin(m))
+    assert m[worst] < -1e-3
+    searches = []
+    monkeypatch.setattr(feasibility, "minimize_scalar", lambda *args, **kwargs: searches.append(args))
+    with pytest.raises(DynamicsError) as caught:
+        feasibility.check_holdable(piece.constraint, piece.joint, rows)
+    assert searches == []
+    text = str(caught.value)
+    p, _, n = piece.frame(s[worst], sides[worst])
+    assert text.startswith(f"the torque limits cannot hold the path at s = {s[worst]:.6g} m, p = [")
+    np.testing.assert_allclose(named_point(text), p, atol=1e-6)
+    assert f"at most {abs(n[0]) + abs(n[1]):.6g} N can be held there at rest" in text
