@@ -253,3 +253,28 @@ def test_where_a_sample_shows_the_tool_cannot_be_held_no_search_runs(case1_task,
     assert text.startswith(f"the torque limits cannot hold the path at s = {s[worst]:.6g} m, p = [")
     np.testing.assert_allclose(named_point(text), p, atol=1e-6)
     assert f"at most {abs(n[0]) + abs(n[1]):.6g} N can be held there at rest" in text
+
+
+def test_a_margin_that_steps_at_a_tangent_entry_sends_no_search(case1_task, monkeypatch):
+    """Along the plane x = 1 in +y after a quadratic approach tangent to it (no rest at the entry): free, at
+    rest, SIGMA's margin is 1 (no force, no weight in its plane); in contact with 0.9 N it is 1 - 0.9 = 0.1
+    all along (u = (0, 1), n = (-1, 0)). It steps at the entry's gridpoint (its two sides, a stretch of
+    length 0) but is flat on either side: nothing can dip to zero between samples, and none is searched,
+    on a grid of 0.25 m (the step is not a slope)."""
+    path = contour_path(Plane([1.0, 0.0, 0.0], [-1.0, 0.0, 0.0]), [0.5, -0.3, 0.0], [1.0, 0.2, 0.0],
+                        [1.0, 0.7, 0.0], [0.5, 1.2, 0.0], "quadratic")
+    joint = JointPath(case1_task.load_robot(), path)
+    s1, s2 = path.contact_intervals[0]
+    law = ContactLaw.along(ForceTable.constant(0.9), s1, s2)
+    constraint = ContactTorqueConstraint(case1_task.torque_limit, [law])
+    grid = np.concatenate([np.linspace(0.0, s1, int(np.ceil(s1 / 0.25)) + 1), np.linspace(s1, s2, 3)[1:]])
+    rows = constraint.grid_rows(joint, grid)
+    s, m, _ = feasibility._samples(rows)
+    entry = int(np.flatnonzero(s == s1)[0])  # the entry's left side, then its right side
+    assert m[entry] == pytest.approx(1.0) and m[entry + 1] == pytest.approx(0.1)
+    np.testing.assert_allclose(m[s < s1], 1.0, atol=1e-9)
+    np.testing.assert_allclose(m[entry + 1 :], 0.1, atol=1e-9)
+    searches = []
+    monkeypatch.setattr(feasibility, "minimize_scalar", lambda *args, **kwargs: searches.append(args))
+    feasibility.check_holdable(constraint, joint, rows)
+    assert searches == []
