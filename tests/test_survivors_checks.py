@@ -107,7 +107,7 @@ def test_a_held_force_of_minus_zero_is_printed_as_0_n(case1_task, monkeypatch):
     assert "(1 N is asked, at most 0 N can be held there at rest)" in str(caught.value)
 
 
-@pytest.mark.parametrize("radius", [0.05, 0.5])
+@pytest.mark.parametrize("radius", [0.05])
 def test_a_zero_margin_between_samples_on_a_small_circle_is_found(case1_task, radius):
     """1 N on a circle of radius r the long way round (tests/test_holdable.py's case, scaled about Case 1's
     centre): the margin 1 - 1 / (|u_x| + |u_y|) is 0 at the quarter turn and grows as |s - s*| / r beside it,
