@@ -1,0 +1,43 @@
+"""The planner's messages where a printed number is -0: a point's coordinate within 5e-7 below 0, an LP's -0.0.
+
+Written for mutants of planning/planner.py left "not killed" in docs/development.md (``_interval`` 12,
+``_diagnose`` 43: ``- 0.0`` for the ``+ 0.0`` that turns -0.0 into 0.0 before printing).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from toppra_contact import JointPath, contour_path, plan_contour
+from toppra_contact.exceptions import DynamicsError
+from toppra_contact.planning import planner
+
+from .conftest import replace_contact
+from .test_feasibility import _at_120, _band
+
+
+def test_an_interval_starting_at_x_just_below_0_is_printed_with_no_minus_zero(case1_task):
+    """tests/test_feasibility.py's entry at 120 degrees (plus 1e-9 rad) on the off-centre unit circle: x =
+    -8.7e-10 m, printed to the micrometre as 0.0 in the interval's point."""
+    task = _at_120(case1_task, 1.0)
+    contact = task.contacts[0]
+    path = contour_path(contact.surface, task.start, contact.entry, contact.exit, task.end, task.approach,
+                        contact.direction)
+    s1, s2 = path.contact_intervals[0]
+    assert -1e-9 < path.evaluate([s1], 0, "right")[0][0] < 0.0
+    grid = np.linspace(s1, s2, 5)
+    text = planner._interval(JointPath(task.load_robot(), path), grid, 0)
+    assert text == f"grid interval [{s1:.6g}, {grid[1]:.6g}] m (p = [0.0, {math.sqrt(3.0) / 2.0:.6f}, 0.0] m)"
+
+
+def test_a_largest_force_of_minus_zero_is_printed_as_0_n(case1_task, monkeypatch):
+    """A band Case 1 cannot hold at its entry (1.3 to 1.4 N; at most 1.226 N is held, tests/test_diagnose.py),
+    with the LP's largest force stood in by -0.0 (what it may return for a largest force of 0): "at most
+    0 N", never "-0 N"."""
+    monkeypatch.setattr(planner, "largest_force", lambda *args, **kwargs: -0.0)
+    with pytest.raises(DynamicsError) as caught:
+        plan_contour(replace_contact(case1_task, normal_force=_band(1.3, 1.4)), 100)
+    assert "at most 0 N can be held there; lower the normal force or raise the torque limits" in str(caught.value)
