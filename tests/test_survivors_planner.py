@@ -41,3 +41,26 @@ def test_a_largest_force_of_minus_zero_is_printed_as_0_n(case1_task, monkeypatch
     with pytest.raises(DynamicsError) as caught:
         plan_contour(replace_contact(case1_task, normal_force=_band(1.3, 1.4)), 100)
     assert "at most 0 N can be held there; lower the normal force or raise the torque limits" in str(caught.value)
+
+
+def test_the_rest_checks_inverse_kinematics_counts_as_ik_not_as_the_check(case1_task, monkeypatch):
+    """Case 1 (300 gridpoints, three pieces), each piece's rest check made to sample the path at 10000 new
+    points (as its search between samples does, here far more): those seconds go to ``inverse_kinematics``,
+    and neither ``checks`` (the checks' own time without them, and the solution's checks) nor ``constraints``
+    (from which the checks' time is taken out) is charged them, or goes below 0."""
+    spent = []
+    check = planner.check_holdable
+
+    def sampling_check(constraint, path, rows):
+        before = path.ik_seconds
+        grid = rows.gridpoints
+        path.evaluate(np.linspace(grid[0], grid[-1], 10001)[:-1] + 0.37 * (grid[1] - grid[0]))
+        spent.append(path.ik_seconds - before)
+        check(constraint, path, rows)
+
+    monkeypatch.setattr(planner, "check_holdable", sampling_check)
+    timings = plan_contour(case1_task, 300).timings
+    ik = sum(spent)
+    assert len(spent) == 3 and ik > 0.05
+    assert timings["inverse_kinematics"] >= ik
+    assert 0.0 <= timings["checks"] < ik and timings["constraints"] >= 0.0
