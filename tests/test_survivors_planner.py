@@ -1,7 +1,8 @@
-"""The planner's messages where a printed number is -0: a point's coordinate within 5e-7 below 0, an LP's -0.0.
+"""The planner's messages where a printed number is -0, and the rest check's IK time in ``timings``.
 
-Written for mutants of planning/planner.py left "not killed" in docs/development.md (``_interval`` 12,
-``_diagnose`` 43: ``- 0.0`` for the ``+ 0.0`` that turns -0.0 into 0.0 before printing).
+Written for mutants of planning/planner.py left "not killed" in docs/development.md: ``_interval`` 12 and
+``_diagnose`` 43 (``- 0.0`` for the ``+ 0.0`` that turns -0.0 into 0.0 before printing: a point's
+coordinate within 5e-7 below 0, an LP's -0.0), ``_solve`` 32 (the check's IK seconds added to its time).
 """
 
 from __future__ import annotations
