@@ -18,9 +18,10 @@ pointwise-maximal x, which any decreasing objective reaches: the time's weights 
 
 - a pass along a line with a speed cap that varies along it, |u| <= 2 and a jerk limit on an uneven grid,
   free ends: the jerk rows bind on every interval and the optimum trades one interval's time against
-  another's, so it moves with the time's weights (by 1.5 % with weights 0.5 / w_k, or w_k / Delta_i for
-  w_k Delta_i), but not with the bumps' cost (1e-9 of the time: the optimum moves 1e-9 with it tripled or
-  dropped). The model's time takes 12 nodes, the program's 6: they agree to 1e-10 on this smooth x.
+  another's, so it moves with the time's weights (x, 0.16 to 0.43, by 1.5e-2 with weights 0.5 / w_k, or
+  w_k / Delta_i for w_k Delta_i), but not with the bumps' cost (1e-9 of the time: the optimum moves 1e-9
+  with it tripled or dropped). The model's time takes 12 nodes, the program's 6: on this smooth x the
+  model's optimum is the same with either to 1e-15.
 - the program with none of its rows selected (``solve_piece``'s first round from a start far below every
   bound): x_cap holds x at the gridpoints, and the bumps and u, free but for the bumps' cost, bulge x
   between them until the time they save balances that cost. Its optimum is the regularisation's: it moves
@@ -117,9 +118,9 @@ def pass_rows(xi, jerk):
     n = xi.size - 1
     at = xi[:-1, None] + NODES[None, :] * np.diff(xi)[:, None]
     zero, one = np.zeros((n, 5, 1)), np.ones((n, 5, 1))
-    linear = LinearRows(np.concatenate([zero, 0.5 * one], axis=2), np.concatenate([(1.0 / speed_cap(at))[..., None], zero], axis=2),
-                        np.zeros((n, 5, 2)), np.array([-np.inf, -1.0]), np.array([1.0, 1.0]),
-                        [("tool_speed", None), ("acceleration", None)])
+    b = np.concatenate([(1.0 / speed_cap(at))[..., None], zero], axis=2)
+    linear = LinearRows(np.concatenate([zero, 0.5 * one], axis=2), b, np.zeros((n, 5, 2)), np.array([-np.inf, -1.0]),
+                        np.array([1.0, 1.0]), [("tool_speed", None), ("acceleration", None)])
     return linear, CubicRows(zero.copy(), zero.copy(), one / jerk, zero.copy(), [("jerk", 0)])
 
 
@@ -154,9 +155,9 @@ def test_a_jerk_limited_pass_under_a_varying_speed_cap_is_the_models_optimum():
 ])
 def test_a_piece_with_no_rows_ends_where_the_bumps_cost_balances_the_time(start, x_cap, solver):
     """Six even intervals of length 1/3, none of the rows selected: x at x_cap at every gridpoint, and u and
-    the bumps (as large as 2.7 x_cap, 43 x_cap in FATROP's case) where the model's cost is least, to 1e-6 of the largest (measured 1e-9
-    with IPOPT, 2e-7 with FATROP; the bumps' cost tripled, inverted in its scale, on the wrong variables,
-    or the time's weights changed, move them 1e-4 to 1e12)."""
+    the bumps (as large as 2.7 x_cap, 43 x_cap in FATROP's case) where the model's cost is least, to 1e-6 of the
+    largest (measured 1e-9 with IPOPT, 2e-7 with FATROP; the bumps' cost tripled, inverted in its scale, on the
+    wrong variables, or the time's weights changed, move them 1e-4 to 1e12 times the largest)."""
     n = 6
     xi = np.linspace(0.0, 2.0, n + 1)
     linear, cubic = pass_rows(xi, 1.0)
