@@ -138,7 +138,8 @@ def test_a_jerk_limited_pass_under_a_varying_speed_cap_is_the_models_optimum():
     z0 = np.concatenate([np.full(n + 1, 0.25), np.zeros(n + 1), np.zeros(n)])
     z, stats = program.solve(z0, np.ones(program.lin_c.size, dtype=bool), np.ones(program.cub_interval.size, dtype=bool))
     assert stats["return_status"] in tp.SUCCESS
-    expected = model_optimum(xi, np.zeros(n), 0.25, 4.0, z0, speed_cap, 2.0, jerk, nodes=12)
+    other = np.concatenate([np.full(n + 1, 0.1), np.zeros(2 * n + 1)])  # the model from another start
+    expected = model_optimum(xi, np.zeros(n), 0.25, 4.0, other, speed_cap, 2.0, jerk, nodes=12)
     np.testing.assert_allclose(z[: 2 * n + 2], expected[: 2 * n + 2], rtol=0.0, atol=1e-6)
     lin_use, cub_use = program.usage(z)
     per_interval = np.zeros(n)
