@@ -12,6 +12,7 @@ verify's own options and its controller).
 from __future__ import annotations
 
 import argparse
+import re
 from pathlib import Path
 
 import pytest
@@ -299,3 +300,32 @@ def test_a_finite_number_refuses_infinities_and_nan(text: str) -> None:
     with pytest.raises(argparse.ArgumentTypeError) as error:
         cli._finite(text)
     assert str(error.value) == f"must be a finite number, got {text}"
+
+
+# docs/usage.md's synopsis, every command
+
+
+def _synopsis() -> list[tuple[str, str, str]]:
+    """(command, option, what follows it) for each ``--option VALUE`` in docs/usage.md's synopsis block."""
+    text = (Path(__file__).resolve().parents[1] / "docs" / "usage.md").read_text(encoding="utf-8")
+    block = text.split("## Command line", 1)[1].split("```sh\n", 1)[1].split("```", 1)[0]
+    found, command = [], None
+    for line in block.splitlines():
+        words = line.split()
+        if words and words[0] == "toppra-contact":
+            command = words[1]
+        for match in re.finditer(r"(--[a-z][a-z-]*) (?=[A-Z])", line):  # an option printed with a value
+            found.append((command, match.group(1), line[match.end():]))
+    return found
+
+
+def test_every_value_the_synopsis_prints_is_the_options_metavar() -> None:
+    """docs/usage.md prints each option's value as ``--help`` does: the parser's metavar (not left to argparse,
+    which would print the destination's name, e.g. BAUMGARTE for OMEGA); the docs may name the file kinds
+    after it (``--out FILE.npz|FILE.csv`` for FILE)."""
+    synopsis = _synopsis()
+    assert len({command for command, _, _ in synopsis}) >= 6 and len(synopsis) >= 40  # the block was found whole
+    for command, option, printed in synopsis:
+        actions = {name: action for action in _sub(command)._actions for name in action.option_strings}
+        metavar = actions[option].metavar
+        assert isinstance(metavar, str) and printed.startswith(metavar), (command, option, metavar, printed)
