@@ -113,6 +113,8 @@ def node_sides(nodes: NodeGrid) -> np.ndarray:
 class LinearRows:
     r"""Rows :math:`v = a u + b x + c` at the nodes, each of shape (N, K, m), with bounds lower <= v <= upper.
 
+    Normalized: a box has bounds -1 and 1 (:func:`torque_rows`), a cap -inf and 1 (:func:`speed_rows`);
+    the program reads a row's use of its limit as |v| or v (``PieceProgram.usage``).
     ``names``: (kind, joint index or None) of each of the m columns.
     """
 
