@@ -13,6 +13,7 @@ to its entry on the circle (the path is parameterized by arc length) and sd(s1) 
 from __future__ import annotations
 
 import os
+import sys
 import warnings
 
 import numpy as np
@@ -103,6 +104,31 @@ def test_the_warning_points_at_plan_paths_caller(case1_task):
     assert len(impacts) == 2
     if "MUTANT_UNDER_TEST" not in os.environ:  # mutmut's trampolines add frames between caller and planner
         assert all(w.filename == __file__ for w in impacts)
+
+
+def test_the_warnings_stacklevel_names_plan_paths_caller_in_the_planners_own_frames(case1_task, monkeypatch):
+    """The frame the ImpactWarning's stacklevel names, counted as warnings.warn counts it but over the
+    planner's own frames only (not over mutmut's trampolines, which wrap every function under mutation
+    testing: two frames of module ``mutmut.*`` per call), is the frame that called plan_path: this test.
+    The test above checks the warning's real filename; this one holds under mutmut too."""
+    plan = plan_contour(case1_task, GRIDPOINTS)
+    joint = plan.joint_path
+    named = []
+
+    def recording_warn(message, category=None, stacklevel=1, **kwargs):
+        frame = sys._getframe(1)  # the warning's own frame, stacklevel 1
+        for _ in range(stacklevel - 1):
+            frame = frame.f_back
+            while frame.f_globals.get("__name__", "").startswith("mutmut."):
+                frame = frame.f_back
+        named.append((category, frame.f_code))
+
+    monkeypatch.setattr(warnings, "warn", recording_warn)
+    plan_path(joint, plan.torque_limit, case1_task.contacts[0].normal_force, GRIDPOINTS, rest_at_kinks=False)
+    monkeypatch.undo()
+    codes = [code for category, code in named if category is ImpactWarning]
+    this_test = sys._getframe().f_code
+    assert len(codes) == 2 and all(code is this_test for code in codes), [code.co_name for code in codes]
 
 
 def test_with_rest_no_warning_and_no_impulse(case1_task):
