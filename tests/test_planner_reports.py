@@ -1,22 +1,27 @@
-"""The planner's messages where a printed number is -0, and the rest check's IK time in ``timings``.
+"""The planner's messages where a printed number is -0, the rest check's IK time in ``timings``, and the
+errors no shipped task reaches: the other limits blamed with no interval to name, a transition neither
+tangent nor kinked.
 
 Written for mutants of planning/planner.py left "not killed" in docs/development.md: ``_interval`` 12 and
 ``_diagnose`` 43 (``- 0.0`` for the ``+ 0.0`` that turns -0.0 into 0.0 before printing: a point's
-coordinate within 5e-7 below 0, an LP's -0.0), ``_solve`` 32 (the check's IK seconds added to its time).
+coordinate within 5e-7 below 0, an LP's -0.0), ``_solve`` 32 (the check's IK seconds added to its time),
+``_blame_the_other_limits`` 42, 50, 51, 52 (the whole piece's ends) and ``_planned_transitions`` 9 (its
+error's text).
 """
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
 import pytest
 
 from toppra_contact import JointPath, contour_path, plan_contour
-from toppra_contact.exceptions import DynamicsError
+from toppra_contact.exceptions import DynamicsError, SolverError
 from toppra_contact.planning import planner
 
-from .conftest import replace_contact
+from .conftest import replace_contact, replace_task
 from .test_feasibility import _at_120, _band
 
 
@@ -65,3 +70,51 @@ def test_the_rest_checks_inverse_kinematics_counts_as_ik_not_as_the_check(case1_
     assert len(spent) == 3 and ik > 0.05
     assert timings["inverse_kinematics"] >= ik
     assert 0.0 <= timings["checks"] < ik and timings["constraints"] >= 0.0
+
+
+def test_the_other_limits_blamed_where_no_interval_stops_the_speed_name_the_whole_piece(case2_task, monkeypatch):
+    """Where TOPP-RA fails with every feasible and controllable set non-empty, no grid interval is where
+    the speed stops: the other limits' error names the whole piece, [s_0, s_N]. _diagnose gives a
+    DynamicsError with no interval only from its rest check, which no task fails while the torque rows
+    alone plan the piece but by a best sdd at rest within its 1e-9 of 0; so the diagnosis is stood in here,
+    beside a real piece: Case 2 (one piece, 100 gridpoints) with a joint velocity limit of 100 m/s, the
+    torque rows alone planning it (checked by _blame_the_other_limits itself), its sets all non-empty."""
+    solve, pieces = planner._solve, []
+
+    def keep(constraint, others, path, grid, timings, progress=None):
+        sub = solve(constraint, others, path, grid, timings, progress)
+        pieces.append((constraint, others, path, sub))
+        return sub
+
+    monkeypatch.setattr(planner, "_solve", keep)
+    plan_contour(replace_task(case2_task, velocity_limit=np.array([100.0, 100.0])), 100)
+    (constraint, others, path, sub), = pieces
+    assert others and planner._stuck_at(sub, planner._empty_sets(sub)) is None
+    grid = sub.gridpoints
+    stood_in = DynamicsError("the tool cannot set off forwards from rest (stood in)")
+    blamed = planner._blame_the_other_limits(stood_in, sub, constraint, others, path, sub.x_ref)
+    assert blamed is not stood_in and isinstance(blamed, DynamicsError)
+    ends = f"[{grid[0]:.6g}, {grid[-1]:.6g}] m"
+    assert grid[0] == 0.0 and ends != f"[{grid[1]:.6g}, {grid[-2]:.6g}] m"
+    assert str(blamed) == (
+        f"the torque limits alone leave a plan of {ends}, but with the joint velocity, acceleration or process "
+        f"limits (tool speed, touch-down speed) TOPP-RA finds no speed on {ends}: check those limits (one many "
+        "orders of magnitude below what the torques allow cannot be resolved)"
+    )
+
+
+def test_a_transition_neither_tangent_nor_kinked_is_refused_where_it_is(case2_task, monkeypatch):
+    """An entry where P' leaves the tangent plane but Q' does not jump would meet the surface at speed with
+    nothing planned to stop there: refused, naming its s. No shipped task makes one (on SIGMA Q' jumps by at
+    least P''s normal component; on an arm it takes a normal component above is_tangent's 1e-8 with a jump
+    of Q' below KINK_TOLERANCE), so Case 2's tangent, C^1 entry is called not tangent here."""
+    joint = plan_contour(case2_task, 100).joint_path
+    real = planner._transitions(joint, joint.cartesian)
+    assert [(tr.tangent, tr.rest) for tr in real] == [(True, False), (True, False)]
+    entry = real[0].s
+    assert entry > 0.0
+    monkeypatch.setattr(planner, "_transitions",
+                        lambda joint, cartesian: [dataclasses.replace(real[0], tangent=False), real[1]])
+    with pytest.raises(SolverError) as caught:
+        planner._planned_transitions(joint, True)
+    assert str(caught.value) == f"at s = {entry:.6g} m the path is neither tangent nor kinked: impact cannot be avoided"
