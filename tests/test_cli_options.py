@@ -148,8 +148,10 @@ def test_the_output_options_are_alike_for_plan_and_verify(command: str) -> None:
     assert isinstance(args.plot, Path) and isinstance(args.animate, Path)
     actions = _actions(command)
     assert (actions["--plot"].metavar, actions["--animate"].metavar) == ("DIR", "FILE")
-    assert actions["--plot"].help == "write the plan's figures (PNG) into DIR"
+    assert actions["--plot"].help.startswith("write the plan's figures (PNG) into DIR")
     assert "HTML page" in actions["--animate"].help and "kink" in actions["--no-rest"].help
+    # docs/usage.md: with verify both draw the rigid engine's run only (--engine mujoco: the plan alone)
+    assert all("(verify: the rigid engine's " in actions[option].help for option in ("--plot", "--animate"))
     assert "unrecognized arguments: x" in _usage_error(command, "t.toml", "--no-rest", "x")
 
 

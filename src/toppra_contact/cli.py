@@ -358,10 +358,13 @@ def _check_parser(commands: argparse._SubParsersAction, raw: type) -> None:
 
 def _output_options(sub: argparse.ArgumentParser) -> None:
     """The figures, the page and ``--no-rest``, alike for plan and verify."""
-    sub.add_argument("--plot", type=Path, metavar="DIR", help="write the plan's figures (PNG) into DIR")
+    sub.add_argument(
+        "--plot", type=Path, metavar="DIR",
+        help="write the plan's figures (PNG) into DIR (verify: the rigid engine's simulated force in them)",
+    )
     sub.add_argument(
         "--animate", type=Path, metavar="FILE",
-        help="write a self-contained HTML page playing the motion in 3-D (verify: the simulation over it)",
+        help="write a self-contained HTML page playing the motion in 3-D (verify: the rigid engine's run over it)",
     )
     sub.add_argument(
         "--no-rest", action="store_true",
