@@ -5,8 +5,8 @@ tangent nor kinked.
 Written for mutants of planning/planner.py left "not killed" in docs/development.md: ``_interval`` 12 and
 ``_diagnose`` 43 (``- 0.0`` for the ``+ 0.0`` that turns -0.0 into 0.0 before printing: a point's
 coordinate within 5e-7 below 0, an LP's -0.0), ``_solve`` 32 (the check's IK seconds added to its time),
-``_blame_the_other_limits`` 42, 50, 51, 52 (the whole piece's ends) and ``_planned_transitions`` 9 (its
-error's text).
+``_blame_the_other_limits`` 42, 50, 51, 52 (the whole piece's ends), ``_planned_transitions`` 9 (its
+error's text), ``_solve`` 133, 134 (the retry's sets diagnosed, or blamed, for the first try's).
 """
 
 from __future__ import annotations
@@ -20,9 +20,11 @@ import pytest
 from toppra_contact import JointPath, contour_path, plan_contour
 from toppra_contact.exceptions import DynamicsError, SolverError
 from toppra_contact.planning import planner
+from toppra_contact.planning.plan_types import SubProblem
 
 from .conftest import replace_contact, replace_task
 from .test_feasibility import _at_120, _band
+from .test_planner_rules import _unit_circle_task
 
 
 def test_an_interval_starting_at_x_just_below_0_is_printed_with_no_minus_zero(case1_task):
@@ -118,3 +120,47 @@ def test_a_transition_neither_tangent_nor_kinked_is_refused_where_it_is(case2_ta
     with pytest.raises(SolverError) as caught:
         planner._planned_transitions(joint, True)
     assert str(caught.value) == f"at s = {entry:.6g} m the path is neither tangent nor kinked: impact cannot be avoided"
+
+
+#: The retry's DROP_TINY_ROWS raised so far that on SIGMA it zeroes a joint's row wherever both its coefficients
+#: are within 0.9 of the other joint's: its sets then stop elsewhere than the exact rows' on the two tasks below.
+WIDE_DROP = 0.9
+
+
+def _both_tries(task, gridpoints: int, ratio: float, monkeypatch):
+    """The error planning ``task`` raises with the retry dropping rows below ``ratio`` of the largest, and the
+    interval each try's sets stop at (planner._stuck_at of the first try's and the retry's SubProblem)."""
+    made = []
+
+    def kept(*args, **kwargs):
+        made.append(SubProblem(*args, **kwargs))
+        return made[-1]
+
+    monkeypatch.setattr(planner, "DROP_TINY_ROWS", ratio)
+    monkeypatch.setattr(planner, "SubProblem", kept)
+    with pytest.raises(DynamicsError) as caught:
+        plan_contour(task, gridpoints)
+    first, retry = made[-2:]
+    np.testing.assert_array_equal(first.gridpoints, retry.gridpoints)
+    return str(caught.value), [planner._stuck_at(sub, planner._empty_sets(sub)) for sub in (first, retry)]
+
+
+@pytest.mark.parametrize("which, gridpoints", [("torques", 300), ("velocity", 150)])
+def test_when_the_retry_fails_too_the_error_is_the_exact_rows(case1_task, case2_task, which, gridpoints, monkeypatch):
+    """TOPP-RA failing on the exact rows is tried again with the tiny rows zeroed (DROP_TINY_ROWS); if that fails
+    too, the error is what the exact rows' sets say, the rows a plan is checked against, whatever the retry's
+    say. With the retry zeroing far more (WIDE_DROP) its sets stop at another interval, and the error is the one
+    raised when the retry is the first try again (DROP_TINY_ROWS 0: the same rows). "torques": the band
+    [1.5, 1.6] N on tests/test_diagnose.py's unit circle, which the torques cannot carry on (their own
+    diagnosis); "velocity": Case 2 with joint velocity limits of 1e-20 m/s, the torque rows alone planning it
+    (the other limits blamed, on the interval where the exact rows stop)."""
+    task = (_unit_circle_task(case1_task, _band(1.5, 1.6)) if which == "torques"
+            else replace_task(case2_task, velocity_limit=np.array([1e-20, 1e-20])))
+    exact, (stop, same) = _both_tries(task, gridpoints, 0.0, monkeypatch)
+    assert stop is not None and same == stop
+    error, (first, retry) = _both_tries(task, gridpoints, WIDE_DROP, monkeypatch)
+    assert first == stop and retry is not None and retry != stop
+    assert error == exact
+    grid = plan_contour(replace_task(task, velocity_limit=None) if which == "velocity" else
+                        _unit_circle_task(case1_task, 1.0), gridpoints).gridpoints
+    assert f"the grid interval [{grid[stop]:.6g}, {grid[stop + 1]:.6g}] m (p = " in exact
