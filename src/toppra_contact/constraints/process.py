@@ -29,6 +29,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from functools import cache
 
 import numpy as np
 from .. import _toppra  # noqa: F401  (first: toppra without its matplotlib.pyplot)
@@ -40,16 +41,34 @@ from ..robot.kinematics import JointPath
 from ..robot.model import Robot
 from .scaling import zero_speed_error
 
+@cache
 def bernstein_from_values(degree: int) -> np.ndarray:
     r"""C with c = C y: the Bernstein coefficients of the polynomial of ``degree`` through y at :math:`\theta_j = j / n`.
 
     For degree 2 the rows give y(0), :math:`2 y(\tfrac12) - (y(0) + y(1))/2` and y(1).
+    Computed once per degree (read-only, shared).
     """
     theta = np.linspace(0.0, 1.0, degree + 1)
     k = np.arange(degree + 1)
     binom = np.array([math.comb(degree, j) for j in k], dtype=float)
     basis = binom * theta[:, None] ** k * (1.0 - theta[:, None]) ** (degree - k)  # B_k(theta_j)
-    return np.linalg.inv(basis)
+    C = np.linalg.inv(basis)
+    C.setflags(write=False)
+    return C
+
+
+@cache
+def interval_nodes(degree: int) -> tuple[np.ndarray, np.ndarray]:
+    r"""The nodes :math:`\theta_j = j / n` of an interval and the rows of C in the order of the caps' rows.
+
+    The rows of :func:`bernstein_from_values` come the ends first (:math:`c_0 = y(0)`,
+    :math:`c_n = y(1)`), then the inner coefficients :math:`c_1 \dots c_{n-1}`. Read-only, shared.
+    """
+    theta = np.linspace(0.0, 1.0, degree + 1)
+    rows = bernstein_from_values(degree)[[0, degree, *range(1, degree)]]
+    for x in (theta, rows):
+        x.setflags(write=False)
+    return theta, rows
 
 
 
@@ -92,36 +111,40 @@ class SpeedCapConstraint(LinearConstraint):
     def compute_constraint_params(self, path: JointPath, gridpoints: np.ndarray, *args, **kwargs):
         grid = np.asarray(gridpoints, dtype=float)
         cartesian = path.cartesian
+        thetas, bernstein = interval_nodes(self.degree)
+        n, N = self.degree, grid.size
         step = np.append(np.diff(grid), 0.0)  # the last gridpoint: its own (left-hand) value, u free
-        thetas = np.linspace(0.0, 1.0, self.degree + 1)
         s = grid + thetas[:, None] * step  # (n + 1, N): the samples of every interval
-        # an interval's start is a right-hand limit, its end a left-hand one; the path's end too
-        left = np.zeros(s.shape, dtype=bool)
-        left[-1], left[:, -1] = True, True
-        h, on = None, np.empty(s.shape, dtype=bool)
-        for side, mask in (("left", left), ("right", ~left)):  # all of a side's samples in one call
-            if mask.any():
-                r = self.gains(path, s[mask], side)
-                if h is None:
-                    h = np.empty((*s.shape, r.shape[1]))
-                h[mask] = r**2
-                on[mask] = self.active(cartesian, s[mask], side)
-        h = np.where(on.any(axis=0)[None, :, None], h, 0.0)  # (n + 1, N, m)
+        # an interval's start is a right-hand limit, its end a left-hand one, and so is the path's end
+        # (the last column, where every node is s_N): all of a side's samples in one call, the
+        # left-hand ones (the last column's, then the last row) first
+        left = np.concatenate([s[:-1, -1], s[-1]])
+        right = s[:-1, :-1].reshape(-1)
+        r = self.gains(path, left, "left")
+        h = np.empty((n + 1, N, r.shape[1]))
+        on = np.empty((n + 1, N), dtype=bool)
+        h[:-1, -1], h[-1] = np.split(r**2, [n])
+        on[:-1, -1], on[-1] = np.split(self.active(cartesian, left, "left"), [n])
+        if right.size:
+            h[:-1, :-1] = (self.gains(path, right, "right") ** 2).reshape(n, N - 1, -1)
+            on[:-1, :-1] = self.active(cartesian, right, "right").reshape(n, N - 1)
+        off = ~on.any(axis=0)
+        if off.any():
+            h[:, off] = 0.0
         self._check_finite(cartesian, grid, h)
         # y_j = h_j (x + 2 theta_j delta u) at the nodes; the Bernstein coefficients C y of the
-        # polynomial through them, each linear in (u, x), per gain: the ends first, then the inner ones
-        C = bernstein_from_values(self.degree)
-        order = [0, self.degree, *range(1, self.degree)]
+        # polynomial through them, each linear in (u, x), per gain: the ends first, then the inner ones,
+        # one block of gains per coefficient in each gridpoint's row
         d = step[None, :, None]
-        b = np.einsum("kj,jnm->knm", C[order], h)
-        a = np.einsum("kj,jnm->knm", C[order], 2.0 * d * thetas[:, None, None] * h)
-        a, b = (np.concatenate(list(x), axis=1) for x in (a, b))
+        b = np.einsum("kj,jnm->nkm", bernstein, h).reshape(N, -1)
+        a = np.einsum("kj,jnm->nkm", bernstein, 2.0 * d * thetas[:, None, None] * h).reshape(N, -1)
         m = a.shape[1]
         return a, b, np.zeros_like(a), np.eye(m), np.ones(m), None, None
 
-
     def _check_finite(self, cartesian: ContourPath, grid: np.ndarray, h: np.ndarray) -> None:
         """A gain whose square overflows (a cap of 1e-300) bounds x below any double: say so, not inf rows."""
+        if np.isfinite(h.max()):  # h >= 0: its largest is finite iff all are (a NaN propagates)
+            return
         bad = ~np.isfinite(h).all(axis=(0, 2))
         if bad.any():
             i = min(int(np.flatnonzero(bad)[0]), grid.size - 2)
