@@ -37,6 +37,7 @@ that pays.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
 from .. import _toppra  # noqa: F401  (first: toppra without its matplotlib.pyplot)
@@ -88,7 +89,9 @@ def stage_rows(constraints: list, path, gridpoints: np.ndarray) -> StageRows:
     """Every constraint's coefficients on the grid, assembled into one LP per stage as seidelWrapper does.
 
     Canonical linear constraints only (toppra's seidel solver takes no other). Identical
-    constraints (one F for all stages) by one product each, as seidelWrapper computes them.
+    constraints (one F for all stages) by one product each, as seidelWrapper computes them, but
+    where F = I (the speed caps): :math:`I v - h` is v - h, and for finite rows the same bits
+    (the product's only effect is -0.0 to +0.0, which adding 0.0 does too).
     """
     grid = np.array(gridpoints, dtype=float)
     n = grid.size
@@ -105,7 +108,15 @@ def stage_rows(constraints: list, path, gridpoints: np.ndarray) -> StageRows:
     at = 2
     for identical, (a_j, b_j, c_j, F, h, ubound, xbound) in params:
         if a_j is not None:
-            if identical:
+            if identical and _is_identity(F):
+                # F = I (the speed caps' rows): the product is the rows themselves, + 0.0 as the
+                # product turns a -0.0 into +0.0 (the same bits for finite rows)
+                m = F.shape[0]
+                np.add(a_j, 0.0, out=a[:, at : at + m])
+                np.add(b_j, 0.0, out=b[:, at : at + m])
+                np.add(c_j, 0.0, out=c[:, at : at + m])
+                c[:, at : at + m] -= h
+            elif identical:
                 m = F.shape[0]
                 a[:, at : at + m] = a_j.dot(F.T)
                 b[:, at : at + m] = b_j.dot(F.T)
@@ -122,6 +133,19 @@ def stage_rows(constraints: list, path, gridpoints: np.ndarray) -> StageRows:
                 low[:, k] = np.where(low[:, k] > bound[:, 0], low[:, k], bound[:, 0])
                 high[:, k] = np.where(high[:, k] < bound[:, 1], high[:, k], bound[:, 1])
     return StageRows(a, b, c, low, high, grid[1:] - grid[:-1])
+
+
+@lru_cache(maxsize=None)
+def _identity(m: int) -> np.ndarray:
+    """I of size m (read-only, shared)."""
+    eye = np.eye(m)
+    eye.setflags(write=False)
+    return eye
+
+
+def _is_identity(F: np.ndarray) -> bool:
+    """Whether F is the identity matrix (for finite rows a product by it changes nothing but -0.0)."""
+    return F.ndim == 2 and F.shape[0] == F.shape[1] and np.array_equal(F, _identity(F.shape[0]))
 
 
 def solve_passes(rows: StageRows, sd_start: float = 0.0, sd_end: float = 0.0) -> PassResult:
