@@ -120,11 +120,12 @@ class SpeedCapConstraint(LinearConstraint):
         # left-hand ones (the last column's, then the last row) first
         left = np.concatenate([s[:-1, -1], s[-1]])
         right = s[:-1, :-1].reshape(-1)
-        r = self.gains(path, left, "left")
-        h = np.empty((n + 1, N, r.shape[1]))
+        r2 = self.gains(path, left, "left") ** 2
+        h = np.empty((n + 1, N, r2.shape[1]))
         on = np.empty((n + 1, N), dtype=bool)
-        h[:-1, -1], h[-1] = np.split(r**2, [n])
-        on[:-1, -1], on[-1] = np.split(self.active(cartesian, left, "left"), [n])
+        h[:-1, -1], h[-1] = r2[:n], r2[n:]
+        active = self.active(cartesian, left, "left")
+        on[:-1, -1], on[-1] = active[:n], active[n:]
         if right.size:
             h[:-1, :-1] = (self.gains(path, right, "right") ** 2).reshape(n, N - 1, -1)
             on[:-1, :-1] = self.active(cartesian, right, "right").reshape(n, N - 1)
