@@ -156,6 +156,8 @@ class _Solver:
         """
         table, tangent_table = self.tables[side], self.tangent_tables[side]
         index, found = table.find(s)
+        if found.all():  # all at solved samples (the speed caps' interval ends are gridpoints)
+            return table.values[1][index]
         out = np.empty((s.size, self.model.nv))
         out[found] = table.values[1][index[found]]
         rest = s[~found]
