@@ -45,6 +45,9 @@ class Rows:
 #: Gridpoints of the polynomial that interpolates a midpoint: quintic, error 0.02 delta^6 max|v^(6)| at most.
 STENCIL = 6
 _ALTERNATING = (-1.0) ** np.arange(STENCIL)
+#: (j, l) with l < j, and the diagonal of a (STENCIL, STENCIL) array.
+_BEFORE = np.tril(np.ones((STENCIL, STENCIL), dtype=bool), -1)
+_DIAGONAL = (np.arange(STENCIL), np.arange(STENCIL))
 #: Below this many intervals the midpoints are one batched dense product of the gathered
 #: stencil rows; above, a sparse product (scipy.sparse's set-up, some 60 us, then costs
 #: less than the gathered copy).
@@ -76,13 +79,13 @@ def midpoint_weights(gridpoints: np.ndarray, cuts: np.ndarray) -> tuple[np.ndarr
     s = np.ascontiguousarray(gridpoints[nodes].T)  # (k, N), rows contiguous for the products below
     to_mid = 0.5 * (gridpoints[:-1] + gridpoints[1:]) - s  # m - s_l
     # w_j = prod_{l != j} (m - s_l) / (s_j - s_l): the numerator is prod_l (m - s_l) / (m - s_j),
-    # the denominator from each node's differences to the later ones, over all intervals at once:
-    # s_j - s_l for j, and -(s_l - s_j) for each l > j (the sign of node j's product is then (-1)^j)
-    apart = np.ones((k, n))
-    for j in range(k - 1):
-        d = s[j] - s[j + 1 :]  # s_j - s_l for all l > j
-        apart[j] *= d.prod(axis=0)
-        apart[j + 1 :] *= d
+    # the denominator from the differences d_jl = s_j - s_l, over all intervals at once: node j's
+    # product is prod_{l < j} d_lj (= prod (-(s_j - s_l)), hence the sign (-1)^j) times
+    # prod_{l > j} d_jl, each factor in the order of l, the unused places of each row 1
+    d = s[:, None] - s[None, :]  # (k, k, N): d[j, l] = s_j - s_l
+    factors = np.where(_BEFORE[:, :, None], d.transpose(1, 0, 2), 1.0)  # d_lj for l < j
+    factors[_DIAGONAL] = np.where(_BEFORE.T[:, :, None], d, 1.0).prod(axis=1)  # prod_{l > j} d_jl
+    apart = factors.prod(axis=1)
     apart *= _ALTERNATING[:, None]
     short = np.flatnonzero(size < k)
     if not short.size:
