@@ -105,7 +105,7 @@ class SpeedCapConstraint(LinearConstraint):
         return self.gain(path.cartesian, s, side)[:, None]
 
     def active(self, cartesian: ContourPath, s: np.ndarray, side: Side) -> np.ndarray:
-        """Where the cap applies (everywhere, unless a subclass says otherwise)."""
+        """Where the cap applies (everywhere, unless a subclass overrides this: the rows then do not ask)."""
         return np.ones(np.size(s), dtype=bool)
 
     def compute_constraint_params(self, path: JointPath, gridpoints: np.ndarray, *args, **kwargs):
@@ -122,16 +122,16 @@ class SpeedCapConstraint(LinearConstraint):
         right = s[:-1, :-1].reshape(-1)
         r2 = self.gains(path, left, "left") ** 2
         h = np.empty((n + 1, N, r2.shape[1]))
-        on = np.empty((n + 1, N), dtype=bool)
         h[:-1, -1], h[-1] = r2[:n], r2[n:]
-        active = self.active(cartesian, left, "left")
-        on[:-1, -1], on[-1] = active[:n], active[n:]
         if right.size:
             h[:-1, :-1] = (self.gains(path, right, "right") ** 2).reshape(n, N - 1, -1)
-            on[:-1, :-1] = self.active(cartesian, right, "right").reshape(n, N - 1)
-        off = ~on.any(axis=0)
-        if off.any():
-            h[:, off] = 0.0
+        if type(self).active is not SpeedCapConstraint.active:  # a cap with zones (else: everywhere)
+            on = np.empty((n + 1, N), dtype=bool)
+            active = self.active(cartesian, left, "left")
+            on[:-1, -1], on[-1] = active[:n], active[n:]
+            if right.size:
+                on[:-1, :-1] = self.active(cartesian, right, "right").reshape(n, N - 1)
+            h[:, ~on.any(axis=0)] = 0.0
         self._check_finite(cartesian, grid, h)
         # y_j = h_j (x + 2 theta_j delta u) at the nodes; the Bernstein coefficients C y of the
         # polynomial through them, each linear in (u, x), per gain: the ends first, then the inner ones,

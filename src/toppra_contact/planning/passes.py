@@ -103,7 +103,7 @@ def stage_rows(constraints: list, path, gridpoints: np.ndarray) -> StageRows:
         if p[0] is not None:
             columns += p[3].shape[0] if constraint.identical else p[3].shape[1]
         params.append((constraint.identical, p))
-    a, b, c = np.zeros((n, columns)), np.zeros((n, columns)), np.zeros((n, columns))
+    a, b, c = np.zeros((3, n, columns))
     low, high = np.full((n, 2), -VARIABLE_BOUND), np.full((n, 2), VARIABLE_BOUND)
     at = 2
     for identical, (a_j, b_j, c_j, F, h, ubound, xbound) in params:
