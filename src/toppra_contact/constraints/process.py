@@ -113,7 +113,8 @@ class SpeedCapConstraint(LinearConstraint):
         cartesian = path.cartesian
         thetas, bernstein = interval_nodes(self.degree)
         n, N = self.degree, grid.size
-        step = np.append(np.diff(grid), 0.0)  # the last gridpoint: its own (left-hand) value, u free
+        step = np.zeros(N)  # the last gridpoint: its own (left-hand) value, u free
+        np.subtract(grid[1:], grid[:-1], out=step[:-1])
         s = grid + thetas[:, None] * step  # (n + 1, N): the samples of every interval
         # an interval's start is a right-hand limit, its end a left-hand one, and so is the path's end
         # (the last column, where every node is s_N): all of a side's samples in one call, the

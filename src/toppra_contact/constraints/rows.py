@@ -184,16 +184,16 @@ class GridRows:
         them and the midpoint's T_m (x_m = x_i + delta u). The last row (no
         interval) repeats T_0 at s_N.
         """
-        delta = (self.gridpoints[1:] - self.gridpoints[:-1])[:, None]
-        n, nq = delta.shape[0], self.starts.shape[1] // 3
+        twice = 2.0 * (self.gridpoints[1:] - self.gridpoints[:-1])[:, None]  # 2 delta
+        n, nq = twice.shape[0], self.starts.shape[1] // 3
         # (quantity a b c, sample, block T_0 T_1 P, joint): each quantity's rows contiguous
         start, end, mid = (x.reshape(-1, 3, nq).transpose(1, 0, 2) for x in (self.starts, self.ends, self.mids))
         out = np.empty((3, n + 1, 3, nq))
         out[:, :n, 0] = start[:, :n]
         out[:, :n, 1] = end
-        out[0, :n, 1] += 2.0 * delta * end[1]
+        out[0, :n, 1] += twice * end[1]
         np.multiply(mid, 2.0, out=out[:, :n, 2])
-        out[0, :n, 2] += 2.0 * delta * mid[1]  # 2 T_m with x_m = x_i + delta u
+        out[0, :n, 2] += twice * mid[1]  # 2 T_m with x_m = x_i + delta u
         out[:, :n, 2] -= 0.5 * (out[:, :n, 0] + out[:, :n, 1])  # P
         out[:, n] = start[:, n, None]
         return tuple(x.reshape(n + 1, 3 * nq) for x in out)

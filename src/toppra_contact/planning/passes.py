@@ -194,7 +194,7 @@ class CompiledTOPPRA(toppra.algorithm.TOPPRA):
 
     def __init__(self, constraints: list, path, gridpoints: np.ndarray) -> None:
         grid = np.asarray(gridpoints, dtype=float)
-        if not (np.all(np.diff(grid) > 0.0) and grid[0] == path.path_interval[0] and grid[-1] == path.path_interval[1]):
+        if not ((grid[1:] > grid[:-1]).all() and grid[0] == path.path_interval[0] and grid[-1] == path.path_interval[1]):
             raise SolverError("the gridpoints must increase and span the path's interval")
         self.constraints = constraints
         self.path = path
