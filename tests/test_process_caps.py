@@ -258,3 +258,26 @@ def test_a_cap_that_overflows_at_the_end_is_reported_on_the_last_interval(case1_
     assert numbers[:2] == pytest.approx(grid[-2:].tolist(), abs=1e-5)
     direction = (end - np.asarray(task.exit, dtype=float)) / np.linalg.norm(end - np.asarray(task.exit, dtype=float))
     assert numbers[2:] == pytest.approx((end - (grid[-1] - grid[-2]) * direction).tolist(), abs=1e-5)
+
+
+def test_an_interval_whose_start_alone_is_in_the_zone_holds_the_cap_at_every_node(case1_path: JointPath) -> None:
+    """Where the cap applies at any node of an interval, all its nodes hold it, the start's right-hand samples too.
+
+    A plane through Case 1's start p0, its normal along the approach line, so that the tool moves away from it
+    (phi = s there), beside the circle it moves towards; the touch-down zone 1.2 mm. On the grid 0, 1, 2, 3 mm
+    interval 0 lies in the plane's zone, interval 1 only by its start (s = 1 mm; its midpoint 1.5 mm and end 2 mm
+    lie outside), interval 2 and the last gridpoint not at all (the circle is far). The gain is the speed towards
+    the circle (towards the plane it is negative, so 0): intervals 0 and 1 have the rows of a zone that holds
+    everywhere (a circle-only guard of distance 10 m), interval 2 and s_N none.
+    """
+    task = load_task(SIGMA / "case1.toml")
+    start, entry = np.asarray(task.start, dtype=float), np.asarray(task.entry, dtype=float)
+    assert np.linalg.norm(entry - start) > 0.1  # the circle is far from the grid's 3 mm
+    behind = Plane(point=start, normal_vector=(entry - start) / np.linalg.norm(entry - start))
+    grid = np.array([0.0, 0.001, 0.002, 0.003])
+    _, b, *_ = TouchdownConstraint(Touchdown(speed=0.05, distance=0.0012), [behind, task.surface]).compute_constraint_params(case1_path, grid)
+    _, everywhere, *_ = TouchdownConstraint(Touchdown(speed=0.05, distance=10.0), [task.surface]).compute_constraint_params(case1_path, grid)
+    assert b.shape == everywhere.shape == (4, 3)  # degree 2: three Bernstein coefficients per gridpoint
+    assert (everywhere[:3] > 0.0).all()
+    np.testing.assert_array_equal(b[:2], everywhere[:2])
+    assert not b[2:].any()

@@ -41,22 +41,21 @@ from ..robot.kinematics import JointPath
 from ..robot.model import Robot
 from .scaling import zero_speed_error
 
-@cache
+
 def bernstein_from_values(degree: int) -> np.ndarray:
     r"""C with c = C y: the Bernstein coefficients of the polynomial of ``degree`` through y at :math:`\theta_j = j / n`.
 
     For degree 2 the rows give y(0), :math:`2 y(\tfrac12) - (y(0) + y(1))/2` and y(1).
-    Computed once per degree (read-only, shared).
     """
     theta = np.linspace(0.0, 1.0, degree + 1)
     k = np.arange(degree + 1)
     binom = np.array([math.comb(degree, j) for j in k], dtype=float)
     basis = binom * theta[:, None] ** k * (1.0 - theta[:, None]) ** (degree - k)  # B_k(theta_j)
-    C = np.linalg.inv(basis)
-    C.setflags(write=False)
-    return C
+    return np.linalg.inv(basis)
 
 
+# cached (each cap's rows ask for it on every grid); mutation testing leaves a decorated function
+# alone, so the arithmetic stays in bernstein_from_values, which tests check directly
 @cache
 def interval_nodes(degree: int) -> tuple[np.ndarray, np.ndarray]:
     r"""The nodes :math:`\theta_j = j / n` of an interval and the rows of C in the order of the caps' rows.
@@ -69,7 +68,6 @@ def interval_nodes(degree: int) -> tuple[np.ndarray, np.ndarray]:
     for x in (theta, rows):
         x.setflags(write=False)
     return theta, rows
-
 
 
 class SpeedCapConstraint(LinearConstraint):

@@ -37,7 +37,6 @@ that pays.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from functools import lru_cache
 
 import numpy as np
 from .. import _toppra  # noqa: F401  (first: toppra without its matplotlib.pyplot)
@@ -135,17 +134,9 @@ def stage_rows(constraints: list, path, gridpoints: np.ndarray) -> StageRows:
     return StageRows(a, b, c, low, high, grid[1:] - grid[:-1])
 
 
-@lru_cache(maxsize=None)
-def _identity(m: int) -> np.ndarray:
-    """I of size m (read-only, shared)."""
-    eye = np.eye(m)
-    eye.setflags(write=False)
-    return eye
-
-
 def _is_identity(F: np.ndarray) -> bool:
     """Whether F is the identity matrix (for finite rows a product by it changes nothing but -0.0)."""
-    return F.ndim == 2 and F.shape[0] == F.shape[1] and np.array_equal(F, _identity(F.shape[0]))
+    return F.ndim == 2 and F.shape[0] == F.shape[1] and np.array_equal(F, np.eye(F.shape[0]))
 
 
 def solve_passes(rows: StageRows, sd_start: float = 0.0, sd_end: float = 0.0) -> PassResult:
