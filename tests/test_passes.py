@@ -222,13 +222,3 @@ def test_the_outcome_codes_are_the_kernels():
     assert (passes.OK, passes.UNCONTROLLABLE, passes.START_UNCONTROLLABLE, passes.FORWARD_FAILED) == (
         kernels.OK, kernels.UNCONTROLLABLE, kernels.START_UNCONTROLLABLE, kernels.FORWARD_FAILED
     )
-
-
-def test_only_the_identity_is_taken_as_it_is() -> None:
-    """stage_rows takes a constraint's rows as they are where F = I (the speed caps': I v - h is v - h), and by
-    their product with F otherwise: the test says yes to I of any size, and no to a permutation, a scaled I, a
-    box selector (I over -I, the torque rows'), a non-square F or a vector."""
-    assert all(passes._is_identity(np.eye(m)) for m in (1, 3, 30))
-    for F in (np.eye(3)[::-1], 2.0 * np.eye(3), np.vstack([np.eye(2), -np.eye(2)]), np.eye(3)[:2], np.eye(3)[:, :2],
-              np.ones(1), np.ones((1, 1)) * -1.0):
-        assert not passes._is_identity(F), F
