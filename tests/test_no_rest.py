@@ -12,6 +12,7 @@ to its entry on the circle (the path is parameterized by arc length) and sd(s1) 
 
 from __future__ import annotations
 
+import dataclasses
 import os
 import sys
 import warnings
@@ -149,3 +150,30 @@ def test_progress_counts_up_to_the_whole_grid(case1_task):
     totals = {t for _, t in told}
     assert len(totals) == 1 and np.all(np.diff(done) > 0.0) and done[0] > 0.0
     assert done[-1] == pytest.approx(totals.pop(), rel=1e-12)
+
+
+@pytest.mark.parametrize("alpha", [1e-6, 1e-3])
+def test_an_approach_nearly_tangent_to_the_circle_is_an_impact_all_the_same(case1_task, alpha):
+    """Case 1 with its straight approach turned to within ``alpha`` rad of the circle's tangent at the entry
+    (into the circle): still neither tangent nor at rest without rest at kinks, so an impact (3.2), however
+    small. The closed form gives xi = -D u sd / |D|^2 = sin(alpha) sd / (2 r) with u = cos(alpha) t - sin(alpha) n
+    (t the ccw tangent, n the outward normal, |D| = 2 r): a tangency test loose enough to call this tangent
+    would plan the impact as free. alpha stays two decades or more above the tangency tolerance (1e-8 of
+    |D| |P'|), far from any tie."""
+    p1 = CENTER + 0.5 * (ENTRY - CENTER) / np.linalg.norm(ENTRY - CENTER)  # the task's entry, on the circle
+    n = (p1 - CENTER) / 0.5
+    t = np.array([-n[1], n[0], 0.0])  # ccw
+    u = np.cos(alpha) * t - np.sin(alpha) * n
+    start = p1 - 0.3 * u  # outside the circle all the way: phi grows by 0.3 sin(alpha) |D| + ... away from p1
+    task = dataclasses.replace(case1_task, start=start)
+    plan, caught = _naive(task)
+    entry = plan.transitions[0]
+    assert not entry.tangent and not entry.rest
+    sd = _speed_at(plan, entry.s)
+    assert sd > 0.1  # crossed at speed
+    assert entry.impulse == pytest.approx(np.sin(alpha) * sd / (2 * 0.5), rel=1e-6)
+    assert entry.impulse == pytest.approx(_closed_form_impulse(plan, entry, start, CENTER), rel=1e-6)
+    assert any(f"impulse xi = {entry.impulse:.4g} (3.2)" in str(w.message) for w in caught)
+    # with rest (the default) the same entry is a rest point: the approach's direction jumps there by alpha
+    rested = plan_contour(task, GRIDPOINTS)
+    assert rested.transitions[0].rest and _speed_at(rested, rested.transitions[0].s) == 0.0
