@@ -61,13 +61,6 @@ def contact_directions(
     return out
 
 
-def contact_torque(robot: Robot, q: np.ndarray, normal: np.ndarray, newtons: float) -> np.ndarray:
-    """Generalized contact force J^T(q) D^T Lambda = J^T n f_n of (4.9) (J^T d f_n with friction)."""
-    if newtons == 0.0:
-        return np.zeros(robot.model.nv)
-    return robot.frame_jacobian(q).T @ (normal * newtons)
-
-
 def generalized_directions(
     robot: Robot, q: np.ndarray, direction: np.ndarray, jacobian: np.ndarray | None = None
 ) -> np.ndarray:
@@ -99,19 +92,3 @@ def free_torques(robot: Robot, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray) -
         return tau.T
     model, data = robot.model, robot.data
     return np.array([pin.rnea(model, data, q[i], qd[i], qdd[i]) for i in range(q.shape[0])]).reshape(q.shape)
-
-
-def joint_torques(
-    robot: Robot,
-    q: np.ndarray,
-    qd: np.ndarray,
-    qdd: np.ndarray,
-    normal: np.ndarray,
-    newtons: np.ndarray,
-) -> np.ndarray:
-    """T = M qdd + F(q, qd) - J^T D^T lambda (2.1) for samples of shape (N, nq).
-
-    ``normal`` is the direction per newton, n, or d = n - mu t with friction.
-    """
-    per_newton = generalized_directions(robot, q, normal)
-    return free_torques(robot, q, qd, qdd) - per_newton * np.asarray(newtons, dtype=float)[:, None]
