@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 from toppra_contact import check_plan
+from toppra_contact.analysis.checks import failed_checks
 
 from .cli_runner import run_cli
 from .conftest import SIGMA
@@ -47,8 +48,51 @@ def test_dense_checks_catch_violations(case2_plan):
     phi = q[:, 0] ** 2 + (q[:, 1] - 1.5) ** 2 - 0.25  # (5.2)
     assert 5e-4 < np.abs(phi).max() < 1e-3
     assert check_plan(case2_plan, moved)["max_contact_error"] == pytest.approx(np.abs(phi).max(), rel=1e-9)
+    # the distance to the circle, |q - c| - r, is the 1 mm moved within its first-order change of phi
+    distance = np.abs(np.hypot(q[:, 0], q[:, 1] - 1.5) - 0.5).max()
+    assert 5e-4 < distance < 1e-3
+    assert check_plan(case2_plan, moved)["max_contact_distance"] == pytest.approx(distance, rel=1e-9)
+    assert failed_checks(check_plan(case2_plan, moved))[0].startswith("max_contact_distance = ")
     asked = dict(samples, normal_force=samples["normal_force"] * 1.1)
     assert check_plan(case2_plan, asked)["contact_force_error"] == pytest.approx(0.1 / 1.1, rel=1e-6)
+
+
+@pytest.mark.parametrize("side", [0, 1])
+def test_each_side_of_the_torque_box_is_checked_on_its_own(case1_plan, side):
+    """Case 1 is bang-bang (the tool starts and stops at rest, twice): every joint force reaches both of its
+    limits, -1 and +1 (5.17), within toppra's margin. Halving one side of the box alone (the lower, then
+    the upper limit) makes the torques on that side of zero twice their limit: the ratio is 2 (within the
+    plan's 1e-5 margin, as test_plan_json_has_the_dense_checks), and the check names the torque."""
+    samples = case1_plan.sample()
+    limit = case1_plan.torque_limit.copy()
+    tau = case1_plan.command_torques(samples)
+    reached = tau.min() if side == 0 else tau.max()
+    assert abs(reached) == pytest.approx(1.0, abs=1e-5)  # the side halved below is reached
+    halved = limit.copy()
+    halved[:, side] /= 2
+    try:
+        case1_plan.torque_limit = halved
+        checks = check_plan(case1_plan, samples)
+    finally:
+        case1_plan.torque_limit = limit
+    assert checks["max_torque_ratio"] == pytest.approx(2.0, abs=2e-5)
+    assert failed_checks(checks) == [f"max_torque_ratio = {checks['max_torque_ratio']:.7g} > {1 + 1e-6:.7g}"]
+
+
+@pytest.mark.parametrize("scale, fails", [(1.001, True), (0.999, False)])
+def test_a_plan_a_tenth_of_a_percent_over_its_torque_limits_fails_its_checks(case1_plan, scale, fails):
+    """The dense torque check allows 1e-6 above the limit (checks.CHECK_TOLERANCES, docs/verification.md):
+    Case 1's plan, saturating its box, is 0.1 % over limits tightened by 1/1.001 and fails; under limits
+    loosened by 1/0.999 it passes (0.1 % inside, far from the tolerance either way)."""
+    samples = case1_plan.sample()
+    limit = case1_plan.torque_limit.copy()
+    try:
+        case1_plan.torque_limit = limit / scale
+        checks = check_plan(case1_plan, samples)
+    finally:
+        case1_plan.torque_limit = limit
+    assert checks["max_torque_ratio"] == pytest.approx(scale, abs=2e-5)
+    assert bool(failed_checks(checks)) is fails
 
 
 @pytest.mark.parametrize("case", ["case1", "case2"])
