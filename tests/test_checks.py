@@ -132,3 +132,21 @@ def test_bad_verify_options_exit_2_with_one_line(args):
     res = run("verify", SIGMA / "case2.toml", *args)
     assert res.returncode == 2
     assert len(res.stderr.strip().splitlines()) == 1 and "Traceback" not in res.stderr
+
+
+def test_the_force_error_is_relative_to_each_samples_own_request_on_a_ramp(shipped_plan):
+    """robots/ur5/wipe_table_cell.toml ramps its 20 N on and off over 2 cm. Asked 10 % more than the torques
+    hold only where the ramp is between 1 % and 50 % of the 20 N, the error is 0.1 / 1.1 relative to those
+    samples' own requests (above the floor of 1e-3 of the largest, checks.FORCE_FLOOR_FRACTION), not the
+    0.05 x 0.1 / 1.1 or less it would be relative to the largest request."""
+    plan = shipped_plan("ur5/wipe_table_cell.toml")
+    samples = plan.sample()
+    force = samples["normal_force"]
+    largest = force.max()
+    assert largest == pytest.approx(20.0)
+    low = (force > 0.01 * largest) & (force < 0.5 * largest)
+    assert low.sum() >= 10  # the ramps are sampled
+    asked = dict(samples, normal_force=np.where(low, 1.1 * force, force))
+    checks = check_plan(plan, asked)
+    assert checks["contact_force_error_measure"] == "relative"
+    assert checks["contact_force_error"] == pytest.approx(0.1 / 1.1, rel=1e-4)
