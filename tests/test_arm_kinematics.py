@@ -263,6 +263,22 @@ def test_joint_limit_names_s_and_joint():
         ur5_joint_path(robot)
 
 
+def test_a_lower_joint_limit_crossed_between_the_continuation_nodes_is_named_at_the_samples():
+    """The stroke bends the UR5's elbow down to 1.7468 rad at s = 0.687 m, between two continuation nodes 5 cm
+    apart (at 1.7518 and 1.7520 rad). A lower limit of 1.749 rad between the two (2 mrad from each, far
+    from LIMIT_TOLERANCE's 1e-9) lets the nodes pass; the samples of a fine grid cross it, and the error
+    names the elbow and an s where the joint path (solved again without the limit) is below it."""
+    limited = Robot.from_example_robot_data("ur5", "tool0", [0, 0, 0.05])
+    limited.model.lowerPositionLimit[2] = 1.749  # elbow_joint
+    path = ur5_joint_path(limited)  # the continuation nodes all within the limit
+    s = np.linspace(*path.path_interval, 1001)
+    with pytest.raises(KinematicsError, match=r"^at s = (0\.\d+) m joint 'elbow_joint' .* outside its limits") as err:
+        path.evaluate(s)
+    named = float(re.match(r"at s = (\S+) m", str(err.value)).group(1))
+    free = ur5_joint_path(Robot.from_example_robot_data("ur5", "tool0", [0, 0, 0.05]))
+    assert free(np.array([named]))[0, 2] < 1.749
+
+
 def test_singular_configuration_is_an_error():
     """The UR5 at q = 0 (arm stretched out, elbow straight) is singular: an error at s = 0."""
     robot = Robot.from_example_robot_data("ur5", "tool0")
