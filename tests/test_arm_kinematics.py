@@ -279,6 +279,20 @@ def test_a_lower_joint_limit_crossed_between_the_continuation_nodes_is_named_at_
     assert free(np.array([named]))[0, 2] < 1.749
 
 
+def test_a_joint_limit_crossed_only_between_gridpoints_is_named_by_the_speed_caps_samples():
+    """The joint-speed caps solve Q and Q' alone inside each grid interval (JointPath.tangents), with the same
+    checks as the gridpoints: the elbow's dip below 1.749 rad (s from 0.6704 to 0.7032 m on the path solved
+    without the limit) lies between gridpoints at 0.66 and 0.71 m, which pass; a sample between them at
+    0.6868 m (the dip's bottom, 1.7468 rad) is named."""
+    limited = Robot.from_example_robot_data("ur5", "tool0", [0, 0, 0.05])
+    limited.model.lowerPositionLimit[2] = 1.749  # elbow_joint
+    path = ur5_joint_path(limited)
+    end = path.path_interval[1]
+    path.evaluate(np.r_[np.linspace(0.0, 0.66, 67), np.linspace(0.71, end, 31)])  # the gridpoints: within
+    with pytest.raises(KinematicsError, match=r"^at s = 0\.6868\d* m joint 'elbow_joint' .* outside its limits"):
+        path.tangents(np.array([0.6868]))
+
+
 def test_singular_configuration_is_an_error():
     """The UR5 at q = 0 (arm stretched out, elbow straight) is singular: an error at s = 0."""
     robot = Robot.from_example_robot_data("ur5", "tool0")
