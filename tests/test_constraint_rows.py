@@ -214,14 +214,21 @@ def test_plans_scale_exactly_with_the_limits(case, request):
 def test_midpoint_weights_reproduce_polynomials_piece_by_piece():
     """On an uneven grid cut into pieces of 1, 2, 3, 5 and 9 intervals, each piece's midpoints come
     from its own gridpoints only: a polynomial of degree below the nodes a piece has is reproduced
-    to rounding, and another piece's values (here a jump) never leak in."""
+    to rounding, and another piece's values (here a jump) never leak in. The short pieces' unused
+    nodes divide by 0 on the way (their weights are then set to 0): no RuntimeWarning may reach the
+    user, and every weight is finite."""
+    import warnings
+
     from toppra_contact.constraints.rows import STENCIL, midpoint_weights
 
     rng = np.random.default_rng(3)
     sizes = [1, 2, 3, 5, 9]
     cuts = np.concatenate([[0], np.cumsum(sizes)])
     grid = np.cumsum(np.concatenate([[0.0], rng.uniform(0.5, 1.5, cuts[-1])]))
-    nodes, weights, at_end = midpoint_weights(grid, cuts)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        nodes, weights, at_end = midpoint_weights(grid, cuts)
+    assert np.isfinite(weights).all()
     mid = 0.5 * (grid[:-1] + grid[1:])
     np.testing.assert_allclose(weights.sum(axis=1), 1.0, atol=1e-12)
     for p, (lo, hi) in enumerate(zip(cuts[:-1], cuts[1:])):

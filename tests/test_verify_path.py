@@ -270,3 +270,41 @@ def test_mujocos_run_is_not_drawn_in_the_figures_or_the_page(tmp_path, monkeypat
     assert main(argv) == 0  # the rigid engine's run is drawn
     capsys.readouterr()
     assert [kind for kind, _ in handed] == ["plot", "page"] and all(sim is not None for _, sim in handed)
+
+
+def test_without_controller_options_the_presets_joint_impedance_runs_and_is_named(monkeypatch, capsys) -> None:
+    """docs/usage.md, verify: with no controller option a task whose preset gives a joint impedance is simulated
+    under it (the arm's own gains, as `run` streams the plan), and the text report says so in a line of its own;
+    with --kp/--kd given, that PD runs and the line is not printed. Case 2's robot has no preset: its impedance is
+    stood in here by a joint PD of 40 N/m and 6 N s/m per joint (the real presets' gains: test_verify_options.py),
+    given for the task verify read and None without a task, as ``_preset_impedance`` gives them."""
+    from toppra_contact.analysis import simulate
+    from toppra_contact.analysis.controller import JointPD
+
+    arm = JointPD((40.0, 40.0), (6.0, 6.0))
+    read = []
+    real_read = cli._read_checked
+
+    def read_checked(args, outputs):
+        read.append(real_read(args, outputs))
+        return read[-1]
+
+    monkeypatch.setattr(cli, "_read_checked", read_checked)
+    monkeypatch.setattr(cli, "_preset_impedance", lambda task: arm if task is not None and task is read[-1] else None)
+    calls = []
+    real = simulate.simulate_plan
+
+    def spy(plan, substeps, baumgarte, perturbation, controller):
+        calls.append(controller)
+        return real(plan, substeps, baumgarte, perturbation, controller)
+
+    monkeypatch.setattr(simulate, "simulate_plan", spy)
+    assert main(["verify", CASE2, "--gridpoints", "50"]) in (0, 3)
+    out = capsys.readouterr().out
+    assert calls == [arm]
+    named = [line for line in out.splitlines() if line.startswith("  controller: ")]
+    assert named == ['  controller: the joint impedance of [limits] preset = "None", as `run` streams the plan on '
+                     "the arm (docs/robot.md); --kp 0 --kd 0 for the plan's torques alone"]
+    assert main(["verify", CASE2, "--gridpoints", "50", "--kp", "3", "--kd", "0.5"]) in (0, 3)
+    out = capsys.readouterr().out
+    assert calls[1] == JointPD(3.0, 0.5) and "  controller: " not in out
