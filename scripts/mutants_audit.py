@@ -14,7 +14,7 @@ Usage: python scripts/mutants_audit.py mutants/src OLD/mutants/src ... [--hand J
        [--list] [--names FILE] [--survivors]
 
 Each mutant's verdict is the newest (by the file's time) among the trees whose hash of its
-function matches; today's tree counts as the newest. ``--hand`` takes verdicts of mutants run by
+function matches (today's tree by its own file time, like the rest). ``--hand`` takes verdicts of mutants run by
 hand (JSON: name -> "killed"/"survived"/"timeout", or [verdict, seconds]). ``J.json=TREE`` says
 the runs were made in TREE (``present`` for today's): the verdict holds where TREE's hash of the
 function is today's. Without ``=TREE`` the file does not say where it was run, and its verdict is
@@ -80,7 +80,7 @@ def main() -> None:
         hashes = meta["hash_by_function_name"]
         for key, code in meta["exit_code_by_key"].items():
             fn = function_of(key)
-            found = [(meta["_mtime"] + 1e9, "present", code)] if code is not None else []
+            found = [(meta["_mtime"], "present", code)] if code is not None else []
             ran_before = False
             for name, tree in olds:
                 old = tree.get(module)
