@@ -13,9 +13,9 @@ per function, ``--names FILE`` writes their names, ``--survivors`` lists the pre
 Usage: python scripts/mutants_audit.py mutants/src OLD/mutants/src ... [--hand J.json[=TREE] ...]
        [--list] [--names FILE] [--survivors]
 
-Each mutant's verdict is the newest (by the file's time) among the trees whose hash of its
-function matches (today's tree by its own file time, like the rest). ``--hand`` takes verdicts of mutants run by
-hand (JSON: name -> "killed"/"survived"/"timeout", or [verdict, seconds]). ``J.json=TREE`` says
+Each mutant's verdict is the newest (by the file's time; today's tree too) among the trees whose
+hash of its function matches. ``--hand`` takes verdicts of mutants run by hand (JSON: name ->
+"killed"/"survived"/"timeout", or [verdict, seconds]). ``J.json=TREE`` says
 the runs were made in TREE (``present`` for today's): the verdict holds where TREE's hash of the
 function is today's. Without ``=TREE`` the file does not say where it was run, and its verdict is
 taken only where every tree that has the function agrees with today's hash of it (the function
