@@ -114,14 +114,14 @@ def main() -> None:
                 if kind == "survived":
                     survivors.append(key)
             else:
-                counts["stale" if ran_before else "never"] += 1
-                todo[f"{key.rpartition('__mutmut_')[0]}__mutmut_* ({'stale' if ran_before else 'never'})"].append(key)
+                counts["stale" if ran_before else "none"] += 1
+                todo[f"{key.rpartition('__mutmut_')[0]}__mutmut_* ({'stale' if ran_before else 'unstored'})"].append(key)
         totals.update(counts)
         totals["all"] += len(meta["exit_code_by_key"])
         print(f"{module:58} {len(meta['exit_code_by_key']):5} {counts['kill']:5} {counts['T']:4} {counts['surv']:4} "
-              f"{counts['oth']:4} {counts['stale']:5} {counts['never']:5}")
+              f"{counts['oth']:4} {counts['stale']:5} {counts['none']:5}")
     print(f"{'all':58} {totals['all']:5} {totals['kill']:5} {totals['T']:4} {totals['surv']:4} "
-          f"{totals['oth']:4} {totals['stale']:5} {totals['never']:5}")
+          f"{totals['oth']:4} {totals['stale']:5} {totals['none']:5}")
     print("verdicts taken from:", dict(sources))
     if args.list:
         for glob, keys in sorted(todo.items()):
