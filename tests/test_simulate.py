@@ -6,12 +6,13 @@ Case 2), Baumgarte omega = 5 1/s (the default) on the contact constraint or none
 """
 
 import numpy as np
+import pinocchio as pin
 import pytest
 
 from toppra_contact import ImpactWarning, Robot, plan_contour, simulate_plan
 from toppra_contact.robot.constrained import constrained_acceleration, contact_row, impact
 from toppra_contact.analysis.simulate import DEFAULT_BAUMGARTE
-from toppra_contact.geometry.surfaces import Surface
+from toppra_contact.geometry.surfaces import Plane, Surface
 
 from .conftest import SIGMA
 from .test_path import CIRCLE
@@ -198,3 +199,34 @@ def test_contact_row_drift_is_the_second_derivative_of_phi(robot):
     phi = [contact_row(robot, CIRCLE, q + k * h * v, v).phi for k in (-1, 0, 1)]
     assert contact_row(robot, CIRCLE, q, v).drift == pytest.approx((phi[0] - 2 * phi[1] + phi[2]) / h**2, abs=1e-6)
 
+
+
+@pytest.mark.parametrize("mu", [0.3, 1.0])
+def test_friction_on_an_arm_solves_the_coupled_contact_equations(mu):
+    """constrained_acceleration with Coulomb friction on the UR5 (its M is not diagonal, so the friction of
+    a unit normal multiplier feeds back into the multiplier): (qdd, lambda) solve both equations at once,
+    M qdd + F = T + G^T lambda - lambda w with w = mu |D| J^T t (the friction force -mu f_n t, t the sliding
+    direction) by Pinocchio's RNEA, and G qdd + drift = 0, to 1e-9 of their scale; and the coupling is not
+    negligible here (lambda moves by more than 1e-3 of itself from its value without friction)."""
+    robot = Robot.from_example_robot_data("ur5", "tool0", [0, 0, 0.05])
+    model, data = robot.model, robot.model.createData()
+    rng = np.random.default_rng(3)
+    moved = 0
+    for _ in range(5):
+        q = robot.q_reference + rng.uniform(-0.3, 0.3, robot.nq)
+        v = rng.uniform(-1.0, 1.0, robot.nq)
+        tau = rng.uniform(-20.0, 20.0, robot.nq)
+        n = np.array([0.3, -0.2, 1.0]) / np.linalg.norm([0.3, -0.2, 1.0])
+        plane = Plane(robot.frame_position(q), n)  # through the tool point: in contact
+        qdd, lam, row = constrained_acceleration(robot, plane, q, v, tau, friction=mu)
+        p_dot = robot.frame_jacobian(q) @ v
+        sliding = p_dot - n * (n @ p_dot)
+        assert np.linalg.norm(sliding) > 1e-2  # sliding: friction along -t, t = sliding / |sliding|
+        w = mu * 1.0 * robot.frame_jacobian(q).T @ (sliding / np.linalg.norm(sliding))  # |D| = 1 on a plane
+        G = n @ robot.frame_jacobian(q)
+        residual = pin.rnea(model, data, q, v, qdd) - (tau + G * lam - lam * w)
+        assert np.abs(residual).max() <= 1e-9 * max(1.0, np.abs(tau).max())
+        assert G @ qdd + row.drift == pytest.approx(0.0, abs=1e-9 * max(1.0, np.abs(G @ qdd)))
+        _, lam_free, _ = constrained_acceleration(robot, plane, q, v, tau)
+        moved += abs(lam - lam_free) > 1e-3 * abs(lam)
+    assert moved >= 3
