@@ -59,8 +59,8 @@ def test_dense_checks_catch_violations(case2_plan):
 
 @pytest.mark.parametrize("side", [0, 1])
 def test_each_side_of_the_torque_box_is_checked_on_its_own(case1_plan, side):
-    """Case 1 is bang-bang (the tool starts and stops at rest, twice): every joint force reaches both of its
-    limits, -1 and +1 (5.17), within toppra's margin. Halving one side of the box alone (the lower, then
+    """Case 1 is bang-bang (the tool starts and stops at rest, twice): the joint forces reach both limits of
+    the box, -1 and +1 (5.17), within toppra's margin (asserted below). Halving one side of the box alone (the lower, then
     the upper limit) makes the torques on that side of zero twice their limit: the ratio is 2 (within the
     plan's 1e-5 margin, as test_plan_json_has_the_dense_checks), and the check names the torque."""
     samples = case1_plan.sample()
