@@ -49,6 +49,40 @@ def function_of(key: str) -> str:
     return key.rpartition(".")[2].rpartition("__mutmut_")[0]
 
 
+def same_source(tree: dict[str, dict], module: str, fn: str, hashes: dict[str, str]) -> bool:
+    """Whether ``tree`` holds ``module`` with the present hash of function ``fn``."""
+    return tree.get(module, {}).get("hash_by_function_name", {}).get(fn) == hashes.get(fn)
+
+
+def verdicts(key: str, module: str, meta: dict, code, olds, hand) -> tuple[list[tuple], bool]:
+    """The stored verdicts of mutant ``key`` about the present source, as (time, source, exit code), and
+    whether it has run on another source (stale if no verdict is left)."""
+    fn, hashes = function_of(key), meta["hash_by_function_name"]
+    found = [(meta["_mtime"], "present", code)] if code is not None else []
+    ran_before = False
+    for name, tree in olds:
+        old_code = tree.get(module, {}).get("exit_code_by_key", {}).get(key)
+        if old_code is None:
+            continue
+        ran_before = True
+        if same_source(tree, module, fn, hashes):
+            found.append((tree[module]["_mtime"], name, old_code))
+    trees = dict(olds)
+    for mtime, name, hand_code, where in hand.get(key, []):
+        if where == "present":
+            same = True
+        elif where:
+            same = same_source(trees[where], module, fn, hashes)
+        else:  # where it ran is not known: only if every tree that has the function agrees with today's
+            same = all(same_source(tree, module, fn, hashes) for _, tree in olds
+                       if fn in tree.get(module, {}).get("hash_by_function_name", {}))
+        if same:
+            found.append((mtime, name, hand_code))
+        else:
+            ran_before = True
+    return found, ran_before
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("present", type=Path)
@@ -69,7 +103,6 @@ def main() -> None:
             verdict = value[0] if isinstance(value, list) else value
             if verdict in code_of:
                 hand[key].append((path.stat().st_mtime, f"hand:{path.name}", code_of[verdict], where))
-    trees = dict(olds)
     totals: Counter[str] = Counter()
     todo: dict[str, list[str]] = defaultdict(list)
     survivors: list[str] = []
@@ -79,33 +112,7 @@ def main() -> None:
         counts: Counter[str] = Counter()
         hashes = meta["hash_by_function_name"]
         for key, code in meta["exit_code_by_key"].items():
-            fn = function_of(key)
-            found = [(meta["_mtime"], "present", code)] if code is not None else []
-            ran_before = False
-            for name, tree in olds:
-                old = tree.get(module)
-                if old is None or key not in old["exit_code_by_key"]:
-                    continue
-                if old["exit_code_by_key"][key] is None:
-                    continue
-                ran_before = True
-                if old["hash_by_function_name"].get(fn) == hashes.get(fn):
-                    found.append((old["_mtime"], name, old["exit_code_by_key"][key]))
-            for mtime, name, code, where in hand.get(key, []):
-                if where == "present":
-                    same = True
-                elif where:
-                    same = trees[where].get(module, {}).get("hash_by_function_name", {}).get(fn) == hashes.get(fn)
-                else:
-                    same = all(
-                        tree[module]["hash_by_function_name"].get(fn) == hashes.get(fn)
-                        for _, tree in olds
-                        if module in tree and fn in tree[module]["hash_by_function_name"]
-                    )
-                if same:
-                    found.append((mtime, name, code))
-                else:
-                    ran_before = True
+            found, ran_before = verdicts(key, module, meta, code, olds, hand)
             if found:
                 _, name, code = max(found)
                 kind = KIND.get(code, "other")
