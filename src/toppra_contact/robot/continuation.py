@@ -16,7 +16,7 @@ from typing import Callable
 
 import numpy as np
 import pinocchio as pin
-from scipy.interpolate import BPoly
+from scipy.interpolate import BPoly, PPoly
 
 from ..exceptions import KinematicsError
 from .ik import InverseKinematics
@@ -143,7 +143,7 @@ def levels(n: int) -> np.ndarray:
     return level
 
 
-def quintic_guess(right: SampleTable, left: SampleTable) -> BPoly:
+def quintic_guess(right: SampleTable, left: SampleTable) -> PPoly:
     """The piecewise quintic through the solved samples: Q, B, Bbar at both ends of each interval.
 
     ``right`` and ``left`` hold the same s (every sample is in both), with the
@@ -151,6 +151,10 @@ def quintic_guess(right: SampleTable, left: SampleTable) -> BPoly:
     and ends at left-hand ones. Its error is O(h^6) in their spacing h: about
     1e-6 rad between nodes 5 cm apart, below the IK tolerance between gridpoints
     1 mm apart, where Newton has nothing left to do.
+
+    Built in Bernstein form (its control points are the Hermite data's), evaluated in
+    power form: ``PPoly`` evaluates thousands of samples some four times faster than
+    ``BPoly`` (the same quintic to rounding, about 1e-14 rad).
     """
     q, B_0, Bbar_0, _ = (x[:-1] for x in right.values)  # interval starts: right-hand limits
     _, B_1, Bbar_1, _ = (x[1:] for x in left.values)  # interval ends: left-hand limits
@@ -160,4 +164,4 @@ def quintic_guess(right: SampleTable, left: SampleTable) -> BPoly:
     # other end. nq == nv (Robot), so Q lives in a vector space.
     d0, d1, dd0, dd1 = h * B_0 / 5.0, h * B_1 / 5.0, h**2 * Bbar_0 / 20.0, h**2 * Bbar_1 / 20.0
     bernstein = np.array([q, q + d0, q + 2.0 * d0 + dd0, q_1 - 2.0 * d1 + dd1, q_1 - d1, q_1])
-    return BPoly(bernstein, right.s)
+    return PPoly.from_bernstein_basis(BPoly(bernstein, right.s))

@@ -42,7 +42,7 @@ import time
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.interpolate import BPoly
+from scipy.interpolate import PPoly
 from .. import _toppra  # noqa: F401  (first: toppra without its matplotlib.pyplot)
 from toppra.interpolator import AbstractGeometricPath
 
@@ -107,7 +107,7 @@ class _Solver:
         self.s_nodes = np.array([node[0] for node in nodes])
         for k, side in ((1, "left"), (2, "right")):
             self.tables[side].add(self.s_nodes, tuple(np.array(x) for x in zip(*(node[k] for node in nodes))))
-        self.predictor: BPoly | None = None  # built when first needed, from every solved sample
+        self.predictor: PPoly | None = None  # built when first needed, from every solved sample
         self.seconds += time.perf_counter() - started
 
     def _targets(self, s: np.ndarray, side: Sides, orders: int = 3):
