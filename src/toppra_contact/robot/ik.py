@@ -25,6 +25,7 @@ target or misses it: which one depends on rounding, and both are errors naming s
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -170,10 +171,10 @@ class InverseKinematics:
     def task_at(self, q: np.ndarray, p: np.ndarray, R: np.ndarray | None):
         """:meth:`task` at one configuration, on plain vectors: error (rows,) and Jacobian (rows, nv)."""
         J = pin.computeFrameJacobian(self.model, self.data, q, self.fid, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED)
-        placement = self.data.oMf[self.fid]  # updated by computeFrameJacobian
-        error = p - placement.translation
+        placement = self.data.oMf[self.fid].homogeneous  # updated by computeFrameJacobian; one conversion
+        error = p - placement[:3, 3]
         if R is not None:
-            error = np.concatenate([error, pin.log3(R @ placement.rotation.T)])
+            error = np.concatenate([error, pin.log3(R @ placement[:3, :3].T)])
         return error, J[: self.rows]
 
     # --- Newton's method -------------------------------------------------
@@ -219,10 +220,13 @@ class InverseKinematics:
         K = np.empty((rows + self.extra.shape[0], self.model.nv))
         K[rows:] = self.extra
         rhs = np.empty(K.shape[0])
+        extra = self.extra.size > 0
         for iteration in range(IK_MAX_ITERATIONS + 1):
             rhs[:rows], K[:rows] = self.task_at(q, p, R)
-            rhs[rows:] = self.extra_rhs - self.extra @ q
-            residual = float(np.linalg.norm(rhs))
+            if extra:
+                rhs[rows:] = self.extra_rhs - self.extra @ q
+            # |rhs| as np.linalg.norm computes it (the square root of rhs . rhs), without its overhead
+            residual = math.sqrt(rhs @ rhs)
             if residual < IK_TOLERANCE or iteration == IK_MAX_ITERATIONS:
                 break
             step = self.solve(K, rhs)
