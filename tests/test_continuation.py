@@ -8,6 +8,10 @@ on SIGMA's two prismatic joints, whose configuration space is a vector space), s
 a branch switch of 0.1 rad at s = 0.5 must be named there; a jump of 0.04 rad, or a cubic whose third-order
 term the prediction misses by 240 ds^3 = 0.03 rad a node, stays below the threshold and keeps the planned
 nodes (each well away from 0.05: no tie).
+
+The quintic guesses (:func:`~toppra_contact.robot.continuation.quintic_guess`, built in power form) are
+scipy's quintic Hermite (``BPoly.from_derivatives``) to rounding, with a sixth-order error on a closed-form
+path, and take each interval's one-sided values: right-hand limits at its start, left-hand at its end.
 """
 
 from __future__ import annotations
@@ -15,9 +19,10 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 import pytest
+from scipy.interpolate import BPoly
 
 from toppra_contact import KinematicsError
-from toppra_contact.robot.continuation import NODE_SPACING, follow, plan_nodes
+from toppra_contact.robot.continuation import NODE_SPACING, SampleTable, follow, plan_nodes, quintic_guess
 
 from .conftest import SIGMA
 
@@ -61,3 +66,47 @@ def test_corrections_below_the_threshold_keep_the_planned_nodes(y):
     assert [node[0] for node in nodes] == planned.tolist()
     s = np.array([node[0] for node in nodes])
     assert np.array([node[1][0][1] for node in nodes]) == pytest.approx([y(x)[0] for x in s], abs=0)
+
+
+def _hermite_tables(s, q, B, Bbar, B_left=None):
+    """Right- and left-hand tables of samples (q, B, Bbar) at s; ``B_left`` differs from B at breakpoints."""
+    right, left = SampleTable(q.shape[1]), SampleTable(q.shape[1])
+    J = np.zeros((s.size, 3, q.shape[1]))
+    right.add(s, (q, B, Bbar, J))
+    left.add(s, (q, B if B_left is None else B_left, Bbar, J))
+    return right, left
+
+
+def _smooth(s):
+    """Q = (sin 3s, e^s cos s): values and two derivatives in closed form."""
+    q = np.stack([np.sin(3 * s), np.exp(s) * np.cos(s)], axis=1)
+    B = np.stack([3 * np.cos(3 * s), np.exp(s) * (np.cos(s) - np.sin(s))], axis=1)
+    Bbar = np.stack([-9 * np.sin(3 * s), -2 * np.exp(s) * np.sin(s)], axis=1)
+    return q, B, Bbar
+
+
+def test_the_quintic_guess_is_scipys_quintic_hermite_and_its_error_falls_as_h_to_the_sixth():
+    rng = np.random.default_rng(3)
+    x = np.linspace(0.0, 1.0, 2001)
+    s = np.sort(np.concatenate([[0.0, 1.0], rng.uniform(0.0, 1.0, 30)]))  # uneven spacing
+    q, B, Bbar = _smooth(s)
+    guess = quintic_guess(*_hermite_tables(s, q, B, Bbar))
+    reference = BPoly.from_derivatives(s, np.stack([q, B, Bbar], axis=1))  # scipy's, in Bernstein form
+    assert np.abs(guess(x) - reference(x)).max() < 1e-13
+    for order, value in enumerate((q, B, Bbar)):  # the Hermite data at every node
+        assert np.allclose(guess(s, order), value, rtol=0.0, atol=1e-9)
+    errors = []
+    for n in (10, 20):  # even spacing h = 1/n
+        s = np.linspace(0.0, 1.0, n + 1)
+        guess = quintic_guess(*_hermite_tables(s, *_smooth(s)))
+        errors.append(np.abs(guess(x) - _smooth(x)[0]).max())
+    assert 5.5 < np.log2(errors[0] / errors[1]) < 6.5  # sixth order: 2^6 = 64 times smaller for h / 2
+
+
+def test_the_quintic_guess_starts_each_interval_from_the_right_hand_limits_and_ends_on_the_left_hand_ones():
+    s = np.array([0.0, 0.5, 1.0])  # a breakpoint at 0.5 where B jumps
+    q = np.zeros((3, 1))
+    B, B_left, Bbar = np.array([[1.0], [-1.0], [0.0]]), np.array([[1.0], [2.0], [0.0]]), np.zeros((3, 1))
+    guess = quintic_guess(*_hermite_tables(s, q, B, Bbar, B_left))
+    assert guess(0.5 - 1e-9, 1)[0] == pytest.approx(2.0, abs=1e-6)  # the left-hand limit, ending [0, 0.5]
+    assert guess(0.5, 1)[0] == pytest.approx(-1.0, abs=1e-12)  # the right-hand one, starting [0.5, 1]
