@@ -55,12 +55,17 @@ class SampleTable:
 
     def add(self, s: np.ndarray, values: tuple[np.ndarray, ...]) -> None:
         """Insert samples at parameters s not in the table yet."""
+        if not np.all(s[1:] >= s[:-1]):  # new samples come sorted (np.unique's): no permutation then
+            order = np.argsort(s, kind="stable")
+            s, values = s[order], tuple(x[order] for x in values)
+        if not self.s.size:  # the first samples of a table (copies: both sides' tables get the same arrays)
+            self.s, self.values = s.copy(), tuple(x.copy() for _, x in zip(self.values, values))
+            return
         # a merge, not a sort of the whole table: np.insert copies the old rows in blocks, where
         # fancy indexing of the (N, 3, nv) Jacobians cost most of a fine simulation's schedule
-        order = np.argsort(s, kind="stable")
-        at = self.s.searchsorted(s[order], side="right")  # after equal s already there, as a stable sort puts them
-        self.s = np.insert(self.s, at, s[order])
-        self.values = tuple(np.insert(old, at, new[order], axis=0) for old, new in zip(self.values, values))
+        at = self.s.searchsorted(s, side="right")  # after equal s already there, as a stable sort puts them
+        self.s = np.insert(self.s, at, s)
+        self.values = tuple(np.insert(old, at, new, axis=0) for old, new in zip(self.values, values))
 
     def take(self, index: np.ndarray) -> tuple[np.ndarray, ...]:
         return tuple(x[index] for x in self.values)

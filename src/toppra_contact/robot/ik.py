@@ -337,14 +337,16 @@ class InverseKinematics:
         inverse, condition = self._inverse(K)
         rhs1 = self._padded(d1)
         B = np.einsum("...ij,...j->...i", inverse, rhs1)
-        drift = np.empty(d2.shape)
         acceleration = np.zeros(self.model.nv)
         model, data, fid, rows = self.model, self.data, self.fid, self.rows
         kinematics, classical = pin.forwardKinematics, pin.getFrameClassicalAcceleration
         world = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
-        for qi, Bi, out in zip(q.reshape(-1, model.nq), B.reshape(-1, model.nv), drift.reshape(-1, rows)):
+        q_rows, B_rows = q.reshape(-1, model.nq), B.reshape(-1, model.nv)
+        spatial = np.empty((q_rows.shape[0], 6))  # whole rows, cut to the task's after the loop (cheaper)
+        for i, (qi, Bi) in enumerate(zip(q_rows, B_rows)):
             kinematics(model, data, qi, Bi, acceleration)
-            out[:] = classical(model, data, fid, world).vector[:rows]
+            spatial[i] = classical(model, data, fid, world).vector
+        drift = spatial[:, :rows].reshape(d2.shape)
         rhs2 = self._padded(d2 - drift)
         Bbar = np.einsum("...ij,...j->...i", inverse, rhs2)
         square = K.shape[-2] == K.shape[-1]
