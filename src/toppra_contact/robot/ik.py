@@ -152,15 +152,18 @@ class InverseKinematics:
         (n, rows, nv).
         """
         n = q.shape[0]
-        J = np.empty((n, 6, self.model.nv))
-        placement = np.empty((n, 4, 4))
-        # one Pinocchio call per sample (the loop is the cost at 1000s of samples: no lookups in it)
+        # one Pinocchio call per sample (the loop is the cost at 1000s of samples: no lookups in it;
+        # lists stacked after it cost less than a row assignment per sample)
         model, data, fid, jacobian = self.model, self.data, self.fid, pin.computeFrameJacobian
-        world = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+        world, homogeneous = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED, pin.SE3.homogeneous.fget
         frame = data.oMf[fid]  # a reference into data (no copy), updated by every computeFrameJacobian
-        for i, qi in enumerate(q):
-            J[i] = jacobian(model, data, qi, fid, world)
-            placement[i] = frame.homogeneous
+        jacobians, placements = [], []
+        add_jacobian, add_placement = jacobians.append, placements.append
+        for qi in q:
+            add_jacobian(jacobian(model, data, qi, fid, world))
+            add_placement(homogeneous(frame))
+        J = np.array(jacobians).reshape(n, 6, model.nv)
+        placement = np.array(placements).reshape(n, 4, 4)
         error = p - placement[:, :3, 3]
         if R is not None:
             # world-axes rotation error: R = exp([e]x) R(q), matched by the angular rows of J
