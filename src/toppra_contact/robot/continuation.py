@@ -166,10 +166,11 @@ def quintic_guess(right: SampleTable, left: SampleTable) -> PPoly:
     1 mm apart, where Newton has nothing left to do.
 
     Built in Bernstein form (its control points are the Hermite data's, less q at the
-    interval's start), then turned into the power form by :data:`BERNSTEIN_TO_POWER`: ``PPoly`` evaluates thousands of samples
-    some twenty times faster than ``BPoly`` (the same quintic to rounding, about 1e-14 rad),
-    and one product converts every interval at once, where ``PPoly.from_bernstein_basis``
-    loops over the degree in Python (0.3 ms for the few intervals of a coarse level).
+    interval's start), then turned into the power form by :data:`BERNSTEIN_TO_POWER`:
+    ``PPoly`` evaluates thousands of samples some twenty times faster than ``BPoly`` (the
+    same quintic to rounding: 1.8e-15 rad on the UR5 wipe), and one product converts every
+    interval at once, where ``PPoly.from_bernstein_basis`` loops over the degree in Python
+    (0.45 ms for the 25 intervals of a coarse level).
     """
     q, B_0, Bbar_0, _ = (x[:-1] for x in right.values)  # interval starts: right-hand limits
     _, B_1, Bbar_1, _ = (x[1:] for x in left.values)  # interval ends: left-hand limits
