@@ -12,6 +12,7 @@ nodes (each well away from 0.05: no tie).
 The quintic guesses (:func:`~toppra_contact.robot.continuation.quintic_guess`, built in power form) are
 scipy's quintic Hermite (``BPoly.from_derivatives``) to rounding, with a sixth-order error on a closed-form
 path, and take each interval's one-sided values: right-hand limits at its start, left-hand at its end.
+The table of solved samples keeps them sorted, whatever order they come in, in arrays of its own.
 """
 
 from __future__ import annotations
@@ -110,3 +111,19 @@ def test_the_quintic_guess_starts_each_interval_from_the_right_hand_limits_and_e
     guess = quintic_guess(*_hermite_tables(s, q, B, Bbar, B_left))
     assert guess(0.5 - 1e-9, 1)[0] == pytest.approx(2.0, abs=1e-6)  # the left-hand limit, ending [0, 0.5]
     assert guess(0.5, 1)[0] == pytest.approx(-1.0, abs=1e-12)  # the right-hand one, starting [0.5, 1]
+
+
+def test_a_sample_table_keeps_its_samples_sorted_and_its_own_whatever_order_they_come_in():
+    table = SampleTable(1, tangents=True)
+    q, B = np.array([[1.0], [2.0], [3.0]]), np.array([[10.0], [20.0], [30.0]])
+    table.add(np.array([0.1, 0.2, 0.3]), (q, B))  # into an empty table, sorted
+    q[:] = -1.0  # the caller's arrays are not the table's
+    table.add(np.array([0.25, 0.05]), (np.array([[2.5], [0.5]]), np.array([[25.0], [5.0]])))  # unsorted, merged
+    assert table.s.tolist() == [0.05, 0.1, 0.2, 0.25, 0.3]
+    assert table.values[0][:, 0].tolist() == [0.5, 1.0, 2.0, 2.5, 3.0]
+    assert table.values[1][:, 0].tolist() == [5.0, 10.0, 20.0, 25.0, 30.0]
+    index, found = table.find(np.array([0.2, 0.15]))
+    assert found.tolist() == [True, False] and table.values[0][index[0], 0] == 2.0
+    fresh = SampleTable(1, tangents=True)
+    fresh.add(np.array([0.3, 0.1]), (np.array([[3.0], [1.0]]), np.array([[30.0], [10.0]])))  # unsorted, into empty
+    assert fresh.s.tolist() == [0.1, 0.3] and fresh.values[0][:, 0].tolist() == [1.0, 3.0]
