@@ -164,3 +164,15 @@ def test_when_the_retry_fails_too_the_error_is_the_exact_rows(case1_task, case2_
     grid = plan_contour(replace_task(task, velocity_limit=None) if which == "velocity" else
                         _unit_circle_task(case1_task, 1.0), gridpoints).gridpoints
     assert f"the grid interval [{grid[stop]:.6g}, {grid[stop + 1]:.6g}] m (p = " in exact
+
+
+def test_a_band_where_not_even_0_n_is_held_says_so(case1_task, monkeypatch):
+    """The band of the test above, with the LP's largest force stood in by its "not even none" answer (-1):
+    the planner's message says that not even 0 N can be held there, as the holdable check words it, not
+    "at most 0 N"."""
+    monkeypatch.setattr(planner, "largest_force", lambda *args, **kwargs: -1.0)
+    with pytest.raises(DynamicsError) as caught:
+        plan_contour(replace_contact(case1_task, normal_force=_band(1.3, 1.4)), 100)
+    text = str(caught.value)
+    assert "is asked, and not even 0 N can be held there (the robot's weight alone exceeds the limits); lower" in text
+    assert "at most" not in text

@@ -60,6 +60,13 @@ def largest_force(constraint: ContactTorqueConstraint, path: JointPath, s: float
     return float(res.x[1]) if res.status == 0 else -1.0
 
 
+def most_held(held: float, when: str = "") -> str:
+    """What :func:`largest_force` found, in words: "at most ... N can be held there" (then ``when``), or not even 0 N."""
+    if held >= 0.0:
+        return f"at most {held + 0.0:.6g} N can be held there{when}"  # + 0.0: never "-0 N"
+    return "and not even 0 N can be held there (the robot's weight alone exceeds the limits)"
+
+
 def rest_acceleration(constraint: ContactTorqueConstraint, path: JointPath, s: float, side: Side, sense: float):
     """Largest (sense = 1) or smallest (-1) path acceleration at rest at s, f in its band; None if none."""
     res = at_rest(constraint, path, s, side, [-sense, 0.0])
@@ -168,10 +175,8 @@ def _raise_not_holdable(
     where = f"at s = {s_worst:.6g} m, p = {(np.round(p, 6) + 0.0).tolist()} m"
     if path.cartesian.in_contact([s_worst], side_worst)[0]:
         held = largest_force(constraint, path, s_worst, side_worst)
-        what = asked(constraint.terms(path, path.evaluate([s_worst], side_worst), side_worst)) + ", " + (
-            f"at most {held + 0.0:.6g} N can be held there at rest"  # + 0.0: never "-0 N"
-            if held >= 0.0
-            else "and not even 0 N can be held there (the robot's weight alone exceeds the limits)"
+        what = asked(constraint.terms(path, path.evaluate([s_worst], side_worst), side_worst)) + ", " + most_held(
+            held, " at rest"
         )
         fix = "lower the normal force or raise the torque limits"
     else:

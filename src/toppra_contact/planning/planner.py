@@ -25,7 +25,9 @@ from ..constraints.contact_torque import ContactTorqueConstraint
 from ..constraints.rows import GridRows
 from ..robot.dynamics import ForceProfile
 from ..exceptions import DynamicsError, SolverError, TaskError, ToppraContactError
-from .feasibility import asked, check_entries, check_holdable, check_solution, largest_force, rest_acceleration, tightest_spot
+from .feasibility import (
+    asked, check_entries, check_holdable, check_solution, largest_force, most_held, rest_acceleration, tightest_spot,
+)
 from ..constraints.forces import ContactLaw, NormalForce, contact_laws, law_kinks, ramped
 from ..robot.impact import ImpactWarning, Transition, entry_impulse, is_tangent
 from ..robot.kinematics import JointPath
@@ -111,7 +113,7 @@ def _diagnose(
             return DynamicsError(
                 f"the torque limits cannot hold the path at s = {s:.6g} m, p = {(np.round(p, 6) + 0.0).tolist()} m, "
                 f"even at rest: {asked(constraint.terms(path, path.evaluate([s], 'right'), 'right'))}, "
-                f"at most {max(held, 0.0) + 0.0:.6g} N can be held there; lower the normal force or raise the torque limits"
+                f"{most_held(held)}; lower the normal force or raise the torque limits"
             )
         # every sub-problem starts and ends at rest: the tool must be able to set off
         # forwards (sdd > 0) at its start and to brake (sdd < 0) at its end
