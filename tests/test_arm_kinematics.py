@@ -390,6 +390,40 @@ def test_one_point_solve_is_the_batch_solve(name, request):
     assert "cannot reach" in str(from_one.value)
 
 
+def test_one_point_linear_algebra_is_numpys_and_singular_k_is_named():
+    """The one-point path calls LAPACK's gesv itself: its solutions and inverses are NumPy's to rounding
+    (1e-12 relative) on random square K, its condition numbers too; a singular K falls back to the
+    least-squares solution (as :meth:`solve` does) and gets a nan condition, which :meth:`check` calls
+    a singular configuration; a non-square K (SIGMA's 3 x 2) gets the pseudo-inverse."""
+    from toppra_contact.robot.ik import InverseKinematics as IK
+
+    rng = np.random.default_rng(3)
+    for n in (2, 6, 7):
+        for _ in range(50):
+            K, rhs = rng.standard_normal((n, n)), rng.standard_normal(n)
+            scale = np.abs(np.linalg.solve(K, rhs)).max()
+            np.testing.assert_allclose(IK.solve_at(K, rhs), np.linalg.solve(K, rhs), rtol=0, atol=1e-12 * scale)
+            inverse, condition = IK._inverse_at(K)
+            exact = np.linalg.inv(K)
+            np.testing.assert_allclose(inverse, exact, rtol=0, atol=1e-12 * np.abs(exact).max())
+            assert condition == pytest.approx(np.linalg.norm(K) * np.linalg.norm(exact), rel=1e-12)
+    K = rng.standard_normal((6, 6))
+    K[4] = 0.0  # a zero row: gesv finds a zero pivot
+    rhs = rng.standard_normal(6)
+    np.testing.assert_allclose(IK.solve_at(K, rhs), np.linalg.pinv(K) @ rhs, rtol=0, atol=1e-12)
+    inverse, singular = IK._inverse_at(K)
+    assert np.isnan(inverse).all() and np.isnan(singular)
+    wide = rng.standard_normal((3, 2))
+    inverse, _ = IK._inverse_at(wide)
+    np.testing.assert_allclose(inverse, np.linalg.pinv(wide), rtol=0, atol=1e-14)
+    np.testing.assert_allclose(IK.solve_at(wide, rhs[:3]), np.linalg.pinv(wide) @ rhs[:3], rtol=0, atol=1e-14)
+    ik = IK(Robot.from_example_robot_data("ur5", "tool0"), 6)
+    q = np.zeros(6)
+    with pytest.raises(KinematicsError, match=r"^at s = 0\.25 m the robot is at \(or next to\) a singular configuration "
+                       r"\(condition number nan\)"):
+        ik.check(0.25, np.zeros(3), True, q, 0.0, singular, 0.0)
+
+
 def test_robot_accepts_any_array_like_configuration():
     """Lists and tuples of q (and v), ints among them, give the frame quantities of the float array:
     the pose against Pinocchio's frame of the task, the Jacobians against central differences of it,

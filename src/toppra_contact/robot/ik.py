@@ -30,6 +30,7 @@ from dataclasses import dataclass
 
 import numpy as np
 import pinocchio as pin
+from scipy.linalg import lapack
 
 from ..exceptions import KinematicsError
 from .model import Robot
@@ -111,12 +112,13 @@ class Reach:
                 return None
             S = pin.getJointJacobian(model, data, joint, pin.ReferenceFrame.LOCAL)[:, model.idx_vs[joint]]
             linear, angular = S[:3], S[3:]
-            if np.allclose(linear, 0.0, atol=1e-12):  # revolute about the axis through the origin
+            # |x| <= 1e-12 throughout (np.allclose(x, 0, atol=1e-12), a tenth of its time; False for nan)
+            if np.abs(linear).max() <= 1e-12:  # revolute about the axis through the origin
                 axis = angular / np.linalg.norm(angular)
                 along = float(axis @ centre)
                 radius += float(np.linalg.norm(centre - along * axis))
                 centre = along * axis
-            elif np.allclose(angular, 0.0, atol=1e-12):  # prismatic
+            elif np.abs(angular).max() <= 1e-12:  # prismatic
                 i = model.idx_qs[joint]
                 lo, hi = float(model.lowerPositionLimit[i]), float(model.upperPositionLimit[i])
                 if not np.isfinite(hi - lo):
@@ -232,7 +234,7 @@ class InverseKinematics:
             residual = math.sqrt(rhs @ rhs)
             if residual < IK_TOLERANCE or iteration == IK_MAX_ITERATIONS:
                 break
-            step = self.solve(K, rhs)
+            step = self.solve_at(K, rhs)
             step *= MAX_STEP / max(float(np.abs(step).max()), MAX_STEP)  # as in newton
             q += step  # nq == nv (Robot): pin.integrate(q, v) is q + v
         return q, residual, K
@@ -245,6 +247,20 @@ class InverseKinematics:
                 return np.linalg.solve(K, rhs[..., None])[..., 0]
             except np.linalg.LinAlgError:
                 pass
+        return np.einsum("...ij,...j->...i", np.linalg.pinv(K), rhs)
+
+    @staticmethod
+    def solve_at(K: np.ndarray, rhs: np.ndarray) -> np.ndarray:
+        """:meth:`solve` for one K (m, nv) and rhs (m,): LAPACK's gesv called directly.
+
+        ``np.linalg.solve`` calls the same gesv (and gives the same bits), after some 6 us of
+        checks and set-up a call: more than the 6 x 6 solve itself, and the continuation's
+        nodes take a few hundred of them one after another.
+        """
+        if K.shape[0] == K.shape[1]:
+            _, _, x, info = lapack.dgesv(K, rhs)
+            if info == 0:  # info > 0: K is singular (np.linalg.solve would raise)
+                return x
         return np.einsum("...ij,...j->...i", np.linalg.pinv(K), rhs)
 
     def posture(self, s: float, p: np.ndarray, R: np.ndarray | None, q_guess: np.ndarray) -> np.ndarray:
@@ -283,7 +299,11 @@ class InverseKinematics:
 
     @staticmethod
     def _rank(J: np.ndarray) -> int:
-        sv = np.linalg.svd(J, compute_uv=False)
+        return InverseKinematics._rank_of(np.linalg.svd(J, compute_uv=False))
+
+    @staticmethod
+    def _rank_of(sv: np.ndarray) -> int:
+        """:meth:`_rank` from J's singular values, largest first."""
         return int(np.sum(sv > 1e-9 * sv[0])) if sv.size and sv[0] > 0 else 0
 
     def _generic_rank(self) -> int:
@@ -291,12 +311,9 @@ class InverseKinematics:
         rng = np.random.default_rng(0)
         lo = np.maximum(self.model.lowerPositionLimit, -np.pi)
         hi = np.minimum(self.model.upperPositionLimit, np.pi)
-        ranks = []
-        for _ in range(8):
-            q = rng.uniform(lo, hi)
-            J = pin.computeFrameJacobian(self.model, self.data, q, self.fid, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED)
-            ranks.append(self._rank(J[: self.rows]))
-        return max(ranks)
+        world = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+        J = np.array([pin.computeFrameJacobian(self.model, self.data, rng.uniform(lo, hi), self.fid, world) for _ in range(8)])
+        return max(self._rank_of(sv) for sv in np.linalg.svd(J[:, : self.rows], compute_uv=False))  # one SVD call for the 8
 
     # --- derivatives -----------------------------------------------------
     @staticmethod
@@ -316,6 +333,17 @@ class InverseKinematics:
             inverse = np.linalg.pinv(K)
         frobenius = lambda X: np.sqrt(np.einsum("...ij,...ij->...", X, X))  # noqa: E731
         return inverse, frobenius(K) * frobenius(inverse)
+
+    @staticmethod
+    def _inverse_at(K: np.ndarray) -> tuple[np.ndarray, float]:
+        """:meth:`_inverse` of one K: gesv on the identity (``np.linalg.inv``'s own call and bits, without its overhead)."""
+        if K.shape[0] == K.shape[1]:
+            _, _, inverse, info = lapack.dgesv(K, np.eye(K.shape[0]))
+            # C order, as np.linalg.inv returns it: einsum's products with it then round alike
+            inverse = np.ascontiguousarray(inverse) if info == 0 else np.full(K.shape, np.nan)  # singular: nan
+        else:
+            inverse = np.linalg.pinv(K)
+        return inverse, math.sqrt(np.vdot(K, K)) * math.sqrt(np.vdot(inverse, inverse))
 
     def _padded(self, d: np.ndarray) -> np.ndarray:
         """(d, 0): a task-space right-hand side with the redundant robot's extra rows."""
@@ -356,6 +384,24 @@ class InverseKinematics:
         miss = np.zeros(q.shape[:-1]) if square else self._miss(K, ((B, rhs1), (Bbar, rhs2)))
         return B, Bbar, condition, miss
 
+    def derivatives_at(self, q: np.ndarray, K: np.ndarray, d1: np.ndarray, d2: np.ndarray):
+        """:meth:`derivatives` of one point on plain vectors: B, Bbar, the condition number and the miss.
+
+        The same operations on one sample, the inverse by :meth:`_inverse_at`: the same bits,
+        in about half the time (the continuation's nodes, one after another).
+        """
+        inverse, condition = self._inverse_at(K)
+        rhs1 = self._padded(d1)
+        B = np.einsum("ij,j->i", inverse, rhs1)
+        model, data = self.model, self.data
+        pin.forwardKinematics(model, data, q, B, np.zeros(model.nv))
+        world = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+        drift = pin.getFrameClassicalAcceleration(model, data, self.fid, world).vector[: self.rows]
+        rhs2 = self._padded(d2 - drift)
+        Bbar = np.einsum("ij,j->i", inverse, rhs2)
+        miss = 0.0 if K.shape[0] == K.shape[1] else float(self._miss(K, ((B, rhs1), (Bbar, rhs2))))
+        return B, Bbar, condition, miss
+
     # --- solved points -----------------------------------------------------
     def points(self, s: np.ndarray, guess: np.ndarray, p, R, d1, d2):
         """Solve n points from their targets: (q, B, Bbar, J) stacked, or raise naming the first bad s."""
@@ -390,9 +436,9 @@ class InverseKinematics:
 
     def point(self, s: float, guess: np.ndarray, p, R, d1, d2):
         """:meth:`points` for one point on plain vectors (the targets of that one s): (q, B, Bbar, J)."""
-        self.check_reach(np.array([s]), p[None])
+        self.check_reach_at(s, p)
         q, residual, K = self.newton_at(p, R, guess)
-        B, Bbar, condition, miss = self.derivatives(q, K, d1, d2)
+        B, Bbar, condition, miss = self.derivatives_at(q, K, d1, d2)
         self.check(s, p, R is not None, q, residual, condition, miss)
         return q, B, Bbar, K[:3].copy()
 
@@ -409,6 +455,13 @@ class InverseKinematics:
                 f"from there ({self.reach.radius:.4g} m, its links and tool offset laid end to end); "
                 "the path leaves the robot's workspace: bring it closer to the robot"
             )
+
+    def check_reach_at(self, s: float, p: np.ndarray) -> None:
+        """:meth:`check_reach` for one target p (3,) at s, without the arrays of one."""
+        if self.reach is not None:
+            offset = p - self.reach.centre
+            if math.sqrt(offset @ offset) > self.reach.radius + REACH_MARGIN:
+                self.check_reach(np.array([s]), p[None])  # raises, in the words of the batch
 
     def check_limits(self, s: float, q: np.ndarray) -> None:
         """Raise if a joint of q is outside its position limits (by more than LIMIT_TOLERANCE)."""
