@@ -390,3 +390,15 @@ def test_a_robot_that_adds_gravity_is_planned_on_its_command():
     command = heavy.command_torques(d)
     np.testing.assert_allclose(command, d["tau"] - [0.0, G], atol=1e-12)
     assert np.abs(command).max() <= 1.0 + 1e-6 and np.abs(d["tau"][:, 1]).max() > G - 1.0
+
+
+def test_a_curved_approach_keeps_its_jerk_limit_on_200_gridpoints(case1):
+    """docs/limits.md's advice: the third-order rows' Q''' is fourth order in the step, so Case 1 with the
+    curvature-varying "cubic" approach overshoots its jerk limit on coarse grids (1 + 3.8e-5 on 60); on 200
+    gridpoints every dense check holds (measured 1 + 2.9e-7 against the checks' 1e-6)."""
+    from toppra_contact.analysis.checks import check_plan, failed_checks
+
+    plan = plan_contour(dataclasses.replace(case1, jerk_limit=np.array([JERK, JERK]), approach="cubic"), 200)
+    checks = check_plan(plan)
+    assert not failed_checks(checks)
+    assert checks["max_jerk_ratio"] == pytest.approx(1.0, abs=1e-6)
