@@ -311,9 +311,10 @@ class InverseKinematics:
         rng = np.random.default_rng(0)
         lo = np.maximum(self.model.lowerPositionLimit, -np.pi)
         hi = np.minimum(self.model.upperPositionLimit, np.pi)
-        world = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
-        J = np.array([pin.computeFrameJacobian(self.model, self.data, rng.uniform(lo, hi), self.fid, world) for _ in range(8)])
-        return max(self._rank_of(sv) for sv in np.linalg.svd(J[:, : self.rows], compute_uv=False))  # one SVD call for the 8
+        model, data, world = self.model, self.data, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+        J = np.array([pin.computeFrameJacobian(model, data, rng.uniform(lo, hi), self.fid, world) for _ in range(8)])
+        # one SVD call for the 8 (NumPy's per-call cost is most of a small SVD's)
+        return max(self._rank_of(sv) for sv in np.linalg.svd(J[:, : self.rows], compute_uv=False))
 
     # --- derivatives -----------------------------------------------------
     @staticmethod
@@ -461,7 +462,7 @@ class InverseKinematics:
         if self.reach is not None:
             offset = p - self.reach.centre
             if math.sqrt(offset @ offset) > self.reach.radius + REACH_MARGIN:
-                self.check_reach(np.array([s]), p[None])  # raises, in the words of the batch
+                self.check_reach(np.array([s]), p[None])  # the batch's check, which words the error
 
     def check_limits(self, s: float, q: np.ndarray) -> None:
         """Raise if a joint of q is outside its position limits (by more than LIMIT_TOLERANCE)."""
