@@ -392,7 +392,8 @@ def test_one_point_solve_is_the_batch_solve(name, request):
 
 def test_one_point_linear_algebra_is_numpys_and_singular_k_is_named():
     """The one-point path calls LAPACK's gesv itself: its solutions and inverses are NumPy's to rounding
-    (1e-12 relative) on random square K, its condition numbers too; a singular K falls back to the
+    (1e-14 x K's condition number, relative: NumPy and SciPy may bring different LAPACK builds; the
+    same bits here) on random square K, its condition numbers too; a singular K falls back to the
     least-squares solution (as :meth:`solve` does) and gets a nan condition, which :meth:`check` calls
     a singular configuration; a non-square K (SIGMA's 3 x 2) gets the pseudo-inverse."""
     from toppra_contact.robot.ik import InverseKinematics as IK
@@ -401,12 +402,13 @@ def test_one_point_linear_algebra_is_numpys_and_singular_k_is_named():
     for n in (2, 6, 7):
         for _ in range(50):
             K, rhs = rng.standard_normal((n, n)), rng.standard_normal(n)
+            rounding = 1e-14 * np.linalg.cond(K)
             scale = np.abs(np.linalg.solve(K, rhs)).max()
-            np.testing.assert_allclose(IK.solve_at(K, rhs), np.linalg.solve(K, rhs), rtol=0, atol=1e-12 * scale)
+            np.testing.assert_allclose(IK.solve_at(K, rhs), np.linalg.solve(K, rhs), rtol=0, atol=rounding * scale)
             inverse, condition = IK._inverse_at(K)
             exact = np.linalg.inv(K)
-            np.testing.assert_allclose(inverse, exact, rtol=0, atol=1e-12 * np.abs(exact).max())
-            assert condition == pytest.approx(np.linalg.norm(K) * np.linalg.norm(exact), rel=1e-12)
+            np.testing.assert_allclose(inverse, exact, rtol=0, atol=rounding * np.abs(exact).max())
+            assert condition == pytest.approx(np.linalg.norm(K) * np.linalg.norm(exact), rel=rounding)
     K = rng.standard_normal((6, 6))
     K[4] = 0.0  # a zero row: gesv finds a zero pivot
     rhs = rng.standard_normal(6)
