@@ -234,33 +234,29 @@ class InverseKinematics:
             residual = math.sqrt(rhs @ rhs)
             if residual < IK_TOLERANCE or iteration == IK_MAX_ITERATIONS:
                 break
-            step = self.solve_at(K, rhs)
+            step = self.solve(K, rhs)
             step *= MAX_STEP / max(float(np.abs(step).max()), MAX_STEP)  # as in newton
             q += step  # nq == nv (Robot): pin.integrate(q, v) is q + v
         return q, residual, K
 
     @staticmethod
     def solve(K: np.ndarray, rhs: np.ndarray) -> np.ndarray:
-        """Solutions of K x = rhs for K (..., m, nv), rhs (..., m); least squares if not square or singular."""
-        if K.shape[-2] == K.shape[-1]:
-            try:
-                return np.linalg.solve(K, rhs[..., None])[..., 0]
-            except np.linalg.LinAlgError:
-                pass
-        return np.einsum("...ij,...j->...i", np.linalg.pinv(K), rhs)
+        """Solutions of K x = rhs for K (..., m, nv), rhs (..., m); least squares if not square or singular.
 
-    @staticmethod
-    def solve_at(K: np.ndarray, rhs: np.ndarray) -> np.ndarray:
-        """:meth:`solve` for one K (m, nv) and rhs (m,): LAPACK's gesv called directly.
-
-        ``np.linalg.solve`` calls the same gesv (and gives the same bits), after some 6 us of
-        checks and set-up a call: more than the 6 x 6 solve itself, and the continuation's
-        nodes take a few hundred of them one after another.
+        One K (2-D) goes to LAPACK's gesv directly: ``np.linalg.solve`` calls the same gesv (the
+        same bits) after some 6 us of checks a call, more than a 6 x 6 solve itself, and the
+        continuation's nodes take a few hundred of them one after another.
         """
-        if K.shape[0] == K.shape[1]:
-            _, _, x, info = lapack.dgesv(K, rhs)
-            if info == 0:  # info > 0: K is singular (np.linalg.solve would raise)
-                return x
+        if K.shape[-2] == K.shape[-1]:
+            if K.ndim == 2:
+                _, _, x, info = lapack.dgesv(K, rhs)
+                if info == 0:  # info > 0: K is singular (np.linalg.solve would raise)
+                    return x
+            else:
+                try:
+                    return np.linalg.solve(K, rhs[..., None])[..., 0]
+                except np.linalg.LinAlgError:
+                    pass
         return np.einsum("...ij,...j->...i", np.linalg.pinv(K), rhs)
 
     def posture(self, s: float, p: np.ndarray, R: np.ndarray | None, q_guess: np.ndarray) -> np.ndarray:
@@ -319,8 +315,16 @@ class InverseKinematics:
     # --- derivatives -----------------------------------------------------
     @staticmethod
     def _inverse(K: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """K^-1 (or K^+ if not square) and the condition number |K| |K^-1| (Frobenius; inf or nan if singular)."""
-        if K.shape[-2] == K.shape[-1]:
+        """K^-1 (or K^+ if not square) and the condition number |K| |K^-1| (Frobenius; inf or nan if singular).
+
+        One K (2-D) is inverted by LAPACK's gesv on the identity, ``np.linalg.inv``'s own call
+        and bits without its 15 us of overhead (as :meth:`solve`).
+        """
+        if K.ndim == 2 and K.shape[0] == K.shape[1]:
+            _, _, inverse, info = lapack.dgesv(K, np.eye(K.shape[0]))
+            # C order, as np.linalg.inv returns it: einsum's products with it then round alike
+            inverse = np.ascontiguousarray(inverse) if info == 0 else np.full(K.shape, np.nan)  # singular: nan
+        elif K.shape[-2] == K.shape[-1]:
             try:
                 inverse = np.linalg.inv(K)
             except np.linalg.LinAlgError:  # some K singular: those get nan (an infinite condition)
@@ -334,17 +338,6 @@ class InverseKinematics:
             inverse = np.linalg.pinv(K)
         frobenius = lambda X: np.sqrt(np.einsum("...ij,...ij->...", X, X))  # noqa: E731
         return inverse, frobenius(K) * frobenius(inverse)
-
-    @staticmethod
-    def _inverse_at(K: np.ndarray) -> tuple[np.ndarray, float]:
-        """:meth:`_inverse` of one K: gesv on the identity (``np.linalg.inv``'s own call and bits, without its overhead)."""
-        if K.shape[0] == K.shape[1]:
-            _, _, inverse, info = lapack.dgesv(K, np.eye(K.shape[0]))
-            # C order, as np.linalg.inv returns it: einsum's products with it then round alike
-            inverse = np.ascontiguousarray(inverse) if info == 0 else np.full(K.shape, np.nan)  # singular: nan
-        else:
-            inverse = np.linalg.pinv(K)
-        return inverse, math.sqrt(np.vdot(K, K)) * math.sqrt(np.vdot(inverse, inverse))
 
     def _padded(self, d: np.ndarray) -> np.ndarray:
         """(d, 0): a task-space right-hand side with the redundant robot's extra rows."""
@@ -388,10 +381,10 @@ class InverseKinematics:
     def derivatives_at(self, q: np.ndarray, K: np.ndarray, d1: np.ndarray, d2: np.ndarray):
         """:meth:`derivatives` of one point on plain vectors: B, Bbar, the condition number and the miss.
 
-        The same operations on one sample, the inverse by :meth:`_inverse_at`: the same bits,
-        in about half the time (the continuation's nodes, one after another).
+        The same operations on one sample without the batch's reshapes and loop: the same bits,
+        in about two thirds of the time (the continuation's nodes, one after another).
         """
-        inverse, condition = self._inverse_at(K)
+        inverse, condition = self._inverse(K)
         rhs1 = self._padded(d1)
         B = np.einsum("ij,j->i", inverse, rhs1)
         model, data = self.model, self.data
