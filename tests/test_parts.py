@@ -483,7 +483,7 @@ ROWS = lambda p: np.tile([0.0, 0.0, 1.0], (len(p), 1))  # noqa: E731  (a gradien
     (torus_phi, torus_gradient, lambda p: np.full((len(p), 3, 3), np.nan), "hessians", "hessian returned [[nan, nan"),
     (torus_phi, lambda p: 0.0 * torus_gradient(p), None, "project",
      "gradient returned [0.0, 0.0, 0.0] at p = ["),
-    (torus_phi, lambda p: 0.0 * torus_gradient(p), None, "normal", "the surface has no normal there"),
+    (torus_phi, lambda p: 0.0 * torus_gradient(p), None, "normal", "the surface has no normal at p = ["),
 ], ids=["phi scalar", "phi (N, 2)", "phi not numbers", "gradient (N,)", "gradient transposed", "gradient inf",
         "hessian (N, 3)", "hessian nan", "zero gradient: project", "zero gradient: normal"])
 def test_an_implicit_surface_says_which_function_returned_what(phi, gradient, hessian, call, text):

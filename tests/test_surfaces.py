@@ -12,7 +12,7 @@ import pinocchio as pin
 import pytest
 
 from toppra_contact import GeometryError, contour_path
-from toppra_contact.geometry.surfaces import Cylinder, Plane, Sphere
+from toppra_contact.geometry.surfaces import Cylinder, Plane, Sphere, Surface
 
 PLANE = Plane([0.0, 0.0, 0.1], [0.0, 0.0, 2.0])
 BALL = Sphere([0.5, 0.0, 0.1], 0.15)
@@ -171,3 +171,69 @@ def test_a_surface_made_in_python_needs_finite_3_vectors(make, text):
     with pytest.raises(GeometryError) as caught:
         make()
     assert str(caught.value).startswith(text)
+
+
+# normals where the gradient is zero or not finite: none, said, not NaN
+
+
+class _Crossed(Plane):
+    """The plane z = 0 crossed by the plane x = 0.3: phi = z (x - 0.3), whose gradient (z, 0, x - 0.3)
+    vanishes on z = 0 at x = 0.3, a user's surface whose normal is undefined at one point of a stroke."""
+
+    def phi(self, p):
+        p = np.asarray(p, dtype=float)
+        return p[..., 2] * (p[..., 0] - 0.3)
+
+    def gradient(self, p):
+        p = np.asarray(p, dtype=float)
+        return np.stack([p[..., 2], np.zeros(p.shape[:-1]), p[..., 0] - 0.3], axis=-1)
+
+    normal = Surface.normal  # the base class's D / |D|, as any surface of a user's that gives phi and D
+
+
+@pytest.mark.parametrize("surface, point, says", [
+    (Cylinder([0.0, 1.5, 0.0], [0.0, 0.0, 1.0], 0.5), [0.0, 1.5, 0.2], "Cylinder: the surface has no normal at p = [0.0, 1.5, 0.2] m"),
+    (BALL, [0.5, 0.0, 0.1], "Sphere: the surface has no normal at p = [0.5, 0.0, 0.1] m"),
+    (_Crossed([0.0, 0.0, 0.0], [0.0, 0.0, 1.0]), [0.3, 0.0, 0.0], "_Crossed: the surface has no normal at p = [0.3, 0.0, 0.0] m"),
+], ids=["cylinder axis", "sphere centre", "a user's surface"])
+def test_a_normal_where_the_gradient_vanishes_is_refused_naming_the_point(surface, point, says):
+    """D / |D| with D = 0 was NaN (and a RuntimeWarning at most), which the constraint rows took for numbers."""
+    points = np.array([[0.9, 0.0, 0.05], point, [0.9, 0.0, 0.05]])
+    with pytest.raises(GeometryError) as caught:
+        surface.normal(points)
+    assert str(caught.value).startswith(says) and "length is 0" in str(caught.value), str(caught.value)
+    assert caught.value.point_index == 1
+
+
+@pytest.mark.parametrize("gradient, length", [([np.nan, 0.0, 1.0], "nan"), ([1e200, 1e200, 0.0], "inf")],
+                         ids=["nan", "overflows"])
+def test_a_normal_whose_gradient_is_not_finite_is_refused(gradient, length):
+    """|D| = inf gave the normal 0, NaN gave NaN: neither is a direction."""
+
+    class Odd(_Crossed):
+        def gradient(self, p):
+            return np.broadcast_to(np.array(gradient), np.shape(p)).copy()
+
+    with pytest.raises(GeometryError, match=f"whose length is {length}"):
+        Odd([0.0, 0.0, 0.0], [0.0, 0.0, 1.0]).normal(np.zeros(3))
+
+
+def test_the_contact_directions_name_s_where_the_normal_is_undefined():
+    """The planner's normals (robot.dynamics.contact_directions) come with the s of the point: a contact
+    piece on the crossed planes from x = 0.5 to 0.1 passes x = 0.3 at s = 0.2 m, then lifts off."""
+    from toppra_contact.geometry.path import ContourPath
+    from toppra_contact.geometry.segments import PolynomialSegment
+    from toppra_contact.robot.dynamics import contact_directions
+
+    surface = _Crossed([0.0, 0.0, 0.0], [0.0, 0.0, 1.0])
+    stroke = PolynomialSegment.line([0.5, 0.0, 0.0], [0.1, 0.0, 0.0], 0.0)
+    retract = PolynomialSegment.line([0.1, 0.0, 0.0], [0.0, 0.0, -0.2], stroke.s_end)
+    path = ContourPath([stroke, retract], [surface, None])
+    s = np.append(np.linspace(0.0, 0.4, 41), retract.s_end)  # every 0.01 m on the stroke, and the end
+    assert stroke(0.2)[0].tolist() == [0.3, 0.0, 0.0]
+    with pytest.raises(GeometryError) as caught:
+        contact_directions(path, s, "right", 0.0)
+    assert str(caught.value).startswith(
+        "at s = 0.2 m on the contact piece [0, 0.4] m: _Crossed: the surface has no normal at p = [0.3, 0.0, 0.0] m"
+    ), str(caught.value)
+    assert np.all(np.isfinite(contact_directions(path, s + 1e-3, "right", 0.0)))

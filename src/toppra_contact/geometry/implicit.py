@@ -16,7 +16,7 @@ import numpy as np
 
 from ..exceptions import GeometryError
 from .segments import Segment
-from .surfaces import Surface
+from .surfaces import Surface, unit_normals
 
 #: Newton's method stops when |phi| / |D| is below this (m).
 PROJECT_TOLERANCE = 1e-14
@@ -108,7 +108,7 @@ class ImplicitSurface(Surface):
         """D(x) and |D(x)| > 0 at a point (3,): where D vanishes the surface has no normal to step along."""
         D = self.gradient(x)
         norm = float(np.linalg.norm(D))
-        if not norm > 0.0:
+        if not 0.0 < norm < np.inf:  # |D| overflows for entries beyond 1e154: no step along D either
             raise GeometryError(
                 f"ImplicitSurface: gradient returned {D.tolist()} at p = {_point(x)} m (phi = {float(self.phi(x)):.3g}): "
                 "the surface has no normal there, so no point can be put onto it along D; give a phi whose "
@@ -117,14 +117,8 @@ class ImplicitSurface(Surface):
         return D, norm
 
     def normal(self, p: np.ndarray) -> np.ndarray:
-        """Unit normal D^T / |D|, pointing into free space; a GeometryError where D vanishes (none there)."""
-        p = np.asarray(p, dtype=float)
-        flat = p.reshape(-1, 3)
-        D = self.gradient(flat)
-        norm = np.linalg.norm(D, axis=1, keepdims=True)
-        for k in np.flatnonzero(norm[:, 0] == 0.0)[:1]:
-            self._unit_gradient(flat[k])  # names the point
-        return (D / norm).reshape(p.shape)
+        """Unit normal D^T / |D|, pointing into free space; a GeometryError where |D| is 0 or not finite (none there)."""
+        return unit_normals(self, self.gradient(p), p)
 
     def project(self, p: np.ndarray) -> np.ndarray:
         """The foot of p on the surface: Newton along D, then the nearest point of the surface near it."""

@@ -153,9 +153,33 @@ class Surface(abc.ABC):
         return float(np.linalg.norm(np.asarray(p, dtype=float) - self.project(p)))
 
     def normal(self, p: np.ndarray) -> np.ndarray:
-        """Unit normal :math:`D^T / |D|`, pointing into free space."""
-        d = self.gradient(p)
-        return d / np.linalg.norm(d, axis=-1, keepdims=True)
+        """Unit normal :math:`D^T / |D|`, pointing into free space; a GeometryError where |D| is 0 or not finite."""
+        return unit_normals(self, self.gradient(p), p)
+
+
+def unit_normals(surface: Surface, gradient: np.ndarray, p: np.ndarray) -> np.ndarray:
+    """:math:`D^T / |D|` of gradients D at points p ((3,) or (N, 3)); a GeometryError naming the first point
+    where |D| is 0 or not finite (a user's phi, or a cylinder's axis, a sphere's centre), where there is no
+    normal: the division would give NaN normals that every later stage takes for numbers.
+
+    The error's ``point_index`` is that point's row, so that a caller that knows the points' s can name it.
+    """
+    d = np.asarray(gradient, dtype=float)
+    with np.errstate(over="ignore"):  # an overflowing |D| is refused below, by name
+        norm = np.linalg.norm(d, axis=-1, keepdims=True)
+    # two reductions, not a mask over every sample: the hot path's normals cost no more (NaN fails both)
+    if norm.size and not (norm.min() > 0.0 and norm.max() < np.inf):
+        flat, rows = np.asarray(p, dtype=float).reshape(-1, 3), d.reshape(-1, 3)
+        k = int(np.argmin((norm.reshape(-1) > 0.0) & (norm.reshape(-1) < np.inf)))
+        error = GeometryError(
+            f"{type(surface).__name__}: the surface has no normal at p = {(np.round(flat[k], 6) + 0.0).tolist()} m: the gradient "
+            f"D = dphi/dp there is {rows[k].tolist()}, whose length is {float(norm.reshape(-1)[k]):.3g}, so D/|D| is "
+            "undefined: keep the path off the surface's singular points (a cylinder's axis, a sphere's centre), or "
+            "give a phi whose gradient is finite and non-zero wherever the path touches the surface"
+        )
+        error.point_index = k
+        raise error
+    return d / norm
 
 
 def _squared_norm(coeffs: np.ndarray) -> np.ndarray:

@@ -18,7 +18,7 @@ from typing import Callable
 import numpy as np
 import pinocchio as pin
 
-from ..exceptions import TaskError
+from ..exceptions import GeometryError, TaskError
 from ..geometry.path import ContourPath, Sides
 from .model import Robot
 
@@ -59,7 +59,13 @@ def contact_directions(
             continue
         # P(s) and P'(s) only where they are needed: on this contact piece
         segment, at = cartesian.segments[k], s[mask]
-        out[mask] = surface.normal(segment(at, 0))
+        try:
+            out[mask] = surface.normal(segment(at, 0))
+        except GeometryError as exc:  # the surface names the point; here its place on the path is known too
+            if getattr(exc, "point_index", None) is None:
+                raise
+            raise GeometryError(f"at s = {float(at[exc.point_index]):.6g} m on the contact piece "
+                                f"[{segment.s_start:.6g}, {segment.s_end:.6g}] m: {exc}") from None
         if np.any(mu[mask]):
             tangent = segment(at, 1)
             out[mask] -= mu[mask, None] * tangent / np.linalg.norm(tangent, axis=1, keepdims=True)
