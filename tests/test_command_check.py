@@ -274,12 +274,12 @@ def bad_files(tmp_path):
     cases["not a number"] = (tmp_path / "not.csv", "line 2, column q_panda_joint1: 'abc' is not a number")
     uneven = t.copy()
     uneven[3] += 2e-4
-    cases["non-uniform rate"] = (write_csv(tmp_path / "uneven.csv", uneven, names, q), "not at a uniform rate: row 3")
+    cases["non-uniform rate"] = (write_csv(tmp_path / "uneven.csv", uneven, names, q), "not at a uniform rate: row 3 (line 5 of the file) at t = 0.0032 s")
     # a row dropped from a 1 kHz stream: the row after the gap is named, with its step and the file's
     gap = np.delete(np.arange(200) / RATE, 100)
     cases["a row missing"] = (write_csv(tmp_path / "gap.csv", gap, names, np.zeros((199, 7))),
-                              "not at a uniform rate: row 100 (t = 0.101 s) comes 0.002 s after the row before it, "
-                              "where the file's step is 0.001 s (1000 Hz)")
+                              "not at a uniform rate: row 100 (line 102 of the file) at t = 0.101 s comes 0.002 s after "
+                              "the one before it, where the file's step is 0.001 s (1000 Hz)")
     cases["wrong joints"] = (write_csv(tmp_path / "six.csv", t, names[:6], q[:, :6]), "are not the robot's")
     (tmp_path / "not_t.csv").write_text("time,q_a\n0,1\n")
     cases["no t column"] = (tmp_path / "not_t.csv", "no column 't'")
@@ -582,6 +582,28 @@ def test_a_one_sided_position_range_is_still_checked():
     first = check_trajectory({"q": q, "rate": 100}, one_sided).first_violation
     assert (first.quantity, first.joint, first.limit) == ("position", "joint 1", 0.2)
     assert check_trajectory({"q": q, "rate": 100}, dataclasses.replace(one_sided, position=[[-np.inf, 0.6]] * 2)).passed
+
+
+def test_a_row_off_the_rate_is_named_by_its_line_in_a_csv_and_its_point_in_a_message(tmp_path):
+    """``uniform_rate`` named "row k", counted from 0 among the data rows, which an editor showing the file
+    puts on line k + 2 (the header line 1), later still past a blank line (the reader skips it); a ROS
+    message's rows are its points, counted from 0 as points[k]."""
+    from toppra_contact.analysis.trajectory_file import read_trajectory, uniform_rate
+
+    t = np.arange(6) / RATE
+    t[4] += 3e-4
+    body = "".join(f"{float(x)!r},0.0\n" + ("\n" if k == 1 else "") for k, x in enumerate(t))  # a blank line 4
+    (tmp_path / "blank.csv").write_text("t,q_a\n" + body)
+    with pytest.raises(TrajectoryError, match=re.escape("not at a uniform rate: row 4 (line 7 of the file) at t = 0.0043 s")):
+        uniform_rate(read_trajectory(tmp_path / "blank.csv"))
+    assert (tmp_path / "blank.csv").read_text().splitlines()[6].startswith("0.0043")  # line 7, as an editor numbers it
+    points = [{"positions": [0.0], "time_from_start": {"sec": 0, "nanosec": round(x * 1e9)}} for x in t]
+    (tmp_path / "odd.json").write_text(json.dumps({"joint_names": ["a"], "points": points}))
+    with pytest.raises(TrajectoryError, match=re.escape("not at a uniform rate: point 4 (points[4], from 0) at t = 0.0043 s")):
+        uniform_rate(read_trajectory(tmp_path / "odd.json"))
+    (tmp_path / "one.yaml").write_text(yaml.safe_dump({"joint_names": ["a"], "points": points[:1]}))
+    with pytest.raises(TrajectoryError, match=re.escape("1 point(s): a rate needs two times or more")):
+        read_trajectory(tmp_path / "one.yaml")
 
 
 def test_a_nan_time_is_a_trajectory_error_naming_its_row(case1):

@@ -26,7 +26,7 @@ failure in time names the time, joint, quantity, value and limit.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any, Mapping
 
@@ -166,7 +166,8 @@ def _trajectory(trajectory: str | Path | Trajectory | Mapping[str, Any], columns
     if isinstance(trajectory, Trajectory):
         arrays = {"t": trajectory.t, "q": trajectory.q, "tau": trajectory.tau, "tau_cmd": trajectory.tau_cmd,
                   "joint_names": trajectory.joints}
-        return trajectory_from_arrays(arrays, trajectory.source, columns)
+        checked = trajectory_from_arrays(arrays, trajectory.source, columns)
+        return replace(checked, layout=trajectory.layout, lines=trajectory.lines)  # one read from a file names its lines
     if isinstance(trajectory, Mapping):
         return trajectory_from_arrays(trajectory, "arrays", columns)
     raise TrajectoryError(
@@ -192,7 +193,8 @@ def _ordered(trajectory: Trajectory, names: list[str] | None, nq: int) -> Trajec
     def pick(x: np.ndarray | None) -> np.ndarray | None:
         return None if x is None else x[:, order]
 
-    return Trajectory(trajectory.t, pick(trajectory.q), pick(trajectory.tau), pick(trajectory.tau_cmd), list(names), trajectory.source)
+    return replace(trajectory, q=pick(trajectory.q), tau=pick(trajectory.tau), tau_cmd=pick(trajectory.tau_cmd),
+                   joints=list(names))  # its source, layout and lines kept: the messages name its rows
 
 
 def _differences(q: np.ndarray, h: float) -> dict[str, np.ndarray]:

@@ -15,7 +15,9 @@ Every value of the file, read or not, must be a finite number: the file is meant
 (``run`` streams a CSV's ``qd`` columns too, a ROS controller takes a point's ``velocities``), and
 a nan or inf anywhere is no command to send. Every problem is a
 :class:`~toppra_contact.exceptions.TrajectoryError` naming the file and the column and line (CSV,
-lines counted from 1, the header's included) or the point (``points[k]``) and field.
+lines counted from 1, the header's included) or the point (``points[k]``, from 0) and field; a row named
+by the checks of the whole trajectory (its rate) is named so too (:meth:`Trajectory.row`: ``row 3 (line 5 of
+the file)``, ``point 3 (points[3], from 0)``).
 
 A trajectory given as arrays (``check_trajectory``'s mapping, or a :class:`Trajectory` made in Python)
 is held to the same by :func:`trajectory_from_arrays`: every value finite, two rows or more, the
@@ -55,6 +57,8 @@ class Trajectory:
         tau_cmd: The command tau - g(q) of a robot that adds gravity, or None.
         joints: The joint names, or None where the trajectory has none (arrays).
         source: The file (or ``"arrays"``), for messages.
+        layout: ``"csv"``, ``"ros"`` (a JSON or YAML JointTrajectory) or ``"arrays"``: how :meth:`row` names a row.
+        lines: For a CSV, the file's line of each row (counted from 1, the header line 1; blank lines skipped).
     """
 
     t: np.ndarray
@@ -63,6 +67,21 @@ class Trajectory:
     tau_cmd: np.ndarray | None = None
     joints: list[str] | None = None
     source: str = "arrays"
+    layout: str = "arrays"
+    lines: Sequence[int] | None = None
+
+    def row(self, k: int) -> str:
+        """Row k (from 0) as the user finds it: a CSV's line in an editor, a message's ``points[k]``."""
+        if self.layout == "csv" and self.lines is not None:
+            return f"row {k} (line {int(self.lines[k])} of the file)"
+        if self.layout == "ros":
+            return f"point {k} (points[{k}], from 0)"
+        return f"row {k}"
+
+    @property
+    def rows_named(self) -> str:
+        """What one row is called in this layout's messages: a ROS message's rows are its points."""
+        return "point(s)" if self.layout == "ros" else "row(s)"
 
 
 def read_trajectory(path: str | Path) -> Trajectory:
@@ -123,7 +142,8 @@ def _read_csv(path: Path, text: str) -> Trajectory:
             missing = sorted(set(names) - set(present))
             raise TrajectoryError(f"{path}: column(s) {', '.join(missing)} missing: give {prefix}_<joint> for every joint or none")
         picked[prefix] = data[:, [columns[name] for name in names]]
-    return _checked(path, Trajectory(data[:, columns["t"]], picked["q"], picked.get("tau"), picked.get("tau_cmd"), joints, str(path)))
+    return _checked(path, Trajectory(data[:, columns["t"]], picked["q"], picked.get("tau"), picked.get("tau_cmd"), joints,
+                                     str(path), "csv", lines[1:]))
 
 
 def _read_ros(path: Path, text: str) -> Trajectory:
@@ -156,7 +176,7 @@ def _read_ros(path: Path, text: str) -> Trajectory:
     tau_cmd = None
     if isinstance(extra, dict) and "effort_command" in extra:
         tau_cmd = _array(path, "toppra_contact.effort_command", extra["effort_command"], (len(points), len(joints)))
-    return _checked(path, Trajectory(t, q, tau, tau_cmd, list(joints), str(path)))
+    return _checked(path, Trajectory(t, q, tau, tau_cmd, list(joints), str(path), "ros"))
 
 
 def _seconds(path: Path, k: int, point: Any) -> float:
@@ -166,7 +186,7 @@ def _seconds(path: Path, k: int, point: Any) -> float:
         for sec, nsec in (("sec", "nanosec"), ("secs", "nsecs")):
             if sec in duration and all(isinstance(duration.get(x, 0), int) for x in (sec, nsec)):
                 return (int(duration[sec]) * NANOSECONDS + int(duration.get(nsec, 0))) / NANOSECONDS
-    raise TrajectoryError(f"{path} point {k}: no time_from_start {{sec, nanosec}} in integers")
+    raise TrajectoryError(f"{path} point {k} (points[{k}], from 0): no time_from_start {{sec, nanosec}} in integers")
 
 
 def _field(path: Path, points: list, key: str, width: int, required: bool) -> np.ndarray | None:
@@ -239,7 +259,7 @@ def _dotted(keys: tuple) -> str:
 def _checked(path: Path, trajectory: Trajectory) -> Trajectory:
     """The trajectory, once there are times to take a rate from (its values were found finite as they were read)."""
     if trajectory.t.size < 2:
-        raise TrajectoryError(f"{path}: {trajectory.t.size} row(s): a rate needs two times or more")
+        raise TrajectoryError(f"{path}: {trajectory.t.size} {trajectory.rows_named}: a rate needs two times or more")
     return trajectory
 
 
@@ -360,10 +380,12 @@ def uniform_rate(trajectory: Trajectory, tolerance: float = 1e-9) -> float:
     """
     t = trajectory.t
     if t.size < 2:
-        raise TrajectoryError(f"{trajectory.source}: {t.size} row(s), fewer than two: a rate needs two times or more")
+        raise TrajectoryError(f"{trajectory.source}: {t.size} {trajectory.rows_named}, fewer than two: a rate needs two "
+                              "times or more")
     odd = np.flatnonzero(~np.isfinite(t))
     if odd.size:  # a NaN compares false both ways, and passed the test against the slack below
-        raise TrajectoryError(f"{trajectory.source}: row {odd[0]} has t = {float(t[odd[0]])!r}, not a finite time")
+        raise TrajectoryError(f"{trajectory.source}: {trajectory.row(int(odd[0]))} has t = {float(t[odd[0]])!r}, "
+                              "not a finite time")
     step = (t[-1] - t[0]) / (t.size - 1)
     if not step > 0.0:
         raise TrajectoryError(f"{trajectory.source}: the times do not increase (t from {t[0]:.9g} to {t[-1]:.9g} s)")
@@ -380,12 +402,12 @@ def uniform_rate(trajectory: Trajectory, tolerance: float = 1e-9) -> float:
         odd = np.flatnonzero(np.abs(steps - usual) > slack[1:])
         if odd.size:
             k = int(odd[0]) + 1
-            where = (f"row {k} (t = {t[k]:.9g} s) comes {steps[k - 1]:.9g} s after the row before it, where the "
-                     f"file's step is {usual:.9g} s ({1.0 / usual:.9g} Hz)")
+            where = (f"{trajectory.row(k)} at t = {t[k]:.9g} s comes {steps[k - 1]:.9g} s after the one before it, "
+                     f"where the file's step is {usual:.9g} s ({1.0 / usual:.9g} Hz)")
         else:
             k = int(bad[0])
-            where = (f"row {k} is at t = {t[k]:.9g} s, {off[k]:.3g} s off t0 + k / rate (rate {1.0 / step:.9g} Hz "
-                     "from its first and last times)")
+            where = (f"{trajectory.row(k)} is at t = {t[k]:.9g} s, {off[k]:.3g} s off t0 + k / rate with k = {k} "
+                     f"(rate {1.0 / step:.9g} Hz from its first and last times)")
         raise TrajectoryError(
             f"{trajectory.source}: not at a uniform rate: {where}; a controller takes one command every "
             "1 / rate: resample the trajectory"
