@@ -23,7 +23,7 @@ PACKAGE = ROOT / "src" / "toppra_contact"
 MAX_FUNCTION_LINES = 100
 #: Earlier stages first. exceptions.py is imported by all; _toppra.py by every module that imports toppra;
 #: cli.py and __init__.py by none.
-STAGES = ("exceptions", "_toppra", "files", "interrupts", "geometry", "robot", "constraints", "task", "inputs", "planning", "analysis", "batch", "drivers", "cli", "__init__")
+STAGES = ("exceptions", "_toppra", "files", "interrupts", "options", "geometry", "robot", "constraints", "task", "inputs", "planning", "analysis", "batch", "drivers", "cli", "__init__")
 
 
 def _modules() -> list[Path]:

@@ -176,7 +176,8 @@ def test_json_missing_task_file_gives_an_error_object(tmp_path):
 
 @pytest.mark.parametrize(
     "value, fragment, kind",
-    [("abc", "invalid int value: 'abc'", "UsageError"), ("3", "gridpoints = 3 is out of range", "TaskError")],
+    [("abc", "must be a whole number of gridpoints, 10 to 50000, got abc", "UsageError"),
+     ("3", "gridpoints = 3 is out of range", "TaskError")],
 )
 def test_json_bad_gridpoints_gives_an_error_object(value, fragment, kind):
     """Rejected by argparse (not an integer) or by the task's rules (out of range): the same answer."""

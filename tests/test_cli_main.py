@@ -133,8 +133,8 @@ def test_a_usage_error_is_one_line_on_stderr_and_status_2(capsys) -> None:
     assert exc.value.code == 2 and exc.value.__cause__ is None and exc.value.__suppress_context__
     out, err = capsys.readouterr()
     assert out == ""
-    assert err == ("toppra-contact: error: argument --gridpoints: invalid int value: 'many' "
-                   "(see toppra-contact plan --help)\n")
+    assert err == ("toppra-contact: error: argument --gridpoints: must be a whole number of gridpoints, 10 to 50000, "
+                   "got many (see toppra-contact plan --help)\n")
 
 
 @pytest.mark.parametrize("json_option", ["--json", "--jso", "--j"])

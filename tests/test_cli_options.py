@@ -327,6 +327,47 @@ def test_a_value_that_is_not_a_number_says_what_is_expected_not_the_functions_na
     assert message == f"{says} (see toppra-contact {command} --help)" and "invalid" not in message
 
 
+GRIDPOINTS_SAYS = "must be a whole number of gridpoints, 10 to 50000, got"
+
+
+@pytest.mark.parametrize("argv, says", [
+    *[([command, "t.toml", "--gridpoints", text], f"argument --gridpoints: {GRIDPOINTS_SAYS} {text}")
+      for command in ("plan", "verify", "run", "batch", "sweep") for text in ("abc", "1.5", "1e3")],
+    (["batch", "t.toml", "--jobs", "two"],
+     "argument --jobs: must be a whole number of worker processes (0: plan in this process), got two"),
+    (["sweep", "t.toml", "--jobs", "0.5"],
+     "argument --jobs: must be a whole number of worker processes (0: plan in this process), got 0.5"),
+    *[([command, "t.toml", "--rate", text], f"argument --rate: must be a rate in Hz, a finite number, got {text}")
+      for command in ("plan", "batch", "sweep") for text in ("fast", "nan", "inf", "1e999")],
+])
+def test_every_commands_whole_numbers_and_rates_say_what_they_take(argv: list[str], says: str) -> None:
+    """They were argparse's plain int and float: ``invalid int value: 'abc'``, and a rate of nan or inf passed on
+    (refused later as out of range, or not at all: batch's NaN rate went to every task). run and sweep need
+    their other required arguments for the parser to reach the option: given here."""
+    command = argv[0]
+    extra = {"run": ["--franka", "sim"], "sweep": ["--set", "a.b=1"]}.get(command, [])
+    message = _usage_error(*argv, *extra)
+    assert message == f"{says} (see toppra-contact {command} --help)" and "invalid" not in message
+
+
+@pytest.mark.parametrize("argv, key, value", [
+    (["plan", "t.toml", "--gridpoints", "300"], "gridpoints", 300), (["batch", "t.toml", "--jobs", "0"], "jobs", 0),
+    (["batch", "t.toml", "--jobs", "-1"], "jobs", -1),  # below 0: batch's own BatchError, naming it
+    (["plan", "t.toml", "--rate", "0"], "rate", 0.0),  # out of the export's range: its ExportError, as from Python
+    (["sweep", "t.toml", "--set", "a.b=1", "--rate", "250.5"], "rate", 250.5),
+])
+def test_the_converters_leave_the_ranges_to_the_checks_that_python_shares(argv: list[str], key: str, value) -> None:
+    parsed = getattr(_parse(*argv), key)
+    assert parsed == value and type(parsed) is type(value)
+
+
+def test_the_gridpoints_range_the_converter_names_is_the_tasks() -> None:
+    from toppra_contact.options import GRIDPOINTS
+    from toppra_contact.task import MAX_GRIDPOINTS, MIN_GRIDPOINTS
+
+    assert GRIDPOINTS == (MIN_GRIDPOINTS, MAX_GRIDPOINTS)
+
+
 @pytest.mark.parametrize("text, value", [("0", 0.0), ("0.3", 0.3), ("10", 10.0)])
 def test_a_friction_is_a_coulomb_coefficient_up_to_a_tasks_largest(text: str, value: float) -> None:
     assert cli._friction(text) == value and type(cli._friction(text)) is float

@@ -212,7 +212,7 @@ def test_gridpoints_option_not_an_integer(tmp_path, capsys):
         main(["plan", str(write_task(tmp_path)), "--gridpoints", "many"])
     assert exc.value.code == 2
     lines = capsys.readouterr().err.strip().splitlines()
-    assert len(lines) == 1 and "--gridpoints" in lines[0] and "invalid int value" in lines[0]
+    assert len(lines) == 1 and "argument --gridpoints: must be a whole number of gridpoints, 10 to 50000, got many" in lines[0]
 
 
 ROBOT_CASES = [

@@ -370,7 +370,7 @@ def test_a_bad_rate_is_an_error(tmp_path, capsys, rate):
         code = exc.code
     answer = json.loads(capsys.readouterr().out)
     assert code == 2 and "--rate" in answer["error"] and not out.exists()
-    assert answer["type"] == ("UsageError" if rate == "abc" else "ExportError")
+    assert answer["type"] == ("UsageError" if rate in ("abc", "nan", "inf") else "ExportError")  # not a rate, or out of range
 
 
 @pytest.mark.parametrize("rate", ["0.1", "1e-9"])

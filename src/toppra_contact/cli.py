@@ -26,6 +26,8 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any, NoReturn, Sequence
 
 from .exceptions import ToppraContactError
+from .options import finite as _finite, gains as _gains, gridpoints as _gridpoints, non_negative as _non_negative
+from .options import number, positive as _positive, positive_int as _positive_int, rate as _rate
 
 if TYPE_CHECKING:
     from .analysis.simulate import Simulation
@@ -218,7 +220,7 @@ def _plan_parser(commands: argparse._SubParsersAction, raw: type) -> argparse.Ar
         epilog=PLAN_EPILOG,
     )
     plan.add_argument("task", type=Path, help="task file (TOML)")
-    plan.add_argument("--gridpoints", type=int, metavar="N", help=GRIDPOINTS_HELP)
+    plan.add_argument("--gridpoints", type=_gridpoints, metavar="N", help=GRIDPOINTS_HELP)
     plan.add_argument("--json", action="store_true", help="print one JSON object on stdout")
     plan.add_argument(
         "--out", type=Path, metavar="FILE",
@@ -229,7 +231,7 @@ def _plan_parser(commands: argparse._SubParsersAction, raw: type) -> argparse.Ar
         help="write the motion at the controller's rate to FILE: .csv, or .json/.yaml as a ROS 2 JointTrajectory",
     )
     plan.add_argument(
-        "--rate", type=float, metavar="HZ",
+        "--rate", type=_rate, metavar="HZ",
         help=f"the --export rate in Hz: samples at t = k / HZ, and tf (default {RATE:g})",
     )
     plan.add_argument(
@@ -252,7 +254,7 @@ def _verify_parser(commands: argparse._SubParsersAction, raw: type) -> argparse.
         epilog=VERIFY_EPILOG,
     )
     verify.add_argument("task", type=Path, help="task file (TOML)")
-    verify.add_argument("--gridpoints", type=int, metavar="N", help=GRIDPOINTS_HELP)
+    verify.add_argument("--gridpoints", type=_gridpoints, metavar="N", help=GRIDPOINTS_HELP)
     verify.add_argument("--json", action="store_true", help="print one JSON object on stdout")
     verify.add_argument(
         "--substeps", type=_positive_int, default=SUBSTEPS, metavar="M",
@@ -375,64 +377,10 @@ def _output_options(sub: argparse.ArgumentParser) -> None:
     )
 
 
-def _number(text: str, expected: str) -> float:
-    """``text`` as a float, or the usage error saying what was ``expected`` (argparse would name the function)."""
-    try:
-        return float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"must be {expected}, got {text}") from None
-
-
-def _positive_int(text: str) -> int:
-    """An integer >= 1 (``--substeps``, ``--jobs``)."""
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"must be a positive integer, got {text}") from None
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"must be a positive integer, got {text}")
-    return value
-
-
-def _non_negative(text: str) -> float:
-    """A finite number >= 0."""
-    value = _number(text, "a finite number >= 0")
-    if not 0.0 <= value < float("inf"):
-        raise argparse.ArgumentTypeError(f"must be a finite number >= 0, got {text}")
-    return value
-
-
-def _positive(text: str) -> float:
-    """A finite number > 0."""
-    value = _number(text, "a finite number > 0")
-    if not (value > 0.0 and value < float("inf")):
-        raise argparse.ArgumentTypeError(f"must be a finite number > 0, got {text}")
-    return value
-
-
-def _gains(text: str) -> tuple[float, ...]:
-    """One or two finite numbers >= 0, comma-separated (``--stiffness KT[,KR]``, ``--damping DT[,DR]``)."""
-    try:
-        values = tuple(float(x) for x in text.split(","))
-    except ValueError:
-        values = ()  # not numbers: refused below, with the whole text
-    if not 1 <= len(values) <= 2 or not all(0.0 <= v < float("inf") for v in values):
-        raise argparse.ArgumentTypeError(f"must be one or two finite numbers >= 0, comma-separated, got {text}")
-    return values
-
-
-def _finite(text: str) -> float:
-    """A finite number of either sign."""
-    value = _number(text, "a finite number")
-    if not abs(value) < float("inf"):
-        raise argparse.ArgumentTypeError(f"must be a finite number, got {text}")
-    return value
-
-
 def _friction(text: str) -> float:
     """A Coulomb coefficient in [0, MAX_FRICTION], as a task's (``--friction``)."""
     expected = f"a Coulomb coefficient in [0, {MAX_FRICTION:g}]"
-    value = _number(text, expected)
+    value = number(text, expected)
     if not 0.0 <= value <= MAX_FRICTION:
         raise argparse.ArgumentTypeError(f"must be {expected}, got {text}")
     return value

@@ -15,6 +15,7 @@ from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
+from .. import options as convert  # the command line's converters, shared with plan's and run's
 from ..exceptions import BatchError, TaskError, ToppraContactError
 
 PROG = "toppra-contact"
@@ -69,11 +70,11 @@ def add_commands(commands: Any, formatter: type) -> None:
     )
     for sub in (batch, sweep):
         sub.add_argument("--out-dir", type=Path, default=Path("."), metavar="DIR", help="where the outputs go (default .)")
-        sub.add_argument("--jobs", type=int, metavar="N", help="worker processes (default: one per core; 0: this process)")
+        sub.add_argument("--jobs", type=convert.jobs, metavar="N", help="worker processes (default: one per core; 0: this process)")
         sub.add_argument("--cluster", metavar="ADDRESS", help="plan on this Dask scheduler instead (pip install -e \".[cluster]\")")
         sub.add_argument("--quiet", action="store_true", help="no progress bar")
         # the plan command's options, passed to every task (one line each: see PlanOptions)
-        sub.add_argument("--gridpoints", type=int, metavar="N", help="plan every task on N gridpoints (as plan's)")
+        sub.add_argument("--gridpoints", type=convert.gridpoints, metavar="N", help="plan every task on N gridpoints (as plan's)")
         sub.add_argument("--no-rest", action="store_true", help="plan through kinks without stopping")
         sub.add_argument("--out", action="store_true", help="also write each task's dense samples, NAME.npz")
         sub.add_argument("--plot", action="store_true", help="also write each task's figures, NAME/*.png")
@@ -81,7 +82,7 @@ def add_commands(commands: Any, formatter: type) -> None:
             "--export", choices=("csv", "json", "yaml"), metavar="FORMAT",
             help="also write each task's motion at the controller's rate, NAME.traj.csv|json|yaml (as plan --export)",
         )
-        sub.add_argument("--rate", type=float, metavar="HZ", help="the --export rate in Hz (default 1000)")
+        sub.add_argument("--rate", type=convert.rate, metavar="HZ", help="the --export rate in Hz (default 1000)")
         sub.add_argument("--export-failed", action="store_true",
                          help="write --export also for plans that fail their dense checks (status 3)")
         sub.add_argument("--resume", action="store_true",

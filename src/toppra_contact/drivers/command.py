@@ -26,6 +26,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
+from .. import options as convert  # the command line's converters, shared with plan's and batch's
 from ..exceptions import ToppraContactError
 
 PROG = "toppra-contact"
@@ -90,7 +91,7 @@ def add_command(commands: Any, formatter: type) -> None:
                           "never a file the run reads)")
     run.add_argument("--speed", type=_fraction, metavar="K",
                      help="re-plan with velocity, acceleration, jerk and torque-rate limits scaled by K, K^2, K^3, K (0 < K <= 1)")
-    run.add_argument("--gridpoints", type=int, metavar="N", help="plan on N even gridpoints (a task only)")
+    run.add_argument("--gridpoints", type=convert.gridpoints, metavar="N", help="plan on N even gridpoints (a task only)")
     run.add_argument("--stiffness", type=_seven, metavar="K1,...,K7", help="joint stiffness, N m/rad (default: libfranka's example's)")
     run.add_argument("--damping", type=_seven, metavar="D1,...,D7", help="joint damping, N m s/rad (default: libfranka's example's)")
     run.add_argument("--start-speed", type=_fraction, default=START_SPEED, metavar="F",
