@@ -16,6 +16,7 @@ Written for the mutants of third_order.py and third_order_program.py (docs/devel
 from __future__ import annotations
 
 import dataclasses
+import sys
 from types import SimpleNamespace
 
 import numpy as np
@@ -429,3 +430,40 @@ def test_a_ctrl_c_during_the_program_is_the_ctrl_c_not_a_failed_solve(case1, mon
         assert signal.getsignal(signal.SIGINT) is signal.default_int_handler  # put back after the solve
     finally:
         signal.signal(signal.SIGINT, saved)
+
+
+def test_casadis_own_warning_on_a_ctrl_c_is_left_out_and_its_other_lines_kept(case1, monkeypatch, capsys):
+    """CasADi writes WARNING("KeyboardInterruptException") on sys.stderr, in pieces, when the Ctrl-C stops the
+    solver: it stood beside the command line's one line. Only that line goes, and only after a Ctrl-C; another
+    line of the solve is written (the stand-in writes both as CasADi 3.8 does, a piece at a time)."""
+    import signal
+
+    from toppra_contact.planning import third_order_program
+
+    pieces = ["CasADi - ", "2026", "-12-25 07:15:52", ' WARNING("', "KeyboardInterruptException", '") [',
+              ".../casadi/interfaces/ipopt/ipopt_nlp.cpp:95", "]\n"]
+
+    def interrupted_solve(self, z0, lin_rows, cub_rows, solver="ipopt"):
+        sys.stderr.write("a warning of the solve's own\n")
+        try:
+            signal.raise_signal(signal.SIGINT)
+        except KeyboardInterrupt:
+            for piece in pieces:  # CasADi's catch, and its message
+                sys.stderr.write(piece)
+        return z0, {"return_status": "NonIpopt_Exception_Thrown", "iter_count": 22}
+
+    saved = signal.getsignal(signal.SIGINT)
+    signal.signal(signal.SIGINT, signal.default_int_handler)
+    monkeypatch.setattr(third_order_program.PieceProgram, "solve", interrupted_solve)
+    capsys.readouterr()
+    try:
+        with pytest.raises(KeyboardInterrupt):
+            plan_contour(dataclasses.replace(case1, jerk_limit=np.array([JERK, JERK])), 60)
+    finally:
+        signal.signal(signal.SIGINT, saved)
+    assert capsys.readouterr().err == "a warning of the solve's own\n"
+    assert not isinstance(sys.stderr, third_order_program._WithoutCasadiInterrupt)  # put back
+    stream = third_order_program._WithoutCasadiInterrupt(sys.stderr, [])  # without a Ctrl-C, CasADi's line is kept
+    for piece in pieces:
+        stream.write(piece)
+    assert capsys.readouterr().err == "".join(pieces)

@@ -31,6 +31,7 @@ otherwise uncover one interval a round.
 from __future__ import annotations
 
 import signal
+import sys
 import threading
 import time
 from collections.abc import Iterator
@@ -426,13 +427,49 @@ def _grow(rows: np.ndarray, interval: np.ndarray, group: np.ndarray, n: int, rea
     return (count[:, 2 * reach + 1 :] - count[:, : -(2 * reach + 1)] > 0)[group, interval]
 
 
+#: What CasADi writes on sys.stderr when a Ctrl-C stops IPOPT's or FATROP's callbacks (3.6 to 3.8, in pieces):
+#: ``CasADi - <date> WARNING("KeyboardInterruptException") [.../ipopt_nlp.cpp:95]``.
+CASADI_INTERRUPT = 'WARNING("KeyboardInterruptException")'
+
+
+class _WithoutCasadiInterrupt:
+    """sys.stderr during a solve: every line passed on as it ends, but CasADi's own warning on a Ctrl-C that
+    was noticed, which would stand beside the command line's one line ``interrupted: ...`` (status 130).
+
+    CasADi has no option for it (``print_time``, ``ipopt.print_level``, ``ipopt.sb`` are IPOPT's and its
+    timing's; the warning is its interface's, written through Python's sys.stderr): only that line, and only
+    after a Ctrl-C, is left out; any other warning of the solve is written, at its line's end.
+    """
+
+    def __init__(self, stream, noticed: list[int]) -> None:
+        self.stream, self.noticed, self.held = stream, noticed, ""
+
+    def write(self, text: str) -> int:
+        self.held += text
+        *lines, self.held = self.held.split("\n")
+        for line in lines:
+            if not (self.noticed and CASADI_INTERRUPT in line):
+                self.stream.write(line + "\n")
+        return len(text)
+
+    def release(self) -> None:
+        """What is held of an unfinished line, written (no line of CasADi's is left unfinished)."""
+        if self.held and not (self.noticed and CASADI_INTERRUPT in self.held):
+            self.stream.write(self.held)
+        self.held = ""
+
+    def __getattr__(self, name: str):
+        return getattr(self.stream, name)  # flush, isatty, fileno, encoding: the stream's own
+
+
 @contextmanager
 def _interrupts_noticed() -> Iterator[list[int]]:
     """A list that gets an entry if a Ctrl-C comes during the block, which still interrupts as Python's would.
 
     CasADi checks for signals in its iterations and stops the solver on a KeyboardInterrupt, but catches
     it: the solve returns a failed status (NonIpopt_Exception_Thrown), which read as limits that cannot be
-    kept. Only Python's own handler, in the main thread, is wrapped (a batch worker ignores SIGINT).
+    kept, and prints a warning of its own, which is left out (:class:`_WithoutCasadiInterrupt`). Only
+    Python's own handler, in the main thread, is wrapped (a batch worker ignores SIGINT).
     """
     noticed: list[int] = []
     if threading.current_thread() is not threading.main_thread() or (
@@ -446,10 +483,14 @@ def _interrupts_noticed() -> Iterator[list[int]]:
         signal.default_int_handler(signum, frame)  # raises KeyboardInterrupt, as before
 
     signal.signal(signal.SIGINT, note)
+    stderr = sys.stderr
+    quiet = sys.stderr = _WithoutCasadiInterrupt(stderr, noticed)
     try:
         yield noticed
     finally:
         signal.signal(signal.SIGINT, signal.default_int_handler)
+        quiet.release()
+        sys.stderr = stderr
 
 
 def solve_piece(
