@@ -87,6 +87,28 @@ def _package_dirs(package_dirs: str | Path | Sequence[str | Path] | None) -> lis
     return [Path(d) for d in dirs]
 
 
+def _frame_id(model: pin.Model, frame: str, name: str) -> int:
+    """Index of the frame named ``frame``, which exists; several of that name must be one placement.
+
+    A URDF may name a fixed joint as the link it carries (example-robot-data's Z1: ``gripperStator``):
+    both frames are then the same origin and axes on the same joint, and either is the frame.
+    Pinocchio's ``getFrameId`` refuses any name two frames share.
+    """
+    ids = [i for i, f in enumerate(model.frames) if f.name == frame]
+    first = model.frames[ids[0]]
+    if all(model.frames[i].parentJoint == first.parentJoint
+           and model.frames[i].placement.isApprox(first.placement, 1e-12) for i in ids[1:]):
+        return ids[0]
+    kinds = ", ".join(
+        f"a {str(model.frames[i].type).rsplit('.', 1)[-1]} frame on joint {model.names[model.frames[i].parentJoint]}"
+        for i in ids
+    )
+    raise RobotError(
+        f"{name}: {len(ids)} frames are named '{frame}' ({kinds}) and are not at the same place, so the "
+        "contact point is ambiguous: rename one of them in the URDF (its link or joint name)"
+    )
+
+
 class Robot:
     """A Pinocchio model with a contact point.
 
@@ -118,7 +140,7 @@ class Robot:
             what = f"no frame named '{frame}'" if isinstance(frame, str) else (
                 f"frame must be a frame's name (a str), got {frame!r} ({type(frame).__name__})")
             raise RobotError(f"{name}: {what}; set [robot] frame to one of: {known}")
-        if model.frames[model.getFrameId(frame)].parentJoint == 0:
+        if model.frames[_frame_id(model, frame, name)].parentJoint == 0:
             # no joint moves it: every joint would be locked, and there is no contact point to plan for
             moving = ", ".join(f.name for f in model.frames if f.parentJoint != 0)
             raise RobotError(
@@ -129,7 +151,7 @@ class Robot:
         if reference.shape != (model.nq,):
             raise RobotError(f"{name}: reference configuration has {reference.size} values, the model nq = {model.nq}")
         # lock what cannot move the contact point: it only adds null-space joints
-        chain = set(model.supports[model.frames[model.getFrameId(frame)].parentJoint])
+        chain = set(model.supports[model.frames[_frame_id(model, frame, name)].parentJoint])
         locked = [j for j in range(1, model.njoints) if j not in chain]
         self.locked_joints = [model.names[j] for j in locked]
         if locked:
@@ -164,7 +186,7 @@ class Robot:
                 + ": fix the model's <limit lower=... upper=...>"
             )
         model = model.copy()
-        parent_frame = model.getFrameId(frame)
+        parent_frame = _frame_id(model, frame, name)
         parent = model.frames[parent_frame]
         placement = parent.placement * pin.SE3(np.eye(3), offset)
         self.frame_id = model.addFrame(

@@ -1,0 +1,102 @@
+"""URDFs as arms come: frames sharing a name, mimic joints, continuous joints, a floating base.
+
+Each case is a small hand-written arm in ``tmp_path`` (three revolute joints, z, y, y, a tool link on a
+fixed joint) changed in one way, planned or refused through the command line: a refusal is one line
+naming what is wrong, where and what to do (``tests/test_errors.py``'s rule), a plan is the same plan
+as the plain arm's where the change does not change the robot.
+"""
+
+from __future__ import annotations
+
+import pytest
+
+from toppra_contact import Robot, RobotError
+from toppra_contact.cli import main
+
+from .test_errors import assert_one_line, run_main
+
+JOINT_LIMIT = '<limit lower="-3" upper="3" effort="50" velocity="2"/>'
+
+
+def _link(name: str, length: float) -> str:
+    return (f'<link name="{name}"><inertial><origin xyz="0 0 {length / 2}"/><mass value="1"/>'
+            '<inertia ixx="0.01" iyy="0.01" izz="0.01" ixy="0" ixz="0" iyz="0"/></inertial></link>')
+
+
+def arm_urdf(kinds=("revolute",) * 3, extra: str = "", tool_joint: str = "tool_joint", mimic: str = "",
+             floating: bool = False) -> str:
+    """The three-joint arm (z, y, y; links 0.2, 0.4, 0.35 m), ``kinds`` its joints' types, the tool link
+    on the fixed joint ``tool_joint``, ``mimic`` a <mimic> element of joint j3, ``extra`` more elements."""
+    axes, lengths, z = ("0 0 1", "0 1 0", "0 1 0"), (0.2, 0.4, 0.35), 0.1
+    parts = ['<robot name="arm">']
+    if floating:
+        parts.append('<link name="world"/><joint name="float" type="floating"><parent link="world"/>'
+                     '<child link="base"/></joint>')
+    parts.append(_link("base", 0.1))
+    parent = "base"
+    for i, (kind, axis, length) in enumerate(zip(kinds, axes, lengths), start=1):
+        limit = JOINT_LIMIT if kind != "continuous" else '<limit effort="50" velocity="2"/>'
+        parts += [_link(f"l{i}", length),
+                  f'<joint name="j{i}" type="{kind}"><parent link="{parent}"/><child link="l{i}"/>'
+                  f'<origin xyz="0 0 {z}"/><axis xyz="{axis}"/>{limit}{mimic if i == 3 else ""}</joint>']
+        parent, z = f"l{i}", length
+    parts += [_link("tool", 0.0),
+              f'<joint name="{tool_joint}" type="fixed"><parent link="{parent}"/><child link="tool"/>'
+              f'<origin xyz="0 0 {z}"/></joint>', extra, "</robot>"]
+    return "\n".join(parts)
+
+
+TASK = """[robot]
+urdf = "arm.urdf"
+frame = "{frame}"
+q0 = {q0}
+[limits]
+torque = "urdf"
+velocity = "urdf"
+[surface]
+kind = "plane"
+point = [0.0, 0.0, 0.1]
+normal = [0.0, 0.0, 1.0]
+[path]
+start = [0.45, 0.0, 0.25]
+entry = [0.5, 0.0, 0.1]
+exit = [0.5, 0.1, 0.1]
+approach = "quadratic"
+[contact]
+normal_force = 5.0
+[solver]
+gridpoints = 200
+"""
+
+
+def write_arm(tmp_path, urdf: str, frame: str = "tool", q0=(0.0, 1.2, 1.3)):
+    (tmp_path / "arm.urdf").write_text(urdf)
+    task = tmp_path / "task.toml"
+    task.write_text(TASK.format(frame=frame, q0=list(q0)))
+    return task
+
+
+def plan_tf(capsys, task) -> float:
+    assert main(["plan", str(task)]) == 0
+    return float(capsys.readouterr().out.split("tf = ")[1].split()[0])
+
+
+def test_a_fixed_joint_named_as_its_link_is_that_frame(tmp_path, capsys):
+    """Z1 of example-robot-data names a fixed joint as the link it carries (``gripperStator``): Pinocchio
+    has two frames of that name, at the same place; ``getFrameId`` refused the name (a traceback)."""
+    plain = plan_tf(capsys, write_arm(tmp_path, arm_urdf()))
+    task = write_arm(tmp_path, arm_urdf(tool_joint="tool"))
+    robot = Robot.from_urdf(tmp_path / "arm.urdf", "tool")
+    assert [f.name for f in robot.model.frames].count("tool") == 2
+    assert plan_tf(capsys, task) == plain
+
+
+def test_two_frames_of_one_name_at_different_places_are_refused_by_name(tmp_path, capsys):
+    # a second link named like the tool's fixed joint, carried by joint j2
+    extra = (_link("tool_joint", 0.1) + '<joint name="side" type="fixed"><parent link="l2"/>'
+             '<child link="tool_joint"/><origin xyz="0.1 0 0"/></joint>')
+    task = write_arm(tmp_path, arm_urdf(extra=extra), frame="tool_joint")
+    assert_one_line(*run_main(capsys, "plan", task), task, "arm.urdf: 2 frames are named 'tool_joint'",
+                    "on joint j3", "on joint j2", "not at the same place", "rename one of them in the URDF")
+    with pytest.raises(RobotError, match="2 frames are named 'tool_joint'"):
+        Robot.from_urdf(tmp_path / "arm.urdf", "tool_joint")
