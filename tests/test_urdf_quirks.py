@@ -100,3 +100,17 @@ def test_two_frames_of_one_name_at_different_places_are_refused_by_name(tmp_path
                     "on joint j3", "on joint j2", "not at the same place", "rename one of them in the URDF")
     with pytest.raises(RobotError, match="2 frames are named 'tool_joint'"):
         Robot.from_urdf(tmp_path / "arm.urdf", "tool_joint")
+
+
+def test_a_robot_name_mapped_to_another_robots_loader_is_refused(tmp_path, capsys, monkeypatch):
+    """example-robot-data maps "ur3" to UR5Loader (ur5_robot.urdf): the task planned a UR5 as "ur3"."""
+    from example_robot_data import robots_loader
+
+    monkeypatch.setitem(robots_loader.ROBOTS, "ur3", robots_loader.ROBOTS["ur5"])  # as example-robot-data 4.x has it
+    task = tmp_path / "task.toml"
+    task.write_text(TASK.format(frame="tool0", q0=[0.0, -1.57, 1.57, -1.57, -1.57, 0.0]).replace(
+        'urdf = "arm.urdf"', 'example_robot_data = "ur3"'))
+    assert_one_line(*run_main(capsys, "plan", task), task, "example-robot-data maps 'ur3' to UR5Loader",
+                    "the loader of 'ur5' (ur5_robot.urdf)", "would plan the ur5, not the ur3",
+                    "example_robot_data to one of ur3_gripper, ur3_limited", "[robot] urdf")
+    assert Robot.from_example_robot_data("ur5", "tool0").nq == 6

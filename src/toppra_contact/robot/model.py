@@ -109,6 +109,26 @@ def _frame_id(model: pin.Model, frame: str, name: str) -> int:
     )
 
 
+def _same_loader(robot_name: str, loader: type, robots: dict) -> None:
+    """Refuse a robot name example-robot-data maps to another robot's loader.
+
+    Its table maps ``"ur3"`` to ``UR5Loader``, the loader of ``"ur5"``, whose URDF is
+    ``ur5_robot.urdf``: the name would silently plan a UR5. A loader shared by two names
+    belongs to the one its URDF file is named after.
+    """
+    urdf = str(loader.urdf_filename or "")
+    owners = [k for k, v in robots.items() if v is loader and k != robot_name and urdf.startswith(k)]
+    if not owners or urdf.startswith(robot_name):
+        return
+    own = sorted(k for k, v in robots.items() if str(v.urdf_filename or "").startswith(robot_name))
+    raise RobotError(
+        f"example-robot-data maps '{robot_name}' to {loader.__name__}, the loader of '{owners[0]}' ({urdf}): "
+        f"it would plan the {owners[0]}, not the {robot_name}; "
+        + (f"set [robot] example_robot_data to one of {', '.join(own)}, or " if own else "")
+        + f"give the {robot_name}'s URDF with [robot] urdf (example-robot-data's are in its {loader.path} folder)"
+    )
+
+
 class Robot:
     """A Pinocchio model with a contact point.
 
@@ -267,6 +287,7 @@ class Robot:
             raise RobotError(
                 f"example-robot-data has no robot '{robot_name}': set [robot] example_robot_data to one of {known}"
             )
+        _same_loader(robot_name, loader, robots_loader.ROBOTS)
         plain = (
             loader.__init__ is RobotLoader.__init__ and loader.urdf_filename and not loader.sdf_filename
             and not loader.free_flyer
