@@ -114,3 +114,24 @@ def test_a_robot_name_mapped_to_another_robots_loader_is_refused(tmp_path, capsy
                     "the loader of 'ur5' (ur5_robot.urdf)", "would plan the ur5, not the ur3",
                     "example_robot_data to one of ur3_gripper, ur3_limited", "[robot] urdf")
     assert Robot.from_example_robot_data("ur5", "tool0").nq == 6
+
+
+def test_a_mimic_joint_that_moves_the_contact_point_is_refused(tmp_path, capsys):
+    """Pinocchio's parser makes a <mimic> joint an independent one: the plan drove j3 on its own (and
+    was returned), where the arm couples it to j2."""
+    task = write_arm(tmp_path, arm_urdf(mimic='<mimic joint="j2" multiplier="1.0" offset="0"/>'))
+    assert_one_line(*run_main(capsys, "plan", task), task, "arm.urdf: joint j3 mimics joint j2 (its URDF <mimic>)",
+                    "moves frame 'tool'", "drive it as a joint of its own", "make it a fixed joint in the URDF",
+                    "set [robot] frame to a frame before it")
+
+
+def test_a_mimic_joint_off_the_contact_chain_is_locked(tmp_path, capsys):
+    """A gripper's mimic finger (the Panda's) cannot move the contact point: locked, the plan is the arm's."""
+    finger = (_link("finger", 0.0) + '<joint name="finger_joint" type="prismatic"><parent link="l1"/>'
+              '<child link="finger"/><axis xyz="1 0 0"/><limit lower="0" upper="0.04" effort="20" velocity="0.2"/>'
+              '<mimic joint="j1"/></joint>')
+    # the same finger fixed where it is locked (its reference, 0): the same arm
+    plain = plan_tf(capsys, write_arm(tmp_path, arm_urdf(extra=finger.replace('"prismatic"', '"fixed"'))))
+    task = write_arm(tmp_path, arm_urdf(extra=finger))
+    assert plan_tf(capsys, task) == pytest.approx(plain, rel=1e-12)
+    assert Robot.from_urdf(tmp_path / "arm.urdf", "tool").locked_joints == ["finger_joint"]

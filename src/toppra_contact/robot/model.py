@@ -18,6 +18,7 @@ from __future__ import annotations
 import os
 import sys
 import tempfile
+from xml.etree import ElementTree
 from contextlib import contextmanager
 from pathlib import Path
 from typing import Callable, Iterator, Sequence
@@ -49,6 +50,25 @@ def _native_stderr() -> Iterator[Callable[[], list[str]]]:
             lines.extend(sink.read().decode(errors="replace").splitlines())
 
 CONTACT_FRAME = "toppra_contact_point"
+
+
+def _mimic_joints(urdf: str | Path | None) -> dict[str, str]:
+    """The URDF's mimic joints, each named with the joint it follows (``<mimic joint=...>``).
+
+    Pinocchio's parser makes a mimic joint an independent one; read from the XML, which the
+    parser has accepted. Not a URDF (an SDF, no file): none.
+    """
+    if urdf is None or Path(urdf).suffix.lower() != ".urdf":
+        return {}
+    try:
+        root = ElementTree.parse(urdf).getroot()
+    except (ElementTree.ParseError, OSError):
+        return {}
+    return {
+        str(joint.get("name")): str(mimic.get("joint"))
+        for joint in root.iter("joint")
+        if (mimic := joint.find("mimic")) is not None
+    }
 
 
 def _tool_offset(name: str, tool_offset: Sequence[float] | None) -> np.ndarray:
@@ -153,6 +173,7 @@ class Robot:
         reference: np.ndarray | None = None,
         visual_model: pin.GeometryModel | None = None,
         collision_model: pin.GeometryModel | None = None,
+        mimic: dict[str, str] | None = None,
     ) -> None:
         offset = _tool_offset(name, tool_offset)
         if not isinstance(frame, str) or not model.existFrame(frame):
@@ -173,6 +194,14 @@ class Robot:
         # lock what cannot move the contact point: it only adds null-space joints
         chain = set(model.supports[model.frames[_frame_id(model, frame, name)].parentJoint])
         locked = [j for j in range(1, model.njoints) if j not in chain]
+        coupled = [model.names[j] for j in sorted(chain) if j > 0 and model.names[j] in (mimic or {})]
+        if coupled:
+            # off the chain a mimic joint is locked with the rest; on it, it would be planned as a free joint
+            raise RobotError(
+                f"{name}: joint {coupled[0]} mimics joint {mimic[coupled[0]]} (its URDF <mimic>) and moves frame "
+                f"'{frame}', but the planner would drive it as a joint of its own, off its coupling: make it a "
+                "fixed joint in the URDF, or set [robot] frame to a frame before it"
+            )
         self.locked_joints = [model.names[j] for j in locked]
         if locked:
             kept = [j for j in range(1, model.njoints) if j in chain]
@@ -261,7 +290,7 @@ class Robot:
             # the URDF parser explains itself on the process's stderr, several lines: keep the first
             why = next((x.strip().removeprefix("Error:").strip() for x in complaints() if x.strip()), str(error))
             raise RobotError(f"cannot load URDF {urdf}: {why}; fix the file or give another one".splitlines()[0]) from None
-        return cls(model, frame, tool_offset, urdf.name, None, visual, collision)
+        return cls(model, frame, tool_offset, urdf.name, None, visual, collision, _mimic_joints(urdf))
 
     @classmethod
     def from_example_robot_data(
@@ -294,11 +323,13 @@ class Robot:
         )
         if geometry or not plain:
             try:
-                wrapper = robots_loader.load(robot_name)
+                loaded = robots_loader.loader(robot_name)
             except (ValueError, KeyError, ImportError, RuntimeError, OSError) as exc:
                 raise RobotError(f"example-robot-data cannot load '{robot_name}': {exc}") from None
+            wrapper = loaded.robot
             return cls(
-                wrapper.model, frame, tool_offset, robot_name, wrapper.q0, wrapper.visual_model, wrapper.collision_model
+                wrapper.model, frame, tool_offset, robot_name, wrapper.q0, wrapper.visual_model,
+                wrapper.collision_model, _mimic_joints(getattr(loaded, "df_path", None)),
             )
         urdf = join(loader.path, loader.urdf_subpath, loader.urdf_filename)
         try:
@@ -310,7 +341,7 @@ class Robot:
                 reference = readParamsFromSrdf(model, srdf, False, loader.has_rotor_parameters, loader.ref_posture)
         except (ValueError, KeyError, RuntimeError, OSError) as exc:
             raise RobotError(f"example-robot-data cannot load '{robot_name}': {exc}".splitlines()[0]) from None
-        return cls(model, frame, tool_offset, robot_name, reference)
+        return cls(model, frame, tool_offset, robot_name, reference, mimic=_mimic_joints(join(root, urdf)))
 
     @property
     def nq(self) -> int:
