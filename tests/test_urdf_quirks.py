@@ -135,3 +135,61 @@ def test_a_mimic_joint_off_the_contact_chain_is_locked(tmp_path, capsys):
     task = write_arm(tmp_path, arm_urdf(extra=finger))
     assert plan_tf(capsys, task) == pytest.approx(plain, rel=1e-12)
     assert Robot.from_urdf(tmp_path / "arm.urdf", "tool").locked_joints == ["finger_joint"]
+
+
+def test_continuous_joints_are_planned_as_angles(tmp_path, capsys):
+    """A URDF continuous joint is Pinocchio's (cos, sin) joint, nq = 2, nv = 1 (the Kinova's, the Bravo's):
+    it was refused (nq != nv). As a revolute joint of unbounded angle it is the same robot: the plain arm's
+    plan where its limits [-3, 3] rad do not bind, and a stroke whose base angle passes pi is planned."""
+    plain = plan_tf(capsys, write_arm(tmp_path, arm_urdf()))
+    task = write_arm(tmp_path, arm_urdf(kinds=("continuous", "revolute", "continuous")))
+    assert plan_tf(capsys, task) == pytest.approx(plain, rel=1e-9)
+    robot = Robot.from_urdf(tmp_path / "arm.urdf", "tool")
+    assert robot.nq == robot.model.nv == 3
+    assert robot.model.lowerPositionLimit[0] == -float("inf") and robot.model.upperPositionLimit[2] == float("inf")
+    # behind the robot: j1 from about 3.04 rad through pi to 3.24 rad
+    behind = task.read_text().replace("[0.45, 0.0, 0.25]", "[-0.45, -0.02, 0.25]").replace(
+        "[0.5, 0.0, 0.1]", "[-0.5, -0.05, 0.1]").replace("[0.5, 0.1, 0.1]", "[-0.5, 0.05, 0.1]").replace(
+        "q0 = [0.0,", "q0 = [3.1,")
+    task.write_text(behind)
+    assert plan_tf(capsys, task) > 0
+    write_arm(tmp_path, arm_urdf())  # the revolute j1 stops at 3 rad
+    task.write_text(behind.replace("q0 = [3.1,", "q0 = [2.95,"))
+    code, lines = run_main(capsys, "plan", task)
+    assert code == 2 and "joint 'j1' would be at" in lines[0] and "outside its limits [-3, 3] rad" in lines[0]
+
+
+def test_continuous_joints_as_angles_are_the_same_kinematics_and_dynamics(tmp_path):
+    """Frame placements, RNEA and the mass matrix of the angle model equal the (cos, sin) model's, the
+    reference configuration mapped to θ = atan2(sin, cos)."""
+    import numpy as np
+    import pinocchio as pin
+
+    from toppra_contact.robot.model import _angle_joints
+
+    (tmp_path / "arm.urdf").write_text(arm_urdf(kinds=("continuous", "revolute", "continuous")))
+    model = pin.buildModelFromUrdf(str(tmp_path / "arm.urdf"))
+    model.armature[:] = [0.1, 0.2, 0.3]
+    theta = np.array([2.5, -0.7, -3.0])
+    q = np.array([np.cos(2.5), np.sin(2.5), -0.7, np.cos(-3.0), np.sin(-3.0)])
+    angles, reference = _angle_joints(model, q)
+    assert (angles.nq, angles.nv) == (3, 3) and np.allclose(reference, theta, atol=1e-15)
+    assert [f.name for f in angles.frames] == [f.name for f in model.frames]
+    assert np.array_equal(angles.armature, model.armature) and np.array_equal(angles.effortLimit, model.effortLimit)
+    data, data_angles = model.createData(), angles.createData()
+    rng = np.random.default_rng(1)
+    v, a = rng.normal(size=3), rng.normal(size=3)
+    pin.framesForwardKinematics(model, data, q)
+    pin.framesForwardKinematics(angles, data_angles, theta)
+    for f in range(model.nframes):
+        assert data.oMf[f].isApprox(data_angles.oMf[f], 1e-12)
+    assert np.allclose(pin.rnea(model, data, q, v, a), pin.rnea(angles, data_angles, theta, v, a), atol=1e-12)
+    assert np.allclose(pin.crba(model, data, q), pin.crba(angles, data_angles, theta), atol=1e-12)
+
+
+def test_a_floating_base_is_refused_by_its_joint(tmp_path, capsys):
+    """example-robot-data loads the SO-100 with a free flyer; the message said 'lock them', which no key does."""
+    task = write_arm(tmp_path, arm_urdf(floating=True))
+    assert_one_line(*run_main(capsys, "plan", task), task, "arm.urdf: joint float (FreeFlyer) moves frame 'tool'",
+                    "nq = 10, nv = 9", "a floating base (free-flyer)", "give a fixed-base URDF")
+

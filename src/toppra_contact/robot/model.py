@@ -107,6 +107,52 @@ def _package_dirs(package_dirs: str | Path | Sequence[str | Path] | None) -> lis
     return [Path(d) for d in dirs]
 
 
+#: Pinocchio's unbounded revolute joints (a URDF ``continuous`` joint, q = (cos, sin)) and their angle joints
+_ANGLE_JOINTS = {"JointModelRUBX": pin.JointModelRX, "JointModelRUBY": pin.JointModelRY, "JointModelRUBZ": pin.JointModelRZ}
+#: The model's per-velocity arrays (one value per joint velocity), copied as they are
+_VELOCITY_ARRAYS = (
+    "armature", "damping", "effortLimit", "friction", "lowerDryFrictionLimit", "lowerEffortLimit",
+    "lowerVelocityLimit", "rotorGearRatio", "rotorInertia", "upperDryFrictionLimit", "upperEffortLimit",
+    "upperVelocityLimit", "velocityLimit",
+)
+
+
+def _angle_joints(model: pin.Model, reference: np.ndarray) -> tuple[pin.Model, np.ndarray]:
+    """``model`` with each continuous joint (q = (cos θ, sin θ), nq = 2, nv = 1) as a revolute joint of angle θ.
+
+    The same kinematics and dynamics: R(θ) = R(atan2(sin, cos)), the joint's velocity θ̇ as before; the angle
+    is unbounded (position limits ∓inf), so continuation carries it through ±π. ``reference`` is mapped to the
+    angles (θ = atan2(sin, cos)). A model with none is returned as it is.
+    """
+    kinds = [model.joints[j].shortname() for j in range(model.njoints)]
+    if not any(k in _ANGLE_JOINTS or k == "JointModelRevoluteUnboundedUnaligned" for k in kinds):
+        return model, reference
+    angles = pin.Model()
+    angles.name, angles.gravity = model.name, model.gravity
+    lower, upper, q = [], [], []
+    for j in range(1, model.njoints):
+        joint, k, n = model.joints[j], kinds[j], model.nqs[j]
+        segment = slice(model.idx_qs[j], model.idx_qs[j] + n)
+        if k in _ANGLE_JOINTS or k == "JointModelRevoluteUnboundedUnaligned":
+            replaced = (_ANGLE_JOINTS[k]() if k in _ANGLE_JOINTS
+                        else pin.JointModelRevoluteUnaligned(np.asarray(joint.extract().axis, dtype=float)))
+            c, s = reference[segment]
+            lower.append([-np.inf]), upper.append([np.inf]), q.append([np.arctan2(s, c)])
+        else:
+            replaced = joint.extract() if hasattr(joint, "extract") else joint
+            lower.append(model.lowerPositionLimit[segment]), upper.append(model.upperPositionLimit[segment])
+            q.append(reference[segment])
+        index = angles.addJoint(int(model.parents[j]), replaced, model.jointPlacements[j], model.names[j])
+        angles.appendBodyToJoint(index, model.inertias[j], pin.SE3.Identity())
+    for frame in list(model.frames)[1:]:  # the universe is the new model's own first frame
+        angles.addFrame(pin.Frame(frame), False)  # the joints carry the inertias already
+    for name in _VELOCITY_ARRAYS:
+        if hasattr(model, name):
+            setattr(angles, name, np.array(getattr(model, name), dtype=float))
+    angles.lowerPositionLimit, angles.upperPositionLimit = np.concatenate(lower), np.concatenate(upper)
+    return angles, np.concatenate(q).astype(float)
+
+
 def _frame_id(model: pin.Model, frame: str, name: str) -> int:
     """Index of the frame named ``frame``, which exists; several of that name must be one placement.
 
@@ -153,8 +199,8 @@ class Robot:
     """A Pinocchio model with a contact point.
 
     Attributes:
-        model: Pinocchio model (Euclidean joints only: nq == nv), joints off the
-            contact point's chain locked.
+        model: Pinocchio model (Euclidean joints only: nq == nv; a continuous joint is a
+            revolute one of unbounded angle), joints off the contact point's chain locked.
         data: Pinocchio data for ``model``.
         frame_id: Index of the contact-point frame in ``model.frames``.
         name: Human-readable name (file or example-robot-data name).
@@ -217,11 +263,14 @@ class Robot:
             else:
                 model = pin.buildReducedModel(model, locked, reference)
             reference = reduced_reference
+        model, reference = _angle_joints(model, reference)
         if model.nq != model.nv:
+            other = [f"{model.names[j]} ({model.joints[j].shortname().removeprefix('JointModel')})"
+                     for j in range(1, model.njoints) if model.nqs[j] != model.nvs[j]]
             raise RobotError(
-                f"{name}: nq = {model.nq} differs from nv = {model.nv}; joints with a "
-                "non-Euclidean configuration (continuous, free-flyer) are not supported: "
-                "lock them or use revolute/prismatic joints"
+                f"{name}: joint {', '.join(other)} moves frame '{frame}' and has no vector configuration (nq = "
+                f"{model.nq}, nv = {model.nv}); a floating base (free-flyer) or a spherical or planar joint is not "
+                "planned: give a fixed-base URDF whose joints are revolute, continuous or prismatic"
             )
         lower, upper = model.lowerPositionLimit, model.upperPositionLimit
         inverted = [model.names[j] for j in range(1, model.njoints) if model.nqs[j]
