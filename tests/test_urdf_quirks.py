@@ -193,3 +193,12 @@ def test_a_floating_base_is_refused_by_its_joint(tmp_path, capsys):
     assert_one_line(*run_main(capsys, "plan", task), task, "arm.urdf: joint float (FreeFlyer) moves frame 'tool'",
                     "nq = 10, nv = 9", "a floating base (free-flyer)", "give a fixed-base URDF")
 
+
+def test_a_reference_configuration_outside_the_limits_is_not_called_the_tasks_q0(tmp_path, capsys):
+    """example-robot-data's Kinova: its SRDF posture has joint 3 at -1.571 rad, its URDF limits [0.33, 5.95];
+    without [robot] q0 the error named "[robot] q0[2]", which the task does not have."""
+    task = write_arm(tmp_path, arm_urdf().replace(JOINT_LIMIT, JOINT_LIMIT.replace('lower="-3"', 'lower="0.5"'), 1))
+    task.write_text("\n".join(line for line in task.read_text().splitlines() if not line.startswith("q0")))
+    assert_one_line(*run_main(capsys, "plan", task), task, "[robot] q0 is not given",
+                    "the model's reference configuration has j1 at 0, outside its position limits [0.5, 3]",
+                    "give [robot] q0 within them")

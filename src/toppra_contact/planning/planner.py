@@ -495,6 +495,12 @@ def plan_contour(
     outside = np.flatnonzero((q_guess < lower) | (q_guess > upper))
     if outside.size:  # the guess, the posture target and the start orientation would be of an impossible pose
         k = int(outside[0])
+        if task.q0 is None:  # the SRDF's posture (example-robot-data's Kinova has one outside its URDF's limits)
+            raise TaskError(
+                f"[robot] q0 is not given and the model's reference configuration has {robot.model.names[k + 1]} "
+                f"at {q_guess[k]:g}, outside its position limits [{lower[k]:g}, {upper[k]:g}]: give [robot] q0 "
+                "within them"
+            )
         raise TaskError(
             f"[robot] q0[{k}] = {q_guess[k]:g} is outside joint {robot.model.names[k + 1]}'s position limits "
             f"[{lower[k]:g}, {upper[k]:g}]: give a configuration within them"
