@@ -109,7 +109,9 @@ def _example_robot_data_visuals(robot: Robot) -> pin.GeometryModel | None:
     if robot.name not in robots_loader.ROBOTS:
         return None
     try:
-        loaded = Robot.from_example_robot_data(robot.name, robot.frame, robot.tool_offset, geometry=True)
+        loaded = Robot.from_example_robot_data(
+            robot.name, robot.frame, robot.tool_offset, geometry=True, tool_rotation=robot.tool_rotation
+        )
     except RobotError:
         return None
     same = list(loaded.model.names) == list(robot.model.names) and all(

@@ -1,10 +1,15 @@
 """Robot models: a Pinocchio model and the contact point on it.
 
 The contact point is the origin of a named frame, optionally moved by a
-``tool_offset`` expressed in that frame (a polishing tip, say). It is added to
-the model as an operational frame, so that every kinematic quantity of the
+``tool_offset`` expressed in that frame (a polishing tip, say), and the contact
+frame's axes optionally turned by a ``tool_rotation`` (roll, pitch, yaw), as a URDF
+fixed joint's ``<origin xyz rpy>``: the contact frame is
+:math:`{}^{F}M_C = (R_{rpy}, t_{offset})` in the named frame F, with
+:math:`R_{rpy} = R_z(\\text{yaw}) R_y(\\text{pitch}) R_x(\\text{roll})` (``pin.rpy.rpyToMatrix``).
+It is added to the model as an operational frame, so that every kinematic quantity of the
 paper, :math:`p = H(q)` (2.3) and :math:`J(q) = \\partial H/\\partial q`, comes
-from Pinocchio's frame algorithms.
+from Pinocchio's frame algorithms, and the tool orientation of ``[path] orientation``
+is that frame's.
 
 Joints that cannot move the contact point (those off the kinematic chain from
 the root to the contact frame, e.g. the Panda's two finger joints) are locked
@@ -85,6 +90,23 @@ def _tool_offset(name: str, tool_offset: Sequence[float] | None) -> np.ndarray:
             "give the contact point's offset from the frame's origin, e.g. [0, 0, 0.05]"
         )
     return offset
+
+
+def _tool_rotation(name: str, tool_rotation: Sequence[float] | None) -> np.ndarray:
+    """``tool_rotation`` as 3 finite floats (roll, pitch, yaw in rad, a URDF ``<origin rpy>``); zeros if None."""
+    if tool_rotation is None:
+        return np.zeros(3)
+    try:
+        rpy = np.asarray(tool_rotation, dtype=float)
+    except (TypeError, ValueError):
+        rpy = None
+    if rpy is None or rpy.shape != (3,) or not np.isfinite(rpy).all():
+        raise RobotError(
+            f"{name}: tool_rotation must be 3 finite numbers (roll, pitch, yaw in radians, as a URDF <origin rpy>), "
+            f"got {tool_rotation!r}: give the contact frame's rotation in the frame's axes, e.g. [0, pi / 2, 0] "
+            "(its z-axis along the frame's x-axis)"
+        )
+    return rpy
 
 
 def _package_dirs(package_dirs: str | Path | Sequence[str | Path] | None) -> list[Path] | None:
@@ -202,7 +224,11 @@ class Robot:
         model: Pinocchio model (Euclidean joints only: nq == nv; a continuous joint is a
             revolute one of unbounded angle), joints off the contact point's chain locked.
         data: Pinocchio data for ``model``.
-        frame_id: Index of the contact-point frame in ``model.frames``.
+        frame_id: Index of the contact frame in ``model.frames``: ``frame`` moved by ``tool_offset``
+            and turned by ``tool_rotation``.
+        tool_offset: The contact point in ``frame``'s axes (m), zeros without one.
+        tool_rotation: The contact frame's (roll, pitch, yaw) in ``frame``'s axes (rad, a URDF
+            ``<origin rpy>``: R = Rz(yaw) Ry(pitch) Rx(roll)), zeros without one.
         name: Human-readable name (file or example-robot-data name).
         q_reference: Reference configuration of ``model`` (example-robot-data's
             ``q0``, else the neutral one); the default start of inverse kinematics.
@@ -220,8 +246,11 @@ class Robot:
         visual_model: pin.GeometryModel | None = None,
         collision_model: pin.GeometryModel | None = None,
         mimic: dict[str, str] | None = None,
+        *,
+        tool_rotation: Sequence[float] | None = None,
     ) -> None:
         offset = _tool_offset(name, tool_offset)
+        rpy = _tool_rotation(name, tool_rotation)
         if not isinstance(frame, str) or not model.existFrame(frame):
             known = ", ".join(f.name for f in model.frames if f.name != "universe")
             what = f"no frame named '{frame}'" if isinstance(frame, str) else (
@@ -286,7 +315,9 @@ class Robot:
         model = model.copy()
         parent_frame = _frame_id(model, frame, name)
         parent = model.frames[parent_frame]
-        placement = parent.placement * pin.SE3(np.eye(3), offset)
+        # the contact frame in the named one: SE3(R, offset), R = Rz(yaw) Ry(pitch) Rx(roll) as a URDF <origin rpy>
+        rotation = pin.rpy.rpyToMatrix(rpy) if rpy.any() else np.eye(3)
+        placement = parent.placement * pin.SE3(rotation, offset)
         self.frame_id = model.addFrame(
             pin.Frame(CONTACT_FRAME, parent.parentJoint, parent_frame, placement, pin.FrameType.OP_FRAME)
         )
@@ -296,6 +327,7 @@ class Robot:
         self.name = name
         self.frame = frame
         self.tool_offset = offset
+        self.tool_rotation = rpy
         self.q_reference = reference
         self.visual_model = visual_model
         self.collision_model = collision_model
@@ -307,6 +339,8 @@ class Robot:
         frame: str,
         tool_offset: Sequence[float] | None = None,
         package_dirs: str | Path | Sequence[str | Path] | None = None,
+        *,
+        tool_rotation: Sequence[float] | None = None,
     ) -> "Robot":
         """Load a robot from a URDF file.
 
@@ -339,11 +373,13 @@ class Robot:
             # the URDF parser explains itself on the process's stderr, several lines: keep the first
             why = next((x.strip().removeprefix("Error:").strip() for x in complaints() if x.strip()), str(error))
             raise RobotError(f"cannot load URDF {urdf}: {why}; fix the file or give another one".splitlines()[0]) from None
-        return cls(model, frame, tool_offset, urdf.name, None, visual, collision, _mimic_joints(urdf))
+        return cls(model, frame, tool_offset, urdf.name, None, visual, collision, _mimic_joints(urdf),
+                   tool_rotation=tool_rotation)
 
     @classmethod
     def from_example_robot_data(
-        cls, robot_name: str, frame: str, tool_offset: Sequence[float] | None = None, geometry: bool = False
+        cls, robot_name: str, frame: str, tool_offset: Sequence[float] | None = None, geometry: bool = False,
+        *, tool_rotation: Sequence[float] | None = None,
     ) -> "Robot":
         """Load a robot shipped by example-robot-data, e.g. ``"ur5"`` or ``"panda"``.
 
@@ -378,7 +414,7 @@ class Robot:
             wrapper = loaded.robot
             return cls(
                 wrapper.model, frame, tool_offset, robot_name, wrapper.q0, wrapper.visual_model,
-                wrapper.collision_model, _mimic_joints(getattr(loaded, "df_path", None)),
+                wrapper.collision_model, _mimic_joints(getattr(loaded, "df_path", None)), tool_rotation=tool_rotation,
             )
         urdf = join(loader.path, loader.urdf_subpath, loader.urdf_filename)
         try:
@@ -390,7 +426,8 @@ class Robot:
                 reference = readParamsFromSrdf(model, srdf, False, loader.has_rotor_parameters, loader.ref_posture)
         except (ValueError, KeyError, RuntimeError, OSError) as exc:
             raise RobotError(f"example-robot-data cannot load '{robot_name}': {exc}".splitlines()[0]) from None
-        return cls(model, frame, tool_offset, robot_name, reference, mimic=_mimic_joints(join(root, urdf)))
+        return cls(model, frame, tool_offset, robot_name, reference, mimic=_mimic_joints(join(root, urdf)),
+                   tool_rotation=tool_rotation)
 
     @property
     def nq(self) -> int:
