@@ -31,6 +31,7 @@ from toppra_contact.task import (
     CORNERS,
     MAX_COORDINATE,
     MAX_GRIDPOINTS,
+    MAX_TOOL_ANGLE,
     MIN_GRIDPOINTS,
     REQUIRED_WITHOUT,
     MIN_PROCESS_SPEED,
@@ -70,9 +71,11 @@ TYPE_OF_KIND = {
     "points": "array of [x, y, z] arrays",
     "speed": "float, or table {contact, free}",
     "margin": "float, or table by limit kind",
+    "rpy": "array of 3 floats",
 }
 #: The unit column where the kind fixes it.
-UNIT_OF_KIND = {"points": "m", "position": "m", "length": "m", "vec3": "—", "force": "N", "str": "—", "bool": "—", "int": "—"}
+UNIT_OF_KIND = {"points": "m", "position": "m", "length": "m", "vec3": "—", "force": "N", "str": "—", "bool": "—", "int": "—",
+                "rpy": "degrees"}
 #: A shipped task that has each section, for checking its defaults; its surface's kind matters for [surface].
 BASE = {
     "robot": "sigma/case1.toml",
@@ -404,7 +407,9 @@ def expected_bounds(section: str, key: str) -> list[float]:
     if key == "tilt":
         return [MAX_TILT]  # |lead|, |side| < MAX_TILT degrees
     if kind == "margin":
-        return [0.0, 1.0]  # (0, 1] (constraints/margin.py; tests/test_margin.py tries the ends)
+        return [0.0, 1.0]
+    if kind == "rpy":
+        return [MAX_TOOL_ANGLE]  # |roll|, |pitch|, |yaw| <= MAX_TOOL_ANGLE degrees  # (0, 1] (constraints/margin.py; tests/test_margin.py tries the ends)
     return {"friction": [0.0, MAX_FRICTION], "gridpoints": [MIN_GRIDPOINTS, MAX_GRIDPOINTS],
             "tool_speed": [MIN_PROCESS_SPEED], "touchdown": [MIN_PROCESS_SPEED]}.get(key, [])
 
@@ -456,6 +461,16 @@ def test_tilt_bound_is_the_parsers():
     for value in ([bound, 0.0], [0.0, -bound]):
         with pytest.raises(TaskError, match="is not below"):
             parse_task(with_key(data, "path", "tilt", value))
+
+
+def test_tool_rotation_bound_is_the_parsers():
+    """The documented angle bound: at it accepted (in radians in the Task), just beyond refused."""
+    (bound,) = numbers(ROWS["robot", "tool_rotation"]["allowed values"])
+    data = with_key(shipped("ur5/wipe_table.toml"), "robot", "tool_rotation", [bound, -bound, 0.0])
+    assert np.array_equal(parse_task(data).tool_rotation, np.radians([bound, -bound, 0.0]))
+    for value in ([bound * (1 + 1e-12), 0.0, 0.0], [0.0, 0.0, -bound * (1 + 1e-12)]):
+        with pytest.raises(TaskError, match=rf"\[robot\] tool_rotation: -?{bound:g}\.\d+ degrees is beyond {bound:g}:"):
+            parse_task(with_key(data, "robot", "tool_rotation", value))
 
 
 # --- defaults ----------------------------------------------------------------------------------

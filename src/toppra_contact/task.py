@@ -51,6 +51,8 @@ MIN_PROCESS_SPEED = 1e-6
 #: coordinates: beyond a kilometre it would no longer cover it (and near 1e154 m the
 #: squares in phi overflow).
 MAX_COORDINATE = 1e3
+#: Largest magnitude (degrees) of a ``tool_rotation`` angle: one turn, every rotation within it.
+MAX_TOOL_ANGLE = 360.0
 
 #: ``corners``: what a fitted curve does at a corner of its points, the default first: stop there holding
 #: the force (Theorem 4.1), or round it with a fillet of ``corner_radius``.
@@ -73,13 +75,14 @@ CURVE_KEYS: dict[str, tuple[bool, str]] = {
 # section -> key -> (required, kind); kinds: "vec3" (a direction), "position" (a point or offset in m),
 # "length" (m), "vec", "number", "int", "str", "force", "table", "bool", "strlist", "limit" (a list of
 # numbers or the string "urdf"), "speed" (m/s: a number or a table {contact, free}), "margin" (a number
-# or a table by limit kind, constraints/margin.py)
+# or a table by limit kind, constraints/margin.py), "rpy" (3 angles in degrees: roll, pitch, yaw)
 SCHEMA: dict[str, dict[str, tuple[bool, str]]] = {
     "robot": {
         "urdf": (False, "str"),
         "example_robot_data": (False, "str"),
         "frame": (True, "str"),
         "tool_offset": (False, "position"),
+        "tool_rotation": (False, "rpy"),
         "q0": (False, "vec"),
         "package_dirs": (False, "strlist"),
     },
@@ -183,6 +186,7 @@ class Task:
     urdf: Path | None = None
     example_robot_data: str | None = None
     tool_offset: np.ndarray | None = None
+    tool_rotation: np.ndarray | None = None  # (roll, pitch, yaw), radians (the file gives degrees): a URDF <origin rpy>
     q0: np.ndarray | None = None
     end: np.ndarray | None = None
     approach: str = APPROACHES[0]
@@ -227,8 +231,12 @@ class Task:
         from .robot.model import Robot
 
         if self.urdf is not None:
-            return Robot.from_urdf(self.urdf, self.frame, self.tool_offset, self.package_dirs)
-        return Robot.from_example_robot_data(self.example_robot_data, self.frame, self.tool_offset)
+            return Robot.from_urdf(
+                self.urdf, self.frame, self.tool_offset, self.package_dirs, tool_rotation=self.tool_rotation
+            )
+        return Robot.from_example_robot_data(
+            self.example_robot_data, self.frame, self.tool_offset, tool_rotation=self.tool_rotation
+        )
 
 
 def _value(where: str, value: Any, kind: str) -> Any:
@@ -298,6 +306,18 @@ def _value(where: str, value: Any, kind: str) -> Any:
     vec = np.array([finite(x) for x in value])
     if kind in ("vec3", "position") and vec.shape != (3,):
         raise TaskError(f"{where}: expected 3 numbers [x, y, z], got {len(value)}")
+    if kind == "rpy":
+        if vec.shape != (3,):
+            raise TaskError(
+                f"{where}: expected 3 angles [roll, pitch, yaw] in degrees, got {len(value)}: give the contact frame's "
+                "rotation in the frame's axes, as a URDF <origin rpy> but in degrees, e.g. [0, 90, 0]"
+            )
+        for x in vec:
+            if abs(x) > MAX_TOOL_ANGLE:
+                raise TaskError(
+                    f"{where}: {x:.15g} degrees is beyond {MAX_TOOL_ANGLE:g}: give roll, pitch and yaw in degrees, "
+                    f"each within {MAX_TOOL_ANGLE:g}"
+                )
     if kind == "position":
         vec = np.array([metres(x) for x in vec])
     return vec
@@ -614,6 +634,7 @@ def parse_task(data: dict[str, Any], source: str | Path | None = None) -> Task:
         urdf=(base / urdf) if urdf is not None else None,
         example_robot_data=robot.get("example_robot_data"),
         tool_offset=robot.get("tool_offset"),
+        tool_rotation=np.radians(robot["tool_rotation"]) if "tool_rotation" in robot else None,
         q0=robot.get("q0"),
         package_dirs=[base / d for d in robot["package_dirs"]] if "package_dirs" in robot else None,
         velocity_limit=limits.get("velocity"),
