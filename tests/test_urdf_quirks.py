@@ -91,6 +91,14 @@ def test_a_fixed_joint_named_as_its_link_is_that_frame(tmp_path, capsys):
     assert plan_tf(capsys, task) == plain
 
 
+def test_an_unknown_frame_lists_a_name_two_frames_share_once(tmp_path):
+    (tmp_path / "arm.urdf").write_text(arm_urdf(tool_joint="tool"))  # frames 'tool' (the joint's and the link's)
+    with pytest.raises(RobotError, match="no frame named 'nozzle'") as caught:
+        Robot.from_urdf(tmp_path / "arm.urdf", "nozzle")
+    listed = str(caught.value).split("one of: ")[1].split(", ")
+    assert "tool" in listed and len(listed) == len(set(listed))
+
+
 def test_two_frames_of_one_name_at_different_places_are_refused_by_name(tmp_path, capsys):
     # a second link named like the tool's fixed joint, carried by joint j2
     extra = (_link("tool_joint", 0.1) + '<joint name="side" type="fixed"><parent link="l2"/>'

@@ -252,7 +252,7 @@ class Robot:
         offset = _tool_offset(name, tool_offset)
         rpy = _tool_rotation(name, tool_rotation)
         if not isinstance(frame, str) or not model.existFrame(frame):
-            known = ", ".join(f.name for f in model.frames if f.name != "universe")
+            known = ", ".join(dict.fromkeys(f.name for f in model.frames if f.name != "universe"))  # a name two frames share, once
             what = f"no frame named '{frame}'" if isinstance(frame, str) else (
                 f"frame must be a frame's name (a str), got {frame!r} ({type(frame).__name__})")
             raise RobotError(f"{name}: {what}; set [robot] frame to one of: {known}")
