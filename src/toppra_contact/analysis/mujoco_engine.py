@@ -29,8 +29,11 @@ Model (:func:`mujoco_model`):
   :meth:`~.perturbation.Perturbation.offset` at the task's entry point onto it.
 
 Integration (:func:`simulate_mujoco`): RK4 with steps of at most ``max_step``,
-an integer number of them in each interval of the plan's time grid, so no step
-straddles a gridpoint, where the torque jumps (switching points, breakpoints).
+and shorter where the controller's fastest mode needs them (the rigid engine's
+rule, :func:`.simulate._steps_per_interval`), an integer number of them in each
+interval of the plan's time grid, so no step straddles a gridpoint, where the
+torque jumps (switching points, breakpoints). A state MuJoCo finds diverged is a
+:class:`~toppra_contact.exceptions.SolverError` (MuJoCo would reset it and go on).
 Each step holds the torque :math:`T_{ff}` of the plan at the step's midpoint,
 evaluated exactly in its own interval (:meth:`ContourPlan.states`), plus the PD
 of the perturbation on the state at the step's start and the plan's state at
@@ -56,7 +59,7 @@ from ..geometry.surfaces import Cylinder, Plane, Sphere
 from ..planning.trajectory import ContourPlan
 from ..robot.dynamics import contact_directions
 from ..robot.model import Robot
-from .simulate import FORCE_ERROR_FLOOR
+from .simulate import FORCE_ERROR_FLOOR, _steps_per_interval
 from .controller import Controller, resolve_controller
 from .perturbation import Perturbation, Placement
 from .reference import control_reference
@@ -587,7 +590,12 @@ def simulate_mujoco(
         raise SolverError(f"settle must be a time >= 0 in s, got {settle}")
     run = _MujocoRun(mujoco, task, plan, perturbation, friction, controller)
     run.schedule(max_step, until)
-    run.integrate()
+    previous = mujoco.get_mju_user_warning()
+    mujoco.set_mju_user_warning(lambda message: None)  # MuJoCo's own line for a diverged state: check_state says it
+    try:
+        run.integrate()
+    finally:
+        mujoco.set_mju_user_warning(previous)
     return run.simulation(settle, max_step)
 
 
@@ -622,6 +630,16 @@ class _MujocoRun:
         n = plan.gridpoints.size - 1
         span = np.diff(plan.t_grid)
         count = np.where(span > 0.0, np.ceil(span / max_step), 0).astype(int)
+        # and more where the feedback's fastest mode needs them, by the rigid engine's rule (|lambda| h <= 0.5),
+        # refused beyond its most steps an interval: the command is held over each step, and a joint PD of
+        # 100 / 5 on the xArm7's light wrist (3.6e4 1/s) diverged at 1e-4 s steps (MuJoCo reset the state)
+        law = self.controller.law(robot)
+        first = plan.states(np.zeros(min(n, 1), dtype=int), np.zeros(min(n, 1)), rates=False)["q"]
+        if n and (law.fastest_rate() > 0.0 or any(g.any() for g in law.joint_gains(first[0]))):
+            q = plan.states(np.arange(n), np.zeros(n), rates=False)["q"]
+            needed = _steps_per_interval(self.perturbation.robot(robot), q, span, np.zeros(n, dtype=bool), 1, 0.0,
+                                         law, self.controller)
+            count = np.where(span > 0.0, np.maximum(count, needed), 0).astype(int)
         interval = np.repeat(np.arange(n), count)
         m = np.concatenate([np.arange(c) for c in count])
         per = count[interval].astype(float)
@@ -629,7 +647,6 @@ class _MujocoRun:
             keep = plan.t_grid[interval] + m / per * span[interval] < until
             interval, m, per = interval[keep], m[keep], per[keep]
         self.interval, self.m = interval, m
-        law = self.controller.law(robot)
         # the plan in one pass (rates=False: no jerk, which nothing here reads): at each interval's start
         # (q' may jump there), each step's midpoint and end (a left-hand limit); a step's start is the
         # interval's start or the step before's end, the same sample
@@ -721,10 +738,27 @@ class _MujocoRun:
             if law.size:  # the controller's own state, by Euler's method beside the step
                 x = x + h[k] * law.rate(reference, k, q_now, v_now, x, float(force[k]), push)
             mujoco.mj_step(model, data)
+            self.check_state(k)
             mujoco.mj_forward(model, data)  # the new state's own contacts and forces, with this step's torque
             self.record(k + 1)
             x = law.update(reference, min(k + 1, last), data.qpos[qpos].copy(), data.qvel[dof].copy(), x,
                            float(force[k + 1]))
+
+    def check_state(self, k: int) -> None:
+        """A SolverError where MuJoCo found the state diverged in step k (NaN or huge): it resets the state to
+        the model's rest and goes on, so the run would report a robot that jumped, not the plan's."""
+        bad = [what for what, warning in (("position", self.mujoco.mjtWarning.mjWARN_BADQPOS),
+                                          ("velocity", self.mujoco.mjtWarning.mjWARN_BADQVEL),
+                                          ("acceleration", self.mujoco.mjtWarning.mjWARN_BADQACC))
+               if self.data.warning[int(warning)].number > 0]
+        if bad:
+            t0 = self.plan.t_grid[self.interval[k]] + self.m[k] * self.h[k]
+            raise SolverError(
+                f"MuJoCo's simulation diverged in the step from t = {t0:.6g} s to {t0 + self.h[k]:.6g} s (a joint "
+                f"{' and '.join(bad)} that is NaN or huge; MuJoCo would reset the robot and go on) with steps of "
+                f"{self.h[k]:.3g} s: the steps are too long for the contact or the controller; take shorter ones "
+                "(simulate_mujoco's max_step), smaller gains, or a finer grid (--gridpoints)"
+            )
 
     def engine(self, max_step: float) -> dict[str, Any]:
         """MuJoCo's settings of the run, as the report gives them."""
