@@ -66,7 +66,7 @@ def test_a_diverged_mujoco_run_is_an_error_not_a_report(xarm7, monkeypatch):
     """With the steps the run used to take (no more than 1e-4 s asks), MuJoCo's reset is a SolverError naming
     when, the step and what to do, not a report of the reset robot."""
     task, plan = xarm7
-    monkeypatch.setattr(mujoco_engine, "_steps_per_interval", lambda *args: np.ones(plan.gridpoints.size - 1, int))
+    monkeypatch.setattr(mujoco_engine, "steps_per_interval", lambda *args: np.ones(plan.gridpoints.size - 1, int))
     with pytest.raises(SolverError, match=r"MuJoCo's simulation diverged in the step from t = .* s to .* s .* "
                                           r"with steps of [0-9.e-]+ s: .*take shorter ones .*smaller gains"):
         simulate_mujoco(task, plan, PD, until=0.005)

@@ -30,7 +30,7 @@ Model (:func:`mujoco_model`):
 
 Integration (:func:`simulate_mujoco`): RK4 with steps of at most ``max_step``,
 and shorter where the controller's fastest mode needs them (the rigid engine's
-rule, :func:`.simulate._steps_per_interval`), an integer number of them in each
+rule, :func:`.simulate.steps_per_interval`), an integer number of them in each
 interval of the plan's time grid, so no step straddles a gridpoint, where the
 torque jumps (switching points, breakpoints). A state MuJoCo finds diverged is a
 :class:`~toppra_contact.exceptions.SolverError` (MuJoCo would reset it and go on).
@@ -59,7 +59,7 @@ from ..geometry.surfaces import Cylinder, Plane, Sphere
 from ..planning.trajectory import ContourPlan
 from ..robot.dynamics import contact_directions
 from ..robot.model import Robot
-from .simulate import FORCE_ERROR_FLOOR, _steps_per_interval
+from .simulate import FORCE_ERROR_FLOOR, steps_per_interval
 from .controller import Controller, resolve_controller
 from .perturbation import Perturbation, Placement
 from .reference import control_reference
@@ -637,7 +637,7 @@ class _MujocoRun:
         first = plan.states(np.zeros(min(n, 1), dtype=int), np.zeros(min(n, 1)), rates=False)["q"]
         if n and (law.fastest_rate() > 0.0 or any(g.any() for g in law.joint_gains(first[0]))):
             q = plan.states(np.arange(n), np.zeros(n), rates=False)["q"]
-            needed = _steps_per_interval(self.perturbation.robot(robot), q, span, np.zeros(n, dtype=bool), 1, 0.0,
+            needed = steps_per_interval(self.perturbation.robot(robot), q, span, np.zeros(n, dtype=bool), 1, 0.0,
                                          law, self.controller)
             count = np.where(span > 0.0, np.maximum(count, needed), 0).astype(int)
         interval = np.repeat(np.arange(n), count)

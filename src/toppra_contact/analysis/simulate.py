@@ -81,7 +81,7 @@ TOUCH_DISTANCE = 1e-6
 BISECTIONS = 40
 #: The most RK4 steps an interval may take where a stiff term asks for more than ``substeps``.
 MAX_STEPS = 2000
-#: Largest |lambda| h of the feedback's fastest mode: accurate, not only stable (see _steps_per_interval).
+#: Largest |lambda| h of the feedback's fastest mode: accurate, not only stable (see steps_per_interval).
 FEEDBACK_STEP = 0.5
 
 
@@ -292,7 +292,7 @@ class _Run:
         self.contact = contact = starts["in_contact"].astype(bool)
         self.span = span = np.diff(plan.t_grid)
         law_probe = self.controller.law(nominal)
-        self.steps = steps = _steps_per_interval(
+        self.steps = steps = steps_per_interval(
             robot, starts["q"], span, contact, substeps, baumgarte, law_probe, self.controller
         )
         counts = 2 * steps + 1  # step ends and midpoints
@@ -521,7 +521,7 @@ class _Run:
                           self.controller.describe(), self.law.events(), int(self.steps.max(initial=self.substeps)))
 
 
-def _steps_per_interval(
+def steps_per_interval(
     robot, q: np.ndarray, span: np.ndarray, contact: np.ndarray, substeps: int, baumgarte: float,
     law: FeedbackLaw, controller: Controller,
 ) -> np.ndarray:
