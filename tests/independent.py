@@ -12,8 +12,11 @@ Pinocchio (SIGMA's URDF) or example-robot-data, and the torque (4.10) along the 
 
 comes from ``pin.crba`` (M), ``pin.rnea`` (g, and C(Q, Q')Q' = rnea(Q, Q', 0) - g) and the tool
 point's frame Jacobian J, with n the surface's outward unit normal and f the requested normal
-force (5.13). The planner computes a = rnea(Q, 0, Q') - g and b = rnea(Q, Q', Q'') - g instead:
-the two agree only if both are right.
+force (5.13). The tool point is the contact frame of ``[robot]``: ``frame`` moved by ``tool_offset``
+and turned by ``tool_rotation`` (SciPy's Euler angles, not the planner's ``pin.rpy``); a ``[robot]``
+key the reference does not model is an error (ROBOT_KEYS), not a frame silently left unturned. The
+planner computes a = rnea(Q, 0, Q') - g and b = rnea(Q, Q', Q'') - g instead: the two agree only if
+both are right.
 
 For SIGMA, Q(s) = (x(s), y(s)) exactly (a Cartesian robot: the test checks it by Pinocchio's
 forward kinematics); for the arms Q(s) comes from the planner's inverse kinematics, and the test
@@ -44,9 +47,15 @@ from typing import Callable
 
 import numpy as np
 import pinocchio as pin
+from scipy.spatial.transform import Rotation
 
 #: Breakpoints closer than this (m) to a gridpoint are that gridpoint.
 SAME_POINT = 1e-12
+#: The ``[robot]`` keys the reference models (load_model; q0 is the tests', the planner's IK start and the
+#: Panda's posture target). ``package_dirs`` only finds meshes, which no row depends on. Any other key is
+#: refused by read_task: a key the planner reads and the reference ignored would compare both against
+#: another problem than the task's (``tool_rotation`` was: the reference held the flange's axes).
+ROBOT_KEYS = frozenset({"urdf", "example_robot_data", "frame", "tool_offset", "tool_rotation", "q0", "package_dirs"})
 
 
 # ---------------------------------------------------------------------------------------------
@@ -238,6 +247,9 @@ def read_task(file: Path) -> Task:
     """Read a one-contact task file (constant normal force) with :mod:`tomllib` and build its path."""
     with open(file, "rb") as fh:
         spec = tomllib.load(fh)
+    unknown = sorted(set(spec["robot"]) - ROBOT_KEYS)
+    if unknown:
+        raise ValueError(f"{file}: [robot] {', '.join(unknown)} not modelled by the independent reference (ROBOT_KEYS)")
     surface_spec = dict(spec["surface"])
     surface = Surface(surface_spec.pop("kind"), surface_spec)
     path_spec = spec["path"]
@@ -312,8 +324,13 @@ def load_model(task: Task) -> Model:
     frame = model.getFrameId(spec["frame"])
     parent = model.frames[frame]
     offset = np.asarray(spec.get("tool_offset", [0.0, 0.0, 0.0]), float)
+    # tool_rotation = [roll, pitch, yaw] in degrees, a URDF <origin rpy>: R = Rz(yaw) Ry(pitch) Rx(roll), i.e. about
+    # the frame's fixed x, y, z axes in turn, SciPy's extrinsic (lower-case) "xyz". Not pin.rpy.rpyToMatrix: that is
+    # what the planner calls, and a slip in the convention both took from it (the order, intrinsic for extrinsic,
+    # degrees for radians) would then pass unseen. The offset stays in the frame's own axes: SE3(R, offset).
+    rotation = Rotation.from_euler("xyz", spec.get("tool_rotation", [0.0, 0.0, 0.0]), degrees=True).as_matrix()
     tool = model.addFrame(
-        pin.Frame("reference_tool_point", parent.parentJoint, frame, parent.placement * pin.SE3(np.eye(3), offset),
+        pin.Frame("reference_tool_point", parent.parentJoint, frame, parent.placement * pin.SE3(rotation, offset),
                   pin.FrameType.OP_FRAME)
     )
     limit = task.torque_limit
