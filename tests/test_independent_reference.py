@@ -3,7 +3,9 @@
 The reference rebuilds the discretized time-optimal problem from Pinocchio (crba, rnea, the tool
 point's frame Jacobian), the task file (read with tomllib) and the paper's closed forms for the
 path, and solves it as one linear program with HiGHS (tests/lp.py). On the SIGMA cases (Case 1
-and Case 2 of the paper), the UR5 wipe and the Panda ball:
+and Case 2 of the paper), the UR5 wipe, the Panda ball and a held-out UR5 wipe held by tool0's x-axis
+(``[robot] tool_rotation``, written by ur5_rotated_tool_text: the reference turns its contact frame with
+SciPy, the planner with Pinocchio):
 
 - the planner's grid is its documented even grid (every breakpoint on it, even spacing within
   each piece, intervals shared by length);
@@ -18,19 +20,24 @@ and Case 2 of the paper), the UR5 wipe and the Panda ball:
   forward pass lowers each x_i+1 by up to TINY = 1e-8 (scaled units, x of order 1), and the
   planner narrows each box by what that can move a row (constraints/scaling.py); each effect is of
   relative order N TINY on tf. Seen: 9.3e-6 (Case 1, 1000 gridpoints), 5.0e-6 (Case 2),
-  1.5e-6 and 1.8e-6 (UR5, Panda, 400), printed with ``-s``.
+  1.5e-6 and 1.8e-6 (UR5, Panda, 400), 1.45e-6 (the UR5 held by tool0's x-axis, 400), printed
+  with ``-s``.
 
 The arms plan without their velocity limits here: the reference models the torque rows, the
 contact and the path; the joint speed caps are tested in test_joint_speed.py.
 
 A dropped contact-force term, a flipped sign in an interpolation row, a shifted midpoint stencil or
-an uneven grid each fail these tests (tried on scratch copies of the planner; docs/development.md).
+an uneven grid each fail these tests (tried on scratch copies of the planner; docs/development.md). A
+tool_rotation dropped by either side fails the tool-axis check of test_the_arms_joint_path_is_the_tasks on
+the rotated UR5 (tool0's z-axis where its x-axis should be: the axis at 90 degrees to -n); the rows cannot
+see it, the contact point and its Jacobian's linear rows being the same in either frame.
 """
 
 from __future__ import annotations
 
 import ast
 import dataclasses
+import tomllib
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -59,12 +66,41 @@ LP_RTOL = 1e-9
 #: planner's stencil (up to 4.5 intervals away at a piece's end: 14.77 delta^6 / 720).
 QUINTIC_ERROR = 14.77 / 720.0
 
+
+def ur5_rotated_tool_text() -> str:
+    """UR5_TASK held by tool0's x-axis (docs/arms.md "Tool frame"): the pad 5 cm along x, the contact frame
+    pitched 90 degrees (its z-axis, the tool axis of orientation = "normal", is tool0's x-axis), and a q0 with
+    tool0's x-axis down, wrist 2 at -1.57 rad (away from the UR5's wrist singularity at 0)."""
+    text = UR5_TASK.read_text(encoding="utf-8")
+    robot = ('tool_offset = [0.0, 0.0, 0.05]\n'
+             'q0 = [0.0, -1.57, 1.57, -1.57, -1.57, 0.0]   # elbow up, flange pointing down\n')
+    assert robot in text and 'orientation = "normal"' in text
+    return text.replace(robot, 'tool_offset = [0.05, 0.0, 0.0]\ntool_rotation = [0.0, 90.0, 0.0]\n'
+                               'q0 = [0.0, -1.57, 1.57, 0.0, -1.57, -1.57]   # tool0\'s x-axis down\n')
+
+
+#: Each case's task file, or a function that writes its text (into the module's tmp folder: case_files).
 CASES = {
     "sigma case 1": SIGMA / "case1.toml",
     "sigma case 2": SIGMA / "case2.toml",
     "ur5 wipe": UR5_TASK,
     "panda ball": PANDA_TASK,
+    "ur5 wipe rotated tool": ur5_rotated_tool_text,
 }
+
+
+@pytest.fixture(scope="module")
+def case_files(tmp_path_factory) -> dict[str, Path]:
+    """Each case's task file, the written ones in a tmp folder (no relative paths in them: UR5_TASK has none)."""
+    folder = tmp_path_factory.mktemp("independent_cases")
+    files = {}
+    for name, case in CASES.items():
+        if callable(case):
+            files[name] = folder / f"{name.replace(' ', '_')}.toml"
+            files[name].write_text(case(), encoding="utf-8")
+        else:
+            files[name] = case
+    return files
 
 
 def test_the_reference_imports_nothing_of_the_planner():
@@ -73,6 +109,18 @@ def test_the_reference_imports_nothing_of_the_planner():
         imported = [a.name for n in ast.walk(tree) if isinstance(n, ast.Import) for a in n.names]
         imported += [n.module or "" for n in ast.walk(tree) if isinstance(n, ast.ImportFrom)]
         assert not [m for m in imported if m.startswith("toppra_contact") or m.startswith(".")], (name, imported)
+
+
+def test_the_reference_refuses_a_robot_key_it_does_not_model(tmp_path):
+    """A [robot] key the planner reads and the reference ignored would compare both against another task."""
+    file = tmp_path / "task.toml"
+    text = UR5_TASK.read_text(encoding="utf-8")
+    file.write_text(text.replace("[robot]\n", "[robot]\nnew_key = 1\n"), encoding="utf-8")
+    with pytest.raises(ValueError, match="new_key not modelled"):
+        ref.read_task(file)
+    for case in CASES.values():  # every case's keys are modelled
+        text = case() if callable(case) else case.read_text(encoding="utf-8")
+        assert set(tomllib.loads(text)["robot"]) <= ref.ROBOT_KEYS
 
 
 def test_the_paths_are_the_papers_closed_forms():
@@ -133,8 +181,8 @@ def _planner_joint(plan, task: ref.Task):
     return samples
 
 
-def _build(name: str, plan) -> Reference:
-    task = ref.read_task(CASES[name])
+def _build(name: str, file: Path, plan) -> Reference:
+    task = ref.read_task(file)
     model = ref.load_model(task)
     if name.startswith("sigma"):
         def joint(s, left):
@@ -163,7 +211,7 @@ def references(request) -> dict:
 
 
 @pytest.fixture(params=list(CASES))
-def reference(request, references) -> Reference:
+def reference(request, references, case_files) -> Reference:
     name = request.param
     if name not in references:
         if name == "sigma case 1":
@@ -171,9 +219,9 @@ def reference(request, references) -> Reference:
         elif name == "sigma case 2":
             plan = request.getfixturevalue("case2_plan")
         else:  # the torque rows and the contact alone: no velocity limits (module docstring)
-            task = dataclasses.replace(load_task(CASES[name]), velocity_limit=None)
+            task = dataclasses.replace(load_task(case_files[name]), velocity_limit=None)
             plan = plan_contour(task, ARM_GRIDPOINTS)
-        references[name] = _build(name, plan)
+        references[name] = _build(name, case_files[name], plan)
     return references[name]
 
 
@@ -202,7 +250,8 @@ def test_the_arms_joint_path_is_the_tasks(reference):
 
     FK(Q) = P to 1e-9 m; J Q' = P' and the classical acceleration at (Q, Q', Q'') = P'' to 1e-9;
     Q', Q'' against central differences (h = 1e-4: error 1e-8 relative); in contact the tool's z axis
-    is -n (orientation = "normal"); the Panda's redundancy is the posture law of docs/arms.md
+    is -n (orientation = "normal": the reference's contact frame, turned by its own tool_rotation, so
+    tool0's x-axis on the rotated UR5); the Panda's redundancy is the posture law of docs/arms.md
     (N^T (Q - Q(0)) = 0, N the null space of the task Jacobian at Q(0), and Q(0) - q0 in its complement).
     """
     if reference.task.robot.get("urdf"):
@@ -228,7 +277,8 @@ def test_the_arms_joint_path_is_the_tasks(reference):
         np.testing.assert_allclose(ref.tool_acceleration(m, js.q[i], js.B[i], js.Bbar[i])[:3], ddp[i], atol=1e-9)
     normals = task.surface.normal(p[contact])
     axes = np.array([ref.tool_pose(m, q).rotation[:, 2] for q in js.q[contact]])
-    np.testing.assert_allclose(np.sum(axes * normals, axis=1), -1.0, atol=1e-12)
+    np.testing.assert_allclose(np.sum(axes * normals, axis=1), -1.0, atol=1e-12,
+                               err_msg="the contact frame's z-axis is not -n")
     # central differences away from the breakpoints
     h = 1e-4
     breaks = task.path.breakpoints
