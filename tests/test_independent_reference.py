@@ -30,7 +30,8 @@ A dropped contact-force term, a flipped sign in an interpolation row, a shifted 
 an uneven grid each fail these tests (tried on scratch copies of the planner; docs/development.md). A
 tool_rotation dropped by either side fails the tool-axis check of test_the_arms_joint_path_is_the_tasks on
 the rotated UR5 (tool0's z-axis where its x-axis should be: the axis at 90 degrees to -n); the rows cannot
-see it, the contact point and its Jacobian's linear rows being the same in either frame.
+see it, the contact point and its Jacobian's linear rows being the same in either frame. The order of the
+three turns is checked against a URDF's fixed joint (test_the_references_contact_frame_is_the_urdf_fixed_joints_origin).
 """
 
 from __future__ import annotations
@@ -121,6 +122,40 @@ def test_the_reference_refuses_a_robot_key_it_does_not_model(tmp_path):
     for case in CASES.values():  # every case's keys are modelled
         text = case() if callable(case) else case.read_text(encoding="utf-8")
         assert set(tomllib.loads(text)["robot"]) <= ref.ROBOT_KEYS
+
+
+#: A one-joint arm whose link ``tool`` is ``arm`` moved and turned by a fixed joint's <origin xyz rpy> (radians).
+ROTATED_TOOL_URDF = """<robot name="rotated_tool">
+  <link name="base"/>
+  <link name="arm">
+    <inertial><mass value="1"/><inertia ixx="1" iyy="1" izz="1" ixy="0" ixz="0" iyz="0"/></inertial>
+  </link>
+  <link name="tool"/>
+  <joint name="turn" type="revolute"><parent link="base"/><child link="arm"/><axis xyz="0.6 0 0.8"/>
+    <limit effort="1" velocity="1" lower="-3" upper="3"/></joint>
+  <joint name="mount" type="fixed"><parent link="arm"/><child link="tool"/><origin xyz="{xyz}" rpy="{rpy}"/></joint>
+</robot>
+"""
+
+
+@pytest.mark.parametrize("rpy", [[0.0, 90.0, 0.0], [30.0, -50.0, 70.0], [-120.0, 10.0, 200.0]])
+def test_the_references_contact_frame_is_the_urdf_fixed_joints_origin(tmp_path, rpy):
+    """The reference's own convention (SciPy) against urdfdom's <origin rpy>, the planner out of it: the order
+    of the three turns matters for these angles (the UR5 case's single pitch cannot tell it)."""
+    xyz = [0.05, 0.01, -0.02]
+    urdf = tmp_path / "rotated_tool.urdf"
+    numbers = lambda values: " ".join(repr(float(v)) for v in values)  # noqa: E731
+    urdf.write_text(ROTATED_TOOL_URDF.format(xyz=numbers(xyz), rpy=numbers(np.radians(rpy))), encoding="utf-8")
+    robot = {"urdf": urdf.name, "frame": "arm", "tool_offset": xyz, "tool_rotation": rpy}
+    task = ref.Task(None, None, 0.0, [1.0], robot, tmp_path, "line", None)
+    m = ref.load_model(task)
+    urdf_model = pin.buildModelFromUrdf(str(urdf))
+    urdf_data, urdf_tool = urdf_model.createData(), urdf_model.getFrameId("tool")
+    for q in np.linspace(-3.0, 3.0, 5)[:, None]:
+        pin.framesForwardKinematics(urdf_model, urdf_data, q)
+        expected, got = urdf_data.oMf[urdf_tool], ref.tool_pose(m, q)
+        np.testing.assert_allclose(got.rotation, expected.rotation, atol=1e-12)
+        np.testing.assert_allclose(got.translation, expected.translation, atol=1e-12)
 
 
 def test_the_paths_are_the_papers_closed_forms():
