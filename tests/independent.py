@@ -13,9 +13,9 @@ Pinocchio (SIGMA's URDF) or example-robot-data, and the torque (4.10) along the 
 comes from ``pin.crba`` (M), ``pin.rnea`` (g, and C(Q, Q')Q' = rnea(Q, Q', 0) - g) and the tool
 point's frame Jacobian J, with n the surface's outward unit normal and f the requested normal
 force (5.13). The tool point is the contact frame of ``[robot]``: ``frame`` moved by ``tool_offset``
-and turned by ``tool_rotation`` (SciPy's Euler angles, not the planner's ``pin.rpy``); a ``[robot]``
-key the reference does not model is an error (ROBOT_KEYS), not a frame silently left unturned. The
-planner computes a = rnea(Q, 0, Q') - g and b = rnea(Q, Q', Q'') - g instead: the two agree only if
+and turned by ``tool_rotation`` (SciPy's Euler angles, not the planner's ``pin.rpy``); a key the
+reference does not model is an error (ROBOT_KEYS, and the other sections' TASK_KEYS), not a frame
+silently left unturned or a friction left out. The planner computes a = rnea(Q, 0, Q') - g and b = rnea(Q, Q', Q'') - g instead: the two agree only if
 both are right.
 
 For SIGMA, Q(s) = (x(s), y(s)) exactly (a Cartesian robot: the test checks it by Pinocchio's
@@ -56,6 +56,34 @@ SAME_POINT = 1e-12
 #: refused by read_task: a key the planner reads and the reference ignored would compare both against
 #: another problem than the task's (``tool_rotation`` was: the reference held the flange's axes).
 ROBOT_KEYS = frozenset({"urdf", "example_robot_data", "frame", "tool_offset", "tool_rotation", "q0", "package_dirs"})
+#: The other sections' keys the reference models, by section (the surface's by kind); any other is refused
+#: as ``[robot]``'s are (a ``[contact] friction``, a ``[limits] margin``, a ``[path] tilt`` would change the
+#: rows or the path the planner solves). Two are read and left alone on purpose: ``[limits] velocity`` (the
+#: tests that compare rows plan without it, test_joint_speed.py checks the speed caps) and all of
+#: ``[solver]`` (the grid is the planner's, checked against its documented rule).
+TASK_KEYS = {
+    "limits": frozenset({"torque", "velocity"}),
+    "path": frozenset({"start", "entry", "exit", "end", "approach", "direction", "orientation"}),
+    "contact": frozenset({"normal_force"}),
+}
+SURFACE_KEYS = {
+    "plane": frozenset({"point", "normal"}),
+    "cylinder": frozenset({"center", "axis", "radius"}),
+    "sphere": frozenset({"center", "radius"}),
+}
+
+
+def _refuse_unmodelled(file: Path, spec: dict) -> None:
+    """ValueError for a section or key of the task that the reference does not model (ROBOT_KEYS, TASK_KEYS)."""
+    kind = spec.get("surface", {}).get("kind")
+    allowed = {"robot": ROBOT_KEYS, **TASK_KEYS, "surface": SURFACE_KEYS.get(kind, frozenset()) | {"kind"}}
+    for section, keys in spec.items():
+        if section == "solver":
+            continue
+        unknown = sorted(set(keys) - allowed.get(section, frozenset()))
+        if unknown or section not in allowed:
+            what = f"[{section}] " + ", ".join(unknown) if section in allowed else f"the section [{section}]"
+            raise ValueError(f"{file}: {what} not modelled by the independent reference (ROBOT_KEYS, TASK_KEYS)")
 
 
 # ---------------------------------------------------------------------------------------------
@@ -247,9 +275,7 @@ def read_task(file: Path) -> Task:
     """Read a one-contact task file (constant normal force) with :mod:`tomllib` and build its path."""
     with open(file, "rb") as fh:
         spec = tomllib.load(fh)
-    unknown = sorted(set(spec["robot"]) - ROBOT_KEYS)
-    if unknown:
-        raise ValueError(f"{file}: [robot] {', '.join(unknown)} not modelled by the independent reference (ROBOT_KEYS)")
+    _refuse_unmodelled(file, spec)
     surface_spec = dict(spec["surface"])
     surface = Surface(surface_spec.pop("kind"), surface_spec)
     path_spec = spec["path"]

@@ -38,6 +38,7 @@ from __future__ import annotations
 
 import ast
 import dataclasses
+import re
 import tomllib
 from dataclasses import dataclass
 from pathlib import Path
@@ -122,6 +123,23 @@ def test_the_reference_refuses_a_robot_key_it_does_not_model(tmp_path):
     for case in CASES.values():  # every case's keys are modelled
         text = case() if callable(case) else case.read_text(encoding="utf-8")
         assert set(tomllib.loads(text)["robot"]) <= ref.ROBOT_KEYS
+
+
+@pytest.mark.parametrize("section, line", [
+    ("contact", "friction = 0.3"), ("limits", "margin = 0.1"), ("path", "tilt = [5.0, 0.0]"), ("surface", "inside = true"),
+])
+def test_the_reference_refuses_any_key_it_does_not_model(tmp_path, section, line):
+    """Beyond [robot]: a friction, a margin, a tilt the reference ignored would make it solve another problem."""
+    file = tmp_path / "task.toml"
+    text = UR5_TASK.read_text(encoding="utf-8")
+    header = re.compile(rf"^\[{section}\][^\n]*\n", re.MULTILINE)  # the header line, its comment too
+    assert header.search(text)
+    file.write_text(header.sub(lambda m: m.group(0) + line + "\n", text, count=1), encoding="utf-8")
+    with pytest.raises(ValueError, match=f"\\[{section}\\] {line.split()[0]} not modelled"):
+        ref.read_task(file)
+    file.write_text(text + "\n[process]\nspeed = 0.1\n", encoding="utf-8")
+    with pytest.raises(ValueError, match=r"the section \[process\] not modelled"):
+        ref.read_task(file)
 
 
 #: A one-joint arm whose link ``tool`` is ``arm`` moved and turned by a fixed joint's <origin xyz rpy> (radians).
