@@ -7,11 +7,16 @@ touch-down), ``contact_lost`` / ``contact_lost_at``, ``contact_missed_at`` (a pl
 never touched), ``max_penetration`` (m) and
 ``touchdown_speed`` (m/s, the largest normal speed towards the surface at a
 touch-down). :func:`failed_verification` names those beyond their tolerance.
+
+A run that fails may fail by the simulator's own integration error (steps too long for a light, fast
+arm), not the plan's: :func:`step_check` re-runs it with twice the steps and compares (RK4's error falls
+16-fold per doubling; a failure the plan makes stays).
 """
 
 from __future__ import annotations
 
-from typing import Any, Mapping
+from dataclasses import dataclass, field
+from typing import Any, Callable, Mapping, Sequence
 
 #: Defaults of verify's tolerances: path deviation (m), relative force error, penetration (m), touch-down speed (m/s).
 VERIFY_TOLERANCES: dict[str, float] = {
@@ -45,3 +50,110 @@ def failed_verification(report: Mapping[str, Any], tolerances: Mapping[str, floa
     if report.get("contact_missed_at") is not None:
         failed.append(f"no touch-down on the contact planned from t = {report['contact_missed_at']:.4f} s")
     return failed
+
+
+#: Times a run that fails its tolerances is re-run with twice the steps (the rigid engine's substeps doubled,
+#: MuJoCo's largest step halved) to tell the simulator's integration error from the plan's (step_check).
+MAX_REFINEMENTS = 3
+#: The report's failures that are events, not figures: a run shows them or not.
+EVENTS: dict[str, str] = {"contact_lost": "contact lost", "contact_missed_at": "no touch-down"}
+#: What step_check concludes: the run passes as asked; it failed by its own integration error and passes with
+#: more steps; it fails with the steps converged (the plan's); it still changes with the steps (undecided).
+VERDICTS = ("passed", "integration_error", "plan_fails", "not_converged")
+
+
+@dataclass
+class StepCheck:
+    """The runs step_check made and what they show.
+
+    Attributes:
+        verdict: One of :data:`VERDICTS`.
+        runs: Each run's setting (``{"substeps": 8}`` or ``{"max_step": 5e-5}``), its bounded figures,
+            events and ``failed``, the run as asked first.
+        chosen: The run to report: the one that passes for ``integration_error``, else the one asked for (0).
+        simulations: The simulations themselves, in the same order (not in :meth:`as_dict`).
+    """
+
+    verdict: str
+    runs: list[dict[str, Any]]
+    chosen: int = 0
+    simulations: list[Any] = field(default_factory=list, repr=False)
+
+    def as_dict(self) -> dict[str, Any]:
+        """The JSON-able account (``verify --json``'s ``"step_check"``)."""
+        return {"verdict": self.verdict, "runs": self.runs, "chosen": self.runs[self.chosen]["setting"]}
+
+
+def _figures(report: Mapping[str, Any], failed: list[str], setting: dict[str, float]) -> dict[str, Any]:
+    """The figures the tolerances bound and the events, of one run."""
+    figures: dict[str, Any] = {"setting": setting}
+    figures.update({key: report.get(key) for key, _, _ in BOUNDED.values()})
+    figures.update({key: report.get(key) for key in EVENTS})
+    return {**figures, "failed": failed}
+
+
+def _shows(run: Mapping[str, Any], event: str) -> bool:
+    """Whether a run shows the event (contact lost: true; missed: a time)."""
+    return bool(run[event]) if event == "contact_lost" else run[event] is not None
+
+
+def compare_steps(coarse: Mapping[str, Any], fine: Mapping[str, Any], tolerances: Mapping[str, float]) -> str | None:
+    r"""``"passed"`` or ``"failed"`` where the finer of two runs (twice the steps) settles verify's question, else None.
+
+    For each bounded figure v the change :math:`c = |v_{fine} - v_{coarse}|` bounds the fine run's own
+    integration error wherever that error at least halves when the steps double (RK4's falls 16-fold: a
+    first-order bound, loose but safe): the converged v lies in :math:`[v_{fine} - c, v_{fine} + c]`.
+    Passed: every :math:`v_{fine} + c` within its tolerance and neither run shows an event. Failed:
+    some :math:`v_{fine} - c` beyond its tolerance, or an event both runs show.
+    """
+    limits = {**VERIFY_TOLERANCES, **tolerances}
+    upper, lower = {}, {}
+    for name, (key, _, _) in BOUNDED.items():
+        a, b = coarse.get(key), fine.get(key)
+        if a is None or b is None:
+            continue
+        change = abs(b - a)
+        upper[name], lower[name] = b + change, b - change
+    events = [event for event in EVENTS if _shows(fine, event) or _shows(coarse, event)]
+    if any(lower[name] > limits[name] for name in lower) or any(
+            _shows(fine, event) and _shows(coarse, event) for event in events):
+        return "failed"
+    if not events and all(upper[name] <= limits[name] for name in upper):
+        return "passed"
+    return None
+
+
+def step_check(
+    first: tuple[Any, Mapping[str, Any]],
+    rerun: Callable[[int], tuple[Any, Mapping[str, Any]]],
+    settings: Sequence[dict[str, float]],
+    tolerances: Mapping[str, float] | None = None,
+) -> StepCheck:
+    """Whether a run's failure is its own integration error or the plan's, re-running it with more steps.
+
+    ``first``: the run as asked, (simulation, report); ``rerun(k)``: the same run with 2^k times the steps;
+    ``settings``: the setting of each level (the first's, then each refinement's that may be run, at most
+    :data:`MAX_REFINEMENTS`). A run that passes is not re-run. A failing one is re-run with twice the
+    steps until :func:`compare_steps` settles it: passed (the failure was the integrator's, the passing run
+    chosen), failed (the plan's), or, the levels used up, not converged.
+    """
+    limits = {**VERIFY_TOLERANCES, **(tolerances or {})}
+    simulation, report = first
+    failed = failed_verification(report, limits)
+    runs = [_figures(report, failed, settings[0])]
+    check = StepCheck("passed", runs, 0, [simulation])
+    if not failed:
+        return check
+    for k in range(1, min(len(settings), MAX_REFINEMENTS + 1)):
+        simulation, report = rerun(k)
+        runs.append(_figures(report, failed_verification(report, limits), settings[k]))
+        check.simulations.append(simulation)
+        settled = compare_steps(runs[-2], runs[-1], limits)
+        if settled == "passed":
+            check.verdict, check.chosen = "integration_error", k
+            return check
+        if settled == "failed":
+            check.verdict = "plan_fails"
+            return check
+    check.verdict = "not_converged"
+    return check
