@@ -132,9 +132,7 @@ def test_verify_defaults_in_the_help_are_the_simulators():
     assert cli.CRITERIA == PROCESS_CRITERIA
     assert cli.FORCE_GAINS == (FORCE_KP, FORCE_KI)
     assert cli.MAX_FRICTION == MAX_FRICTION
-    from toppra_contact.analysis.mujoco_engine import MAX_STEP
-
-    assert cli.MUJOCO_STEP == MAX_STEP and args.max_step is None  # None: MuJoCo's own, MAX_STEP
+    assert args.refine == 1  # the steps' rules as they are; verify doubles it to re-run a failed run
     # not given: verify's tolerances for a run, the process criteria for --robustness (filled in by _verify)
     assert (args.max_deviation, args.max_force_error, args.max_penetration, args.max_touchdown_speed) == (None,) * 4
 

@@ -96,23 +96,24 @@ def test_the_simulation_gets_the_perturbation_the_controller_and_the_integrator(
     calls = []
     real = simulate.simulate_plan
 
-    def spy(plan, substeps, baumgarte, perturbation, controller):
-        calls.append((substeps, baumgarte, perturbation, controller))
-        return real(plan, substeps, baumgarte, perturbation, controller)
+    def spy(plan, substeps, baumgarte, perturbation, controller, refine=1):
+        calls.append((substeps, baumgarte, perturbation, controller, refine))
+        return real(plan, substeps, baumgarte, perturbation, controller, refine=refine)
 
     monkeypatch.setattr(simulate, "simulate_plan", spy)
     status = main(["verify", CASE2, "--gridpoints", "100", "--substeps", "6", "--baumgarte", "7", "--kp", "3",
                    "--kd", "0.5", "--payload", "0.01", "--json"])
     report = json.loads(capsys.readouterr().out)
-    (substeps, baumgarte, perturbation, controller), *again = calls
-    assert (substeps, baumgarte, perturbation.payload) == (6, 7.0, 0.01)
+    (substeps, baumgarte, perturbation, controller, refine), *again = calls
+    assert (substeps, baumgarte, perturbation.payload, refine) == (6, 7.0, 0.01, 1)
     assert (controller.kp, controller.kd) == (3.0, 0.5)
-    # a failed run is re-run with twice the steps, all else as given (docs/verification.md, "Its own steps")
-    assert [call[0] for call in again] == [6 * 2**k for k in range(1, len(again) + 1)]
-    assert all(call[1:] == (baumgarte, perturbation, controller) for call in again)
-    chosen = report["step_check"]["chosen"]["substeps"]
-    assert report["integrator"]["steps_per_interval"] == chosen and report["integrator"]["baumgarte_omega"] == 7.0
-    assert chosen == 6 or report["step_check"]["verdict"] == "integration_error"
+    # a failed run is re-run with twice the steps, all else as given (docs/verification.md, "its own steps")
+    assert [call[4] for call in again] == [2**k for k in range(1, len(again) + 1)]
+    assert all(call[:4] == (substeps, baumgarte, perturbation, controller) for call in again)
+    chosen = report["step_check"]["chosen"]["refine"]
+    assert report["integrator"]["steps_per_interval"] == 6 and report["integrator"]["baumgarte_omega"] == 7.0
+    assert report["integrator"]["refine"] == chosen
+    assert chosen == 1 or report["step_check"]["verdict"] == "integration_error"
     assert status in (0, 3) and report["perturbation"]["payload"] == 0.01
     assert "animation" not in report and "figures" not in report  # docs/usage.md: only with --animate, --plot
 

@@ -43,7 +43,6 @@ EXIT_PIPE = 141
 # here so that --help needs no NumPy; tests/test_cli_startup.py checks that they agree.
 SUBSTEPS = 4
 BAUMGARTE = 5.0
-MUJOCO_STEP = 1e-4  # analysis.mujoco_engine.MAX_STEP (checked in tests/test_cli_startup.py too)
 RATE = 1000.0  # planning.export.DEFAULT_RATE, Hz
 #: A plan's progress bar shows once the plan has taken this long (s): shorter ones print nothing.
 PROGRESS_DELAY = 2.0
@@ -266,8 +265,9 @@ def _verify_parser(commands: argparse._SubParsersAction, raw: type) -> argparse.
         help=f"Baumgarte omega (1/s) on the contact constraint, 0 = off (default {BAUMGARTE:g})",
     )
     verify.add_argument(
-        "--max-step", type=_positive, metavar="S",
-        help=f"--engine mujoco: its largest RK4 step, s (default {MUJOCO_STEP:g})",
+        "--refine", type=_positive_int, default=1, metavar="K",
+        help="every interval's RK4 steps times K, after --substeps and the stiff terms' rule, either engine "
+        "(default 1; a failed run is re-run with it doubled, docs/verification.md)",
     )
     verify.add_argument(
         "--engine", choices=("rigid", "mujoco"), default="rigid",
@@ -763,10 +763,8 @@ def _verify(args: argparse.Namespace) -> int:
         )
     if args.robustness and (args.plot is not None or args.animate is not None):
         raise UsageError("--robustness prints a table only: drop --plot and --animate, or run without --robustness")
-    if args.max_step is not None and args.robustness:
-        raise UsageError("--robustness runs MuJoCo at its own largest step: drop --max-step")
-    if args.max_step is not None and args.engine != "mujoco":
-        raise UsageError("--max-step is MuJoCo's largest step: add --engine mujoco (the rigid engine's: --substeps)")
+    if args.refine != 1 and args.robustness:
+        raise UsageError("--robustness runs each case at the steps of --substeps: drop --refine")
     if args.jobs is not None and not args.robustness:
         raise UsageError("--jobs runs --robustness's grid in worker processes: add --robustness, or drop --jobs")
     _check_controller_options(args)
@@ -783,14 +781,14 @@ def _verify(args: argparse.Namespace) -> int:
     margin = plan.summary()["margin"]
     reports = []
 
-    def run(level: int):
-        simulation = simulate(plan, perturbation, controller) if level == 0 else simulate(
-            plan, perturbation, controller, level=level)
+    def run(setting: dict[str, int] | None = None):
+        simulation = simulate(plan, perturbation, controller) if setting is None else simulate(
+            plan, perturbation, controller, refine=setting["refine"])
         reports.append({**simulation.report(), "margin": margin})  # max_torque_ratio: of the real limits
         return simulation, reports[-1]
 
     # a failed run again with twice the steps: the simulator's own error falls, a plan's failure stays
-    check = step_check(run(0), run, _step_settings(args), tolerances)
+    check = step_check((*run(), {"refine": args.refine}), run, _refined, tolerances)
     simulation, report = check.simulations[check.chosen], reports[check.chosen]
     failed = failed_verification(report, tolerances)
     rigid = args.engine == "rigid"
@@ -810,14 +808,14 @@ def _verify(args: argparse.Namespace) -> int:
         if animation:
             print(f"  animation {animation}")
         if len(check.runs) > 1:
-            print(f"  steps checked ({check.verdict.replace('_', ' ')}): {_figure_changes(check)}")
+            print(f"  steps checked ({check.verdict.replace('_', ' ')}): {_figure_changes(args, check, reports)}")
     if check.verdict == "integration_error":
-        _note_integration_error(args, check)
+        _note_integration_error(args, check, reports)
     elif check.verdict == "not_converged":
-        _warn_not_converged(args, check)
+        _warn_not_converged(args, check, reports)
         return EXIT_CHECKS
     if failed:
-        _warn_failed(args, failed, check)
+        _warn_failed(args, failed, check, reports)
         return EXIT_CHECKS
     return EXIT_OK
 
@@ -874,10 +872,10 @@ def _preset_impedance(task):
     return JointPD(tuple(arm.stiffness.tolist()), tuple(arm.damping.tolist()))
 
 
-def _warn_failed(args: argparse.Namespace, failed: list[str], check=None) -> None:
+def _warn_failed(args: argparse.Namespace, failed: list[str], check=None, reports=()) -> None:
     same = ""
     if check is not None and len(check.runs) > 1:  # re-run with more steps: the failure stayed
-        same = f" (the same with {_option(check.runs[-1]['setting'])}: not the simulator's integration error)"
+        same = f" (the same with {_option(args, reports[-1])}: not the simulator's integration error)"
     print(
         f"{PROG}: warning: {args.task}: the simulated run leaves verify's tolerances ({'; '.join(failed)}){same}: "
         "do not run this plan as it is on a real arm; see docs/verification.md",
@@ -885,95 +883,94 @@ def _warn_failed(args: argparse.Namespace, failed: list[str], check=None) -> Non
     )
 
 
-def _note_integration_error(args: argparse.Namespace, check) -> None:
+def _note_integration_error(args: argparse.Namespace, check, reports: list[dict]) -> None:
     """The run as asked failed by its own integration error: said, with the steps that pass."""
-    asked, passed = check.runs[0], check.runs[check.chosen]
+    asked, passing = _option(args, reports[0]), _option(args, reports[check.chosen])
     print(
-        f"{PROG}: note: {args.task}: with {_option(asked['setting'])} the simulated run left verify's tolerances "
-        f"({'; '.join(asked['failed'])}) by the simulator's own integration error, not the plan's: with "
-        f"{_option(passed['setting'])} it passes ({_figure_changes(check)}); the figures above are of that run "
-        f"(give {_option(passed['setting'])} to verify this plan at once); see docs/verification.md",
+        f"{PROG}: note: {args.task}: with {asked} the simulated run left verify's tolerances "
+        f"({'; '.join(check.runs[0]['failed'])}) by the simulator's own integration error, not the plan's: with "
+        f"{passing} it passes ({_figure_changes(args, check, reports)}); the figures above are of that run "
+        f"(give {passing} to verify this plan at once); see docs/verification.md",
         file=sys.stderr,
     )
 
 
-def _warn_not_converged(args: argparse.Namespace, check) -> None:
-    """The runs still change with the steps: they judge the simulator as much as the plan, so neither is blamed."""
-    last = check.runs[-1]["setting"]
-    finer = "a finer grid (--gridpoints)"
-    if args.engine == "mujoco":
-        finer = f"--max-step {last['max_step'] / 2:.3g}, or {finer}"
+def _warn_not_converged(args: argparse.Namespace, check, reports: list[dict]) -> None:
+    """The runs still change with the steps: they judge the simulator as much as the plan, so neither is blamed;
+    what to try is said."""
+    last, refine = reports[-1].get("integrator"), 2 * check.runs[-1]["setting"]["refine"]
+    if last and last["most_steps_per_interval"] == last["steps_per_interval"] * last["refine"]:
+        more = f"--substeps {args.substeps * refine}"  # substeps set every interval's count
     else:
-        from .analysis.simulate import MAX_STEPS
-
-        if 2 * last["substeps"] <= MAX_STEPS:
-            finer = f"--substeps {2 * last['substeps']}, or {finer}"
+        more = f"--refine {refine}"
     print(
         f"{PROG}: warning: {args.task}: the simulated run leaves verify's tolerances "
         f"({'; '.join(check.runs[0]['failed'])}), but its figures still change with the steps "
-        f"({_figure_changes(check)}): the simulation has not converged, so it judges neither this plan nor "
-        f"its own steps; verify again with {finer} before running it; see docs/verification.md",
+        f"({_figure_changes(args, check, reports)}): the simulation has not converged, so it judges neither this "
+        f"plan nor its own steps; verify again with {more}, or a finer grid (--gridpoints), before running it; "
+        "see docs/verification.md",
         file=sys.stderr,
     )
 
 
 def _engine(args: argparse.Namespace, task):
     """The simulation the --engine option names, as a function (plan, perturbation, controller) -> simulation;
-    ``level`` k: the same with 2^k times the steps (the substeps doubled, MuJoCo's largest step halved)."""
+    ``refine``: every interval's steps that many times (the options' --refine by default)."""
     if args.engine == "mujoco":
         from .analysis.mujoco_engine import simulate_mujoco
 
-        def mujoco(plan, perturbation, controller=None, level=0):
-            if level == 0 and args.max_step is None:
+        def mujoco(plan, perturbation, controller=None, refine=None):
+            if (refine or args.refine) == 1:
                 return simulate_mujoco(task, plan, perturbation, controller=controller)
-            return simulate_mujoco(task, plan, perturbation, controller=controller,
-                                   max_step=_step_settings(args)[level]["max_step"])
+            return simulate_mujoco(task, plan, perturbation, controller=controller, refine=refine or args.refine)
 
         return mujoco
     from .analysis.simulate import simulate_plan
 
-    return lambda plan, perturbation, controller=None, level=0: simulate_plan(
-        plan, args.substeps * 2**level, args.baumgarte, perturbation, controller)
+    def rigid(plan, perturbation, controller=None, refine=None):
+        if (refine or args.refine) == 1:
+            return simulate_plan(plan, args.substeps, args.baumgarte, perturbation, controller)
+        return simulate_plan(plan, args.substeps, args.baumgarte, perturbation, controller,
+                             refine=refine or args.refine)
+
+    return rigid
 
 
-def _step_settings(args: argparse.Namespace) -> list[dict[str, float]]:
-    """The engine's step setting as asked, then each refinement verify may re-run a failed run with: the
-    substeps doubled up to the most an interval may take, or MuJoCo's largest step halved."""
-    from .analysis.simulate import MAX_STEPS
-    from .analysis.verdict import MAX_REFINEMENTS
-
-    levels = range(MAX_REFINEMENTS + 1)
-    if args.engine == "mujoco":
-        from .analysis.mujoco_engine import MAX_STEP
-
-        step = MAX_STEP if args.max_step is None else args.max_step
-        return [{"max_step": step / 2**k} for k in levels]
-    return [{"substeps": args.substeps * 2**k} for k in levels if args.substeps * 2**k <= MAX_STEPS]
+def _refined(setting: dict[str, int], report: dict) -> dict[str, int]:
+    """Twice the steps of a run in every one of its intervals: its ``refine`` doubled (doubling ``substeps``
+    would leave the intervals where a stiff controller set the count as they were)."""
+    return {"refine": 2 * setting["refine"]}
 
 
-def _option(setting: dict[str, float]) -> str:
-    """A step setting as the option that gives it: ``--substeps 16``, ``--max-step 2.5e-05``."""
-    (key, value), = setting.items()
-    return f"--substeps {value}" if key == "substeps" else f"--max-step {value:.3g}"
+def _option(args: argparse.Namespace, report: dict) -> str:
+    """The option that gives a run's steps: ``--substeps M`` where substeps set every interval's count (rigid
+    engine, no stiff term took more), else ``--refine K``."""
+    integrator = report.get("integrator")
+    refine = integrator["refine"] if integrator else report["engine"]["refine"]
+    if integrator and integrator["most_steps_per_interval"] == integrator["steps_per_interval"] * refine:
+        return f"--substeps {integrator['steps_per_interval'] * refine}"
+    return f"--refine {refine}"  # with the options given: it multiplies what they give
 
 
-def _figure_changes(check) -> str:
+def _figure_changes(args: argparse.Namespace, check, reports: list[dict]) -> str:
     """What the failing figures of each run were, as asked and with more steps: ``path deviation 0.0143 m at
     --substeps 4, 9.25e-05 m at --substeps 8``."""
-    from .analysis.verdict import BOUNDED, VERIFY_TOLERANCES
+    from .analysis.verdict import BOUNDED
 
     first = check.runs[0]
+    options = [_option(args, report) for report in reports]
     parts = []
-    for name, (key, label, unit) in BOUNDED.items():
+    for key, label, unit in BOUNDED.values():
         if first[key] is None or not any(f.startswith(label + " ") for f in first["failed"]):
             continue
         unit = f" {unit}" if unit else ""
-        parts.append(f"{label} " + ", ".join(f"{run[key]:.3g}{unit} at {_option(run['setting'])}"
-                                             for run in check.runs))
-    events = [run for run in check.runs if run["contact_lost"] or run["contact_missed_at"] is not None]
+        parts.append(f"{label} " + ", ".join(f"{run[key]:.3g}{unit} at {option}"
+                                             for run, option in zip(check.runs, options)))
+    events = [option for run, option in zip(check.runs, options)
+              if run["contact_lost"] or run["contact_missed_at"] is not None]
     if events:
-        parts.append("contact lost or missed at " + ", ".join(_option(run["setting"]) for run in events))
-    return "; ".join(parts) or ", ".join(_option(run["setting"]) for run in check.runs)
+        parts.append("contact lost or missed at " + ", ".join(events))
+    return "; ".join(parts) or ", ".join(options)
 
 
 def _robustness(args: argparse.Namespace, plan: ContourPlan) -> int:

@@ -573,6 +573,7 @@ def simulate_mujoco(
     friction: str = "coulomb",
     controller: Controller | None = None,
     until: float | None = None,
+    refine: int = 1,
 ) -> MujocoSimulation:
     """Simulate ``plan`` (made for ``task``) in MuJoCo with a controller and the perturbation's model error.
 
@@ -580,15 +581,19 @@ def simulate_mujoco(
     unperturbed model: whether MuJoCo and the planner agree on the robot.
     ``friction``: :data:`FRICTION_MODELS` (the module docstring). ``controller``
     (:mod:`.controller`): the feedback beside the plan's torques, by default the
-    perturbation's joint PD. ``until``: only the steps that start before this time (s).
+    perturbation's joint PD. ``until``: only the steps that start before this time (s). ``refine``: every
+    interval takes that many times the steps the rules give it (``verify``'s check of its own steps).
     """
     mujoco = _mujoco()
     _check_friction(friction)
     if not (np.isfinite(max_step) and max_step > 0.0):
         raise SolverError(f"max_step must be a positive time in s, got {max_step}")
+    if isinstance(refine, bool) or not isinstance(refine, (int, np.integer)) or refine < 1:
+        raise SolverError(f"refine must be a whole number >= 1, got {refine!r}")
     if not (np.isfinite(settle) and settle >= 0.0):
         raise SolverError(f"settle must be a time >= 0 in s, got {settle}")
     run = _MujocoRun(mujoco, task, plan, perturbation, friction, controller)
+    run.refine = int(refine)
     run.schedule(max_step, until)
     previous = mujoco.get_mju_user_warning()
     mujoco.set_mju_user_warning(lambda message: None)  # MuJoCo's own line for a diverged state: check_state says it
@@ -622,6 +627,7 @@ class _MujocoRun:
         self.coulomb = friction == "coulomb"
         self.mu = {model.geom(f"surface_{k}").id: g.friction for k, g in enumerate(geoms)}
         self.ball = model.geom("tool_ball").id
+        self.refine = 1
 
     def schedule(self, max_step: float, until: float | None) -> None:
         """The steps, the controller's reference at them, the plan at their ends, the arrays to record in."""
@@ -640,6 +646,7 @@ class _MujocoRun:
             needed = steps_per_interval(self.perturbation.robot(robot), q, span, np.zeros(n, dtype=bool), 1, 0.0,
                                          law, self.controller)
             count = np.where(span > 0.0, np.maximum(count, needed), 0).astype(int)
+        count = count * self.refine  # verify's check of its own steps: each interval's, not only max_step's
         interval = np.repeat(np.arange(n), count)
         m = np.concatenate([np.arange(c) for c in count])
         per = count[interval].astype(float)
@@ -776,6 +783,7 @@ class _MujocoRun:
             "integrator": "RK4",
             "max_step": float(max_step),
             "step": float(self.h.max()),
+            "refine": self.refine,
             "solref": list(SOLREF),
             "solimp": list(SOLIMP),
             "ball_radius": BALL_RADIUS,

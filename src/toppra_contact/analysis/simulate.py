@@ -126,6 +126,7 @@ class Simulation:
             elsewhere): negative means the tool went through a surface.
         entries: One per entry into contact.
         substeps, baumgarte, max_step: Integrator settings (``substeps`` the fewest RK4 steps an interval takes).
+        refine: Every interval's steps were ``refine`` times those the rules give (verify's check of its steps).
         most_steps: The most RK4 steps an interval took (more than ``substeps`` where a stiff term needs them).
         friction: Coulomb coefficient of each contact piece, in order.
         perturbation: The feedback and model error of the run.
@@ -162,6 +163,7 @@ class Simulation:
     controller: dict[str, Any] = field(default_factory=dict)
     controller_events: list[dict[str, Any]] = field(default_factory=list)
     most_steps: int = 0
+    refine: int = 1
 
     @property
     def contact_force_error(self) -> float:
@@ -209,7 +211,8 @@ class Simulation:
             "integrator": {
                 "method": "RK4",
                 "steps_per_interval": self.substeps,
-                "most_steps_per_interval": max(self.most_steps, self.substeps),
+                "most_steps_per_interval": max(self.most_steps, self.substeps * self.refine),
+                "refine": self.refine,
                 "max_step": self.max_step,
                 "baumgarte_omega": self.baumgarte,
             },
@@ -234,17 +237,22 @@ def simulate_plan(
     perturbation: Perturbation | None = None,
     controller: Controller | None = None,
     until: float | None = None,
+    refine: int = 1,
 ) -> Simulation:
     """Apply the plan's torques to the constrained robot and integrate (see the module docstring).
 
     ``perturbation``: model error (:mod:`.perturbation`); none by default. ``controller``
     (:mod:`.controller`): the feedback beside the planned feed-forward; by default the
     perturbation's joint PD (none at zero gains). ``until``: stop after the step that
-    reaches this time (s), the whole plan by default.
+    reaches this time (s), the whole plan by default. ``refine``: every interval takes that many times the
+    steps :func:`steps_per_interval` gives it (``verify`` doubles it to tell its own error from the plan's:
+    doubling ``substeps`` leaves an interval a stiff controller sets the count of as it was).
     """
     _check_settings(substeps, baumgarte, until)
+    if isinstance(refine, bool) or not isinstance(refine, (int, np.integer)) or not 1 <= refine <= MAX_STEPS:
+        raise SolverError(f"refine must be a whole number from 1 to {MAX_STEPS}, got {refine!r}")
     perturbation = Perturbation() if perturbation is None else perturbation
-    run = _Run(plan, substeps, baumgarte, perturbation, controller)
+    run = _Run(plan, substeps, baumgarte, perturbation, controller, int(refine))
     run.integrate(until)
     return run.simulation()
 
@@ -280,9 +288,10 @@ class _Run:
 
     def __init__(
         self, plan: ContourPlan, substeps: int, baumgarte: float, perturbation: Perturbation,
-        controller: Controller | None,
+        controller: Controller | None, refine: int = 1,
     ) -> None:
         self.plan, self.substeps, self.baumgarte, self.perturbation = plan, substeps, baumgarte, perturbation
+        self.refine = refine
         nominal = plan.joint_path.robot  # the controller's model: the plan's, whatever the real robot is
         self.controller = resolve_controller(controller, perturbation).resolved(nominal)
         self.robot = robot = perturbation.robot(nominal)
@@ -294,7 +303,7 @@ class _Run:
         law_probe = self.controller.law(nominal)
         self.steps = steps = steps_per_interval(
             robot, starts["q"], span, contact, substeps, baumgarte, law_probe, self.controller
-        )
+        ) * refine
         counts = 2 * steps + 1  # step ends and midpoints
         self.offset = np.concatenate([[0], np.cumsum(counts)])
         interval_of = np.repeat(np.arange(n), counts)
@@ -518,7 +527,8 @@ class _Run:
                           self.entries, self.substeps, self.baumgarte, self.max_step,
                           [float(m) for m in _piece_friction(plan, perturbation)],
                           perturbation, self.missed, planned.astype(bool), torques, normals, plan.real_torque_limit,
-                          self.controller.describe(), self.law.events(), int(self.steps.max(initial=self.substeps)))
+                          self.controller.describe(), self.law.events(), int(self.steps.max(initial=self.substeps)),
+                          self.refine)
 
 
 def steps_per_interval(

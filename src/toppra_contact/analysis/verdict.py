@@ -124,29 +124,33 @@ def compare_steps(coarse: Mapping[str, Any], fine: Mapping[str, Any], tolerances
 
 
 def step_check(
-    first: tuple[Any, Mapping[str, Any]],
-    rerun: Callable[[int], tuple[Any, Mapping[str, Any]]],
-    settings: Sequence[dict[str, float]],
+    first: tuple[Any, Mapping[str, Any], dict[str, float]],
+    run: Callable[[dict[str, float]], tuple[Any, Mapping[str, Any]]],
+    refine: Callable[[dict[str, float], Mapping[str, Any]], dict[str, float] | None],
     tolerances: Mapping[str, float] | None = None,
 ) -> StepCheck:
     """Whether a run's failure is its own integration error or the plan's, re-running it with more steps.
 
-    ``first``: the run as asked, (simulation, report); ``rerun(k)``: the same run with 2^k times the steps;
-    ``settings``: the setting of each level (the first's, then each refinement's that may be run, at most
-    :data:`MAX_REFINEMENTS`). A run that passes is not re-run. A failing one is re-run with twice the
-    steps until :func:`compare_steps` settles it: passed (the failure was the integrator's, the passing run
-    chosen), failed (the plan's), or, the levels used up, not converged.
+    ``first``: the run as asked, (simulation, report, setting); ``run(setting)``: the same run at another
+    setting; ``refine(setting, report)``: the setting that takes at least twice the steps in *every*
+    interval of that run (not only where ``substeps`` rules: a stiff controller's intervals take more), or
+    None where the engine takes no more. A run that passes is not re-run. A failing one is re-run, at most
+    :data:`MAX_REFINEMENTS` times, until :func:`compare_steps` settles it: passed (the failure was the
+    integrator's; the passing run chosen), failed (the plan's), or, refinements used up, not converged.
     """
     limits = {**VERIFY_TOLERANCES, **(tolerances or {})}
-    simulation, report = first
+    simulation, report, setting = first
     failed = failed_verification(report, limits)
-    runs = [_figures(report, failed, settings[0])]
+    runs = [_figures(report, failed, setting)]
     check = StepCheck("passed", runs, 0, [simulation])
     if not failed:
         return check
-    for k in range(1, min(len(settings), MAX_REFINEMENTS + 1)):
-        simulation, report = rerun(k)
-        runs.append(_figures(report, failed_verification(report, limits), settings[k]))
+    for k in range(1, MAX_REFINEMENTS + 1):
+        setting = refine(setting, report)
+        if setting is None:
+            break
+        simulation, report = run(setting)
+        runs.append(_figures(report, failed_verification(report, limits), setting))
         check.simulations.append(simulation)
         settled = compare_steps(runs[-2], runs[-1], limits)
         if settled == "passed":

@@ -1,0 +1,100 @@
+"""verify tells its own integration error from the plan's (docs/verification.md, "When the steps are too long").
+
+A run that fails its tolerances is re-run with twice the RK4 steps in every interval: example-robot-data's
+Kinova, light and fast, leaves its wipe's path by 1.2e-2 m at 300 gridpoints and 4 substeps, RK4's error
+(7.2e-4 m at 8, 4.6e-5 m at 16: 16-fold a doubling), and passes at 16; a payload the plan does not know
+fails alike at every step count (the plan's); a tolerance below what the steps resolve is not converged.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+
+from toppra_contact.analysis.verdict import compare_steps, step_check
+from toppra_contact.cli import main
+
+from .conftest import SIGMA
+
+DATA = Path(__file__).parent / "data"
+
+KINOVA = str(DATA / "kinova_wipe.toml")
+
+
+def _verify(capsys, *argv) -> tuple[int, dict, str]:
+    status = main(["verify", *argv, "--json"])
+    out = capsys.readouterr()
+    return status, json.loads(out.out), out.err
+
+
+def test_the_kinova_fails_by_its_own_steps_and_passes_with_more(capsys):
+    """Before: exit 3, "do not run this plan". Now: the integrator's, exit 0, with the substeps that pass."""
+    status, report, err = _verify(capsys, KINOVA, "--gridpoints", "300")
+    check = report["step_check"]
+    asked, *more = check["runs"]
+    assert asked["setting"] == {"refine": 1} and asked["failed"][0].startswith("path deviation")
+    assert asked["max_path_deviation"] > 5e-3
+    # RK4: the deviation falls about 16-fold a doubling, the plan's own error far below
+    assert 10.0 < asked["max_path_deviation"] / more[0]["max_path_deviation"] < 25.0
+    assert check["verdict"] == "integration_error" and check["chosen"] == {"refine": 4}
+    assert status == 0 and report["failed"] == [] and report["max_path_deviation"] < 1e-4
+    assert report["integrator"]["refine"] == 4 and report["integrator"]["most_steps_per_interval"] == 16
+    assert "do not run" not in err and "by the simulator's own integration error" in err
+    assert "with --substeps 16 it passes" in err and "give --substeps 16" in err
+
+
+def test_a_payload_the_plan_does_not_know_is_still_the_plans_failure(capsys):
+    """SIGMA's Case 2 with 0.5 kg at the tool: the same figures with twice the steps, exit 3, "do not run"."""
+    status, report, err = _verify(capsys, str(SIGMA / "case2.toml"), "--gridpoints", "300", "--payload", "0.5")
+    check = report["step_check"]
+    assert status == 3 and check["verdict"] == "plan_fails" and len(check["runs"]) == 2
+    first, second = check["runs"]
+    assert second["setting"] == {"refine": 2} and first["failed"] and second["failed"]
+    assert second["max_path_deviation"] == pytest.approx(first["max_path_deviation"], rel=1e-3)
+    assert report["failed"] == first["failed"] and report["integrator"]["refine"] == 1  # the run as asked
+    assert "do not run this plan" in err and "the same with --substeps 8: not the simulator's" in err
+
+
+def test_a_tolerance_the_steps_cannot_resolve_is_not_blamed_on_the_plan(capsys):
+    """1e-15 m on Case 2: the deviation falls 16-fold a doubling (4e-9 m to 1e-12 m) and stays above it: exit 3,
+    not converged, naming the steps to try, not "do not run this plan"."""
+    status, report, err = _verify(capsys, str(SIGMA / "case2.toml"), "--gridpoints", "100", "--max-deviation",
+                                  "1e-15")
+    check = report["step_check"]
+    assert status == 3 and check["verdict"] == "not_converged" and len(check["runs"]) == 4
+    deviations = [run["max_path_deviation"] for run in check["runs"]]
+    assert all(10.0 < a / b < 25.0 for a, b in zip(deviations, deviations[1:]))
+    assert "has not converged" in err and "--substeps 64" in err and "do not run" not in err
+
+
+def test_a_passing_run_is_not_rerun():
+    """The cost of the passing case is the run's own: step_check never calls for another."""
+    def rerun(setting):
+        raise AssertionError("a passing run was re-run")
+
+    report = {"max_path_deviation": 1e-6, "contact_force_error": 0.0, "max_penetration": 0.0,
+              "touchdown_speed": 0.0, "contact_lost": False, "contact_missed_at": None}
+    check = step_check((None, report, {"refine": 1}), rerun, lambda s, r: {"refine": 2 * s["refine"]})
+    assert check.verdict == "passed" and len(check.runs) == 1
+
+
+@pytest.mark.parametrize("coarse, fine, expected", [
+    (2e-3, 1e-4, None),        # the change, 1.9e-3, bounds the fine run's own error: not within 1e-3 yet
+    (6e-4, 3e-4, "passed"),    # converged within 3e-4 + 3e-4 <= 1e-3
+    (5e-3, 4.9e-3, "failed"),  # converged beyond the tolerance: 4.9e-3 - 1e-4 > 1e-3
+])
+def test_compare_steps_bounds_the_fine_run_by_the_change(coarse, fine, expected):
+    base = {"contact_force_error": 0.0, "max_penetration": 0.0, "touchdown_speed": 0.0, "contact_lost": False,
+            "contact_missed_at": None}
+    assert compare_steps({**base, "max_path_deviation": coarse}, {**base, "max_path_deviation": fine}, {}) == expected
+
+
+def test_an_event_both_runs_show_is_the_plans():
+    base = {"max_path_deviation": 0.0, "contact_force_error": 0.0, "max_penetration": 0.0, "touchdown_speed": 0.0,
+            "contact_missed_at": None}
+    lost, held = {**base, "contact_lost": True}, {**base, "contact_lost": False}
+    assert compare_steps(lost, lost, {}) == "failed"
+    assert compare_steps(lost, held, {}) is None  # gone with more steps: one more run to confirm
+    assert compare_steps(held, held, {}) == "passed"
