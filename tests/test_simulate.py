@@ -115,7 +115,7 @@ def test_paper_cases_stay_on_the_circle_with_the_requested_force(simulations, ca
     assert abs(report["entry_impulse"]) <= 1e-9
     assert report["integrator"] == {
         "method": "RK4", "steps_per_interval": 4, "most_steps_per_interval": 4, "max_step": pytest.approx(sim.max_step),
-        "baumgarte_omega": omega,
+        "baumgarte_omega": omega, "refine": 1,
     }
     # the simulation runs on the plan's own time grid, to its end
     plan = request.getfixturevalue(f"{case}_plan")

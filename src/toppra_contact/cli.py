@@ -2,7 +2,7 @@
 
 ``toppra-contact plan TASK.toml [--gridpoints N] [--json] [--out FILE.npz|.csv] [--export FILE.csv|.json|.yaml [--rate HZ]] [--plot DIR] [--animate FILE.html] [--no-rest]``
 
-``toppra-contact verify TASK.toml [--gridpoints N] [--json] [--plot DIR] [--animate FILE.html] [--no-rest] [--engine rigid|mujoco] [--substeps M] [--baumgarte OMEGA] [--controller pd|impedance|force] [--kp KP --kd KD] [--stiffness KT[,KR]] [--damping DT[,DR]] [--force-kp KP] [--force-ki KI] [--force-noise N] [--force-lag S] [--payload KG] [--mass-scale K] [--approach-error M] [--tilt RAD] [--friction MU] [--robustness [--jobs N]] [--max-deviation M] [--max-force-error R] [--max-penetration M] [--max-touchdown-speed V]``
+``toppra-contact verify TASK.toml [--gridpoints N] [--json] [--plot DIR] [--animate FILE.html] [--no-rest] [--engine rigid|mujoco] [--substeps M] [--refine K] [--baumgarte OMEGA] [--controller pd|impedance|force] [--kp KP --kd KD] [--stiffness KT[,KR]] [--damping DT[,DR]] [--force-kp KP] [--force-ki KI] [--force-noise N] [--force-lag S] [--payload KG] [--mass-scale K] [--approach-error M] [--tilt RAD] [--friction MU] [--robustness [--jobs N]] [--max-deviation M] [--max-force-error R] [--max-penetration M] [--max-touchdown-speed V]``
 
 Bad input prints one line on stderr and exits with status 2 (with ``--json``,
 also an object ``{"error", "type", "status"}`` on stdout); only a bug gives a
