@@ -2,7 +2,7 @@
 
 ``toppra-contact plan TASK.toml [--gridpoints N] [--json] [--out FILE.npz|.csv] [--export FILE.csv|.json|.yaml [--rate HZ]] [--plot DIR] [--animate FILE.html] [--no-rest]``
 
-``toppra-contact verify TASK.toml [--gridpoints N] [--json] [--plot DIR] [--animate FILE.html] [--no-rest] [--engine rigid|mujoco] [--substeps M] [--baumgarte OMEGA] [--controller pd|impedance|force] [--kp KP --kd KD] [--stiffness KT[,KR]] [--damping DT[,DR]] [--force-kp KP] [--force-ki KI] [--force-noise N] [--force-lag S] [--payload KG] [--mass-scale K] [--approach-error M] [--tilt RAD] [--friction MU] [--robustness [--jobs N]] [--max-deviation M] [--max-force-error R] [--max-penetration M] [--max-touchdown-speed V]``
+``toppra-contact verify TASK.toml [--gridpoints N] [--json] [--plot DIR] [--animate FILE.html] [--no-rest] [--engine rigid|mujoco] [--substeps M] [--refine K] [--baumgarte OMEGA] [--controller pd|impedance|force] [--kp KP --kd KD] [--stiffness KT[,KR]] [--damping DT[,DR]] [--force-kp KP] [--force-ki KI] [--force-noise N] [--force-lag S] [--payload KG] [--mass-scale K] [--approach-error M] [--tilt RAD] [--friction MU] [--robustness [--jobs N]] [--max-deviation M] [--max-force-error R] [--max-penetration M] [--max-touchdown-speed V]``
 
 Bad input prints one line on stderr and exits with status 2 (with ``--json``,
 also an object ``{"error", "type", "status"}`` on stdout); only a bug gives a
@@ -263,6 +263,11 @@ def _verify_parser(commands: argparse._SubParsersAction, raw: type) -> argparse.
     verify.add_argument(
         "--baumgarte", type=_non_negative, default=BAUMGARTE, metavar="OMEGA",
         help=f"Baumgarte omega (1/s) on the contact constraint, 0 = off (default {BAUMGARTE:g})",
+    )
+    verify.add_argument(
+        "--refine", type=_positive_int, default=1, metavar="K",
+        help="every interval's RK4 steps times K, after --substeps and the stiff terms' rule, either engine "
+        "(default 1; a failed run is re-run with it doubled, docs/verification.md)",
     )
     verify.add_argument(
         "--engine", choices=("rigid", "mujoco"), default="rigid",
@@ -746,7 +751,7 @@ def _plan(args: argparse.Namespace) -> int:
 
 def _verify(args: argparse.Namespace) -> int:
     from .analysis.perturbation import Perturbation
-    from .analysis.verdict import failed_verification
+    from .analysis.verdict import failed_verification, step_check
 
     model_error = {"payload": args.payload, "mass_scale": args.mass_scale, "approach_error": args.approach_error,
                    "tilt": args.tilt, "friction": args.friction}
@@ -758,6 +763,8 @@ def _verify(args: argparse.Namespace) -> int:
         )
     if args.robustness and (args.plot is not None or args.animate is not None):
         raise UsageError("--robustness prints a table only: drop --plot and --animate, or run without --robustness")
+    if args.refine != 1 and args.robustness:
+        raise UsageError("--robustness runs each case at the steps of --substeps: drop --refine")
     if args.jobs is not None and not args.robustness:
         raise UsageError("--jobs runs --robustness's grid in worker processes: add --robustness, or drop --jobs")
     _check_controller_options(args)
@@ -771,15 +778,26 @@ def _verify(args: argparse.Namespace) -> int:
         ("penetration", args.max_penetration), ("touchdown_speed", args.max_touchdown_speed))}
     perturbation = Perturbation(**model_error)
     controller = _controller(args, plan, task)
-    simulation = simulate(plan, perturbation, controller)
-    report = {**simulation.report(), "margin": plan.summary()["margin"]}  # max_torque_ratio: of the real limits
+    margin = plan.summary()["margin"]
+    reports = []
+
+    def run(setting: dict[str, int] | None = None):
+        simulation = simulate(plan, perturbation, controller) if setting is None else simulate(
+            plan, perturbation, controller, refine=setting["refine"])
+        reports.append({**simulation.report(), "margin": margin})  # max_torque_ratio: of the real limits
+        return simulation, reports[-1]
+
+    # a failed run again with twice the steps: the simulator's own error falls, a plan's failure stays
+    check = step_check((*run(), {"refine": args.refine}), run, _refined, tolerances)
+    simulation, report = check.simulations[check.chosen], reports[check.chosen]
     failed = failed_verification(report, tolerances)
     rigid = args.engine == "rigid"
     figures = _figures(plan, args.plot, simulation if rigid else None)
     animation = _animation(plan, args, simulation if rigid else None)
     if args.json:
         extra = {**({"figures": figures} if figures else {}), **({"animation": animation} if animation else {})}
-        print(json.dumps({**report, "tolerances": tolerances, "failed": failed, "plan": plan.summary(), **extra}))
+        print(json.dumps({**report, "tolerances": tolerances, "failed": failed, "step_check": check.as_dict(),
+                          "plan": plan.summary(), **extra}))
     else:
         print(format_simulation(report, str(args.task)))
         if controller == _preset_impedance(task):  # the default, not a PD the options gave
@@ -789,8 +807,15 @@ def _verify(args: argparse.Namespace) -> int:
             print(f"  figure {path}")
         if animation:
             print(f"  animation {animation}")
+        if len(check.runs) > 1:
+            print(f"  steps checked ({check.verdict.replace('_', ' ')}): {_figure_changes(args, check, reports)}")
+    if check.verdict == "integration_error":
+        _note_integration_error(args, check, reports)
+    elif check.verdict == "not_converged":
+        _warn_not_converged(args, check, reports)
+        return EXIT_CHECKS
     if failed:
-        _warn_failed(args, failed)
+        _warn_failed(args, failed, check, reports)
         return EXIT_CHECKS
     return EXIT_OK
 
@@ -847,25 +872,105 @@ def _preset_impedance(task):
     return JointPD(tuple(arm.stiffness.tolist()), tuple(arm.damping.tolist()))
 
 
-def _warn_failed(args: argparse.Namespace, failed: list[str]) -> None:
+def _warn_failed(args: argparse.Namespace, failed: list[str], check=None, reports=()) -> None:
+    same = ""
+    if check is not None and len(check.runs) > 1:  # re-run with more steps: the failure stayed
+        same = f" (the same with {_option(args, reports[-1])}: not the simulator's integration error)"
     print(
-        f"{PROG}: warning: {args.task}: the simulated run leaves verify's tolerances ({'; '.join(failed)}): "
+        f"{PROG}: warning: {args.task}: the simulated run leaves verify's tolerances ({'; '.join(failed)}){same}: "
         "do not run this plan as it is on a real arm; see docs/verification.md",
         file=sys.stderr,
     )
 
 
+def _note_integration_error(args: argparse.Namespace, check, reports: list[dict]) -> None:
+    """The run as asked failed by its own integration error: said, with the steps that pass."""
+    asked, passing = _option(args, reports[0]), _option(args, reports[check.chosen])
+    print(
+        f"{PROG}: note: {args.task}: with {asked} the simulated run left verify's tolerances "
+        f"({'; '.join(check.runs[0]['failed'])}) by the simulator's own integration error, not the plan's: with "
+        f"{passing} it passes ({_figure_changes(args, check, reports)}); the figures above are of that run "
+        f"(give {passing} to verify this plan at once); see docs/verification.md",
+        file=sys.stderr,
+    )
+
+
+def _warn_not_converged(args: argparse.Namespace, check, reports: list[dict]) -> None:
+    """The runs still change with the steps: they judge the simulator as much as the plan, so neither is blamed;
+    what to try is said."""
+    last, refine = reports[-1].get("integrator"), 2 * check.runs[-1]["setting"]["refine"]
+    if last and last["most_steps_per_interval"] == last["steps_per_interval"] * last["refine"]:
+        more = f"--substeps {args.substeps * refine}"  # substeps set every interval's count
+    else:
+        more = f"--refine {refine}"
+    print(
+        f"{PROG}: warning: {args.task}: the simulated run leaves verify's tolerances "
+        f"({'; '.join(check.runs[0]['failed'])}), but its figures still change with the steps "
+        f"({_figure_changes(args, check, reports)}): the simulation has not converged, so it judges neither this "
+        f"plan nor its own steps; verify again with {more}, or a finer grid (--gridpoints), before running it; "
+        "see docs/verification.md",
+        file=sys.stderr,
+    )
+
+
 def _engine(args: argparse.Namespace, task):
-    """The simulation the --engine option names, as a function (plan, perturbation, controller) -> simulation."""
+    """The simulation the --engine option names, as a function (plan, perturbation, controller) -> simulation;
+    ``refine``: every interval's steps that many times (the options' --refine by default)."""
     if args.engine == "mujoco":
         from .analysis.mujoco_engine import simulate_mujoco
 
-        return lambda plan, perturbation, controller=None: simulate_mujoco(task, plan, perturbation,
-                                                                             controller=controller)
+        def mujoco(plan, perturbation, controller=None, refine=None):
+            if (refine or args.refine) == 1:
+                return simulate_mujoco(task, plan, perturbation, controller=controller)
+            return simulate_mujoco(task, plan, perturbation, controller=controller, refine=refine or args.refine)
+
+        return mujoco
     from .analysis.simulate import simulate_plan
 
-    return lambda plan, perturbation, controller=None: simulate_plan(plan, args.substeps, args.baumgarte,
-                                                                       perturbation, controller)
+    def rigid(plan, perturbation, controller=None, refine=None):
+        if (refine or args.refine) == 1:
+            return simulate_plan(plan, args.substeps, args.baumgarte, perturbation, controller)
+        return simulate_plan(plan, args.substeps, args.baumgarte, perturbation, controller,
+                             refine=refine or args.refine)
+
+    return rigid
+
+
+def _refined(setting: dict[str, int], report: dict) -> dict[str, int]:
+    """Twice the steps of a run in every one of its intervals: its ``refine`` doubled (doubling ``substeps``
+    would leave the intervals where a stiff controller set the count as they were)."""
+    return {"refine": 2 * setting["refine"]}
+
+
+def _option(args: argparse.Namespace, report: dict) -> str:
+    """The option that gives a run's steps: ``--substeps M`` where substeps set every interval's count (rigid
+    engine, no stiff term took more), else ``--refine K``."""
+    integrator = report.get("integrator")
+    refine = integrator["refine"] if integrator else report["engine"]["refine"]
+    if integrator and integrator["most_steps_per_interval"] == integrator["steps_per_interval"] * refine:
+        return f"--substeps {integrator['steps_per_interval'] * refine}"
+    return f"--refine {refine}"  # with the options given: it multiplies what they give
+
+
+def _figure_changes(args: argparse.Namespace, check, reports: list[dict]) -> str:
+    """What the failing figures of each run were, as asked and with more steps: ``path deviation 0.0143 m at
+    --substeps 4, 9.25e-05 m at --substeps 8``."""
+    from .analysis.verdict import BOUNDED
+
+    first = check.runs[0]
+    options = [_option(args, report) for report in reports]
+    parts = []
+    for key, label, unit in BOUNDED.values():
+        if first[key] is None or not any(f.startswith(label + " ") for f in first["failed"]):
+            continue
+        unit = f" {unit}" if unit else ""
+        parts.append(f"{label} " + ", ".join(f"{run[key]:.3g}{unit} at {option}"
+                                             for run, option in zip(check.runs, options)))
+    events = [option for run, option in zip(check.runs, options)
+              if run["contact_lost"] or run["contact_missed_at"] is not None]
+    if events:
+        parts.append("contact lost or missed at " + ", ".join(events))
+    return "; ".join(parts) or ", ".join(options)
 
 
 def _robustness(args: argparse.Namespace, plan: ContourPlan) -> int:
