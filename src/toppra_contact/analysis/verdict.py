@@ -52,8 +52,8 @@ def failed_verification(report: Mapping[str, Any], tolerances: Mapping[str, floa
     return failed
 
 
-#: Times a run that fails its tolerances is re-run with twice the steps (the rigid engine's substeps doubled,
-#: MuJoCo's largest step halved) to tell the simulator's integration error from the plan's (step_check).
+#: Times a run that fails its tolerances is re-run with twice the steps in every interval (``refine`` doubled,
+#: either engine) to tell the simulator's integration error from the plan's (step_check).
 MAX_REFINEMENTS = 3
 #: The report's failures that are events, not figures: a run shows them or not.
 EVENTS: dict[str, str] = {"contact_lost": "contact lost", "contact_missed_at": "no touch-down"}
@@ -68,7 +68,7 @@ class StepCheck:
 
     Attributes:
         verdict: One of :data:`VERDICTS`.
-        runs: Each run's setting (``{"substeps": 8}`` or ``{"max_step": 5e-5}``), its bounded figures,
+        runs: Each run's setting (``{"refine": 2}``), its bounded figures,
             events and ``failed``, the run as asked first.
         chosen: The run to report: the one that passes for ``integration_error``, else the one asked for (0).
         simulations: The simulations themselves, in the same order (not in :meth:`as_dict`).
