@@ -114,7 +114,8 @@ def test_a_robot_name_mapped_to_another_robots_loader_is_refused(tmp_path, capsy
     """example-robot-data maps "ur3" to UR5Loader (ur5_robot.urdf): the task planned a UR5 as "ur3"."""
     from example_robot_data import robots_loader
 
-    monkeypatch.setitem(robots_loader.ROBOTS, "ur3", robots_loader.ROBOTS["ur5"])  # as example-robot-data 4.x has it
+    # as example-robot-data 5.0.0 has it; set here so that the test holds whatever a later release does
+    monkeypatch.setitem(robots_loader.ROBOTS, "ur3", robots_loader.ROBOTS["ur5"])
     task = tmp_path / "task.toml"
     task.write_text(TASK.format(frame="tool0", q0=[0.0, -1.57, 1.57, -1.57, -1.57, 0.0]).replace(
         'urdf = "arm.urdf"', 'example_robot_data = "ur3"'))
