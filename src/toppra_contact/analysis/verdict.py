@@ -10,7 +10,8 @@ touch-down). :func:`failed_verification` names those beyond their tolerance.
 
 A run that fails may fail by the simulator's own integration error (steps too long for a light, fast
 arm), not the plan's: :func:`step_check` re-runs it with twice the steps and compares (RK4's error falls
-16-fold per doubling; a failure the plan makes stays).
+16-fold per doubling; a failure the plan makes stays). It judges by verify's tolerances
+(:func:`verify_criteria`) or by any other :class:`Criteria` (``verify --robustness``'s process criteria).
 """
 
 from __future__ import annotations
@@ -62,6 +63,28 @@ EVENTS: dict[str, str] = {"contact_lost": "contact lost", "contact_missed_at": "
 VERDICTS = ("passed", "integration_error", "plan_fails", "not_converged")
 
 
+@dataclass(frozen=True)
+class Criteria:
+    """What judges a run: the bounds, the figure each bounds, the events, and the phrases of what breaks them.
+
+    Attributes:
+        limits: Each bound's value, by name.
+        bounded: By the same names, the report's figure each bounds, its name in a phrase, its unit.
+        events: The report's keys a run shows or not (a flag; a time where the key ends in ``_at``).
+        breaks: ``breaks(report, limits)``: what the run breaks, one phrase each (empty if nothing).
+    """
+
+    limits: Mapping[str, float]
+    bounded: Mapping[str, tuple[str, str, str]]
+    events: tuple[str, ...]
+    breaks: Callable[[Mapping[str, Any], Mapping[str, float]], list[str]]
+
+
+def verify_criteria(tolerances: Mapping[str, float] | None = None) -> Criteria:
+    """verify's: :data:`VERIFY_TOLERANCES` (those given replacing theirs), :data:`BOUNDED`, :data:`EVENTS`."""
+    return Criteria({**VERIFY_TOLERANCES, **(tolerances or {})}, BOUNDED, tuple(EVENTS), failed_verification)
+
+
 @dataclass
 class StepCheck:
     """The runs step_check made and what they show.
@@ -84,39 +107,49 @@ class StepCheck:
         return {"verdict": self.verdict, "runs": self.runs, "chosen": self.runs[self.chosen]["setting"]}
 
 
-def _figures(report: Mapping[str, Any], failed: list[str], setting: dict[str, float]) -> dict[str, Any]:
-    """The figures the tolerances bound and the events, of one run."""
+def refined(setting: dict[str, int], report: Mapping[str, Any] | None = None) -> dict[str, int]:
+    """Twice the steps of a run in every one of its intervals, either engine: its ``refine`` doubled (doubling
+    ``substeps`` would leave the intervals where a stiff controller set the count as they were)."""
+    return {"refine": 2 * setting["refine"]}
+
+
+def _figures(report: Mapping[str, Any], failed: list[str], setting: dict[str, float],
+             criteria: Criteria) -> dict[str, Any]:
+    """The figures the criteria bound and the events, of one run."""
     figures: dict[str, Any] = {"setting": setting}
-    figures.update({key: report.get(key) for key, _, _ in BOUNDED.values()})
-    figures.update({key: report.get(key) for key in EVENTS})
+    figures.update({key: report.get(key) for key, _, _ in criteria.bounded.values()})
+    figures.update({key: report.get(key) for key in criteria.events})
     return {**figures, "failed": failed}
 
 
-def _shows(run: Mapping[str, Any], event: str) -> bool:
-    """Whether a run shows the event (contact lost: true; missed: a time)."""
-    return bool(run[event]) if event == "contact_lost" else run[event] is not None
+def shows(run: Mapping[str, Any], event: str) -> bool:
+    """Whether a run shows the event (a flag true: contact lost; a time, not None: a touch-down missed)."""
+    return run[event] is not None if event.endswith("_at") else bool(run[event])
 
 
-def compare_steps(coarse: Mapping[str, Any], fine: Mapping[str, Any], tolerances: Mapping[str, float]) -> str | None:
+def compare_steps(coarse: Mapping[str, Any], fine: Mapping[str, Any], tolerances: Mapping[str, float],
+                  criteria: Criteria | None = None) -> str | None:
     r"""``"passed"`` or ``"failed"`` where the finer of two runs (twice the steps) settles verify's question, else None.
 
     For each bounded figure v the change :math:`c = |v_{fine} - v_{coarse}|` bounds the fine run's own
     integration error wherever that error at least halves when the steps double (RK4's falls 16-fold: a
     first-order bound, loose but safe): the converged v lies in :math:`[v_{fine} - c, v_{fine} + c]`.
     Passed: every :math:`v_{fine} + c` within its tolerance and neither run shows an event. Failed:
-    some :math:`v_{fine} - c` beyond its tolerance, or an event both runs show.
+    some :math:`v_{fine} - c` beyond its tolerance, or an event both runs show. ``criteria``: verify's by
+    default (:func:`verify_criteria`), ``tolerances`` replacing their limits.
     """
-    limits = {**VERIFY_TOLERANCES, **tolerances}
+    criteria = criteria or verify_criteria()
+    limits = {**criteria.limits, **tolerances}
     upper, lower = {}, {}
-    for name, (key, _, _) in BOUNDED.items():
+    for name, (key, _, _) in criteria.bounded.items():
         a, b = coarse.get(key), fine.get(key)
         if a is None or b is None:
             continue
         change = abs(b - a)
         upper[name], lower[name] = b + change, b - change
-    events = [event for event in EVENTS if _shows(fine, event) or _shows(coarse, event)]
+    events = [event for event in criteria.events if shows(fine, event) or shows(coarse, event)]
     if any(lower[name] > limits[name] for name in lower) or any(
-            _shows(fine, event) and _shows(coarse, event) for event in events):
+            shows(fine, event) and shows(coarse, event) for event in events):
         return "failed"
     if not events and all(upper[name] <= limits[name] for name in upper):
         return "passed"
@@ -128,6 +161,7 @@ def step_check(
     run: Callable[[dict[str, float]], tuple[Any, Mapping[str, Any]]],
     refine: Callable[[dict[str, float], Mapping[str, Any]], dict[str, float] | None],
     tolerances: Mapping[str, float] | None = None,
+    criteria: Criteria | None = None,
 ) -> StepCheck:
     """Whether a run's failure is its own integration error or the plan's, re-running it with more steps.
 
@@ -137,11 +171,14 @@ def step_check(
     None where the engine takes no more. A run that passes is not re-run. A failing one is re-run, at most
     :data:`MAX_REFINEMENTS` times, until :func:`compare_steps` settles it: passed (the failure was the
     integrator's; the passing run chosen), failed (the plan's), or, refinements used up, not converged.
+    ``criteria``: what judges the runs, verify's tolerances by default (:func:`verify_criteria`);
+    ``tolerances`` replace their limits.
     """
-    limits = {**VERIFY_TOLERANCES, **(tolerances or {})}
+    criteria = criteria or verify_criteria()
+    limits = {**criteria.limits, **(tolerances or {})}
     simulation, report, setting = first
-    failed = failed_verification(report, limits)
-    runs = [_figures(report, failed, setting)]
+    failed = criteria.breaks(report, limits)
+    runs = [_figures(report, failed, setting, criteria)]
     check = StepCheck("passed", runs, 0, [simulation])
     if not failed:
         return check
@@ -150,9 +187,9 @@ def step_check(
         if setting is None:
             break
         simulation, report = run(setting)
-        runs.append(_figures(report, failed_verification(report, limits), setting))
+        runs.append(_figures(report, criteria.breaks(report, limits), setting, criteria))
         check.simulations.append(simulation)
-        settled = compare_steps(runs[-2], runs[-1], limits)
+        settled = compare_steps(runs[-2], runs[-1], limits, criteria)
         if settled == "passed":
             check.verdict, check.chosen = "integration_error", k
             return check
