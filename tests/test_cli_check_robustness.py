@@ -114,7 +114,7 @@ def test_robustness_runs_the_grid_fed_forward_and_with_the_pd_under_the_process_
     assert grid.criteria == {"force_error": 0.05, "touchdown_speed": 0.01, "tangential_deviation": 1e-3,
                              "torque_ratio": 1.0 + 1e-6}
     assert grid.options == {"gridpoints": 50, "rest_at_kinks": True, "engine": "rigid", "substeps": 4,
-                            "baumgarte": 5.0}
+                            "baumgarte": 5.0, "refine": 1}
     assert grid.jobs == ["job 1", "job 2"] and grid.workers is None and grid.plan is plan
     assert grid.printed == [(grid.runs, CASE2, "rigid", grid.criteria, None)]
 
@@ -136,18 +136,18 @@ def test_robustness_takes_the_pd_given(grid, plan, options, pd) -> None:
 def test_robustness_runs_the_controller_asked_for_with_the_criteria_and_options_given(grid, plan) -> None:
     """--controller: that controller alone; --max-force-error, --max-touchdown-speed and --max-deviation (the
     sideways deviation here) replace their criteria, the torque ratio stays; --no-rest, --substeps, --baumgarte,
-    --jobs handed on."""
+    --refine (every case starts at it, as a single run does), --jobs handed on."""
     from toppra_contact.analysis.impedance import CartesianImpedance
 
     assert _robustness(plan, "--controller", "impedance", "--max-force-error", "0.2", "--max-touchdown-speed", "0.03",
                        "--max-deviation", "0.004", "--no-rest", "--substeps", "8", "--baumgarte", "0",
-                       "--jobs", "3") == 0
+                       "--refine", "2", "--jobs", "3") == 0
     controller, = grid.controllers
     assert isinstance(controller, CartesianImpedance)
     assert grid.criteria == {"force_error": 0.2, "touchdown_speed": 0.03, "tangential_deviation": 0.004,
                              "torque_ratio": 1.0 + 1e-6}
     assert grid.options == {"gridpoints": 50, "rest_at_kinks": False, "engine": "rigid", "substeps": 8,
-                            "baumgarte": 0.0}
+                            "baumgarte": 0.0, "refine": 2}
     assert grid.workers == 3
 
 
@@ -159,9 +159,58 @@ def test_a_failed_run_of_the_grid_warns_and_exits_3_and_json_lists_the_failures(
     out, err = capsys.readouterr()
     failed = ["payload 0.5 kg, PD 100/5: force error 1; contact lost", "tilt, PD 100/5: sideways 0.01"]
     assert json.loads(out) == {"engine": "rigid", "robustness": grid.runs, "criteria": grid.criteria,
-                               "failed": failed, "plan": json.loads(json.dumps(plan.summary()))}
+                               "failed": failed, "not_converged": [], "plan": json.loads(json.dumps(plan.summary()))}
     assert err == (f"toppra-contact: warning: {CASE2}: 2 of 3 runs of the robustness grid break the process criteria "
                    f"(first: {failed[0]}); see docs/verification.md\n")
+
+
+#: The rigid integrator's report of a feed-forward run at 4 substeps (substeps set every interval's count).
+INTEGRATOR = {"method": "RK4", "steps_per_interval": 4, "most_steps_per_interval": 4, "refine": 1}
+
+
+def _checked(case: str, verdict: str, sideways: list[float], chosen: int = 0) -> dict:
+    """A row of the grid with its step_check account: one run per sideways deviation, refine 1, 2, 4, ..."""
+    runs = [{"setting": {"refine": 2 ** k}, "max_tangential_deviation": value, "process_force_error": 0.0,
+             "touchdown_speed": 0.0, "max_torque_ratio": 0.5, "process_contact_lost": False, "contact_missed_at": None,
+             "failed": [f"sideways {value:.3g} m > 0.001 m"] if value > 1e-3 else []} for k, value in enumerate(sideways)]
+    return {"case": case, "controller": "feed-forward", "failed": runs[chosen]["failed"],
+            "integrator": {**INTEGRATOR, "most_steps_per_interval": 4 * 2 ** chosen, "refine": 2 ** chosen},
+            "step_check": {"verdict": verdict, "runs": runs, "chosen": runs[chosen]["setting"]}}
+
+
+def test_a_run_that_failed_by_its_own_steps_passes_with_a_note_naming_them(grid, plan, capsys) -> None:
+    """docs/verification.md: a case decided the integrator's counts as passed with its refined figures: exit 0,
+    no warning; a note names the steps that pass and the --refine that gives every case them at once."""
+    grid.runs = [_checked("as planned", "integration_error", [5.48e-3, 3.45e-4, 2.15e-5], chosen=2),
+                 _checked("payload 0.5 kg", "passed", [1e-4])]
+    assert _robustness(plan) == 0
+    out, err = capsys.readouterr()
+    assert err == (f"toppra-contact: note: {CASE2}: 1 of 2 runs of the robustness grid left the process criteria by "
+                   "the simulator's own integration error, not the plan's, and pass with more steps (first: as "
+                   "planned, feed-forward: sideways 0.00548 m at --substeps 4, 0.000345 m at --substeps 8, 2.15e-05 m "
+                   "at --substeps 16); their rows are of the runs that pass (give --refine 4 to run every case with "
+                   "those steps at once); see docs/verification.md\n")
+    assert "warning" not in err and "do not run" not in err
+
+
+def test_a_run_that_has_not_converged_is_not_verified_but_not_blamed_on_the_plan(grid, plan, capsys) -> None:
+    """A case whose figures still change after three doublings: exit 3, a warning naming the steps to try, not
+    "break the process criteria"; --json lists it under "not_converged", not "failed"."""
+    grid.runs = [_checked("as planned", "not_converged", [4e-2, 2e-2, 1e-2, 5e-3]),
+                 _checked("payload 0.5 kg", "plan_fails", [0.364, 0.364])]
+    assert _robustness(plan, "--json") == 3
+    out, err = capsys.readouterr()
+    assert json.loads(out)["not_converged"] == ["as planned, feed-forward"]
+    assert json.loads(out)["failed"] == ["payload 0.5 kg, feed-forward: sideways 0.364 m > 0.001 m"]
+    unsettled, broken = err.splitlines()
+    assert unsettled.startswith(f"toppra-contact: warning: {CASE2}: 1 of 2 runs of the robustness grid leave the "
+                                "process criteria, but their figures still change with the steps (first: as planned")
+    assert "has not converged" in unsettled and "verify again with --substeps 64" in unsettled
+    assert broken.startswith(f"toppra-contact: warning: {CASE2}: 1 of 2 runs of the robustness grid break the process "
+                             "criteria (first: payload 0.5 kg")
+    grid.runs = grid.runs[:1]
+    assert _robustness(plan) == 3
+    assert "break the process criteria" not in capsys.readouterr().err
 
 
 def test_the_arms_own_controller_is_its_presets_joint_impedance() -> None:

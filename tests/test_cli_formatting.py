@@ -333,6 +333,23 @@ def test_the_robustness_table() -> None:
                          "margin torque 0.8, acceleration 0.9, jerk 1, torque rate 1)")
 
 
+def test_the_robustness_table_names_the_steps_a_run_passed_with() -> None:
+    """A row decided the integrator's is of the run that passes, and its verdict names the steps: ``--substeps``
+    where they set every interval's count, else ``--refine`` (a stiff controller's intervals took more); a row
+    still changing with the steps is ``not converged``, not ``fails``."""
+    integrator = {"steps_per_interval": 4, "most_steps_per_interval": 16, "refine": 4}
+    fed = _run("nominal", integrator=integrator, step_check={"verdict": "integration_error", "chosen": {"refine": 4}})
+    stiff = _run("nominal", integrator={**integrator, "most_steps_per_interval": 3560},
+                 step_check={"verdict": "integration_error", "chosen": {"refine": 4}})
+    unsettled = _run("tilted", failed=["sideways 0.002 m > 0.001 m"],
+                     step_check={"verdict": "not_converged", "chosen": {"refine": 1}})
+    plans = _run("payload", failed=["force error 4.89 > 0.05"], step_check={"verdict": "plan_fails",
+                                                                            "chosen": {"refine": 1}})
+    rows = cli.format_robustness([fed, stiff, unsettled, plans], "case", "rigid", CRITERIA).splitlines()[2:]
+    assert [row[row.index("held") + 9:] for row in rows] == ["ok at --substeps 16", "ok at --refine 4",
+                                                            "not converged", "fails"]
+
+
 def _sample(quantity: str, ratio: float, t: float = 0.25) -> LimitSample:
     return LimitSample(t=t, joint="panda_joint2", quantity=quantity, value=2.0 * ratio, limit=2.0, ratio=ratio,
                        unit="rad/s")

@@ -150,11 +150,12 @@ def test_verify_payload_on_the_ur5_deviates_more(capsys):
     assert status == 3 and heavy["failed"]
 
 
-#: The robustness grid's test plans coarser still: its claim (each row is the single run of its case,
-#: the labels and the verdict) does not depend on the resolution, and each of its 18 runs is a
-#: simulation (41 s for one grid at 300 gridpoints on a loaded 2-core machine, 15 s at 100). At 100
-#: the assertions hold as at 300 (the plan as planned passes, payload 0.5 breaks the criteria) and
-#: still fail for a row that is not its single run, a wrong label or a wrong status.
+#: The robustness grid's test plans coarser still: its claim (each row is the single run of its case as
+#: asked where it fails as the plan's, the labels and the verdict) does not depend on the resolution, and
+#: each of its 18 runs is a simulation, a failing one re-run with twice the steps (41 s for one grid at 300
+#: gridpoints on a loaded 2-core machine before that re-run, 15 s at 100; 24 s at 100 with it). At 100 the
+#: assertions hold as at 300 (the plan as planned passes, payload 0.5 breaks the criteria) and still fail
+#: for a row that is not its single run, a wrong label or a wrong status.
 ROBUSTNESS_GRID = 100
 
 
@@ -173,8 +174,15 @@ def test_robustness_table_is_the_single_runs(capsys):
     payload = runs[2]
     assert payload["case"].startswith("payload") and payload["max_path_deviation"] == single["max_path_deviation"]
     assert payload["failed"] == process_verdict(single)
-    # a run that breaks the process criteria fails the grid: exit 3, one warning line
-    assert status == 3 and table["failed"] and len(err.strip().splitlines()) == 1
+    assert payload["step_check"]["verdict"] == "plan_fails"  # the same with twice the steps: the row is the run asked
+    # as planned under the PD: its torques 1.00078 of the limits at 4 substeps, the feedback on RK4's own error
+    # (1.0000426 at 8, 0.99999988 at 32): the integrator's, its row of the run that passes, a note
+    assert runs[1]["failed"] == [] and runs[1]["step_check"]["verdict"] == "integration_error"
+    assert runs[1]["step_check"]["runs"][0]["max_torque_ratio"] > 1.0 + 1e-4
+    # a run that breaks the process criteria fails the grid: exit 3, one warning line (after the note)
+    note, warning = err.strip().splitlines()
+    assert status == 3 and table["failed"] and "note" in note and "as planned, PD 100/5" in note
+    assert "warning" in warning and "break the process criteria" in warning
     with_pd = simulate_plan(case2_coarse, perturbation=Perturbation(payload=0.5), controller=JointPD(100.0, 5.0))
     assert runs[3]["max_path_deviation"] == with_pd.report()["max_path_deviation"]
     text_status = main(["verify", task, "--gridpoints", str(ROBUSTNESS_GRID), "--robustness", "--kp", "50", "--kd", "2",

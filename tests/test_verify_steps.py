@@ -98,3 +98,33 @@ def test_an_event_both_runs_show_is_the_plans():
     assert compare_steps(lost, lost, {}) == "failed"
     assert compare_steps(lost, held, {}) is None  # gone with more steps: one more run to confirm
     assert compare_steps(held, held, {}) == "passed"
+
+
+def test_the_robustness_grid_tells_its_own_integration_error_from_the_plans():
+    """verify --robustness judges each case so too, by its process criteria: the Kinova as planned at 120
+    gridpoints, fed forward, leaves the path sideways by 5.5e-3 m at 4 substeps (3.4e-4 at 8, 2.2e-5 at 16):
+    the integrator's, its row of the run at --substeps 16, "ok" there. Before: the single run at 4, "fails".
+    A 0.5 kg payload stays the plan's (force error 4.89 at 4 and 8 substeps), its row the run as asked. Two
+    workers give the same rows, bit for bit."""
+    from toppra_contact.analysis.controller import JointPD
+    from toppra_contact.analysis.robustness import ROBUSTNESS_CASES
+    from toppra_contact.batch.robustness import RobustnessJob, run_grid
+    from toppra_contact.cli import format_robustness
+
+    jobs = RobustnessJob.grid(KINOVA, {"gridpoints": 120, "engine": "rigid", "substeps": 4}, [JointPD()], {})
+    jobs = [job for job in jobs if job.case in ROBUSTNESS_CASES[:2]]  # as planned, the payload
+    here = run_grid(jobs, 1, progress=False)
+    assert json.dumps(run_grid(jobs, 2, progress=False)) == json.dumps(here)
+    nominal, payload = here
+    check = nominal["step_check"]
+    asked, *more = check["runs"]
+    assert asked["failed"][0].startswith("sideways") and asked["max_tangential_deviation"] > 4e-3
+    assert 10.0 < asked["max_tangential_deviation"] / more[0]["max_tangential_deviation"] < 25.0
+    assert check["verdict"] == "integration_error" and check["chosen"] == {"refine": 4}
+    assert nominal["failed"] == [] and nominal["max_tangential_deviation"] == more[-1]["max_tangential_deviation"]
+    assert payload["step_check"]["verdict"] == "plan_fails" and len(payload["step_check"]["runs"]) == 2
+    assert payload["failed"] == payload["step_check"]["runs"][0]["failed"] and payload["process_contact_lost"]
+    table = format_robustness(here, KINOVA, "rigid", {"force_error": 0.05, "touchdown_speed": 0.01,
+                                                      "tangential_deviation": 1e-3})
+    assert [line.split()[-1] for line in table.splitlines()[2:]] == ["16", "fails"]
+    assert "ok at --substeps 16" in table.splitlines()[2]

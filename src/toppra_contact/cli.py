@@ -126,7 +126,9 @@ exit status:
   3  the simulated run leaves a tolerance (path deviation, force error,
      penetration, touch-down speed, contact lost or never made): one warning
      line on stderr names what failed (with --json, "failed" does); with
-     --robustness, a run of the grid that breaks the process criteria
+     --robustness, a run of the grid that breaks the process criteria, or
+     whose figures still change with the steps (not converged); a run that
+     passes only with more steps counts as passed (a note on stderr)
   130  interrupted (Ctrl-C): one line; no file is left half-written"""
 
 
@@ -267,7 +269,8 @@ def _verify_parser(commands: argparse._SubParsersAction, raw: type) -> argparse.
     verify.add_argument(
         "--refine", type=_positive_int, default=1, metavar="K",
         help="every interval's RK4 steps times K, after --substeps and the stiff terms' rule, either engine "
-        "(default 1; a failed run is re-run with it doubled, docs/verification.md)",
+        "(default 1; a failed run is re-run with it doubled, docs/verification.md; --robustness: every case "
+        "starts at K)",
     )
     verify.add_argument(
         "--engine", choices=("rigid", "mujoco"), default="rigid",
@@ -328,7 +331,8 @@ def _model_error_options(verify: argparse.ArgumentParser) -> None:
     feedback.add_argument("--robustness", action="store_true",
                           help="run a stated grid (payload 0.5 kg, masses x1.1 and x0.9, surface +-1 mm and tilted "
                           "1 degree, friction 0.1 and 0.3) under --controller (default: feed-forward and the PD of "
-                          "--kp/--kd, else 100/5) and print a table; exit 3 if a run breaks the process criteria")
+                          "--kp/--kd, else 100/5) and print a table, a failing run re-run with more steps; exit 3 "
+                          "if a run breaks the process criteria or has not converged")
     feedback.add_argument("--jobs", type=_positive_int, metavar="N",
                           help="--robustness: worker processes (default: one per core)")
 
@@ -751,7 +755,7 @@ def _plan(args: argparse.Namespace) -> int:
 
 def _verify(args: argparse.Namespace) -> int:
     from .analysis.perturbation import Perturbation
-    from .analysis.verdict import failed_verification, step_check
+    from .analysis.verdict import failed_verification, refined, step_check
 
     model_error = {"payload": args.payload, "mass_scale": args.mass_scale, "approach_error": args.approach_error,
                    "tilt": args.tilt, "friction": args.friction}
@@ -763,8 +767,6 @@ def _verify(args: argparse.Namespace) -> int:
         )
     if args.robustness and (args.plot is not None or args.animate is not None):
         raise UsageError("--robustness prints a table only: drop --plot and --animate, or run without --robustness")
-    if args.refine != 1 and args.robustness:
-        raise UsageError("--robustness runs each case at the steps of --substeps: drop --refine")
     if args.jobs is not None and not args.robustness:
         raise UsageError("--jobs runs --robustness's grid in worker processes: add --robustness, or drop --jobs")
     _check_controller_options(args)
@@ -788,7 +790,7 @@ def _verify(args: argparse.Namespace) -> int:
         return simulation, reports[-1]
 
     # a failed run again with twice the steps: the simulator's own error falls, a plan's failure stays
-    check = step_check((*run(), {"refine": args.refine}), run, _refined, tolerances)
+    check = step_check((*run(), {"refine": args.refine}), run, refined, tolerances)
     simulation, report = check.simulations[check.chosen], reports[check.chosen]
     failed = failed_verification(report, tolerances)
     rigid = args.engine == "rigid"
@@ -898,11 +900,7 @@ def _note_integration_error(args: argparse.Namespace, check, reports: list[dict]
 def _warn_not_converged(args: argparse.Namespace, check, reports: list[dict]) -> None:
     """The runs still change with the steps: they judge the simulator as much as the plan, so neither is blamed;
     what to try is said."""
-    last, refine = reports[-1].get("integrator"), 2 * check.runs[-1]["setting"]["refine"]
-    if last and last["most_steps_per_interval"] == last["steps_per_interval"] * last["refine"]:
-        more = f"--substeps {args.substeps * refine}"  # substeps set every interval's count
-    else:
-        more = f"--refine {refine}"
+    more = _steps_option(reports[-1].get("integrator"), 2 * check.runs[-1]["setting"]["refine"])
     print(
         f"{PROG}: warning: {args.task}: the simulated run leaves verify's tolerances "
         f"({'; '.join(check.runs[0]['failed'])}), but its figures still change with the steps "
@@ -936,45 +934,57 @@ def _engine(args: argparse.Namespace, task):
     return rigid
 
 
-def _refined(setting: dict[str, int], report: dict) -> dict[str, int]:
-    """Twice the steps of a run in every one of its intervals: its ``refine`` doubled (doubling ``substeps``
-    would leave the intervals where a stiff controller set the count as they were)."""
-    return {"refine": 2 * setting["refine"]}
+def _digits(values: list[float]) -> int:
+    """Significant digits, 3 to 9, that tell the different ``values`` apart (a torque ratio of 1.00078 and one of
+    1.0000426: 5)."""
+    distinct = len(set(values))
+    return next((d for d in range(3, 10) if len({f"{v:.{d}g}" for v in values}) == distinct), 9)
+
+
+def _steps_option(integrator: dict | None, refine: int) -> str:
+    """The option that gives a run ``refine`` times the steps of the rigid ``integrator`` report given (any of
+    its runs): ``--substeps M`` where substeps set every interval's count (no stiff term took more), else
+    ``--refine K`` (MuJoCo: no such report)."""
+    if integrator and integrator["most_steps_per_interval"] == integrator["steps_per_interval"] * integrator["refine"]:
+        return f"--substeps {integrator['steps_per_interval'] * refine}"
+    return f"--refine {refine}"  # with the options given: it multiplies what they give
 
 
 def _option(args: argparse.Namespace, report: dict) -> str:
-    """The option that gives a run's steps: ``--substeps M`` where substeps set every interval's count (rigid
-    engine, no stiff term took more), else ``--refine K``."""
+    """The option that gives a run's steps (:func:`_steps_option`)."""
     integrator = report.get("integrator")
-    refine = integrator["refine"] if integrator else report["engine"]["refine"]
-    if integrator and integrator["most_steps_per_interval"] == integrator["steps_per_interval"] * refine:
-        return f"--substeps {integrator['steps_per_interval'] * refine}"
-    return f"--refine {refine}"  # with the options given: it multiplies what they give
+    return _steps_option(integrator, integrator["refine"] if integrator else report["engine"]["refine"])
 
 
 def _figure_changes(args: argparse.Namespace, check, reports: list[dict]) -> str:
     """What the failing figures of each run were, as asked and with more steps: ``path deviation 0.0143 m at
     --substeps 4, 9.25e-05 m at --substeps 8``."""
-    from .analysis.verdict import BOUNDED
+    from .analysis.verdict import BOUNDED, EVENTS
 
-    first = check.runs[0]
-    options = [_option(args, report) for report in reports]
-    parts = []
-    for key, label, unit in BOUNDED.values():
+    return _changes(check.runs, [_option(args, report) for report in reports], BOUNDED, tuple(EVENTS))
+
+
+def _changes(runs: list[dict], options: list[str], bounded: dict, events: tuple[str, ...]) -> str:
+    """Each figure the first of step_check's ``runs`` fails, at each run's steps (``options``), and the runs
+    that show an event (``bounded``, ``events``: the criteria's)."""
+    from .analysis.verdict import shows
+
+    first, parts = runs[0], []
+    for key, label, unit in bounded.values():
         if first[key] is None or not any(f.startswith(label + " ") for f in first["failed"]):
             continue
-        unit = f" {unit}" if unit else ""
-        parts.append(f"{label} " + ", ".join(f"{run[key]:.3g}{unit} at {option}"
-                                             for run, option in zip(check.runs, options)))
-    events = [option for run, option in zip(check.runs, options)
-              if run["contact_lost"] or run["contact_missed_at"] is not None]
-    if events:
-        parts.append("contact lost or missed at " + ", ".join(events))
+        unit, digits = f" {unit}" if unit else "", _digits([run[key] for run in runs])
+        parts.append(f"{label} " + ", ".join(f"{run[key]:.{digits}g}{unit} at {option}"
+                                             for run, option in zip(runs, options)))
+    shown = [option for run, option in zip(runs, options) if any(shows(run, event) for event in events)]
+    if shown:
+        parts.append("contact lost or missed at " + ", ".join(shown))
     return "; ".join(parts) or ", ".join(options)
 
 
 def _robustness(args: argparse.Namespace, plan: ContourPlan) -> int:
-    """verify --robustness: the grid of ROBUSTNESS_CASES under the controller(s) asked for; any failed run fails."""
+    """verify --robustness: the grid of ROBUSTNESS_CASES under the controller(s) asked for, each run checked with
+    more steps where it fails (step_check); a run that fails as the plan's, or has not converged, fails."""
     from .analysis.controller import JointPD
     from .batch.robustness import RobustnessJob, run_grid
 
@@ -987,23 +997,67 @@ def _robustness(args: argparse.Namespace, plan: ContourPlan) -> int:
     else:
         controllers = [_controller(args, plan)]
     options = {"gridpoints": args.gridpoints, "rest_at_kinks": not args.no_rest, "engine": args.engine,
-               "substeps": args.substeps, "baumgarte": args.baumgarte}
+               "substeps": args.substeps, "baumgarte": args.baumgarte, "refine": args.refine}
     jobs = RobustnessJob.grid(str(args.task), options, controllers, criteria)
     runs = run_grid(jobs, args.jobs, plan)
-    failed = [f"{run['case']}, {run['controller']}: {'; '.join(run['failed'])}" for run in runs if run["failed"]]
+    unsettled = [run for run in runs if _verdict(run) == "not_converged"]
+    failed = [f"{run['case']}, {run['controller']}: {'; '.join(run['failed'])}" for run in runs
+              if run["failed"] and _verdict(run) != "not_converged"]
     if args.json:
         print(json.dumps({"engine": args.engine, "robustness": runs, "criteria": criteria, "failed": failed,
+                          "not_converged": [f"{run['case']}, {run['controller']}" for run in unsettled],
                           "plan": plan.summary()}))
     else:
         print(format_robustness(runs, str(args.task), args.engine, criteria, plan.summary()["margin"]))
+    _grid_steps_notes(args, runs)
     if failed:
         print(
             f"{PROG}: warning: {args.task}: {len(failed)} of {len(runs)} runs of the robustness grid break the process "
             f"criteria (first: {failed[0]}); see docs/verification.md",
             file=sys.stderr,
         )
-        return EXIT_CHECKS
-    return EXIT_OK
+    return EXIT_CHECKS if failed or unsettled else EXIT_OK
+
+
+def _verdict(run: dict) -> str:
+    """A row's step_check verdict (``"passed"`` where the row has no account)."""
+    return run.get("step_check", {}).get("verdict", "passed")
+
+
+def _row_changes(run: dict) -> str:
+    """A row's failing figures at each of its runs' steps (:func:`_changes` under the process criteria)."""
+    from .analysis.robustness import CRITERIA_FIGURES, PROCESS_EVENTS
+
+    runs = run["step_check"]["runs"]
+    options = [_steps_option(run["integrator"], r["setting"]["refine"]) for r in runs]
+    return _changes(runs, options, CRITERIA_FIGURES, PROCESS_EVENTS)
+
+
+def _grid_steps_notes(args: argparse.Namespace, runs: list[dict]) -> None:
+    """The grid's runs that failed by the simulator's own integration error (a note: their rows are of the runs
+    that pass) and those that have not converged (a warning, the plan not blamed), each with its first run."""
+    refined = [run for run in runs if _verdict(run) == "integration_error"]
+    unsettled = [run for run in runs if _verdict(run) == "not_converged"]
+    if refined:
+        first, most = refined[0], max(run["step_check"]["chosen"]["refine"] for run in refined)
+        print(
+            f"{PROG}: note: {args.task}: {len(refined)} of {len(runs)} runs of the robustness grid left the process "
+            f"criteria by the simulator's own integration error, not the plan's, and pass with more steps (first: "
+            f"{first['case']}, {first['controller']}: {_row_changes(first)}); their rows are of the runs that pass "
+            f"(give --refine {most} to run every case with those steps at once); see docs/verification.md",
+            file=sys.stderr,
+        )
+    if unsettled:
+        first = unsettled[0]
+        more = _steps_option(first["integrator"], 2 * first["step_check"]["runs"][-1]["setting"]["refine"])
+        print(
+            f"{PROG}: warning: {args.task}: {len(unsettled)} of {len(runs)} runs of the robustness grid leave the "
+            f"process criteria, but their figures still change with the steps (first: {first['case']}, "
+            f"{first['controller']}: {_row_changes(first)}): the simulation has not converged, so they judge neither "
+            f"this plan nor their own steps; verify again with {more}, or a finer grid (--gridpoints), before "
+            "running it; see docs/verification.md",
+            file=sys.stderr,
+        )
 
 
 def _margin_text(margin: dict[str, float]) -> str:
@@ -1015,7 +1069,8 @@ def _margin_text(margin: dict[str, float]) -> str:
 
 def format_robustness(runs: list[dict], name: str, engine: str, criteria: dict,
                       margin: dict[str, float] | None = None) -> str:
-    """The --robustness table: one row per run (``torque``: of the real limits, where the plan kept a margin)."""
+    """The --robustness table: one row per run (``torque``: of the real limits, where the plan kept a margin),
+    its verdict ``ok``, ``fails``, ``ok at --substeps M`` (passed with those steps) or ``not converged``."""
     within = f"the real limits (planned within margin {_margin_text(margin)})" if margin else "the limits"
     lines = [
         f"{name}: robustness ({engine} engine); criteria: force within {criteria['force_error']:g} from 50 ms after "
@@ -1029,10 +1084,20 @@ def format_robustness(runs: list[dict], name: str, engine: str, criteria: dict,
         lines.append(
             f"  {run['case']:<16} {run['controller']:<18} {run['max_path_deviation']:>11.3g} "
             f"{run['max_tangential_deviation']:>10.3g} {run['process_force_error']:>10.3g} "
-            f"{run['touchdown_speed']:>10.3g} {run['max_torque_ratio']:>7.3g} {contact:<8} "
-            f"{'fails' if run['failed'] else 'ok'}"
+            f"{run['touchdown_speed']:>10.3g} {run['max_torque_ratio']:>7.3g} {contact:<8} {_row_verdict(run)}"
         )
     return "\n".join(lines)
+
+
+def _row_verdict(run: dict) -> str:
+    """A row's verdict: ``ok``, ``fails``, ``ok at --substeps 16`` (passed only with those steps: the rest of the
+    row is of that run) or ``not converged`` (its figures still change with the steps)."""
+    verdict = _verdict(run)
+    if verdict == "integration_error":
+        return f"ok at {_steps_option(run['integrator'], run['step_check']['chosen']['refine'])}"
+    if verdict == "not_converged":
+        return "not converged"
+    return "fails" if run["failed"] else "ok"
 
 
 def _check(args: argparse.Namespace) -> int:

@@ -14,6 +14,10 @@ where the plan assumed its own. Each run is judged by :data:`PROCESS_CRITERIA`
 - every touch-down slower than 1 cm/s, and none missed;
 - the tool within 1 mm of the path in the surface's tangent plane;
 - the joint torques applied, feed-forward and feedback, within the torque limits.
+
+A run that breaks them is re-run with more steps (:func:`~.verdict.step_check` under
+:func:`process_criteria`), as ``verify`` does its own: its row is of the run that passes where the
+failure was the simulator's integration error, else of the run as asked.
 """
 
 from __future__ import annotations
@@ -21,6 +25,8 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from math import radians
 from typing import Any, Mapping
+
+from .verdict import Criteria, StepCheck
 
 #: The bound of each process criterion: relative force error, m/s, m, torque / limit.
 PROCESS_CRITERIA: dict[str, float] = {
@@ -37,6 +43,9 @@ CRITERIA_FIGURES: dict[str, tuple[str, str, str]] = {
     "tangential_deviation": ("max_tangential_deviation", "sideways", "m"),
     "torque_ratio": ("max_torque_ratio", "torque/limit", ""),
 }
+
+#: The report's events the criteria judge: contact lost in the process window, a touch-down missed.
+PROCESS_EVENTS = ("process_contact_lost", "contact_missed_at")
 
 
 @dataclass(frozen=True)
@@ -81,8 +90,17 @@ def process_verdict(report: Mapping[str, Any], criteria: Mapping[str, float] | N
     return failed
 
 
+def process_criteria(criteria: Mapping[str, float] | None = None) -> Criteria:
+    """The process criteria as :func:`~.verdict.step_check` judges by them (those given replacing theirs)."""
+    return Criteria({**PROCESS_CRITERIA, **(criteria or {})}, CRITERIA_FIGURES, PROCESS_EVENTS, process_verdict)
+
+
 def robustness_row(case: RobustnessCase, controller: str, report: Mapping[str, Any],
-                   criteria: Mapping[str, float] | None = None) -> dict[str, Any]:
-    """One row of the table: the case, the controller's label, the figures and the verdict."""
-    return {"case": case.label, "controller": controller, **{key: report.get(key) for key in ROW_KEYS},
-            "failed": process_verdict(report, criteria)}
+                   criteria: Mapping[str, float] | None = None, check: StepCheck | None = None) -> dict[str, Any]:
+    """One row of the table: the case, the controller's label, the figures and the verdict (of ``report``, the
+    run ``check`` chose), the integrator's steps, and ``check``'s account (``"step_check"``) where given."""
+    row = {"case": case.label, "controller": controller, **{key: report.get(key) for key in ROW_KEYS},
+           "failed": process_verdict(report, criteria), "integrator": report.get("integrator")}
+    if check is not None:
+        row["step_check"] = check.as_dict()
+    return row

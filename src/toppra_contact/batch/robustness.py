@@ -2,7 +2,9 @@
 
 Each run (:class:`RobustnessJob`) plans its task in the worker (a plan does not pickle,
 :mod:`.worker`; each worker plans each task once and keeps it) and simulates it under its
-controller and model error; the row it returns is plain data
+controller and model error, at ``refine`` (1 unless ``--refine``) and, where it breaks the process
+criteria, again with twice the steps (:func:`~toppra_contact.analysis.verdict.step_check`, in the
+worker: the rows are the same on any number of them); the row it returns is plain data
 (:func:`~toppra_contact.analysis.robustness.robustness_row`). On one worker the runs are taken in
 this process, on the plan already made.
 """
@@ -17,7 +19,7 @@ from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any
 
 from ..analysis.controller import Controller
-from ..analysis.robustness import ROBUSTNESS_CASES, RobustnessCase, robustness_row
+from ..analysis.robustness import ROBUSTNESS_CASES, RobustnessCase, process_criteria, robustness_row
 from .runner import default_jobs, worker_pool
 
 if TYPE_CHECKING:
@@ -64,8 +66,8 @@ def _planned(job: RobustnessJob):
     return _PLANS[job.key]
 
 
-def run_robustness_job(job: RobustnessJob) -> dict[str, Any]:
-    """Simulate one run of the grid and return its row (the controller's JSON with it)."""
+def _simulated(job: RobustnessJob, setting: dict[str, int]) -> tuple[Any, dict[str, Any]]:
+    """The job's simulation at ``setting`` (``{"refine": K}``: every interval's steps times K) and its report."""
     from ..analysis.perturbation import Perturbation
 
     task, plan = _planned(job)
@@ -73,13 +75,31 @@ def run_robustness_job(job: RobustnessJob) -> dict[str, Any]:
     if job.options.get("engine") == "mujoco":
         from ..analysis.mujoco_engine import simulate_mujoco
 
-        report = simulate_mujoco(task, plan, perturbation, controller=job.controller).report()
+        simulation = simulate_mujoco(task, plan, perturbation, controller=job.controller, refine=setting["refine"])
     else:
         from ..analysis.simulate import simulate_plan
 
-        report = simulate_plan(plan, job.options.get("substeps", 4), job.options.get("baumgarte", 5.0), perturbation,
-                               job.controller).report()
-    row = robustness_row(job.case, job.controller.label(), report, job.criteria)
+        simulation = simulate_plan(plan, job.options.get("substeps", 4), job.options.get("baumgarte", 5.0),
+                                   perturbation, job.controller, refine=setting["refine"])
+    return simulation, simulation.report()
+
+
+def run_robustness_job(job: RobustnessJob) -> dict[str, Any]:
+    """Simulate one run of the grid, re-run it with more steps where it fails (step_check under the process
+    criteria), and return its row: of the run chosen, the controller's JSON and the check's account with it."""
+    from ..analysis.verdict import refined, step_check
+
+    reports: list[dict[str, Any]] = []
+
+    def run(setting: dict[str, int]) -> tuple[Any, dict[str, Any]]:
+        simulation, report = _simulated(job, setting)
+        reports.append(report)
+        return None, report  # the simulation itself is not kept: a row is plain data
+
+    first = {"refine": job.options.get("refine", 1)}
+    check = step_check((*run(first), first), run, refined, criteria=process_criteria(job.criteria))
+    report = reports[check.chosen]
+    row = robustness_row(job.case, job.controller.label(), report, job.criteria, check)
     row["controller_settings"] = report.get("controller")
     return row
 
