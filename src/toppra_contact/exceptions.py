@@ -34,6 +34,23 @@ class SolverError(ToppraContactError):
     """TOPP-RA could not parameterize the path, or a solver setting is out of range."""
 
 
+class SimulationDiverged(SolverError):
+    """A simulation whose state overflowed (RK4) or went NaN or huge (MuJoCo) during the integration.
+
+    Not bad input: a run that failed, by the plan (a model error that throws the arm) or by the
+    integrator (steps too long), which ``verify``'s step check tells apart. Attributes: ``t`` (s, the
+    start of the interval or step it diverged in), ``where`` (a short phrase: in free flight, the joint
+    velocity NaN), ``settings`` (the run's integrator or engine settings, as its report gives them).
+    """
+
+    def __init__(self, message: str, t: float, where: str, settings: dict | None = None) -> None:
+        super().__init__(message)
+        self.t, self.where, self.settings = float(t), where, dict(settings or {})
+
+    def __reduce__(self):  # pickles with its attributes (a worker's error reaches the client whole)
+        return type(self), (str(self), self.t, self.where, self.settings)
+
+
 class ExportError(ToppraContactError):
     """A plan cannot be evaluated or written as asked: a time outside [0, tf], an unknown file format, a bad rate."""
 

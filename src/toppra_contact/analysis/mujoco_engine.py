@@ -53,7 +53,7 @@ import numpy as np
 import pinocchio as pin
 
 from ..constraints.forces import law_values
-from ..exceptions import SolverError
+from ..exceptions import SimulationDiverged, SolverError
 from ..geometry.mesh import MeshSurface
 from ..geometry.surfaces import Cylinder, Plane, Sphere
 from ..planning.trajectory import ContourPlan
@@ -631,6 +631,7 @@ class _MujocoRun:
 
     def schedule(self, max_step: float, until: float | None) -> None:
         """The steps, the controller's reference at them, the plan at their ends, the arrays to record in."""
+        self.max_step = max_step  # the engine's settings, for a report or a diverged run's record
         plan, robot = self.plan, self.robot
         # the steps: an integer number in each interval of the plan's time grid, none straddling a gridpoint
         n = plan.gridpoints.size - 1
@@ -752,19 +753,20 @@ class _MujocoRun:
                            float(force[k + 1]))
 
     def check_state(self, k: int) -> None:
-        """A SolverError where MuJoCo found the state diverged in step k (NaN or huge): it resets the state to
-        the model's rest and goes on, so the run would report a robot that jumped, not the plan's."""
+        """A :class:`SimulationDiverged` where MuJoCo found the state diverged in step k (NaN or huge): it resets
+        the state to the model's rest and goes on, so the run would report a robot that jumped, not the plan's."""
         bad = [what for what, warning in (("position", self.mujoco.mjtWarning.mjWARN_BADQPOS),
                                           ("velocity", self.mujoco.mjtWarning.mjWARN_BADQVEL),
                                           ("acceleration", self.mujoco.mjtWarning.mjWARN_BADQACC))
                if self.data.warning[int(warning)].number > 0]
         if bad:
             t0 = self.plan.t_grid[self.interval[k]] + self.m[k] * self.h[k]
-            raise SolverError(
+            raise SimulationDiverged(
                 f"MuJoCo's simulation diverged in the step from t = {t0:.6g} s to {t0 + self.h[k]:.6g} s (a joint "
                 f"{' and '.join(bad)} that is NaN or huge; MuJoCo would reset the robot and go on) with steps of "
                 f"{self.h[k]:.3g} s: the steps are too long for the contact or the controller; take shorter ones "
-                "(simulate_mujoco's max_step), smaller gains, or a finer grid (--gridpoints)"
+                "(simulate_mujoco's max_step), smaller gains, or a finer grid (--gridpoints)",
+                t0, f"a joint {' and '.join(bad)} NaN or huge", {"engine": self.engine(self.max_step)},
             )
 
     def engine(self, max_step: float) -> dict[str, Any]:

@@ -49,7 +49,7 @@ import numpy as np
 import pinocchio as pin
 
 from ..robot.constrained import REST_SPEED, constrained_acceleration, free_acceleration, impact
-from ..exceptions import SolverError
+from ..exceptions import SimulationDiverged, SolverError
 from ..constraints.forces import friction_at
 from ..robot.impact import entry_impulse
 from ..planning.trajectory import ContourPlan
@@ -479,7 +479,9 @@ class _Run:
                 with np.errstate(over="raise", invalid="raise"):  # an overflow here is the run diverging: refused
                     q, v, x, touching = self.interval(i, q, v, x, touching)
             except FloatingPointError:
-                raise SolverError(self.diverged(i)) from None
+                where = f"in contact, friction mu = {self.mu[i]:g}" if self.contact[i] else "in free flight"
+                raise SimulationDiverged(self.diverged(i), float(plan.t_grid[i]), where,
+                                         {"integrator": self.integrator()}) from None
         else:
             if contact[-1] and touching is None:
                 self.missed.append(float(self.entry_time[-1]))
@@ -516,6 +518,13 @@ class _Run:
             f"with {steps} RK4 step{'s' if steps > 1 else ''} of {self.span[i] / steps:.3g} s there; take more "
             f"steps (--substeps, at most {MAX_STEPS}) or a finer grid (--gridpoints)"
         )
+
+    def integrator(self) -> dict:
+        """The integrator's settings as a report gives them (a diverged run's, with no report)."""
+        steps = int(self.steps.max(initial=self.substeps))
+        return {"method": "RK4", "steps_per_interval": self.substeps,
+                "most_steps_per_interval": max(steps, self.substeps * self.refine), "refine": self.refine,
+                "max_step": self.max_step, "baumgarte_omega": self.baumgarte}
 
     def simulation(self) -> Simulation:
         """The samples as a :class:`Simulation`, with the run's settings and the controller's events."""
