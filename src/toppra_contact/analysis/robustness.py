@@ -17,7 +17,8 @@ where the plan assumed its own. Each run is judged by :data:`PROCESS_CRITERIA`
 
 A run that breaks them is re-run with more steps (:func:`~.verdict.step_check` under
 :func:`process_criteria`), as ``verify`` does its own: its row is of the run that passes where the
-failure was the simulator's integration error, else of the run as asked.
+failure was the simulator's integration error, else of the run as asked. A run that diverges fails (its
+row has no figures, ``diverged_at`` its time), judged with more steps like any other: the grid goes on.
 """
 
 from __future__ import annotations
@@ -26,7 +27,7 @@ from dataclasses import dataclass, field
 from math import radians
 from typing import Any, Mapping
 
-from .verdict import Criteria, StepCheck
+from .verdict import DIVERGED, Criteria, StepCheck, diverged_phrase
 
 #: The bound of each process criterion: relative force error, m/s, m, torque / limit.
 PROCESS_CRITERIA: dict[str, float] = {
@@ -44,8 +45,8 @@ CRITERIA_FIGURES: dict[str, tuple[str, str, str]] = {
     "torque_ratio": ("max_torque_ratio", "torque/limit", ""),
 }
 
-#: The report's events the criteria judge: contact lost in the process window, a touch-down missed.
-PROCESS_EVENTS = ("process_contact_lost", "contact_missed_at")
+#: The report's events the criteria judge: contact lost in the process window, a touch-down missed, a divergence.
+PROCESS_EVENTS = ("process_contact_lost", "contact_missed_at", DIVERGED)
 
 
 @dataclass(frozen=True)
@@ -71,13 +72,13 @@ ROBUSTNESS_CASES: tuple[RobustnessCase, ...] = (
 #: The report's keys a row of the table keeps.
 ROW_KEYS = ("max_path_deviation", "max_tangential_deviation", "contact_force_error", "process_force_error",
             "touchdown_speed", "max_torque_ratio", "max_penetration", "contact_lost", "process_contact_lost",
-            "contact_missed_at")
+            "contact_missed_at", DIVERGED, "diverged_where")
 
 
 def process_verdict(report: Mapping[str, Any], criteria: Mapping[str, float] | None = None) -> list[str]:
     """What a run breaks of the process criteria, one phrase each (empty if nothing)."""
     limits = {**PROCESS_CRITERIA, **(criteria or {})}
-    failed = []
+    failed = diverged_phrase(report)
     for name, (key, label, unit) in CRITERIA_FIGURES.items():
         value = report.get(key)
         if value is not None and value > limits[name]:

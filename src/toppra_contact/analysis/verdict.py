@@ -12,12 +12,19 @@ A run that fails may fail by the simulator's own integration error (steps too lo
 arm), not the plan's: :func:`step_check` re-runs it with twice the steps and compares (RK4's error falls
 16-fold per doubling; a failure the plan makes stays). It judges by verify's tolerances
 (:func:`verify_criteria`) or by any other :class:`Criteria` (``verify --robustness``'s process criteria).
+
+A run that diverges (:class:`~toppra_contact.exceptions.SimulationDiverged`: RK4's state overflowed, MuJoCo's
+went NaN or huge) is a run that failed, not bad input: :func:`diverging` makes it a report of its own
+(:func:`diverged_report`, no figures, ``diverged_at`` the time) that every criteria judge as an event: at
+the coarse steps only, the integrator's; at twice the steps too, the plan's.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
 from typing import Any, Callable, Mapping, Sequence
+
+from ..exceptions import SimulationDiverged
 
 #: Defaults of verify's tolerances: path deviation (m), relative force error, penetration (m), touch-down speed (m/s).
 VERIFY_TOLERANCES: dict[str, float] = {
@@ -36,10 +43,41 @@ BOUNDED: dict[str, tuple[str, str, str]] = {
 }
 
 
+#: The report's key of a run that diverged: the time (s) of the interval or step it diverged in, else absent.
+DIVERGED = "diverged_at"
+
+
+def diverged_report(error: SimulationDiverged) -> dict[str, Any]:
+    """A diverged run's report: no figures (its state overflowed), the time and place, the run's settings."""
+    return {**error.settings, "diverged": True, DIVERGED: error.t, "diverged_where": error.where,
+            "diverged_message": str(error)}
+
+
+def diverging(run: Callable[..., tuple[Any, Mapping[str, Any]]]) -> Callable[..., tuple[Any, Mapping[str, Any]]]:
+    """``run`` whose divergence is a run that failed, ``(None, diverged_report)``, not an error (only
+    :class:`SimulationDiverged` is caught: a setting refused up front stays the caller's error)."""
+
+    def guarded(*args: Any) -> tuple[Any, Mapping[str, Any]]:
+        try:
+            return run(*args)
+        except SimulationDiverged as error:
+            return None, diverged_report(error)
+
+    return guarded
+
+
+def diverged_phrase(report: Mapping[str, Any]) -> list[str]:
+    """A diverged run's failure, one phrase (``diverged at t = 1.2340 s, in free flight``); else none."""
+    if report.get(DIVERGED) is None:
+        return []
+    where = report.get("diverged_where")
+    return [f"diverged at t = {report[DIVERGED]:.4f} s" + (f", {where}" if where else "")]
+
+
 def failed_verification(report: Mapping[str, Any], tolerances: Mapping[str, float] | None = None) -> list[str]:
     """What the simulated run breaks, one phrase each (empty if nothing): figures beyond their tolerance, contact lost."""
     limits = {**VERIFY_TOLERANCES, **(tolerances or {})}
-    failed = []
+    failed = diverged_phrase(report)
     for name, (key, label, unit) in BOUNDED.items():
         value = report.get(key)
         if value is not None and value > limits[name]:
@@ -57,7 +95,7 @@ def failed_verification(report: Mapping[str, Any], tolerances: Mapping[str, floa
 #: either engine) to tell the simulator's integration error from the plan's (step_check).
 MAX_REFINEMENTS = 3
 #: The report's failures that are events, not figures: a run shows them or not.
-EVENTS: dict[str, str] = {"contact_lost": "contact lost", "contact_missed_at": "no touch-down"}
+EVENTS: dict[str, str] = {"contact_lost": "contact lost", "contact_missed_at": "no touch-down", DIVERGED: "diverged"}
 #: What step_check concludes: the run passes as asked; it failed by its own integration error and passes with
 #: more steps; it fails with the steps converged (the plan's); it still changes with the steps (undecided).
 VERDICTS = ("passed", "integration_error", "plan_fails", "not_converged")
@@ -113,18 +151,28 @@ def refined(setting: dict[str, int], report: Mapping[str, Any] | None = None) ->
     return {"refine": 2 * setting["refine"]}
 
 
+def _events(criteria: Criteria) -> tuple[str, ...]:
+    """The criteria's events and a divergence, which fails any criteria (a run with no figures to bound)."""
+    return tuple(dict.fromkeys((*criteria.events, DIVERGED)))
+
+
+def _breaks(criteria: Criteria, report: Mapping[str, Any], limits: Mapping[str, float]) -> list[str]:
+    """What a run breaks of the criteria; a diverged run breaks them whatever their own phrases say."""
+    return criteria.breaks(report, limits) or diverged_phrase(report)
+
+
 def _figures(report: Mapping[str, Any], failed: list[str], setting: dict[str, float],
              criteria: Criteria) -> dict[str, Any]:
     """The figures the criteria bound and the events, of one run."""
     figures: dict[str, Any] = {"setting": setting}
     figures.update({key: report.get(key) for key, _, _ in criteria.bounded.values()})
-    figures.update({key: report.get(key) for key in criteria.events})
+    figures.update({key: report.get(key) for key in _events(criteria)})
     return {**figures, "failed": failed}
 
 
 def shows(run: Mapping[str, Any], event: str) -> bool:
     """Whether a run shows the event (a flag true: contact lost; a time, not None: a touch-down missed)."""
-    return run[event] is not None if event.endswith("_at") else bool(run[event])
+    return run.get(event) is not None if event.endswith("_at") else bool(run.get(event))
 
 
 def compare_steps(coarse: Mapping[str, Any], fine: Mapping[str, Any], tolerances: Mapping[str, float],
@@ -135,7 +183,9 @@ def compare_steps(coarse: Mapping[str, Any], fine: Mapping[str, Any], tolerances
     integration error wherever that error at least halves when the steps double (RK4's falls 16-fold: a
     first-order bound, loose but safe): the converged v lies in :math:`[v_{fine} - c, v_{fine} + c]`.
     Passed: every :math:`v_{fine} + c` within its tolerance and neither run shows an event. Failed:
-    some :math:`v_{fine} - c` beyond its tolerance, or an event both runs show. ``criteria``: verify's by
+    some :math:`v_{fine} - c` beyond its tolerance, or an event both runs show. A divergence is an event
+    (a diverged run has no figures): at the coarse steps only, unsettled (the finer run judged against the
+    next); at both, failed. ``criteria``: verify's by
     default (:func:`verify_criteria`), ``tolerances`` replacing their limits.
     """
     criteria = criteria or verify_criteria()
@@ -147,7 +197,7 @@ def compare_steps(coarse: Mapping[str, Any], fine: Mapping[str, Any], tolerances
             continue
         change = abs(b - a)
         upper[name], lower[name] = b + change, b - change
-    events = [event for event in criteria.events if shows(fine, event) or shows(coarse, event)]
+    events = [event for event in _events(criteria) if shows(fine, event) or shows(coarse, event)]
     if any(lower[name] > limits[name] for name in lower) or any(
             shows(fine, event) and shows(coarse, event) for event in events):
         return "failed"
@@ -172,12 +222,13 @@ def step_check(
     :data:`MAX_REFINEMENTS` times, until :func:`compare_steps` settles it: passed (the failure was the
     integrator's; the passing run chosen), failed (the plan's), or, refinements used up, not converged.
     ``criteria``: what judges the runs, verify's tolerances by default (:func:`verify_criteria`);
-    ``tolerances`` replace their limits.
+    ``tolerances`` replace their limits. A run that diverged is given as its :func:`diverged_report`
+    (``run`` wrapped in :func:`diverging`): it fails, and is judged with the others (:func:`compare_steps`).
     """
     criteria = criteria or verify_criteria()
     limits = {**criteria.limits, **(tolerances or {})}
     simulation, report, setting = first
-    failed = criteria.breaks(report, limits)
+    failed = _breaks(criteria, report, limits)
     runs = [_figures(report, failed, setting, criteria)]
     check = StepCheck("passed", runs, 0, [simulation])
     if not failed:
@@ -187,7 +238,7 @@ def step_check(
         if setting is None:
             break
         simulation, report = run(setting)
-        runs.append(_figures(report, criteria.breaks(report, limits), setting, criteria))
+        runs.append(_figures(report, _breaks(criteria, report, limits), setting, criteria))
         check.simulations.append(simulation)
         settled = compare_steps(runs[-2], runs[-1], limits, criteria)
         if settled == "passed":
