@@ -489,6 +489,8 @@ def format_checks(checks: dict, gravity_compensated: bool = False) -> str:
 
 def format_simulation(report: dict, name: str) -> str:
     """A short human-readable account of a simulation against its plan (either engine)."""
+    if report.get("diverged"):  # no figures: where and how it diverged
+        return f"{name}: the simulated run diverged, no figures: {report['diverged_message']}"
     perturbation = report.get("perturbation", {})
     feedback = _describe_controller(report.get("controller", {}))
     errors = [text.format(perturbation[key]) for key, text in
@@ -755,7 +757,7 @@ def _plan(args: argparse.Namespace) -> int:
 
 def _verify(args: argparse.Namespace) -> int:
     from .analysis.perturbation import Perturbation
-    from .analysis.verdict import failed_verification, refined, step_check
+    from .analysis.verdict import diverging, failed_verification, refined, step_check
 
     model_error = {"payload": args.payload, "mass_scale": args.mass_scale, "approach_error": args.approach_error,
                    "tilt": args.tilt, "friction": args.friction}
@@ -783,10 +785,16 @@ def _verify(args: argparse.Namespace) -> int:
     margin = plan.summary()["margin"]
     reports = []
 
-    def run(setting: dict[str, int] | None = None):
+    def simulated(setting: dict[str, int] | None):
         simulation = simulate(plan, perturbation, controller) if setting is None else simulate(
             plan, perturbation, controller, refine=setting["refine"])
-        reports.append({**simulation.report(), "margin": margin})  # max_torque_ratio: of the real limits
+        return simulation, simulation.report()
+
+    guarded = diverging(simulated)  # a divergence: a run that failed (no simulation), judged as the others
+
+    def run(setting: dict[str, int] | None = None):
+        simulation, report = guarded(setting)
+        reports.append({**report, "margin": margin})  # max_torque_ratio: of the real limits
         return simulation, reports[-1]
 
     # a failed run again with twice the steps: the simulator's own error falls, a plan's failure stays
@@ -967,18 +975,24 @@ def _figure_changes(args: argparse.Namespace, check, reports: list[dict]) -> str
 def _changes(runs: list[dict], options: list[str], bounded: dict, events: tuple[str, ...]) -> str:
     """Each figure the first of step_check's ``runs`` fails, at each run's steps (``options``), and the runs
     that show an event (``bounded``, ``events``: the criteria's)."""
-    from .analysis.verdict import shows
+    from .analysis.verdict import DIVERGED, shows
 
     first, parts = runs[0], []
     for key, label, unit in bounded.values():
         if first[key] is None or not any(f.startswith(label + " ") for f in first["failed"]):
             continue
-        unit, digits = f" {unit}" if unit else "", _digits([run[key] for run in runs])
-        parts.append(f"{label} " + ", ".join(f"{run[key]:.{digits}g}{unit} at {option}"
-                                             for run, option in zip(runs, options)))
-    shown = [option for run, option in zip(runs, options) if any(shows(run, event) for event in events)]
+        unit = f" {unit}" if unit else ""
+        digits = _digits([run[key] for run in runs if run[key] is not None])
+        parts.append(f"{label} " + ", ".join(
+            (f"{run[key]:.{digits}g}{unit}" if run[key] is not None else "diverged") + f" at {option}"
+            for run, option in zip(runs, options)))
+    shown = [option for run, option in zip(runs, options)
+             if any(shows(run, event) for event in events if event != DIVERGED)]
     if shown:
         parts.append("contact lost or missed at " + ", ".join(shown))
+    diverged = [f"t = {run[DIVERGED]:.4f} s at {option}" for run, option in zip(runs, options) if shows(run, DIVERGED)]
+    if diverged:
+        parts.append("diverged at " + ", ".join(diverged))
     return "; ".join(parts) or ", ".join(options)
 
 
@@ -1081,12 +1095,17 @@ def format_robustness(runs: list[dict], name: str, engine: str, criteria: dict,
     ]
     for run in runs:
         contact = "lost" if run["process_contact_lost"] else "missed" if run["contact_missed_at"] is not None else "held"
-        lines.append(
-            f"  {run['case']:<16} {run['controller']:<18} {run['max_path_deviation']:>11.3g} "
-            f"{run['max_tangential_deviation']:>10.3g} {run['process_force_error']:>10.3g} "
-            f"{run['touchdown_speed']:>10.3g} {run['max_torque_ratio']:>7.3g} {contact:<8} {_row_verdict(run)}"
-        )
+        contact = "-" if run.get("diverged_at") is not None else contact  # a diverged run: no figures
+        cells = [_cell(run[key], width) for key, width in (("max_path_deviation", 11), ("max_tangential_deviation", 10),
+                                                            ("process_force_error", 10), ("touchdown_speed", 10),
+                                                            ("max_torque_ratio", 7))]
+        lines.append(f"  {run['case']:<16} {run['controller']:<18} {' '.join(cells)} {contact:<8} {_row_verdict(run)}")
     return "\n".join(lines)
+
+
+def _cell(value: float | None, width: int) -> str:
+    """A figure of the table, ``-`` where the run has none (it diverged)."""
+    return f"{value:>{width}.3g}" if value is not None else f"{'-':>{width}}"
 
 
 def _row_verdict(run: dict) -> str:
@@ -1097,6 +1116,8 @@ def _row_verdict(run: dict) -> str:
         return f"ok at {_steps_option(run['integrator'], run['step_check']['chosen']['refine'])}"
     if verdict == "not_converged":
         return "not converged"
+    if run.get("diverged_at") is not None:
+        return f"fails: diverged at t = {run['diverged_at']:.4f} s"
     return "fails" if run["failed"] else "ok"
 
 

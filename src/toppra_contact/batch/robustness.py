@@ -86,13 +86,15 @@ def _simulated(job: RobustnessJob, setting: dict[str, int]) -> tuple[Any, dict[s
 
 def run_robustness_job(job: RobustnessJob) -> dict[str, Any]:
     """Simulate one run of the grid, re-run it with more steps where it fails (step_check under the process
-    criteria), and return its row: of the run chosen, the controller's JSON and the check's account with it."""
-    from ..analysis.verdict import refined, step_check
+    criteria; a run that diverges is one that fails), and return its row: of the run chosen, the controller's
+    JSON and the check's account with it."""
+    from ..analysis.verdict import diverging, refined, step_check
 
     reports: list[dict[str, Any]] = []
+    simulated = diverging(_simulated)  # a divergence: a run that failed, its row the grid's like any other
 
     def run(setting: dict[str, int]) -> tuple[Any, dict[str, Any]]:
-        simulation, report = _simulated(job, setting)
+        simulation, report = simulated(job, setting)
         reports.append(report)
         return None, report  # the simulation itself is not kept: a row is plain data
 
