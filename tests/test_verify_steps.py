@@ -104,18 +104,18 @@ def test_the_robustness_grid_tells_its_own_integration_error_from_the_plans():
     """verify --robustness judges each case so too, by its process criteria: the Kinova as planned at 120
     gridpoints, fed forward, leaves the path sideways by 5.5e-3 m at 4 substeps (3.4e-4 at 8, 2.2e-5 at 16):
     the integrator's, its row of the run at --substeps 16, "ok" there. Before: the single run at 4, "fails".
-    A 0.5 kg payload stays the plan's (force error 4.89 at 4 and 8 substeps), its row the run as asked. Two
-    workers give the same rows, bit for bit."""
+    A 0.5 kg payload stays the plan's (force error 4.89 at 4 and 8 substeps), its row the run as asked. Masses
+    x 1.1 throw the arm free: the run diverges, a row of its own. Two workers give the same rows, bit for bit."""
     from toppra_contact.analysis.controller import JointPD
     from toppra_contact.analysis.robustness import ROBUSTNESS_CASES
     from toppra_contact.batch.robustness import RobustnessJob, run_grid
     from toppra_contact.cli import format_robustness
 
     jobs = RobustnessJob.grid(KINOVA, {"gridpoints": 120, "engine": "rigid", "substeps": 4}, [JointPD()], {})
-    jobs = [job for job in jobs if job.case in ROBUSTNESS_CASES[:2]]  # as planned, the payload
+    jobs = [job for job in jobs if job.case in ROBUSTNESS_CASES[:3]]  # as planned, the payload, masses x 1.1
     here = run_grid(jobs, 1, progress=False)
     assert json.dumps(run_grid(jobs, 2, progress=False)) == json.dumps(here)
-    nominal, payload = here
+    nominal, payload, heavier = here
     check = nominal["step_check"]
     asked, *more = check["runs"]
     assert asked["failed"][0].startswith("sideways") and asked["max_tangential_deviation"] > 4e-3
@@ -126,5 +126,93 @@ def test_the_robustness_grid_tells_its_own_integration_error_from_the_plans():
     assert payload["failed"] == payload["step_check"]["runs"][0]["failed"] and payload["process_contact_lost"]
     table = format_robustness(here, KINOVA, "rigid", {"force_error": 0.05, "touchdown_speed": 0.01,
                                                       "tangential_deviation": 1e-3})
-    assert [line.split()[-1] for line in table.splitlines()[2:]] == ["16", "fails"]
+    assert [line.split()[-1] for line in table.splitlines()[2:4]] == ["16", "fails"]
     assert "ok at --substeps 16" in table.splitlines()[2]
+    # masses x 1.1: thrown free, diverged at 4 substeps and at 8 (before: the grid stopped there, exit 2)
+    runs = heavier["step_check"]["runs"]
+    assert runs[0]["diverged_at"] is not None and heavier["diverged_at"] == runs[0]["diverged_at"]
+    assert heavier["step_check"]["verdict"] in ("plan_fails", "integration_error", "not_converged")
+    if heavier["step_check"]["verdict"] == "plan_fails":
+        assert heavier["failed"][0].startswith("diverged at t = ") and heavier["max_path_deviation"] is None
+        assert "fails: diverged at t = " in table.splitlines()[4]
+
+
+def _diverged(t: float) -> dict:
+    """A diverged run's report, as the engines' SimulationDiverged gives it."""
+    from toppra_contact.analysis.verdict import diverged_report
+    from toppra_contact.exceptions import SimulationDiverged
+
+    return diverged_report(SimulationDiverged("overflowed", t, "in free flight", {}))
+
+
+_PASSING = {"max_path_deviation": 1e-6, "contact_force_error": 0.0, "max_penetration": 0.0, "touchdown_speed": 0.0,
+            "contact_lost": False, "contact_missed_at": None}
+
+
+def test_a_run_that_diverges_only_at_the_coarse_steps_is_the_integrators():
+    """Diverged at refine 1, passing at 2 and 4 (the same figures): the integrator's, the run at 4 chosen.
+    Before: no SimulationDiverged, no diverged_report (a divergence was an error that stopped verify)."""
+    from toppra_contact.analysis.verdict import diverging
+    from toppra_contact.exceptions import SimulationDiverged, SolverError
+
+    def run(setting):
+        if setting["refine"] == 1:
+            raise SimulationDiverged("overflowed", 2.3, "in free flight", {})
+        return None, dict(_PASSING)
+
+    assert issubclass(SimulationDiverged, SolverError)
+    first = diverging(run)({"refine": 1})
+    assert first == (None, _diverged(2.3))
+    check = step_check((*first, {"refine": 1}), diverging(run), lambda s, r: {"refine": 2 * s["refine"]})
+    assert check.verdict == "integration_error" and check.chosen == 2
+    assert check.runs[0]["failed"] == ["diverged at t = 2.3000 s, in free flight"]
+    assert check.runs[0]["diverged_at"] == 2.3 and check.runs[1]["diverged_at"] is None
+
+
+def test_a_run_that_diverges_at_twice_the_steps_too_is_the_plans():
+    """Diverged at refine 1 and 2: an event both runs show, the plan's; not re-run a third time."""
+    calls = []
+
+    def run(setting):
+        calls.append(setting)
+        return None, _diverged(2.5)
+
+    check = step_check((None, _diverged(2.3), {"refine": 1}), run, lambda s, r: {"refine": 2 * s["refine"]})
+    assert check.verdict == "plan_fails" and check.chosen == 0 and calls == [{"refine": 2}]
+    assert compare_steps(_diverged(2.3), dict(_PASSING), {}) is None  # gone with more steps: one more to confirm
+
+
+def test_a_single_verify_that_diverges_as_the_plans_exits_3(capsys):
+    """The Kinova at 120 gridpoints fed forward, its masses x 1.1: thrown free of the table, it diverges at 4
+    substeps (t = 2.317 s) and at 8 (2.490 s): the plan's, exit 3, "do not run this plan". Before: exit 2,
+    the divergence reported as bad input."""
+    status, report, err = _verify(capsys, KINOVA, "--gridpoints", "120", "--kp", "0", "--kd", "0",
+                                  "--mass-scale", "1.1")
+    check = report["step_check"]
+    assert status == 3 and check["verdict"] == "plan_fails" and len(check["runs"]) == 2
+    assert all(run["diverged_at"] is not None for run in check["runs"])
+    assert report["diverged"] and report["failed"][0].startswith("diverged at t = ")
+    assert report["integrator"]["refine"] == 1  # the run as asked
+    assert "do not run this plan" in err and "diverged at t = " in err
+
+
+def test_the_kinova_grid_whose_cases_diverge_completes(capsys):
+    """The whole grid at 40 gridpoints, fed forward: every case diverges at 4 substeps (7 of 9 do at 120);
+    each gets a row of its own, judged by the step check, and the grid exits 3. Before: the first divergence
+    stopped the grid, exit 2, no table."""
+    from toppra_contact.analysis.robustness import ROBUSTNESS_CASES
+    from toppra_contact.analysis.verdict import VERDICTS
+
+    status = main(["verify", KINOVA, "--gridpoints", "40", "--robustness", "--controller", "pd", "--jobs", "2",
+                   "--json"])
+    out = capsys.readouterr()
+    rows = json.loads(out.out)["robustness"]
+    assert status == 3 and [row["case"] for row in rows] == [case.label for case in ROBUSTNESS_CASES]
+    diverged = [row for row in rows if row["diverged_at"] is not None]
+    assert len(diverged) >= 7
+    for row in diverged:
+        verdict = row["step_check"]["verdict"]
+        assert verdict in VERDICTS and verdict != "passed"  # the plan's, or not settled: never a pass
+        assert row["step_check"]["runs"][0]["diverged_at"] is not None
+        if verdict == "plan_fails":
+            assert row["failed"][0].startswith("diverged at t = ") and row["max_path_deviation"] is None

@@ -489,8 +489,10 @@ def format_checks(checks: dict, gravity_compensated: bool = False) -> str:
 
 def format_simulation(report: dict, name: str) -> str:
     """A short human-readable account of a simulation against its plan (either engine)."""
-    if report.get("diverged"):  # no figures: where and how it diverged
-        return f"{name}: the simulated run diverged, no figures: {report['diverged_message']}"
+    if report.get("diverged"):  # no figures: its state overflowed (the engine's account in the JSON)
+        from .analysis.verdict import diverged_phrase
+
+        return f"{name}: the simulated run {diverged_phrase(report)[0]}: no figures (its state overflowed)"
     perturbation = report.get("perturbation", {})
     feedback = _describe_controller(report.get("controller", {}))
     errors = [text.format(perturbation[key]) for key, text in
