@@ -68,8 +68,13 @@ def test_a_diverged_mujoco_run_is_an_error_not_a_report(xarm7, monkeypatch):
     task, plan = xarm7
     monkeypatch.setattr(mujoco_engine, "steps_per_interval", lambda *args: np.ones(plan.gridpoints.size - 1, int))
     with pytest.raises(SolverError, match=r"MuJoCo's simulation diverged in the step from t = .* s to .* s .* "
-                                          r"with steps of [0-9.e-]+ s: .*take shorter ones .*smaller gains"):
+                                          r"with steps of [0-9.e-]+ s: .*take shorter ones .*smaller gains") as error:
         simulate_mujoco(task, plan, PD, until=0.005)
+    # a run that failed, which verify's step check judges (verdict.diverging), not a setting refused up front
+    from toppra_contact.exceptions import SimulationDiverged
+
+    assert isinstance(error.value, SimulationDiverged) and 0.0 <= error.value.t < 0.005
+    assert "NaN or huge" in error.value.where and error.value.settings["engine"]["name"] == "mujoco"
 
 
 def test_a_pd_too_stiff_for_any_step_count_is_refused_as_by_the_rigid_engine(xarm7):

@@ -12,6 +12,7 @@ SIGMA's Case 1 at 100 gridpoints, with warnings as errors: a refusal is one line
 from __future__ import annotations
 
 import dataclasses
+import json
 import math
 
 import pytest
@@ -188,12 +189,16 @@ def test_friction_beyond_a_tasks_range_is_refused_before_planning(base_toml, cap
 @pytest.mark.filterwarnings("error")
 def test_a_run_that_diverges_says_where_and_with_what_steps(base_toml, capsys) -> None:
     """mu = 10 with 3 RK4 steps an interval: the coupled friction makes RK4 overflow in contact (with 4 steps
-    it stays finite, with 40 it is accurate). The refusal says where, with what steps, and what to change,
-    not a NaN."""
-    err = _refusal(capsys, base_toml, "--friction", "10", "--substeps", "3")
-    assert "the simulation diverged between t = " in err and "(in contact, friction mu = 10)" in err
-    assert "with 3 RK4 steps of" in err and "take more steps (--substeps, at most 2000)" in err
-    assert "Painleve" not in err
+    it stays finite, with 40 it is accurate). Not bad input (it was exit 2): a run that failed, judged with
+    more steps; at 6 and 12 it stays finite and fails alike (path deviation 0.47 m, 0.30 m), the plan's: exit 3.
+    The divergence says where, with what steps, not a NaN."""
+    status = main(["verify", base_toml, "--friction", "10", "--substeps", "3", "--json"])
+    out = capsys.readouterr()
+    report = json.loads(out.out)
+    assert status == 3 and report["step_check"]["verdict"] == "plan_fails"
+    assert "diverged at t = " in out.err and ", in contact, friction mu = 10)" in out.err
+    assert "with 3 RK4 steps of" in report["diverged_message"] and report["integrator"]["steps_per_interval"] == 3
+    assert "do not run this plan" in out.err and "Painleve" not in out.err + out.out
 
 
 def test_contact_dynamics_at_a_state_that_overflowed_say_so_not_painleve() -> None:
