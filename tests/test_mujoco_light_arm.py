@@ -83,3 +83,28 @@ def test_a_pd_too_stiff_for_any_step_count_is_refused_as_by_the_rigid_engine(xar
     with pytest.raises(SolverError, match=r"the joint PD \(kp = 10000, kd = 500\) is too stiff for this plan's "
                                           r"intervals: .*use smaller gains \(--kp, --kd\) or a finer grid"):
         simulate_mujoco(task, plan, Perturbation(kp=1e4, kd=500.0), until=0.005)
+
+
+def test_a_diverged_mujoco_run_through_verify_is_a_failed_run_not_bad_input(xarm7, tmp_path, monkeypatch, capsys):
+    """The same steps through ``verify --engine mujoco``: not bad input (before: the one-line error, status 2)
+    but a run that failed, judged with more steps: diverged at t = 0.0038 s with refine 1, the path within
+    1.65e-5 m at 2 and at 4: the integrator's, exit 0, the run at 4 chosen and named in the note."""
+    import json
+
+    from toppra_contact.cli import main
+
+    path = tmp_path / "wipe.toml"
+    path.write_text(XARM7_WIPE)
+    monkeypatch.setattr(mujoco_engine, "steps_per_interval", lambda *args: np.ones(xarm7[1].gridpoints.size - 1, int))
+    status = main(["verify", str(path), "--engine", "mujoco", "--kp", "100", "--kd", "5", "--gridpoints", "200",
+                   "--json"])
+    out = capsys.readouterr()
+    report = json.loads(out.out)
+    first, *more = report["step_check"]["runs"]
+    assert first["diverged_at"] is not None and "NaN or huge" in first["failed"][0]
+    assert all(run["diverged_at"] is None for run in more)
+    assert status == 0 and report["step_check"]["verdict"] == "integration_error"
+    assert report["step_check"]["chosen"] == {"refine": 4} and report["engine"]["refine"] == 4
+    assert report["failed"] == [] and report["max_path_deviation"] < 1e-4 and "diverged" not in report
+    assert "by the simulator's own integration error" in out.err and "do not run" not in out.err
+    assert "diverged at t = 0.0038 s" in out.err and "give --refine 4" in out.err
