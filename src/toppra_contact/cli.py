@@ -887,7 +887,9 @@ def _preset_impedance(task):
 def _warn_failed(args: argparse.Namespace, failed: list[str], check=None, reports=()) -> None:
     same = ""
     if check is not None and len(check.runs) > 1:  # re-run with more steps: the failure stayed
-        same = f" (the same with {_option(args, reports[-1])}: not the simulator's integration error)"
+        # a run that diverged first and failed once finite: the finite runs' failure is what settled it
+        stayed = "; ".join(check.runs[-1]["failed"]) if check.runs[0].get("diverged_at") is not None else "the same"
+        same = f" ({stayed} with {_option(args, reports[-1])}: not the simulator's integration error)"
     print(
         f"{PROG}: warning: {args.task}: the simulated run leaves verify's tolerances ({'; '.join(failed)}){same}: "
         "do not run this plan as it is on a real arm; see docs/verification.md",
@@ -1118,8 +1120,9 @@ def _row_verdict(run: dict) -> str:
         return f"ok at {_steps_option(run['integrator'], run['step_check']['chosen']['refine'])}"
     if verdict == "not_converged":
         return "not converged"
-    if run.get("diverged_at") is not None:
-        return f"fails: diverged at t = {run['diverged_at']:.4f} s"
+    if run.get("diverged_at") is not None:  # the plan's once finite: the steps of the runs that settled it
+        last = run["step_check"]["runs"][-1]["setting"]["refine"]
+        return f"fails at {_steps_option(run['integrator'], last)} (diverged at t = {run['diverged_at']:.4f} s)"
     return "fails" if run["failed"] else "ok"
 
 

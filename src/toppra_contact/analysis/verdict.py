@@ -15,8 +15,9 @@ arm), not the plan's: :func:`step_check` re-runs it with twice the steps and com
 
 A run that diverges (:class:`~toppra_contact.exceptions.SimulationDiverged`: RK4's state overflowed, MuJoCo's
 went NaN or huge) is a run that failed, not bad input: :func:`diverging` makes it a report of its own
-(:func:`diverged_report`, no figures, ``diverged_at`` the time) that every criteria judge as an event: at
-the coarse steps only, the integrator's; at twice the steps too, the plan's.
+(:func:`diverged_report`, no figures, ``diverged_at`` the time) that every criteria judge as an event: it
+never passes, and never blames the plan either (an overflow is numerical: the finer runs decide, and a run
+that diverges to the end has not converged).
 """
 
 from __future__ import annotations
@@ -183,9 +184,9 @@ def compare_steps(coarse: Mapping[str, Any], fine: Mapping[str, Any], tolerances
     integration error wherever that error at least halves when the steps double (RK4's falls 16-fold: a
     first-order bound, loose but safe): the converged v lies in :math:`[v_{fine} - c, v_{fine} + c]`.
     Passed: every :math:`v_{fine} + c` within its tolerance and neither run shows an event. Failed:
-    some :math:`v_{fine} - c` beyond its tolerance, or an event both runs show. A divergence is an event
-    (a diverged run has no figures): at the coarse steps only, unsettled (the finer run judged against the
-    next); at both, failed. ``criteria``: verify's by
+    some :math:`v_{fine} - c` beyond its tolerance, or an event both runs show, but a divergence: it is an
+    event (a diverged run has no figures, so never passes), but never the plan's, in one run or both
+    (unsettled: the next, finer pair decides; diverged to the end, not converged). ``criteria``: verify's by
     default (:func:`verify_criteria`), ``tolerances`` replacing their limits.
     """
     criteria = criteria or verify_criteria()
@@ -198,8 +199,11 @@ def compare_steps(coarse: Mapping[str, Any], fine: Mapping[str, Any], tolerances
         change = abs(b - a)
         upper[name], lower[name] = b + change, b - change
     events = [event for event in _events(criteria) if shows(fine, event) or shows(coarse, event)]
+    # a divergence in both runs settles nothing: a rigid arm under bounded torques has no blow-up in finite
+    # time, so an overflow is the integrator's, and a step far beyond RK4's stability bound stays beyond it
+    # when halved (the Kinova as planned at 40 gridpoints diverged at 4 and 8 substeps, passed at 128)
     if any(lower[name] > limits[name] for name in lower) or any(
-            shows(fine, event) and shows(coarse, event) for event in events):
+            shows(fine, event) and shows(coarse, event) for event in events if event != DIVERGED):
         return "failed"
     if not events and all(upper[name] <= limits[name] for name in upper):
         return "passed"
