@@ -199,9 +199,10 @@ def compare_steps(coarse: Mapping[str, Any], fine: Mapping[str, Any], tolerances
         change = abs(b - a)
         upper[name], lower[name] = b + change, b - change
     events = [event for event in _events(criteria) if shows(fine, event) or shows(coarse, event)]
-    # a divergence in both runs settles nothing: a rigid arm under bounded torques has no blow-up in finite
-    # time, so an overflow is the integrator's, and a step far beyond RK4's stability bound stays beyond it
-    # when halved (the Kinova as planned at 40 gridpoints diverged at 4 and 8 substeps, passed at 128)
+    # a divergence in both runs settles nothing: in free flight a rigid arm under bounded torques has no
+    # blow-up in finite time, in contact one says as much about the contact model and the steps as about the
+    # plan, and a step far beyond RK4's stability bound stays beyond it when halved (the Kinova as planned at
+    # 40 gridpoints diverged at 4 and 8 substeps, passed at 128)
     if any(lower[name] > limits[name] for name in lower) or any(
             shows(fine, event) and shows(coarse, event) for event in events if event != DIVERGED):
         return "failed"
