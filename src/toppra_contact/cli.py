@@ -1114,7 +1114,8 @@ def _cell(value: float | None, width: int) -> str:
 
 def _row_verdict(run: dict) -> str:
     """A row's verdict: ``ok``, ``fails``, ``ok at --substeps 16`` (passed only with those steps: the rest of the
-    row is of that run) or ``not converged`` (its figures still change with the steps)."""
+    row is of that run), ``fails at --substeps 32 (diverged at t = ...)`` (diverged as asked, failing alike once
+    finite with those steps) or ``not converged`` (its figures still change with the steps, or it diverges)."""
     verdict = _verdict(run)
     if verdict == "integration_error":
         return f"ok at {_steps_option(run['integrator'], run['step_check']['chosen']['refine'])}"
