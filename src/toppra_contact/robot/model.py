@@ -76,37 +76,33 @@ def _mimic_joints(urdf: str | Path | None) -> dict[str, str]:
     }
 
 
-def _tool_offset(name: str, tool_offset: Sequence[float] | None) -> np.ndarray:
-    """``tool_offset`` as 3 finite floats (metres, in the frame): a NaN would only show as a miss of NaN m."""
-    if tool_offset is None:
+def _three_finite(value: Sequence[float] | None, refusal: str) -> np.ndarray:
+    """``value`` as 3 finite floats, zeros if None; else a RobotError ``refusal`` (a NaN would only show later,
+    as a miss of NaN m or a frame turned by NaN)."""
+    if value is None:
         return np.zeros(3)
     try:
-        offset = np.asarray(tool_offset, dtype=float)
+        vector = np.asarray(value, dtype=float)
     except (TypeError, ValueError):
-        offset = None
-    if offset is None or offset.shape != (3,) or not np.isfinite(offset).all():
-        raise RobotError(
-            f"{name}: tool_offset must be 3 finite numbers (metres, in the frame), got {tool_offset!r}: "
-            "give the contact point's offset from the frame's origin, e.g. [0, 0, 0.05]"
-        )
-    return offset
+        vector = None
+    if vector is None or vector.shape != (3,) or not np.isfinite(vector).all():
+        raise RobotError(refusal)
+    return vector
+
+
+def _tool_offset(name: str, tool_offset: Sequence[float] | None) -> np.ndarray:
+    """``tool_offset`` as 3 finite floats (metres, in the frame); zeros if None."""
+    return _three_finite(tool_offset, (
+        f"{name}: tool_offset must be 3 finite numbers (metres, in the frame), got {tool_offset!r}: "
+        "give the contact point's offset from the frame's origin, e.g. [0, 0, 0.05]"))
 
 
 def _tool_rotation(name: str, tool_rotation: Sequence[float] | None) -> np.ndarray:
     """``tool_rotation`` as 3 finite floats (roll, pitch, yaw in rad, a URDF ``<origin rpy>``); zeros if None."""
-    if tool_rotation is None:
-        return np.zeros(3)
-    try:
-        rpy = np.asarray(tool_rotation, dtype=float)
-    except (TypeError, ValueError):
-        rpy = None
-    if rpy is None or rpy.shape != (3,) or not np.isfinite(rpy).all():
-        raise RobotError(
-            f"{name}: tool_rotation must be 3 finite numbers (roll, pitch, yaw in radians, as a URDF <origin rpy>), "
-            f"got {tool_rotation!r}: give the contact frame's rotation in the frame's axes, e.g. [0, pi / 2, 0] "
-            "(its z-axis along the frame's x-axis)"
-        )
-    return rpy
+    return _three_finite(tool_rotation, (
+        f"{name}: tool_rotation must be 3 finite numbers (roll, pitch, yaw in radians, as a URDF <origin rpy>), "
+        f"got {tool_rotation!r}: give the contact frame's rotation in the frame's axes, e.g. [0, pi / 2, 0] "
+        "(its z-axis along the frame's x-axis)"))
 
 
 def _package_dirs(package_dirs: str | Path | Sequence[str | Path] | None) -> list[Path] | None:
