@@ -261,7 +261,7 @@ def test_a_broken_installation_is_left_to_main(collector, monkeypatch) -> None:
     """An ImportError of the planner's modules is main's to report: the collector is on again all the same."""
     import toppra_contact.analysis
 
-    monkeypatch.delattr(toppra_contact.analysis, "checks")
+    monkeypatch.delattr(toppra_contact.analysis, "checks", raising=False)  # not imported yet in some orders
     monkeypatch.setitem(sys.modules, "toppra_contact.analysis.checks", None)  # its import raises ImportError
     with pytest.raises(ImportError):
         from toppra_contact.analysis import checks  # noqa: F401

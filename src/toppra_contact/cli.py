@@ -926,24 +926,20 @@ def _warn_not_converged(args: argparse.Namespace, check, reports: list[dict]) ->
 def _engine(args: argparse.Namespace, task):
     """The simulation the --engine option names, as a function (plan, perturbation, controller) -> simulation;
     ``refine``: every interval's steps that many times (the options' --refine by default)."""
+
+    def steps(refine: int | None) -> dict[str, int]:
+        k = refine or args.refine
+        return {} if k == 1 else {"refine": k}  # 1 is each engine's default: passed only where it is not
+
     if args.engine == "mujoco":
         from .analysis.mujoco_engine import simulate_mujoco
 
-        def mujoco(plan, perturbation, controller=None, refine=None):
-            if (refine or args.refine) == 1:
-                return simulate_mujoco(task, plan, perturbation, controller=controller)
-            return simulate_mujoco(task, plan, perturbation, controller=controller, refine=refine or args.refine)
-
-        return mujoco
+        return lambda plan, perturbation, controller=None, refine=None: simulate_mujoco(
+            task, plan, perturbation, controller=controller, **steps(refine))
     from .analysis.simulate import simulate_plan
 
-    def rigid(plan, perturbation, controller=None, refine=None):
-        if (refine or args.refine) == 1:
-            return simulate_plan(plan, args.substeps, args.baumgarte, perturbation, controller)
-        return simulate_plan(plan, args.substeps, args.baumgarte, perturbation, controller,
-                             refine=refine or args.refine)
-
-    return rigid
+    return lambda plan, perturbation, controller=None, refine=None: simulate_plan(
+        plan, args.substeps, args.baumgarte, perturbation, controller, **steps(refine))
 
 
 def _digits(values: list[float]) -> int:

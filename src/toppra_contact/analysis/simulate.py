@@ -208,14 +208,7 @@ class Simulation:
             "touchdown_speed": max((e.normal_speed for e in self.entries), default=0.0),
             "contact_missed_at": self.missed[0] if self.missed else None,
             "entries": [vars(e).copy() for e in self.entries],
-            "integrator": {
-                "method": "RK4",
-                "steps_per_interval": self.substeps,
-                "most_steps_per_interval": max(self.most_steps, self.substeps * self.refine),
-                "refine": self.refine,
-                "max_step": self.max_step,
-                "baumgarte_omega": self.baumgarte,
-            },
+            "integrator": _integrator(self.substeps, self.most_steps, self.refine, self.max_step, self.baumgarte),
             "friction": {"coefficients": list(self.friction), "rest_speed": REST_SPEED},
             "perturbation": asdict(self.perturbation),
             "engine": {"name": "rigid", "description": "the rigid constrained model (2.1)-(2.7)"},
@@ -521,10 +514,8 @@ class _Run:
 
     def integrator(self) -> dict:
         """The integrator's settings as a report gives them (a diverged run's, with no report)."""
-        steps = int(self.steps.max(initial=self.substeps))
-        return {"method": "RK4", "steps_per_interval": self.substeps,
-                "most_steps_per_interval": max(steps, self.substeps * self.refine), "refine": self.refine,
-                "max_step": self.max_step, "baumgarte_omega": self.baumgarte}
+        return _integrator(self.substeps, int(self.steps.max(initial=self.substeps)), self.refine, self.max_step,
+                           self.baumgarte)
 
     def simulation(self) -> Simulation:
         """The samples as a :class:`Simulation`, with the run's settings and the controller's events."""
@@ -538,6 +529,12 @@ class _Run:
                           perturbation, self.missed, planned.astype(bool), torques, normals, plan.real_torque_limit,
                           self.controller.describe(), self.law.events(), int(self.steps.max(initial=self.substeps)),
                           self.refine)
+
+
+def _integrator(substeps: int, most_steps: int, refine: int, max_step: float, baumgarte: float) -> dict[str, Any]:
+    """The integrator's settings as a report gives them (a run's, and a diverged run's, which has no report)."""
+    return {"method": "RK4", "steps_per_interval": substeps, "most_steps_per_interval": max(most_steps, substeps * refine),
+            "refine": refine, "max_step": max_step, "baumgarte_omega": baumgarte}
 
 
 def steps_per_interval(
